@@ -1,0 +1,24 @@
+# Test programs: one GoogleTest binary per folder; every test is registered with CTest.
+include(GoogleTest)
+file(GLOB SUPPORT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/support/*.cpp)
+add_library(pixood_test_support STATIC ${SUPPORT_SOURCES})
+target_include_directories(pixood_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pixood_test_support PUBLIC pixood_internal GTest::gtest GTest::gmock)
+target_compile_definitions(pixood_test_support PUBLIC
+  PIXOOD_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
+  PIXOOD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  PIXOOD_CLI_PATH="$<TARGET_FILE:pixood_cli>")
+
+foreach(suite unit backend parity cli)
+  file(GLOB SUITE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${suite}/*.cpp)
+  if(SUITE_SOURCES)
+    add_executable(${suite}_tests ${SUITE_SOURCES})
+    target_link_libraries(${suite}_tests PRIVATE pixood_test_support GTest::gtest_main)
+    pixood_warnings(${suite}_tests)
+    if(suite STREQUAL "cli")
+      add_dependencies(${suite}_tests pixood_cli)
+    endif()
+    gtest_discover_tests(${suite}_tests TEST_PREFIX "${suite}." DISCOVERY_TIMEOUT 60
+      PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+  endif()
+endforeach()

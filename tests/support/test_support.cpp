@@ -1,0 +1,84 @@
+// Test helpers: temp folders, CLI runner, array comparison.
+#include "support/test_support.h"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <random>
+#include <stdexcept>
+
+namespace pixood::test {
+
+std::filesystem::path fixtures_dir() { return PIXOOD_FIXTURES_DIR; }
+std::filesystem::path fixture(const std::string& relative) { return fixtures_dir() / relative; }
+
+TempDir::TempDir() {
+  std::random_device rd;
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    auto p = std::filesystem::temp_directory_path() / ("pixood-test-" + std::to_string(getpid()) + "-" +
+                                                       std::to_string(rd()));
+    if (std::filesystem::create_directory(p)) {
+      path_ = p;
+      return;
+    }
+  }
+  throw std::runtime_error("cannot create a temp dir");
+}
+
+TempDir::~TempDir() {
+  std::error_code ec;
+  std::filesystem::remove_all(path_, ec);
+}
+
+static std::string shell_quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) {
+    if (c == '\'') q += "'\\''";
+    else q += c;
+  }
+  return q + "'";
+}
+
+CliResult run_cli(const std::vector<std::string>& args) {
+  std::string cmd = shell_quote(PIXOOD_CLI_PATH);
+  for (const auto& a : args) cmd += " " + shell_quote(a);
+  cmd += " 2>&1";
+  CliResult r;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) throw std::runtime_error("popen failed");
+  std::array<char, 4096> buf{};
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+  const int status = pclose(p);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+  return r;
+}
+
+void write_file(const std::filesystem::path& path, std::span<const unsigned char> bytes) {
+  std::ofstream f(path, std::ios::binary);
+  f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+}
+
+std::vector<unsigned char> read_file(const std::filesystem::path& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::vector<unsigned char>((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+
+Diff compare(std::span<const float> actual, std::span<const float> reference) {
+  if (actual.size() != reference.size()) throw std::runtime_error("compare: size mismatch");
+  Diff d;
+  for (size_t i = 0; i < actual.size(); ++i) {
+    const double a = actual[i], b = reference[i];
+    const double e = std::isnan(a) != std::isnan(b) ? INFINITY : std::abs(a - b);
+    d.max_abs = std::max(d.max_abs, e);
+    d.ref_max_abs = std::max(d.ref_max_abs, std::abs(b));
+  }
+  return d;
+}
+
+}  // namespace pixood::test

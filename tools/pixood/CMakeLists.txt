@@ -1,0 +1,5 @@
+file(GLOB PIXOOD_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_executable(pixood_cli ${PIXOOD_CLI_SOURCES})
+set_target_properties(pixood_cli PROPERTIES OUTPUT_NAME pixood RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+target_link_libraries(pixood_cli PRIVATE pixood_internal CLI11::CLI11)
+pixood_warnings(pixood_cli)

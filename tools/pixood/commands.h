@@ -1,0 +1,9 @@
+// The CLI's subcommands: each adds itself to the app and runs from its callback.
+#pragma once
+#include <CLI/CLI.hpp>
+
+namespace pixood::cli {
+
+void add_features_command(CLI::App& app);
+
+}  // namespace pixood::cli
