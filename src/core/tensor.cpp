@@ -119,6 +119,17 @@ Tensor Tensor::reshaped(Shape shape) const {
   return t;
 }
 
+Tensor Tensor::slice_rows(int64_t begin, int64_t end) const {
+  PIXOOD_CHECK(rank() >= 1 && 0 <= begin && begin <= end && end <= shape_[0], "slice_rows [{}, {}) of {}", begin, end,
+               shape_str(shape_));
+  Tensor t = *this;
+  t.shape_[0] = end - begin;
+  t.numel_ = shape_numel(t.shape_);
+  const int64_t row = shape_[0] == 0 ? 0 : numel_ / shape_[0];
+  t.data_ = data_ + static_cast<size_t>(begin * row) * dtype_size(dtype_);
+  return t;
+}
+
 Tensor Tensor::to_f32() const {
   Tensor out = zeros(DType::F32, shape_);
   float* o = out.mutable_data_as<float>();

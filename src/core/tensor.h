@@ -54,6 +54,8 @@ class Tensor {
 
   // Same bytes, new shape of equal element count.
   Tensor reshaped(Shape shape) const;
+  // Rows [begin, end) of the first dimension, sharing the bytes (and their owner) with this tensor.
+  Tensor slice_rows(int64_t begin, int64_t end) const;
   // Values converted to float32 (F64/F32/F16/BF16/integers); a fresh owning tensor.
   Tensor to_f32() const;
   std::vector<float> to_f32_vector() const;

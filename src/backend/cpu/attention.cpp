@@ -1,0 +1,234 @@
+// Multi-head attention on the CPU, fp32. Per head: Q (scaled, RoPE-rotated), Kᵀ (rotated, zero-padded) and V are
+// packed once; then each (head, query tile) task computes its score rows S = Q·Kᵀ with a register-blocked
+// microkernel, a softmax in place and O = P·V, so a tile's scores stay in L2 and the N×N matrix never exists.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "backend/cpu/attention.cpp"
+#include <hwy/foreach_target.h>  // must precede highway.h
+#include <hwy/highway.h>
+#include <hwy/contrib/math/math-inl.h>
+
+#include <hwy/aligned_allocator.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "backend/cpu/cpu_kernels.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace pixood::cpu {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+using DF = hn::ScalableTag<float>;
+
+// Rows per microkernel step: fill the register file (32 vector registers from AVX-512 on, 16 below).
+constexpr int kRegs = HWY_MAX_BYTES >= 64 ? 24 : 8;
+constexpr int kQkRows = kRegs / 2;  // S tile: kQkRows × 2 vectors
+constexpr int kTileRows = 48;       // query rows per task
+
+struct Packed {
+  int64_t n = 0, n_pad = 0;  // tokens, key count padded to 2 vectors
+  int d = 0;
+  const float* q;   // [H, N, d]
+  const float* kt;  // [H, d, n_pad]
+  const float* v;   // [H, n_pad, d]
+};
+
+// S[r, j] = Σ_c Q[r, c]·Kᵀ[c, j] for MR rows and all padded keys.
+template <int MR>
+void ScoreRows(const float* q, const float* kt, int64_t n_pad, int d, float* s) {
+  const DF df;
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
+  for (int64_t j = 0; j < n_pad; j += 2 * nl) {
+    hn::Vec<DF> acc0[MR], acc1[MR];
+    for (int r = 0; r < MR; ++r) acc0[r] = acc1[r] = hn::Zero(df);
+    for (int c = 0; c < d; ++c) {
+      const auto b0 = hn::Load(df, kt + c * n_pad + j);
+      const auto b1 = hn::Load(df, kt + c * n_pad + j + nl);
+      for (int r = 0; r < MR; ++r) {
+        const auto a = hn::Set(df, q[r * d + c]);
+        acc0[r] = hn::MulAdd(a, b0, acc0[r]);
+        acc1[r] = hn::MulAdd(a, b1, acc1[r]);
+      }
+    }
+    for (int r = 0; r < MR; ++r) {
+      hn::Store(acc0[r], df, s + r * n_pad + j);
+      hn::Store(acc1[r], df, s + r * n_pad + j + nl);
+    }
+  }
+}
+
+// O[r, :] = (Σ_j P[r, j]·V[j, :]) / sum[r] for MR rows, head dim = VD vectors.
+template <int MR, int VD>
+void WeightedValues(const float* p, int64_t n_pad, int64_t n, const float* v, const float* inv_sum, float* o,
+                    int64_t o_stride) {
+  const DF df;
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
+  hn::Vec<DF> acc[MR][VD];
+  for (int r = 0; r < MR; ++r)
+    for (int k = 0; k < VD; ++k) acc[r][k] = hn::Zero(df);
+  for (int64_t j = 0; j < n; ++j) {
+    hn::Vec<DF> vj[VD];
+    for (int k = 0; k < VD; ++k) vj[k] = hn::Load(df, v + j * VD * nl + k * nl);
+    for (int r = 0; r < MR; ++r) {
+      const auto a = hn::Set(df, p[r * n_pad + j]);
+      for (int k = 0; k < VD; ++k) acc[r][k] = hn::MulAdd(a, vj[k], acc[r][k]);
+    }
+  }
+  for (int r = 0; r < MR; ++r) {
+    const auto scale = hn::Set(df, inv_sum[r]);
+    for (int k = 0; k < VD; ++k) hn::StoreU(hn::Mul(acc[r][k], scale), df, o + r * o_stride + k * nl);
+  }
+}
+
+// Row softmax numerators in place over the first n of n_pad columns (padding set to 0); returns 1 / Σ.
+float SoftmaxRow(float* s, int64_t n, int64_t n_pad) {
+  const DF df;
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
+  auto vmax = hn::Set(df, -HUGE_VALF);
+  int64_t j = 0;
+  for (; j + nl <= n; j += nl) vmax = hn::Max(vmax, hn::Load(df, s + j));
+  float mx = hn::GetLane(hn::MaxOfLanes(df, vmax));
+  for (; j < n; ++j) mx = std::max(mx, s[j]);
+  const auto vmx = hn::Set(df, mx);
+  auto vsum = hn::Zero(df);
+  j = 0;
+  for (; j + nl <= n; j += nl) {
+    const auto e = hn::Exp(df, hn::Sub(hn::Load(df, s + j), vmx));
+    hn::Store(e, df, s + j);
+    vsum = hn::Add(vsum, e);
+  }
+  float sum = hn::GetLane(hn::SumOfLanes(df, vsum));
+  for (; j < n; ++j) {
+    s[j] = std::exp(s[j] - mx);
+    sum += s[j];
+  }
+  for (; j < n_pad; ++j) s[j] = 0.0f;
+  return 1.0f / sum;
+}
+
+template <int VD>
+void ValuesForTile(const float* s, int64_t n_pad, int64_t n, const float* v, const float* inv_sum, int rows,
+                   float* o, int64_t o_stride) {
+  constexpr int MR = std::max(1, kRegs / VD);
+  int r = 0;
+  for (; r + MR <= rows; r += MR) {
+    WeightedValues<MR, VD>(s + r * n_pad, n_pad, n, v, inv_sum + r, o + r * o_stride, o_stride);
+  }
+  for (; r < rows; ++r) WeightedValues<1, VD>(s + r * n_pad, n_pad, n, v, inv_sum + r, o + r * o_stride, o_stride);
+}
+
+void AttentionTile(const Packed& pk, int h, int64_t row0, int rows, float* s, float* inv_sum, float* out,
+                   int64_t out_stride) {
+  const DF df;
+  const int nl = static_cast<int>(hn::Lanes(df));
+  const float* q = pk.q + (h * pk.n + row0) * pk.d;
+  const float* kt = pk.kt + static_cast<int64_t>(h) * pk.d * pk.n_pad;
+  int r = 0;
+  for (; r + kQkRows <= rows; r += kQkRows) ScoreRows<kQkRows>(q + r * pk.d, kt, pk.n_pad, pk.d, s + r * pk.n_pad);
+  for (; r + 4 <= rows; r += 4) ScoreRows<4>(q + r * pk.d, kt, pk.n_pad, pk.d, s + r * pk.n_pad);
+  for (; r < rows; ++r) ScoreRows<1>(q + r * pk.d, kt, pk.n_pad, pk.d, s + r * pk.n_pad);
+  for (int i = 0; i < rows; ++i) inv_sum[i] = SoftmaxRow(s + i * pk.n_pad, pk.n, pk.n_pad);
+  const float* v = pk.v + static_cast<int64_t>(h) * pk.n_pad * pk.d;
+  float* o = out + row0 * out_stride + static_cast<int64_t>(h) * pk.d;
+  switch (pk.d % nl == 0 ? pk.d / nl : 0) {
+    case 1: ValuesForTile<1>(s, pk.n_pad, pk.n, v, inv_sum, rows, o, out_stride); break;
+    case 2: ValuesForTile<2>(s, pk.n_pad, pk.n, v, inv_sum, rows, o, out_stride); break;
+    case 4: ValuesForTile<4>(s, pk.n_pad, pk.n, v, inv_sum, rows, o, out_stride); break;
+    case 8: ValuesForTile<8>(s, pk.n_pad, pk.n, v, inv_sum, rows, o, out_stride); break;
+    default:  // head dims that are not 1, 2, 4 or 8 vectors: plain loops
+      for (int i = 0; i < rows; ++i) {
+        for (int c = 0; c < pk.d; ++c) {
+          float acc = 0;
+          for (int64_t j = 0; j < pk.n; ++j) acc += s[i * pk.n_pad + j] * v[j * pk.d + c];
+          o[i * out_stride + c] = acc * inv_sum[i];
+        }
+      }
+  }
+}
+
+void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
+  const DF df;
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
+  const int64_t n = shape.tokens;
+  const int heads = shape.heads, d = shape.head_dim, half = d / 2;
+  const int64_t dim = static_cast<int64_t>(heads) * d, stride = 3 * dim;
+  const int64_t n_pad = (n + 2 * nl - 1) / (2 * nl) * (2 * nl);
+  // Grown once per size and reused: no allocation on later frames.
+  static thread_local hwy::AlignedFreeUniquePtr<float[]> buffer;
+  static thread_local size_t capacity = 0;
+  const size_t need = static_cast<size_t>(heads) * (static_cast<size_t>(n * d) + 2 * static_cast<size_t>(n_pad * d));
+  if (capacity < need) {
+    buffer = hwy::AllocateAligned<float>(need);
+    capacity = need;
+  }
+  Packed pk{n, n_pad, d, buffer.get(), buffer.get() + heads * n * d, buffer.get() + heads * n * d + heads * d * n_pad};
+  float* q = buffer.get();
+  float* kt = q + heads * n * d;
+  float* v = kt + heads * d * n_pad;
+  const float scale = 1.0f / std::sqrt(static_cast<float>(d));
+#pragma omp parallel for schedule(static)
+  for (int64_t t = 0; t < n_pad; ++t) {
+    for (int h = 0; h < heads; ++h) {
+      float* vh = v + (h * n_pad + t) * d;
+      float* kh = kt + static_cast<int64_t>(h) * d * n_pad;
+      if (t >= n) {
+        std::fill(vh, vh + d, 0.0f);
+        for (int c = 0; c < d; ++c) kh[c * n_pad + t] = 0.0f;
+        continue;
+      }
+      const float* src_q = qkv + t * stride + h * d;
+      const float* src_k = src_q + dim;
+      std::copy(src_q + dim * 2, src_q + dim * 2 + d, vh);
+      float* qh = q + (h * n + t) * d;
+      if (shape.rope_cos && t >= shape.prefix) {
+        const float* cs = shape.rope_cos + (t - shape.prefix) * d;
+        const float* sn = shape.rope_sin + (t - shape.prefix) * d;
+        for (int m = 0; m < half; ++m) {
+          qh[m] = (src_q[m] * cs[m] - src_q[m + half] * sn[m]) * scale;
+          qh[m + half] = (src_q[m + half] * cs[m + half] + src_q[m] * sn[m + half]) * scale;
+          kh[m * n_pad + t] = src_k[m] * cs[m] - src_k[m + half] * sn[m];
+          kh[(m + half) * n_pad + t] = src_k[m + half] * cs[m + half] + src_k[m] * sn[m + half];
+        }
+      } else {
+        for (int c = 0; c < d; ++c) {
+          qh[c] = src_q[c] * scale;
+          kh[c * n_pad + t] = src_k[c];
+        }
+      }
+    }
+  }
+  const int64_t tiles = (n + kTileRows - 1) / kTileRows;
+#pragma omp parallel
+  {
+    static thread_local hwy::AlignedFreeUniquePtr<float[]> scores;
+    static thread_local size_t scores_capacity = 0;
+    const size_t need_s = static_cast<size_t>(kTileRows * n_pad + kTileRows);
+    if (scores_capacity < need_s) {
+      scores = hwy::AllocateAligned<float>(need_s);
+      scores_capacity = need_s;
+    }
+#pragma omp for schedule(dynamic)
+    for (int64_t task = 0; task < heads * tiles; ++task) {
+      const int h = static_cast<int>(task / tiles);
+      const int64_t row0 = (task % tiles) * kTileRows;
+      const int rows = static_cast<int>(std::min<int64_t>(kTileRows, n - row0));
+      AttentionTile(pk, h, row0, rows, scores.get(), scores.get() + kTileRows * n_pad, out, dim);
+    }
+  }
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace pixood::cpu
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace pixood::cpu {
+HWY_EXPORT(AttentionImpl);
+
+void attention(const float* qkv, const AttentionShape& shape, float* out) {
+  HWY_DYNAMIC_DISPATCH(AttentionImpl)(qkv, shape, out);
+}
+
+}  // namespace pixood::cpu
+#endif

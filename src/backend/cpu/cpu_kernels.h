@@ -1,0 +1,23 @@
+// The CPU backend's kernels: oneDNN GEMMs (prepacked weights, fused epilogues) and Highway-vectorised loops
+// with run-time ISA dispatch, so one binary runs on any x86-64 and uses AVX-512 / AMX where present.
+#pragma once
+#include <cstdint>
+#include <memory>
+
+#include "backend/backend.h"
+
+namespace pixood::cpu {
+
+// oneDNN matmul with weights packed once; `precision` BF16 converts weights and activations to bf16
+// (fp32 accumulation, fp32 output).
+std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision precision);
+void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y, const Epilogue& epilogue);
+
+void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias, float eps,
+                float* y);
+void attention(const float* qkv, const AttentionShape& shape, float* out);
+void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out);
+
+std::unique_ptr<Backend> make_backend();
+
+}  // namespace pixood::cpu

@@ -1,0 +1,118 @@
+// Linear layers on oneDNN matmul: weights reordered once into the layout the GEMM kernel wants; bias, exact GELU
+// and the LayerScale residual (binary mul + sum post-ops) fused into the GEMM's epilogue.
+#include <dnnl.hpp>
+
+#include <map>
+#include <mutex>
+#include <tuple>
+
+#include "backend/cpu/cpu_kernels.h"
+#include "backend/cpu/onednn_context.h"
+#include "core/check.h"
+
+namespace pixood::cpu {
+
+namespace {
+
+using dnnl::memory;
+using tag = memory::format_tag;
+using dt = memory::data_type;
+
+class OneDnnLinear : public PreparedLinear {
+ public:
+  memory weights;  // packed [K, N]
+  memory bias;     // [1, N] f32, or empty
+  dt compute_type = dt::f32;
+  struct Prim {
+    dnnl::matmul matmul;
+    memory src, dst, gamma;
+  };
+  // Primitives per (rows, epilogue): created on first use, reused for every later frame of that size.
+  mutable std::map<std::tuple<int64_t, int>, Prim> prims;
+  mutable std::mutex mutex;
+};
+
+memory::desc weights_any(int64_t k, int64_t n, dt type) { return memory::desc({k, n}, type, tag::any); }
+
+}  // namespace
+
+std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision precision) {
+  PIXOOD_CHECK(weight.rank() == 2, "linear weight must be [out, in], got {}", shape_str(weight.shape()));
+  auto& ctx = OneDnnContext::get();
+  auto l = std::make_unique<OneDnnLinear>();
+  const int64_t n = weight.dim(0), k = weight.dim(1);
+  l->out_features = n;
+  l->in_features = k;
+  l->precision = precision;
+  l->compute_type = precision == Precision::BF16 ? dt::bf16 : dt::f32;
+  const Tensor w32 = weight.to_f32();
+  // A representative row count picks the packed layout; brgemm matmul keeps it for every other row count.
+  const memory::desc src({1024, k}, l->compute_type, tag::ab), dst({1024, n}, dt::f32, tag::ab);
+  const auto pd = dnnl::matmul::primitive_desc(dnnl::matmul::desc(src, weights_any(k, n, l->compute_type), dst),
+                                               ctx.engine);
+  // W is [N, K] row-major = the [K, N] matrix in "ba" order.
+  memory plain(memory::desc({k, n}, dt::f32, tag::ba), ctx.engine, const_cast<float*>(w32.data_as<float>()));
+  l->weights = memory(pd.weights_desc(), ctx.engine);
+  dnnl::reorder(plain, l->weights).execute(ctx.stream, plain, l->weights);
+  if (!bias.empty()) {
+    PIXOOD_CHECK(bias.numel() == n, "linear bias has {} values, expected {}", bias.numel(), n);
+    l->bias = memory(memory::desc({1, n}, dt::f32, tag::ab), ctx.engine);
+    const Tensor b32 = bias.to_f32();
+    std::copy_n(b32.data_as<float>(), n, static_cast<float*>(l->bias.get_data_handle()));
+  }
+  ctx.stream.wait();
+  return l;
+}
+
+void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y, const Epilogue& e) {
+  const auto& l = static_cast<const OneDnnLinear&>(layer);
+  auto& ctx = OneDnnContext::get();
+  const int64_t k = l.in_features, n = l.out_features;
+  OneDnnLinear::Prim* prim = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(l.mutex);
+    auto key = std::make_tuple(rows, static_cast<int>(e.kind));
+    auto it = l.prims.find(key);
+    if (it == l.prims.end()) {
+      const memory::desc src({rows, k}, l.compute_type, tag::ab), dst({rows, n}, dt::f32, tag::ab);
+      const memory::desc gamma({1, n}, dt::f32, tag::ab);
+      dnnl::post_ops po;
+      if (e.kind == Epilogue::Kind::Gelu) po.append_eltwise(1.0f, dnnl::algorithm::eltwise_gelu_erf, 0.0f, 0.0f);
+      if (e.kind == Epilogue::Kind::ScaledResidual) {
+        po.append_binary(dnnl::algorithm::binary_mul, gamma);
+        po.append_sum(1.0f);
+      }
+      dnnl::primitive_attr attr;
+      attr.set_post_ops(po);
+      const memory::desc bias_md = l.bias ? l.bias.get_desc() : memory::desc();
+      const auto pd = dnnl::matmul::primitive_desc(dnnl::matmul::desc(src, l.weights.get_desc(), bias_md, dst),
+                                                   attr, ctx.engine);
+      OneDnnLinear::Prim p{dnnl::matmul(pd), memory(src, ctx.engine, DNNL_MEMORY_NONE),
+                           memory(dst, ctx.engine, DNNL_MEMORY_NONE), memory(gamma, ctx.engine, DNNL_MEMORY_NONE)};
+      it = l.prims.emplace(key, std::move(p)).first;
+    }
+    prim = &it->second;
+  }
+  // bf16 compute converts the activations once per call; fp32 uses them in place.
+  const void* src_ptr = x;
+  std::vector<uint16_t>* staging = nullptr;
+  if (l.compute_type == dt::bf16) {
+    staging = &ctx.bf16_staging(static_cast<size_t>(rows * k));
+    to_bf16(x, staging->data(), rows * k);
+    src_ptr = staging->data();
+  }
+  prim->src.set_data_handle(const_cast<void*>(src_ptr));
+  prim->dst.set_data_handle(y);
+  std::unordered_map<int, memory> args = {
+      {DNNL_ARG_SRC, prim->src}, {DNNL_ARG_WEIGHTS, l.weights}, {DNNL_ARG_DST, prim->dst}};
+  if (l.bias) args[DNNL_ARG_BIAS] = l.bias;
+  if (e.kind == Epilogue::Kind::ScaledResidual) {
+    PIXOOD_CHECK(e.gamma != nullptr, "ScaledResidual epilogue without gamma");
+    prim->gamma.set_data_handle(const_cast<float*>(e.gamma));
+    args[DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1] = prim->gamma;
+  }
+  prim->matmul.execute(ctx.stream, args);
+  ctx.stream.wait();
+}
+
+}  // namespace pixood::cpu

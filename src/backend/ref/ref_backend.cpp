@@ -1,0 +1,47 @@
+// The reference backend: keeps weights as given and calls the plain kernels.
+#include "backend/ref/ref_kernels.h"
+#include "core/check.h"
+
+namespace pixood::ref {
+
+namespace {
+
+class RefLinear : public PreparedLinear {
+ public:
+  Tensor weight, bias;
+};
+
+class RefBackend : public Backend {
+ public:
+  std::string_view name() const override { return "ref"; }
+  bool supports(Precision p) const override { return p == Precision::F32; }
+
+  std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision p) override {
+    PIXOOD_CHECK(p == Precision::F32, "the ref backend computes in fp32 only");
+    auto l = std::make_unique<RefLinear>();
+    l->weight = weight.to_f32();
+    if (!bias.empty()) l->bias = bias.to_f32();
+    l->out_features = weight.dim(0);
+    l->in_features = weight.dim(1);
+    return l;
+  }
+  void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y, const Epilogue& e) override {
+    const auto& l = static_cast<const RefLinear&>(layer);
+    ref::linear(l.weight.data_as<float>(), l.bias.empty() ? nullptr : l.bias.data_as<float>(), l.out_features,
+                l.in_features, x, rows, y, e);
+  }
+  void layer_norm(const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps,
+                  float* y) override {
+    ref::layer_norm(x, rows, dim, w, b, eps, y);
+  }
+  void attention(const float* qkv, const AttentionShape& s, float* out) override { ref::attention(qkv, s, out); }
+  void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out) override {
+    ref::swiglu(x12, rows, hidden, out);
+  }
+};
+
+}  // namespace
+
+std::unique_ptr<Backend> make_backend() { return std::make_unique<RefBackend>(); }
+
+}  // namespace pixood::ref

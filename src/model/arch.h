@@ -1,0 +1,55 @@
+// Backbone architecture descriptions: the DINOv2 / DINOv3 ViT family and the torch-hub names of its members.
+#pragma once
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace pixood {
+
+enum class Family { DINOv2, DINOv3 };
+enum class FfnKind { Mlp, SwiGLU };
+// How DINOv2's learned 37x37 position grid is resampled to the input's patch grid (backbones.md §1.3).
+enum class PosInterp {
+  ScaleOffset,    // torch-hub dinov2_vits14: bicubic with scale_factor (g + 0.1) / 37, no antialias
+  Size,           // Hugging Face Dinov2: bicubic to size (gh, gw), no antialias
+  SizeAntialias,  // torch-hub *_reg and Hugging Face Dinov2WithRegisters: bicubic to size, antialias
+};
+
+std::string_view family_name(Family family);
+std::string_view pos_interp_name(PosInterp interp);
+std::optional<PosInterp> pos_interp_from_name(std::string_view name);
+
+struct ArchConfig {
+  std::string name;  // torch-hub entry point, e.g. "dinov2_vits14", or "custom" for a file-only shape
+  Family family = Family::DINOv2;
+  int embed_dim = 384;
+  int depth = 12;
+  int heads = 6;
+  int patch = 14;
+  FfnKind ffn = FfnKind::Mlp;
+  int ffn_hidden = 1536;  // hidden width of the MLP; for SwiGLU the width of each of the two gates
+  int registers = 0;      // DINOv2 register tokens / DINOv3 storage tokens
+  float ln_eps = 1e-6f;
+  // DINOv2 only.
+  int pos_grid = 37;
+  PosInterp pos_interp = PosInterp::ScaleOffset;
+  double interp_offset = 0.1;
+  // DINOv3 only: RoPE periods (head_dim / 4 values), read from the checkpoint or computed from rope_base.
+  double rope_base = 100.0;
+  std::vector<float> rope_periods;
+
+  int head_dim() const { return embed_dim / heads; }
+  int prefix_tokens() const { return 1 + registers; }
+};
+
+// The torch-hub names: dinov2_vit{s,b,l,g}14[_reg], dinov3_vit{s16,s16plus,b16,l16,h16plus,7b16}.
+const std::vector<ArchConfig>& named_archs();
+// Throws pixood::Error listing the known names when `name` is unknown.
+const ArchConfig& find_arch(std::string_view name);
+// The named architecture of this family and width (heads/FFN as in the hub), if there is one.
+std::optional<ArchConfig> find_arch_by_shape(Family family, int embed_dim, FfnKind ffn);
+// RoPE periods base^(2j / (head_dim / 2)), j < head_dim / 4, computed in float32 as Hugging Face does.
+std::vector<float> default_rope_periods(double base, int head_dim);
+
+}  // namespace pixood

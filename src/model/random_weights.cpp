@@ -1,0 +1,64 @@
+// Deterministic random checkpoints following the weight spec.
+#include "model/random_weights.h"
+
+#include <cmath>
+#include <numbers>
+
+namespace pixood {
+
+uint64_t Rng::next() {
+  uint64_t z = (state_ += 0x9e3779b97f4a7c15ULL);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
+double Rng::uniform() { return static_cast<double>(next() >> 11) * (1.0 / 9007199254740992.0); }
+
+double Rng::normal() {
+  const double u1 = 1.0 - uniform(), u2 = uniform();
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+}
+
+namespace {
+
+bool ends_with(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+}  // namespace
+
+TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout, uint64_t seed) {
+  TensorMap out;
+  Rng rng(seed);
+  for (const WeightSpecEntry& e : weight_spec(arch, layout)) {
+    Tensor t = Tensor::zeros(DType::F32, e.shape);
+    float* v = t.mutable_data_as<float>();
+    const int64_t n = t.numel();
+    const std::string& k = e.name;
+    if (ends_with(k, "rope_embed.periods")) {
+      const std::vector<float> p = default_rope_periods(arch.rope_base, arch.head_dim());
+      std::copy(p.begin(), p.end(), v);
+    } else if (ends_with(k, "bias_mask")) {
+      for (int64_t i = 0; i < n; ++i) v[i] = (i >= n / 3 && i < 2 * n / 3) ? 0.0f : 1.0f;
+    } else if (contains(k, "norm") && ends_with(k, "weight")) {
+      for (int64_t i = 0; i < n; ++i) v[i] = static_cast<float>(1.0 + 0.1 * rng.normal());
+    } else if (contains(k, "gamma") || contains(k, "lambda1")) {
+      for (int64_t i = 0; i < n; ++i) v[i] = static_cast<float>(0.5 + rng.uniform());
+    } else if (ends_with(k, "bias")) {
+      for (int64_t i = 0; i < n; ++i) v[i] = static_cast<float>(0.1 * rng.normal());
+    } else if (ends_with(k, "weight") && e.shape.size() >= 2) {
+      const double fan_in = static_cast<double>(n / e.shape[0]);
+      const double sd = 1.0 / std::sqrt(fan_in);
+      for (int64_t i = 0; i < n; ++i) v[i] = static_cast<float>(sd * rng.normal());
+    } else {  // cls / register / mask tokens, position embeddings
+      for (int64_t i = 0; i < n; ++i) v[i] = static_cast<float>(0.5 * rng.normal());
+    }
+    out.emplace(k, std::move(t));
+  }
+  return out;
+}
+
+}  // namespace pixood

@@ -1,0 +1,28 @@
+// Deterministic random backbone checkpoints (same bytes on every platform): for tests, benchmarks and the demo,
+// since no pretrained weights can be shipped.
+#pragma once
+#include <cstdint>
+
+#include "core/tensor.h"
+#include "model/weight_spec.h"
+
+namespace pixood {
+
+// A full checkpoint of `arch` in `layout` (every key of weight_spec, optional ones included), values scaled so
+// activations stay O(1): Linear weights N(0, 1/fan_in), biases N(0, 0.1²), LayerNorm weights 1 + N(0, 0.1²),
+// LayerScale U(0.5, 1.5), tokens and position embeddings N(0, 0.5²).
+TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout, uint64_t seed);
+
+// splitmix64-based generator; normal() by Box–Muller in double.
+class Rng {
+ public:
+  explicit Rng(uint64_t seed) : state_(seed) {}
+  uint64_t next();
+  double uniform();  // [0, 1)
+  double normal();
+
+ private:
+  uint64_t state_;
+};
+
+}  // namespace pixood

@@ -1,0 +1,88 @@
+// The whole backbone forward on the CPU backend against the ref backend, for every architecture variant
+// (reference: ref backend; tolerance 1e-4 × max |ref|, as the golden tests).
+#include <gtest/gtest.h>
+
+#include <vector>
+
+#include "model/random_weights.h"
+#include "pixood/error.h"
+#include "stages/backbone.h"
+#include "support/test_support.h"
+
+namespace pixood {
+namespace {
+
+ArchConfig small_arch(const std::string& name, int dim, int heads, int depth, FfnKind ffn) {
+  ArchConfig a = find_arch(name);
+  a.name = name + "_test";
+  a.embed_dim = dim;
+  a.heads = heads;
+  a.depth = depth;
+  a.ffn = ffn;
+  a.ffn_hidden = ffn == FfnKind::Mlp ? 4 * dim : 3 * dim;
+  a.pos_grid = 4;
+  if (a.family == Family::DINOv3) a.rope_periods = default_rope_periods(a.rope_base, a.head_dim());
+  return a;
+}
+
+std::vector<float> random_input(int h, int w, uint64_t seed) {
+  Rng rng(seed);
+  std::vector<float> v(static_cast<size_t>(3 * h * w));
+  for (float& x : v) x = static_cast<float>(rng.normal());
+  return v;
+}
+
+void run_both(const ArchConfig& arch, int height, int width, const std::vector<int>& taps) {
+  const TensorMap ckpt = make_random_checkpoint(arch, CheckpointLayout::Original, 7);
+  const BackboneWeights w = map_weights(ckpt, arch, CheckpointLayout::Original, "random");
+  auto ref = create_backend("ref");
+  auto cpu = create_backend("cpu");
+  BackboneStage sr(w, *ref, Precision::F32), sc(w, *cpu, Precision::F32);
+  const PatchGrid g = sr.grid_for(height, width);
+  const auto x = random_input(height, width, 3);
+  const size_t n = taps.size() * static_cast<size_t>(g.patches() * arch.embed_dim);
+  std::vector<float> fr(n), fc(n);
+  sr.forward(x.data(), height, width, taps, fr.data());
+  sc.forward(x.data(), height, width, taps, fc.data());
+  const test::Diff d = test::compare(fc, fr);
+  EXPECT_LE(d.max_abs, 1e-4 * d.ref_max_abs) << arch.name << " " << width << "x" << height;
+  EXPECT_GT(d.ref_max_abs, 0.1);
+  // A second frame of the same size reuses every buffer and gives the same features.
+  std::vector<float> fc2(n);
+  sc.forward(x.data(), height, width, taps, fc2.data());
+  EXPECT_EQ(fc, fc2);
+}
+
+TEST(BackboneStage, Dinov2SquareGridMatchesRef) {
+  run_both(small_arch("dinov2_vits14", 64, 2, 2, FfnKind::Mlp), 56, 56, {0, 1});
+}
+
+TEST(BackboneStage, Dinov2RegistersSwigluMatchesRef) {
+  run_both(small_arch("dinov2_vitg14_reg", 64, 1, 2, FfnKind::SwiGLU), 56, 56, {1});
+}
+
+TEST(BackboneStage, Dinov3MatchesRefOnNonSquareInput) {
+  run_both(small_arch("dinov3_vits16", 128, 2, 2, FfnKind::Mlp), 80, 112, {1, 0});
+  // Sides that are not multiples of 16: the remainder is floored away.
+  run_both(small_arch("dinov3_vits16", 128, 2, 1, FfnKind::Mlp), 70, 100, {0});
+}
+
+TEST(BackboneStage, Dinov3SwigluMatchesRef) {
+  run_both(small_arch("dinov3_vits16plus", 128, 2, 2, FfnKind::SwiGLU), 64, 48, {0, 1});
+}
+
+TEST(BackboneStage, RejectsBadInputs) {
+  const ArchConfig arch = small_arch("dinov2_vits14", 64, 2, 2, FfnKind::Mlp);
+  const BackboneWeights w =
+      map_weights(make_random_checkpoint(arch, CheckpointLayout::Original, 1), arch, CheckpointLayout::Original, "r");
+  auto cpu = create_backend("cpu");
+  BackboneStage s(w, *cpu, Precision::F32);
+  EXPECT_THROW(s.grid_for(13, 56), Error);  // smaller than a patch
+  EXPECT_THROW(s.grid_for(57, 56), Error);  // not a multiple of 14
+  std::vector<float> x(3 * 56 * 56), out(64 * 16);
+  const std::vector<int> bad_tap = {2};
+  EXPECT_THROW(s.forward(x.data(), 56, 56, bad_tap, out.data()), Error);
+}
+
+}  // namespace
+}  // namespace pixood

@@ -1,0 +1,155 @@
+// Every CPU kernel against the reference backend on fresh random inputs (reference: ref backend, double
+// accumulation). Tolerances are relative to the reference's largest magnitude: fp32 1e-5, bf16 2e-2.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "backend/backend.h"
+#include "model/random_weights.h"
+#include "pixood/error.h"
+#include "support/test_support.h"
+
+namespace pixood {
+namespace {
+
+std::vector<float> random_vector(size_t n, uint64_t seed, double scale = 1.0) {
+  Rng rng(seed);
+  std::vector<float> v(n);
+  for (float& x : v) x = static_cast<float>(scale * rng.normal());
+  return v;
+}
+
+void expect_close(const std::vector<float>& actual, const std::vector<float>& ref, double rel, const char* what) {
+  const test::Diff d = test::compare(actual, ref);
+  EXPECT_LE(d.max_abs, rel * d.ref_max_abs) << what << ": max abs err " << d.max_abs << " vs ref max " << d.ref_max_abs;
+}
+
+struct LinearCase {
+  int64_t rows, in, out;
+  Epilogue::Kind kind;
+  Precision precision;
+};
+
+class LinearKernel : public ::testing::TestWithParam<LinearCase> {};
+
+TEST_P(LinearKernel, MatchesReference) {
+  const LinearCase c = GetParam();
+  auto ref = create_backend("ref");
+  auto cpu = create_backend("cpu");
+  const uint64_t seed = static_cast<uint64_t>(c.rows * 131 + c.in * 7 + c.out);
+  Tensor w = Tensor::from_f32({c.out, c.in}, random_vector(static_cast<size_t>(c.out * c.in), seed, 0.1));
+  Tensor b = Tensor::from_f32({c.out}, random_vector(static_cast<size_t>(c.out), seed + 1));
+  const auto x = random_vector(static_cast<size_t>(c.rows * c.in), seed + 2);
+  const auto gamma = random_vector(static_cast<size_t>(c.out), seed + 3);
+  const auto residual = random_vector(static_cast<size_t>(c.rows * c.out), seed + 4);
+  Epilogue e{c.kind, c.kind == Epilogue::Kind::ScaledResidual ? gamma.data() : nullptr};
+  // bf16's reference is the fp32 reference on the same (unrounded) inputs: the bound covers the rounding.
+  auto lr = ref->prepare_linear(w, b, Precision::F32);
+  auto lc = cpu->prepare_linear(w, b, c.precision);
+  std::vector<float> yr = residual, yc = residual;
+  ref->linear(*lr, x.data(), c.rows, yr.data(), e);
+  cpu->linear(*lc, x.data(), c.rows, yc.data(), e);
+  // Running a second time reuses the cached primitive: same answer.
+  std::vector<float> yc2 = residual;
+  cpu->linear(*lc, x.data(), c.rows, yc2.data(), e);
+  expect_close(yc, yr, c.precision == Precision::F32 ? 1e-5 : 2e-2, "linear");
+  EXPECT_EQ(yc, yc2);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Shapes, LinearKernel,
+    ::testing::Values(LinearCase{1, 64, 32, Epilogue::Kind::None, Precision::F32},
+                      LinearCase{7, 384, 1152, Epilogue::Kind::None, Precision::F32},
+                      LinearCase{991, 384, 1536, Epilogue::Kind::Gelu, Precision::F32},
+                      LinearCase{991, 1536, 384, Epilogue::Kind::ScaledResidual, Precision::F32},
+                      LinearCase{805, 588, 384, Epilogue::Kind::None, Precision::F32},
+                      LinearCase{33, 100, 19, Epilogue::Kind::Gelu, Precision::F32},
+                      LinearCase{991, 384, 1152, Epilogue::Kind::None, Precision::BF16},
+                      LinearCase{64, 384, 384, Epilogue::Kind::ScaledResidual, Precision::BF16},
+                      LinearCase{13, 96, 40, Epilogue::Kind::Gelu, Precision::BF16}),
+    [](const auto& info) {
+      const LinearCase& c = info.param;
+      return "m" + std::to_string(c.rows) + "_k" + std::to_string(c.in) + "_n" + std::to_string(c.out) + "_e" +
+             std::to_string(static_cast<int>(c.kind)) + (c.precision == Precision::F32 ? "_fp32" : "_bf16");
+    });
+
+TEST(LayerNormKernel, MatchesReference) {
+  auto ref = create_backend("ref");
+  auto cpu = create_backend("cpu");
+  for (int64_t dim : {384, 64, 100, 7}) {
+    const int64_t rows = 37;
+    auto x = random_vector(static_cast<size_t>(rows * dim), static_cast<uint64_t>(dim), 3.0);
+    for (size_t i = 0; i < x.size(); ++i) x[i] += 5.0f;  // an offset the variance must survive
+    const auto w = random_vector(static_cast<size_t>(dim), 11), b = random_vector(static_cast<size_t>(dim), 12);
+    std::vector<float> yr(x.size()), yc(x.size());
+    ref->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, yr.data());
+    cpu->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, yc.data());
+    expect_close(yc, yr, 1e-5, "layer_norm");
+    // In place.
+    cpu->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, x.data());
+    EXPECT_EQ(x, yc);
+  }
+}
+
+struct AttentionCase {
+  int64_t tokens;
+  int heads, head_dim;
+  bool rope;
+  int64_t prefix;
+};
+
+class AttentionKernel : public ::testing::TestWithParam<AttentionCase> {};
+
+TEST_P(AttentionKernel, MatchesReference) {
+  const AttentionCase c = GetParam();
+  auto ref = create_backend("ref");
+  auto cpu = create_backend("cpu");
+  const int64_t D = static_cast<int64_t>(c.heads) * c.head_dim;
+  // Scale 1.5 gives peaked (non-uniform) attention rows.
+  const auto qkv = random_vector(static_cast<size_t>(c.tokens * 3 * D), static_cast<uint64_t>(c.tokens), 1.5);
+  std::vector<float> cs, sn;
+  AttentionShape s{c.tokens, c.heads, c.head_dim, nullptr, nullptr, c.prefix};
+  if (c.rope) {
+    const int64_t P = c.tokens - c.prefix;
+    Rng rng(99);
+    for (int64_t i = 0; i < P * c.head_dim; ++i) {
+      const double a = 6.283 * rng.uniform();
+      cs.push_back(static_cast<float>(std::cos(a)));
+      sn.push_back(static_cast<float>(std::sin(a)));
+    }
+    s.rope_cos = cs.data();
+    s.rope_sin = sn.data();
+  }
+  std::vector<float> yr(static_cast<size_t>(c.tokens * D)), yc(yr.size());
+  ref->attention(qkv.data(), s, yr.data());
+  cpu->attention(qkv.data(), s, yc.data());
+  expect_close(yc, yr, 1e-5, "attention");
+}
+
+INSTANTIATE_TEST_SUITE_P(Shapes, AttentionKernel,
+                         ::testing::Values(AttentionCase{1, 1, 64, false, 0}, AttentionCase{17, 2, 32, false, 0},
+                                           AttentionCase{100, 2, 64, true, 5}, AttentionCase{201, 3, 64, false, 1},
+                                           AttentionCase{50, 2, 24, false, 0}, AttentionCase{65, 1, 128, true, 1},
+                                           AttentionCase{995, 2, 64, false, 5}),
+                         [](const auto& info) {
+                           const AttentionCase& c = info.param;
+                           return "n" + std::to_string(c.tokens) + "_h" + std::to_string(c.heads) + "_d" +
+                                  std::to_string(c.head_dim) + (c.rope ? "_rope" : "");
+                         });
+
+TEST(SwigluKernel, MatchesReference) {
+  auto ref = create_backend("ref");
+  auto cpu = create_backend("cpu");
+  const int64_t rows = 9, hidden = 37;
+  const auto x = random_vector(static_cast<size_t>(rows * 2 * hidden), 5, 2.0);
+  std::vector<float> yr(static_cast<size_t>(rows * hidden)), yc(yr.size());
+  ref->swiglu(x.data(), rows, hidden, yr.data());
+  cpu->swiglu(x.data(), rows, hidden, yc.data());
+  expect_close(yc, yr, 1e-5, "swiglu");
+}
+
+TEST(Backends, UnknownNameIsAnError) { EXPECT_THROW(create_backend("gpu9000"), Error); }
+
+}  // namespace
+}  // namespace pixood
