@@ -1,0 +1,73 @@
+// Backend kernels at ViT-S shapes (N = 991 tokens: DINOv2-S at 630×308), per backend and precision.
+#include <benchmark/benchmark.h>
+
+#include <vector>
+
+#include "backend/backend.h"
+#include "model/random_weights.h"
+
+namespace pixood {
+namespace {
+
+std::vector<float> random_vector(size_t n, uint64_t seed) {
+  Rng rng(seed);
+  std::vector<float> v(n);
+  for (float& x : v) x = static_cast<float>(rng.normal());
+  return v;
+}
+
+void linear(benchmark::State& state, Precision precision, Epilogue::Kind kind) {
+  const int64_t m = state.range(0), k = state.range(1), n = state.range(2);
+  auto be = create_backend("cpu");
+  Tensor w = Tensor::from_f32({n, k}, random_vector(static_cast<size_t>(n * k), 1));
+  Tensor b = Tensor::from_f32({n}, random_vector(static_cast<size_t>(n), 2));
+  auto l = be->prepare_linear(w, b, precision);
+  const auto x = random_vector(static_cast<size_t>(m * k), 3);
+  const auto gamma = random_vector(static_cast<size_t>(n), 4);
+  std::vector<float> y(static_cast<size_t>(m * n));
+  const Epilogue e{kind, gamma.data()};
+  for (auto _ : state) {
+    be->linear(*l, x.data(), m, y.data(), e);
+    benchmark::DoNotOptimize(y.data());
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2e-9 * static_cast<double>(m * k * n), benchmark::Counter::kIsIterationInvariantRate);
+}
+
+void attention(benchmark::State& state) {
+  const int64_t n = state.range(0);
+  const int heads = 6, d = 64;
+  auto be = create_backend("cpu");
+  const auto qkv = random_vector(static_cast<size_t>(n * 3 * heads * d), 5);
+  std::vector<float> out(static_cast<size_t>(n * heads * d));
+  const AttentionShape s{n, heads, d, nullptr, nullptr, 0};
+  for (auto _ : state) {
+    be->attention(qkv.data(), s, out.data());
+    benchmark::DoNotOptimize(out.data());
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(4e-9 * static_cast<double>(n * n * heads * d), benchmark::Counter::kIsIterationInvariantRate);
+}
+
+void layer_norm(benchmark::State& state) {
+  const int64_t n = state.range(0), d = 384;
+  auto be = create_backend("cpu");
+  const auto x = random_vector(static_cast<size_t>(n * d), 6);
+  const auto w = random_vector(static_cast<size_t>(d), 7);
+  std::vector<float> y(x.size());
+  for (auto _ : state) {
+    be->layer_norm(x.data(), n, d, w.data(), w.data(), 1e-6f, y.data());
+    benchmark::DoNotOptimize(y.data());
+  }
+}
+
+#define PIXOOD_LINEAR_SHAPES ->Args({991, 384, 1152})->Args({991, 384, 384})->Args({991, 384, 1536})->Args({991, 1536, 384})
+BENCHMARK_CAPTURE(linear, fp32, Precision::F32, Epilogue::Kind::None) PIXOOD_LINEAR_SHAPES->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(linear, fp32_gelu, Precision::F32, Epilogue::Kind::Gelu)->Args({991, 384, 1536})->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(linear, fp32_residual, Precision::F32, Epilogue::Kind::ScaledResidual)->Args({991, 1536, 384})->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(linear, bf16, Precision::BF16, Epilogue::Kind::None) PIXOOD_LINEAR_SHAPES->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(attention)->Arg(991)->Arg(805)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(layer_norm)->Arg(991)->UseRealTime()->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+}  // namespace pixood
+
+BENCHMARK_MAIN();

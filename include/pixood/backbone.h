@@ -1,0 +1,58 @@
+// pixood::Backbone — a frozen DINOv2 / DINOv3 ViT loaded from its original .pth or Hugging Face safetensors
+// file, producing get_intermediate_layers(taps, norm=True) patch features.
+//
+// Contract:
+// - load() reads the file once (format from its content), checks every key and shape against the architecture,
+//   and prepares the weights on the chosen backend. Errors are pixood::Error naming the file and key.
+// - extract() takes an ImageNet-normalised [3, H, W] float tensor and returns [L, h, w, D] features
+//   (L = number of taps, in tap order; h = H / patch, w = W / patch).
+// - Not thread-safe: a Backbone reuses its buffers across calls (allocated on the first frame of each size,
+//   reused afterwards). Use one Backbone per thread.
+#pragma once
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace pixood {
+
+struct BackboneOptions {
+  std::string arch;            // torch-hub name (dinov2_vits14, dinov2_vits14_reg, dinov3_vits16, ...); "" = from file
+  int heads = 0;               // attention heads; 0 = config.json beside the file, else the named architecture
+  std::string pos_interp;      // DINOv2 override: scale_offset | size | size_antialias; "" = the file's reference
+  std::string backend = "cpu";  // cpu | ref
+  std::string precision = "fp32";  // fp32 | bf16
+  int threads = 0;             // OpenMP threads for this process; 0 = leave as is (all cores by default)
+};
+
+struct BackboneInfo {
+  std::string arch;        // named architecture, or "custom ..." for a file that matches none
+  std::string family;      // dinov2 | dinov3
+  std::string format;      // pytorch | safetensors
+  std::string layout;      // original torch-hub | Hugging Face
+  std::string pos_interp;  // DINOv2: scale_offset | size | size_antialias; DINOv3: rope
+  int embed_dim = 0, depth = 0, heads = 0, patch = 0, registers = 0;
+  float ln_eps = 0;
+};
+
+class Backbone {
+ public:
+  static Backbone load(const std::string& path, const BackboneOptions& options = {});
+  Backbone(Backbone&&) noexcept;
+  Backbone& operator=(Backbone&&) noexcept;
+  ~Backbone();
+
+  const BackboneInfo& info() const;
+  // Patch grid {h, w} for an H×W input; throws when DINOv2's multiple-of-patch rule fails or the input is
+  // smaller than one patch.
+  std::pair<int, int> grid(int height, int width) const;
+  // input [3, H, W] (normalised) → out [L, h, w, D].
+  void extract(const float* input, int height, int width, std::span<const int> taps, std::vector<float>& out);
+
+ private:
+  struct Impl;
+  explicit Backbone(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace pixood

@@ -1,0 +1,29 @@
+// Loads a backbone checkpoint (original .pth or Hugging Face safetensors, recognised from content), works out its
+// architecture from the file (or a named one), and returns weights checked against the spec.
+#pragma once
+#include <string>
+
+#include "model/weight_spec.h"
+
+namespace pixood {
+
+struct BackboneLoadOptions {
+  std::string arch;        // torch-hub name (dinov2_vits14, ...); empty: from the file
+  int heads = 0;           // 0: from config.json beside the file, else the named architecture of that width
+  std::string pos_interp;  // override: scale_offset | size | size_antialias
+};
+
+struct LoadedBackbone {
+  BackboneWeights weights;
+  CheckpointLayout layout = CheckpointLayout::Original;
+  std::string format;  // "pytorch" | "safetensors"
+};
+
+// Errors name the file and the key at fault (missing, extra, wrong shape or dtype, inconsistent --arch).
+LoadedBackbone load_backbone(const std::string& path, const BackboneLoadOptions& options = {});
+
+// The architecture a checkpoint implies: named-arch defaults for its family and width, the file's own sizes,
+// config.json values (heads, eps, RoPE base) when one sits beside it, then `options`.
+ArchConfig resolve_arch(const TensorMap& tensors, const std::string& path, const BackboneLoadOptions& options);
+
+}  // namespace pixood
