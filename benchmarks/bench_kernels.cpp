@@ -54,9 +54,28 @@ void layer_norm(benchmark::State& state) {
   const auto w = random_vector(static_cast<size_t>(d), 7);
   std::vector<float> y(x.size());
   for (auto _ : state) {
-    be->layer_norm(x.data(), n, d, w.data(), w.data(), 1e-6f, y.data());
+    be->layer_norm(x.data(), n, d, w.data(), w.data(), 1e-6f, y.data(), d);
     benchmark::DoNotOptimize(y.data());
   }
+}
+
+// 990 patches × 19 classes × 1000 prototypes × D 384: 14.4 GFLOP (performance.md).
+void prototypes(benchmark::State& state, const char* backend_name) {
+  const int64_t rows = state.range(0), classes = 19, k = 1000, dim = 384;
+  auto be = create_backend(backend_name);
+  std::vector<Tensor> protos;
+  for (int64_t c = 0; c < classes; ++c) {
+    protos.push_back(Tensor::from_f32({k, dim}, random_vector(static_cast<size_t>(k * dim), static_cast<uint64_t>(c))));
+  }
+  auto pp = be->prepare_prototypes(protos, Precision::F32);
+  const auto e = random_vector(static_cast<size_t>(rows * dim), 99);
+  std::vector<float> out(static_cast<size_t>(rows * classes));
+  for (auto _ : state) {
+    be->min_sq_distance(*pp, e.data(), rows, dim, out.data());
+    benchmark::DoNotOptimize(out.data());
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2e-9 * static_cast<double>(rows * classes * k * dim),
+                                                 benchmark::Counter::kIsIterationInvariantRate);
 }
 
 #define PIXOOD_LINEAR_SHAPES ->Args({991, 384, 1152})->Args({991, 384, 384})->Args({991, 384, 1536})->Args({991, 1536, 384})
@@ -65,6 +84,7 @@ BENCHMARK_CAPTURE(linear, fp32_gelu, Precision::F32, Epilogue::Kind::Gelu)->Args
 BENCHMARK_CAPTURE(linear, fp32_residual, Precision::F32, Epilogue::Kind::ScaledResidual)->Args({991, 1536, 384})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(linear, bf16, Precision::BF16, Epilogue::Kind::None) PIXOOD_LINEAR_SHAPES->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(attention)->Arg(991)->Arg(805)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(prototypes, cpu, "cpu")->Arg(990)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(layer_norm)->Arg(991)->UseRealTime()->Unit(benchmark::kMicrosecond);
 
 }  // namespace

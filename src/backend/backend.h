@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "core/tensor.h"
 
@@ -22,6 +23,15 @@ class PreparedLinear {
   virtual ~PreparedLinear() = default;
   int64_t in_features = 0;
   int64_t out_features = 0;
+  Precision precision = Precision::F32;
+};
+
+// Per-class prototype sets after Backend::prepare_prototypes.
+class PreparedPrototypes {
+ public:
+  virtual ~PreparedPrototypes() = default;
+  int64_t dim = 0;
+  std::vector<int64_t> counts;  // prototypes per class
   Precision precision = Precision::F32;
 };
 
@@ -60,13 +70,22 @@ class Backend {
   // x [M, K] f32 → y [M, N] f32, with the epilogue.
   virtual void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y,
                       const Epilogue& epilogue) = 0;
-  // Row-wise LayerNorm (biased variance): y = (x − μ)/√(σ² + eps)·w + b; x [M, D], y may alias x.
+  // Row-wise LayerNorm (biased variance): y = (x − μ)/√(σ² + eps)·w + b; x [M, D] contiguous, row m of y at
+  // y + m·y_stride (y_stride ≥ D; y may alias x when y_stride = D).
   virtual void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias,
-                          float eps, float* y) = 0;
+                          float eps, float* y, int64_t y_stride) = 0;
   // qkv [N, 3·H·d] (q | k | v, each head-major) → out [N, H·d]: softmax(q·kᵀ/√d)·v per head.
   virtual void attention(const float* qkv, const AttentionShape& shape, float* out) = 0;
   // SwiGLU gate: x12 [M, 2H] → out [M, H] = silu(x12[:, :H]) ⊙ x12[:, H:].
   virtual void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out) = 0;
+
+  // One [K_c, D] f32 tensor per class (K_c ≥ 1).
+  virtual std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes,
+                                                                 Precision precision) = 0;
+  // e [P, D] (row p at e + p·e_stride) → out [P, C]: min over class c's prototypes of ‖e − μ‖², clamped at 0.
+  // Never holds a P × ΣK matrix.
+  virtual void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride,
+                               float* out) = 0;
 };
 
 // "ref" (plain loops, double accumulation) or "cpu" (oneDNN GEMMs, vectorised kernels).

@@ -124,7 +124,8 @@ void BackboneStage::embed(const float* input, int height, int width, SizeCache& 
   std::copy(registers_.begin(), registers_.end(), x + D);
 }
 
-void BackboneStage::forward(const float* input, int height, int width, std::span<const int> taps, float* out) {
+void BackboneStage::forward(const float* input, int height, int width, std::span<const int> taps, float* out,
+                            TapLayout layout) {
   PIXOOD_CHECK(!taps.empty(), "no taps requested");
   int last = -1;
   for (int t : taps) {
@@ -147,11 +148,11 @@ void BackboneStage::forward(const float* input, int height, int width, std::span
   float* x = c.x.data();
   for (int i = 0; i <= last; ++i) {
     const Block& b = *blocks_[static_cast<size_t>(i)];
-    backend_.layer_norm(x, N, D, b.norm1_w.data(), b.norm1_b.data(), arch_.ln_eps, c.h.data());
+    backend_.layer_norm(x, N, D, b.norm1_w.data(), b.norm1_b.data(), arch_.ln_eps, c.h.data(), D);
     backend_.linear(*b.qkv, c.h.data(), N, c.qkv.data(), Epilogue{});
     backend_.attention(c.qkv.data(), shape, c.attn.data());
     backend_.linear(*b.proj, c.attn.data(), N, x, Epilogue{Epilogue::Kind::ScaledResidual, b.ls1.data()});
-    backend_.layer_norm(x, N, D, b.norm2_w.data(), b.norm2_b.data(), arch_.ln_eps, c.h.data());
+    backend_.layer_norm(x, N, D, b.norm2_w.data(), b.norm2_b.data(), arch_.ln_eps, c.h.data(), D);
     const float* hidden = c.ffn.data();
     if (arch_.ffn == FfnKind::Mlp) {
       backend_.linear(*b.fc1, c.h.data(), N, c.ffn.data(), Epilogue{Epilogue::Kind::Gelu});
@@ -164,8 +165,10 @@ void BackboneStage::forward(const float* input, int height, int width, std::span
     for (size_t l = 0; l < taps.size(); ++l) {
       if (taps[l] != i) continue;
       // LayerNorm is per token, so normalising only the patch tokens equals norm(whole sequence)[prefix:].
-      backend_.layer_norm(x + prefix * D, P, D, norm_w_.data(), norm_b_.data(), arch_.ln_eps,
-                          out + static_cast<int64_t>(l) * P * D);
+      const int64_t L = static_cast<int64_t>(taps.size());
+      float* dst = layout == TapLayout::Stacked ? out + static_cast<int64_t>(l) * P * D : out + static_cast<int64_t>(l) * D;
+      backend_.layer_norm(x + prefix * D, P, D, norm_w_.data(), norm_b_.data(), arch_.ln_eps, dst,
+                          layout == TapLayout::Stacked ? D : L * D);
     }
   }
 }

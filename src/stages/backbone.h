@@ -12,6 +12,12 @@
 
 namespace pixood {
 
+// How forward() lays out the tapped features.
+enum class TapLayout {
+  Stacked,      // [L, P, D]: tap after tap (get_intermediate_layers order)
+  Interleaved,  // [P, L·D]: per patch, the taps concatenated along channels (the decoder's input)
+};
+
 struct PatchGrid {
   int height = 0, width = 0;  // patches
   int64_t patches() const { return static_cast<int64_t>(height) * width; }
@@ -30,9 +36,11 @@ class BackboneStage {
   // The patch grid for an input of H×W pixels; throws naming the sizes when DINOv2's divisibility rule fails or the
   // input is smaller than one patch.
   PatchGrid grid_for(int height, int width) const;
-  // input: normalised [3, H, W] f32. out: [L, h, w, D] f32 with L = taps.size(), taps 0-based block indices.
-  // Not thread-safe: buffers are reused across calls (allocated on the first frame of each size).
-  void forward(const float* input, int height, int width, std::span<const int> taps, float* out);
+  // input: normalised [3, H, W] f32. out: [L, h, w, D] (Stacked) or [h, w, L·D] (Interleaved) f32 with
+  // L = taps.size(), taps 0-based block indices. Not thread-safe: buffers are reused across calls (allocated on the
+  // first frame of each size).
+  void forward(const float* input, int height, int width, std::span<const int> taps, float* out,
+               TapLayout layout = TapLayout::Stacked);
 
  private:
   struct Block;

@@ -86,3 +86,30 @@ TEST(BackboneStage, RejectsBadInputs) {
 
 }  // namespace
 }  // namespace pixood
+
+namespace pixood {
+namespace {
+
+TEST(BackboneStage, InterleavedLayoutIsTheChannelConcatenation) {
+  ArchConfig a = find_arch("dinov3_vits16");
+  a.embed_dim = 64;
+  a.heads = 1;
+  a.depth = 3;
+  a.ffn_hidden = 128;
+  const BackboneWeights w =
+      map_weights(make_random_checkpoint(a, CheckpointLayout::Original, 2), a, CheckpointLayout::Original, "r");
+  auto cpu = create_backend("cpu");
+  BackboneStage s(w, *cpu, Precision::F32);
+  std::vector<float> x(3 * 48 * 64, 0.3f);
+  const std::vector<int> taps = {2, 0};
+  const int64_t P = 12, D = 64, L = 2;
+  std::vector<float> stacked(static_cast<size_t>(L * P * D)), inter(stacked.size());
+  s.forward(x.data(), 48, 64, taps, stacked.data(), TapLayout::Stacked);
+  s.forward(x.data(), 48, 64, taps, inter.data(), TapLayout::Interleaved);
+  for (int64_t l = 0; l < L; ++l)
+    for (int64_t p = 0; p < P; ++p)
+      for (int64_t d = 0; d < D; ++d) ASSERT_EQ(inter[static_cast<size_t>((p * L + l) * D + d)], stacked[static_cast<size_t>((l * P + p) * D + d)]);
+}
+
+}  // namespace
+}  // namespace pixood

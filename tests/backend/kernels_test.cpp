@@ -83,11 +83,11 @@ TEST(LayerNormKernel, MatchesReference) {
     for (size_t i = 0; i < x.size(); ++i) x[i] += 5.0f;  // an offset the variance must survive
     const auto w = random_vector(static_cast<size_t>(dim), 11), b = random_vector(static_cast<size_t>(dim), 12);
     std::vector<float> yr(x.size()), yc(x.size());
-    ref->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, yr.data());
-    cpu->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, yc.data());
+    ref->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, yr.data(), dim);
+    cpu->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, yc.data(), dim);
     expect_close(yc, yr, 1e-5, "layer_norm");
     // In place.
-    cpu->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, x.data());
+    cpu->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, x.data(), dim);
     EXPECT_EQ(x, yc);
   }
 }
@@ -150,6 +150,42 @@ TEST(SwigluKernel, MatchesReference) {
 }
 
 TEST(Backends, UnknownNameIsAnError) { EXPECT_THROW(create_backend("gpu9000"), Error); }
+
+}  // namespace
+}  // namespace pixood
+
+namespace pixood {
+namespace {
+
+// Nearest-prototype distances: the CPU kernel expands ‖e‖² + ‖μ‖² − 2e·μ (as torch.cdist's matmul path), the
+// reference sums (e − μ)² in double; the bound is fp32 cancellation: 1e-5 × (‖e‖² + ‖μ‖²).
+TEST(PrototypesKernel, MatchesReference) {
+  auto ref = create_backend("ref");
+  auto cpu = create_backend("cpu");
+  const int64_t dim = 96, rows = 37;
+  std::vector<Tensor> classes;
+  std::vector<std::vector<float>> raw;
+  for (int64_t k : {1, 31, 32, 33, 300}) {
+    raw.push_back(random_vector(static_cast<size_t>(k * dim), static_cast<uint64_t>(k)));
+    classes.push_back(Tensor::from_f32({k, dim}, raw.back()));
+  }
+  auto e = random_vector(static_cast<size_t>(rows * dim), 77);
+  // Row 0 sits exactly on a prototype: distance 0 after the clamp.
+  std::copy_n(raw[4].begin() + 5 * dim, dim, e.begin());
+  auto pr = ref->prepare_prototypes(classes, Precision::F32);
+  auto pc = cpu->prepare_prototypes(classes, Precision::F32);
+  const size_t C = classes.size();
+  std::vector<float> dr(static_cast<size_t>(rows) * C), dc(dr.size());
+  ref->min_sq_distance(*pr, e.data(), rows, dim, dr.data());
+  cpu->min_sq_distance(*pc, e.data(), rows, dim, dc.data());
+  for (size_t i = 0; i < dr.size(); ++i) {
+    // ‖e‖², ‖μ‖² ≈ dim for unit normals.
+    EXPECT_NEAR(dc[i], dr[i], 1e-5 * 4 * dim) << i;
+    EXPECT_GE(dc[i], 0.0f);
+  }
+  EXPECT_EQ(dr[4], 0.0f);
+  EXPECT_LE(dc[4], 1e-5 * 4 * dim);
+}
 
 }  // namespace
 }  // namespace pixood

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "backend/cpu/cpu_kernels.h"
+#include "backend/cpu/scratch.h"
 
 HWY_BEFORE_NAMESPACE();
 namespace pixood::cpu {
@@ -154,16 +155,10 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
   const int heads = shape.heads, d = shape.head_dim, half = d / 2;
   const int64_t dim = static_cast<int64_t>(heads) * d, stride = 3 * dim;
   const int64_t n_pad = (n + 2 * nl - 1) / (2 * nl) * (2 * nl);
-  // Grown once per size and reused: no allocation on later frames.
-  static thread_local hwy::AlignedFreeUniquePtr<float[]> buffer;
-  static thread_local size_t capacity = 0;
   const size_t need = static_cast<size_t>(heads) * (static_cast<size_t>(n * d) + 2 * static_cast<size_t>(n_pad * d));
-  if (capacity < need) {
-    buffer = hwy::AllocateAligned<float>(need);
-    capacity = need;
-  }
-  Packed pk{n, n_pad, d, buffer.get(), buffer.get() + heads * n * d, buffer.get() + heads * n * d + heads * d * n_pad};
-  float* q = buffer.get();
+  float* buffer = scratch_floats(ScratchSlot::AttentionPacked, need);
+  Packed pk{n, n_pad, d, buffer, buffer + heads * n * d, buffer + heads * n * d + heads * d * n_pad};
+  float* q = buffer;
   float* kt = q + heads * n * d;
   float* v = kt + heads * d * n_pad;
   const float scale = 1.0f / std::sqrt(static_cast<float>(d));
@@ -201,19 +196,13 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
   const int64_t tiles = (n + kTileRows - 1) / kTileRows;
 #pragma omp parallel
   {
-    static thread_local hwy::AlignedFreeUniquePtr<float[]> scores;
-    static thread_local size_t scores_capacity = 0;
-    const size_t need_s = static_cast<size_t>(kTileRows * n_pad + kTileRows);
-    if (scores_capacity < need_s) {
-      scores = hwy::AllocateAligned<float>(need_s);
-      scores_capacity = need_s;
-    }
+    float* scores = scratch_floats(ScratchSlot::AttentionScores, static_cast<size_t>(kTileRows * n_pad + kTileRows));
 #pragma omp for schedule(dynamic)
     for (int64_t task = 0; task < heads * tiles; ++task) {
       const int h = static_cast<int>(task / tiles);
       const int64_t row0 = (task % tiles) * kTileRows;
       const int rows = static_cast<int>(std::min<int64_t>(kTileRows, n - row0));
-      AttentionTile(pk, h, row0, rows, scores.get(), scores.get() + kTileRows * n_pad, out, dim);
+      AttentionTile(pk, h, row0, rows, scores, scores + kTileRows * n_pad, out, dim);
     }
   }
 }

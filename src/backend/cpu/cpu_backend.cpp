@@ -17,13 +17,20 @@ class CpuBackend : public Backend {
   void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y, const Epilogue& e) override {
     cpu::linear(layer, x, rows, y, e);
   }
-  void layer_norm(const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps,
-                  float* y) override {
-    cpu::layer_norm(x, rows, dim, w, b, eps, y);
+  void layer_norm(const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps, float* y,
+                  int64_t y_stride) override {
+    cpu::layer_norm(x, rows, dim, w, b, eps, y, y_stride);
   }
   void attention(const float* qkv, const AttentionShape& s, float* out) override { cpu::attention(qkv, s, out); }
   void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out) override {
     cpu::swiglu(x12, rows, hidden, out);
+  }
+  std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision p) override {
+    return cpu::prepare_prototypes(classes, p);
+  }
+  void min_sq_distance(const PreparedPrototypes& pp, const float* e, int64_t rows, int64_t e_stride,
+                       float* out) override {
+    cpu::min_sq_distance(pp, e, rows, e_stride, out);
   }
 };
 

@@ -3,6 +3,7 @@
 #pragma once
 #include <cstdint>
 #include <memory>
+#include <vector>
 
 #include "backend/backend.h"
 
@@ -14,9 +15,11 @@ std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tenso
 void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y, const Epilogue& epilogue);
 
 void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias, float eps,
-                float* y);
+                float* y, int64_t y_stride);
 void attention(const float* qkv, const AttentionShape& shape, float* out);
 void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out);
+std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision precision);
+void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride, float* out);
 
 std::unique_ptr<Backend> make_backend();
 

@@ -14,13 +14,14 @@ namespace pixood::cpu {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
-void LayerNormRows(const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps, float* y) {
+void LayerNormRows(const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps, float* y,
+                   int64_t y_stride) {
   const hn::ScalableTag<float> d;
   const int64_t nl = static_cast<int64_t>(hn::Lanes(d));
 #pragma omp parallel for schedule(static)
   for (int64_t m = 0; m < rows; ++m) {
     const float* xr = x + m * dim;
-    float* yr = y + m * dim;
+    float* yr = y + m * y_stride;
     auto sum = hn::Zero(d);
     int64_t i = 0;
     for (; i + nl <= dim; i += nl) sum = hn::Add(sum, hn::LoadU(d, xr + i));
@@ -57,8 +58,8 @@ namespace pixood::cpu {
 HWY_EXPORT(LayerNormRows);
 
 void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias, float eps,
-                float* y) {
-  HWY_DYNAMIC_DISPATCH(LayerNormRows)(x, rows, dim, weight, bias, eps, y);
+                float* y, int64_t y_stride) {
+  HWY_DYNAMIC_DISPATCH(LayerNormRows)(x, rows, dim, weight, bias, eps, y, y_stride);
 }
 
 }  // namespace pixood::cpu

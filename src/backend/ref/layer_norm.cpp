@@ -6,7 +6,7 @@
 namespace pixood::ref {
 
 void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias, float eps,
-                float* y) {
+                float* y, int64_t y_stride) {
   for (int64_t m = 0; m < rows; ++m) {
     const float* xr = x + m * dim;
     double mean = 0;
@@ -16,7 +16,7 @@ void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, 
     for (int64_t i = 0; i < dim; ++i) var += (xr[i] - mean) * (xr[i] - mean);
     var /= static_cast<double>(dim);
     const double inv = 1.0 / std::sqrt(var + static_cast<double>(eps));
-    float* yr = y + m * dim;
+    float* yr = y + m * y_stride;
     for (int64_t i = 0; i < dim; ++i) {
       yr[i] = static_cast<float>((xr[i] - mean) * inv * weight[i] + bias[i]);
     }

@@ -11,6 +11,11 @@ class RefLinear : public PreparedLinear {
   Tensor weight, bias;
 };
 
+class RefPrototypes : public PreparedPrototypes {
+ public:
+  std::vector<Tensor> classes;
+};
+
 class RefBackend : public Backend {
  public:
   std::string_view name() const override { return "ref"; }
@@ -30,13 +35,29 @@ class RefBackend : public Backend {
     ref::linear(l.weight.data_as<float>(), l.bias.empty() ? nullptr : l.bias.data_as<float>(), l.out_features,
                 l.in_features, x, rows, y, e);
   }
-  void layer_norm(const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps,
-                  float* y) override {
-    ref::layer_norm(x, rows, dim, w, b, eps, y);
+  void layer_norm(const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps, float* y,
+                  int64_t y_stride) override {
+    ref::layer_norm(x, rows, dim, w, b, eps, y, y_stride);
   }
   void attention(const float* qkv, const AttentionShape& s, float* out) override { ref::attention(qkv, s, out); }
   void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out) override {
     ref::swiglu(x12, rows, hidden, out);
+  }
+  std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision p) override {
+    PIXOOD_CHECK(p == Precision::F32, "the ref backend computes in fp32 only");
+    auto r = std::make_unique<RefPrototypes>();
+    for (const Tensor& t : classes) {
+      PIXOOD_CHECK(t.rank() == 2 && t.dim(0) >= 1, "prototypes must be [K, D] with K >= 1, got {}", shape_str(t.shape()));
+      r->classes.push_back(t.to_f32());
+      r->counts.push_back(t.dim(0));
+      r->dim = t.dim(1);
+    }
+    return r;
+  }
+  void min_sq_distance(const PreparedPrototypes& pp, const float* e, int64_t rows, int64_t e_stride,
+                       float* out) override {
+    const auto& r = static_cast<const RefPrototypes&>(pp);
+    ref::min_sq_distance(r.classes, e, rows, r.dim, e_stride, out);
   }
 };
 

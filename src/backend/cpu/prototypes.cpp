@@ -1,0 +1,157 @@
+// Per-class nearest-prototype squared distance on the CPU, fp32: d² = ‖e‖² + min_k (‖μ_k‖² − 2 e·μ_k), as
+// torch.cdist's matmul path computes it. Prototypes are packed once in blocks of 32 ([D][32], k contiguous); a
+// register-blocked microkernel computes a tile of dot products and folds it straight into a per-row running
+// minimum, so no P × ΣK matrix is ever stored. Prototype chunks are reused from L2 across all row tiles.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "backend/cpu/prototypes.cpp"
+#include <hwy/foreach_target.h>  // must precede highway.h
+#include <hwy/highway.h>
+
+#include <hwy/aligned_allocator.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <omp.h>
+
+#include "backend/cpu/cpu_kernels.h"
+#include "backend/cpu/cpu_prototypes.h"
+#include "backend/cpu/scratch.h"
+#include "core/check.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace pixood::cpu {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+using DF = hn::ScalableTag<float>;
+
+constexpr int kRegs = HWY_MAX_BYTES >= 64 ? 24 : 8;
+constexpr int64_t kChunkBlocks = 8;  // 256 prototypes × D floats stay in L2 across the row tiles
+
+// running[r][0..31] = min(running, norms − 2·(e_r · block)) for MR rows and one 32-wide block.
+template <int MR>
+void FoldBlock(const float* e, int64_t e_stride, int64_t dim, const float* block, const float* norms, float* running) {
+  const DF df;
+  constexpr int64_t W = CpuPrototypes::kBlock;
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
+  for (int64_t v0 = 0; v0 < W; v0 += 2 * nl) {  // two vectors of columns at a time
+    hn::Vec<DF> acc0[MR], acc1[MR];
+    for (int r = 0; r < MR; ++r) acc0[r] = acc1[r] = hn::Zero(df);
+    for (int64_t i = 0; i < dim; ++i) {
+      const auto b0 = hn::Load(df, block + i * W + v0);
+      const auto b1 = hn::Load(df, block + i * W + v0 + nl);
+      for (int r = 0; r < MR; ++r) {
+        const auto a = hn::Set(df, e[r * e_stride + i]);
+        acc0[r] = hn::MulAdd(a, b0, acc0[r]);
+        acc1[r] = hn::MulAdd(a, b1, acc1[r]);
+      }
+    }
+    const auto n0 = hn::Load(df, norms + v0), n1 = hn::Load(df, norms + v0 + nl);
+    const auto minus2 = hn::Set(df, -2.0f);
+    for (int r = 0; r < MR; ++r) {
+      float* run = running + r * W + v0;
+      hn::Store(hn::Min(hn::Load(df, run), hn::MulAdd(minus2, acc0[r], n0)), df, run);
+      hn::Store(hn::Min(hn::Load(df, run + nl), hn::MulAdd(minus2, acc1[r], n1)), df, run + nl);
+    }
+  }
+}
+
+void MinSqDistanceImpl(const CpuPrototypes& pp, const float* e, int64_t rows, int64_t e_stride, float* out) {
+  const DF df;
+  constexpr int64_t W = CpuPrototypes::kBlock;
+  constexpr int kRows = kRegs / 2;
+  const int64_t dim = pp.dim, classes = static_cast<int64_t>(pp.counts.size());
+#pragma omp parallel
+  {
+    const int threads = omp_get_num_threads(), tid = omp_get_thread_num();
+    const int64_t r0 = rows * tid / threads, r1 = rows * (tid + 1) / threads, n = r1 - r0;
+    float* running = scratch_floats(ScratchSlot::PrototypeRunning, static_cast<size_t>(std::max<int64_t>(n, 1) * W));
+    float* e_norm = scratch_floats(ScratchSlot::PrototypeNorms, static_cast<size_t>(std::max<int64_t>(n, 1)));
+    for (int64_t r = 0; r < n; ++r) {
+      const float* er = e + (r0 + r) * e_stride;
+      float s = 0;
+      for (int64_t i = 0; i < dim; ++i) s += er[i] * er[i];
+      e_norm[r] = s;
+    }
+    for (int64_t c = 0; c < classes; ++c) {
+      std::fill(running, running + n * W, std::numeric_limits<float>::infinity());
+      const int64_t first = pp.first_block[static_cast<size_t>(c)], blocks = pp.blocks[static_cast<size_t>(c)];
+      for (int64_t b0 = 0; b0 < blocks; b0 += kChunkBlocks) {
+        const int64_t b1 = std::min(blocks, b0 + kChunkBlocks);
+        int64_t r = 0;
+        auto tile = [&](auto mr, int64_t row) {
+          constexpr int MR = decltype(mr)::value;
+          for (int64_t b = b0; b < b1; ++b) {
+            const int64_t blk = first + b;
+            FoldBlock<MR>(e + (r0 + row) * e_stride, e_stride, dim, pp.packed.get() + blk * W * dim, pp.norms.get() + blk * W,
+                          running + row * W);
+          }
+        };
+        for (; r + kRows <= n; r += kRows) tile(std::integral_constant<int, kRows>{}, r);
+        for (; r + 4 <= n; r += 4) tile(std::integral_constant<int, 4>{}, r);
+        for (; r < n; ++r) tile(std::integral_constant<int, 1>{}, r);
+      }
+      for (int64_t r = 0; r < n; ++r) {
+        auto m = hn::Load(df, running + r * W);
+        for (int64_t v = static_cast<int64_t>(hn::Lanes(df)); v < W; v += static_cast<int64_t>(hn::Lanes(df))) {
+          m = hn::Min(m, hn::Load(df, running + r * W + v));
+        }
+        const float best = hn::GetLane(hn::MinOfLanes(df, m));
+        out[(r0 + r) * classes + c] = std::max(0.0f, e_norm[r] + best);
+      }
+    }
+  }
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace pixood::cpu
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace pixood::cpu {
+HWY_EXPORT(MinSqDistanceImpl);
+
+std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision precision) {
+  PIXOOD_CHECK(!classes.empty(), "no prototype classes");
+  PIXOOD_CHECK(precision == Precision::F32, "prototype distances: only fp32 is implemented on the cpu backend here");
+  auto p = std::make_unique<CpuPrototypes>();
+  constexpr int64_t W = CpuPrototypes::kBlock;
+  p->dim = classes[0].dim(1);
+  int64_t total_blocks = 0;
+  for (const Tensor& t : classes) {
+    PIXOOD_CHECK(t.rank() == 2 && t.dim(0) >= 1 && t.dim(1) == p->dim,
+                 "prototypes must be [K, {}] with K >= 1, got {}", p->dim, shape_str(t.shape()));
+    p->counts.push_back(t.dim(0));
+    p->first_block.push_back(total_blocks);
+    p->blocks.push_back((t.dim(0) + W - 1) / W);
+    total_blocks += p->blocks.back();
+  }
+  p->packed = hwy::AllocateAligned<float>(static_cast<size_t>(total_blocks * W * p->dim));
+  p->norms = hwy::AllocateAligned<float>(static_cast<size_t>(total_blocks * W));
+  std::fill(p->packed.get(), p->packed.get() + total_blocks * W * p->dim, 0.0f);
+  // Padding columns get an infinite norm, so they never win the minimum.
+  std::fill(p->norms.get(), p->norms.get() + total_blocks * W, std::numeric_limits<float>::infinity());
+  for (size_t c = 0; c < classes.size(); ++c) {
+    const Tensor f = classes[c].to_f32();
+    const float* mu = f.data_as<float>();
+    for (int64_t k = 0; k < f.dim(0); ++k) {
+      const int64_t blk = p->first_block[c] + k / W, col = k % W;
+      float* dst = p->packed.get() + blk * W * p->dim;
+      float norm = 0;
+      for (int64_t i = 0; i < p->dim; ++i) {
+        const float v = mu[k * p->dim + i];
+        dst[i * W + col] = v;
+        norm += v * v;
+      }
+      p->norms[static_cast<size_t>(blk * W + col)] = norm;
+    }
+  }
+  return p;
+}
+
+void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride, float* out) {
+  HWY_DYNAMIC_DISPATCH(MinSqDistanceImpl)(static_cast<const CpuPrototypes&>(prototypes), e, rows, e_stride, out);
+}
+
+}  // namespace pixood::cpu
+#endif
