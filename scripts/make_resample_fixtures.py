@@ -112,6 +112,12 @@ def main():
         lines.append(f"{name} {mode} {inp} {y.shape[1]} {y.shape[2]} {sh} {sw}")
     (out / "cases.txt").write_text("\n".join(lines) + "\n")
 
+    # preprocess: torchvision-style resize (interpolate, antialias) then Normalize (sub mean, div std, float32).
+    mean = torch.tensor([0.485, 0.456, 0.406], dtype=torch.float32)[:, None, None]
+    std = torch.tensor([0.229, 0.224, 0.225], dtype=torch.float32)[:, None, None]
+    y = torch.from_numpy(run(inputs["img_small"], "bilinear_aa", size=(28, 42)))
+    np.save(out / "preprocess_img_small_28x42.npy", ((y - mean) / std).numpy())
+
     frame = torch.from_numpy(synthetic_frame(1024, 2048)).permute(2, 0, 1).float() / 255  # [3, 1024, 2048]
     y = F.interpolate(frame[None], size=(308, 630), mode="bilinear", align_corners=False, antialias=True)[0]
     y = y.numpy()

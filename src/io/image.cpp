@@ -1,0 +1,109 @@
+// Image entry points: format sniffing, file reading and writing, conversion to planar float RGB.
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+
+#include "core/check.h"
+#include "io/image_codecs.h"
+
+namespace pixood::io {
+
+ImageFormat sniff_image_format(std::span<const uint8_t> bytes, std::string_view* detail) {
+  using namespace std::string_view_literals;
+  auto starts = [&](std::string_view magic, size_t at = 0) {
+    return bytes.size() >= at + magic.size() && std::memcmp(bytes.data() + at, magic.data(), magic.size()) == 0;
+  };
+  if (detail) *detail = {};
+  if (starts("\x89PNG\r\n\x1a\n")) return ImageFormat::Png;
+  if (starts("\xff\xd8\xff")) return ImageFormat::Jpeg;
+  std::string_view other;
+  if (starts("GIF87a") || starts("GIF89a")) other = "GIF";
+  else if (starts("BM")) other = "BMP";
+  else if (starts("II*\0"sv) || starts("MM\0*"sv)) other = "TIFF";
+  else if (starts("RIFF") && starts("WEBP", 8)) other = "WebP";
+  else if (starts("\x93NUMPY")) other = "NumPy .npy";
+  if (detail) *detail = other;
+  return ImageFormat::Unknown;
+}
+
+void check_image_size(int64_t width, int64_t height, const std::string& what) {
+  if (width <= 0 || height <= 0) fail("{}: zero-size image ({}x{})", what, width, height);
+  if (width > kMaxImagePixels || height > kMaxImagePixels || width * height > kMaxImagePixels)
+    fail("{}: image too large ({}x{} pixels; the limit is {} pixels)", what, width, height, kMaxImagePixels);
+}
+
+}  // namespace pixood::io
+
+namespace pixood {
+
+RawImage decode_image(std::span<const uint8_t> bytes, const std::string& name_for_errors) {
+  if (bytes.empty()) fail("{}: empty file, not an image", name_for_errors);
+  std::string_view detail;
+  switch (io::sniff_image_format(bytes, &detail)) {
+    case io::ImageFormat::Png:
+      return io::decode_png(bytes, name_for_errors);
+    case io::ImageFormat::Jpeg:
+      return io::decode_jpeg(bytes, name_for_errors);
+    case io::ImageFormat::Unknown:
+      break;
+  }
+  if (!detail.empty()) fail("{}: unsupported image format {} (PNG and JPEG are supported)", name_for_errors, detail);
+  fail("{}: unsupported image format (not PNG or JPEG)", name_for_errors);
+}
+
+RawImage read_image(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) fail("cannot open image {}: {}", path, std::strerror(errno));
+  std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  if (f.bad()) fail("cannot read image {}", path);
+  return decode_image(bytes, path);
+}
+
+Image to_rgb(const RawImage& raw) {
+  PIXOOD_CHECK(raw.channels >= 1 && raw.channels <= 4, "to_rgb: {} channels (1 to 4 supported)", raw.channels);
+  PIXOOD_CHECK(raw.bit_depth == 8 || raw.bit_depth == 16, "to_rgb: bit depth {}", raw.bit_depth);
+  io::check_image_size(raw.width, raw.height, "to_rgb");
+  const size_t pixels = static_cast<size_t>(raw.width) * static_cast<size_t>(raw.height);
+  const auto channels = static_cast<size_t>(raw.channels);
+  PIXOOD_CHECK(raw.samples.size() == pixels * channels, "to_rgb: {} samples for a {}x{}x{} image",
+               raw.samples.size(), raw.width, raw.height, raw.channels);
+  Image img;
+  img.width = raw.width;
+  img.height = raw.height;
+  img.planes.resize(3 * pixels);
+  // Division, not a reciprocal multiply: torchvision's to_tensor divides by 255.
+  const float max_value = raw.bit_depth == 8 ? 255.0f : 65535.0f;
+  const bool gray = raw.channels <= 2;
+  for (size_t c = 0; c < 3; ++c) {
+    const size_t src = gray ? 0 : c;
+    float* dst = img.planes.data() + c * pixels;
+    for (size_t i = 0; i < pixels; ++i) dst[i] = static_cast<float>(raw.samples[i * channels + src]) / max_value;
+  }
+  return img;
+}
+
+Image load_rgb(const std::string& path) { return to_rgb(read_image(path)); }
+
+void write_png(const std::string& path, const RawImage& image) {
+  const std::vector<uint8_t> bytes = encode_png(image);
+  std::ofstream f(path, std::ios::binary | std::ios::trunc);
+  if (!f) fail("cannot create {}: {}", path, std::strerror(errno));
+  f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  f.close();
+  if (!f) fail("cannot write {}: {}", path, std::strerror(errno));
+}
+
+void write_png_rgb8(const std::string& path, int width, int height, std::span<const uint8_t> rgb) {
+  io::check_image_size(width, height, path);
+  PIXOOD_CHECK(rgb.size() == static_cast<size_t>(width) * static_cast<size_t>(height) * 3,
+               "write_png_rgb8 {}: {} bytes for a {}x{} RGB image", path, rgb.size(), width, height);
+  RawImage raw;
+  raw.width = width;
+  raw.height = height;
+  raw.channels = 3;
+  raw.bit_depth = 8;
+  raw.samples.assign(rgb.begin(), rgb.end());
+  write_png(path, raw);
+}
+
+}  // namespace pixood

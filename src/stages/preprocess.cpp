@@ -1,0 +1,56 @@
+// Input sizing and normalisation of pixood.md §1.
+#include "stages/preprocess.h"
+
+#include <cmath>
+
+#include "core/check.h"
+#include "stages/resample.h"
+
+namespace pixood {
+
+InputSize target_size(int height, int width, int label, int patch, Rounding rounding) {
+  PIXOOD_CHECK(height > 0 && width > 0, "input size: image is {}x{} (height x width)", height, width);
+  PIXOOD_CHECK(patch > 0, "input size: patch size must be positive, got {}", patch);
+  PIXOOD_CHECK(label > 0, "input size: resolution label must be positive, got {}", label);
+  PIXOOD_CHECK(rounding != Rounding::Original || label % patch == 0,
+               "input size: resolution label {} is not a multiple of the patch size {} (the original rounding "
+               "requires it; the paper rounding does not)",
+               label, patch);
+  const bool tall = height > width;
+  const double long_side = tall ? height : width, short_side = tall ? width : height;
+  const double p = patch;
+  const double short_out = p * std::floor((short_side / (long_side / label)) / p);
+  const double long_out = rounding == Rounding::Paper ? p * std::floor(label / p) : label;
+  PIXOOD_CHECK(short_out >= p && long_out >= p,
+               "input size: a {}x{} image at resolution label {} gives {}x{}, smaller than one {}-pixel patch",
+               height, width, label, tall ? long_out : short_out, tall ? short_out : long_out, patch);
+  const int l = static_cast<int>(long_out), s = static_cast<int>(short_out);
+  return tall ? InputSize{l, s} : InputSize{s, l};
+}
+
+Tensor preprocess(const Image& image, InputSize size, const std::array<float, 3>& mean,
+                  const std::array<float, 3>& std) {
+  const size_t pixels = static_cast<size_t>(image.width) * static_cast<size_t>(image.height);
+  PIXOOD_CHECK(image.width > 0 && image.height > 0 && image.planes.size() == 3 * pixels,
+               "preprocess: image {}x{} holds {} values, expected 3 planes", image.width, image.height,
+               image.planes.size());
+  PIXOOD_CHECK(size.height > 0 && size.width > 0, "preprocess: target size {}x{}", size.height, size.width);
+  Tensor out = Tensor::zeros(DType::F32, {3, size.height, size.width});  // [3, H, W] f32
+  float* x = out.mutable_data_as<float>();
+  const size_t n = static_cast<size_t>(out.numel());
+  if (size.height == image.height && size.width == image.width) {
+    std::copy(image.planes.begin(), image.planes.end(), x);
+  } else {
+    Resampler(ResampleMode::BilinearAA, {3, image.height, image.width}, size.height, size.width)
+        .run(image.planes, {x, n});
+  }
+  const size_t plane = n / 3;
+  for (size_t c = 0; c < 3; ++c) {
+    const float m = mean[c], s = std[c];
+    float* p = x + c * plane;
+    for (size_t i = 0; i < plane; ++i) p[i] = (p[i] - m) / s;
+  }
+  return out;
+}
+
+}  // namespace pixood
