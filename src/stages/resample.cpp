@@ -125,27 +125,37 @@ void plan_antialiased(ResampleAxis& ax, float scale, int interp_size, Filter fil
 bool is_identity(const ResampleAxis& ax) {
   if (ax.in != ax.out) return false;
   for (int o = 0; o < ax.out; ++o) {
+    int ones = 0;  // one tap of weight 1 on the output's own index, every other weight 0
     for (int k = 0; k < ax.count[static_cast<size_t>(o)]; ++k) {
       const size_t at = static_cast<size_t>(o) * static_cast<size_t>(ax.taps) + static_cast<size_t>(k);
-      const bool own = ax.index[at] == o;
-      if (k == 0 ? !(own && ax.weight[at] == 1.0f) : ax.weight[at] != 0.0f) return false;
+      if (ax.weight[at] == 0.0f) continue;
+      if (ax.index[at] != o || ax.weight[at] != 1.0f) return false;
+      ++ones;
     }
+    if (ones != 1) return false;
   }
   return true;
 }
 
 bool antialiased(ResampleMode mode) { return mode == ResampleMode::BilinearAA || mode == ResampleMode::BicubicAA; }
 
-// out[j] = Σ_k w_k · in[idx_k] along a contiguous row, accumulated in tap order as PyTorch does.
-void horizontal_row(const ResampleAxis& ax, const float* in, float* out) {
+// out[r][o] = Σ_k w_k · in[r][idx_k] for R rows at once, accumulated in tap order as PyTorch does; the R
+// independent sums hide the add latency that one running sum per output would be bound by.
+template <int R>
+void horizontal_rows(const ResampleAxis& ax, const float* in, size_t in_stride, float* out, size_t out_stride) {
   const auto taps = static_cast<size_t>(ax.taps);
   for (int o = 0; o < ax.out; ++o) {
     const int* idx = ax.index.data() + static_cast<size_t>(o) * taps;
     const float* w = ax.weight.data() + static_cast<size_t>(o) * taps;
     const int n = ax.count[static_cast<size_t>(o)];
-    float acc = n > 0 ? in[idx[0]] * w[0] : 0.0f;
-    for (int k = 1; k < n; ++k) acc += in[idx[k]] * w[k];
-    out[o] = acc;
+    float acc[R];
+    for (int r = 0; r < R; ++r) acc[r] = n > 0 ? in[r * in_stride + static_cast<size_t>(idx[0])] * w[0] : 0.0f;
+    for (int k = 1; k < n; ++k) {
+      const size_t i = static_cast<size_t>(idx[k]);
+      const float wk = w[k];
+      for (int r = 0; r < R; ++r) acc[r] += in[r * in_stride + i] * wk;
+    }
+    for (int r = 0; r < R; ++r) out[r * out_stride + static_cast<size_t>(o)] = acc[r];
   }
 }
 
@@ -228,10 +238,20 @@ void Resampler::run(std::span<const float> src, std::span<float> dst) {
       scratch_.resize(channels * in_h * out_w);
       tmp = scratch_.data();
     }
+    constexpr int64_t kBlock = 8;
     const auto rows = static_cast<int64_t>(channels * in_h);
+    const int64_t blocks = (rows + kBlock - 1) / kBlock;
 #pragma omp parallel for schedule(static) if (rows * static_cast<int64_t>(out_w) > 16384)
-    for (int64_t r = 0; r < rows; ++r)
-      horizontal_row(cols_, src.data() + static_cast<size_t>(r) * in_w, tmp + static_cast<size_t>(r) * out_w);
+    for (int64_t b = 0; b < blocks; ++b) {
+      const auto r = static_cast<size_t>(b * kBlock);
+      const float* in = src.data() + r * in_w;
+      float* out = tmp + r * out_w;
+      if (b * kBlock + kBlock <= rows) {
+        horizontal_rows<kBlock>(cols_, in, in_w, out, out_w);
+      } else {
+        for (int64_t k = b * kBlock; k < rows; ++k, in += in_w, out += out_w) horizontal_rows<1>(cols_, in, in_w, out, out_w);
+      }
+    }
     mid = tmp;
   }
   if (!rows_.identity) {

@@ -50,6 +50,7 @@ ResampleAxis plan_resample_axis(ResampleMode mode, int in, int out, std::optiona
 class Resampler {
  public:
   Resampler(ResampleMode mode, PlanarDims in, int out_h, int out_w, ResampleScales scales = {});
+  ResampleMode mode() const { return mode_; }
   PlanarDims input() const { return in_; }
   PlanarDims output() const { return {in_.channels, rows_.out, cols_.out}; }
   // src: in.channels·in.height·in.width floats; dst: channels·out_h·out_w floats.
