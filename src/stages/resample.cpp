@@ -1,5 +1,4 @@
-// Resampling tables and the two separable passes, restating PyTorch's UpSample.h / UpSampleKernel.cpp arithmetic
-// (float for float inputs, with the same double promotions where PyTorch mixes in double literals).
+// Resampling tables and the two separable passes, restating the arithmetic of PyTorch's CPU upsample kernels.
 #include "stages/resample.h"
 
 #include <algorithm>
@@ -249,7 +248,8 @@ void Resampler::run(std::span<const float> src, std::span<float> dst) {
       if (b * kBlock + kBlock <= rows) {
         horizontal_rows<kBlock>(cols_, in, in_w, out, out_w);
       } else {
-        for (int64_t k = b * kBlock; k < rows; ++k, in += in_w, out += out_w) horizontal_rows<1>(cols_, in, in_w, out, out_w);
+        for (int64_t k = b * kBlock; k < rows; ++k, in += in_w, out += out_w)
+          horizontal_rows<1>(cols_, in, in_w, out, out_w);
       }
     }
     mid = tmp;
@@ -259,7 +259,8 @@ void Resampler::run(std::span<const float> src, std::span<float> dst) {
 #pragma omp parallel for schedule(static) if (rows * static_cast<int64_t>(out_w) > 16384)
     for (int64_t r = 0; r < rows; ++r) {
       const size_t c = static_cast<size_t>(r) / out_h, o = static_cast<size_t>(r) % out_h;
-      vertical_row(rows_, static_cast<int>(o), mid + c * in_h * out_w, out_w, dst.data() + static_cast<size_t>(r) * out_w);
+      vertical_row(rows_, static_cast<int>(o), mid + c * in_h * out_w, out_w,
+                   dst.data() + static_cast<size_t>(r) * out_w);
     }
   } else if (cols_.identity) {
     std::copy(src.begin(), src.end(), dst.begin());

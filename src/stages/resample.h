@@ -1,5 +1,4 @@
-// Exact torch.nn.functional.interpolate (align_corners=False) on planar float data: bilinear and bicubic, with
-// and without antialias, by size or by scale_factor. The float arithmetic follows PyTorch's CPU kernels.
+// PyTorch-exact interpolate (align_corners=False) on planar floats: bilinear/bicubic, with/without antialias.
 #pragma once
 #include <optional>
 #include <span>

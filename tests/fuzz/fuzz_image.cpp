@@ -1,5 +1,4 @@
-// libFuzzer target: decode_image on arbitrary bytes; only pixood::Error may escape. A decoded image must also
-// survive to_rgb and a PNG round trip unchanged.
+// libFuzzer target: decode_image on arbitrary bytes (only pixood::Error may escape), then to_rgb + PNG round trip.
 #include <cstdint>
 #include <cstdlib>
 

@@ -1,5 +1,4 @@
-// stages/resample against torch.nn.functional.interpolate outputs (tests/fixtures/resample, from
-// scripts/make_resample_fixtures.py). Tolerance: 1e-5 absolute for [0, 1] data, 1e-5 × max|ref| otherwise.
+// stages/resample (and the input stage) against torch interpolate outputs in tests/fixtures/resample.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -8,6 +7,8 @@
 #include <map>
 #include <sstream>
 
+#include "pixood/image.h"
+#include "stages/preprocess.h"
 #include "stages/resample.h"
 #include "support/npy_lite.h"
 #include "support/test_support.h"
@@ -50,6 +51,8 @@ PlanarDims dims_of(const test::NpyArray& a) {
   return {static_cast<int>(a.shape.at(0)), static_cast<int>(a.shape.at(1)), static_cast<int>(a.shape.at(2))};
 }
 
+// Every case of cases.txt (bilinear / bicubic, antialias or not, by size or scale_factor). Reference: torch
+// interpolate, float32 CPU. Tolerance: 1e-5 absolute for inputs in [0, 1], 1e-5 × max|ref| otherwise.
 TEST(ResampleParity, AllCasesMatchTorch) {
   const std::vector<Case> cases = load_cases();
   ASSERT_GE(cases.size(), 20u);
@@ -95,9 +98,13 @@ TEST(ResampleParity, ScaleFactorPathDiffersFromSizePath) {
   EXPECT_GT(test::compare(by_scale, by_size).max_abs, 0.05);
 }
 
-// Same integer formula as synthetic_frame in scripts/make_resample_fixtures.py: [3, H, W] f32 = u8 / 255.
-std::vector<float> synthetic_frame(int height, int width) {
-  std::vector<float> out(static_cast<size_t>(3 * height * width));
+// Same integer formula as synthetic_frame in scripts/make_resample_fixtures.py: interleaved [H, W, 3] uint8.
+RawImage synthetic_frame_u8(int height, int width) {
+  RawImage img;
+  img.width = width;
+  img.height = height;
+  img.channels = 3;
+  img.samples.resize(static_cast<size_t>(3 * height * width));
   for (uint32_t c = 0; c < 3; ++c)
     for (uint32_t y = 0; y < static_cast<uint32_t>(height); ++y)
       for (uint32_t x = 0; x < static_cast<uint32_t>(width); ++x) {
@@ -106,11 +113,20 @@ std::vector<float> synthetic_frame(int height, int width) {
         const uint32_t edge = ((x / 37 + y / 23) % 2) * 60;
         uint32_t h = (x * 73856093u) ^ (y * 19349663u) ^ (c * 83492791u + 1u);
         h = (h * 0x9E3779B1u) >> 26;
-        const uint32_t v = (tri * 6 + edge * 4 + h * 4) / 8;
-        out[(c * static_cast<uint32_t>(height) + y) * static_cast<uint32_t>(width) + x] =
-            static_cast<float>(v) / 255.0f;
+        img.samples[(y * static_cast<uint32_t>(width) + x) * 3 + c] =
+            static_cast<uint16_t>((tri * 6 + edge * 4 + h * 4) / 8);
       }
-  return out;
+  return img;
+}
+
+// [3, H, W] f32 = u8 / 255, as the script's torch input.
+std::vector<float> synthetic_frame(int height, int width) { return to_rgb(synthetic_frame_u8(height, width)).planes; }
+
+std::vector<int> sampled_frame_rows() {
+  std::vector<int> picked;
+  for (int r = 0; r < 308; r += 4) picked.push_back(r);
+  picked.push_back(307);
+  return picked;
 }
 
 // The per-frame image resize of the original PixOOD at its real size: 2048x1024 -> 630x308, bilinear AA.
@@ -123,9 +139,7 @@ TEST(ResampleParity, FrameBilinearAntialiased2048x1024To630x308) {
   const test::NpyArray rows = test::read_npy(test::fixture("resample/frame_rows.npy"));
   const test::NpyArray row_sums = test::read_npy(test::fixture("resample/frame_row_sums.npy"));
   const test::NpyArray col_sums = test::read_npy(test::fixture("resample/frame_col_sums.npy"));
-  std::vector<int> picked;
-  for (int r = 0; r < 308; r += 4) picked.push_back(r);
-  picked.push_back(307);
+  const std::vector<int> picked = sampled_frame_rows();
   ASSERT_EQ(rows.shape, (std::vector<int64_t>{3, static_cast<int64_t>(picked.size()), 630}));
   std::vector<float> mine;
   for (int c = 0; c < 3; ++c)
@@ -149,6 +163,32 @@ TEST(ResampleParity, FrameBilinearAntialiased2048x1024To630x308) {
   EXPECT_LE(col_err, 308 * 1e-5);
   std::printf("[resample parity] frame: sampled rows max abs err %.3g, row sums %.3g, column sums %.3g\n",
               d.max_abs, row_err, col_err);
+}
+
+// The whole input stage at the real size: PNG encode/decode, to_rgb, target_size (label 640, p 14, paper
+// rounding), preprocess. Reference: the torch frame output above, normalised in float as torchvision does.
+// Tolerance: 1e-5 × max|ref|.
+TEST(ResampleParity, FramePngToNetworkInput) {
+  const RawImage decoded = decode_image(encode_png(synthetic_frame_u8(1024, 2048)), "synthetic frame");
+  const Image img = to_rgb(decoded);
+  const InputSize size = target_size(img.height, img.width, 640, 14, Rounding::Paper);
+  ASSERT_EQ(size, (InputSize{308, 630}));
+  const Tensor x = preprocess(img, size);
+  const float* v = x.data_as<float>();
+  const test::NpyArray rows = test::read_npy(test::fixture("resample/frame_rows.npy"));
+  const std::vector<int> picked = sampled_frame_rows();
+  std::vector<float> mine, ref;
+  for (size_t c = 0; c < 3; ++c)
+    for (size_t i = 0; i < picked.size(); ++i)
+      for (size_t k = 0; k < 630; ++k) {
+        mine.push_back(v[(c * 308 + static_cast<size_t>(picked[i])) * 630 + k]);
+        const auto t = static_cast<float>(rows.values[(c * picked.size() + i) * 630 + k]);
+        ref.push_back((t - kImagenetMean[c]) / kImagenetStd[c]);
+      }
+  const test::Diff d = test::compare(mine, ref);
+  EXPECT_LE(d.max_abs, 1e-5 * d.ref_max_abs);
+  std::printf("[resample parity] frame PNG -> network input: max abs err %.3g (max|ref| %.3g)\n", d.max_abs,
+              d.ref_max_abs);
 }
 
 }  // namespace

@@ -1,5 +1,4 @@
-// io/png, io/jpeg, io/image: decoding against tests/fixtures/images (scripts/make_image_fixtures.py), bad input,
-// conversion to float RGB, PNG writing.
+// io/png, io/jpeg, io/image: decoding vs tests/fixtures/images, bad input, float RGB conversion, PNG writing.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 

@@ -1,5 +1,4 @@
-// stages/preprocess: input sizing (pixood.md §1, expected sizes computed with Python's float arithmetic) and
-// resize + normalisation against torch (tests/fixtures/resample/preprocess_img_small_28x42.npy).
+// stages/preprocess: input sizing (pixood.md §1) and resize + normalisation against torch.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
