@@ -197,6 +197,12 @@ def main():
     huge_jpg = bytearray(jpg)
     huge_jpg[sof + 5: sof + 9] = struct.pack(">HH", 60000, 60000)
     bad["huge.jpg"] = bytes(huge_jpg)
+    b = io.BytesIO()
+    Image.fromarray(photo).save(b, format="JPEG", quality=85, progressive=True, subsampling=0)
+    prog = bytearray(b.getvalue())
+    sof2 = prog.index(b"\xff\xc2")
+    prog[sof2 + 5: sof2 + 9] = struct.pack(">HH", 16000, 16000)  # 4:4:4 coefficients would need 1.5 GB
+    bad["memory_hog.jpg"] = bytes(prog)
     jpg[sof + 4] = 7  # sample precision 7: libjpeg's error_exit
     bad["corrupt_sof.jpg"] = bytes(jpg)
     scan = bytearray(good["photo420"][0])

@@ -107,6 +107,9 @@ RawImage decode_jpeg(std::span<const uint8_t> bytes, const std::string& name) {
 
   auto fail_jpeg = [&](const char* stage) -> void {
     if (errors.truncated) fail("{}: truncated JPEG file ({})", name, errors.message);
+    const int code = errors.mgr.msg_code;
+    if (code == JERR_NO_BACKING_STORE || code == JERR_OUT_OF_MEMORY)
+      fail("{}: JPEG needs more than the decoder's {} MiB of working memory", name, kMaxDecoderMemory >> 20);
     fail("{}: corrupt JPEG ({}): {}", name, stage, errors.message);
   };
 

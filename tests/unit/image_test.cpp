@@ -102,6 +102,7 @@ TEST(ImageDecode, BadFilesNameTheFileAndTheProblem) {
   expect_error(image_fixture("huge.png"), {"too large", "100000x100000"});
   expect_error(image_fixture("huge.jpg"), {"too large", "60000x60000"});
   expect_error(image_fixture("bomb.png"), {"cannot fit"});
+  expect_error(image_fixture("memory_hog.jpg"), {"more than the decoder's 1024 MiB"});
   expect_error(image_fixture("not_an_image.gif"), {"unsupported image format GIF"});
   expect_error(image_fixture("random.bin"), {"unsupported image format (not PNG or JPEG)"});
   expect_error(image_fixture("no_such_file.png"), {"cannot open image"});
