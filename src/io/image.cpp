@@ -52,10 +52,13 @@ RawImage decode_image(std::span<const uint8_t> bytes, const std::string& name_fo
 }
 
 RawImage read_image(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
+  std::ifstream f(path, std::ios::binary | std::ios::ate);
   if (!f) fail("cannot open image {}: {}", path, std::strerror(errno));
-  std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  if (f.bad()) fail("cannot read image {}", path);
+  const std::streamoff size = f.tellg();
+  if (size < 0) fail("cannot read image {}", path);
+  std::vector<uint8_t> bytes(static_cast<size_t>(size));
+  f.seekg(0);
+  if (!f.read(reinterpret_cast<char*>(bytes.data()), size)) fail("cannot read image {}", path);
   return decode_image(bytes, path);
 }
 
