@@ -16,10 +16,10 @@ float axis_scale(int in, int out, std::optional<double> scale) {
   return static_cast<float>(in) / static_cast<float>(out);
 }
 
-// area_pixel_compute_source_index (align_corners=False): linear modes clamp at 0, cubic does not.
-float source_index(float scale, int dst, bool cubic) {
+// area_pixel_compute_source_index (align_corners=False) for the linear modes, which clamp it at 0.
+float linear_source_index(float scale, int dst) {
   const float src = scale * (static_cast<float>(dst) + 0.5f) - 0.5f;
-  return (!cubic && src < 0.0f) ? 0.0f : src;
+  return src < 0.0f ? 0.0f : src;
 }
 
 // guard_index_and_lambda: floor, at most in − 1; fraction clamped to [0, 1].
@@ -31,7 +31,7 @@ void floor_and_fraction(float src, int in, int& index, float& lambda) {
 // PyTorch's cubic_convolution1/2 (UpSample.h), evaluated as its x86-64 CPU build does: that compiler fuses some
 // of the multiply-adds, differently in the 4-tap table and in the antialias filter (found by matching its weights
 // bit for bit on one-hot inputs). std::fma is exact on every target, so these do not depend on how this file is
-// built; a PyTorch build without FMA differs from them by about one ulp.
+// built; a PyTorch build without FMA differs from them by about one ulp. The cubic source index is not clamped.
 float fused_source_index(float scale, int dst) { return std::fma(scale, static_cast<float>(dst) + 0.5f, -0.5f); }
 float table_cubic1(float x, float a) { return std::fma(a + 2, x, -(a + 3)) * x * x + 1; }
 float table_cubic2(float x, float a) { return std::fma(std::fma(a, x, -5 * a), x, 8 * a) * x - 4 * a; }
@@ -61,7 +61,7 @@ void plan_linear(ResampleAxis& ax, float scale) {
     float l0 = 1.0f, l1 = 0.0f;
     // PyTorch copies whenever the sizes agree, even if a scale_factor says otherwise.
     if (ax.in != ax.out) {
-      floor_and_fraction(source_index(scale, o, false), ax.in, i0, l1);
+      floor_and_fraction(linear_source_index(scale, o), ax.in, i0, l1);
       i1 = i0 + (i0 < ax.in - 1 ? 1 : 0);
       l0 = 1.0f - l1;
     }
