@@ -18,7 +18,8 @@ size_t dtype_size(DType dtype) {
     case DType::I32: return 4;
     case DType::F16:
     case DType::BF16:
-    case DType::I16: return 2;
+    case DType::I16:
+    case DType::U16: return 2;
     case DType::I8:
     case DType::U8:
     case DType::Bool: return 1;
@@ -35,6 +36,7 @@ std::string_view dtype_name(DType dtype) {
     case DType::I64: return "I64";
     case DType::I32: return "I32";
     case DType::I16: return "I16";
+    case DType::U16: return "U16";
     case DType::I8: return "I8";
     case DType::U8: return "U8";
     case DType::Bool: return "BOOL";
@@ -44,7 +46,7 @@ std::string_view dtype_name(DType dtype) {
 
 std::optional<DType> dtype_from_name(std::string_view name) {
   for (DType d : {DType::F64, DType::F32, DType::F16, DType::BF16, DType::I64, DType::I32, DType::I16, DType::I8,
-                  DType::U8, DType::Bool}) {
+                  DType::U8, DType::Bool, DType::U16}) {
     if (dtype_name(d) == name) return d;
   }
   return std::nullopt;
@@ -152,6 +154,11 @@ Tensor Tensor::to_f32() const {
     }
     case DType::I16: {
       const int16_t* s = data_as<int16_t>();
+      for (int64_t i = 0; i < n; ++i) o[i] = static_cast<float>(s[i]);
+      break;
+    }
+    case DType::U16: {
+      const uint16_t* s = data_as<uint16_t>();
       for (int64_t i = 0; i < n; ++i) o[i] = static_cast<float>(s[i]);
       break;
     }

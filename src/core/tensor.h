@@ -13,7 +13,8 @@
 
 namespace pixood {
 
-enum class DType : uint8_t { F64, F32, F16, BF16, I64, I32, I16, I8, U8, Bool };
+// U16 comes last so the earlier values keep their numbers.
+enum class DType : uint8_t { F64, F32, F16, BF16, I64, I32, I16, I8, U8, Bool, U16 };
 
 size_t dtype_size(DType dtype);
 // Names as safetensors writes them: "F32", "BF16", "I64", "BOOL", ...

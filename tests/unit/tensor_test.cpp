@@ -32,6 +32,15 @@ TEST(Tensor, BorrowedIsReadOnly) {
   EXPECT_EQ(t.to_f32_vector()[3], 4.0f);
 }
 
+TEST(Tensor, U16NameSizeAndConversion) {
+  EXPECT_EQ(dtype_size(DType::U16), 2u);
+  EXPECT_EQ(dtype_name(DType::U16), "U16");
+  EXPECT_EQ(dtype_from_name("U16"), DType::U16);
+  static const uint16_t data[3] = {0, 513, 65535};
+  Tensor t = Tensor::borrow(DType::U16, {3}, data, nullptr);
+  EXPECT_EQ(t.to_f32_vector(), (std::vector<float>{0.0f, 513.0f, 65535.0f}));
+}
+
 TEST(Tensor, NegativeDimensionRejected) { EXPECT_THROW(Tensor::zeros(DType::F32, {2, -1}), Error); }
 
 TEST(Half, Bf16RoundTripAndRounding) {
