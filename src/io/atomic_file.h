@@ -1,0 +1,28 @@
+// AtomicFile: writes go to a temporary file beside the target, renamed over it only on commit().
+#pragma once
+#include <cstddef>
+#include <span>
+#include <string>
+
+namespace pixood {
+
+class AtomicFile {
+ public:
+  explicit AtomicFile(std::string path);
+  // Removes the temporary file unless commit() succeeded.
+  ~AtomicFile();
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+
+  void write(std::span<const std::byte> bytes);
+  void write(const void* data, size_t size) { write({static_cast<const std::byte*>(data), size}); }
+  void commit();
+
+ private:
+  std::string path_;
+  std::string temp_path_;
+  int fd_ = -1;
+  bool committed_ = false;
+};
+
+}  // namespace pixood
