@@ -1,2 +1,91 @@
+// `pixood features`: backbone patch features of one image, written as [L, h, w, D] float32 .npy.
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "cli_util.h"
 #include "commands.h"
-namespace pixood::cli { void add_features_command(CLI::App&) {} }
+#include "core/tensor.h"
+#include "io/npy.h"
+#include "pixood/backbone.h"
+#include "pixood/image.h"
+#include "stages/preprocess.h"
+
+namespace pixood::cli {
+
+namespace {
+
+struct FeaturesArgs {
+  std::string backbone, arch, image, out, dump_input, rounding = "paper", taps, backend = "cpu", precision = "fp32";
+  std::string pos_interp;
+  int size = 0, repeat = 0, threads = 0, heads = 0;
+};
+
+// The original's taps for a 4·k-block ViT: the last block of each quarter ([2, 5, 8, 11] for 12 blocks).
+std::vector<int> default_taps(int depth) {
+  std::vector<int> taps;
+  for (int k = 1; k <= 4; ++k) {
+    const int t = (k * depth + 3) / 4 - 1;
+    if (taps.empty() || taps.back() != t) taps.push_back(t);
+  }
+  return taps;
+}
+
+void run_features(const FeaturesArgs& a) {
+  BackboneOptions opt;
+  opt.arch = a.arch;
+  opt.heads = a.heads;
+  opt.pos_interp = a.pos_interp;
+  opt.backend = a.backend;
+  opt.precision = a.precision;
+  opt.threads = a.threads;
+  Backbone bb = Backbone::load(a.backbone, opt);
+  const std::vector<int> taps = a.taps.empty() ? default_taps(bb.info().depth) : parse_int_list(a.taps, "--taps");
+  const Image img = load_rgb(a.image);
+  const InputSize size = target_size(img.height, img.width, a.size, bb.info().patch, parse_rounding(a.rounding));
+  const Tensor input = preprocess(img, size, kImagenetMean, kImagenetStd);
+  if (!a.dump_input.empty()) write_npy(a.dump_input, input);
+  std::vector<float> features;
+  bb.extract(input.data_as<float>(), size.height, size.width, taps, features);
+  const auto [gh, gw] = bb.grid(size.height, size.width);
+  fmt::print("grid: {} {}\n", gh, gw);
+  write_npy(a.out, Tensor::from_f32({static_cast<int64_t>(taps.size()), gh, gw, bb.info().embed_dim}, features));
+  if (a.repeat > 0) {
+    std::vector<double> ms;
+    for (int i = 0; i < a.repeat; ++i) {
+      const auto t0 = std::chrono::steady_clock::now();
+      bb.extract(input.data_as<float>(), size.height, size.width, taps, features);
+      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    }
+    fmt::print("backbone_ms: {:.3f}\n", median(ms));
+  }
+}
+
+}  // namespace
+
+void add_features_command(CLI::App& app) {
+  auto a = std::make_shared<FeaturesArgs>();
+  auto* cmd = app.add_subcommand("features", "Extract normalised patch features of tapped backbone blocks (.npy [L, h, w, D])");
+  cmd->add_option("--backbone", a->backbone, "Backbone checkpoint: original .pth or Hugging Face .safetensors")
+      ->required()->check(CLI::ExistingFile);
+  cmd->add_option("--arch", a->arch, "Named architecture (dinov2_vits14, dinov2_vits14_reg, dinov3_vits16, ...); default: from the file");
+  cmd->add_option("--image", a->image, "Input image (PNG or JPEG)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--size", a->size, "Resolution label S: the longest side after resizing")->required()->check(CLI::PositiveNumber);
+  cmd->add_option("--rounding", a->rounding, "Side rounding: paper (each side down to a multiple of the patch) or original (S must be a multiple)")
+      ->check(CLI::IsMember({"paper", "original"}));
+  cmd->add_option("--taps", a->taps, "Comma-separated 0-based block indices (default: last block of each quarter, 2,5,8,11 for ViT-S)");
+  cmd->add_option("--out", a->out, "Output .npy, float32 [L, h, w, D]")->required();
+  cmd->add_option("--repeat", a->repeat, "Time N more forward passes after a warm-up; prints backbone_ms (median)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--dump-input", a->dump_input, "Also write the preprocessed [3, H, W] input tensor (.npy)");
+  cmd->add_option("--backend", a->backend, "Compute backend")->check(CLI::IsMember({"cpu", "ref"}));
+  cmd->add_option("--precision", a->precision, "fp32 or bf16 (bf16: GEMMs in bf16 with fp32 accumulation)")->check(CLI::IsMember({"fp32", "bf16"}));
+  cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--heads", a->heads, "Attention heads (default: config.json beside the file, else the named architecture)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--pos-interp", a->pos_interp, "DINOv2 position-grid resampling override")
+      ->check(CLI::IsMember({"scale_offset", "size", "size_antialias"}));
+  cmd->callback([a] { run_features(*a); });
+}
+
+}  // namespace pixood::cli

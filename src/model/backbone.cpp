@@ -1,0 +1,62 @@
+// pixood::Backbone: the public face of the loader + backbone stage.
+#include "pixood/backbone.h"
+
+#include <omp.h>
+
+#include "backend/backend.h"
+#include "core/check.h"
+#include "model/backbone_loader.h"
+#include "stages/backbone.h"
+
+namespace pixood {
+
+struct Backbone::Impl {
+  std::unique_ptr<Backend> backend;
+  std::unique_ptr<BackboneStage> stage;
+  BackboneInfo info;
+};
+
+Backbone::Backbone(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Backbone::Backbone(Backbone&&) noexcept = default;
+Backbone& Backbone::operator=(Backbone&&) noexcept = default;
+Backbone::~Backbone() = default;
+
+Backbone Backbone::load(const std::string& path, const BackboneOptions& options) {
+  PIXOOD_CHECK(options.threads >= 0, "threads must be >= 0, got {}", options.threads);
+  if (options.threads > 0) omp_set_num_threads(options.threads);
+  const Precision precision = precision_from_name(options.precision);
+  auto impl = std::make_unique<Impl>();
+  impl->backend = create_backend(options.backend);
+  LoadedBackbone loaded = load_backbone(path, {options.arch, options.heads, options.pos_interp});
+  const ArchConfig& a = loaded.weights.arch;
+  impl->stage = std::make_unique<BackboneStage>(loaded.weights, *impl->backend, precision);
+  BackboneInfo& i = impl->info;
+  i.arch = a.name;
+  i.family = std::string(family_name(a.family));
+  i.format = loaded.format;
+  i.layout = std::string(layout_name(loaded.layout));
+  i.pos_interp = a.family == Family::DINOv2 ? std::string(pos_interp_name(a.pos_interp)) : "rope";
+  i.embed_dim = a.embed_dim;
+  i.depth = a.depth;
+  i.heads = a.heads;
+  i.patch = a.patch;
+  i.registers = a.registers;
+  i.ln_eps = a.ln_eps;
+  return Backbone(std::move(impl));
+}
+
+const BackboneInfo& Backbone::info() const { return impl_->info; }
+
+std::pair<int, int> Backbone::grid(int height, int width) const {
+  const PatchGrid g = impl_->stage->grid_for(height, width);
+  return {g.height, g.width};
+}
+
+void Backbone::extract(const float* input, int height, int width, std::span<const int> taps,
+                       std::vector<float>& out) {
+  const PatchGrid g = impl_->stage->grid_for(height, width);
+  out.resize(taps.size() * static_cast<size_t>(g.patches()) * static_cast<size_t>(impl_->info.embed_dim));
+  impl_->stage->forward(input, height, width, taps, out.data());
+}
+
+}  // namespace pixood
