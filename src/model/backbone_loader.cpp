@@ -74,7 +74,7 @@ ArchConfig resolve_arch(const TensorMap& tensors, const std::string& path, const
   a.ffn_hidden = s.ffn_hidden;
   if (s.family == Family::DINOv2) a.pos_grid = s.pos_grid;
 
-  const nlohmann::json cfg = sibling_config(path);
+  const nlohmann::json cfg = options.sibling_config ? sibling_config(path) : nlohmann::json::object();
   read_config(cfg, "num_attention_heads", a.heads, path);
   double eps = a.ln_eps;
   read_config(cfg, "layer_norm_eps", eps, path);
@@ -110,19 +110,26 @@ ArchConfig resolve_arch(const TensorMap& tensors, const std::string& path, const
 LoadedBackbone load_backbone(const std::string& path, const BackboneLoadOptions& options) {
   const FileFormat format = detect_file_format(path);
   TensorMap tensors;
-  LoadedBackbone out;
+  std::string name;
   if (format == FileFormat::Safetensors) {
     tensors = read_safetensors(path).tensors;
-    out.format = "safetensors";
+    name = "safetensors";
   } else if (format == FileFormat::PyTorchZip || format == FileFormat::PyTorchLegacy) {
     tensors = read_pth(path);
-    out.format = "pytorch";
+    name = "pytorch";
   } else {
     fail("{}: not a backbone checkpoint (expected a PyTorch .pth zip or a safetensors file)", path);
   }
-  const ArchConfig arch = resolve_arch(tensors, path, options);
-  out.layout = detect_shape(tensors, path).layout;
-  out.weights = map_weights(tensors, arch, out.layout, path);
+  return load_backbone_tensors(tensors, path, name, options);
+}
+
+LoadedBackbone load_backbone_tensors(const TensorMap& tensors, const std::string& name, std::string format,
+                                     const BackboneLoadOptions& options) {
+  LoadedBackbone out;
+  out.format = std::move(format);
+  const ArchConfig arch = resolve_arch(tensors, name, options);
+  out.layout = detect_shape(tensors, name).layout;
+  out.weights = map_weights(tensors, arch, out.layout, name);
   return out;
 }
 

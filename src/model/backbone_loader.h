@@ -11,6 +11,7 @@ struct BackboneLoadOptions {
   std::string arch;        // torch-hub name (dinov2_vits14, ...); empty: from the file
   int heads = 0;           // 0: from config.json beside the file, else the named architecture of that width
   std::string pos_interp;  // override: scale_offset | size | size_antialias
+  bool sibling_config = true;  // read config.json beside the checkpoint (off for embedded tensors)
 };
 
 struct LoadedBackbone {
@@ -21,6 +22,10 @@ struct LoadedBackbone {
 
 // Errors name the file and the key at fault (missing, extra, wrong shape or dtype, inconsistent --arch).
 LoadedBackbone load_backbone(const std::string& path, const BackboneLoadOptions& options = {});
+// The same from tensors already in memory (a backbone embedded in a model file); `name` is used in messages and
+// to find a config.json beside it (none for embedded tensors: pass the heads in `options`).
+LoadedBackbone load_backbone_tensors(const TensorMap& tensors, const std::string& name, std::string format,
+                                     const BackboneLoadOptions& options = {});
 
 // The architecture a checkpoint implies: named-arch defaults for its family and width, the file's own sizes,
 // config.json values (heads, eps, RoPE base) when one sits beside it, then `options`.
