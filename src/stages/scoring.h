@@ -1,0 +1,91 @@
+// Neyman-Pearson scoring stage: score_all[p, c] = F_c(r_c(z_pc)), z_pc = (logit[p, c], sim[p, c]), in the three
+// variants of the paper (baseline, exact log-space, grid LUT), each with a plain reference and a fast path.
+#pragma once
+#include <cstdint>
+#include <string_view>
+#include <vector>
+
+#include "core/tensor.h"
+#include "model/np_model.h"
+
+namespace pixood {
+
+// "baseline": float64 linear-space densities (SciPy's pdf), r = p_c / p_ood, table lookup linear in r, as the
+//   original. Where the original's r is +inf or NaN (p_ood underflows to 0) r is recomputed in log space
+//   (exp(log p_c - log p_ood)); beyond the table (incl. overflow to +inf) the score is the last y. The original
+//   gives 1 at r = +inf (np.interp's +inf node) and NaN at 0/0.
+// "exact": float32 log space (the paper's searchsorted variant): log r = log p_c - log p_ood with S^-1 and
+//   log|S| precomputed, binary search in float32 log x, interpolation linear in r evaluated without overflow;
+//   log r past the last x gives the last y, below the first x y_0 r / x_0 (-> 0). Never NaN/inf for finite
+//   inputs (|logit|, |sim| beyond 1e9 are clamped there, where every score has long saturated).
+// "lut": bilinear interpolation in the model's LutGrid (align_corners = true, border clamp).
+// Non-finite inputs give NaN in every variant.
+enum class ScoringVariant { Baseline, Exact, Lut };
+
+std::string_view scoring_variant_name(ScoringVariant v);
+// "baseline" | "exact" | "lut"; throws naming the valid names.
+ScoringVariant parse_scoring_variant(std::string_view name);
+
+// The grid LUT of a model's classes and tables: values[c, i, j] = baseline score (float64, rounded to float32)
+// at node (i, j), logit axis [logit_min, logit_max], sim axis [0, 1], n x n nodes.
+LutGrid build_lut(const NpModel& model, double logit_min, double logit_max, int n = 200);
+
+// Reference implementations (the oracles): plain loops, class by class like the original, no precomputed
+// tables beyond what the variant defines. logits, sims, scores: [patches, C] row-major, C = model classes.
+void score_reference(const NpModel& model, ScoringVariant variant, const float* logits, const float* sims,
+                     int64_t patches, float* scores);
+// The baseline reference in float64 (what the parity tests compare with the original at 1e-9). Densities as
+// SciPy computes them: eigendecomposition whitening, logpdf then exp.
+void score_baseline_reference(const NpModel& model, const float* logits, const float* sims, int64_t patches,
+                              double* scores);
+
+// Fast implementations: per-class constants precomputed at construction (which validates the model), threaded
+// over patches (OpenMP, static schedule) and all classes per patch.
+class NpScorer {
+ public:
+  explicit NpScorer(const NpModel& model);
+
+  int classes() const { return classes_; }
+  bool has_lut() const { return !lut_.empty(); }
+
+  void score(ScoringVariant variant, const float* logits, const float* sims, int64_t patches, float* scores) const;
+  // Baseline with float64 output.
+  void score_baseline(const float* logits, const float* sims, int64_t patches, double* scores) const;
+  // logits, sims: [P, C] F32 tensors; returns scores [P, C] F32.
+  Tensor score(ScoringVariant variant, const Tensor& logits, const Tensor& sims) const;
+
+ private:
+  // Search layout: x padded with +inf to a multiple of kSearchStride, top[b] = x[b * kSearchStride] (a small,
+  // cache-resident first level); n = the real breakpoints.
+  static constexpr size_t kSearchStride = 64;
+  struct Table64 {
+    std::vector<double> x, y, top;
+    size_t n = 0;
+  };
+  struct Table32 {
+    std::vector<float> log_x, y, inv_seg, top;  // inv_seg[k] = 1 / expm1(log_x[k] - log_x[k+1]) (0 if equal)
+    size_t n = 0;
+  };
+  struct Class64 {
+    double m0, m1, k, w0, w1, log_norm;
+  };
+  // Float32 constants of log r for one class, centred at the class mean (see make_exact_class in the .cpp).
+  struct Class32 {
+    float m0, m1, k, w0, w1, ko, wo0, wo1, g0, g1, c0;
+  };
+  friend struct ExactAccess;
+
+  void score_exact(const float* logits, const float* sims, int64_t patches, float* scores) const;
+  void score_lut(const float* logits, const float* sims, int64_t patches, float* scores) const;
+
+  int classes_ = 0;
+  std::vector<Class64> c64_;
+  Class64 ood64_{};
+  std::vector<Table64> t64_;
+  std::vector<Class32> c32_;
+  std::vector<Table32> t32_;
+  LutGrid lut_geom_;
+  std::vector<float> lut_;
+};
+
+}  // namespace pixood
