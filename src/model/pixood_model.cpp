@@ -1,0 +1,258 @@
+// .pixood reading and writing: JSON configuration in the safetensors metadata, tensors by fixed names.
+#include "model/pixood_model.h"
+
+#include <fmt/format.h>
+
+#include <cstring>
+#include <filesystem>
+
+#include "core/check.h"
+#include "io/safetensors.h"
+
+namespace pixood {
+
+namespace {
+
+using json = nlohmann::json;
+constexpr const char* kBackbonePrefix = "backbone.";
+
+std::string rounding_name(Rounding r) { return r == Rounding::Paper ? "paper" : "original"; }
+
+Tensor f64_tensor(Shape shape, const std::vector<double>& values) {
+  Tensor t = Tensor::zeros(DType::F64, std::move(shape));
+  std::memcpy(t.mutable_data(), values.data(), values.size() * sizeof(double));
+  return t;
+}
+
+std::vector<double> f64_values(const Tensor& t) {
+  const double* p = t.data_as<double>();
+  return std::vector<double>(p, p + t.numel());
+}
+
+// The tensor `name` with this dtype and shape, else an error naming the file, key and what was found.
+const Tensor& expect(const TensorMap& m, const std::string& name, DType dtype, const Shape& shape,
+                     const std::string& file) {
+  auto it = m.find(name);
+  PIXOOD_CHECK(it != m.end(), "{}: missing tensor '{}'", file, name);
+  PIXOOD_CHECK(it->second.dtype() == dtype, "{}: tensor '{}' has dtype {}, expected {}", file, name,
+               dtype_name(it->second.dtype()), dtype_name(dtype));
+  PIXOOD_CHECK(shape.empty() || it->second.shape() == shape, "{}: tensor '{}' has shape {}, expected {}", file, name,
+               shape_str(it->second.shape()), shape_str(shape));
+  return it->second;
+}
+
+template <class T>
+T get(const json& j, const char* key, const std::string& file, const char* section) {
+  PIXOOD_CHECK(j.is_object() && j.contains(key), "{}: metadata section '{}' has no key '{}'", file, section, key);
+  try {
+    return j.at(key).get<T>();
+  } catch (const json::exception&) {
+    fail("{}: metadata key '{}.{}' has the wrong type", file, section, key);
+  }
+}
+
+}  // namespace
+
+void validate_model(const PixoodModel& m, const std::string& what) {
+  const int C = static_cast<int>(m.classes.size());
+  PIXOOD_CHECK(C > 0 && C <= 255, "{}: {} classes (need 1..255)", what, C);
+  PIXOOD_CHECK(!m.backbone.taps.empty(), "{}: no backbone taps", what);
+  PIXOOD_CHECK(m.backbone.path.empty() != m.backbone.embedded.empty(),
+               "{}: the backbone must be either embedded or referenced by path", what);
+  PIXOOD_CHECK(m.label > 0, "{}: resolution label {} must be positive", what, m.label);
+  for (int c : m.eval_classes) PIXOOD_CHECK(c >= 0 && c < C, "{}: eval class {} out of range 0..{}", what, c, C - 1);
+  PIXOOD_CHECK(!m.decoder.empty() && m.decoder.back().weight.dim(0) == C,
+               "{}: the decoder's last layer must output {} classes", what, C);
+  PIXOOD_CHECK(static_cast<int>(m.prototypes.size()) == C, "{}: {} prototype sets for {} classes", what,
+               m.prototypes.size(), C);
+  PIXOOD_CHECK(m.sim_slope > 0, "{}: similarity slope must be positive", what);
+  PIXOOD_CHECK(m.eval_scale_factor >= 1, "{}: eval_scale_factor must be >= 1", what);
+  PIXOOD_CHECK(static_cast<int>(m.np.classes.size()) == C && static_cast<int>(m.np.tables.size()) == C,
+               "{}: the Neyman-Pearson model has {} classes and {} tables for {} classes", what, m.np.classes.size(),
+               m.np.tables.size(), C);
+  check_np_model(m.np);
+}
+
+PixoodModel read_model(const std::string& path) {
+  const SafetensorsFile f = read_safetensors(path);
+  auto meta = f.metadata.find("pixood");
+  PIXOOD_CHECK(meta != f.metadata.end(), "{}: not a pixood model (no 'pixood' entry in the safetensors metadata)",
+               path);
+  json j;
+  try {
+    j = json::parse(meta->second);
+  } catch (const json::exception& e) {
+    fail("{}: the 'pixood' metadata is not valid JSON ({})", path, e.what());
+  }
+  PIXOOD_CHECK(j.is_object(), "{}: the 'pixood' metadata must be a JSON object", path);
+  const int version = get<int>(j, "schema_version", path, "pixood");
+  PIXOOD_CHECK(version == kModelSchemaVersion, "{}: unknown schema version {} (this pixood reads version {})", path,
+               version, kModelSchemaVersion);
+  PixoodModel m;
+  const json& bb = j.at("backbone");
+  m.backbone.arch = get<std::string>(bb, "arch", path, "backbone");
+  m.backbone.taps = get<std::vector<int>>(bb, "taps", path, "backbone");
+  m.backbone.heads = bb.value("heads", 0);
+  m.backbone.pos_interp = bb.value("pos_interp", std::string());
+  const std::string source = get<std::string>(bb, "source", path, "backbone");
+  if (source == "file") {
+    m.backbone.path = get<std::string>(bb, "path", path, "backbone");
+  } else {
+    PIXOOD_CHECK(source == "embedded", "{}: backbone.source must be 'file' or 'embedded', got '{}'", path, source);
+    for (const auto& [name, t] : f.tensors) {
+      if (name.rfind(kBackbonePrefix, 0) == 0) m.backbone.embedded.emplace(name.substr(std::strlen(kBackbonePrefix)), t);
+    }
+    PIXOOD_CHECK(!m.backbone.embedded.empty(), "{}: backbone.source is 'embedded' but no 'backbone.*' tensor exists",
+                 path);
+  }
+  const json& pre = j.at("preprocess");
+  m.label = get<int>(pre, "label", path, "preprocess");
+  const std::string rounding = get<std::string>(pre, "rounding", path, "preprocess");
+  PIXOOD_CHECK(rounding == "paper" || rounding == "original", "{}: preprocess.rounding '{}' is neither paper nor original",
+               path, rounding);
+  m.rounding = rounding == "paper" ? Rounding::Paper : Rounding::Original;
+  m.mean = get<std::array<float, 3>>(pre, "mean", path, "preprocess");
+  m.std = get<std::array<float, 3>>(pre, "std", path, "preprocess");
+  m.classes = get<std::vector<std::string>>(j, "classes", path, "pixood");
+  m.eval_classes = get<std::vector<int>>(j, "eval_classes", path, "pixood");
+  const int64_t C = static_cast<int64_t>(m.classes.size());
+  PIXOOD_CHECK(C > 0, "{}: no classes", path);
+
+  const auto layers = j.at("decoder");
+  PIXOOD_CHECK(layers.is_array() && !layers.empty(), "{}: 'decoder' must be a non-empty list of layers", path);
+  for (size_t i = 0; i < layers.size(); ++i) {
+    DecoderLayer l;
+    const std::string act = get<std::string>(layers[i], "activation", path, "decoder[]");
+    PIXOOD_CHECK(act == "gelu" || act == "none", "{}: decoder layer {} activation '{}' (expected gelu or none)", path,
+                 i, act);
+    l.gelu = act == "gelu";
+    l.weight = expect(f.tensors, fmt::format("decoder.{}.weight", i), DType::F32, {}, path);
+    PIXOOD_CHECK(l.weight.rank() == 2, "{}: decoder.{}.weight must be [out, in]", path, i);
+    if (get<bool>(layers[i], "bias", path, "decoder[]")) {
+      l.bias = expect(f.tensors, fmt::format("decoder.{}.bias", i), DType::F32, {l.weight.dim(0)}, path);
+    }
+    m.decoder.push_back(std::move(l));
+  }
+  for (int64_t c = 0; c < C; ++c) {
+    const Tensor& p = expect(f.tensors, fmt::format("prototypes.{}", c), DType::F32, {}, path);
+    PIXOOD_CHECK(p.rank() == 2 && p.dim(0) >= 1, "{}: prototypes.{} must be [K, D] with K >= 1, got {}", path, c,
+                 shape_str(p.shape()));
+    m.prototypes.push_back(p);
+  }
+  m.sim_slope = j.at("similarity").value("slope", 0.5);
+  m.eval_scale_factor = j.value("eval_scale_factor", 1);
+  m.threshold = j.value("threshold", 0.5f);
+  m.provenance = j.value("provenance", json::object());
+  const json& npj = j.at("neyman_pearson");
+  m.table_max_error = npj.value("table_max_error", 0.0);
+  const auto means = f64_values(expect(f.tensors, "np.class_mean", DType::F64, {C, 2}, path));
+  const auto covs = f64_values(expect(f.tensors, "np.class_cov", DType::F64, {C, 2, 2}, path));
+  const auto om = f64_values(expect(f.tensors, "np.ood_mean", DType::F64, {2}, path));
+  const auto oc = f64_values(expect(f.tensors, "np.ood_cov", DType::F64, {2, 2}, path));
+  for (int64_t c = 0; c < C; ++c) {
+    Gaussian2 g;
+    g.mean[0] = means[static_cast<size_t>(2 * c)];
+    g.mean[1] = means[static_cast<size_t>(2 * c + 1)];
+    for (int a = 0; a < 2; ++a)
+      for (int b = 0; b < 2; ++b) g.cov[a][b] = covs[static_cast<size_t>(4 * c + 2 * a + b)];
+    m.np.classes.push_back(g);
+    CalibrationTable t;
+    t.x = f64_values(expect(f.tensors, fmt::format("np.table_x.{}", c), DType::F64, {}, path));
+    t.y = f64_values(expect(f.tensors, fmt::format("np.table_y.{}", c), DType::F64,
+                            {static_cast<int64_t>(t.x.size())}, path));
+    m.np.tables.push_back(std::move(t));
+  }
+  m.np.ood.mean[0] = om[0];
+  m.np.ood.mean[1] = om[1];
+  for (int a = 0; a < 2; ++a)
+    for (int b = 0; b < 2; ++b) m.np.ood.cov[a][b] = oc[static_cast<size_t>(2 * a + b)];
+  const json& lut = j.at("lut");
+  LutGrid& g = m.np.lut;
+  g.logit_min = get<double>(lut, "logit_min", path, "lut");
+  g.logit_max = get<double>(lut, "logit_max", path, "lut");
+  g.sim_min = get<double>(lut, "sim_min", path, "lut");
+  g.sim_max = get<double>(lut, "sim_max", path, "lut");
+  g.n_logit = get<int>(lut, "n_logit", path, "lut");
+  g.n_sim = get<int>(lut, "n_sim", path, "lut");
+  PIXOOD_CHECK(get<bool>(lut, "align_corners", path, "lut"), "{}: only align_corners = true LUTs are supported", path);
+  PIXOOD_CHECK(g.n_logit >= 2 && g.n_sim >= 2, "{}: the LUT needs at least 2×2 nodes", path);
+  const Tensor& values = expect(f.tensors, "np.lut", DType::F32, {C, g.n_sim, g.n_logit}, path);
+  g.values = values.to_f32_vector();
+  validate_model(m, path);
+  return m;
+}
+
+void write_model(const std::string& path, const PixoodModel& m) {
+  validate_model(m, path);
+  const int64_t C = static_cast<int64_t>(m.classes.size());
+  TensorMap t;
+  json layers = json::array();
+  for (size_t i = 0; i < m.decoder.size(); ++i) {
+    const DecoderLayer& l = m.decoder[i];
+    t[fmt::format("decoder.{}.weight", i)] = l.weight.to_f32();
+    if (!l.bias.empty()) t[fmt::format("decoder.{}.bias", i)] = l.bias.to_f32();
+    layers.push_back({{"activation", l.gelu ? "gelu" : "none"}, {"bias", !l.bias.empty()}});
+  }
+  json counts = json::array();
+  for (int64_t c = 0; c < C; ++c) {
+    t[fmt::format("prototypes.{}", c)] = m.prototypes[static_cast<size_t>(c)].to_f32();
+    counts.push_back(m.prototypes[static_cast<size_t>(c)].dim(0));
+  }
+  std::vector<double> means, covs;
+  for (const Gaussian2& g : m.np.classes) {
+    means.insert(means.end(), {g.mean[0], g.mean[1]});
+    covs.insert(covs.end(), {g.cov[0][0], g.cov[0][1], g.cov[1][0], g.cov[1][1]});
+  }
+  t["np.class_mean"] = f64_tensor({C, 2}, means);
+  t["np.class_cov"] = f64_tensor({C, 2, 2}, covs);
+  t["np.ood_mean"] = f64_tensor({2}, {m.np.ood.mean[0], m.np.ood.mean[1]});
+  t["np.ood_cov"] = f64_tensor({2, 2}, {m.np.ood.cov[0][0], m.np.ood.cov[0][1], m.np.ood.cov[1][0], m.np.ood.cov[1][1]});
+  for (int64_t c = 0; c < C; ++c) {
+    const CalibrationTable& tab = m.np.tables[static_cast<size_t>(c)];
+    t[fmt::format("np.table_x.{}", c)] = f64_tensor({static_cast<int64_t>(tab.x.size())}, tab.x);
+    t[fmt::format("np.table_y.{}", c)] = f64_tensor({static_cast<int64_t>(tab.y.size())}, tab.y);
+  }
+  const LutGrid& g = m.np.lut;
+  PIXOOD_CHECK(g.values.size() == static_cast<size_t>(C * g.n_sim * g.n_logit), "{}: LUT has {} values, expected {}",
+               path, g.values.size(), C * g.n_sim * g.n_logit);
+  t["np.lut"] = Tensor::from_f32({C, g.n_sim, g.n_logit}, g.values);
+  for (const auto& [name, tensor] : m.backbone.embedded) t[kBackbonePrefix + name] = tensor;
+
+  json bb = {{"arch", m.backbone.arch}, {"taps", m.backbone.taps}, {"heads", m.backbone.heads},
+             {"pos_interp", m.backbone.pos_interp}};
+  if (m.backbone.path.empty()) {
+    bb["source"] = "embedded";
+  } else {
+    bb["source"] = "file";
+    bb["path"] = m.backbone.path;
+  }
+  const json j = {
+      {"schema_version", kModelSchemaVersion},
+      {"backbone", bb},
+      {"preprocess", {{"label", m.label}, {"rounding", rounding_name(m.rounding)}, {"mean", m.mean}, {"std", m.std}}},
+      {"classes", m.classes},
+      {"eval_classes", m.eval_classes},
+      {"decoder", layers},
+      {"prototypes", {{"counts", counts}}},
+      {"similarity", {{"slope", m.sim_slope}}},
+      {"eval_scale_factor", m.eval_scale_factor},
+      {"neyman_pearson", {{"table_max_error", m.table_max_error}, {"table_form", "breakpoints"}}},
+      {"lut",
+       {{"logit_min", g.logit_min}, {"logit_max", g.logit_max}, {"sim_min", g.sim_min}, {"sim_max", g.sim_max},
+        {"n_logit", g.n_logit}, {"n_sim", g.n_sim}, {"align_corners", true}, {"padding", "border"}}},
+      {"threshold", m.threshold},
+      {"provenance", m.provenance},
+  };
+  write_safetensors(path, t, {{"format", "pixood"}, {"pixood", j.dump()}});
+}
+
+std::string resolve_backbone_path(const std::string& model_path, const PixoodModel& m) {
+  PIXOOD_CHECK(!m.backbone.path.empty(), "{}: the backbone is embedded, not referenced", model_path);
+  std::filesystem::path p(m.backbone.path);
+  if (p.is_relative()) p = std::filesystem::path(model_path).parent_path() / p;
+  PIXOOD_CHECK(std::filesystem::is_regular_file(p), "{}: backbone file '{}' (resolved to '{}') does not exist",
+               model_path, m.backbone.path, p.string());
+  return std::filesystem::absolute(p).string();
+}
+
+}  // namespace pixood
