@@ -28,20 +28,8 @@ Backbone Backbone::load(const std::string& path, const BackboneOptions& options)
   auto impl = std::make_unique<Impl>();
   impl->backend = create_backend(options.backend);
   LoadedBackbone loaded = load_backbone(path, {options.arch, options.heads, options.pos_interp});
-  const ArchConfig& a = loaded.weights.arch;
   impl->stage = std::make_unique<BackboneStage>(loaded.weights, *impl->backend, precision);
-  BackboneInfo& i = impl->info;
-  i.arch = a.name;
-  i.family = std::string(family_name(a.family));
-  i.format = loaded.format;
-  i.layout = std::string(layout_name(loaded.layout));
-  i.pos_interp = a.family == Family::DINOv2 ? std::string(pos_interp_name(a.pos_interp)) : "rope";
-  i.embed_dim = a.embed_dim;
-  i.depth = a.depth;
-  i.heads = a.heads;
-  i.patch = a.patch;
-  i.registers = a.registers;
-  i.ln_eps = a.ln_eps;
+  impl->info = backbone_info(loaded);
   return Backbone(std::move(impl));
 }
 

@@ -123,6 +123,23 @@ LoadedBackbone load_backbone(const std::string& path, const BackboneLoadOptions&
   return load_backbone_tensors(tensors, path, name, options);
 }
 
+BackboneInfo backbone_info(const LoadedBackbone& loaded) {
+  const ArchConfig& a = loaded.weights.arch;
+  BackboneInfo i;
+  i.arch = a.name;
+  i.family = std::string(family_name(a.family));
+  i.format = loaded.format;
+  i.layout = std::string(layout_name(loaded.layout));
+  i.pos_interp = a.family == Family::DINOv2 ? std::string(pos_interp_name(a.pos_interp)) : "rope";
+  i.embed_dim = a.embed_dim;
+  i.depth = a.depth;
+  i.heads = a.heads;
+  i.patch = a.patch;
+  i.registers = a.registers;
+  i.ln_eps = a.ln_eps;
+  return i;
+}
+
 LoadedBackbone load_backbone_tensors(const TensorMap& tensors, const std::string& name, std::string format,
                                      const BackboneLoadOptions& options) {
   LoadedBackbone out;

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "model/weight_spec.h"
+#include "pixood/backbone.h"
 
 namespace pixood {
 
@@ -26,6 +27,9 @@ LoadedBackbone load_backbone(const std::string& path, const BackboneLoadOptions&
 // to find a config.json beside it (none for embedded tensors: pass the heads in `options`).
 LoadedBackbone load_backbone_tensors(const TensorMap& tensors, const std::string& name, std::string format,
                                      const BackboneLoadOptions& options = {});
+
+// What the public API reports about a loaded backbone.
+BackboneInfo backbone_info(const LoadedBackbone& loaded);
 
 // The architecture a checkpoint implies: named-arch defaults for its family and width, the file's own sizes,
 // config.json values (heads, eps, RoPE base) when one sits beside it, then `options`.

@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "core/check.h"
+#include "io/file_format.h"
 #include "io/safetensors.h"
 
 namespace pixood {
@@ -74,6 +75,9 @@ void validate_model(const PixoodModel& m, const std::string& what) {
 }
 
 PixoodModel read_model(const std::string& path) {
+  const FileFormat format = detect_file_format(path);
+  PIXOOD_CHECK(format == FileFormat::Safetensors, "{}: not a pixood model: a .pixood file is safetensors, this is {}",
+               path, format_name(format));
   const SafetensorsFile f = read_safetensors(path);
   auto meta = f.metadata.find("pixood");
   PIXOOD_CHECK(meta != f.metadata.end(), "{}: not a pixood model (no 'pixood' entry in the safetensors metadata)",

@@ -1,7 +1,10 @@
 // CLI helpers.
 #include "cli_util.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
+#include <cctype>
 
 #include "core/check.h"
 
@@ -40,6 +43,45 @@ Rounding parse_rounding(const std::string& name) {
   if (name == "paper") return Rounding::Paper;
   if (name == "original") return Rounding::Original;
   fail("--rounding: '{}' is neither paper nor original", name);
+}
+
+std::string join_ints(const std::vector<int>& values) {
+  std::string s;
+  for (int v : values) {
+    if (!s.empty()) s += ',';
+    s += std::to_string(v);
+  }
+  return s;
+}
+
+std::vector<std::filesystem::path> list_images(const std::string& path) {
+  namespace fs = std::filesystem;
+  PIXOOD_CHECK(fs::exists(path), "input '{}' does not exist", path);
+  if (!fs::is_directory(path)) return {fs::path(path)};
+  std::vector<fs::path> out;
+  for (const auto& e : fs::directory_iterator(path)) {
+    if (!e.is_regular_file()) continue;
+    std::string ext = e.path().extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+    if (ext == ".png" || ext == ".jpg" || ext == ".jpeg") out.push_back(e.path());
+  }
+  std::sort(out.begin(), out.end());
+  PIXOOD_CHECK(!out.empty(), "folder '{}' holds no .png / .jpg / .jpeg images", path);
+  return out;
+}
+
+std::string StageSeries::summary() const {
+  auto med = [&](double StageTimes::*field) {
+    std::vector<double> v;
+    for (const StageTimes& t : times_) v.push_back(t.*field);
+    return median(v);
+  };
+  return fmt::format(
+      "median ms over {} frame(s): preprocess {:.2f} | backbone {:.2f} | decoder {:.2f} | prototypes {:.2f} | "
+      "scoring {:.2f} | upsample {:.2f} | total {:.2f}",
+      times_.size(), med(&StageTimes::preprocess_ms), med(&StageTimes::backbone_ms), med(&StageTimes::decoder_ms),
+      med(&StageTimes::prototypes_ms), med(&StageTimes::scoring_ms), med(&StageTimes::upsample_ms),
+      med(&StageTimes::total_ms));
 }
 
 }  // namespace pixood::cli

@@ -1,8 +1,10 @@
 // Small helpers shared by the CLI's subcommands: list parsing, medians, enum options.
 #pragma once
+#include <filesystem>
 #include <string>
 #include <vector>
 
+#include "pixood/detector.h"
 #include "stages/preprocess.h"
 
 namespace pixood::cli {
@@ -11,5 +13,20 @@ namespace pixood::cli {
 std::vector<int> parse_int_list(const std::string& text, const std::string& option);
 double median(std::vector<double> values);
 Rounding parse_rounding(const std::string& name);
+std::string join_ints(const std::vector<int>& values);
+
+// The image itself, or the PNG/JPEG files directly inside a folder, sorted by name; an error if there are none.
+std::vector<std::filesystem::path> list_images(const std::string& path);
+
+// Per-stage times of many frames, summarised by their medians.
+class StageSeries {
+ public:
+  void add(const StageTimes& t) { times_.push_back(t); }
+  size_t size() const { return times_.size(); }
+  std::string summary() const;
+
+ private:
+  std::vector<StageTimes> times_;
+};
 
 }  // namespace pixood::cli

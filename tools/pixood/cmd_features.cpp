@@ -9,6 +9,7 @@
 #include "commands.h"
 #include "core/tensor.h"
 #include "io/npy.h"
+#include "model/random_model.h"
 #include "pixood/backbone.h"
 #include "pixood/image.h"
 #include "stages/preprocess.h"
@@ -22,16 +23,6 @@ struct FeaturesArgs {
   std::string pos_interp;
   int size = 0, repeat = 0, threads = 0, heads = 0;
 };
-
-// The original's taps for a 4·k-block ViT: the last block of each quarter ([2, 5, 8, 11] for 12 blocks).
-std::vector<int> default_taps(int depth) {
-  std::vector<int> taps;
-  for (int k = 1; k <= 4; ++k) {
-    const int t = (k * depth + 3) / 4 - 1;
-    if (taps.empty() || taps.back() != t) taps.push_back(t);
-  }
-  return taps;
-}
 
 void run_features(const FeaturesArgs& a) {
   BackboneOptions opt;

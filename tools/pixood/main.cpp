@@ -13,6 +13,8 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", pixood::version());
   app.require_subcommand(1);
   pixood::cli::add_features_command(app);
+  pixood::cli::add_detect_command(app);
+  pixood::cli::add_random_model_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

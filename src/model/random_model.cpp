@@ -1,0 +1,65 @@
+// Random models for tests and benchmarks.
+#include "model/random_model.h"
+
+#include <cmath>
+
+#include "core/check.h"
+#include "model/np_synthetic.h"
+#include "model/random_weights.h"
+#include "stages/scoring.h"
+
+namespace pixood {
+
+std::vector<int> default_taps(int depth) {
+  std::vector<int> taps;
+  for (int k = 1; k <= 4; ++k) {
+    const int t = (k * depth + 3) / 4 - 1;
+    if (taps.empty() || taps.back() != t) taps.push_back(t);
+  }
+  return taps;
+}
+
+namespace {
+
+Tensor random_matrix(Rng& rng, int64_t rows, int64_t cols, double sd) {
+  Tensor t = Tensor::zeros(DType::F32, {rows, cols});
+  float* v = t.mutable_data_as<float>();
+  for (int64_t i = 0; i < t.numel(); ++i) v[i] = static_cast<float>(sd * rng.normal());
+  return t;
+}
+
+}  // namespace
+
+PixoodModel make_random_model(const RandomModelSpec& spec) {
+  PIXOOD_CHECK(spec.classes >= 2 && spec.classes <= 255, "random model: {} classes (need 2..255)", spec.classes);
+  PIXOOD_CHECK(spec.prototypes_per_class >= 1, "random model: need at least one prototype per class");
+  ArchConfig arch = find_arch(spec.arch);
+  if (spec.depth > 0) arch.depth = spec.depth;
+  PixoodModel m;
+  m.backbone.arch = arch.name;
+  m.backbone.embedded = make_random_checkpoint(arch, CheckpointLayout::Original, spec.seed);
+  m.backbone.heads = arch.heads;
+  m.backbone.taps = spec.taps.empty() ? default_taps(arch.depth) : spec.taps;
+  m.label = spec.label;
+  for (int c = 0; c < spec.classes; ++c) m.classes.push_back("class" + std::to_string(c));
+  m.eval_classes = {0, 1};
+  Rng rng(spec.seed ^ 0x5eedULL);
+  const int64_t in = static_cast<int64_t>(m.backbone.taps.size()) * arch.embed_dim;
+  // The original's decoder shape: L·D → L·D (GELU) → C.
+  m.decoder.push_back({random_matrix(rng, in, in, 1.0 / std::sqrt(static_cast<double>(in))),
+                       random_matrix(rng, in, 1, 0.1).reshaped({in}), true});
+  m.decoder.push_back({random_matrix(rng, spec.classes, in, 4.0 / std::sqrt(static_cast<double>(in))),
+                       random_matrix(rng, spec.classes, 1, 0.1).reshaped({spec.classes}), false});
+  for (int c = 0; c < spec.classes; ++c) {
+    m.prototypes.push_back(random_matrix(rng, spec.prototypes_per_class, arch.embed_dim, 1.0));
+  }
+  const NpTrainingData z = make_synthetic_np_training(spec.classes, 400, spec.seed);
+  m.table_max_error = 1e-5;
+  m.np = fit_np_model(z.logits.data(), z.sims.data(), z.labels.data(), z.n, spec.classes, spec.seed, spec.np_grid,
+                      std::nullopt, m.table_max_error);
+  m.provenance = {{"created_by", "pixood random-model"}, {"note", "random weights: shows the pipeline, detects nothing"},
+                  {"seed", spec.seed}};
+  return m;
+}
+
+}  // namespace pixood

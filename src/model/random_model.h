@@ -1,0 +1,29 @@
+// Deterministic random PixOOD models: a random (or given) backbone with a random decoder and prototypes, and an
+// N–P model fitted on synthetic (logit, sim) clouds. Numerically meaningless, structurally complete: for tests,
+// benchmarks and timing runs (`pixood random-model`), where no trained model can be shipped.
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include "model/pixood_model.h"
+
+namespace pixood {
+
+struct RandomModelSpec {
+  std::string arch = "dinov2_vits14";  // named architecture of the random backbone
+  int depth = 0;                       // 0 = the architecture's depth
+  int classes = 19;
+  int prototypes_per_class = 1000;
+  std::vector<int> taps;               // empty = the last block of each quarter
+  int label = 640;
+  int np_grid = 400;                   // calibration grid (the original uses 2000)
+  uint64_t seed = 1;
+};
+
+// The backbone is embedded (random, original layout).
+PixoodModel make_random_model(const RandomModelSpec& spec);
+
+// The original's default taps for a `depth`-block ViT: the last block of each quarter ([2, 5, 8, 11] for 12).
+std::vector<int> default_taps(int depth);
+
+}  // namespace pixood

@@ -1,0 +1,32 @@
+// `pixood random-model`: a complete .pixood file with deterministic random weights, for timing and smoke tests.
+#include <fmt/format.h>
+
+#include "cli_util.h"
+#include "commands.h"
+#include "model/random_model.h"
+
+namespace pixood::cli {
+
+void add_random_model_command(CLI::App& app) {
+  auto spec = std::make_shared<RandomModelSpec>();
+  auto out = std::make_shared<std::string>();
+  auto taps = std::make_shared<std::string>();
+  auto* cmd = app.add_subcommand(
+      "random-model", "Write a .pixood model with deterministic random weights (timing and smoke tests: it detects nothing)");
+  cmd->add_option("--arch", spec->arch, "Backbone architecture (dinov2_vits14, dinov3_vits16, ...)");
+  cmd->add_option("--depth", spec->depth, "Blocks (default: the architecture's)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--classes", spec->classes, "Number of classes")->check(CLI::Range(2, 255));
+  cmd->add_option("--prototypes", spec->prototypes_per_class, "Prototypes per class")->check(CLI::PositiveNumber);
+  cmd->add_option("--taps", *taps, "Comma-separated tapped blocks (default: the last block of each quarter)");
+  cmd->add_option("--size", spec->label, "Resolution label S stored in the model")->check(CLI::PositiveNumber);
+  cmd->add_option("--seed", spec->seed, "Random seed");
+  cmd->add_option("--out", *out, "Output .pixood file")->required();
+  cmd->callback([spec, out, taps] {
+    if (!taps->empty()) spec->taps = parse_int_list(*taps, "--taps");
+    write_model(*out, make_random_model(*spec));
+    fmt::print("wrote {} ({} with random weights, {} classes x {} prototypes)\n", *out, spec->arch, spec->classes,
+               spec->prototypes_per_class);
+  });
+}
+
+}  // namespace pixood::cli
