@@ -1,0 +1,377 @@
+// The fit pipeline: options checked, features cached, decoder, prototypes, N–P model, evaluation, model + report.
+#include "fit/fit_model.h"
+
+#include <fmt/format.h>
+#include <omp.h>
+
+#include <chrono>
+#include <filesystem>
+#include <numeric>
+#include <system_error>
+
+#include "core/check.h"
+#include "fit/feature_cache.h"
+#include "fit/fit_eval.h"
+#include "fit/patch_vote.h"
+#include "io/atomic_file.h"
+#include "io/file_format.h"
+#include "io/pth.h"
+#include "io/safetensors.h"
+#include "model/backbone_loader.h"
+#include "model/pixood_model.h"
+#include "model/random_model.h"
+#include "pixood/detector.h"
+#include "pixood/version.h"
+
+namespace pixood {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// The output's folder exists (created if needed) and takes a file: fails early instead of after hours of training.
+void check_writable(const std::string& file, const char* what) {
+  const fs::path p(file);
+  const fs::path dir = p.parent_path().empty() ? fs::path(".") : p.parent_path();
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  PIXOOD_CHECK(!ec && fs::is_directory(dir), "cannot write the {} '{}': its folder '{}' cannot be created{}", what,
+               file, dir.string(), ec ? ": " + ec.message() : "");
+  try {
+    AtomicFile probe(file + ".probe");
+  } catch (const Error& e) {
+    fail("cannot write the {} '{}': {}", what, file, e.what());
+  }
+}
+
+std::vector<int> eval_class_list(const std::string& text, const std::vector<std::string>& names) {
+  if (text.empty()) return names.size() >= 2 ? std::vector<int>{0, 1} : std::vector<int>{0};
+  try {
+    return parse_class_selection(text, names, {});
+  } catch (const Error& e) {
+    fail("--eval-classes: {}", e.what());
+  }
+}
+
+std::string backbone_reference(const std::string& backbone, const std::string& out) {
+  std::error_code ec;
+  const fs::path b = fs::weakly_canonical(fs::absolute(backbone), ec);
+  const fs::path dir = fs::weakly_canonical(fs::absolute(out).parent_path(), ec);
+  const fs::path rel = b.lexically_relative(dir);
+  return rel.empty() ? b.string() : rel.string();
+}
+
+TensorMap checkpoint_tensors(const std::string& path) {
+  const FileFormat f = detect_file_format(path);
+  if (f == FileFormat::Safetensors) return read_safetensors(path).tensors;
+  if (f == FileFormat::PyTorchZip || f == FileFormat::PyTorchLegacy) return read_pth(path);
+  fail("{}: not a backbone checkpoint (expected a PyTorch .pth zip or a safetensors file)", path);
+}
+
+// Patch labels of every cached frame; labels other than a class or 255 are refused naming the frame.
+std::vector<std::vector<uint8_t>> patch_labels_of(const TrainingDataset& ds, const FeatureCache& cache, int patch,
+                                                  int classes) {
+  std::vector<std::vector<uint8_t>> out;
+  for (size_t i = 0; i < ds.size(); ++i) {
+    const TrainFrame t = load_cached(ds, cache, i);
+    const auto* l = t.labels.data_as<uint8_t>();
+    for (int64_t k = 0; k < t.labels.numel(); ++k)
+      PIXOOD_CHECK(l[k] < classes || l[k] == kIgnoreLabel, "frame '{}': label {} is neither a class (0..{}) nor 255",
+                   ds.frame(i).name, l[k], classes - 1);
+    out.push_back(patch_majority_labels(l, static_cast<int>(t.labels.dim(0)), static_cast<int>(t.labels.dim(1)), patch));
+  }
+  return out;
+}
+
+std::vector<int64_t> class_counts(const std::vector<std::vector<uint8_t>>& labels, int classes) {
+  std::vector<int64_t> n(static_cast<size_t>(classes), 0);
+  for (const auto& f : labels)
+    for (uint8_t l : f)
+      if (l != kIgnoreLabel) ++n[l];
+  return n;
+}
+
+nlohmann::json numbers(const std::vector<double>& v) {
+  nlohmann::json a = nlohmann::json::array();
+  for (double x : v) a.push_back(std::isfinite(x) ? nlohmann::json(x) : nlohmann::json());
+  return a;
+}
+
+void write_text(const std::string& path, const std::string& text) {
+  AtomicFile f(path);
+  f.write(text.data(), text.size());
+  f.commit();
+}
+
+}  // namespace
+
+FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, const FitOptions& o) {
+  const auto t_start = Clock::now();
+  nlohmann::json timings = nlohmann::json::object();
+  const auto log = [&](const std::string& m) {
+    if (o.log) o.log(m);
+  };
+  const auto stage = [&](const std::string& name) -> FitProgress {
+    if (!o.progress) return {};
+    return [&o, name](int64_t d, int64_t t, const std::string& n) { o.progress(name, d, t, n); };
+  };
+  PIXOOD_CHECK(!o.out.empty(), "fit: no output model path (--out)");
+  PIXOOD_CHECK(o.threads >= 0, "--threads must be >= 0, got {}", o.threads);
+  PIXOOD_CHECK(o.label > 0, "--size must be positive, got {}", o.label);
+  PIXOOD_CHECK(o.np_grid >= 2, "N-P grid must be >= 2, got {}", o.np_grid);
+  PIXOOD_CHECK(o.decoder.batch > 0, "--batch must be positive, got {}", o.decoder.batch);
+  PIXOOD_CHECK(o.threshold_quantile >= 0 && o.threshold_quantile <= 1, "threshold quantile {} outside [0, 1]",
+               o.threshold_quantile);
+  if (o.threads > 0) omp_set_num_threads(o.threads);
+  PIXOOD_CHECK(train.size() > 0, "the training dataset is empty (no frames)");
+  const std::vector<std::string> names = train.class_names();
+  const int C = static_cast<int>(names.size());
+  PIXOOD_CHECK(C >= 1 && C <= 254, "the training dataset has {} classes (need 1..254)", C);
+  if (val) {
+    PIXOOD_CHECK(val->size() > 0, "the validation dataset is empty (no frames)");
+    PIXOOD_CHECK(val->class_names() == names, "the validation dataset's classes differ from the training dataset's");
+  }
+  const std::vector<int> eval_classes = eval_class_list(o.eval_classes, names);
+  check_writable(o.out, "model");
+  const std::string stem = (fs::path(o.out).parent_path() / fs::path(o.out).stem()).string();
+  FitSummary summary{o.out, stem + ".report.json", stem + ".report.md", {}};
+  check_writable(summary.report_json, "report");
+
+  // Backbone and feature cache.
+  auto t = Clock::now();
+  const LoadedBackbone loaded = load_backbone(o.backbone);
+  const ArchConfig& arch = loaded.weights.arch;
+  const std::vector<int> taps = o.taps.empty() ? default_taps(arch.depth) : o.taps;
+  PIXOOD_CHECK(!taps.empty(), "--taps: no blocks given");
+  for (int tap : taps)
+    PIXOOD_CHECK(tap >= 0 && tap < arch.depth, "--taps: block {} is out of range for the {}-block backbone {}", tap,
+                 arch.depth, o.backbone);
+  const int64_t L = static_cast<int64_t>(taps.size()), D = arch.embed_dim;
+  std::unique_ptr<Backend> backend = create_backend(o.backend);
+  BackboneStage backbone(loaded.weights, *backend, Precision::F32);
+  FeatureSpec spec;
+  spec.backbone_fingerprint = file_fingerprint(o.backbone);
+  spec.taps = taps;
+  spec.label = o.label;
+  spec.rounding = o.rounding;
+  spec.backend = o.backend;
+  const std::string cache_root = o.cache_dir.empty() ? o.out + ".cache" : o.cache_dir;
+  const FeatureCache train_cache(cache_root, spec, "train");
+  std::optional<FeatureCache> val_cache;
+  if (val) val_cache.emplace(cache_root, spec, "val");
+  timings["load_backbone"] = seconds_since(t);
+
+  t = Clock::now();
+  const ExtractionStats train_x = extract_features(train, train_cache, backbone, spec, stage("features train"));
+  log(fmt::format("features: {} frame(s) extracted, {} reused from {}", train_x.computed, train_x.reused,
+                  train_cache.folder()));
+  ExtractionStats val_x;
+  if (val) {
+    val_x = extract_features(*val, *val_cache, backbone, spec, stage("features val"));
+    log(fmt::format("features (val): {} frame(s) extracted, {} reused", val_x.computed, val_x.reused));
+  }
+  timings["features"] = seconds_since(t);
+  const TrainFrameSource train_source = [&](size_t i) { return load_cached(train, train_cache, i); };
+
+  const std::vector<std::vector<uint8_t>> train_labels = patch_labels_of(train, train_cache, arch.patch, C);
+  const std::vector<int64_t> train_counts = class_counts(train_labels, C);
+  for (int c = 0; c < C; ++c) {
+    PIXOOD_CHECK(train_counts[static_cast<size_t>(c)] > 0,
+                 "class {} '{}' has no training patches: no {}x{} patch of the {} training frame(s) has >= 90% of its "
+                 "pixels labelled {}",
+                 c, names[static_cast<size_t>(c)], arch.patch, arch.patch, train.size(), c);
+  }
+
+  // Decoder.
+  t = Clock::now();
+  DecoderTrainOptions dopt = o.decoder;
+  dopt.seed = o.seed;
+  const DecoderFitResult dec = train_decoder(train.size(), train_source, L * D, C, dopt, stage("decoder"));
+  timings["decoder"] = seconds_since(t);
+
+  // Prototypes on the last tap, batches of frames fixed once (as the original caches its loader's batches).
+  t = Clock::now();
+  std::vector<size_t> frame_order(train.size());
+  std::iota(frame_order.begin(), frame_order.end(), size_t{0});
+  Rng batch_rng(o.seed ^ 0xba7c4e5ULL);
+  seeded_shuffle(frame_order, batch_rng);
+  const auto B = static_cast<size_t>(o.decoder.batch);
+  const size_t knn_batches = (train.size() + B - 1) / B;
+  const PatchBatchSource patches = [&](size_t b, PatchBatch& pb) {
+    pb.x.clear();
+    pb.labels.clear();
+    for (size_t k = b * B; k < std::min(train.size(), (b + 1) * B); ++k) {
+      const size_t f = frame_order[k];
+      const TrainFrame tf = load_cached(train, train_cache, f);
+      const float* feat = tf.features.data_as<float>();
+      const std::vector<uint8_t>& pl = train_labels[f];
+      for (size_t p = 0; p < pl.size(); ++p) {
+        if (pl[p] == kIgnoreLabel) continue;
+        const float* e = feat + static_cast<int64_t>(p) * L * D + (L - 1) * D;
+        pb.x.insert(pb.x.end(), e, e + D);
+        pb.labels.push_back(pl[p]);
+      }
+    }
+  };
+  PrototypeFitOptions popt = o.prototypes;
+  popt.seed = o.seed;
+  const PrototypeFit protos = fit_prototypes(knn_batches, patches, C, D, names, popt, stage("prototypes"));
+  for (const std::string& f : protos.fallbacks)
+    log(fmt::format("prototypes: class '{}' had no valid centre; kept its most used one", f));
+  timings["prototypes"] = seconds_since(t);
+
+  // Neyman–Pearson model on the training patches' (logit_c, sim_c).
+  t = Clock::now();
+  FittedHead head(dec.layers, protos.prototypes, L, D, 0.5, *backend);
+  std::vector<float> all_logits, all_sims, logits, sims;
+  std::vector<uint8_t> all_labels;
+  for (size_t f = 0; f < train.size(); ++f) {
+    const TrainFrame tf = train_source(f);
+    const int64_t P = tf.features.dim(0) * tf.features.dim(1);
+    head.run(tf.features.data_as<float>(), P, logits, sims);
+    all_logits.insert(all_logits.end(), logits.begin(), logits.end());
+    all_sims.insert(all_sims.end(), sims.begin(), sims.end());
+    all_labels.insert(all_labels.end(), train_labels[f].begin(), train_labels[f].end());
+    if (o.progress) o.progress("neyman-pearson", static_cast<int64_t>(f + 1), static_cast<int64_t>(train.size()), "");
+  }
+  NpModel np = fit_np_model(all_logits.data(), all_sims.data(), all_labels.data(),
+                            static_cast<int64_t>(all_labels.size()), C, o.seed, o.np_grid, std::nullopt,
+                            o.table_max_error);
+  all_logits = {};
+  all_sims = {};
+  const NpScorer scorer(np);
+  timings["neyman_pearson"] = seconds_since(t);
+
+  // Evaluation (validation split, else the training split) and the overlay threshold.
+  t = Clock::now();
+  const TrainingDataset& eval_ds = val ? *val : train;
+  const FeatureCache& eval_cache = val ? *val_cache : train_cache;
+  const std::vector<std::vector<uint8_t>> eval_labels =
+      val ? patch_labels_of(*val, *val_cache, arch.patch, C) : train_labels;
+  const TrainFrameSource eval_source = [&](size_t i) { return load_cached(eval_ds, eval_cache, i); };
+  const FitEvaluation ev =
+      evaluate_fit(eval_ds.size(), eval_source, eval_labels, head, scorer, eval_classes, stage("evaluation"));
+  double threshold = 0.5;
+  std::string threshold_source = "default 0.5 (no validation split)";
+  if (val && ev.anomaly.count() > 0) {
+    threshold = ev.anomaly.quantile(o.threshold_quantile);
+    threshold_source = fmt::format("q{:g} of the anomaly score over {} validation pixels of the eval classes",
+                                   o.threshold_quantile * 100, ev.anomaly.count());
+  } else if (val) {
+    threshold_source = "default 0.5 (no validation pixel of an eval class)";
+  }
+  timings["evaluation"] = seconds_since(t);
+
+  // The model.
+  t = Clock::now();
+  PixoodModel m;
+  m.backbone.arch = arch.name;
+  m.backbone.heads = arch.heads;
+  m.backbone.taps = taps;
+  if (o.embed_backbone) {
+    m.backbone.embedded = checkpoint_tensors(o.backbone);
+  } else {
+    m.backbone.path = backbone_reference(o.backbone, o.out);
+  }
+  m.label = o.label;
+  m.rounding = o.rounding;
+  m.classes = names;
+  m.eval_classes = eval_classes;
+  m.decoder = dec.layers;
+  m.prototypes = protos.prototypes;
+  m.sim_slope = 0.5;
+  m.table_max_error = o.table_max_error;
+  m.np = std::move(np);
+  m.threshold = static_cast<float>(threshold);
+  const nlohmann::json settings = {
+      {"label", o.label},
+      {"rounding", o.rounding == Rounding::Paper ? "paper" : "original"},
+      {"taps", taps},
+      {"epochs", o.decoder.epochs},
+      {"batch", o.decoder.batch},
+      {"lr", o.decoder.lr},
+      {"weight_decay", o.decoder.weight_decay},
+      {"knn_type", std::string(knn_type_name(o.prototypes.type))},
+      {"prototypes", o.prototypes.prototypes},
+      {"knn_epochs", o.prototypes.epochs},
+      {"knn_lr", o.prototypes.lr},
+      {"init_tau", o.prototypes.init_tau},
+      {"reset_thr", o.prototypes.reset_thr},
+      {"np_grid", o.np_grid},
+      {"table_max_error", o.table_max_error},
+      {"seed", o.seed},
+      {"threads", o.threads > 0 ? o.threads : omp_get_max_threads()},
+      {"backend", o.backend}};
+  m.provenance = {{"created_by", "pixood fit"},
+                  {"pixood_version", version()},
+                  {"dataset", o.dataset},
+                  {"train_frames", train.size()},
+                  {"val_frames", val ? val->size() : 0},
+                  {"backbone_fingerprint", fmt::format("{:016x}", spec.backbone_fingerprint)},
+                  {"settings", settings}};
+  write_model(o.out, m);
+  timings["write"] = seconds_since(t);
+  timings["total"] = seconds_since(t_start);
+
+  // The report.
+  const std::vector<int64_t> eval_counts = class_counts(eval_labels, C);
+  nlohmann::json classes = nlohmann::json::array();
+  for (int c = 0; c < C; ++c) {
+    const auto k = static_cast<size_t>(c);
+    classes.push_back({{"id", c},
+                       {"name", names[k]},
+                       {"train_patches", train_counts[k]},
+                       {"eval_patches", eval_counts[k]},
+                       {"init_patches", protos.init_patches[k]},
+                       {"valid_prototypes_after_training", protos.valid_after_training[k]},
+                       {"valid_prototypes", protos.valid[k]},
+                       {"iou", std::isfinite(ev.iou[k]) ? nlohmann::json(ev.iou[k]) : nlohmann::json()},
+                       {"np_accuracy",
+                        std::isfinite(ev.np_accuracy[k]) ? nlohmann::json(ev.np_accuracy[k]) : nlohmann::json()}});
+  }
+  const auto finite = [](double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); };
+  nlohmann::json& r = summary.report;
+  r = {{"model", o.out},
+       {"pixood_version", version()},
+       {"backbone", {{"path", o.backbone}, {"arch", arch.name}, {"embed_dim", D}, {"depth", arch.depth},
+                     {"patch", arch.patch}, {"embedded", o.embed_backbone}}},
+       {"dataset", o.dataset},
+       {"settings", settings},
+       {"frames", {{"train", train.size()}, {"val", val ? val->size() : 0}}},
+       {"evaluation_split", val ? "val" : "train"},
+       {"classes", classes},
+       {"eval_classes", eval_classes},
+       {"decoder", {{"epoch_loss", numbers(dec.epoch_loss)}, {"steps", dec.steps}, {"miou", finite(ev.miou)},
+                    {"pixels", ev.pixels},
+                    {"miou_definition", "pixel level at the network input size: IoU_c = TP/(TP+FP+FN) of the "
+                                        "arg-max of the bilinearly upsampled logits against the nearest-resized "
+                                        "labels (255 ignored), mean over classes labelled or predicted"}}},
+       {"prototypes", {{"type", std::string(knn_type_name(o.prototypes.type))}, {"epoch_loss", numbers(protos.epoch_loss)},
+                       {"batches", knn_batches}, {"resets", protos.resets}, {"fallbacks", protos.fallbacks}}},
+       {"neyman_pearson",
+        {{"mean_accuracy", finite(ev.np_mean_accuracy)},
+         {"accuracy_definition", "for the patches whose majority label (>= 90% of the patch) is c, the fraction "
+                                 "whose arg-max over c' of F_c'(r_c'(logit_c', sim_c')) (baseline scoring) is c; "
+                                 "the mean is over the classes with patches"},
+         {"training_patches", all_labels.size()},
+         {"ood_cov", {{m.np.ood.cov[0][0], m.np.ood.cov[0][1]}, {m.np.ood.cov[1][0], m.np.ood.cov[1][1]}}},
+         {"table_points", [&] {
+            nlohmann::json a = nlohmann::json::array();
+            for (const CalibrationTable& tb : m.np.tables) a.push_back(tb.x.size());
+            return a;
+          }()}}},
+       {"threshold", {{"value", threshold}, {"source", threshold_source}}},
+       {"cache", {{"folder", fs::path(train_cache.folder()).parent_path().string()},
+                  {"train", {{"reused", train_x.reused}, {"computed", train_x.computed}}},
+                  {"val", {{"reused", val_x.reused}, {"computed", val_x.computed}}}}},
+       {"timings_s", timings}};
+  write_text(summary.report_json, r.dump(2) + "\n");
+  write_text(summary.report_md, report_markdown(r));
+  return summary;
+}
+
+}  // namespace pixood

@@ -1,0 +1,53 @@
+// `pixood fit` as a library call: features (cached on disk) → decoder → prototypes → Neyman–Pearson model →
+// threshold → a .pixood model and a report beside it. Procedure and defaults: docs/fit.md.
+#pragma once
+#include <cstdint>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "data/training_dataset.h"
+#include "fit/decoder_fit.h"
+#include "fit/prototype_fit.h"
+#include "stages/preprocess.h"
+
+namespace pixood {
+
+struct FitOptions {
+  std::string backbone;   // checkpoint (.pth or .safetensors, either layout)
+  std::string out;        // the model file to write
+  std::string cache_dir;  // "" = <out>.cache
+  std::vector<int> taps;  // empty = the last block of each quarter
+  int label = 1792;       // resolution label S of training (the original's INPUT.IMG_SIZE); stored in the model
+  Rounding rounding = Rounding::Paper;
+  std::string eval_classes;  // "" = {0, 1} (the original's road + sidewalk; all for a 1-class set); "all"; a list
+  DecoderTrainOptions decoder;
+  PrototypeFitOptions prototypes;
+  int np_grid = 2000;             // calibration grid of the N–P tables (the original's)
+  double table_max_error = 1e-5;  // compaction bound of the stored tables
+  double threshold_quantile = 0.95;
+  uint64_t seed = 42;  // the original's SYSTEM.RNG_SEED; drives every random choice of the fit
+  int threads = 0;     // OpenMP threads; 0 = leave as is
+  bool embed_backbone = false;
+  std::string backend = "cpu";
+  nlohmann::json dataset = nlohmann::json::object();  // what the caller says about the data (goes to provenance)
+  // Progress of a stage ("features train", "decoder", ...), and one-line messages.
+  std::function<void(const std::string& stage, int64_t done, int64_t total, const std::string& note)> progress;
+  std::function<void(const std::string& message)> log;
+};
+
+struct FitSummary {
+  std::string model_path, report_json, report_md;
+  nlohmann::json report;
+};
+
+// Fits on `train`, evaluates on `val` when given (else metrics on `train`, threshold 0.5), writes the model and
+// the report (<out stem>.report.json / .report.md). Deterministic for a seed and a thread count. Errors name the
+// class without training patches, the frame with inconsistent sizes, the folder that cannot be written.
+FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, const FitOptions& options);
+
+// The report's Markdown rendering.
+std::string report_markdown(const nlohmann::json& report);
+
+}  // namespace pixood
