@@ -40,13 +40,13 @@ std::string report_markdown(const nlohmann::json& r) {
   const auto& d = r["decoder"];
   s += fmt::format("\n## Decoder\n\nmIoU **{}** over {} pixels. {}.\n\nLoss per epoch:", pct(d["miou"]),
                    d["pixels"].get<int64_t>(), d["miou_definition"].get<std::string>());
-  for (const auto& l : d["epoch_loss"]) s += " " + num(l);
+  for (const auto& l : d["epoch_loss"]) s += fmt::format(" {}", num(l));
   const auto& p = r["prototypes"];
   s += fmt::format("\n\n## Prototypes\n\n{} over {} batch(es) per epoch, {} centre(s) re-seeded.", p["type"].get<std::string>(),
                    p["batches"].get<int64_t>(), p["resets"].get<int64_t>());
   if (!p["fallbacks"].empty()) s += fmt::format(" Classes that kept one centre for lack of a valid one: {}.", p["fallbacks"].dump());
   s += "\n\nLoss per epoch:";
-  for (const auto& l : p["epoch_loss"]) s += " " + num(l);
+  for (const auto& l : p["epoch_loss"]) s += fmt::format(" {}", num(l));
   const auto& n = r["neyman_pearson"];
   s += fmt::format("\n\n## Neyman–Pearson model\n\nMean per-class accuracy **{}**: {}.\n\nFitted on {} training patches; "
                    "OOD covariance {}; table points per class {}.\n",

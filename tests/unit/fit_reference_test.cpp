@@ -25,7 +25,8 @@ void expect_close(const std::vector<double>& a, const std::vector<double>& b, do
 }
 
 TEST(FitReference, PrototypeObjectivesMatchTorch) {
-  for (const auto& c : reference()["cluster"]) {
+  const nlohmann::json ref = reference();
+  for (const auto& c : ref["cluster"]) {
     const KnnType type = parse_knn_type(c["type"].get<std::string>());
     const int64_t n = c["n"], dim = c["dim"], K = c["k"];
     const std::vector<double> x = vec(c["x"]), mu = vec(c["mu"]), theta = vec(c["theta"]);
