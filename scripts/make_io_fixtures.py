@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-# Writes the small file-format fixtures under tests/fixtures/io/ and their expected values (expected.json).
+# Writes the file-format fixtures under tests/fixtures/io/ (with expected.json) and the fuzz seed corpora.
 # PyPI packages: torch, numpy, safetensors.
 # Run: python scripts/make_io_fixtures.py  (from the repository root; overwrites the folder's files)
 import io
@@ -108,6 +108,13 @@ def saved_bytes(obj):
     return buf.getvalue()
 
 
+def fixed_time(name, compression):
+    """A zip entry dated 1980-01-01, so that regenerating gives the same bytes."""
+    info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+    info.compress_type = compression
+    return info
+
+
 def rewrite_zip(name, src_bytes, edits, compression=zipfile.ZIP_STORED):
     """Copies a torch.save zip, replacing entries by suffix (edits: suffix -> bytes, or None to drop)."""
     src = zipfile.ZipFile(io.BytesIO(src_bytes))
@@ -118,10 +125,10 @@ def rewrite_zip(name, src_bytes, edits, compression=zipfile.ZIP_STORED):
                 if info.filename.endswith(suffix):
                     data = new
             if data is not None:
-                dst.writestr(info.filename, data)
+                dst.writestr(fixed_time(info.filename, compression), data)
         for suffix, new in edits.items():
             if suffix.startswith("+"):
-                dst.writestr("archive/" + suffix[1:], new)
+                dst.writestr(fixed_time("archive/" + suffix[1:], compression), new)
 
 
 def replace_pickle(name, pickle_bytes):
@@ -140,8 +147,16 @@ def broken_zip_fixtures():
     rewrite_zip("view_out_of_bounds.pth", good, {"/data.pkl": pkl.replace(b"QK\x00", b"QK\x05", 1)})
     rewrite_zip("big_endian.pth", good, {"/byteorder": b"big"})
     rewrite_zip("torchscript.pth", good, {"+constants.pkl": b"\x80\x02).", "+code/__torch__.py": b""})
+    # Stride-0 views: a legitimate small expansion, and one patched to claim 2^31 - 1 elements of one float.
+    expanded = OrderedDict([("expanded", pattern(3, 40, torch.float32).expand(4, 3))])
+    torch.save(expanded, path("expanded.pth"))
+    expected["expanded.pth"] = {k: describe(v) for k, v in expanded.items()}
+    bomb = saved_bytes(OrderedDict([("huge", torch.zeros(1).expand(5))]))
+    bomb_pkl = zipfile.ZipFile(io.BytesIO(bomb)).read("archive/data.pkl")
+    assert bomb_pkl.count(b"K\x05\x85") == 1
+    rewrite_zip("expansion_bomb.pth", bomb, {"/data.pkl": bomb_pkl.replace(b"K\x05\x85", b"J\xff\xff\xff\x7f\x85")})
     with zipfile.ZipFile(path("plain.zip"), "w") as z:
-        z.writestr("hello.txt", b"not a checkpoint")
+        z.writestr(fixed_time("hello.txt", zipfile.ZIP_STORED), b"not a checkpoint")
     # A flipped data byte with the CRC left as it was.
     src = bytearray(good)
     info = zipfile.ZipFile(io.BytesIO(good)).getinfo("archive/data/0")
@@ -213,6 +228,41 @@ def npy_fixtures():
     np.save(path("object.npy"), np.array([1, "x"], dtype=object), allow_pickle=True)
 
 
+def write_corpora():
+    """Seed corpora for tests/fuzz: a few fixtures, the bare pickles inside them, and broken variants."""
+    corpus = os.path.join(ROOT, "tests", "fuzz", "corpus")
+
+    def put(target, name, data):
+        os.makedirs(os.path.join(corpus, target), exist_ok=True)
+        with open(os.path.join(corpus, target, name), "wb") as f:
+            f.write(data)
+
+    def fixture_bytes(name):
+        with open(path(name), "rb") as f:
+            return f.read()
+
+    st = fixture_bytes("python_written.safetensors")
+    put("fuzz_safetensors", "python_written", st)
+    put("fuzz_safetensors", "truncated", st[:-7])
+    for name, header, data in [
+            ("empty", b"{}      ", b""),
+            ("one", b'{"a":{"dtype":"F32","shape":[2],"data_offsets":[0,8]}}', b"\0" * 8),
+            ("overlap", b'{"a":{"dtype":"U8","shape":[2],"data_offsets":[0,2]},'
+                        b'"b":{"dtype":"U8","shape":[2],"data_offsets":[1,3]}}', b"\0" * 3),
+            ("metadata", b'{"__metadata__":{"k":"v","n":1},"x":{"dtype":"BOOL","shape":[],"data_offsets":[0,1]}}',
+             b"\1")]:
+        put("fuzz_safetensors", name, struct.pack("<Q", len(header)) + header + data)
+    for name in ["deflated.pth", "nested_model.pth", "teacher_proto4.pth", "evil_eval.pth", "state_dict.pth"]:
+        data = fixture_bytes(name)
+        put("fuzz_pth", name, data)
+        z = zipfile.ZipFile(io.BytesIO(data))
+        put("fuzz_pth", name + ".pkl", z.read([n for n in z.namelist() if n.endswith("/data.pkl")][0]))
+    put("fuzz_pth", "legacy.pth", fixture_bytes("legacy.pth"))
+    for name in ["f4", "u2", "scalar", "rank4", "v2", "v3", "fortran", "big_endian"]:
+        put("fuzz_npy", name, fixture_bytes(name + ".npy"))
+    put("fuzz_npy", "truncated", fixture_bytes("f8.npy")[:-3])
+
+
 def main():
     os.makedirs(OUT, exist_ok=True)
     torch.manual_seed(0)
@@ -226,6 +276,7 @@ def main():
     with open(path("expected.json"), "w") as f:
         json.dump(expected, f, indent=1, sort_keys=True)
         f.write("\n")
+    write_corpora()
 
 
 if __name__ == "__main__":

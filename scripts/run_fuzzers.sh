@@ -3,6 +3,7 @@
 # The committed corpus is copied, never modified. Exits non-zero on the first crash, leak or sanitizer report.
 set -euo pipefail
 build=${1:?usage: run_fuzzers.sh BUILD_DIR}
+build=$(cd "$build" && pwd)  # each target runs from its own work folder, so a relative path would not resolve
 root=$(cd "$(dirname "$0")/.." && pwd)
 seconds=${FUZZ_SECONDS:-10}
 shopt -s nullglob

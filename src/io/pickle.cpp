@@ -14,6 +14,11 @@ namespace {
 
 // Nesting of the result; a checkpoint needs about 4. Bounds the recursion when converting and destroying values.
 constexpr int kMaxDepth = 64;
+// Every opcode adds at most one object, stack slot or memo entry, so those grow linearly with the input. Values an
+// opcode copies out of a memoized object are bounded too, so that re-fetching one object cannot make work quadratic:
+constexpr size_t kMaxCallArgs = 7;      // _rebuild_tensor_v2 takes the most
+constexpr size_t kMaxRank = 64;         // dims of a tensor's size and stride
+constexpr size_t kMaxShortText = 256;   // storage keys ("0", "17"), locations ("cuda:0"), device names
 
 enum class K : uint8_t { None, Bool, Int, Float, Str, Bytes, Tuple, List, Dict, Tensor, Storage, Global };
 enum class G : uint8_t { OrderedDict, RebuildTensorV2, RebuildParameter, RebuildParameterWithState, Storage, Device };
@@ -258,6 +263,7 @@ Val Unpickler::resolve_global(std::string_view module, std::string_view name) {
 
 std::vector<int64_t> Unpickler::int_tuple(const Val& v, const char* what) {
   if (v.kind != K::Tuple) bad("tensor {} is {}, not a tuple", what, describe(v));
+  if (objects_[v.obj].items.size() > kMaxRank) bad("tensor {} has more than {} dims", what, kMaxRank);
   std::vector<int64_t> out;
   for (const Val& x : objects_[v.obj].items) {
     if (x.kind != K::Int || x.i < 0) bad("tensor {} holds {} that is not a non-negative int", what, describe(x));
@@ -290,6 +296,9 @@ Val Unpickler::reduce(const Val& callable, const Val& args_val) {
   if (callable.kind != K::Global) bad("REDUCE calls {}, not an allowed global", describe(callable));
   if (args_val.kind != K::Tuple) bad("REDUCE arguments are {}, not a tuple", describe(args_val));
   const Global& g = *objects_[callable.obj].global;
+  if (objects_[args_val.obj].items.size() > kMaxCallArgs) {
+    bad("{}.{} called with {} arguments", g.module, g.name, objects_[args_val.obj].items.size());
+  }
   const std::vector<Val> args = objects_[args_val.obj].items;  // a copy: new objects may move the arena
   const auto is_empty_dict = [&](const Val& v) { return v.kind == K::Dict && objects_[v.obj].dict->entries.empty(); };
   switch (g.kind) {
@@ -313,6 +322,7 @@ Val Unpickler::reduce(const Val& callable, const Val& args_val) {
       if (args.empty() || args.size() > 2 || args[0].kind != K::Str || (args.size() == 2 && args[1].kind != K::Int)) {
         bad("torch.device wants (str) or (str, int)");
       }
+      if (str_of(args[0]).size() > kMaxShortText) bad("torch.device name longer than {} bytes", kMaxShortText);
       std::string s = str_of(args[0]);
       if (args.size() == 2) s += fmt::format(":{}", args[1].i);
       return new_str(s);
@@ -325,7 +335,7 @@ Val Unpickler::reduce(const Val& callable, const Val& args_val) {
 Val Unpickler::persistent_load(const Val& pid) {
   // torch.save: ('storage', torch.<Type>Storage, key, location, numel)
   if (pid.kind != K::Tuple) bad("persistent id is {}, not a tuple", describe(pid));
-  const std::vector<Val> t = objects_[pid.obj].items;
+  const std::vector<Val>& t = objects_[pid.obj].items;  // read only: no object is created before the last use
   if (t.size() != 5 || t[0].kind != K::Str || str_of(t[0]) != "storage") {
     bad("unknown persistent id form (expected ('storage', type, key, location, numel))");
   }
@@ -335,12 +345,15 @@ Val Unpickler::persistent_load(const Val& pid) {
   if (t[2].kind != K::Str || t[3].kind != K::Str || t[4].kind != K::Int || t[4].i < 0) {
     bad("persistent id wants a str key, a str location and a non-negative numel");
   }
+  if (str_of(t[2]).size() > kMaxShortText || str_of(t[3]).size() > kMaxShortText) {
+    bad("storage key or location longer than {} bytes", kMaxShortText);
+  }
   auto ref = std::make_unique<TensorRef>();
   ref->dtype = objects_[t[1].obj].global->dtype;
   ref->storage_key = str_of(t[2]);
   ref->location = str_of(t[3]);
   ref->storage_numel = t[4].i;
-  Val v = new_obj(K::Storage);
+  Val v = new_obj(K::Storage);  // `t` may dangle from here on
   objects_[v.obj].tensor = std::move(ref);
   return v;
 }
@@ -353,9 +366,6 @@ void Unpickler::build(const Val& state) {
   }
   if (state.kind == K::None) return;
   if (state.kind != K::Dict) bad("BUILD state is {}, not a dict of attributes", describe(state));
-  for (const auto& [k, v] : objects_[state.obj].dict->entries) {
-    if (k.kind != K::Str) bad("BUILD attribute name is {}, not a str", describe(k));
-  }
 }
 
 PickleValue::Ptr Unpickler::convert(const Val& v, int depth) {

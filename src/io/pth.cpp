@@ -18,6 +18,9 @@ namespace {
 
 // A state_dict pickle is ~100 bytes per tensor; 64 MiB is far beyond any real checkpoint.
 constexpr uint64_t kMaxPickleBytes = uint64_t{64} << 20;
+// Strided views are copied; with stride 0 (an expanded tensor) a copy can be far larger than the file. Copies may
+// total the archive's size plus this much, so that a tiny crafted file cannot demand gigabytes.
+constexpr uint64_t kMaxExpansionBytes = uint64_t{64} << 20;
 
 struct Storage {
   std::shared_ptr<Tensor> bytes;  // U8, owned and 64-byte aligned
@@ -26,8 +29,8 @@ struct Storage {
 
 class Checkpoint {
  public:
-  Checkpoint(ZipArchive zip, std::string prefix, const std::string& name)
-      : zip_(std::move(zip)), prefix_(std::move(prefix)), name_(name) {}
+  Checkpoint(ZipArchive zip, std::string prefix, const std::string& name, uint64_t archive_bytes)
+      : zip_(std::move(zip)), prefix_(std::move(prefix)), name_(name), copy_budget_(archive_bytes + kMaxExpansionBytes) {}
 
   Tensor resolve(const std::string& key, const TensorRef& ref);
 
@@ -38,6 +41,7 @@ class Checkpoint {
   std::string prefix_;
   const std::string& name_;
   std::map<std::string, Storage> storages_;
+  uint64_t copy_budget_;
 };
 
 const Storage& Checkpoint::storage(const std::string& key, const TensorRef& ref) {
@@ -103,6 +107,12 @@ Tensor Checkpoint::resolve(const std::string& key, const TensorRef& ref) {
   for (size_t d = 0; d < stride.size(); ++d) {
     if (ref.size[d] == 1) stride[d] = 0;
   }
+  uint64_t copy_bytes = 0;
+  PIXOOD_CHECK(!__builtin_mul_overflow(static_cast<uint64_t>(numel), esize, &copy_bytes) && copy_bytes <= copy_budget_,
+               "checkpoint '{}': tensor '{}' (size {}, stride {}) would expand to {} bytes, more than the {} left for "
+               "copies of strided tensors",
+               name_, key, shape_str(ref.size), shape_str(ref.stride), copy_bytes, copy_budget_);
+  copy_budget_ -= copy_bytes;
   Tensor out = Tensor::zeros(ref.dtype, ref.size);
   auto* dst = static_cast<std::byte*>(out.mutable_data());
   const size_t rank = ref.size.size();
@@ -199,7 +209,7 @@ TensorMap parse_pth(std::span<const std::byte> bytes, const std::string& name) {
   const PickleValue& dict = select_state_dict(*root, name);
 
   TensorMap out;
-  Checkpoint ckpt(std::move(zip), prefix, name);
+  Checkpoint ckpt(std::move(zip), prefix, name, bytes.size());
   for (const auto& [k, v] : dict.entries) {
     PIXOOD_CHECK(k->kind == PickleValue::Kind::Str, "checkpoint '{}': state dict key {} is not a string", name,
                  key_text(*k));

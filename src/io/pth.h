@@ -16,6 +16,7 @@ namespace pixood {
 //   file.
 // - Storages are read once into owned, aligned buffers; contiguous tensors borrow from their storage's buffer (which
 //   they keep alive, so a small view keeps its whole storage), non-contiguous ones are copied into contiguous form.
+//   Copies may total the file's size plus 64 MiB (stride-0 views expand), beyond which loading fails.
 // - The legacy (pre-1.6, non-zip) format and TorchScript archives are refused with an error saying what to do.
 TensorMap read_pth(const std::string& path);
 TensorMap parse_pth(std::span<const std::byte> bytes, const std::string& name_for_errors);

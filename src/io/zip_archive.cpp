@@ -3,6 +3,7 @@
 
 #include <zip.h>
 
+#include <filesystem>
 #include <map>
 
 #include "core/check.h"
@@ -27,6 +28,7 @@ std::string zip_error_text(int code) {
 struct ZipArchive::Impl {
   std::string name;
   zip_t* zip = nullptr;
+  uint64_t archive_bytes = 0;  // no entry's compressed data can be larger than the archive
   std::vector<std::string> names;
   std::map<std::string, zip_uint64_t> index;
 
@@ -61,6 +63,8 @@ struct ZipArchive::Impl {
                  name, entry, zip_strerror(zip));
     PIXOOD_CHECK((st.valid & ZIP_STAT_SIZE) && (st.valid & ZIP_STAT_COMP_SIZE) && (st.valid & ZIP_STAT_COMP_METHOD),
                  "zip archive '{}': entry '{}' has no size", name, entry);
+    PIXOOD_CHECK(st.comp_size <= archive_bytes, "zip archive '{}': entry '{}' claims {} compressed bytes, more than the "
+                 "{}-byte archive", name, entry, st.comp_size, archive_bytes);
     if (st.comp_method == ZIP_CM_STORE) {
       PIXOOD_CHECK(st.size == st.comp_size, "zip archive '{}': stored entry '{}' declares {} bytes but holds {}", name,
                    entry, st.size, st.comp_size);
@@ -84,12 +88,16 @@ ZipArchive ZipArchive::open_file(const std::string& path) {
   int code = 0;
   impl->zip = zip_open(path.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &code);
   PIXOOD_CHECK(impl->zip != nullptr, "cannot open zip archive '{}': {}", path, zip_error_text(code));
+  std::error_code ec;
+  impl->archive_bytes = std::filesystem::file_size(path, ec);
+  PIXOOD_CHECK(!ec, "cannot open zip archive '{}': {}", path, ec.message());
   return ZipArchive(std::move(impl));
 }
 
 ZipArchive ZipArchive::open_memory(std::span<const std::byte> bytes, const std::string& name) {
   auto impl = std::make_unique<Impl>();
   impl->name = name;
+  impl->archive_bytes = bytes.size();
   zip_error_t err;
   zip_error_init(&err);
   zip_source_t* src = zip_source_buffer_create(bytes.data(), bytes.size(), 0, &err);

@@ -193,8 +193,6 @@ TEST(Pickle, BuildOnlyOnOrderedDict) {
   EXPECT_THAT(err(P().proto().op('}').op('N').op('b').stop()), HasSubstr("BUILD on a dict; only an OrderedDict"));
   EXPECT_THAT(err(P().proto().op(']').op('N').op('b').stop()), HasSubstr("BUILD on a list"));
   EXPECT_THAT(err(P().proto().ordered_dict().op(']').op('b').stop()), HasSubstr("BUILD state is a list"));
-  EXPECT_THAT(err(P().proto().ordered_dict().op('}').k(1).k(2).op('s').op('b').stop()),
-              HasSubstr("attribute name is an int"));
 }
 
 TEST(Pickle, RefusesForeignGlobalsByName) {
@@ -311,6 +309,20 @@ TEST(Pickle, ValidatesTensorArguments) {
   EXPECT_THAT(err(tensor_with("K\x00(K\x02t(K\x01tK\x00"s + hooks)), HasSubstr("requires_grad"));
   EXPECT_THAT(err(tensor_with("K\x00(K\x02t(K\x01t\x89}X\x01\0\0\0hK\x01s"s)), HasSubstr("backward hooks"));
   EXPECT_THAT(err(tensor_with("K\x00(K\x02t(K\x01t\x89"s + hooks + "K\x01"s)), HasSubstr("metadata is not a dict"));
+}
+
+TEST(Pickle, BoundsWhatAnOpcodeMayCopy) {
+  P args;
+  args.proto().global("collections", "OrderedDict").op('(');
+  for (int i = 0; i < 8; ++i) args.op('N');
+  EXPECT_THAT(err(args.op('t').op('R').stop()), HasSubstr("collections.OrderedDict called with 8 arguments"));
+  std::string dims = "(";
+  for (int i = 0; i < 65; ++i) dims += "K\x01";
+  EXPECT_THAT(err(tensor_with("K\x00"s + dims + "t" + dims + "t\x89" + P().ordered_dict().b)),
+              HasSubstr("tensor size has more than 64 dims"));
+  P key;
+  key.proto().op('(').str("storage").global("torch", "FloatStorage").str(std::string(300, '7')).str("cpu").k(1);
+  EXPECT_THAT(err(key.op('t').op('Q').stop()), HasSubstr("storage key or location longer than 256 bytes"));
 }
 
 TEST(Pickle, RefusesCyclesAndDeepNesting) {

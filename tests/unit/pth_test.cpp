@@ -67,6 +67,13 @@ TEST(Pth, ParsesFromMemory) {
   expect_matches(m, io_expected().at("state_dict.pth"));
 }
 
+TEST(Pth, ExpandedViewsAreMaterialisedWithinABudget) {
+  const TensorMap m = read_pth(io_fixture("expanded.pth"));
+  expect_matches(m, io_expected().at("expanded.pth"));
+  EXPECT_THAT(pth_error("expansion_bomb.pth"), HasSubstr("tensor 'huge' (size [2147483647], stride [0]) would expand "
+                                                         "to 8589934588 bytes"));
+}
+
 TEST(Pth, NonTensorEntryIsNamed) {
   const std::string msg = pth_error("not_tensor.pth");
   EXPECT_THAT(msg, HasSubstr("not_tensor.pth"));
