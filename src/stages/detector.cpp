@@ -273,8 +273,7 @@ Detector Detector::open(const std::string& model_path, const DetectorOptions& op
   }
   d.backbone = std::make_unique<BackboneStage>(loaded.weights, *d.backend, precision);
   d.decoder = std::make_unique<DecoderStage>(m.decoder, L * a.embed_dim, *d.backend, precision);
-  // Prototype distances stay fp32 on backends without a bf16 kernel for them.
-  d.prototypes = d.backend->prepare_prototypes(m.prototypes, Precision::F32);
+  d.prototypes = d.backend->prepare_prototypes(m.prototypes, precision);
   d.scorer = std::make_unique<NpScorer>(m.np);
 
   ModelInfo& i = d.info;

@@ -6,6 +6,8 @@
 #include <vector>
 
 #include "backend/backend.h"
+#include "backend/cpu/onednn_context.h"
+#include "core/half.h"
 #include "model/random_weights.h"
 #include "pixood/error.h"
 #include "support/test_support.h"
@@ -185,6 +187,62 @@ TEST(PrototypesKernel, MatchesReference) {
   }
   EXPECT_EQ(dr[4], 0.0f);
   EXPECT_LE(dc[4], 1e-5 * 4 * dim);
+}
+
+}  // namespace
+}  // namespace pixood
+
+namespace pixood {
+namespace {
+
+// The vectorised f32 → bf16 conversion equals the scalar reference (core/half.h) bit for bit, NaN and ±inf
+// included, on every remainder length.
+TEST(ConvertKernel, Bf16MatchesScalarBitForBit) {
+  std::vector<float> x = random_vector(4099, 123, 1e3);
+  x[0] = NAN;
+  x[1] = INFINITY;
+  x[2] = -INFINITY;
+  x[3] = 1.0f + 1.0f / 256;  // a tie
+  x[4] = -0.0f;
+  x[5] = 3.4e38f;            // rounds to inf
+  std::vector<uint16_t> out(x.size());
+  cpu::to_bf16(x.data(), out.data(), static_cast<int64_t>(x.size()));
+  for (size_t i = 0; i < x.size(); ++i) {
+    if (std::isnan(x[i])) {
+      EXPECT_TRUE(std::isnan(bf16_to_f32(out[i])));
+    } else {
+      ASSERT_EQ(out[i], f32_to_bf16(x[i])) << i << " " << x[i];
+    }
+  }
+}
+
+}  // namespace
+}  // namespace pixood
+
+namespace pixood {
+namespace {
+
+// bf16 prototype distances: with ê, μ̂ the bf16-rounded vectors, |‖ê − μ̂‖ − ‖e − μ‖| ≤ 2^-9 (‖e‖ + ‖μ‖)
+// (triangle inequality, bf16's relative rounding ≤ 2^-9); tested with a 2^-8 bound on d against the fp64 reference.
+TEST(PrototypesKernel, Bf16WithinRoundingBound) {
+  auto ref = create_backend("ref");
+  auto cpu = create_backend("cpu");
+  const int64_t dim = 64, rows = 300;
+  std::vector<Tensor> classes;
+  for (int64_t k : {1, 50, 1000}) {
+    classes.push_back(Tensor::from_f32({k, dim}, random_vector(static_cast<size_t>(k * dim), static_cast<uint64_t>(k))));
+  }
+  const auto e = random_vector(static_cast<size_t>(rows * dim), 78);
+  auto pr = ref->prepare_prototypes(classes, Precision::F32);
+  auto pc = cpu->prepare_prototypes(classes, Precision::BF16);
+  EXPECT_EQ(pc->precision, Precision::BF16);
+  std::vector<float> dr(static_cast<size_t>(rows * 3)), dc(dr.size());
+  ref->min_sq_distance(*pr, e.data(), rows, dim, dr.data());
+  cpu->min_sq_distance(*pc, e.data(), rows, dim, dc.data());
+  const double norm = 2.0 * std::sqrt(static_cast<double>(dim)) * 1.5;  // ‖e‖ + ‖μ‖ for unit normals, with margin
+  for (size_t i = 0; i < dr.size(); ++i) {
+    ASSERT_NEAR(std::sqrt(dc[i]), std::sqrt(dr[i]), norm / 256.0) << i;
+  }
 }
 
 }  // namespace

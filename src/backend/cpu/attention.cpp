@@ -26,35 +26,40 @@ using DF = hn::ScalableTag<float>;
 constexpr int kRegs = HWY_MAX_BYTES >= 64 ? 24 : 8;
 constexpr int kQkRows = kRegs / 2;  // S tile: kQkRows × 2 vectors
 constexpr int kTileRows = 48;       // query rows per task
+constexpr int64_t kKeyBlock = 32;   // keys per packed K block (a multiple of 2 vectors on every target)
 
 struct Packed {
   int64_t n = 0, n_pad = 0;  // tokens, key count padded to 2 vectors
   int d = 0;
   const float* q;   // [H, N, d]
-  const float* kt;  // [H, d, n_pad]
+  const float* kt;  // [H, n_pad / kKeyBlock, d, kKeyBlock]
   const float* v;   // [H, n_pad, d]
 };
 
-// S[r, j] = Σ_c Q[r, c]·Kᵀ[c, j] for MR rows and all padded keys.
+// S[r, j] = Σ_c Q[r, c]·K[j, c] for MR rows and all padded keys. K is packed in blocks of kKeyBlock keys,
+// [block][c][kKeyBlock], so the microkernel streams contiguous memory.
 template <int MR>
 void ScoreRows(const float* q, const float* kt, int64_t n_pad, int d, float* s) {
   const DF df;
   const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
-  for (int64_t j = 0; j < n_pad; j += 2 * nl) {
-    hn::Vec<DF> acc0[MR], acc1[MR];
-    for (int r = 0; r < MR; ++r) acc0[r] = acc1[r] = hn::Zero(df);
-    for (int c = 0; c < d; ++c) {
-      const auto b0 = hn::Load(df, kt + c * n_pad + j);
-      const auto b1 = hn::Load(df, kt + c * n_pad + j + nl);
-      for (int r = 0; r < MR; ++r) {
-        const auto a = hn::Set(df, q[r * d + c]);
-        acc0[r] = hn::MulAdd(a, b0, acc0[r]);
-        acc1[r] = hn::MulAdd(a, b1, acc1[r]);
+  for (int64_t j = 0; j < n_pad; j += kKeyBlock) {
+    const float* blk = kt + j * d;
+    for (int64_t v0 = 0; v0 < kKeyBlock; v0 += 2 * nl) {
+      hn::Vec<DF> acc0[MR], acc1[MR];
+      for (int r = 0; r < MR; ++r) acc0[r] = acc1[r] = hn::Zero(df);
+      for (int c = 0; c < d; ++c) {
+        const auto b0 = hn::Load(df, blk + c * kKeyBlock + v0);
+        const auto b1 = hn::Load(df, blk + c * kKeyBlock + v0 + nl);
+        for (int r = 0; r < MR; ++r) {
+          const auto a = hn::Set(df, q[r * d + c]);
+          acc0[r] = hn::MulAdd(a, b0, acc0[r]);
+          acc1[r] = hn::MulAdd(a, b1, acc1[r]);
+        }
       }
-    }
-    for (int r = 0; r < MR; ++r) {
-      hn::Store(acc0[r], df, s + r * n_pad + j);
-      hn::Store(acc1[r], df, s + r * n_pad + j + nl);
+      for (int r = 0; r < MR; ++r) {
+        hn::Store(acc0[r], df, s + r * n_pad + j + v0);
+        hn::Store(acc1[r], df, s + r * n_pad + j + v0 + nl);
+      }
     }
   }
 }
@@ -149,12 +154,10 @@ void AttentionTile(const Packed& pk, int h, int64_t row0, int rows, float* s, fl
 }
 
 void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
-  const DF df;
-  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
   const int64_t n = shape.tokens;
   const int heads = shape.heads, d = shape.head_dim, half = d / 2;
   const int64_t dim = static_cast<int64_t>(heads) * d, stride = 3 * dim;
-  const int64_t n_pad = (n + 2 * nl - 1) / (2 * nl) * (2 * nl);
+  const int64_t n_pad = (n + kKeyBlock - 1) / kKeyBlock * kKeyBlock;
   const size_t need = static_cast<size_t>(heads) * (static_cast<size_t>(n * d) + 2 * static_cast<size_t>(n_pad * d));
   float* buffer = scratch_floats(ScratchSlot::AttentionPacked, need);
   Packed pk{n, n_pad, d, buffer, buffer + heads * n * d, buffer + heads * n * d + heads * d * n_pad};
@@ -167,9 +170,11 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
     for (int h = 0; h < heads; ++h) {
       float* vh = v + (h * n_pad + t) * d;
       float* kh = kt + static_cast<int64_t>(h) * d * n_pad;
+      // Key t's column inside its packed block.
+      float* kcol = kh + (t / kKeyBlock) * kKeyBlock * d + t % kKeyBlock;
       if (t >= n) {
         std::fill(vh, vh + d, 0.0f);
-        for (int c = 0; c < d; ++c) kh[c * n_pad + t] = 0.0f;
+        for (int c = 0; c < d; ++c) kcol[c * kKeyBlock] = 0.0f;
         continue;
       }
       const float* src_q = qkv + t * stride + h * d;
@@ -182,13 +187,13 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
         for (int m = 0; m < half; ++m) {
           qh[m] = (src_q[m] * cs[m] - src_q[m + half] * sn[m]) * scale;
           qh[m + half] = (src_q[m + half] * cs[m + half] + src_q[m] * sn[m + half]) * scale;
-          kh[m * n_pad + t] = src_k[m] * cs[m] - src_k[m + half] * sn[m];
-          kh[(m + half) * n_pad + t] = src_k[m + half] * cs[m + half] + src_k[m] * sn[m + half];
+          kcol[m * kKeyBlock] = src_k[m] * cs[m] - src_k[m + half] * sn[m];
+          kcol[(m + half) * kKeyBlock] = src_k[m + half] * cs[m + half] + src_k[m] * sn[m + half];
         }
       } else {
         for (int c = 0; c < d; ++c) {
           qh[c] = src_q[c] * scale;
-          kh[c * n_pad + t] = src_k[c];
+          kcol[c * kKeyBlock] = src_k[c];
         }
       }
     }

@@ -20,6 +20,11 @@ void attention(const float* qkv, const AttentionShape& shape, float* out);
 void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out);
 std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision precision);
 void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride, float* out);
+std::unique_ptr<PreparedPrototypes> prepare_prototypes_bf16(const std::vector<Tensor>& classes);
+void min_sq_distance_bf16(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride,
+                          float* out);
+// out[r · out_stride] = min over the row x[r · stride + 0 .. cols).
+void row_min(const float* x, int64_t rows, int64_t cols, int64_t stride, float* out, int64_t out_stride);
 
 std::unique_ptr<Backend> make_backend();
 

@@ -8,6 +8,7 @@
 
 #include "backend/cpu/cpu_kernels.h"
 #include "backend/cpu/onednn_context.h"
+#include "backend/cpu/scratch.h"
 #include "core/check.h"
 
 namespace pixood::cpu {
@@ -95,11 +96,10 @@ void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y,
   }
   // bf16 compute converts the activations once per call; fp32 uses them in place.
   const void* src_ptr = x;
-  std::vector<uint16_t>* staging = nullptr;
   if (l.compute_type == dt::bf16) {
-    staging = &ctx.bf16_staging(static_cast<size_t>(rows * k));
-    to_bf16(x, staging->data(), rows * k);
-    src_ptr = staging->data();
+    auto* staging = reinterpret_cast<uint16_t*>(scratch_floats(ScratchSlot::Bf16Staging, static_cast<size_t>(rows * k + 1) / 2));
+    to_bf16(x, staging, rows * k);
+    src_ptr = staging;
   }
   prim->src.set_data_handle(const_cast<void*>(src_ptr));
   prim->dst.set_data_handle(y);

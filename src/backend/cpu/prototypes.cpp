@@ -103,6 +103,21 @@ void MinSqDistanceImpl(const CpuPrototypes& pp, const float* e, int64_t rows, in
   }
 }
 
+void RowMinImpl(const float* x, int64_t rows, int64_t cols, int64_t stride, float* out, int64_t out_stride) {
+  const DF df;
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
+#pragma omp parallel for schedule(static)
+  for (int64_t r = 0; r < rows; ++r) {
+    const float* row = x + r * stride;
+    auto m = hn::Set(df, std::numeric_limits<float>::infinity());
+    int64_t i = 0;
+    for (; i + nl <= cols; i += nl) m = hn::Min(m, hn::LoadU(df, row + i));
+    float best = hn::GetLane(hn::MinOfLanes(df, m));
+    for (; i < cols; ++i) best = std::min(best, row[i]);
+    out[r * out_stride] = best;
+  }
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace pixood::cpu
 HWY_AFTER_NAMESPACE();
@@ -110,10 +125,15 @@ HWY_AFTER_NAMESPACE();
 #if HWY_ONCE
 namespace pixood::cpu {
 HWY_EXPORT(MinSqDistanceImpl);
+HWY_EXPORT(RowMinImpl);
+
+void row_min(const float* x, int64_t rows, int64_t cols, int64_t stride, float* out, int64_t out_stride) {
+  HWY_DYNAMIC_DISPATCH(RowMinImpl)(x, rows, cols, stride, out, out_stride);
+}
 
 std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision precision) {
   PIXOOD_CHECK(!classes.empty(), "no prototype classes");
-  PIXOOD_CHECK(precision == Precision::F32, "prototype distances: only fp32 is implemented on the cpu backend here");
+  if (precision == Precision::BF16) return prepare_prototypes_bf16(classes);
   auto p = std::make_unique<CpuPrototypes>();
   constexpr int64_t W = CpuPrototypes::kBlock;
   p->dim = classes[0].dim(1);
@@ -150,6 +170,7 @@ std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>
 }
 
 void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride, float* out) {
+  if (prototypes.precision == Precision::BF16) return min_sq_distance_bf16(prototypes, e, rows, e_stride, out);
   HWY_DYNAMIC_DISPATCH(MinSqDistanceImpl)(static_cast<const CpuPrototypes&>(prototypes), e, rows, e_stride, out);
 }
 

@@ -1,0 +1,126 @@
+// Per-class nearest-prototype squared distance in bf16 (AMX / AVX-512 BF16 through oneDNN matmul, fp32
+// accumulation): for row chunks of e, dst = ‖μ̂‖² − 2 ê·μ̂ with the scale and the norm fused as post-ops, then a
+// row minimum. ‖ê‖² and ‖μ̂‖² are taken of the bf16-rounded vectors, so d² is the distance between the rounded
+// vectors (never meaningfully negative) rather than a mix of rounded and unrounded terms.
+#include <dnnl.hpp>
+
+#include <algorithm>
+#include <map>
+
+#include "backend/cpu/cpu_kernels.h"
+#include "backend/cpu/onednn_context.h"
+#include "backend/cpu/scratch.h"
+#include "core/check.h"
+#include "core/half.h"
+
+namespace pixood::cpu {
+
+namespace {
+
+using dnnl::memory;
+using tag = memory::format_tag;
+using dt = memory::data_type;
+constexpr int64_t kChunkRows = 128;  // rows per matmul: the [rows, K] tile stays in L2
+
+class Bf16Prototypes : public PreparedPrototypes {
+ public:
+  struct Class {
+    memory weights;  // packed bf16 [D, K]
+    memory norms;    // f32 [1, K]
+    std::map<int64_t, dnnl::matmul> prims;  // per row count
+  };
+  std::vector<Class> classes;
+};
+
+}  // namespace
+
+std::unique_ptr<PreparedPrototypes> prepare_prototypes_bf16(const std::vector<Tensor>& classes) {
+  auto& ctx = OneDnnContext::get();
+  auto p = std::make_unique<Bf16Prototypes>();
+  p->precision = Precision::BF16;
+  p->dim = classes.at(0).dim(1);
+  const int64_t D = p->dim;
+  for (const Tensor& t : classes) {
+    PIXOOD_CHECK(t.rank() == 2 && t.dim(0) >= 1 && t.dim(1) == D, "prototypes must be [K, {}] with K >= 1, got {}", D,
+                 shape_str(t.shape()));
+    const int64_t K = t.dim(0);
+    p->counts.push_back(K);
+    const Tensor f = t.to_f32();
+    std::vector<uint16_t> rounded(static_cast<size_t>(K * D));
+    to_bf16(f.data_as<float>(), rounded.data(), K * D);
+    Bf16Prototypes::Class c;
+    c.norms = memory(memory::desc({1, K}, dt::f32, tag::ab), ctx.engine);
+    auto* norms = static_cast<float*>(c.norms.get_data_handle());
+    for (int64_t k = 0; k < K; ++k) {
+      float s = 0;
+      for (int64_t i = 0; i < D; ++i) {
+        const float v = bf16_to_f32(rounded[static_cast<size_t>(k * D + i)]);
+        s += v * v;
+      }
+      norms[k] = s;
+    }
+    const memory::desc src({kChunkRows, D}, dt::bf16, tag::ab), dst({kChunkRows, K}, dt::f32, tag::ab);
+    const auto pd = dnnl::matmul::primitive_desc(
+        dnnl::matmul::desc(src, memory::desc({D, K}, dt::bf16, tag::any), dst), ctx.engine);
+    memory plain(memory::desc({D, K}, dt::bf16, tag::ba), ctx.engine, rounded.data());  // μ [K, D] = [D, K] "ba"
+    c.weights = memory(pd.weights_desc(), ctx.engine);
+    dnnl::reorder(plain, c.weights).execute(ctx.stream, plain, c.weights);
+    ctx.stream.wait();
+    p->classes.push_back(std::move(c));
+  }
+  return p;
+}
+
+void min_sq_distance_bf16(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride,
+                          float* out) {
+  auto& pp = const_cast<Bf16Prototypes&>(static_cast<const Bf16Prototypes&>(prototypes));
+  auto& ctx = OneDnnContext::get();
+  const int64_t D = pp.dim, C = static_cast<int64_t>(pp.classes.size());
+  int64_t kmax = 0;
+  for (int64_t k : pp.counts) kmax = std::max(kmax, k);
+  // ê [rows, D] bf16 and ‖ê‖².
+  auto* eb = reinterpret_cast<uint16_t*>(scratch_floats(ScratchSlot::Bf16Staging, static_cast<size_t>(rows * D + 1) / 2));
+  float* e_norm = scratch_floats(ScratchSlot::PrototypeNorms, static_cast<size_t>(rows));
+#pragma omp parallel for schedule(static)
+  for (int64_t r = 0; r < rows; ++r) {
+    to_bf16(e + r * e_stride, eb + r * D, D);
+    float s = 0;
+    for (int64_t i = 0; i < D; ++i) {
+      const float v = bf16_to_f32(eb[r * D + i]);
+      s += v * v;
+    }
+    e_norm[r] = s;
+  }
+  float* tile = scratch_floats(ScratchSlot::PrototypeRunning, static_cast<size_t>(kChunkRows * kmax));
+  for (int64_t c = 0; c < C; ++c) {
+    auto& cls = pp.classes[static_cast<size_t>(c)];
+    const int64_t K = pp.counts[static_cast<size_t>(c)];
+    for (int64_t r0 = 0; r0 < rows; r0 += kChunkRows) {
+      const int64_t n = std::min(kChunkRows, rows - r0);
+      auto it = cls.prims.find(n);
+      if (it == cls.prims.end()) {
+        dnnl::primitive_attr attr;
+        attr.set_output_scales(0, {-2.0f});
+        dnnl::post_ops po;
+        po.append_binary(dnnl::algorithm::binary_add, cls.norms.get_desc());
+        attr.set_post_ops(po);
+        const memory::desc src({n, D}, dt::bf16, tag::ab), dst({n, K}, dt::f32, tag::ab);
+        const auto pd =
+            dnnl::matmul::primitive_desc(dnnl::matmul::desc(src, cls.weights.get_desc(), dst), attr, ctx.engine);
+        it = cls.prims.emplace(n, dnnl::matmul(pd)).first;
+      }
+      memory src(memory::desc({n, D}, dt::bf16, tag::ab), ctx.engine, eb + r0 * D);
+      memory dst(memory::desc({n, K}, dt::f32, tag::ab), ctx.engine, tile);
+      it->second.execute(ctx.stream, {{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, cls.weights}, {DNNL_ARG_DST, dst},
+                                      {DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1, cls.norms}});
+      ctx.stream.wait();
+      row_min(tile, n, K, K, out + r0 * C + c, C);
+      for (int64_t r = 0; r < n; ++r) {
+        float& o = out[(r0 + r) * C + c];
+        o = std::max(0.0f, o + e_norm[r0 + r]);
+      }
+    }
+  }
+}
+
+}  // namespace pixood::cpu
