@@ -4,7 +4,6 @@
 #include <omp.h>
 
 #include <chrono>
-#include <cmath>
 #include <map>
 #include <mutex>
 
@@ -15,6 +14,7 @@
 #include "stages/backbone.h"
 #include "stages/decoder.h"
 #include "stages/preprocess.h"
+#include "stages/prototypes.h"
 #include "stages/resample.h"
 #include "stages/scoring.h"
 #include "stages/upsample.h"
@@ -30,16 +30,6 @@ double ms_since(Clock::time_point& t) {
   const double ms = std::chrono::duration<double, std::milli>(now - t).count();
   t = now;
   return ms;
-}
-
-// [P, C] (patch-major) ↔ [C, h, w] planes, for the planar resampler.
-void to_planes(const float* x, int64_t P, int64_t C, int64_t stride, float* planes) {
-  for (int64_t p = 0; p < P; ++p)
-    for (int64_t c = 0; c < C; ++c) planes[c * P + p] = x[p * stride + c];
-}
-void from_planes(const float* planes, int64_t P, int64_t C, float* x) {
-  for (int64_t p = 0; p < P; ++p)
-    for (int64_t c = 0; c < C; ++c) x[p * C + c] = planes[c * P + p];
 }
 
 }  // namespace
@@ -91,18 +81,15 @@ struct Detector::Impl {
   std::unique_ptr<Backend> backend;
   std::unique_ptr<BackboneStage> backbone;
   std::unique_ptr<DecoderStage> decoder;
-  std::unique_ptr<PreparedPrototypes> prototypes;
+  std::unique_ptr<PrototypeStage> prototypes;
   std::unique_ptr<NpScorer> scorer;
 
   // Everything sized by the input image: built on its first frame, reused after.
   struct SizeCache {
-    InputSize size;
-    std::unique_ptr<Resampler> resize;  // null when the image already has the network size
+    std::unique_ptr<Preprocessor> preprocess;
     PatchGrid grid;
-    int head_h = 0, head_w = 0;         // grid the head runs on (× eval_scale_factor)
-    std::vector<float> input, features, logits, head_logits, last_tap, d2, sims, scores, planes_in, planes_out;
-    std::unique_ptr<Resampler> feature_up, logit_up;
-    std::unique_ptr<UpsampleStage> upsample;
+    std::vector<float> input, features, logits, scores;
+    std::unique_ptr<UpsampleStage> upsample;  // from the head's grid to the image
   };
   std::map<std::pair<int, int>, std::unique_ptr<SizeCache>> caches;
 
@@ -116,41 +103,19 @@ Detector::Impl::SizeCache& Detector::Impl::cache_for(const Image& img) {
   if (it != caches.end()) return *it->second;
   auto c = std::make_unique<SizeCache>();
   const ArchConfig& a = backbone->arch();
-  c->size = target_size(img.height, img.width, label, a.patch, model.rounding);
-  if (c->size.height != img.height || c->size.width != img.width) {
-    c->resize = std::make_unique<Resampler>(ResampleMode::BilinearAA, PlanarDims{3, img.height, img.width},
-                                            c->size.height, c->size.width);
-  }
-  c->grid = backbone->grid_for(c->size.height, c->size.width);
-  const int64_t P = c->grid.patches(), D = a.embed_dim, L = static_cast<int64_t>(model.backbone.taps.size());
+  const InputSize size = target_size(img.height, img.width, label, a.patch, model.rounding);
+  c->preprocess = std::make_unique<Preprocessor>(img.height, img.width, size, model.mean, model.std);
+  c->grid = backbone->grid_for(size.height, size.width);
+  const int64_t P = c->grid.patches(), L = static_cast<int64_t>(model.backbone.taps.size());
   const int64_t C = static_cast<int64_t>(model.classes.size());
-  const int f = model.eval_scale_factor;
-  c->input.resize(static_cast<size_t>(3) * c->size.height * c->size.width);
-  c->features.resize(static_cast<size_t>(P * L * D));
+  c->input.resize(static_cast<size_t>(3) * size.height * size.width);
+  c->features.resize(static_cast<size_t>(P * L * a.embed_dim));
   c->logits.resize(static_cast<size_t>(P * C));
-  if (f > 1) {
-    const ResampleScales s{static_cast<double>(f), static_cast<double>(f)};
-    c->feature_up = std::make_unique<Resampler>(ResampleMode::Bilinear, PlanarDims{static_cast<int>(D), c->grid.height, c->grid.width},
-                                                scaled_size(c->grid.height, f), scaled_size(c->grid.width, f), s);
-    c->logit_up = std::make_unique<Resampler>(ResampleMode::Bilinear, PlanarDims{static_cast<int>(C), c->grid.height, c->grid.width},
-                                              scaled_size(c->grid.height, f), scaled_size(c->grid.width, f), s);
-    c->head_h = c->feature_up->output().height;
-    c->head_w = c->feature_up->output().width;
-  } else {
-    c->head_h = c->grid.height;
-    c->head_w = c->grid.width;
-  }
-  const int64_t Ph = static_cast<int64_t>(c->head_h) * c->head_w;
-  if (f > 1) {
-    c->head_logits.resize(static_cast<size_t>(Ph * C));
-    c->last_tap.resize(static_cast<size_t>(Ph * D));
-    c->planes_in.resize(static_cast<size_t>(P * std::max(D, C)));
-    c->planes_out.resize(static_cast<size_t>(Ph * std::max(D, C)));
-  }
-  c->d2.resize(static_cast<size_t>(Ph * C));
-  c->sims.resize(static_cast<size_t>(Ph * C));
-  c->scores.resize(static_cast<size_t>(Ph * C));
-  c->upsample = std::make_unique<UpsampleStage>(c->head_h, c->head_w, img.height, img.width);
+  const int f = model.eval_scale_factor;
+  const int head_h = f > 1 ? scaled_size(c->grid.height, f) : c->grid.height;
+  const int head_w = f > 1 ? scaled_size(c->grid.width, f) : c->grid.width;
+  c->scores.resize(static_cast<size_t>(head_h) * head_w * C);
+  c->upsample = std::make_unique<UpsampleStage>(head_h, head_w, img.height, img.width);
   return *caches.emplace(key, std::move(c)).first->second;
 }
 
@@ -162,67 +127,35 @@ void Detector::Impl::run(const Image& img, Detection& out) {
   auto t = Clock::now();
   const auto t_start = t;
   SizeCache& c = cache_for(img);
-  const ArchConfig& a = backbone->arch();
-  const int64_t D = a.embed_dim, L = static_cast<int64_t>(model.backbone.taps.size());
-  const int64_t C = static_cast<int64_t>(model.classes.size()), P = c.grid.patches();
+  const int64_t D = backbone->arch().embed_dim, L = static_cast<int64_t>(model.backbone.taps.size());
+  const int C = static_cast<int>(model.classes.size());
+  const int64_t P = c.grid.patches();
   StageTimes& times = out.times;
 
-  // preprocess: [3, H, W] resized (antialiased bilinear) and normalised
-  if (c.resize) {
-    c.resize->run(img.planes, c.input);
-  } else {
-    std::copy(img.planes.begin(), img.planes.end(), c.input.begin());
-  }
-  const size_t plane = c.input.size() / 3;
-  for (size_t ch = 0; ch < 3; ++ch) {
-    float* p = c.input.data() + ch * plane;
-    const float m = model.mean[ch], s = model.std[ch];
-    for (size_t i = 0; i < plane; ++i) p[i] = (p[i] - m) / s;
-  }
+  c.preprocess->run(img, c.input);  // [3, H, W] resized and normalised
   times.preprocess_ms = ms_since(t);
-
-  backbone->forward(c.input.data(), c.size.height, c.size.width, model.backbone.taps, c.features.data(),
-                    TapLayout::Interleaved);  // [P, L·D]
+  backbone->forward(c.input.data(), c.preprocess->size().height, c.preprocess->size().width, model.backbone.taps,
+                    c.features.data(), TapLayout::Interleaved);  // [P, L·D]
   times.backbone_ms = ms_since(t);
-
   decoder->forward(c.features.data(), P, c.logits.data());  // [P, C]
   times.decoder_ms = ms_since(t);
-
-  // prototypes: the last tap's features, optionally upsampled by eval_scale_factor with the logits
-  const float* e = c.features.data() + (L - 1) * D;
-  int64_t e_stride = L * D;
-  const float* head_logits = c.logits.data();
-  const int64_t Ph = static_cast<int64_t>(c.head_h) * c.head_w;
-  if (model.eval_scale_factor > 1) {
-    to_planes(e, P, D, e_stride, c.planes_in.data());
-    c.feature_up->run({c.planes_in.data(), static_cast<size_t>(P * D)}, {c.planes_out.data(), static_cast<size_t>(Ph * D)});
-    from_planes(c.planes_out.data(), Ph, D, c.last_tap.data());
-    to_planes(c.logits.data(), P, C, C, c.planes_in.data());
-    c.logit_up->run({c.planes_in.data(), static_cast<size_t>(P * C)}, {c.planes_out.data(), static_cast<size_t>(Ph * C)});
-    from_planes(c.planes_out.data(), Ph, C, c.head_logits.data());
-    e = c.last_tap.data();
-    e_stride = D;
-    head_logits = c.head_logits.data();
-  }
-  backend->min_sq_distance(*prototypes, e, Ph, e_stride, c.d2.data());
-  const float slope = static_cast<float>(model.sim_slope);
-  for (size_t i = 0; i < c.d2.size(); ++i) c.sims[i] = 1.0f / (1.0f + slope * std::sqrt(c.d2[i]));
+  const PrototypeStage::Output head =
+      prototypes->forward(c.features.data() + (L - 1) * D, L * D, c.logits.data(), c.grid.height, c.grid.width);
   times.prototypes_ms = ms_since(t);
-
-  scorer->score(variant, head_logits, c.sims.data(), Ph, c.scores.data());
+  scorer->score(variant, head.logits, head.sims, static_cast<int64_t>(head.grid_h) * head.grid_w, c.scores.data());
   times.scoring_ms = ms_since(t);
 
   out.width = img.width;
   out.height = img.height;
-  out.grid_h = c.head_h;
-  out.grid_w = c.head_w;
+  out.grid_h = head.grid_h;
+  out.grid_w = head.grid_w;
   out.classes = classes;
   const size_t pixels = static_cast<size_t>(img.width) * static_cast<size_t>(img.height);
   out.anomaly.resize(pixels);
   out.class_scores.resize(want_scores ? pixels * classes.size() : 0);
-  c.upsample->anomaly(c.scores.data(), static_cast<int>(C), classes, out.anomaly.data(), out.class_scores);
+  c.upsample->anomaly(c.scores.data(), C, classes, out.anomaly.data(), out.class_scores);
   out.class_map.resize(want_map ? pixels : 0);
-  if (want_map) c.upsample->class_map(head_logits, static_cast<int>(C), out.class_map.data());
+  if (want_map) c.upsample->class_map(head.logits, C, out.class_map.data());
   times.upsample_ms = ms_since(t);
   times.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - t_start).count();
 }
@@ -273,7 +206,7 @@ Detector Detector::open(const std::string& model_path, const DetectorOptions& op
   }
   d.backbone = std::make_unique<BackboneStage>(loaded.weights, *d.backend, precision);
   d.decoder = std::make_unique<DecoderStage>(m.decoder, L * a.embed_dim, *d.backend, precision);
-  d.prototypes = d.backend->prepare_prototypes(m.prototypes, precision);
+  d.prototypes = std::make_unique<PrototypeStage>(m.prototypes, m.sim_slope, m.eval_scale_factor, *d.backend, precision);
   d.scorer = std::make_unique<NpScorer>(m.np);
 
   ModelInfo& i = d.info;
