@@ -56,6 +56,8 @@ struct AttentionShape {
   const float* rope_cos = nullptr;
   const float* rope_sin = nullptr;
   int64_t prefix = 0;
+  // BF16: q·kᵀ and p·v in bf16 with fp32 accumulation; the softmax stays fp32.
+  Precision precision = Precision::F32;
 };
 
 class Backend {

@@ -140,6 +140,7 @@ void BackboneStage::forward(const float* input, int height, int width, std::span
   shape.tokens = N;
   shape.heads = arch_.heads;
   shape.head_dim = arch_.head_dim();
+  shape.precision = precision_;
   if (arch_.family == Family::DINOv3) {
     shape.rope_cos = c.rope.cos.data();
     shape.rope_sin = c.rope.sin.data();

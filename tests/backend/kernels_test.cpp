@@ -99,6 +99,7 @@ struct AttentionCase {
   int heads, head_dim;
   bool rope;
   int64_t prefix;
+  Precision precision = Precision::F32;
 };
 
 class AttentionKernel : public ::testing::TestWithParam<AttentionCase> {};
@@ -111,7 +112,7 @@ TEST_P(AttentionKernel, MatchesReference) {
   // Scale 1.5 gives peaked (non-uniform) attention rows.
   const auto qkv = random_vector(static_cast<size_t>(c.tokens * 3 * D), static_cast<uint64_t>(c.tokens), 1.5);
   std::vector<float> cs, sn;
-  AttentionShape s{c.tokens, c.heads, c.head_dim, nullptr, nullptr, c.prefix};
+  AttentionShape s{c.tokens, c.heads, c.head_dim, nullptr, nullptr, c.prefix, c.precision};
   if (c.rope) {
     const int64_t P = c.tokens - c.prefix;
     Rng rng(99);
@@ -126,18 +127,23 @@ TEST_P(AttentionKernel, MatchesReference) {
   std::vector<float> yr(static_cast<size_t>(c.tokens * D)), yc(yr.size());
   ref->attention(qkv.data(), s, yr.data());
   cpu->attention(qkv.data(), s, yc.data());
-  expect_close(yc, yr, 1e-5, "attention");
+  // bf16: q, k, v and the probabilities rounded to bf16 (2^-9 relative each): 2e-2 of the largest output.
+  expect_close(yc, yr, c.precision == Precision::F32 ? 1e-5 : 2e-2, "attention");
 }
 
 INSTANTIATE_TEST_SUITE_P(Shapes, AttentionKernel,
                          ::testing::Values(AttentionCase{1, 1, 64, false, 0}, AttentionCase{17, 2, 32, false, 0},
                                            AttentionCase{100, 2, 64, true, 5}, AttentionCase{201, 3, 64, false, 1},
                                            AttentionCase{50, 2, 24, false, 0}, AttentionCase{65, 1, 128, true, 1},
-                                           AttentionCase{995, 2, 64, false, 5}),
+                                           AttentionCase{995, 2, 64, false, 5},
+                                           AttentionCase{130, 2, 64, true, 5, Precision::BF16},
+                                           AttentionCase{991, 6, 64, false, 1, Precision::BF16},
+                                           AttentionCase{64, 1, 32, false, 0, Precision::BF16}),
                          [](const auto& info) {
                            const AttentionCase& c = info.param;
                            return "n" + std::to_string(c.tokens) + "_h" + std::to_string(c.heads) + "_d" +
-                                  std::to_string(c.head_dim) + (c.rope ? "_rope" : "");
+                                  std::to_string(c.head_dim) + (c.rope ? "_rope" : "") +
+                                  (c.precision == Precision::BF16 ? "_bf16" : "");
                          });
 
 TEST(SwigluKernel, MatchesReference) {

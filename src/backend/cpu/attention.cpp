@@ -212,6 +212,19 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
   }
 }
 
+// Rows of scores → probabilities (normalised, padding 0), for the bf16 path.
+void SoftmaxRowsImpl(float* s, int64_t rows, int64_t n, int64_t n_pad) {
+  const DF df;
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
+  for (int64_t r = 0; r < rows; ++r) {
+    float* row = s + r * n_pad;
+    const auto inv = hn::Set(df, SoftmaxRow(row, n, n_pad));
+    int64_t j = 0;
+    for (; j + nl <= n_pad; j += nl) hn::Store(hn::Mul(hn::Load(df, row + j), inv), df, row + j);
+    for (; j < n_pad; ++j) row[j] *= hn::GetLane(inv);
+  }
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace pixood::cpu
 HWY_AFTER_NAMESPACE();
@@ -219,9 +232,15 @@ HWY_AFTER_NAMESPACE();
 #if HWY_ONCE
 namespace pixood::cpu {
 HWY_EXPORT(AttentionImpl);
+HWY_EXPORT(SoftmaxRowsImpl);
 
 void attention(const float* qkv, const AttentionShape& shape, float* out) {
+  if (shape.precision == Precision::BF16) return attention_bf16(qkv, shape, out);
   HWY_DYNAMIC_DISPATCH(AttentionImpl)(qkv, shape, out);
+}
+
+void softmax_rows(float* scores, int64_t rows, int64_t n, int64_t n_pad) {
+  HWY_DYNAMIC_DISPATCH(SoftmaxRowsImpl)(scores, rows, n, n_pad);
 }
 
 }  // namespace pixood::cpu

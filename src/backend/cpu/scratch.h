@@ -8,7 +8,15 @@
 
 namespace pixood::cpu {
 
-enum class ScratchSlot : int { AttentionPacked, AttentionScores, PrototypeRunning, PrototypeNorms, Bf16Staging, kCount };
+enum class ScratchSlot : int {
+  AttentionPacked,
+  AttentionScores,
+  AttentionRow,
+  PrototypeRunning,
+  PrototypeNorms,
+  Bf16Staging,
+  kCount
+};
 
 // 64-byte aligned floats for the calling thread; contents are unspecified.
 inline float* scratch_floats(ScratchSlot slot, size_t n) {

@@ -1,0 +1,179 @@
+// Multi-head attention in bf16 (AMX / AVX-512 BF16 through oneDNN matmul, fp32 accumulation), fp32 softmax.
+// Per head: Q (scaled, RoPE-rotated), K and V are converted to bf16 once, K and V reordered into the GEMM
+// kernel's packed layout; each (head, query tile) task then computes S = Q·Kᵀ into an L2-resident tile, the
+// softmax in fp32, P in bf16 and O = P·V straight into the output rows. Tasks run in parallel; each GEMM runs
+// single-threaded inside its task (oneDNN does not nest OpenMP regions).
+#include <dnnl.hpp>
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <mutex>
+
+#include "backend/cpu/cpu_kernels.h"
+#include "backend/cpu/onednn_context.h"
+#include "backend/cpu/scratch.h"
+#include "core/check.h"
+
+namespace pixood::cpu {
+
+namespace {
+
+using dnnl::memory;
+using tag = memory::format_tag;
+using dt = memory::data_type;
+constexpr int64_t kTile = 64;  // query rows per task
+constexpr int64_t kKeyPad = 32;
+
+// The matmul primitives of one (tokens, head dim) shape, built once and reused by every later frame.
+struct Plan {
+  int64_t n = 0, n_pad = 0, d = 0, dim = 0;
+  memory::desc k_packed, v_packed;   // weights layouts chosen by the full-tile primitives
+  dnnl::matmul qk_full, pv_full;     // kTile rows
+  dnnl::matmul qk_last, pv_last;     // the last, shorter tile (if any)
+  dnnl::reorder k_reorder, v_reorder;
+};
+
+Plan make_plan(int64_t n, int64_t d, int64_t dim) {
+  auto& ctx = OneDnnContext::get();
+  Plan p;
+  p.n = n;
+  p.d = d;
+  p.dim = dim;
+  p.n_pad = (n + kKeyPad - 1) / kKeyPad * kKeyPad;
+  auto qk = [&](int64_t rows, const memory::desc& w) {
+    return dnnl::matmul::primitive_desc(
+        dnnl::matmul::desc(memory::desc({rows, d}, dt::bf16, tag::ab), w, memory::desc({rows, p.n_pad}, dt::f32, tag::ab)),
+        ctx.engine);
+  };
+  auto pv = [&](int64_t rows, const memory::desc& w) {
+    // O rows land in the [N, H·d] output: row stride dim.
+    return dnnl::matmul::primitive_desc(
+        dnnl::matmul::desc(memory::desc({rows, p.n_pad}, dt::bf16, tag::ab), w,
+                           memory::desc({rows, d}, dt::f32, memory::dims{dim, 1})),
+        ctx.engine);
+  };
+  const auto qk_pd = qk(kTile, memory::desc({d, p.n_pad}, dt::bf16, tag::any));
+  const auto pv_pd = pv(kTile, memory::desc({p.n_pad, d}, dt::bf16, tag::any));
+  p.k_packed = qk_pd.weights_desc();
+  p.v_packed = pv_pd.weights_desc();
+  p.qk_full = dnnl::matmul(qk_pd);
+  p.pv_full = dnnl::matmul(pv_pd);
+  const int64_t last = n % kTile;
+  if (last) {
+    p.qk_last = dnnl::matmul(qk(last, p.k_packed));
+    p.pv_last = dnnl::matmul(pv(last, p.v_packed));
+  }
+  // K [n_pad, d] row-major is the [d, n_pad] weights matrix in "ba" order; V [n_pad, d] is "ab".
+  const memory::desc k_plain({d, p.n_pad}, dt::bf16, tag::ba), v_plain({p.n_pad, d}, dt::bf16, tag::ab);
+  p.k_reorder = dnnl::reorder(dnnl::reorder::primitive_desc(ctx.engine, k_plain, ctx.engine, p.k_packed));
+  p.v_reorder = dnnl::reorder(dnnl::reorder::primitive_desc(ctx.engine, v_plain, ctx.engine, p.v_packed));
+  return p;
+}
+
+Plan& plan_for(int64_t n, int64_t d, int64_t dim) {
+  static std::mutex mutex;
+  static std::map<std::tuple<int64_t, int64_t, int64_t>, Plan> plans;
+  std::lock_guard<std::mutex> lock(mutex);
+  auto key = std::make_tuple(n, d, dim);
+  auto it = plans.find(key);
+  if (it == plans.end()) it = plans.emplace(key, make_plan(n, d, dim)).first;
+  return it->second;
+}
+
+}  // namespace
+
+void attention_bf16(const float* qkv, const AttentionShape& shape, float* out) {
+  const int64_t n = shape.tokens, d = shape.head_dim, heads = shape.heads, dim = heads * d, stride = 3 * dim;
+  const int64_t half = d / 2;
+  Plan& p = plan_for(n, d, dim);
+  auto& ctx = OneDnnContext::get();
+  const int64_t n_pad = p.n_pad;
+  const size_t packed_k = p.k_packed.get_size() / sizeof(uint16_t), packed_v = p.v_packed.get_size() / sizeof(uint16_t);
+  // Scratch: Q, K, V in bf16 (plain), then K and V packed, per head.
+  const size_t per_head = static_cast<size_t>(n * d + 2 * n_pad * d) + packed_k + packed_v;
+  auto* base = reinterpret_cast<uint16_t*>(scratch_floats(ScratchSlot::AttentionPacked, (heads * per_head + 1) / 2));
+  auto q_of = [&](int64_t h) { return base + h * per_head; };
+  auto k_of = [&](int64_t h) { return q_of(h) + n * d; };
+  auto v_of = [&](int64_t h) { return k_of(h) + n_pad * d; };
+  auto kp_of = [&](int64_t h) { return v_of(h) + n_pad * d; };
+  auto vp_of = [&](int64_t h) { return kp_of(h) + packed_k; };
+  const float scale = 1.0f / std::sqrt(static_cast<float>(d));
+#pragma omp parallel
+  {
+    float* row_q = scratch_floats(ScratchSlot::AttentionRow, static_cast<size_t>(2 * d));
+#pragma omp for schedule(static)
+    for (int64_t t = 0; t < n_pad; ++t) {
+      for (int64_t h = 0; h < heads; ++h) {
+        uint16_t* kh = k_of(h) + t * d;
+        uint16_t* vh = v_of(h) + t * d;
+        if (t >= n) {
+          std::fill(kh, kh + d, uint16_t{0});
+          std::fill(vh, vh + d, uint16_t{0});
+          continue;
+        }
+        const float* src_q = qkv + t * stride + h * d;
+        const float* src_k = src_q + dim;
+        float* qr = row_q;
+        float* kr = row_q + d;
+        if (shape.rope_cos && t >= shape.prefix) {
+          const float* cs = shape.rope_cos + (t - shape.prefix) * d;
+          const float* sn = shape.rope_sin + (t - shape.prefix) * d;
+          for (int64_t m = 0; m < half; ++m) {
+            qr[m] = (src_q[m] * cs[m] - src_q[m + half] * sn[m]) * scale;
+            qr[m + half] = (src_q[m + half] * cs[m + half] + src_q[m] * sn[m + half]) * scale;
+            kr[m] = src_k[m] * cs[m] - src_k[m + half] * sn[m];
+            kr[m + half] = src_k[m + half] * cs[m + half] + src_k[m] * sn[m + half];
+          }
+        } else {
+          for (int64_t c = 0; c < d; ++c) {
+            qr[c] = src_q[c] * scale;
+            kr[c] = src_k[c];
+          }
+        }
+        to_bf16(qr, q_of(h) + t * d, d);
+        to_bf16(kr, kh, d);
+        to_bf16(src_q + 2 * dim, vh, d);
+      }
+    }
+  }
+  for (int64_t h = 0; h < heads; ++h) {
+    memory kplain(memory::desc({d, n_pad}, dt::bf16, tag::ba), ctx.engine, k_of(h));
+    memory kpack(p.k_packed, ctx.engine, kp_of(h));
+    memory vplain(memory::desc({n_pad, d}, dt::bf16, tag::ab), ctx.engine, v_of(h));
+    memory vpack(p.v_packed, ctx.engine, vp_of(h));
+    p.k_reorder.execute(ctx.stream, kplain, kpack);
+    p.v_reorder.execute(ctx.stream, vplain, vpack);
+  }
+  ctx.stream.wait();
+  const int64_t tiles = (n + kTile - 1) / kTile;
+#pragma omp parallel
+  {
+    // One stream per thread: a stream is not shared by concurrent executions.
+    static thread_local dnnl::stream stream(OneDnnContext::get().engine);
+    float* s = scratch_floats(ScratchSlot::AttentionScores, static_cast<size_t>(kTile * n_pad + kTile * n_pad / 2));
+    auto* pb = reinterpret_cast<uint16_t*>(s + kTile * n_pad);
+#pragma omp for schedule(dynamic)
+    for (int64_t task = 0; task < heads * tiles; ++task) {
+      const int64_t h = task / tiles, row0 = (task % tiles) * kTile, rows = std::min(kTile, n - row0);
+      const bool full = rows == kTile;
+      memory qm(memory::desc({rows, d}, dt::bf16, tag::ab), ctx.engine, q_of(h) + row0 * d);
+      memory kpack(p.k_packed, ctx.engine, kp_of(h));
+      memory sm(memory::desc({rows, n_pad}, dt::f32, tag::ab), ctx.engine, s);
+      (full ? p.qk_full : p.qk_last)
+          .execute(stream, {{DNNL_ARG_SRC, qm}, {DNNL_ARG_WEIGHTS, kpack}, {DNNL_ARG_DST, sm}});
+      stream.wait();
+      softmax_rows(s, rows, n, n_pad);
+      to_bf16(s, pb, rows * n_pad);
+      memory pm(memory::desc({rows, n_pad}, dt::bf16, tag::ab), ctx.engine, pb);
+      memory vpack(p.v_packed, ctx.engine, vp_of(h));
+      memory om(memory::desc({rows, d}, dt::f32, memory::dims{dim, 1}), ctx.engine, out + row0 * dim + h * d);
+      (full ? p.pv_full : p.pv_last)
+          .execute(stream, {{DNNL_ARG_SRC, pm}, {DNNL_ARG_WEIGHTS, vpack}, {DNNL_ARG_DST, om}});
+      stream.wait();
+    }
+  }
+}
+
+}  // namespace pixood::cpu
