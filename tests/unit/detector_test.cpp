@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <thread>
 
 #include "model/random_model.h"
 #include "model/random_weights.h"
@@ -135,6 +136,40 @@ TEST(Detector, BadOptions) {
     ADD_FAILURE();
   } catch (const Error& e) {
     EXPECT_THAT(e.what(), HasSubstr("out of range"));
+  }
+}
+
+}  // namespace
+}  // namespace pixood
+
+namespace pixood {
+namespace {
+
+// One Detector shared by threads (serialised internally) and one Detector per thread (concurrent, sharing
+// oneDNN's primitive cache) both give the single-threaded answer.
+TEST(Detector, SafeFromSeveralThreads) {
+  test::TempDir tmp;
+  const std::string model = small_model(tmp);
+  const Image img = random_image(112, 56, 9);
+  for (const char* precision : {"fp32", "bf16"}) {
+    DetectorOptions opt;
+    opt.precision = precision;
+    const std::vector<float> expected = Detector::open(model, opt).run(img).anomaly;
+    Detector shared = Detector::open(model, opt);
+    std::vector<std::vector<float>> got(4);
+    std::vector<std::thread> threads;
+    for (int i = 0; i < 4; ++i) {
+      threads.emplace_back([&, i] {
+        if (i % 2 == 0) {
+          got[static_cast<size_t>(i)] = shared.run(img).anomaly;
+        } else {
+          Detector own = Detector::open(model, opt);
+          got[static_cast<size_t>(i)] = own.run(img).anomaly;
+        }
+      });
+    }
+    for (auto& t : threads) t.join();
+    for (const auto& g : got) EXPECT_EQ(g, expected) << precision;
   }
 }
 

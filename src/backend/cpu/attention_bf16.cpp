@@ -29,6 +29,7 @@ constexpr int64_t kKeyPad = 32;
 // The matmul primitives of one (tokens, head dim) shape, built once and reused by every later frame.
 struct Plan {
   int64_t n = 0, n_pad = 0, d = 0, dim = 0;
+  size_t scratchpad_bytes = 0;       // the largest user scratchpad of the four GEMMs
   memory::desc k_packed, v_packed;   // weights layouts chosen by the full-tile primitives
   dnnl::matmul qk_full, pv_full;     // kTile rows
   dnnl::matmul qk_last, pv_last;     // the last, shorter tile (if any)
@@ -38,6 +39,8 @@ struct Plan {
 Plan make_plan(int64_t n, int64_t d, int64_t dim) {
   auto& ctx = OneDnnContext::get();
   Plan p;
+  // Tasks run the same primitive concurrently: each brings its own scratchpad.
+  const dnnl::primitive_attr attr = user_scratchpad_attr();
   p.n = n;
   p.d = d;
   p.dim = dim;
@@ -45,14 +48,14 @@ Plan make_plan(int64_t n, int64_t d, int64_t dim) {
   auto qk = [&](int64_t rows, const memory::desc& w) {
     return dnnl::matmul::primitive_desc(
         dnnl::matmul::desc(memory::desc({rows, d}, dt::bf16, tag::ab), w, memory::desc({rows, p.n_pad}, dt::f32, tag::ab)),
-        ctx.engine);
+        attr, ctx.engine);
   };
   auto pv = [&](int64_t rows, const memory::desc& w) {
     // O rows land in the [N, H·d] output: row stride dim.
     return dnnl::matmul::primitive_desc(
         dnnl::matmul::desc(memory::desc({rows, p.n_pad}, dt::bf16, tag::ab), w,
                            memory::desc({rows, d}, dt::f32, memory::dims{dim, 1})),
-        ctx.engine);
+        attr, ctx.engine);
   };
   const auto qk_pd = qk(kTile, memory::desc({d, p.n_pad}, dt::bf16, tag::any));
   const auto pv_pd = pv(kTile, memory::desc({p.n_pad, d}, dt::bf16, tag::any));
@@ -60,10 +63,14 @@ Plan make_plan(int64_t n, int64_t d, int64_t dim) {
   p.v_packed = pv_pd.weights_desc();
   p.qk_full = dnnl::matmul(qk_pd);
   p.pv_full = dnnl::matmul(pv_pd);
+  p.scratchpad_bytes = std::max(qk_pd.scratchpad_desc().get_size(), pv_pd.scratchpad_desc().get_size());
   const int64_t last = n % kTile;
   if (last) {
-    p.qk_last = dnnl::matmul(qk(last, p.k_packed));
-    p.pv_last = dnnl::matmul(pv(last, p.v_packed));
+    const auto qk_last = qk(last, p.k_packed), pv_last = pv(last, p.v_packed);
+    p.qk_last = dnnl::matmul(qk_last);
+    p.pv_last = dnnl::matmul(pv_last);
+    p.scratchpad_bytes = std::max({p.scratchpad_bytes, qk_last.scratchpad_desc().get_size(),
+                                   pv_last.scratchpad_desc().get_size()});
   }
   // K [n_pad, d] row-major is the [d, n_pad] weights matrix in "ba" order; V [n_pad, d] is "ab".
   const memory::desc k_plain({d, p.n_pad}, dt::bf16, tag::ba), v_plain({p.n_pad, d}, dt::bf16, tag::ab);
@@ -154,6 +161,7 @@ void attention_bf16(const float* qkv, const AttentionShape& shape, float* out) {
     static thread_local dnnl::stream stream(OneDnnContext::get().engine);
     float* s = scratch_floats(ScratchSlot::AttentionScores, static_cast<size_t>(kTile * n_pad + kTile * n_pad / 2));
     auto* pb = reinterpret_cast<uint16_t*>(s + kTile * n_pad);
+    memory pad = thread_scratchpad(p.scratchpad_bytes);
 #pragma omp for schedule(dynamic)
     for (int64_t task = 0; task < heads * tiles; ++task) {
       const int64_t h = task / tiles, row0 = (task % tiles) * kTile, rows = std::min(kTile, n - row0);
@@ -162,7 +170,7 @@ void attention_bf16(const float* qkv, const AttentionShape& shape, float* out) {
       memory kpack(p.k_packed, ctx.engine, kp_of(h));
       memory sm(memory::desc({rows, n_pad}, dt::f32, tag::ab), ctx.engine, s);
       (full ? p.qk_full : p.qk_last)
-          .execute(stream, {{DNNL_ARG_SRC, qm}, {DNNL_ARG_WEIGHTS, kpack}, {DNNL_ARG_DST, sm}});
+          .execute(stream, {{DNNL_ARG_SRC, qm}, {DNNL_ARG_WEIGHTS, kpack}, {DNNL_ARG_DST, sm}, {DNNL_ARG_SCRATCHPAD, pad}});
       stream.wait();
       softmax_rows(s, rows, n, n_pad);
       to_bf16(s, pb, rows * n_pad);
@@ -170,7 +178,7 @@ void attention_bf16(const float* qkv, const AttentionShape& shape, float* out) {
       memory vpack(p.v_packed, ctx.engine, vp_of(h));
       memory om(memory::desc({rows, d}, dt::f32, memory::dims{dim, 1}), ctx.engine, out + row0 * dim + h * d);
       (full ? p.pv_full : p.pv_last)
-          .execute(stream, {{DNNL_ARG_SRC, pm}, {DNNL_ARG_WEIGHTS, vpack}, {DNNL_ARG_DST, om}});
+          .execute(stream, {{DNNL_ARG_SRC, pm}, {DNNL_ARG_WEIGHTS, vpack}, {DNNL_ARG_DST, om}, {DNNL_ARG_SCRATCHPAD, pad}});
       stream.wait();
     }
   }

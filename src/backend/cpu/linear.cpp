@@ -27,6 +27,7 @@ class OneDnnLinear : public PreparedLinear {
   struct Prim {
     dnnl::matmul matmul;
     memory src, dst, gamma;
+    size_t scratchpad = 0;
   };
   // Primitives per (rows, epilogue): created on first use, reused for every later frame of that size.
   mutable std::map<std::tuple<int64_t, int>, Prim> prims;
@@ -83,13 +84,14 @@ void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y,
         po.append_binary(dnnl::algorithm::binary_mul, gamma);
         po.append_sum(1.0f);
       }
-      dnnl::primitive_attr attr;
+      dnnl::primitive_attr attr = user_scratchpad_attr();
       attr.set_post_ops(po);
       const memory::desc bias_md = l.bias ? l.bias.get_desc() : memory::desc();
       const auto pd = dnnl::matmul::primitive_desc(dnnl::matmul::desc(src, l.weights.get_desc(), bias_md, dst),
                                                    attr, ctx.engine);
       OneDnnLinear::Prim p{dnnl::matmul(pd), memory(src, ctx.engine, DNNL_MEMORY_NONE),
-                           memory(dst, ctx.engine, DNNL_MEMORY_NONE), memory(gamma, ctx.engine, DNNL_MEMORY_NONE)};
+                           memory(dst, ctx.engine, DNNL_MEMORY_NONE), memory(gamma, ctx.engine, DNNL_MEMORY_NONE),
+                           pd.scratchpad_desc().get_size()};
       it = l.prims.emplace(key, std::move(p)).first;
     }
     prim = &it->second;
@@ -103,8 +105,10 @@ void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y,
   }
   prim->src.set_data_handle(const_cast<void*>(src_ptr));
   prim->dst.set_data_handle(y);
-  std::unordered_map<int, memory> args = {
-      {DNNL_ARG_SRC, prim->src}, {DNNL_ARG_WEIGHTS, l.weights}, {DNNL_ARG_DST, prim->dst}};
+  std::unordered_map<int, memory> args = {{DNNL_ARG_SRC, prim->src},
+                                          {DNNL_ARG_WEIGHTS, l.weights},
+                                          {DNNL_ARG_DST, prim->dst},
+                                          {DNNL_ARG_SCRATCHPAD, thread_scratchpad(prim->scratchpad)}};
   if (l.bias) args[DNNL_ARG_BIAS] = l.bias;
   if (e.kind == Epilogue::Kind::ScaledResidual) {
     PIXOOD_CHECK(e.gamma != nullptr, "ScaledResidual epilogue without gamma");

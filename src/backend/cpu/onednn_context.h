@@ -12,6 +12,12 @@ struct OneDnnContext {
   static OneDnnContext& get();
 };
 
+// Every pixood primitive uses a user-managed scratchpad: oneDNN's primitive cache hands the same primitive to
+// identical layers and to other Detectors, and its library-managed scratchpad is not safe to share between
+// concurrent executions. These are the attributes to create them with, and the calling thread's scratchpad.
+dnnl::primitive_attr user_scratchpad_attr();
+dnnl::memory thread_scratchpad(size_t bytes);
+
 // f32 -> bf16, round to nearest even, NaN stays NaN (backend/cpu/convert.cpp).
 void to_bf16(const float* x, uint16_t* out, int64_t n);
 

@@ -27,7 +27,7 @@ class Bf16Prototypes : public PreparedPrototypes {
   struct Class {
     memory weights;  // packed bf16 [D, K]
     memory norms;    // f32 [1, K]
-    std::map<int64_t, dnnl::matmul> prims;  // per row count
+    std::map<int64_t, std::pair<dnnl::matmul, size_t>> prims;  // per row count: primitive, scratchpad bytes
   };
   std::vector<Class> classes;
 };
@@ -99,7 +99,7 @@ void min_sq_distance_bf16(const PreparedPrototypes& prototypes, const float* e, 
       const int64_t n = std::min(kChunkRows, rows - r0);
       auto it = cls.prims.find(n);
       if (it == cls.prims.end()) {
-        dnnl::primitive_attr attr;
+        dnnl::primitive_attr attr = user_scratchpad_attr();
         attr.set_output_scales(0, {-2.0f});
         dnnl::post_ops po;
         po.append_binary(dnnl::algorithm::binary_add, cls.norms.get_desc());
@@ -107,12 +107,15 @@ void min_sq_distance_bf16(const PreparedPrototypes& prototypes, const float* e, 
         const memory::desc src({n, D}, dt::bf16, tag::ab), dst({n, K}, dt::f32, tag::ab);
         const auto pd =
             dnnl::matmul::primitive_desc(dnnl::matmul::desc(src, cls.weights.get_desc(), dst), attr, ctx.engine);
-        it = cls.prims.emplace(n, dnnl::matmul(pd)).first;
+        it = cls.prims.emplace(n, std::make_pair(dnnl::matmul(pd), pd.scratchpad_desc().get_size())).first;
       }
       memory src(memory::desc({n, D}, dt::bf16, tag::ab), ctx.engine, eb + r0 * D);
       memory dst(memory::desc({n, K}, dt::f32, tag::ab), ctx.engine, tile);
-      it->second.execute(ctx.stream, {{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, cls.weights}, {DNNL_ARG_DST, dst},
-                                      {DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1, cls.norms}});
+      it->second.first.execute(ctx.stream, {{DNNL_ARG_SRC, src},
+                                            {DNNL_ARG_WEIGHTS, cls.weights},
+                                            {DNNL_ARG_DST, dst},
+                                            {DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1, cls.norms},
+                                            {DNNL_ARG_SCRATCHPAD, thread_scratchpad(it->second.second)}});
       ctx.stream.wait();
       row_min(tile, n, K, K, out + r0 * C + c, C);
       for (int64_t r = 0; r < n; ++r) {

@@ -15,6 +15,7 @@ enum class ScratchSlot : int {
   PrototypeRunning,
   PrototypeNorms,
   Bf16Staging,
+  OneDnnScratchpad,
   kCount
 };
 
