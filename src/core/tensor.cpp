@@ -188,6 +188,8 @@ Tensor Tensor::to_f32() const {
   return out;
 }
 
+Tensor Tensor::as_f32() const { return dtype_ == DType::F32 ? *this : to_f32(); }
+
 std::vector<float> Tensor::to_f32_vector() const {
   Tensor f = to_f32();
   const float* p = f.data_as<float>();

@@ -59,6 +59,8 @@ class Tensor {
   Tensor slice_rows(int64_t begin, int64_t end) const;
   // Values converted to float32 (F64/F32/F16/BF16/integers); a fresh owning tensor.
   Tensor to_f32() const;
+  // This tensor if it is already F32 (same bytes, no copy), else to_f32().
+  Tensor as_f32() const;
   std::vector<float> to_f32_vector() const;
 
  private:

@@ -248,7 +248,7 @@ void check_against_spec(const TensorMap& m, const std::vector<WeightSpecEntry>& 
   }
 }
 
-Tensor f32(const TensorMap& m, const std::string& name, Shape shape) { return m.at(name).to_f32().reshaped(shape); }
+Tensor f32(const TensorMap& m, const std::string& name, Shape shape) { return m.at(name).as_f32().reshaped(shape); }
 
 Tensor concat_rows(const std::vector<Tensor>& parts) {
   int64_t rows = 0;
@@ -292,6 +292,7 @@ BackboneWeights map_weights(const TensorMap& in, const ArchConfig& arch, Checkpo
       k.qkv_w = f32(m, b + "attn.qkv.weight", {3 * D, D});
       k.qkv_b = f32(m, b + "attn.qkv.bias", {3 * D});
       if (!v2) {  // effective bias = bias ⊙ bias_mask; without a stored mask, the K third is masked (its init)
+        k.qkv_b = m.at(b + "attn.qkv.bias").to_f32().reshaped({3 * D});  // an owning copy we may change
         float* bias = k.qkv_b.mutable_data_as<float>();
         if (m.count(b + "attn.qkv.bias_mask")) {
           const Tensor mask = f32(m, b + "attn.qkv.bias_mask", {3 * D});
@@ -307,20 +308,20 @@ BackboneWeights map_weights(const TensorMap& in, const ArchConfig& arch, Checkpo
       k.norm2_w = f32(m, b + "norm2.weight", {D});
       k.norm2_b = f32(m, b + "norm2.bias", {D});
       if (arch.ffn == FfnKind::Mlp) {
-        k.fc1_w = m.at(b + "mlp.fc1.weight").to_f32();
-        k.fc1_b = m.at(b + "mlp.fc1.bias").to_f32();
-        k.fc2_w = m.at(b + "mlp.fc2.weight").to_f32();
-        k.fc2_b = m.at(b + "mlp.fc2.bias").to_f32();
+        k.fc1_w = m.at(b + "mlp.fc1.weight").as_f32();
+        k.fc1_b = m.at(b + "mlp.fc1.bias").as_f32();
+        k.fc2_w = m.at(b + "mlp.fc2.weight").as_f32();
+        k.fc2_b = m.at(b + "mlp.fc2.bias").as_f32();
       } else if (v2) {
-        k.fc1_w = m.at(b + "mlp.w12.weight").to_f32();
-        k.fc1_b = m.at(b + "mlp.w12.bias").to_f32();
-        k.fc2_w = m.at(b + "mlp.w3.weight").to_f32();
-        k.fc2_b = m.at(b + "mlp.w3.bias").to_f32();
+        k.fc1_w = m.at(b + "mlp.w12.weight").as_f32();
+        k.fc1_b = m.at(b + "mlp.w12.bias").as_f32();
+        k.fc2_w = m.at(b + "mlp.w3.weight").as_f32();
+        k.fc2_b = m.at(b + "mlp.w3.bias").as_f32();
       } else {
-        k.fc1_w = concat_rows({m.at(b + "mlp.w1.weight").to_f32(), m.at(b + "mlp.w2.weight").to_f32()});
-        k.fc1_b = concat_rows({m.at(b + "mlp.w1.bias").to_f32(), m.at(b + "mlp.w2.bias").to_f32()});
-        k.fc2_w = m.at(b + "mlp.w3.weight").to_f32();
-        k.fc2_b = m.at(b + "mlp.w3.bias").to_f32();
+        k.fc1_w = concat_rows({m.at(b + "mlp.w1.weight").as_f32(), m.at(b + "mlp.w2.weight").as_f32()});
+        k.fc1_b = concat_rows({m.at(b + "mlp.w1.bias").as_f32(), m.at(b + "mlp.w2.bias").as_f32()});
+        k.fc2_w = m.at(b + "mlp.w3.weight").as_f32();
+        k.fc2_b = m.at(b + "mlp.w3.bias").as_f32();
       }
       w.blocks.push_back(std::move(k));
     }
@@ -344,11 +345,11 @@ BackboneWeights map_weights(const TensorMap& in, const ArchConfig& arch, Checkpo
     BlockWeights k;
     k.norm1_w = f32(m, b + "norm1.weight", {D});
     k.norm1_b = f32(m, b + "norm1.bias", {D});
-    k.qkv_w = concat_rows({m.at(at + "q_proj.weight").to_f32(), m.at(at + "k_proj.weight").to_f32(),
-                           m.at(at + "v_proj.weight").to_f32()});
+    k.qkv_w = concat_rows({m.at(at + "q_proj.weight").as_f32(), m.at(at + "k_proj.weight").as_f32(),
+                           m.at(at + "v_proj.weight").as_f32()});
     const Tensor k_bias =
-        m.count(at + "k_proj.bias") ? m.at(at + "k_proj.bias").to_f32() : Tensor::zeros(DType::F32, {D});
-    k.qkv_b = concat_rows({m.at(at + "q_proj.bias").to_f32(), k_bias, m.at(at + "v_proj.bias").to_f32()});
+        m.count(at + "k_proj.bias") ? m.at(at + "k_proj.bias").as_f32() : Tensor::zeros(DType::F32, {D});
+    k.qkv_b = concat_rows({m.at(at + "q_proj.bias").as_f32(), k_bias, m.at(at + "v_proj.bias").as_f32()});
     k.proj_w = f32(m, at + "o_proj.weight", {D, D});
     k.proj_b = f32(m, at + "o_proj.bias", {D});
     k.ls1 = f32(m, b + "layer_scale1.lambda1", {D});
@@ -359,14 +360,14 @@ BackboneWeights map_weights(const TensorMap& in, const ArchConfig& arch, Checkpo
     const std::string up = b + (plain_v2 ? "mlp.fc1." : "mlp.up_proj.");
     const std::string down = b + (plain_v2 ? "mlp.fc2." : "mlp.down_proj.");
     if (arch.ffn == FfnKind::SwiGLU) {
-      k.fc1_w = concat_rows({m.at(b + "mlp.gate_proj.weight").to_f32(), m.at(up + "weight").to_f32()});
-      k.fc1_b = concat_rows({m.at(b + "mlp.gate_proj.bias").to_f32(), m.at(up + "bias").to_f32()});
+      k.fc1_w = concat_rows({m.at(b + "mlp.gate_proj.weight").as_f32(), m.at(up + "weight").as_f32()});
+      k.fc1_b = concat_rows({m.at(b + "mlp.gate_proj.bias").as_f32(), m.at(up + "bias").as_f32()});
     } else {
-      k.fc1_w = m.at(up + "weight").to_f32();
-      k.fc1_b = m.at(up + "bias").to_f32();
+      k.fc1_w = m.at(up + "weight").as_f32();
+      k.fc1_b = m.at(up + "bias").as_f32();
     }
-    k.fc2_w = m.at(down + "weight").to_f32();
-    k.fc2_b = m.at(down + "bias").to_f32();
+    k.fc2_w = m.at(down + "weight").as_f32();
+    k.fc2_b = m.at(down + "bias").as_f32();
     w.blocks.push_back(std::move(k));
   }
   return w;

@@ -41,7 +41,8 @@ BackboneStage::BackboneStage(const BackboneWeights& w, Backend& backend, Precisi
   registers_ = vec(w.registers);
   norm_w_ = vec(w.norm_w);
   norm_b_ = vec(w.norm_b);
-  pos_embed_ = w.pos_embed;
+  // An owning copy: a borrowed tensor would keep the whole checkpoint mapped.
+  if (!w.pos_embed.empty()) pos_embed_ = Tensor::from_f32(w.pos_embed.shape(), vec(w.pos_embed));
   for (const BlockWeights& b : w.blocks) {
     auto k = std::make_unique<Block>();
     k->norm1_w = vec(b.norm1_w);
