@@ -13,7 +13,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -65,16 +64,17 @@ def build_model(family):
     return DINOv3ViTModel(cfg).eval(), (320, 640)
 
 
-def run_pixood(pixood, model_dir, image, label, threads, iters):
-    out = os.path.join(model_dir, "features.npy")
+def run_pixood(pixood, model_dir, image, label, threads, iters, precision="fp32"):
+    out = os.path.join(model_dir, f"features_{precision}.npy")
     cmd = [pixood, "features", "--backbone", os.path.join(model_dir, "model.safetensors"), "--image", image,
-           "--size", str(label), "--taps", "2,5,8,11", "--out", out, "--repeat", str(iters), "--threads", str(threads)]
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+           "--size", str(label), "--taps", "2,5,8,11", "--out", out, "--repeat", str(iters), "--threads", str(threads),
+           "--precision", precision]
     res = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, OMP_NUM_THREADS=str(threads)))
     if res.returncode != 0:
         sys.exit(f"pixood failed: {res.stdout}{res.stderr}")
-    rss_mb = max(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, before) / 1024.0
-    ms = float([l for l in res.stdout.splitlines() if l.startswith("backbone_ms:")][0].split()[1])
+    lines = res.stdout.splitlines()
+    ms = float([l for l in lines if l.startswith("backbone_ms:")][0].split()[1])
+    rss_mb = float([l for l in lines if l.startswith("peak_rss_mb:")][0].split()[1])
     return ms, rss_mb, out
 
 
@@ -112,9 +112,13 @@ def main():
         sess = ort.InferenceSession(onnx_path, so, providers=["CPUExecutionProvider"])
         xn = x.numpy()
         ort_ms = median_ms(lambda: sess.run(None, {"pixel_values": xn}), args.warmup, args.iters)
-        px_ms, rss, _ = run_pixood(args.pixood, mdir, image, w, args.threads, args.iters)
+        px_ms, rss, f32_out = run_pixood(args.pixood, mdir, image, w, args.threads, args.iters)
+        bf_ms, _, bf_out = run_pixood(args.pixood, mdir, image, w, args.threads, args.iters, "bf16")
+        f32, bf = np.load(f32_out), np.load(bf_out)
         row = {"model": family, "size": f"{w}x{h}", "onnxruntime_fp32_ms": ort_ms, "pixood_fp32_ms": px_ms,
-               "ratio": px_ms / ort_ms, "pixood_peak_rss_mb": rss}
+               "ratio_fp32": px_ms / ort_ms, "pixood_bf16_ms": bf_ms, "ratio_bf16": bf_ms / ort_ms,
+               "bf16_max_abs_err": float(np.abs(bf - f32).max()), "features_max_abs": float(np.abs(f32).max()),
+               "pixood_peak_rss_mb": rss}
         if args.torch:
             with torch.no_grad():
                 row["torch_fp32_ms"] = median_ms(lambda: model(x), 1, max(3, args.iters // 4))

@@ -51,6 +51,7 @@ void run_features(const FeaturesArgs& a) {
       ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     }
     fmt::print("backbone_ms: {:.3f}\n", median(ms));
+    fmt::print("peak_rss_mb: {:.1f}\n", peak_rss_mb());
   }
 }
 
