@@ -10,14 +10,25 @@
 
 namespace pixood {
 
+// The train id of pixels that take no part in training.
+inline constexpr uint8_t kIgnoreLabel = 255;
+
 enum class DatasetKind { Cityscapes, RailSem19, Folder };
 // "cityscapes" | "railsem19" | "folder"; throws naming the valid kinds.
 DatasetKind parse_dataset_kind(const std::string& name);
+const char* dataset_kind_name(DatasetKind kind);
 
 struct TrainingDatasetOptions {
-  std::string split = "train";  // Cityscapes: the leftImg8bit/<split> folder; others: see split_file
-  std::string split_file;       // optional: a text file of frame names (one per line) to keep, in that order
-  std::string classes_file;     // Folder: JSON {"classes": [names...], "ignore": [values...], "map": {raw: id}}
+  // Cityscapes: the leftImg8bit/<split> folder. RailSem19: <root>/splits/<split>.txt when a splits/ folder exists
+  // (as `pixood synth` writes it), else every frame. Folder: unused.
+  std::string split = "train";
+  // Optional, every kind: a text file of frame names (one per line, '#' comments; a path or a file name is cut
+  // to its frame name) to keep, in that order. Takes precedence over `split` for RailSem19.
+  std::string split_file;
+  // Folder (required): JSON {"classes": [names...], "ignore": [values...], "map": {"raw": id, ...}}. "ignore"
+  // defaults to [255]; without "map" a raw value v < classes is train id v. With a "map", only the mapped and
+  // ignored raw values are valid; a map target of 255 ignores that raw value.
+  std::string classes_file;
 };
 
 struct LabeledFrame {
@@ -34,20 +45,29 @@ struct LabeledSample {
 class TrainingDataset {
  public:
   // Lists the frames (sorted by name, or in split-file order). Errors: missing root / split folder, an image
-  // without its label, an empty dataset, an unknown name in the split file.
+  // without its label, an empty dataset, an unknown name in the split file, a bad classes file.
   static std::unique_ptr<TrainingDataset> open(DatasetKind kind, const std::string& root,
                                                const TrainingDatasetOptions& options = {});
   virtual ~TrainingDataset() = default;
 
   virtual const std::vector<std::string>& class_names() const = 0;
+  int num_classes() const { return static_cast<int>(class_names().size()); }
   size_t size() const { return frames_.size(); }
   const LabeledFrame& frame(size_t i) const { return frames_.at(i); }
   // Decodes frame i and maps its label to train ids. Errors name the file: a label of another size than its
-  // image, a raw id outside the class list (not mapped and not ignored).
+  // image, a label that is not single-channel, a raw id outside the class list (not mapped and not ignored).
   virtual LabeledSample load(size_t i) const = 0;
+  // Only the label of frame i, mapped to train ids ([H, W], with its size), without decoding the image.
+  virtual std::vector<uint8_t> load_labels(size_t i, int* width = nullptr, int* height = nullptr) const = 0;
 
  protected:
   std::vector<LabeledFrame> frames_;
 };
+
+// The 19 Cityscapes train-id names (road … bicycle) and RailSem19 names (road … rail-embedded), in id order.
+const std::vector<std::string>& cityscapes_class_names();
+const std::vector<std::string>& railsem19_class_names();
+// Cityscapes labelId → trainId (evaluation.md §3.1); 255 for every id not in the table.
+uint8_t cityscapes_train_id(int label_id);
 
 }  // namespace pixood
