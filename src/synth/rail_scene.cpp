@@ -39,7 +39,7 @@ class RailScene final : public Scene {
       s.u = (a - kGauge / 2) / rail;
       return;
     }
-    if (crossing && (a < trackbed_ || (l > road_lo_ - 40 && l < road_hi_ + 40))) return set(crossing_road_, ego);
+    if (crossing && std::fabs(l) < 80) return set(crossing_road_, ego);  // a road across the line
     const double in_pitch = Z - kSleeperPitch * std::floor(Z / kSleeperPitch);
     const bool sleeper = a < kSleeperHalf && in_pitch < kSleeperWidth;
     if (a < kGauge / 2) {

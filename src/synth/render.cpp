@@ -1,7 +1,7 @@
 // Ray casting and shading of a synthetic scene, and the simulated camera (exposure, blur, noise, quantisation).
 #include "synth/render.h"
 
-#include <array>
+#include <algorithm>
 #include <cmath>
 
 namespace pixood::synth {
@@ -13,10 +13,11 @@ void project(const Camera& c, double X, double Y, double Z, double& sx, double& 
 }
 
 void clamp_rect(double x0, double x1, double y0, double y1, int w, int h, int& sx0, int& sx1, int& sy0, int& sy1) {
-  sx0 = static_cast<int>(std::floor(std::max(x0, -1.0)));
-  sx1 = static_cast<int>(std::ceil(std::min(x1, static_cast<double>(w))));
-  sy0 = static_cast<int>(std::floor(std::max(y0, -1.0)));
-  sy1 = static_cast<int>(std::ceil(std::min(y1, static_cast<double>(h))));
+  const double W = w, H = h;
+  sx0 = static_cast<int>(std::floor(std::clamp(x0, -1.0, W + 1)));
+  sx1 = static_cast<int>(std::ceil(std::clamp(x1, -1.0, W + 1)));
+  sy0 = static_cast<int>(std::floor(std::clamp(y0, -1.0, H + 1)));
+  sy1 = static_cast<int>(std::ceil(std::clamp(y1, -1.0, H + 1)));
 }
 
 void consider(const Trace& c, Trace& all, Trace& base) {

@@ -16,10 +16,13 @@ int synth_default_width(SynthKind) { return 640; }
 int synth_default_height(SynthKind kind) { return kind == SynthKind::City ? 320 : 360; }
 
 SynthFrame render_synth_frame(SynthKind kind, int width, int height, uint64_t seed, bool anomalies) {
-  PIXOOD_CHECK(width >= 32 && height >= 32 && width <= 16384 && height <= 16384,
-               "synth: frame size {}x{} outside 32..16384", width, height);
+  PIXOOD_CHECK(width >= 32 && height >= 32 && width <= 8192 && height <= 8192,
+               "synth: frame size {}x{} outside 32..8192", width, height);
   synth::SceneFrame f = kind == SynthKind::City ? synth::render_city_frame(width, height, seed, anomalies)
                                                 : synth::render_rail_frame(width, height, seed, anomalies);
+  PIXOOD_CHECK(!anomalies || !f.objects.empty(),
+               "synth: no object fits on the drivable surface of a {}x{} frame (seed {}); use a larger frame", width,
+               height, seed);
   SynthFrame out;
   out.width = f.image.width, out.height = f.image.height;
   out.rgb = std::move(f.image.rgb);

@@ -61,7 +61,7 @@ TEST(SynthCli, BadInput) {
   const std::string out = (tmp / "o").string();
   expect_error(test::run_cli({"synth", "--out", out, "--frames", "0"}), "--frames must be at least 1");
   expect_error(test::run_cli({"synth", "--out", out, "--kind", "boat"}), "unknown synth kind 'boat'");
-  expect_error(test::run_cli({"synth", "--out", out, "--width", "8"}), "outside 32..16384");
+  expect_error(test::run_cli({"synth", "--out", out, "--width", "8"}), "outside 32..8192");
   test::write_file(tmp / "plain", std::vector<unsigned char>{'x'});
   expect_error(test::run_cli({"synth", "--out", (tmp / "plain" / "sub").string(), "--frames", "1"}),
                "cannot create output folder");
