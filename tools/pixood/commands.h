@@ -7,5 +7,6 @@ namespace pixood::cli {
 void add_features_command(CLI::App& app);
 void add_detect_command(CLI::App& app);
 void add_random_model_command(CLI::App& app);
+void add_eval_command(CLI::App& app);
 
 }  // namespace pixood::cli
