@@ -364,7 +364,7 @@ RunResult execute_run(Session& s, Run& run, const fs::path& out) {
     if (run.info.size == 0) run.info.size = mi.label;
     std::vector<std::string> class_names;
     for (int c : det->classes()) class_names.push_back(mi.classes.at(static_cast<size_t>(c)));
-    run.info.details = {{"model_label", mi.label},
+    run.info.details = {{"label", mi.label},
                         {"classes", class_names},
                         {"backbone", mi.backbone.arch},
                         {"backend", s.args.backend},
