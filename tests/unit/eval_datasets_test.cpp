@@ -8,7 +8,10 @@
 
 #include <fmt/format.h>
 
+#include "core/tensor.h"
 #include "eval/datasets.h"
+#include "eval/score_maps.h"
+#include "io/npy.h"
 #include "pixood/error.h"
 #include "pixood/image.h"
 #include "support/test_support.h"
@@ -334,6 +337,31 @@ TEST(EvalDatasets, GenericFolderWithSuffix) {
   EXPECT_EQ(j["dataset"], "folder");
   EXPECT_EQ(j["mask_map"], "0:0,1:1,*:255");
   EXPECT_EQ(j["frames"], 1);
+}
+
+TEST(EvalDatasets, ScoreMapsMatchedByName) {
+  test::TempDir tmp;
+  const std::vector<EvalFrame> frames = {{"s1/x_leftImg8bit", "x_leftImg8bit", "", ""},
+                                         {"s1/y", "y", "", ""},
+                                         {"s2/y", "y", "", ""}};
+  fs::create_directories(tmp / "maps/s2");
+  write_npy((tmp / "maps/x_leftImg8bit.anomaly.npy").string(), Tensor::from_f32({2, 3}, std::vector<float>(6, 0.5f)));
+  write_npy((tmp / "maps/s2/y.anomaly.npy").string(), Tensor::from_f32({2, 3}, std::vector<float>(6, 0.25f)));
+  const ScoreMaps maps((tmp / "maps").string(), frames);
+  EXPECT_EQ(maps.read(frames[0], 3, 2), std::vector<float>(6, 0.5f));  // flat
+  EXPECT_EQ(maps.read(frames[2], 3, 2), std::vector<float>(6, 0.25f));  // nested
+  expect_error([&] { maps.read(frames[1], 3, 2); }, "frame s1/y: no score map");
+  write_npy((tmp / "maps/y.anomaly.npy").string(), Tensor::from_f32({2, 3}, std::vector<float>(6, 0.0f)));
+  expect_error([&] { maps.read(frames[1], 3, 2); }, "several frames named y");
+  expect_error([&] { maps.read(frames[0], 2, 3); }, "frame s1/x_leftImg8bit: score map");
+  Tensor ints = Tensor::zeros(DType::I32, {2, 3});
+  write_npy((tmp / "maps/x_leftImg8bit.anomaly.npy").string(), ints);
+  expect_error([&] { maps.read(frames[0], 3, 2); }, "holds I32");
+  Tensor half = Tensor::zeros(DType::F16, {2, 3});
+  half.mutable_data_as<uint16_t>()[1] = 0x3c00;  // 1.0
+  write_npy((tmp / "maps/x_leftImg8bit.anomaly.npy").string(), half);
+  EXPECT_EQ(maps.read(frames[0], 3, 2)[1], 1.0f);
+  EXPECT_THROW(ScoreMaps((tmp / "none").string(), frames), Error);
 }
 
 }  // namespace

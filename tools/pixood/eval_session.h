@@ -1,0 +1,66 @@
+// `pixood eval` internals shared by the runner and the passes: runs, the session, the passes, signal handling.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "eval/datasets.h"
+#include "eval/eval_state.h"
+#include "eval/pixel_metrics.h"
+#include "eval/report.h"
+#include "eval/score_maps.h"
+#include "eval_runner.h"
+#include "pixood/detector.h"
+
+namespace pixood::cli {
+
+struct Run {
+  eval::RunInfo info;
+  std::string model;                    // model runs
+  std::optional<eval::ScoreMaps> maps;  // score runs: the folder; model runs with segments: the cached maps
+  std::filesystem::path state_dir;
+};
+
+// Everything shared by the runs of one command.
+struct Session {
+  const EvalArgs& args;
+  eval::EvalDataset dataset;
+  std::vector<std::string> protocols;
+  std::vector<eval::Compat> compat;
+  bool smiyc_bins = false;
+  std::string track;
+  int workers = 1;
+  int64_t frames_left = -1;  // --max-frames budget; -1 = unlimited
+  std::vector<std::string> frame_ids;
+};
+
+// Thrown when --max-frames is used up: the state is saved, the command ends without a report.
+struct StopRequested {
+  size_t frames;
+};
+
+// SIGINT / SIGTERM only raise a flag while the command runs: the passes checkpoint and stop cleanly.
+class SignalGuard {
+ public:
+  SignalGuard();
+  ~SignalGuard();
+
+ private:
+  void (*old_int_)(int) = nullptr;
+  void (*old_term_)(int) = nullptr;
+};
+
+// A file-name safe form of a run or frame id ("/" becomes "__").
+std::string safe_name(const std::string& s);
+Detector open_detector(const Session& s, const Run& run);
+// The pixel pass over the frames not in `state` yet; with `cache_maps` it also stores float16 maps for the
+// segment pass. Checkpoints as it goes; throws StopRequested or an Error (interrupted) when asked to stop.
+void pixel_pass(Session& s, Run& run, eval::RunState& state, Detector* det, bool cache_maps);
+void segment_pass(Session& s, Run& run, eval::RunState& state, const eval::ScoreMaps& maps);
+// Overlays of the worst frames of each protocol (skipping files already there), recorded in `result`.
+void overlays(Session& s, Run& run, eval::RunResult& result, Detector* det, const std::filesystem::path& out);
+
+}  // namespace pixood::cli
