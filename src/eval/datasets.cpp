@@ -141,7 +141,8 @@ std::vector<fs::path> list_files(const fs::path& dir, const std::vector<std::str
     if (std::find(exts.begin(), exts.end(), ext) != exts.end()) out.push_back(fs::relative(e.path(), dir));
   };
   if (recursive) {
-    for (const auto& e : fs::recursive_directory_iterator(dir)) consider(e);
+    for (const auto& e : fs::recursive_directory_iterator(dir, fs::directory_options::follow_directory_symlink))
+      consider(e);
   } else {
     for (const auto& e : fs::directory_iterator(dir)) consider(e);
   }

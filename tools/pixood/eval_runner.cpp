@@ -92,6 +92,7 @@ nlohmann::json run_fingerprint(const Session& s, const Run& run) {
   j["frames"] = s.dataset.frames().size();
   j["protocols"] = s.protocols;
   j["roi"] = s.dataset.roi() ? s.dataset.roi()->source : "";
+  j["roi_inside"] = s.dataset.roi() ? count_pixels(s.dataset.roi()->inside).positives : 0;  // the 1s
   j["mask_map"] = s.dataset.mask_map() ? s.dataset.mask_map()->text() : "";
   j["smiyc_bins"] = s.smiyc_bins;
   j["source"] = run.info.source;
@@ -182,7 +183,7 @@ void prepare_roi(Session& s, const fs::path& out) {
   if (!s.dataset.needs_derived_roi(s.protocols)) return;
   const fs::path png = out / "roi_derived.png", meta = out / "state" / "roi_derived.json";
   nlohmann::json key = {{"root", fs::absolute(s.dataset.root()).lexically_normal().string()},
-                        {"subset_split", s.dataset.subset().substr(0, 4)},
+                        {"split", s.dataset.subset().rfind("test", 0) == 0 ? "test" : "train"},
                         {"band_divisor", kRoiBandDivisor}};
   if (fs::exists(png) && read_json_file(meta) == key) {
     RoiMask roi = read_roi(png.string());
