@@ -30,7 +30,7 @@ bool contains(const std::string& s, const std::string& part) { return s.find(par
 
 }  // namespace
 
-TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout, uint64_t seed) {
+TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout, uint64_t seed, float layer_scale) {
   TensorMap out;
   Rng rng(seed);
   for (const WeightSpecEntry& e : weight_spec(arch, layout)) {
@@ -46,7 +46,7 @@ TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout
     } else if (contains(k, "norm") && ends_with(k, "weight")) {
       for (int64_t i = 0; i < n; ++i) v[i] = static_cast<float>(1.0 + 0.1 * rng.normal());
     } else if (contains(k, "gamma") || contains(k, "lambda1")) {
-      for (int64_t i = 0; i < n; ++i) v[i] = static_cast<float>(0.5 + rng.uniform());
+      for (int64_t i = 0; i < n; ++i) v[i] = layer_scale > 0 ? layer_scale : static_cast<float>(0.5 + rng.uniform());
     } else if (ends_with(k, "bias")) {
       for (int64_t i = 0; i < n; ++i) v[i] = static_cast<float>(0.1 * rng.normal());
     } else if (ends_with(k, "weight") && e.shape.size() >= 2) {

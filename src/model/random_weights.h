@@ -10,8 +10,9 @@ namespace pixood {
 
 // A full checkpoint of `arch` in `layout` (every key of weight_spec, optional ones included), values scaled so
 // activations stay O(1): Linear weights N(0, 1/fan_in), biases N(0, 0.1²), LayerNorm weights 1 + N(0, 0.1²),
-// LayerScale U(0.5, 1.5), tokens and position embeddings N(0, 0.5²).
-TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout, uint64_t seed);
+// LayerScale U(0.5, 1.5) (or exactly `layer_scale` when > 0), tokens and position embeddings N(0, 0.5²).
+TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout, uint64_t seed,
+                                 float layer_scale = 0.0f);
 
 // splitmix64-based generator; normal() by Box–Muller in double.
 class Rng {

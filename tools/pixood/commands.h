@@ -7,6 +7,7 @@ namespace pixood::cli {
 void add_features_command(CLI::App& app);
 void add_detect_command(CLI::App& app);
 void add_random_model_command(CLI::App& app);
+void add_random_backbone_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
 

@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   pixood::cli::add_features_command(app);
   pixood::cli::add_detect_command(app);
   pixood::cli::add_random_model_command(app);
+  pixood::cli::add_random_backbone_command(app);
   pixood::cli::add_synth_command(app);
   pixood::cli::add_eval_command(app);
   try {
