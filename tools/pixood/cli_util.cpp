@@ -2,9 +2,9 @@
 #include "cli_util.h"
 
 #include <fmt/format.h>
-#include <sys/resource.h>
 
 #include <algorithm>
+#include <fstream>
 #include <cctype>
 
 #include "core/check.h"
@@ -41,9 +41,14 @@ double median(std::vector<double> v) {
 }
 
 double peak_rss_mb() {
-  rusage u{};
-  getrusage(RUSAGE_SELF, &u);
-  return static_cast<double>(u.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
+  // VmHWM, not getrusage's ru_maxrss: the latter survives execve, so a child of a big process would report its
+  // parent's peak.
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;  // kB
+  }
+  return 0.0;
 }
 
 Rounding parse_rounding(const std::string& name) {

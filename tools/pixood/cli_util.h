@@ -12,7 +12,7 @@ namespace pixood::cli {
 // "2,5,8,11" → {2, 5, 8, 11}; errors name the option.
 std::vector<int> parse_int_list(const std::string& text, const std::string& option);
 double median(std::vector<double> values);
-// The process's peak resident set size so far (getrusage), in MiB.
+// The process's peak resident set size so far (VmHWM), in MiB.
 double peak_rss_mb();
 Rounding parse_rounding(const std::string& name);
 std::string join_ints(const std::vector<int>& values);
