@@ -41,7 +41,8 @@ BackboneStage::BackboneStage(const BackboneWeights& w, Backend& backend, Precisi
   registers_ = vec(w.registers);
   norm_w_ = vec(w.norm_w);
   norm_b_ = vec(w.norm_b);
-  pos_embed_ = w.pos_embed;
+  // An owning copy: a borrowed tensor would keep the whole checkpoint mapped.
+  if (!w.pos_embed.empty()) pos_embed_ = Tensor::from_f32(w.pos_embed.shape(), vec(w.pos_embed));
   for (const BlockWeights& b : w.blocks) {
     auto k = std::make_unique<Block>();
     k->norm1_w = vec(b.norm1_w);
@@ -140,6 +141,7 @@ void BackboneStage::forward(const float* input, int height, int width, std::span
   shape.tokens = N;
   shape.heads = arch_.heads;
   shape.head_dim = arch_.head_dim();
+  shape.precision = precision_;
   if (arch_.family == Family::DINOv3) {
     shape.rope_cos = c.rope.cos.data();
     shape.rope_sin = c.rope.sin.data();

@@ -1,7 +1,8 @@
 // The shared oneDNN engine/stream and bf16 staging.
 #include "backend/cpu/onednn_context.h"
 
-#include "core/half.h"
+#include "backend/cpu/scratch.h"
+
 
 namespace pixood::cpu {
 
@@ -10,15 +11,18 @@ OneDnnContext& OneDnnContext::get() {
   return ctx;
 }
 
-std::vector<uint16_t>& OneDnnContext::bf16_staging(size_t n) {
-  thread_local std::vector<uint16_t> buffer;
-  if (buffer.size() < n) buffer.resize(n);
-  return buffer;
+
+dnnl::primitive_attr user_scratchpad_attr() {
+  dnnl::primitive_attr attr;
+  attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
+  return attr;
 }
 
-void to_bf16(const float* x, uint16_t* out, int64_t n) {
-#pragma omp parallel for schedule(static)
-  for (int64_t i = 0; i < n; ++i) out[i] = f32_to_bf16(x[i]);
+dnnl::memory thread_scratchpad(size_t bytes) {
+  float* p = scratch_floats(ScratchSlot::OneDnnScratchpad, (bytes + sizeof(float) - 1) / sizeof(float) + 1);
+  return dnnl::memory(dnnl::memory::desc({static_cast<int64_t>(bytes)}, dnnl::memory::data_type::u8,
+                                         dnnl::memory::format_tag::a),
+                      OneDnnContext::get().engine, p);
 }
 
 }  // namespace pixood::cpu

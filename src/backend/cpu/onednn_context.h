@@ -1,9 +1,8 @@
-// The process-wide oneDNN CPU engine and stream, plus reusable bf16 staging buffers.
+// The process-wide oneDNN CPU engine and stream, and the f32 → bf16 conversion the bf16 paths feed it with.
 #pragma once
 #include <dnnl.hpp>
 
 #include <cstdint>
-#include <vector>
 
 namespace pixood::cpu {
 
@@ -11,11 +10,15 @@ struct OneDnnContext {
   dnnl::engine engine{dnnl::engine::kind::cpu, 0};
   dnnl::stream stream{engine};
   static OneDnnContext& get();
-  // A buffer of at least `n` bf16 values, reused across calls on this thread.
-  std::vector<uint16_t>& bf16_staging(size_t n);
 };
 
-// f32 -> bf16, round to nearest even (vectorised where the CPU allows).
+// Every pixood primitive uses a user-managed scratchpad: oneDNN's primitive cache hands the same primitive to
+// identical layers and to other Detectors, and its library-managed scratchpad is not safe to share between
+// concurrent executions. These are the attributes to create them with, and the calling thread's scratchpad.
+dnnl::primitive_attr user_scratchpad_attr();
+dnnl::memory thread_scratchpad(size_t bytes);
+
+// f32 -> bf16, round to nearest even, NaN stays NaN (backend/cpu/convert.cpp).
 void to_bf16(const float* x, uint16_t* out, int64_t n);
 
 }  // namespace pixood::cpu
