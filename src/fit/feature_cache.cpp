@@ -9,7 +9,7 @@
 #include <system_error>
 
 #include "core/check.h"
-#include "fit/patch_vote.h"
+#include "data/patch_labels.h"
 #include "io/atomic_file.h"
 #include "io/mapped_file.h"
 #include "io/safetensors.h"
@@ -134,7 +134,7 @@ ExtractionStats extract_features(const TrainingDataset& dataset, const FeatureCa
       backbone.forward(x.data_as<float>(), size.height, size.width, spec.taps, t.features.mutable_data_as<float>(),
                        TapLayout::Interleaved);
       const std::vector<uint8_t> labels =
-          resize_labels_nearest(s.labels.data(), img.height, img.width, size.height, size.width);
+          resize_labels_nearest(s.labels, img.height, img.width, size.height, size.width);
       t.labels = Tensor::zeros(DType::U8, {size.height, size.width});
       std::memcpy(t.labels.mutable_data(), labels.data(), labels.size());
       cache.store(i, frame, t);

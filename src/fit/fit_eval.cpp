@@ -19,26 +19,23 @@ constexpr int kHistogramBits = 20;
 
 FittedHead::FittedHead(const std::vector<DecoderLayer>& decoder, const std::vector<Tensor>& prototypes, int64_t taps,
                        int64_t dim, double sim_slope, Backend& backend)
-    : backend_(backend),
-      decoder_(decoder, taps * dim, backend, Precision::F32),
-      prototypes_(backend.prepare_prototypes(prototypes, Precision::F32)),
+    : decoder_(decoder, taps * dim, backend, Precision::F32),
+      prototypes_(prototypes, sim_slope, 1, backend, Precision::F32),
       taps_(taps),
       dim_(dim),
-      classes_(static_cast<int>(decoder_.classes())),
-      slope_(static_cast<float>(sim_slope)) {
-  PIXOOD_CHECK(static_cast<int>(prototypes.size()) == classes_, "fitted head: {} prototype sets for {} classes",
-               prototypes.size(), classes_);
+      classes_(static_cast<int>(decoder_.classes())) {
+  PIXOOD_CHECK(prototypes_.classes() == classes_, "fitted head: {} prototype sets for {} classes",
+               prototypes_.classes(), classes_);
 }
 
 void FittedHead::run(const float* features, int64_t patches, std::vector<float>& logits, std::vector<float>& sims) {
   const auto n = static_cast<size_t>(patches * classes_);
   logits.resize(n);
-  sims.resize(n);
-  d2_.resize(n);
   decoder_.forward(features, patches, logits.data());
-  backend_.min_sq_distance(*prototypes_, features + (taps_ - 1) * dim_, patches, taps_ * dim_, d2_.data());
-  // As the Detector: sim = 1 / (1 + slope · d) in float.
-  for (size_t i = 0; i < n; ++i) sims[i] = 1.0f / (1.0f + slope_ * std::sqrt(d2_[i]));
+  // The Detector's prototype stage (eval_scale_factor 1): the patches as one row of the grid.
+  const PrototypeStage::Output out =
+      prototypes_.forward(features + (taps_ - 1) * dim_, taps_ * dim_, logits.data(), 1, static_cast<int>(patches));
+  sims.assign(out.sims, out.sims + n);
 }
 
 UnitHistogram::UnitHistogram() : bins_(size_t{1} << kHistogramBits, 0) {}
@@ -74,7 +71,7 @@ double UnitHistogram::quantile(double q) const {
 }
 
 FitEvaluation evaluate_fit(size_t frames, const TrainFrameSource& source,
-                           const std::vector<std::vector<uint8_t>>& patch_labels, FittedHead& head,
+                           const std::vector<std::vector<uint8_t>>& frame_patch_labels, FittedHead& head,
                            const NpScorer& scorer, const std::vector<int>& eval_classes, const FitProgress& progress) {
   const int C = head.classes();
   FitEvaluation ev;
@@ -112,7 +109,7 @@ FitEvaluation evaluate_fit(size_t frames, const TrainFrameSource& source,
     }
 
     // N–P: arg-max over the classes of the baseline scores, per labelled patch.
-    const std::vector<uint8_t>& pl = patch_labels.at(f);
+    const std::vector<uint8_t>& pl = frame_patch_labels.at(f);
     PIXOOD_CHECK(static_cast<int64_t>(pl.size()) == P, "evaluation: frame {} has {} patch labels for {} patches", f,
                  pl.size(), P);
     base_scores.resize(static_cast<size_t>(P * C));

@@ -9,6 +9,7 @@
 #include "fit/fit_types.h"
 #include "model/np_model.h"
 #include "stages/decoder.h"
+#include "stages/prototypes.h"
 #include "stages/scoring.h"
 
 namespace pixood {
@@ -23,13 +24,10 @@ class FittedHead {
   void run(const float* features, int64_t patches, std::vector<float>& logits, std::vector<float>& sims);
 
  private:
-  Backend& backend_;
   DecoderStage decoder_;
-  std::unique_ptr<PreparedPrototypes> prototypes_;
+  PrototypeStage prototypes_;
   int64_t taps_, dim_;
   int classes_;
-  float slope_;
-  std::vector<float> d2_;
 };
 
 // A quantile of values in [0, 1] from a 2^20-bin histogram (each bin's values spread evenly across it), with
@@ -65,7 +63,7 @@ struct FitEvaluation {
 
 // Runs the head over `frames` cached frames with their patch labels (patch grid, 255 = ignore).
 FitEvaluation evaluate_fit(size_t frames, const TrainFrameSource& source,
-                           const std::vector<std::vector<uint8_t>>& patch_labels, FittedHead& head,
+                           const std::vector<std::vector<uint8_t>>& frame_patch_labels, FittedHead& head,
                            const NpScorer& scorer, const std::vector<int>& eval_classes,
                            const FitProgress& progress = {});
 

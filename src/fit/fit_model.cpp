@@ -2,6 +2,7 @@
 #include "fit/fit_model.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <omp.h>
 
 #include <chrono>
@@ -12,7 +13,7 @@
 #include "core/check.h"
 #include "fit/feature_cache.h"
 #include "fit/fit_eval.h"
-#include "fit/patch_vote.h"
+#include "data/patch_labels.h"
 #include "io/atomic_file.h"
 #include "io/file_format.h"
 #include "io/pth.h"
@@ -82,7 +83,8 @@ std::vector<std::vector<uint8_t>> patch_labels_of(const TrainingDataset& ds, con
     for (int64_t k = 0; k < t.labels.numel(); ++k)
       PIXOOD_CHECK(l[k] < classes || l[k] == kIgnoreLabel, "frame '{}': label {} is neither a class (0..{}) nor 255",
                    ds.frame(i).name, l[k], classes - 1);
-    out.push_back(patch_majority_labels(l, static_cast<int>(t.labels.dim(0)), static_cast<int>(t.labels.dim(1)), patch));
+    out.push_back(patch_labels({l, static_cast<size_t>(t.labels.numel())}, static_cast<int>(t.labels.dim(0)),
+                               static_cast<int>(t.labels.dim(1)), patch));
   }
   return out;
 }
@@ -93,6 +95,29 @@ std::vector<int64_t> class_counts(const std::vector<std::vector<uint8_t>>& label
     for (uint8_t l : f)
       if (l != kIgnoreLabel) ++n[l];
   return n;
+}
+
+// Train-id relabelling when classes are dropped: lut[old id] = new id, 255 for dropped ones and for 255.
+struct ClassMap {
+  std::vector<uint8_t> lut;
+  bool identity = true;
+};
+
+void remap(std::vector<std::vector<uint8_t>>& labels, const ClassMap& map) {
+  if (map.identity) return;
+  for (auto& f : labels)
+    for (uint8_t& l : f) l = map.lut[l];
+}
+
+// The cached frame with its pixel labels relabelled (a copy) when classes were dropped.
+TrainFrame remapped(TrainFrame t, const ClassMap& map) {
+  if (map.identity) return t;
+  Tensor labels = Tensor::zeros(DType::U8, t.labels.shape());
+  const auto* src = t.labels.data_as<uint8_t>();
+  auto* dst = labels.mutable_data_as<uint8_t>();
+  for (int64_t i = 0; i < labels.numel(); ++i) dst[i] = map.lut[src[i]];
+  t.labels = std::move(labels);
+  return t;
 }
 
 nlohmann::json numbers(const std::vector<double>& v) {
@@ -128,14 +153,15 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
                o.threshold_quantile);
   if (o.threads > 0) omp_set_num_threads(o.threads);
   PIXOOD_CHECK(train.size() > 0, "the training dataset is empty (no frames)");
-  const std::vector<std::string> names = train.class_names();
-  const int C = static_cast<int>(names.size());
+  const std::vector<std::string> all_names = train.class_names();
+  int C = static_cast<int>(all_names.size());
   PIXOOD_CHECK(C >= 1 && C <= 254, "the training dataset has {} classes (need 1..254)", C);
   if (val) {
     PIXOOD_CHECK(val->size() > 0, "the validation dataset is empty (no frames)");
-    PIXOOD_CHECK(val->class_names() == names, "the validation dataset's classes differ from the training dataset's");
+    PIXOOD_CHECK(val->class_names() == all_names,
+                 "the validation dataset's classes differ from the training dataset's");
   }
-  const std::vector<int> eval_classes = eval_class_list(o.eval_classes, names);
+  std::vector<int> eval_classes = eval_class_list(o.eval_classes, all_names);
   check_writable(o.out, "model");
   const std::string stem = (fs::path(o.out).parent_path() / fs::path(o.out).stem()).string();
   FitSummary summary{o.out, stem + ".report.json", stem + ".report.md", {}};
@@ -175,16 +201,43 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
     log(fmt::format("features (val): {} frame(s) extracted, {} reused", val_x.computed, val_x.reused));
   }
   timings["features"] = seconds_since(t);
-  const TrainFrameSource train_source = [&](size_t i) { return load_cached(train, train_cache, i); };
+  std::vector<std::vector<uint8_t>> train_labels = patch_labels_of(train, train_cache, arch.patch, C);
+  const std::vector<int64_t> all_counts = class_counts(train_labels, C);
 
-  const std::vector<std::vector<uint8_t>> train_labels = patch_labels_of(train, train_cache, arch.patch, C);
-  const std::vector<int64_t> train_counts = class_counts(train_labels, C);
+  // Every class needs patches (prototypes) and at least two (its N–P covariance): an error naming the class, as
+  // the original fails, or with drop_empty_classes the class leaves the model and its pixels are ignored.
+  ClassMap cmap;
+  cmap.lut.assign(256, kIgnoreLabel);
+  std::vector<std::string> names, dropped;
   for (int c = 0; c < C; ++c) {
-    PIXOOD_CHECK(train_counts[static_cast<size_t>(c)] > 0,
+    const auto k = static_cast<size_t>(c);
+    if (all_counts[k] >= 2) {
+      cmap.lut[k] = static_cast<uint8_t>(names.size());
+      names.push_back(all_names[k]);
+      continue;
+    }
+    PIXOOD_CHECK(o.drop_empty_classes || all_counts[k] > 0,
                  "class {} '{}' has no training patches: no {}x{} patch of the {} training frame(s) has >= 90% of its "
-                 "pixels labelled {}",
-                 c, names[static_cast<size_t>(c)], arch.patch, arch.patch, train.size(), c);
+                 "pixels labelled {} (--drop-empty-classes leaves such classes out of the model)",
+                 c, all_names[k], arch.patch, arch.patch, train.size(), c);
+    PIXOOD_CHECK(o.drop_empty_classes, "class {} '{}' has only 1 training patch; its N-P model needs 2 "
+                 "(--drop-empty-classes leaves such classes out of the model)", c, all_names[k]);
+    dropped.push_back(all_names[k]);
+    cmap.identity = false;
   }
+  PIXOOD_CHECK(!names.empty(), "no class has 2 or more training patches");
+  if (!cmap.identity) {
+    log(fmt::format("dropped {} class(es) without training patches: {}", dropped.size(), fmt::join(dropped, ", ")));
+    remap(train_labels, cmap);
+    std::vector<int> kept;
+    for (int e : eval_classes)
+      if (cmap.lut[static_cast<size_t>(e)] != kIgnoreLabel) kept.push_back(cmap.lut[static_cast<size_t>(e)]);
+    PIXOOD_CHECK(!kept.empty(), "--eval-classes: every eval class was dropped (no training patches)");
+    eval_classes = kept;
+    C = static_cast<int>(names.size());
+  }
+  const std::vector<int64_t> train_counts = class_counts(train_labels, C);
+  const TrainFrameSource train_source = [&](size_t i) { return remapped(load_cached(train, train_cache, i), cmap); };
 
   // Decoder.
   t = Clock::now();
@@ -250,9 +303,14 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
   t = Clock::now();
   const TrainingDataset& eval_ds = val ? *val : train;
   const FeatureCache& eval_cache = val ? *val_cache : train_cache;
-  const std::vector<std::vector<uint8_t>> eval_labels =
-      val ? patch_labels_of(*val, *val_cache, arch.patch, C) : train_labels;
-  const TrainFrameSource eval_source = [&](size_t i) { return load_cached(eval_ds, eval_cache, i); };
+  std::vector<std::vector<uint8_t>> eval_labels = train_labels;
+  if (val) {
+    eval_labels = patch_labels_of(*val, *val_cache, arch.patch, static_cast<int>(all_names.size()));
+    remap(eval_labels, cmap);
+  }
+  const TrainFrameSource eval_source = [&](size_t i) {
+    return remapped(load_cached(eval_ds, eval_cache, i), cmap);
+  };
   const FitEvaluation ev =
       evaluate_fit(eval_ds.size(), eval_source, eval_labels, head, scorer, eval_classes, stage("evaluation"));
   double threshold = 0.5;
@@ -302,6 +360,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
       {"init_tau", o.prototypes.init_tau},
       {"reset_thr", o.prototypes.reset_thr},
       {"np_grid", o.np_grid},
+      {"drop_empty_classes", o.drop_empty_classes},
       {"table_max_error", o.table_max_error},
       {"seed", o.seed},
       {"threads", o.threads > 0 ? o.threads : omp_get_max_threads()},
@@ -345,6 +404,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
        {"evaluation_split", val ? "val" : "train"},
        {"classes", classes},
        {"eval_classes", eval_classes},
+       {"dropped_classes", dropped},
        {"decoder", {{"epoch_loss", numbers(dec.epoch_loss)}, {"steps", dec.steps}, {"miou", finite(ev.miou)},
                     {"pixels", ev.pixels},
                     {"miou_definition", "pixel level at the network input size: IoU_c = TP/(TP+FP+FN) of the "

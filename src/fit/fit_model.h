@@ -30,6 +30,9 @@ struct FitOptions {
   uint64_t seed = 42;  // the original's SYSTEM.RNG_SEED; drives every random choice of the fit
   int threads = 0;     // OpenMP threads; 0 = leave as is
   bool embed_backbone = false;
+  // Leave classes with fewer than 2 training patches out of the model (their pixels become ignored, the other
+  // classes' train ids close up) instead of failing on the first one, as the original does.
+  bool drop_empty_classes = false;
   std::string backend = "cpu";
   nlohmann::json dataset = nlohmann::json::object();  // what the caller says about the data (goes to provenance)
   // Progress of a stage ("features train", "decoder", ...), and one-line messages.

@@ -4,11 +4,10 @@
 #include <cstdint>
 #include <vector>
 
+#include "data/training_dataset.h"
 #include "stages/resample.h"
 
 namespace pixood {
-
-inline constexpr uint8_t kIgnoreLabel = 255;
 
 // Row-major c[m, n] = alpha · op(a) · op(b) + beta · c, op(x) = xᵀ when trans_*. Float runs on oneDNN's sgemm;
 // double on a plain loop (only the gradient checks use it).

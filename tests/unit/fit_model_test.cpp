@@ -37,6 +37,11 @@ class MemoryDataset : public TrainingDataset {
     ++loads;
     return samples_.at(i);
   }
+  std::vector<uint8_t> load_labels(size_t i, int* width, int* height) const override {
+    if (width) *width = samples_.at(i).image.width;
+    if (height) *height = samples_.at(i).image.height;
+    return samples_.at(i).labels;
+  }
   mutable int loads = 0;
 
  private:

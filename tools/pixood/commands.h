@@ -10,5 +10,6 @@ void add_random_model_command(CLI::App& app);
 void add_random_backbone_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
+void add_fit_command(CLI::App& app);
 
 }  // namespace pixood::cli

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   pixood::cli::add_random_backbone_command(app);
   pixood::cli::add_synth_command(app);
   pixood::cli::add_eval_command(app);
+  pixood::cli::add_fit_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

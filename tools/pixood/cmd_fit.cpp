@@ -1,0 +1,131 @@
+// `pixood fit`: trains the decoder and the prototypes, fits the Neyman–Pearson model, writes a .pixood model and
+// its report (docs/fit.md).
+#include <fmt/format.h>
+
+#include <cstdio>
+#include <memory>
+
+#include "cli_util.h"
+#include "commands.h"
+#include "core/check.h"
+#include "data/training_dataset.h"
+#include "fit/fit_model.h"
+#include "progress.h"
+
+namespace pixood::cli {
+
+namespace {
+
+struct FitArgs {
+  std::string backbone, dataset, root, out, taps, rounding = "paper", split = "train", split_file, val_split,
+      val_split_file, classes_file, knn_type = "condensation", eval_classes = "road", cache, backend = "cpu";
+  int size = 1792, epochs = 30, batch = 4, prototypes = 1000, knn_epochs = 100, threads = 0, np_grid = 2000;
+  double lr = 1e-4, weight_decay = 5e-4, knn_lr = 0.1;
+  uint64_t seed = 42;
+  bool embed_backbone = false, drop_empty_classes = false;
+};
+
+void run_fit(const FitArgs& a) {
+  const DatasetKind kind = parse_dataset_kind(a.dataset);
+  TrainingDatasetOptions topt;
+  topt.split = a.split;
+  topt.split_file = a.split_file;
+  topt.classes_file = a.classes_file;
+  const std::unique_ptr<TrainingDataset> train = TrainingDataset::open(kind, a.root, topt);
+  std::unique_ptr<TrainingDataset> val;
+  if (!a.val_split.empty() || !a.val_split_file.empty()) {
+    TrainingDatasetOptions vopt = topt;
+    vopt.split = a.val_split.empty() ? "val" : a.val_split;
+    vopt.split_file = a.val_split_file;
+    val = TrainingDataset::open(kind, a.root, vopt);
+  }
+  FitOptions o;
+  o.backbone = a.backbone;
+  o.out = a.out;
+  o.cache_dir = a.cache;
+  if (!a.taps.empty()) o.taps = parse_int_list(a.taps, "--taps");
+  o.label = a.size;
+  o.rounding = parse_rounding(a.rounding);
+  o.eval_classes = a.eval_classes;
+  o.decoder.epochs = a.epochs;
+  o.decoder.batch = a.batch;
+  o.decoder.lr = a.lr;
+  o.decoder.weight_decay = a.weight_decay;
+  o.prototypes.prototypes = a.prototypes;
+  o.prototypes.type = parse_knn_type(a.knn_type);
+  o.prototypes.epochs = a.knn_epochs;
+  o.prototypes.lr = a.knn_lr;
+  o.np_grid = a.np_grid;
+  o.seed = a.seed;
+  o.threads = a.threads;
+  o.embed_backbone = a.embed_backbone;
+  o.drop_empty_classes = a.drop_empty_classes;
+  o.backend = a.backend;
+  o.dataset = {{"kind", a.dataset}, {"split", a.split}, {"split_file", a.split_file},
+               {"val_split", val ? (a.val_split.empty() ? "val" : a.val_split) : ""},
+               {"val_split_file", a.val_split_file}, {"classes_file", a.classes_file}};
+  fmt::print("training frames: {} ({} classes){}\n", train->size(), train->class_names().size(),
+             val ? fmt::format(", validation frames: {}", val->size()) : "");
+  std::fflush(stdout);
+  std::unique_ptr<Progress> bar;
+  std::string current;
+  o.progress = [&](const std::string& stage, int64_t done, int64_t total, const std::string& note) {
+    if (stage != current) {
+      if (bar) bar->finish();
+      bar = std::make_unique<Progress>(stage, total);
+      current = stage;
+    }
+    bar->tick(done, note);
+  };
+  o.log = [&](const std::string& m) {
+    if (bar) bar->finish();
+    fmt::print(stderr, "{}\n", m);
+  };
+  const FitSummary s = fit_model(*train, val.get(), o);
+  if (bar) bar->finish();
+  const nlohmann::json& r = s.report;
+  const auto pct = [](const nlohmann::json& v) { return v.is_null() ? std::string("n/a") : fmt::format("{:.2f} %", 100 * v.get<double>()); };
+  fmt::print("model: {}\nreport: {} (+ {})\n", s.model_path, s.report_md, s.report_json);
+  fmt::print("decoder mIoU ({}): {}; N-P mean per-class accuracy: {}; threshold {:.4f}\n",
+             r["evaluation_split"].get<std::string>(), pct(r["decoder"]["miou"]),
+             pct(r["neyman_pearson"]["mean_accuracy"]), r["threshold"]["value"].get<double>());
+  fmt::print("total {:.1f} s\n", r["timings_s"]["total"].get<double>());
+}
+
+}  // namespace
+
+void add_fit_command(CLI::App& app) {
+  auto a = std::make_shared<FitArgs>();
+  auto* cmd = app.add_subcommand("fit", "Train a PixOOD model (decoder, prototypes, Neyman-Pearson model) on labelled in-distribution images");
+  cmd->add_option("--backbone", a->backbone, "Backbone checkpoint (.pth or .safetensors)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--dataset", a->dataset, "Dataset layout")->required()->check(CLI::IsMember({"cityscapes", "railsem19", "folder"}));
+  cmd->add_option("--root", a->root, "Dataset root folder")->required();
+  cmd->add_option("--out", a->out, "Model file to write (.pixood); the report goes beside it")->required();
+  cmd->add_option("--size", a->size, "Resolution label S of training, stored in the model (the original: 1792)")->check(CLI::PositiveNumber);
+  cmd->add_option("--taps", a->taps, "0-based tapped blocks, e.g. 2,5,8,11 (default: the last block of each quarter)");
+  cmd->add_option("--rounding", a->rounding, "Side rounding to the patch size")->check(CLI::IsMember({"paper", "original"}));
+  cmd->add_option("--split", a->split, "Training split (Cityscapes: the leftImg8bit/<split> folder)");
+  cmd->add_option("--split-file", a->split_file, "Text file of training frame names to keep, one per line");
+  cmd->add_option("--val-split", a->val_split, "Validation split: metrics and the overlay threshold (default: none)");
+  cmd->add_option("--val-split-file", a->val_split_file, "Text file of validation frame names");
+  cmd->add_option("--classes-file", a->classes_file, "folder datasets: JSON with the class names, ignore values and id map");
+  cmd->add_option("--epochs", a->epochs, "Decoder epochs (the original: 30)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--batch", a->batch, "Frames per batch, decoder and prototypes (the original: 4)")->check(CLI::PositiveNumber);
+  cmd->add_option("--lr", a->lr, "Decoder AdamW learning rate, constant (the original: 1e-4)")->check(CLI::PositiveNumber);
+  cmd->add_option("--weight-decay", a->weight_decay, "Decoder AdamW weight decay (the original: 5e-4)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--prototypes", a->prototypes, "Centres per class before the valid-centre selection (at most 1000)")->check(CLI::Range(1, 1000));
+  cmd->add_option("--knn-type", a->knn_type, "Prototype objective")->check(CLI::IsMember({"condensation", "softkmeans"}));
+  cmd->add_option("--knn-epochs", a->knn_epochs, "Prototype epochs (the original: 100)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--knn-lr", a->knn_lr, "Prototype AdamW learning rate, cosine schedule (the original: 0.1)")->check(CLI::PositiveNumber);
+  cmd->add_option("--eval-classes", a->eval_classes, "Default classes of 1 - max stored in the model: road (train ids 0,1), all, or a list of ids/names");
+  cmd->add_option("--cache", a->cache, "Feature cache folder (default: <out>.cache); a rerun reuses the frames found there");
+  cmd->add_option("--np-grid", a->np_grid, "Calibration grid of the N-P tables (the original: 2000)")->check(CLI::Range(2, 4000));
+  cmd->add_option("--seed", a->seed, "Seed of every random choice (the original: 42)");
+  cmd->add_option("--threads", a->threads, "Threads (default: all cores); results are deterministic per seed and thread count")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--backend", a->backend, "Compute backend of the backbone and the head")->check(CLI::IsMember({"cpu", "ref"}));
+  cmd->add_flag("--embed-backbone", a->embed_backbone, "Embed the backbone's tensors in the model (default: reference the checkpoint by a relative path)");
+  cmd->add_flag("--drop-empty-classes", a->drop_empty_classes, "Leave classes with fewer than 2 training patches out of the model (default: an error, as the original)");
+  cmd->callback([a] { run_fit(*a); });
+}
+
+}  // namespace pixood::cli
