@@ -29,6 +29,8 @@ std::string report_markdown(const nlohmann::json& r) {
                    r["frames"]["train"].get<int64_t>(), r["frames"]["val"].get<int64_t>(),
                    r["evaluation_split"].get<std::string>());
 
+  if (!r["dropped_classes"].empty())
+    s += fmt::format("Left out for lack of training patches (--drop-empty-classes): {}.\n\n", r["dropped_classes"].dump());
   s += "## Classes\n\n| id | class | train patches | eval patches | prototypes (trained → valid) | IoU | N–P accuracy |\n"
        "|---:|---|---:|---:|---:|---:|---:|\n";
   for (const auto& c : r["classes"]) {

@@ -239,6 +239,20 @@ TEST_F(FitModelTest, EmbeddedBackboneAndNoValidationSplit) {
   EXPECT_EQ(det.run(scene(7).image).anomaly.size(), static_cast<size_t>(kW * kH));
 }
 
+TEST_F(FitModelTest, DropsClassesWithoutPatchesOnRequest) {
+  const MemoryDataset two = world(3, 600, "two", 2);
+  FitOptions o = options("drop.pixood");
+  o.drop_empty_classes = true;
+  o.eval_classes = "sky,grass";
+  const FitSummary s = fit_model(two, nullptr, o);
+  const PixoodModel m = read_model(s.model_path);
+  EXPECT_EQ(m.classes, (std::vector<std::string>{"road", "grass"}));
+  EXPECT_EQ(m.eval_classes, (std::vector<int>{1}));  // sky left the model
+  EXPECT_EQ(m.prototypes.size(), 2u);
+  EXPECT_EQ(s.report["dropped_classes"], nlohmann::json::array({"sky"}));
+  EXPECT_EQ(s.report["classes"].size(), 2u);
+}
+
 void expect_fit_error(const std::function<void()>& f, const std::string& needle) {
   try {
     f();
