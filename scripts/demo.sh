@@ -1,29 +1,51 @@
 #!/usr/bin/env bash
-# ./run demo: the pipeline on built-in defaults. Until the synthetic world and `pixood fit` land, it runs a random
-# ViT-S/14 PixOOD model (deterministic weights: it shows the pipeline and its speed, it detects nothing) on a
-# generated 2048x1024 frame.
+# ./run demo: PixOOD end to end on built-in defaults. Makes the synthetic city world, fits a model on it with a
+# small ViT whose weights pixood generates deterministically (no pretrained weights can be shipped: this shows the
+# pipeline, not DINOv2's accuracy), detects on the world's LostAndFound-layout anomaly split, and evaluates the
+# maps. Every step reuses its result from an earlier run (delete demo-out/ to start over).
 set -euo pipefail
 build=${1:?usage: demo.sh BUILD_DIR}
 root=$(cd "$(dirname "$0")/.." && pwd)
 out=${PIXOOD_DEMO_OUT:-$root/demo-out}
-mkdir -p "$out"
 pixood="$build/pixood"
-if [ ! -f "$out/random_vits14.pixood" ]; then
-  "$pixood" random-model --arch dinov2_vits14 --classes 19 --prototypes 1000 --size 640 --out "$out/random_vits14.pixood"
+mkdir -p "$out"
+start=$SECONDS
+step() { echo; echo "== $1"; }
+
+step "1. synthetic world (pixood synth)"
+if [ ! -f "$out/world/synth.json" ]; then
+  "$pixood" synth --out "$out/world" --kind city --frames 60 --val-frames 12 --anomalies --anomaly-frames 20 --seed 7
+else
+  echo "reusing $out/world"
 fi
-python3 - "$out/frame.png" <<'PY'
-import struct, sys, zlib
-w, h = 2048, 1024
-rows = bytearray()
-for y in range(h):
-    rows.append(0)
-    for x in range(w):
-        rows += bytes(((x * 7 + y * 3) % 256, (x * y // 64) % 256, (255 - x // 8) % 256))
-def chunk(tag, data):
-    return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
-with open(sys.argv[1], "wb") as f:
-    f.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-            + chunk(b"IDAT", zlib.compress(bytes(rows), 6)) + chunk(b"IEND", b""))
-PY
-"$pixood" detect --model "$out/random_vits14.pixood" --input "$out/frame.png" --output "$out/detect" --save-heatmap
-echo "demo: anomaly map, overlay and heatmap in $out/detect/"
+
+step "2. demo backbone: DINOv2-style ViT, D=192, 4 blocks, patch 14, deterministic random weights"
+if [ ! -f "$out/demo_backbone.safetensors" ]; then
+  "$pixood" random-backbone --arch dinov2_vits14 --embed-dim 192 --heads 3 --depth 4 --mlp 768 --layer-scale 0.1 \
+    --pos-scale 0.1 --seed 1 --out "$out/demo_backbone.safetensors"
+else
+  echo "reusing $out/demo_backbone.safetensors"
+fi
+
+step "3. fit (pixood fit: features, decoder, prototypes, Neyman-Pearson model)"
+if [ ! -f "$out/demo.pixood" ]; then
+  "$pixood" fit --backbone "$out/demo_backbone.safetensors" --dataset cityscapes --root "$out/world" \
+    --val-split val --size 448 --epochs 15 --lr 1e-3 --prototypes 100 --knn-epochs 20 --drop-empty-classes \
+    --seed 42 --out "$out/demo.pixood"
+else
+  echo "reusing $out/demo.pixood (report: $out/demo.report.md)"
+fi
+
+step "4. detect on the anomaly split (pixood detect)"
+"$pixood" detect --model "$out/demo.pixood" --input "$out/world/anomalies/leftImg8bit/test" --output "$out/detect" \
+  --save-classes
+
+step "5. evaluate the maps (pixood eval, LostAndFound protocols)"
+"$pixood" eval --dataset laf --root "$out/world/anomalies" --protocol road,full --scores "$out/detect" \
+  --name demo --worst 4 --out "$out/eval"
+
+echo
+echo "demo finished in $((SECONDS - start)) s"
+echo "  overlays:    $out/detect/*.overlay.png (anomalous pixels in red), class maps *.classes.png"
+echo "  evaluation:  $out/eval/report.md (PR/ROC curves pr_*.png, roc_*.png; worst frames under overlays/)"
+echo "  fit report:  $out/demo.report.md"

@@ -67,7 +67,7 @@ void add_detect_command(CLI::App& app) {
   auto a = std::make_shared<DetectArgs>();
   auto* cmd = app.add_subcommand("detect", "Anomaly maps (NAME.anomaly.npy) and overlays (NAME.overlay.png) for images");
   cmd->add_option("--model", a->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--input", a->input, "An image (PNG/JPEG) or a folder of images")->required()->check(CLI::ExistingPath);
+  cmd->add_option("--input", a->input, "An image (PNG/JPEG) or a folder of images (searched recursively)")->required()->check(CLI::ExistingPath);
   cmd->add_option("--output", a->output, "Output folder (created if missing)");
   cmd->add_option("--size", a->size, "Resolution label S (default: the model's)")->check(CLI::PositiveNumber);
   cmd->add_option("--scoring", a->scoring, "Scoring variant")->check(CLI::IsMember({"lut", "exact", "baseline"}));

@@ -14,7 +14,7 @@ namespace {
 struct RandomBackboneArgs {
   std::string arch = "dinov2_vits14", layout = "original", out;
   int embed_dim = 0, depth = 0, heads = 0, mlp = 0;
-  float layer_scale = 0;
+  float layer_scale = 0, pos_scale = 1;
   uint64_t seed = 1;
 };
 
@@ -28,7 +28,13 @@ void run_random_backbone(const RandomBackboneArgs& a) {
                arch.heads);
   if (arch.family == Family::DINOv3) arch.rope_periods = default_rope_periods(arch.rope_base, arch.head_dim());
   const CheckpointLayout layout = a.layout == "hf" ? CheckpointLayout::HuggingFace : CheckpointLayout::Original;
-  write_safetensors(a.out, make_random_checkpoint(arch, layout, a.seed, a.layer_scale),
+  TensorMap ckpt = make_random_checkpoint(arch, layout, a.seed, a.layer_scale);
+  for (auto& [name, t] : ckpt) {
+    if (name != "pos_embed" && name != "embeddings.position_embeddings") continue;
+    float* v = t.mutable_data_as<float>();
+    for (int64_t i = 0; i < t.numel(); ++i) v[i] *= a.pos_scale;
+  }
+  write_safetensors(a.out, ckpt,
                     {{"pixood_random_backbone", fmt::format("{} D={} depth={} heads={} seed={}", a.arch, arch.embed_dim,
                                                             arch.depth, arch.heads, a.seed)}});
   fmt::print("wrote {} ({} layout: {}, D={}, depth {}, {} heads, patch {}; random weights)\n", a.out, a.layout, a.arch,
@@ -48,6 +54,8 @@ void add_random_backbone_command(CLI::App& app) {
   cmd->add_option("--mlp", a->mlp, "MLP hidden width")->check(CLI::PositiveNumber);
   cmd->add_option("--layer-scale", a->layer_scale, "LayerScale value for every block (default: random in [0.5, 1.5])")
       ->check(CLI::PositiveNumber);
+  cmd->add_option("--pos-scale", a->pos_scale, "Scale of the DINOv2 position embeddings (0 = none)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--layout", a->layout, "Key layout")->check(CLI::IsMember({"original", "hf"}));
   cmd->add_option("--seed", a->seed, "Random seed");
   cmd->add_option("--out", a->out, "Output .safetensors")->required();

@@ -344,8 +344,12 @@ void run_eval(const EvalArgs& a) {
   for (const RunResult& r : report.runs)
     for (const ProtocolResult& p : r.protocols) {
       const PixelMetrics& m = p.metrics.at(0);
-      fmt::print("  {:<28} {:<7} AP {:6.2f}  FPR95 {:6.2f}  AUROC {:6.2f}  ({})\n", r.run.id, p.protocol, 100 * m.ap,
-                 100 * m.fpr95, 100 * m.auroc, compat_name(m.compat));
+      // A constant score ties every pixel: its AP is the positive rate, the floor a useful method must clear.
+      const double chance = m.positives + m.negatives ? static_cast<double>(m.positives) /
+                                                            static_cast<double>(m.positives + m.negatives)
+                                                      : 0.0;
+      fmt::print("  {:<28} {:<7} AP {:6.2f}  FPR95 {:6.2f}  AUROC {:6.2f}  ({}; a constant score: AP {:.2f})\n",
+                 r.run.id, p.protocol, 100 * m.ap, 100 * m.fpr95, 100 * m.auroc, compat_name(m.compat), 100 * chance);
     }
 }
 
