@@ -5,9 +5,15 @@ target_include_directories(pixood
   PUBLIC ${PROJECT_SOURCE_DIR}/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pixood
-  PUBLIC Threads::Threads OpenMP::OpenMP_CXX
+  PUBLIC Threads::Threads
   PRIVATE PNG::PNG JPEG::JPEG ZLIB::ZLIB PkgConfig::LIBZIP nlohmann_json::nlohmann_json fmt::fmt
           DNNL::dnnl hwy::hwy hwy::hwy_contrib ${CMAKE_DL_LIBS})
+if(PIXOOD_FUZZ)
+  # clang 14 crashes compiling Highway kernels inside OpenMP regions; the fuzz build runs on one thread.
+  target_compile_options(pixood PUBLIC -Wno-unknown-pragmas -Wno-unused-const-variable)
+else()
+  target_link_libraries(pixood PUBLIC OpenMP::OpenMP_CXX)
+endif()
 target_compile_definitions(pixood PUBLIC PIXOOD_VERSION="${PROJECT_VERSION}")
 pixood_warnings(pixood)
 # Tests and tools reach internal headers as "core/...", "io/...".

@@ -12,6 +12,8 @@
 #include <limits>
 #include <numeric>
 
+#include <hwy/targets.h>
+
 #include "core/check.h"
 #include "core/half.h"
 
@@ -66,7 +68,8 @@ __attribute__((target("avx2,f16c"))) void count_avx2(const float* scores, const 
 
 bool cpu_has_avx2_f16c() {
 #ifdef PIXOOD_EVAL_X86
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("f16c");
+  // Highway's AVX2 target implies F16C (clang 14's __builtin_cpu_supports does not know "f16c").
+  static const bool has = (hwy::SupportedTargets() & HWY_AVX2) != 0;
   return has;
 #else
   return false;

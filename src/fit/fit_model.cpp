@@ -3,7 +3,7 @@
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
-#include <omp.h>
+#include "core/threads.h"
 
 #include <chrono>
 #include <filesystem>
@@ -151,7 +151,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
   PIXOOD_CHECK(o.decoder.batch > 0, "--batch must be positive, got {}", o.decoder.batch);
   PIXOOD_CHECK(o.threshold_quantile >= 0 && o.threshold_quantile <= 1, "threshold quantile {} outside [0, 1]",
                o.threshold_quantile);
-  if (o.threads > 0) omp_set_num_threads(o.threads);
+  set_thread_count(o.threads);
   PIXOOD_CHECK(train.size() > 0, "the training dataset is empty (no frames)");
   const std::vector<std::string> all_names = train.class_names();
   int C = static_cast<int>(all_names.size());
@@ -363,7 +363,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
       {"drop_empty_classes", o.drop_empty_classes},
       {"table_max_error", o.table_max_error},
       {"seed", o.seed},
-      {"threads", o.threads > 0 ? o.threads : omp_get_max_threads()},
+      {"threads", o.threads > 0 ? o.threads : max_thread_count()},
       {"backend", o.backend}};
   m.provenance = {{"created_by", "pixood fit"},
                   {"pixood_version", version()},

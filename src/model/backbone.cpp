@@ -1,7 +1,7 @@
 // pixood::Backbone: the public face of the loader + backbone stage.
 #include "pixood/backbone.h"
 
-#include <omp.h>
+#include "core/threads.h"
 
 #include "backend/backend.h"
 #include "core/check.h"
@@ -23,7 +23,7 @@ Backbone::~Backbone() = default;
 
 Backbone Backbone::load(const std::string& path, const BackboneOptions& options) {
   PIXOOD_CHECK(options.threads >= 0, "threads must be >= 0, got {}", options.threads);
-  if (options.threads > 0) omp_set_num_threads(options.threads);
+  set_thread_count(options.threads);
   const Precision precision = precision_from_name(options.precision);
   auto impl = std::make_unique<Impl>();
   impl->backend = create_backend(options.backend);

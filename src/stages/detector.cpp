@@ -1,7 +1,7 @@
 // The Detector chains the stages: preprocess → backbone → decoder → prototypes → scoring → upsample.
 #include "pixood/detector.h"
 
-#include <omp.h>
+#include "core/threads.h"
 
 #include <chrono>
 #include <map>
@@ -168,7 +168,7 @@ Detector::~Detector() = default;
 Detector Detector::open(const std::string& model_path, const DetectorOptions& opt) {
   PIXOOD_CHECK(opt.threads >= 0, "threads must be >= 0, got {}", opt.threads);
   PIXOOD_CHECK(opt.label >= 0, "--size must be positive, got {}", opt.label);
-  if (opt.threads > 0) omp_set_num_threads(opt.threads);
+  set_thread_count(opt.threads);
   auto impl = std::make_unique<Impl>();
   Impl& d = *impl;
   d.model = read_model(model_path);

@@ -12,7 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <omp.h>
+#include "core/threads.h"
 
 #include "backend/cpu/cpu_kernels.h"
 #include "backend/cpu/cpu_prototypes.h"
@@ -63,7 +63,7 @@ void MinSqDistanceImpl(const CpuPrototypes& pp, const float* e, int64_t rows, in
   const int64_t dim = pp.dim, classes = static_cast<int64_t>(pp.counts.size());
 #pragma omp parallel
   {
-    const int threads = omp_get_num_threads(), tid = omp_get_thread_num();
+    const int threads = team_size(), tid = team_rank();
     const int64_t r0 = rows * tid / threads, r1 = rows * (tid + 1) / threads, n = r1 - r0;
     float* running = scratch_floats(ScratchSlot::PrototypeRunning, static_cast<size_t>(std::max<int64_t>(n, 1) * W));
     float* e_norm = scratch_floats(ScratchSlot::PrototypeNorms, static_cast<size_t>(std::max<int64_t>(n, 1)));
