@@ -7,5 +7,7 @@ namespace pixood::cli {
 void add_features_command(CLI::App& app);
 void add_detect_command(CLI::App& app);
 void add_random_model_command(CLI::App& app);
+// argc/argv: the command line, recorded in the report.
+void add_bench_command(CLI::App& app, int argc, char** argv);
 
 }  // namespace pixood::cli

@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   pixood::cli::add_features_command(app);
   pixood::cli::add_detect_command(app);
   pixood::cli::add_random_model_command(app);
+  pixood::cli::add_bench_command(app, argc, argv);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

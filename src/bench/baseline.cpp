@@ -1,0 +1,162 @@
+// The original pipeline's structure (serial float64 scoring, single-threaded upsample) for speed-up figures.
+#include "bench/baseline.h"
+
+#include <omp.h>
+
+#include <chrono>
+#include <cmath>
+
+#include "backend/backend.h"
+#include "core/check.h"
+#include "io/file_format.h"
+#include "io/safetensors.h"
+#include "model/pixood_model.h"
+#include "stages/backbone.h"
+#include "stages/decoder.h"
+#include "stages/preprocess.h"
+#include "stages/resample.h"
+#include "stages/scoring.h"
+#include "stages/upsample.h"
+
+namespace pixood::bench {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point& t) {
+  const auto now = Clock::now();
+  const double ms = std::chrono::duration<double, std::milli>(now - t).count();
+  t = now;
+  return ms;
+}
+
+BackboneLoadOptions load_options(const PixoodModel& m) {
+  BackboneLoadOptions bo;
+  bo.heads = m.backbone.heads;
+  bo.pos_interp = m.backbone.pos_interp;
+  bo.sibling_config = !m.backbone.path.empty();
+  return bo;
+}
+
+// [P, C] rows (row stride `stride`) → [C, P] planes and back, for the planar resampler.
+std::vector<float> to_planes(const float* x, int64_t P, int64_t C, int64_t stride) {
+  std::vector<float> planes(static_cast<size_t>(P * C));
+  for (int64_t p = 0; p < P; ++p)
+    for (int64_t c = 0; c < C; ++c) planes[static_cast<size_t>(c * P + p)] = x[p * stride + c];
+  return planes;
+}
+std::vector<float> from_planes(const std::vector<float>& planes, int64_t P, int64_t C) {
+  std::vector<float> x(static_cast<size_t>(P * C));
+  for (int64_t p = 0; p < P; ++p)
+    for (int64_t c = 0; c < C; ++c) x[static_cast<size_t>(p * C + c)] = planes[static_cast<size_t>(c * P + p)];
+  return x;
+}
+
+}  // namespace
+
+LoadedBackbone load_model_backbone(const std::string& model_path, const PixoodModel& m) {
+  if (m.backbone.path.empty())
+    return load_backbone_tensors(m.backbone.embedded, model_path + " (embedded backbone)", "embedded", load_options(m));
+  return load_backbone(resolve_backbone_path(model_path, m), load_options(m));
+}
+
+ArchConfig model_backbone_arch(const std::string& model_path, const PixoodModel& m) {
+  if (m.backbone.path.empty()) return resolve_arch(m.backbone.embedded, model_path + " (embedded backbone)", load_options(m));
+  const std::string path = resolve_backbone_path(model_path, m);
+  const FileFormat format = detect_file_format(path);
+  if (format == FileFormat::Safetensors) return resolve_arch(read_safetensors(path).tensors, path, load_options(m));
+  return load_backbone(path, load_options(m)).weights.arch;
+}
+
+struct BaselinePipeline::Impl {
+  PixoodModel model;
+  std::vector<int> classes;
+  int label = 0;
+  std::unique_ptr<Backend> backend;
+  std::unique_ptr<BackboneStage> backbone;
+  std::unique_ptr<DecoderStage> decoder;
+  std::unique_ptr<PreparedPrototypes> prototypes;
+};
+
+BaselinePipeline::BaselinePipeline(const std::string& model_path, const DetectorOptions& opt)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& d = *impl_;
+  if (opt.threads > 0) omp_set_num_threads(opt.threads);
+  d.model = read_model(model_path);
+  d.classes = parse_class_selection(opt.classes, d.model.classes, d.model.eval_classes);
+  d.label = opt.label > 0 ? opt.label : d.model.label;
+  d.backend = create_backend(opt.backend);
+  const LoadedBackbone loaded = load_model_backbone(model_path, d.model);
+  const int64_t L = static_cast<int64_t>(d.model.backbone.taps.size());
+  const Precision precision = precision_from_name(opt.precision);
+  d.backbone = std::make_unique<BackboneStage>(loaded.weights, *d.backend, precision);
+  d.decoder = std::make_unique<DecoderStage>(d.model.decoder, L * loaded.weights.arch.embed_dim, *d.backend, precision);
+  d.prototypes = d.backend->prepare_prototypes(d.model.prototypes, Precision::F32);
+}
+
+BaselinePipeline::~BaselinePipeline() = default;
+
+const std::vector<int>& BaselinePipeline::classes() const { return impl_->classes; }
+
+void BaselinePipeline::run(const Image& img, std::vector<float>& anomaly, StageTimes& times) {
+  Impl& d = *impl_;
+  const PixoodModel& m = d.model;
+  const ArchConfig& a = d.backbone->arch();
+  auto t = Clock::now();
+  const auto t0 = t;
+  const InputSize size = target_size(img.height, img.width, d.label, a.patch, m.rounding);
+  const Tensor x = preprocess(img, size, m.mean, m.std);  // [3, H, W] f32
+  times.preprocess_ms = ms_since(t);
+
+  const PatchGrid grid = d.backbone->grid_for(size.height, size.width);
+  const int64_t P = grid.patches(), D = a.embed_dim, L = static_cast<int64_t>(m.backbone.taps.size());
+  const int64_t C = static_cast<int64_t>(m.classes.size());
+  std::vector<float> features(static_cast<size_t>(P * L * D));  // [P, L·D]
+  d.backbone->forward(x.data_as<float>(), size.height, size.width, m.backbone.taps, features.data(),
+                      TapLayout::Interleaved);
+  times.backbone_ms = ms_since(t);
+
+  std::vector<float> logits(static_cast<size_t>(P * C));  // [P, C]
+  d.decoder->forward(features.data(), P, logits.data());
+  times.decoder_ms = ms_since(t);
+
+  int head_h = grid.height, head_w = grid.width;
+  std::vector<float> e;  // [Ph, D] the last tap
+  if (m.eval_scale_factor > 1) {
+    const int f = m.eval_scale_factor;
+    const ResampleScales s{static_cast<double>(f), static_cast<double>(f)};
+    head_h = scaled_size(grid.height, f);
+    head_w = scaled_size(grid.width, f);
+    const int64_t Ph = static_cast<int64_t>(head_h) * head_w;
+    e = from_planes(resize_bilinear(to_planes(features.data() + (L - 1) * D, P, D, L * D),
+                                    {static_cast<int>(D), grid.height, grid.width}, head_h, head_w, s), Ph, D);
+    logits = from_planes(resize_bilinear(to_planes(logits.data(), P, C, C), {static_cast<int>(C), grid.height, grid.width},
+                                         head_h, head_w, s), Ph, C);
+  } else {
+    e.resize(static_cast<size_t>(P * D));
+    for (int64_t p = 0; p < P; ++p)
+      std::copy_n(features.data() + p * L * D + (L - 1) * D, D, e.data() + p * D);
+  }
+  const int64_t Ph = static_cast<int64_t>(head_h) * head_w;
+  std::vector<float> sims(static_cast<size_t>(Ph * C));  // [Ph, C]
+  d.backend->min_sq_distance(*d.prototypes, e.data(), Ph, D, sims.data());
+  const float slope = static_cast<float>(m.sim_slope);  // in float, as the Detector
+  for (float& v : sims) v = 1.0f / (1.0f + slope * std::sqrt(v));
+  times.prototypes_ms = ms_since(t);
+
+  std::vector<float> scores(static_cast<size_t>(Ph * C));  // [Ph, C]
+  score_reference(m.np, ScoringVariant::Baseline, logits.data(), sims.data(), Ph, scores.data());
+  times.scoring_ms = ms_since(t);
+
+  const int threads = omp_get_max_threads();
+  omp_set_num_threads(1);
+  UpsampleStage up(head_h, head_w, img.height, img.width);
+  anomaly.resize(static_cast<size_t>(img.width) * static_cast<size_t>(img.height));
+  up.anomaly(scores.data(), static_cast<int>(C), d.classes, anomaly.data());
+  omp_set_num_threads(threads);
+  times.upsample_ms = ms_since(t);
+  times.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+}  // namespace pixood::bench

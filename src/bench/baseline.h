@@ -1,0 +1,41 @@
+// The original pipeline's structure on this machine, for `pixood bench --baseline`: the same backbone, decoder and
+// prototype distances as the Detector, then the N–P scoring in float64 serialised class by class (the original's
+// SciPy code path: the serial reference baseline scorer) and a single-threaded upsample to the image size.
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "model/arch.h"
+#include "model/backbone_loader.h"
+#include "pixood/detector.h"
+
+namespace pixood {
+struct PixoodModel;
+}
+
+namespace pixood::bench {
+
+// The backbone a .pixood model uses (embedded or referenced), loaded as the Detector loads it.
+LoadedBackbone load_model_backbone(const std::string& model_path, const PixoodModel& model);
+// Only its architecture (from the tensors' names and shapes; no weight is converted).
+ArchConfig model_backbone_arch(const std::string& model_path, const PixoodModel& model);
+
+class BaselinePipeline {
+ public:
+  // options: precision, classes, label, backend and threads as for Detector::open (scoring is ignored).
+  BaselinePipeline(const std::string& model_path, const DetectorOptions& options);
+  ~BaselinePipeline();
+  BaselinePipeline(const BaselinePipeline&) = delete;
+  BaselinePipeline& operator=(const BaselinePipeline&) = delete;
+
+  const std::vector<int>& classes() const;
+  // image → anomaly [H, W] (1 − max over the classes), stage times as the Detector reports them.
+  void run(const Image& image, std::vector<float>& anomaly, StageTimes& times);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace pixood::bench

@@ -1,0 +1,225 @@
+// Bench report formatting.
+#include "bench/report.h"
+
+#include <fmt/format.h>
+
+#include <cctype>
+
+#include "io/atomic_file.h"
+#include "pixood/version.h"
+
+namespace pixood::bench {
+
+namespace {
+
+using nlohmann::json;
+
+constexpr const char* kEndToEndIncludes =
+    "backbone + decoder + prototypes + scoring + upsample to the image size (the paper's figure: image loading and "
+    "normalisation excluded; = total - preprocess)";
+constexpr const char* kWholeFrameIncludes =
+    "decode of the encoded image bytes + conversion to float + preprocess (resize, normalise) + inference to the "
+    "anomaly map (wall time of each iteration)";
+
+json stats_json(const LatencyStats& s, double flop = 0) {
+  json j = {{"mean_ms", s.mean_ms}, {"p50_ms", s.p50_ms}, {"p90_ms", s.p90_ms}, {"p99_ms", s.p99_ms},
+            {"max_ms", s.max_ms},   {"min_ms", s.min_ms}, {"stddev_ms", s.stddev_ms}, {"fps", s.fps},
+            {"count", s.count}};
+  if (flop > 0) {
+    j["gflop"] = flop * 1e-9;
+    j["gflop_per_s"] = s.mean_ms > 0 ? flop * 1e-6 / s.mean_ms : 0.0;
+  }
+  return j;
+}
+
+json energy_json(const EnergyResult& e, const std::vector<std::string>& unavailable) {
+  json j;
+  j["available"] = e.reading.has_value();
+  if (!e.reading) {
+    j["reason"] = e.absent_reason;
+  } else {
+    const EnergyReading& r = *e.reading;
+    j["sensor"] = r.sensor;
+    j["description"] = r.description;
+    j["duration_s"] = r.duration_s;
+    j["samples"] = r.samples;
+    if (r.mean_power_w) j["mean_power_w"] = *r.mean_power_w;
+    if (r.counter_energy_j) j["counter_energy_j"] = *r.counter_energy_j;
+    if (e.j_per_frame) j["j_per_frame"] = *e.j_per_frame;
+    if (e.j_per_frame_whole) j["j_per_frame_whole_frame"] = *e.j_per_frame_whole;
+    if (e.j_per_frame_counter) j["j_per_frame_counter"] = *e.j_per_frame_counter;
+    if (r.total_mean_power_w) {
+      j["total_rail"] = r.total_rail;
+      j["total_mean_power_w"] = *r.total_mean_power_w;
+      if (e.total_j_per_frame) j["total_j_per_frame"] = *e.total_j_per_frame;
+    }
+    j["notes"] = r.notes;
+    j["method"] = "j_per_frame = mean power x end-to-end mean time (the paper's); j_per_frame_counter = energy "
+                  "counter increase / frames over the whole timed loop";
+  }
+  j["unavailable"] = unavailable;
+  return j;
+}
+
+json pipeline_json(const PipelineResult& p, const StageWork& w, const std::vector<std::string>& unavailable) {
+  json j;
+  j["frames"] = p.frames;
+  json stages = json::object();
+  for (const StageResult& s : p.stages) stages[s.name] = stats_json(s.stats, s.flop);
+  j["stages"] = stages;
+  j["end_to_end"] = stats_json(p.end_to_end, w.total());
+  j["end_to_end"]["includes"] = kEndToEndIncludes;
+  j["end_to_end_whole_frame"] = stats_json(p.whole_frame);
+  j["end_to_end_whole_frame"]["includes"] = kWholeFrameIncludes;
+  j["energy"] = energy_json(p.energy, unavailable);
+  return j;
+}
+
+std::string upper(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  return s;
+}
+
+std::string join(const std::vector<std::string>& v, const char* sep) {
+  std::string s;
+  for (const std::string& x : v) s += (s.empty() ? "" : sep) + x;
+  return s;
+}
+
+std::string stage_row(const std::string& name, const LatencyStats& s, double flop) {
+  const std::string work = flop > 0 ? fmt::format("{:8.2f} {:8.1f}", flop * 1e-9, flop * 1e-6 / s.mean_ms) : fmt::format("{:>8} {:>8}", "-", "-");
+  return fmt::format("  {:<12} {:9.2f} {:9.2f} {:9.2f} {:9.2f} {:9.2f} {:9.2f} {}\n", name, s.mean_ms, s.p50_ms, s.p90_ms,
+                     s.p99_ms, s.max_ms, s.fps, work);
+}
+
+std::string pipeline_text(const PipelineResult& p, const StageWork& w) {
+  std::string t = fmt::format("  {:<12} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8}\n", "stage", "mean ms", "p50",
+                              "p90", "p99", "max", "FPS", "GFLOP", "GFLOP/s");
+  for (const StageResult& s : p.stages) t += stage_row(s.name, s.stats, s.flop);
+  t += stage_row("end to end", p.end_to_end, w.total());
+  t += stage_row("whole frame", p.whole_frame, 0);
+  t += "  end to end = the paper's figure: inference only (backbone .. upsample), image loading and normalisation excluded\n";
+  t += "  whole frame = decode of the encoded image + preprocess + inference, wall time per iteration\n";
+  return t;
+}
+
+std::string energy_text(const EnergyResult& e) {
+  if (!e.reading) return fmt::format("  energy: not available ({})\n", e.absent_reason);
+  const EnergyReading& r = *e.reading;
+  std::string t = fmt::format("  energy: {}\n", r.description);
+  if (r.mean_power_w)
+    t += fmt::format("    mean power {:.2f} W over {:.2f} s ({} readings)\n", *r.mean_power_w, r.duration_s, r.samples);
+  if (e.j_per_frame)
+    t += fmt::format("    {:.4f} J/frame (mean power x end-to-end time, as the paper); {:.4f} J/frame over the whole frame\n",
+                     *e.j_per_frame, *e.j_per_frame_whole);
+  if (e.j_per_frame_counter)
+    t += fmt::format("    {:.4f} J/frame from the energy counter ({:.2f} J over {:.2f} s / frames; whole loop)\n",
+                     *e.j_per_frame_counter, *r.counter_energy_j, r.duration_s);
+  if (r.total_mean_power_w && e.total_j_per_frame)
+    t += fmt::format("    total rail {}: mean {:.2f} W, {:.4f} J/frame\n", r.total_rail, *r.total_mean_power_w, *e.total_j_per_frame);
+  for (const std::string& n : r.notes) t += fmt::format("    note: {}\n", n);
+  return t;
+}
+
+std::string energy_cell(const EnergyResult& e) {
+  if (e.j_per_frame) return fmt::format("{:.3f}", *e.j_per_frame);
+  if (e.j_per_frame_counter) return fmt::format("{:.3f}", *e.j_per_frame_counter);
+  return "n/a";
+}
+
+}  // namespace
+
+json report_json(const BenchReport& r) {
+  const BenchOptions& o = r.options;
+  json j;
+  j["tool"] = "pixood bench";
+  j["version"] = version();
+  j["date"] = r.date;
+  j["command"] = o.command;
+  j["machine"] = {{"cpu_model", r.machine.cpu_model}, {"physical_cores", r.machine.physical_cores},
+                  {"logical_cpus", r.machine.logical_cpus}, {"isa", r.machine.isa}, {"board", r.machine.board},
+                  {"os", r.machine.os}, {"load_average_1min_before", r.load_before},
+                  {"load_average_1min_after", r.load_after}};
+  j["settings"] = {{"model", o.model}, {"arch", r.arch}, {"image", r.image_source}, {"image_width", r.image_width},
+                   {"image_height", r.image_height}, {"encoded_bytes", r.encoded_bytes},
+                   {"input_width", r.input_width}, {"input_height", r.input_height},
+                   {"grid", {r.work.grid_h, r.work.grid_w}}, {"head_grid", {r.work.head_h, r.work.head_w}},
+                   {"tokens", r.work.tokens}, {"label", r.label}, {"precision", o.precision}, {"scoring", o.scoring},
+                   {"classes", r.classes}, {"backend", o.backend}, {"threads", r.threads}, {"iters", o.iters},
+                   {"warmup", o.warmup}, {"baseline", o.baseline},
+                   {"baseline_iters", o.baseline ? (o.baseline_iters > 0 ? o.baseline_iters : o.iters) : 0},
+                   {"energy_mode", o.energy.mode}, {"percentiles", kPercentileDefinition}};
+  j["flops"] = {{"backbone_gflop", r.work.backbone * 1e-9}, {"decoder_gflop", r.work.decoder * 1e-9},
+                {"prototypes_gflop", r.work.prototypes * 1e-9}, {"total_gflop", r.work.total() * 1e-9},
+                {"counted", "linear layers and attention matmuls (backbones.md section 4); prototypes as 2*P*sum(K)*D"}};
+  const json p = pipeline_json(r.pixood, r.work, r.sensors_unavailable);
+  j["stages"] = p["stages"];
+  j["end_to_end"] = p["end_to_end"];
+  j["end_to_end_whole_frame"] = p["end_to_end_whole_frame"];
+  j["energy"] = p["energy"];
+  j["memory"] = {{"peak_rss_mb", static_cast<double>(r.memory.peak_rss_bytes) / (1024.0 * 1024.0)},
+                 {"source", r.memory.source}};
+  if (r.baseline) {
+    j["baseline"] = pipeline_json(*r.baseline, r.work, r.sensors_unavailable);
+    j["baseline"]["description"] =
+        "the original pipeline's structure: the same backbone, decoder and prototypes, then float64 N-P scoring "
+        "serialised class by class (the SciPy code path) and a single-threaded upsample";
+    j["speedup"] = {{"end_to_end", r.baseline->end_to_end.mean_ms / r.pixood.end_to_end.mean_ms},
+                    {"end_to_end_whole_frame", r.baseline->whole_frame.mean_ms / r.pixood.whole_frame.mean_ms}};
+  }
+  return j;
+}
+
+std::string report_text(const BenchReport& r) {
+  const BenchOptions& o = r.options;
+  const MachineInfo& m = r.machine;
+  std::string t;
+  t += fmt::format("pixood bench {} ({})\n", version(), r.date);
+  t += fmt::format("machine: {}, {} cores ({} logical){}; ISA {}; {}\n", m.cpu_model, m.physical_cores, m.logical_cpus,
+                   m.board.empty() ? "" : ", board " + m.board, m.isa.empty() ? "-" : join(m.isa, " "), m.os);
+  t += fmt::format("model: {} ({}), frame {} -> network input {}x{} ({}x{} patches, {} tokens{})\n", o.model, r.arch,
+                   r.image_source, r.input_width, r.input_height, r.work.grid_w, r.work.grid_h, r.work.tokens,
+                   r.work.head_h != r.work.grid_h ? fmt::format(", scored on {}x{}", r.work.head_w, r.work.head_h) : "");
+  std::string classes;
+  for (int c : r.classes) {
+    if (!classes.empty()) classes += ',';
+    classes += std::to_string(c);
+  }
+  t += fmt::format("settings: {} {}, scoring {}, classes {}, {} thread(s), {} iterations after {} warm-up\n", o.backend,
+                   o.precision, o.scoring, classes, r.threads, o.iters, o.warmup);
+  if (r.load_before >= 0) {
+    const bool busy = r.load_before > 0.5 * m.logical_cpus;
+    t += fmt::format("load average (1 min): {:.2f} before, {:.2f} after{}\n", r.load_before, r.load_after,
+                     busy ? " -- other processes share these cores: the figures are inflated and noisy" : "");
+  }
+  t += fmt::format("percentiles: {}\n\n", kPercentileDefinition);
+  t += fmt::format("pixood ({} frames):\n{}", r.pixood.frames, pipeline_text(r.pixood, r.work));
+  t += fmt::format("  peak memory: {:.1f} MB ({})\n", static_cast<double>(r.memory.peak_rss_bytes) / (1024.0 * 1024.0),
+                   r.memory.source);
+  t += energy_text(r.pixood.energy);
+  if (r.baseline) {
+    const PipelineResult& b = *r.baseline;
+    t += fmt::format("\nbaseline: the original pipeline's structure, float64 serial scoring, single-threaded upsample ({} frames):\n{}",
+                     b.frames, pipeline_text(b, r.work));
+    t += energy_text(b.energy);
+    t += "\nTable 3 layout (end to end, the paper's figure):\n";
+    t += "| Platf. | Model | Res. | Prec. | Baseline ms / FPS | pixood ms / FPS | Baseline J | pixood J |\n";
+    t += "|---|---|---|---|---|---|---|---|\n";
+    t += fmt::format("| {} ({} thr.) | {} | {} px | {} | {:.2f} / {:.1f} | {:.2f} / {:.1f} | {} | {} |\n", m.cpu_model,
+                     r.threads, r.arch, r.label, upper(o.precision), b.end_to_end.mean_ms,
+                     b.end_to_end.fps, r.pixood.end_to_end.mean_ms, r.pixood.end_to_end.fps, energy_cell(b.energy),
+                     energy_cell(r.pixood.energy));
+    t += fmt::format("speed-up: {:.2f}x end to end, {:.2f}x whole frame\n",
+                     b.end_to_end.mean_ms / r.pixood.end_to_end.mean_ms, b.whole_frame.mean_ms / r.pixood.whole_frame.mean_ms);
+  }
+  return t;
+}
+
+void write_report_json(const std::string& path, const BenchReport& report) {
+  const std::string s = report_json(report).dump(1) + "\n";
+  AtomicFile f(path);
+  f.write(s.data(), s.size());
+  f.commit();
+}
+
+}  // namespace pixood::bench

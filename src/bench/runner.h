@@ -1,0 +1,87 @@
+// `pixood bench` as a library call: runs the Detector (and optionally the original pipeline's structure) on one
+// fixed frame many times, and collects per-stage latency statistics, FLOP rates, peak memory and energy.
+#pragma once
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "bench/energy/sensor.h"
+#include "bench/flops.h"
+#include "bench/machine.h"
+#include "bench/memory.h"
+#include "bench/stats.h"
+
+namespace pixood::bench {
+
+struct BenchOptions {
+  std::string model;
+  std::string image;  // PNG/JPEG decoded every iteration; "" = a generated frame encoded as PNG
+  int frame_width = 2048, frame_height = 1024;  // the generated frame (LostAndFound's size)
+  int size = 0;       // resolution label; 0 = the model's
+  int iters = 2000, warmup = 50;
+  int baseline_iters = 0;  // 0 = iters
+  std::string precision = "fp32", scoring = "lut", classes, backend = "cpu";
+  int threads = 0;    // 0 = OpenMP's default
+  bool baseline = false;
+  EnergyOptions energy;
+  std::string command;  // the command line, for the report
+};
+
+struct StageResult {
+  std::string name;
+  LatencyStats stats;
+  double flop = 0;  // 0 for memory-bound stages (no FLOP count)
+};
+
+struct EnergyResult {
+  std::optional<EnergyReading> reading;
+  std::string absent_reason;                     // why there is no reading
+  std::optional<double> j_per_frame;             // mean power × end-to-end (inference) time: the paper's figure
+  std::optional<double> j_per_frame_whole;       // mean power × whole-frame time
+  std::optional<double> j_per_frame_counter;     // Δcounter / frames (the whole loop: decode included)
+  std::optional<double> total_j_per_frame;       // tegrastats total rail × inference time
+};
+
+struct PipelineResult {
+  std::string name;  // "pixood" | "baseline"
+  int frames = 0;
+  std::vector<StageResult> stages;  // decode, preprocess, backbone, decoder, prototypes, scoring, upsample
+  LatencyStats end_to_end;          // total − preprocess: inference only (the paper's figure)
+  LatencyStats whole_frame;         // decode + preprocess + inference, wall time per iteration
+  EnergyResult energy;
+};
+
+struct BenchReport {
+  BenchOptions options;
+  MachineInfo machine;
+  std::string date;  // ISO 8601, local time
+  int threads = 0;   // OpenMP threads in effect
+  // 1-minute load average before the first and after the last timed loop (-1: unknown): other processes on the
+  // same cores inflate every figure.
+  double load_before = -1, load_after = -1;
+  std::string arch;  // backbone architecture name
+  int label = 0;     // resolution label in effect
+  std::string image_source;
+  int image_width = 0, image_height = 0, input_width = 0, input_height = 0;
+  size_t encoded_bytes = 0;
+  std::vector<int> classes;
+  StageWork work;
+  MemoryUsage memory;  // after the pixood loop (before the baseline is loaded)
+  PipelineResult pixood;
+  std::optional<PipelineResult> baseline;
+  std::string sensor;  // the energy sensor used, or ""
+  std::vector<std::string> sensors_unavailable;
+};
+
+// phase ("warm-up", "pixood", "baseline warm-up", "baseline"), iterations done, iterations in the phase.
+using ProgressFn = std::function<void(const std::string& phase, int64_t done, int64_t total)>;
+
+// Throws pixood::Error for bad options (iters < 1, warmup < 0, a missing image, a bad model).
+BenchReport run_bench(const BenchOptions& options, const ProgressFn& progress = {});
+
+// A deterministic 8-bit RGB street-like frame (sky gradient, road, lane marks, mild noise), PNG-encoded.
+std::vector<uint8_t> generated_frame_png(int width, int height);
+
+}  // namespace pixood::bench

@@ -1,0 +1,73 @@
+// `pixood bench`: per-stage latency, throughput, FLOP rates, memory and energy of the Detector on a fixed frame,
+// optionally beside the original pipeline's structure (--baseline), laid out like Table 3 of the paper.
+#include <fmt/format.h>
+
+#include <memory>
+
+#include "bench/report.h"
+#include "bench/runner.h"
+#include "commands.h"
+#include "progress.h"
+
+namespace pixood::cli {
+
+namespace {
+
+std::string command_line(int argc, char** argv) {
+  std::string s;
+  for (int i = 0; i < argc; ++i) s += (i ? " " : "") + std::string(argv[i]);
+  return s;
+}
+
+void run_bench_command(bench::BenchOptions o, const std::string& json_path, int argc, char** argv) {
+  o.command = command_line(argc, argv);
+  std::unique_ptr<Progress> bar;
+  std::string current;
+  const bench::BenchReport r = bench::run_bench(o, [&](const std::string& phase, int64_t done, int64_t total) {
+    if (phase != current) {
+      if (bar) bar->finish();
+      bar = std::make_unique<Progress>(phase, total);
+      current = phase;
+    }
+    bar->tick(done);
+  });
+  if (bar) bar->finish();
+  fmt::print("{}", bench::report_text(r));
+  if (!json_path.empty()) {
+    bench::write_report_json(json_path, r);
+    fmt::print("wrote {}\n", json_path);
+  }
+}
+
+}  // namespace
+
+void add_bench_command(CLI::App& app, int argc, char** argv) {
+  auto o = std::make_shared<bench::BenchOptions>();
+  auto json = std::make_shared<std::string>();
+  auto* cmd = app.add_subcommand("bench", "Latency (mean/p50/p90/p99/max), FPS, GFLOP/s, peak memory and energy per stage "
+                                          "on a fixed frame; --baseline adds the original pipeline's structure");
+  cmd->add_option("--model", o->model, "Model file (.pixood)")->required();
+  cmd->add_option("--image", o->image, "Frame to decode and run each iteration (PNG/JPEG; default: a generated "
+                                       "2048x1024 street-like frame, PNG-encoded in memory)");
+  cmd->add_option("--size", o->size, "Resolution label S (default: the model's)");
+  cmd->add_option("--iters", o->iters, "Timed iterations")->capture_default_str();
+  cmd->add_option("--warmup", o->warmup, "Untimed warm-up iterations")->capture_default_str();
+  cmd->add_option("--baseline-iters", o->baseline_iters, "Timed iterations of the baseline (default: --iters)");
+  cmd->add_option("--precision", o->precision, "fp32 or bf16")->check(CLI::IsMember({"fp32", "bf16"}));
+  cmd->add_option("--scoring", o->scoring, "Scoring variant")->check(CLI::IsMember({"lut", "exact", "baseline"}));
+  cmd->add_option("--classes", o->classes, "Classes of 1 - max: road, all, or a list of ids/names (default: the model's)");
+  cmd->add_option("--backend", o->backend, "Compute backend")->check(CLI::IsMember({"cpu", "ref"}));
+  cmd->add_option("--threads", o->threads, "Threads (default: all cores)");
+  cmd->add_option("--json", *json, "Also write the results as JSON to this file");
+  cmd->add_flag("--baseline", o->baseline, "Also time the original pipeline's structure (float64 serial scoring, "
+                                           "single-threaded upsample) in the same run and print the speed-up");
+  cmd->add_option("--energy", o->energy.mode, "Energy sensor: auto, none, nvml, tegrastats, rapl")
+      ->check(CLI::IsMember({"auto", "none", "nvml", "tegrastats", "rapl"}))
+      ->capture_default_str();
+  cmd->add_option("--tegrastats-log", o->energy.tegrastats_log,
+                  "Read Jetson power from the lines appended to this tegrastats log during the run");
+  cmd->add_option("--gpu", o->energy.gpu_index, "NVML: GPU index")->capture_default_str();
+  cmd->callback([o, json, argc, argv] { run_bench_command(*o, *json, argc, argv); });
+}
+
+}  // namespace pixood::cli
