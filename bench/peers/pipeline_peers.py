@@ -14,11 +14,14 @@ One run, one machine, one thread count:
     the (logit, sim) pairs the PyTorch graph produced for the frame;
   * pixood: `pixood bench --json` in fp32 and bf16 (stages side by side), on the same frame.
 Peers are timed on the preprocessed input tensor (pixood's own, from `pixood features --dump-input`): like the
-paper's figure, image loading and normalisation are excluded. Figures are medians (pixood: its p50).
+paper's figure, image loading and normalisation are excluded. Figures are medians over round-robin rounds
+(pixood: the median of its rounds' p50).
 
 Needs (PyPI): torch, transformers, safetensors, onnx, onnxruntime, numpy, scipy.
-Usage: python bench/peers/pipeline_peers.py --pixood build/pixood [--threads 2] [--iters 20] [--warmup 3]
-           [--family dinov2|dinov3] [--grid 2000] [--pixood-baseline] [--out DIR]
+Usage: python bench/peers/pipeline_peers.py --pixood build/pixood [--threads 2] [--iters 21] [--rounds 3]
+           [--warmup 3] [--family dinov2|dinov3] [--grid 2000] [--pixood-baseline] [--out DIR]
+The iterations are split into rounds in which every system takes its turn, so that bursts of other work on a
+shared machine fall on all systems alike.
 Prints a Markdown table (machine, command, date) and writes DIR/pipeline_peers.{md,json}.
 """
 import argparse
@@ -40,8 +43,10 @@ def parse():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pixood", required=True, help="the pixood binary (build/pixood)")
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--iters", type=int, default=20)
-    ap.add_argument("--warmup", type=int, default=3)
+    ap.add_argument("--iters", type=int, default=21)
+    ap.add_argument("--warmup", type=int, default=3, help="untimed runs of each system before each round's timing")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="split the iterations into rounds, each timing every system in turn (round robin)")
     ap.add_argument("--family", choices=["dinov2", "dinov3"], default="dinov2")
     ap.add_argument("--classes", type=int, default=19)
     ap.add_argument("--prototypes", type=int, default=1000)
@@ -90,7 +95,7 @@ def write_frame_png(path, width=2048, height=1024):
         f.write(png)
 
 
-def median_ms(fn, warmup, iters):
+def timings_ms(fn, warmup, iters):
     for _ in range(warmup):
         fn()
     ts = []
@@ -98,7 +103,11 @@ def median_ms(fn, warmup, iters):
         t0 = time.perf_counter()
         fn()
         ts.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(ts)
+    return ts
+
+
+def median_ms(fn, warmup, iters):
+    return statistics.median(timings_ms(fn, warmup, iters))
 
 
 def run(cmd, **kw):
@@ -297,8 +306,8 @@ def scipy_scoring(tensors, cfg, logits, sims, grid_n):
     return median_ms(score, 2, max(ARGS.iters, 21)), points
 
 
-def pixood_bench(model, image, precision, out_json, baseline=False):
-    cmd = [ARGS.pixood, "bench", "--model", model, "--image", image, "--iters", str(ARGS.iters), "--warmup",
+def pixood_bench(model, image, precision, out_json, iters, baseline=False):
+    cmd = [ARGS.pixood, "bench", "--model", model, "--image", image, "--iters", str(iters), "--warmup",
            str(ARGS.warmup), "--threads", str(ARGS.threads), "--precision", precision, "--energy", "none",
            "--json", out_json]
     if baseline:
@@ -347,60 +356,90 @@ def main():
     px_feats = px_feats.transpose(1, 2, 0, 3).reshape(h * w, L * D)
     feat_dev = float(np.max(np.abs(px_feats - ref_feats)) / np.max(np.abs(ref_feats)))
 
-    rows = []
-
     def dev(logits):
         return float(np.max(np.abs(logits - ref_logits)) / np.max(np.abs(ref_logits)))
 
+    # Every system as (name, precision) -> {"features": fn, "head": fn}; a variant that fails is noted instead.
     sessions, notes = ort_variants(work, head, features, x, ARGS.threads)
+    peers, devs = {}, {}
     for prec in ("fp32", "int8 dynamic", "fp16"):
         fs, hs = sessions.get(("features", prec)), sessions.get(("head", prec))
+        key = ("ONNX Runtime CPU EP", prec)
         if fs is None or hs is None:
-            rows.append({"system": "ONNX Runtime CPU EP", "precision": prec, "note": notes.get(prec, "not run")})
+            notes[key] = notes.get(prec, "not run")
             continue
         try:
-            b = median_ms(lambda: fs.run(None, {"x": x}), ARGS.warmup, ARGS.iters)
-            hd = median_ms(lambda: hs.run(None, {"x": x}), ARGS.warmup, ARGS.iters)
-            rows.append({"system": "ONNX Runtime CPU EP", "precision": prec, "backbone": b, "head": hd,
-                         "dev": dev(hs.run(None, {"x": x})[0])})
+            devs[key] = dev(hs.run(None, {"x": x})[0])
+            fs.run(None, {"x": x})
+            peers[key] = {"features": lambda fs=fs: fs.run(None, {"x": x}), "head": lambda hs=hs: hs.run(None, {"x": x})}
         except Exception as e:  # noqa: BLE001 - a variant this ORT cannot run is reported, not fatal
-            rows.append({"system": "ONNX Runtime CPU EP", "precision": prec, "note": f"run failed: {str(e)[:160]}"})
-        print(json.dumps(rows[-1]), flush=True)
-    with torch.inference_mode():
-        for prec in ("fp32", "bf16 autocast"):
-            ctx = torch.autocast("cpu", dtype=torch.bfloat16, enabled=prec != "fp32")
-            with ctx:
-                b = median_ms(lambda: features(xt), ARGS.warmup, ARGS.iters)
-                hd = median_ms(lambda: head(xt), ARGS.warmup, ARGS.iters)
-                lg = head(xt)[0].float().numpy()
-            rows.append({"system": "PyTorch CPU", "precision": prec, "backbone": b, "head": hd, "dev": dev(lg)})
-            print(json.dumps(rows[-1]), flush=True)
+            notes[key] = f"run failed: {str(e)[:160]}"
+    for prec in ("fp32", "bf16 autocast"):
+        def in_mode(fn, bf16=prec != "fp32"):
+            def call():
+                with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+                    return fn(xt)
+            return call
+        key = ("PyTorch CPU", prec)
+        devs[key] = dev(in_mode(head)()[0].float().numpy())
+        peers[key] = {"features": in_mode(features), "head": in_mode(head)}
+
+    # Round robin: each round times every system for its share of the iterations, so that a burst of other work
+    # on a shared machine hurts them alike instead of whichever happened to run then.
+    per_round = max(1, -(-ARGS.iters // ARGS.rounds))
+    times = {key: {"features": [], "head": []} for key in peers}
+    pixood_runs = {"fp32": [], "bf16": []}
+    commands = []
+    for rnd in range(ARGS.rounds):
+        for key, fns in peers.items():
+            for graph in ("features", "head"):
+                times[key][graph] += timings_ms(fns[graph], ARGS.warmup, per_round)
+        for prec in ("fp32", "bf16"):
+            j, cmd = pixood_bench(model, image, prec, os.path.join(work, f"pixood_{prec}_{rnd}.json"), per_round,
+                                  baseline=ARGS.pixood_baseline and prec == "fp32")
+            pixood_runs[prec].append(j)
+            if rnd == 0:
+                commands.append(cmd)
+        print(f"round {rnd + 1}/{ARGS.rounds} done", flush=True)
+
+    rows = []
+    order = [("ONNX Runtime CPU EP", p) for p in ("fp32", "int8 dynamic", "fp16")]
+    order += [("PyTorch CPU", "fp32"), ("PyTorch CPU", "bf16 autocast")]
+    for key in order:
+        if key not in peers:
+            rows.append({"system": key[0], "precision": key[1], "note": notes.get(key, "not run")})
+            continue
+        t = times[key]
+        rows.append({"system": key[0], "precision": key[1], "backbone": statistics.median(t["features"]),
+                     "backbone_min": min(t["features"]), "head": statistics.median(t["head"]), "dev": devs[key]})
 
     scipy_ms, points = scipy_scoring(tensors, cfg, ref_logits.astype(np.float32), ref_sims.astype(np.float32), ARGS.grid)
     rows.append({"system": "SciPy (original scoring code path)", "precision": "float64", "scoring": scipy_ms,
                  "note": f"{ARGS.grid}x{ARGS.grid} grid, {points} table points (class 0)"})
-    print(json.dumps(rows[-1]), flush=True)
 
-    commands = []
+    def pixood_row(system, prec, runs, part):
+        """The median over rounds of each round's p50, and the fastest backbone frame of all rounds."""
+        parts = [j[part] if part else j for j in runs]
+
+        def p50(stage):
+            return statistics.median(r["stages"][stage]["p50_ms"] for r in parts)
+
+        row = {"system": system, "precision": prec, "backbone": p50("backbone"),
+               "backbone_min": min(r["stages"]["backbone"]["min_ms"] for r in parts),
+               "head": p50("backbone") + p50("decoder") + p50("prototypes"), "scoring": p50("scoring"),
+               "upsample": p50("upsample"),
+               "end_to_end": statistics.median(r["end_to_end"]["p50_ms"] for r in parts),
+               "whole": statistics.median(r["end_to_end_whole_frame"]["p50_ms"] for r in parts)}
+        if not part:
+            row["gflops"] = runs[0]["flops"]["backbone_gflop"] * 1e3 / row["backbone"]
+        return row
+
     for prec in ("fp32", "bf16"):
-        j, cmd = pixood_bench(model, image, prec, os.path.join(work, f"pixood_{prec}.json"),
-                              baseline=ARGS.pixood_baseline and prec == "fp32")
-        commands.append(cmd)
-        st = {k: v["p50_ms"] for k, v in j["stages"].items()}
-        rows.append({"system": "pixood", "precision": prec, "backbone": st["backbone"],
-                     "head": st["backbone"] + st["decoder"] + st["prototypes"], "scoring": st["scoring"],
-                     "upsample": st["upsample"], "end_to_end": j["end_to_end"]["p50_ms"],
-                     "whole": j["end_to_end_whole_frame"]["p50_ms"],
-                     "gflops": j["stages"]["backbone"]["gflop_per_s"]})
-        if "baseline" in j:
-            b = j["baseline"]["stages"]
-            rows.append({"system": "pixood --baseline (original structure)", "precision": prec,
-                         "backbone": b["backbone"]["p50_ms"],
-                         "head": b["backbone"]["p50_ms"] + b["decoder"]["p50_ms"] + b["prototypes"]["p50_ms"],
-                         "scoring": b["scoring"]["p50_ms"], "upsample": b["upsample"]["p50_ms"],
-                         "end_to_end": j["baseline"]["end_to_end"]["p50_ms"],
-                         "whole": j["baseline"]["end_to_end_whole_frame"]["p50_ms"]})
-        print(json.dumps(rows[-1]), flush=True)
+        rows.append(pixood_row("pixood", prec, pixood_runs[prec], None))
+        if "baseline" in pixood_runs[prec][0]:
+            rows.append(pixood_row("pixood --baseline (original structure)", prec, pixood_runs[prec], "baseline"))
+    for r in rows:
+        print(json.dumps(r), flush=True)
 
     load_after = os.getloadavg()[0]
     model_name, cores, cpus = lscpu()
@@ -417,18 +456,20 @@ def main():
         f"- load average (1 min): {load_before:.2f} at the start, {load_after:.2f} at the end"
         + (" -- a busy machine: every figure is inflated and noisy" if load_before > 0.5 * (os.cpu_count() or 1) else ""),
         f"- command: `{shlex.join([sys.executable] + sys.argv)}`",
-        f"- pixood: `{commands[0]}` (and `--precision bf16`)",
+        f"- pixood, each round: `{commands[0]}` (and `--precision bf16`)",
         f"- versions: torch {torch.__version__}, onnxruntime {ort.__version__}, numpy {np.__version__}, "
         f"scipy {scipy.__version__}, python {platform.python_version()}",
         f"- model: {arch} random weights (same file for every system), {ARGS.classes} classes x {ARGS.prototypes} "
         f"prototypes; frame 2048x1024 -> {x.shape[3]}x{x.shape[2]} ({h * w} patches)",
         f"- same weights: pixood features vs PyTorch fp32 on the same input, max |diff| / max |ref| = {feat_dev:.2e}",
-        f"- ms, median of {ARGS.iters} after {ARGS.warmup} warm-up (pixood: p50 of `pixood bench`); 'head' = backbone "
-        "+ decoder + prototype distances; 'dev' = max |logits - PyTorch fp32| / max |logits|",
+        f"- ms: median of {ARGS.rounds} x {per_round} runs after {ARGS.warmup} warm-up per round, the systems taking "
+        "turns each round (pixood: the median of its rounds' p50); '(min)' the fastest backbone run (the least "
+        "disturbed by other processes); 'head' = backbone + decoder + prototype distances; 'dev' = max |logits - "
+        "PyTorch fp32| / max |logits|",
         "",
-        "| system | precision | backbone | vs ORT fp32 | head | N-P scoring | upsample | end to end (paper) | "
+        "| system | precision | backbone | (min) | vs ORT fp32 | head | N-P scoring | upsample | end to end (paper) | "
         "whole frame | dev | note |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         ratio = f"{r['backbone'] / ort_fp32:.2f}x" if ort_fp32 and r.get("backbone") else "–"
@@ -436,7 +477,8 @@ def main():
         if "gflops" in r:
             note = f"backbone {r['gflops']:.0f} GFLOP/s"
         d = f"{r['dev']:.1e}" if "dev" in r else "–"
-        lines.append(f"| {r['system']} | {r['precision']} | {fmt_ms(r.get('backbone'))} | {ratio} | "
+        lines.append(f"| {r['system']} | {r['precision']} | {fmt_ms(r.get('backbone'))} | "
+                     f"{fmt_ms(r.get('backbone_min'))} | {ratio} | "
                      f"{fmt_ms(r.get('head'))} | {fmt_ms(r.get('scoring'))} | {fmt_ms(r.get('upsample'))} | "
                      f"{fmt_ms(r.get('end_to_end'))} | {fmt_ms(r.get('whole'))} | {d} | {note} |")
     table = "\n".join(lines) + "\n"
