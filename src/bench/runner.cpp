@@ -77,7 +77,8 @@ PipelineResult summarise(const std::string& name, const Series& s, const StageWo
 }
 
 // The window just timed: `sensor` was started before it (null when there is no sensor).
-EnergyResult energy_result(EnergySensor* sensor, const std::vector<std::string>& unavailable, const PipelineResult& p) {
+EnergyResult energy_result(EnergySensor* sensor, const std::vector<std::string>& unavailable, const PipelineResult& p,
+                           bool pipeline_on_gpu) {
   EnergyResult e;
   if (!sensor) {
     for (const std::string& u : unavailable) e.absent_reason += (e.absent_reason.empty() ? "" : "; ") + u;
@@ -90,7 +91,9 @@ EnergyResult energy_result(EnergySensor* sensor, const std::vector<std::string>&
     e.absent_reason = sensor->name() + ": " + reason;
     return e;
   }
-  const EnergyReading& r = *e.reading;
+  EnergyReading& r = *e.reading;
+  if (r.sensor == "nvml" && !pipeline_on_gpu)
+    r.notes.push_back("the pipeline runs on the CPU: this is the GPU board's draw during the run, not the pipeline's energy");
   if (r.mean_power_w) {
     e.j_per_frame = *r.mean_power_w * p.end_to_end.mean_ms * 1e-3;
     e.j_per_frame_whole = *r.mean_power_w * p.whole_frame.mean_ms * 1e-3;
@@ -225,7 +228,7 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
       tick(progress, phase, i + 1, iters);
     }
     PipelineResult r = summarise(phase, s, rep.work);
-    r.energy = energy_result(choice.sensor.get(), choice.unavailable, r);
+    r.energy = energy_result(choice.sensor.get(), choice.unavailable, r, eo.pipeline_on_gpu);
     return r;
   };
 
