@@ -60,14 +60,14 @@ void layer_norm(benchmark::State& state) {
 }
 
 // 990 patches × 19 classes × 1000 prototypes × D 384: 14.4 GFLOP (performance.md).
-void prototypes(benchmark::State& state, const char* backend_name) {
+void prototypes(benchmark::State& state, const char* backend_name, Precision precision) {
   const int64_t rows = state.range(0), classes = 19, k = 1000, dim = 384;
   auto be = create_backend(backend_name);
   std::vector<Tensor> protos;
   for (int64_t c = 0; c < classes; ++c) {
     protos.push_back(Tensor::from_f32({k, dim}, random_vector(static_cast<size_t>(k * dim), static_cast<uint64_t>(c))));
   }
-  auto pp = be->prepare_prototypes(protos, Precision::F32);
+  auto pp = be->prepare_prototypes(protos, precision);
   const auto e = random_vector(static_cast<size_t>(rows * dim), 99);
   std::vector<float> out(static_cast<size_t>(rows * classes));
   for (auto _ : state) {
@@ -83,8 +83,11 @@ BENCHMARK_CAPTURE(linear, fp32, Precision::F32, Epilogue::Kind::None) PIXOOD_LIN
 BENCHMARK_CAPTURE(linear, fp32_gelu, Precision::F32, Epilogue::Kind::Gelu)->Args({991, 384, 1536})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(linear, fp32_residual, Precision::F32, Epilogue::Kind::ScaledResidual)->Args({991, 1536, 384})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(linear, bf16, Precision::BF16, Epilogue::Kind::None) PIXOOD_LINEAR_SHAPES->UseRealTime()->Unit(benchmark::kMillisecond);
+// The prototype stage's GEMM alone (990 × 384 · 384 × 19 000, oneDNN): the ceiling a fused kernel is judged by.
+BENCHMARK_CAPTURE(linear, fp32_prototype_gemm, Precision::F32, Epilogue::Kind::None)->Args({990, 384, 19000})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(attention)->Arg(991)->Arg(805)->UseRealTime()->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(prototypes, cpu, "cpu")->Arg(990)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(prototypes, cpu_fp32, "cpu", Precision::F32)->Arg(990)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(prototypes, cpu_bf16, "cpu", Precision::BF16)->Arg(990)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(layer_norm)->Arg(991)->UseRealTime()->Unit(benchmark::kMicrosecond);
 
 }  // namespace
