@@ -19,8 +19,13 @@ double FmaChains(int64_t iterations) {
 #pragma omp parallel reduction(+ : flops)
   {
     const hn::ScalableTag<float> d;
-    auto a0 = hn::Set(d, 1.0f), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0, a6 = a0, a7 = a0, a8 = a0, a9 = a0,
-         a10 = a0, a11 = a0;
+    // Distinct starting values: identical chains would let the compiler compute one and copy it (CSE), which
+    // once made this "peak" 12x the FMAs actually issued per iteration / latency, i.e. too high.
+    const float tid = static_cast<float>(omp_get_thread_num());
+    auto a0 = hn::Set(d, 1.00f + tid), a1 = hn::Set(d, 1.01f + tid), a2 = hn::Set(d, 1.02f + tid),
+         a3 = hn::Set(d, 1.03f + tid), a4 = hn::Set(d, 1.04f + tid), a5 = hn::Set(d, 1.05f + tid),
+         a6 = hn::Set(d, 1.06f + tid), a7 = hn::Set(d, 1.07f + tid), a8 = hn::Set(d, 1.08f + tid),
+         a9 = hn::Set(d, 1.09f + tid), a10 = hn::Set(d, 1.10f + tid), a11 = hn::Set(d, 1.11f + tid);
     const auto m = hn::Set(d, 0.999999f), c = hn::Set(d, 1e-7f);
     for (int64_t i = 0; i < iterations; ++i) {
       a0 = hn::MulAdd(a0, m, c); a1 = hn::MulAdd(a1, m, c); a2 = hn::MulAdd(a2, m, c); a3 = hn::MulAdd(a3, m, c);

@@ -170,29 +170,33 @@ namespace {
 TEST(PrototypesKernel, MatchesReference) {
   auto ref = create_backend("ref");
   auto cpu = create_backend("cpu");
-  const int64_t dim = 96, rows = 37;
-  std::vector<Tensor> classes;
-  std::vector<std::vector<float>> raw;
-  for (int64_t k : {1, 31, 32, 33, 300}) {
-    raw.push_back(random_vector(static_cast<size_t>(k * dim), static_cast<uint64_t>(k)));
-    classes.push_back(Tensor::from_f32({k, dim}, raw.back()));
+  // dim 96: one dimension slice; 300: two full 128-slices and a short one (partial sums across slices).
+  for (const int64_t dim : {96, 300}) {
+    SCOPED_TRACE(dim);
+    const int64_t rows = 37;
+    std::vector<Tensor> classes;
+    std::vector<std::vector<float>> raw;
+    for (int64_t k : {1, 31, 32, 33, 300}) {
+      raw.push_back(random_vector(static_cast<size_t>(k * dim), static_cast<uint64_t>(k)));
+      classes.push_back(Tensor::from_f32({k, dim}, raw.back()));
+    }
+    auto e = random_vector(static_cast<size_t>(rows * dim), 77);
+    // Row 0 sits exactly on a prototype: distance 0 after the clamp.
+    std::copy_n(raw[4].begin() + 5 * dim, dim, e.begin());
+    auto pr = ref->prepare_prototypes(classes, Precision::F32);
+    auto pc = cpu->prepare_prototypes(classes, Precision::F32);
+    const size_t C = classes.size();
+    std::vector<float> dr(static_cast<size_t>(rows) * C), dc(dr.size());
+    ref->min_sq_distance(*pr, e.data(), rows, dim, dr.data());
+    cpu->min_sq_distance(*pc, e.data(), rows, dim, dc.data());
+    for (size_t i = 0; i < dr.size(); ++i) {
+      // Reference: the ref backend (double accumulation); tolerance 1e-5 relative to ‖e‖² + ‖μ‖² ≈ 2·dim.
+      EXPECT_NEAR(dc[i], dr[i], 1e-5 * 4 * dim) << i;
+      EXPECT_GE(dc[i], 0.0f);
+    }
+    EXPECT_EQ(dr[4], 0.0f);
+    EXPECT_LE(dc[4], 1e-5 * 4 * dim);
   }
-  auto e = random_vector(static_cast<size_t>(rows * dim), 77);
-  // Row 0 sits exactly on a prototype: distance 0 after the clamp.
-  std::copy_n(raw[4].begin() + 5 * dim, dim, e.begin());
-  auto pr = ref->prepare_prototypes(classes, Precision::F32);
-  auto pc = cpu->prepare_prototypes(classes, Precision::F32);
-  const size_t C = classes.size();
-  std::vector<float> dr(static_cast<size_t>(rows) * C), dc(dr.size());
-  ref->min_sq_distance(*pr, e.data(), rows, dim, dr.data());
-  cpu->min_sq_distance(*pc, e.data(), rows, dim, dc.data());
-  for (size_t i = 0; i < dr.size(); ++i) {
-    // ‖e‖², ‖μ‖² ≈ dim for unit normals.
-    EXPECT_NEAR(dc[i], dr[i], 1e-5 * 4 * dim) << i;
-    EXPECT_GE(dc[i], 0.0f);
-  }
-  EXPECT_EQ(dr[4], 0.0f);
-  EXPECT_LE(dc[4], 1e-5 * 4 * dim);
 }
 
 }  // namespace

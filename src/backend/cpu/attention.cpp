@@ -9,12 +9,15 @@
 
 #include <hwy/aligned_allocator.h>
 
+#include "backend/cpu/bf16-inl.h"
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
 
 #include "backend/cpu/cpu_kernels.h"
 #include "backend/cpu/scratch.h"
+#include "core/half.h"
 
 HWY_BEFORE_NAMESPACE();
 namespace pixood::cpu {
@@ -212,16 +215,19 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
   }
 }
 
-// Rows of scores → probabilities (normalised, padding 0), for the bf16 path.
-void SoftmaxRowsImpl(float* s, int64_t rows, int64_t n, int64_t n_pad) {
+// Rows of scores → probabilities (normalised, padding 0) rounded to bf16 into `out` ([rows, n_pad]), for the
+// bf16 path: normalising and rounding in one pass saves a pass over the score tile.
+void SoftmaxRowsBf16Impl(float* s, int64_t rows, int64_t n, int64_t n_pad, uint16_t* out) {
   const DF df;
   const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
   for (int64_t r = 0; r < rows; ++r) {
     float* row = s + r * n_pad;
-    const auto inv = hn::Set(df, SoftmaxRow(row, n, n_pad));
+    uint16_t* dst = out + r * n_pad;
+    const float inv_sum = SoftmaxRow(row, n, n_pad);
+    const auto inv = hn::Set(df, inv_sum);
     int64_t j = 0;
-    for (; j + nl <= n_pad; j += nl) hn::Store(hn::Mul(hn::Load(df, row + j), inv), df, row + j);
-    for (; j < n_pad; ++j) row[j] *= hn::GetLane(inv);
+    for (; j + nl <= n_pad; j += nl) StoreBf16(df, hn::Mul(hn::Load(df, row + j), inv), dst + j);
+    for (; j < n_pad; ++j) dst[j] = f32_to_bf16(row[j] * inv_sum);
   }
 }
 
@@ -232,15 +238,15 @@ HWY_AFTER_NAMESPACE();
 #if HWY_ONCE
 namespace pixood::cpu {
 HWY_EXPORT(AttentionImpl);
-HWY_EXPORT(SoftmaxRowsImpl);
+HWY_EXPORT(SoftmaxRowsBf16Impl);
 
 void attention(const float* qkv, const AttentionShape& shape, float* out) {
   if (shape.precision == Precision::BF16) return attention_bf16(qkv, shape, out);
   HWY_DYNAMIC_DISPATCH(AttentionImpl)(qkv, shape, out);
 }
 
-void softmax_rows(float* scores, int64_t rows, int64_t n, int64_t n_pad) {
-  HWY_DYNAMIC_DISPATCH(SoftmaxRowsImpl)(scores, rows, n, n_pad);
+void softmax_rows_bf16(float* scores, int64_t rows, int64_t n, int64_t n_pad, uint16_t* out) {
+  HWY_DYNAMIC_DISPATCH(SoftmaxRowsBf16Impl)(scores, rows, n, n_pad, out);
 }
 
 }  // namespace pixood::cpu

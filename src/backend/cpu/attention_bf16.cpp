@@ -172,8 +172,7 @@ void attention_bf16(const float* qkv, const AttentionShape& shape, float* out) {
       (full ? p.qk_full : p.qk_last)
           .execute(stream, {{DNNL_ARG_SRC, qm}, {DNNL_ARG_WEIGHTS, kpack}, {DNNL_ARG_DST, sm}, {DNNL_ARG_SCRATCHPAD, pad}});
       stream.wait();
-      softmax_rows(s, rows, n, n_pad);
-      to_bf16(s, pb, rows * n_pad);
+      softmax_rows_bf16(s, rows, n, n_pad, pb);
       memory pm(memory::desc({rows, n_pad}, dt::bf16, tag::ab), ctx.engine, pb);
       memory vpack(p.v_packed, ctx.engine, vp_of(h));
       memory om(memory::desc({rows, d}, dt::f32, memory::dims{dim, 1}), ctx.engine, out + row0 * dim + h * d);

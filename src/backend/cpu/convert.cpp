@@ -5,7 +5,12 @@
 #include <hwy/foreach_target.h>  // must precede highway.h
 #include <hwy/highway.h>
 
+#include "backend/cpu/bf16-inl.h"
+
+#include <algorithm>
+
 #include "backend/cpu/onednn_context.h"
+#include "core/threads.h"
 #include "core/half.h"
 
 HWY_BEFORE_NAMESPACE();
@@ -13,23 +18,11 @@ namespace pixood::cpu {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
-void ToBf16(const float* x, uint16_t* out, int64_t n) {
+void ToBf16Range(const float* x, uint16_t* out, int64_t n) {
   const hn::ScalableTag<float> df;
-  const hn::RebindToUnsigned<decltype(df)> du;
-  const hn::RebindToSigned<decltype(df)> di;
-  const hn::Rebind<uint16_t, decltype(df)> d16;
   const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
   const int64_t vec_end = n / nl * nl;
-#pragma omp parallel for schedule(static) if (n > 1 << 16)
-  for (int64_t i = 0; i < vec_end; i += nl) {
-    const auto v = hn::LoadU(df, x + i);
-    auto bits = hn::BitCast(du, v);
-    const auto lsb = hn::And(hn::ShiftRight<16>(bits), hn::Set(du, 1u));
-    auto rounded = hn::ShiftRight<16>(hn::Add(bits, hn::Add(lsb, hn::Set(du, 0x7fffu))));
-    const auto quiet_nan = hn::Or(hn::ShiftRight<16>(bits), hn::Set(du, 0x40u));
-    rounded = hn::IfThenElse(hn::RebindMask(du, hn::IsNaN(v)), quiet_nan, rounded);
-    hn::StoreU(hn::DemoteTo(d16, hn::BitCast(di, rounded)), d16, out + i);
-  }
+  for (int64_t i = 0; i < vec_end; i += nl) StoreBf16(df, hn::LoadU(df, x + i), out + i);
   for (int64_t i = vec_end; i < n; ++i) out[i] = f32_to_bf16(x[i]);
 }
 
@@ -39,9 +32,20 @@ HWY_AFTER_NAMESPACE();
 
 #if HWY_ONCE
 namespace pixood::cpu {
-HWY_EXPORT(ToBf16);
+HWY_EXPORT(ToBf16Range);
 
-void to_bf16(const float* x, uint16_t* out, int64_t n) { HWY_DYNAMIC_DISPATCH(ToBf16)(x, out, n); }
+void to_bf16(const float* x, uint16_t* out, int64_t n) {
+  constexpr int64_t kChunk = 1 << 15;
+  // Small arrays, and calls from inside a parallel region (the attention kernel's per-row and per-tile
+  // conversions), run serially: even an inactive OpenMP region costs a team set-up, allocations included.
+  if (n <= 2 * kChunk || in_parallel_region()) return HWY_DYNAMIC_DISPATCH(ToBf16Range)(x, out, n);
+  const int64_t chunks = (n + kChunk - 1) / kChunk;
+#pragma omp parallel for schedule(static)
+  for (int64_t c = 0; c < chunks; ++c) {
+    const int64_t i0 = c * kChunk;
+    HWY_DYNAMIC_DISPATCH(ToBf16Range)(x + i0, out + i0, std::min(kChunk, n - i0));
+  }
+}
 
 }  // namespace pixood::cpu
 #endif

@@ -18,8 +18,9 @@ void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, 
                 float* y, int64_t y_stride);
 void attention(const float* qkv, const AttentionShape& shape, float* out);
 void attention_bf16(const float* qkv, const AttentionShape& shape, float* out);
-// In place: each row's first n of n_pad scores → softmax probabilities (padding → 0).
-void softmax_rows(float* scores, int64_t rows, int64_t n, int64_t n_pad);
+// Each row's first n of n_pad scores → softmax probabilities (padding → 0), rounded to bf16 into out
+// ([rows, n_pad]); scores is overwritten (exponentials).
+void softmax_rows_bf16(float* scores, int64_t rows, int64_t n, int64_t n_pad, uint16_t* out);
 void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out);
 std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision precision);
 void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride, float* out);

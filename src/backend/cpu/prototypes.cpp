@@ -1,7 +1,8 @@
 // Per-class nearest-prototype squared distance on the CPU, fp32: d² = ‖e‖² + min_k (‖μ_k‖² − 2 e·μ_k), as
 // torch.cdist's matmul path computes it. Prototypes are packed once in blocks of 32 ([D][32], k contiguous); a
 // register-blocked microkernel computes a tile of dot products and folds it straight into a per-row running
-// minimum, so no P × ΣK matrix is ever stored. Prototype chunks are reused from L2 across all row tiles.
+// minimum, so no P × ΣK matrix is ever stored. Loops as a GEMM blocks them: a block's 128-dimension slice stays
+// in L1 while every row tile (rows packed [D][MR]) streams past it, partial sums parked in L2 between slices.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "backend/cpu/prototypes.cpp"
 #include <hwy/foreach_target.h>  // must precede highway.h
@@ -26,25 +27,39 @@ namespace hn = hwy::HWY_NAMESPACE;
 using DF = hn::ScalableTag<float>;
 
 constexpr int kRegs = HWY_MAX_BYTES >= 64 ? 24 : 8;
-constexpr int64_t kChunkBlocks = 8;  // 256 prototypes × D floats stay in L2 across the row tiles
+constexpr int kRows = kRegs / 2;  // MR: rows of a register tile (two vectors of columns each)
+constexpr int64_t kKc = 128;      // dimension slice: a block's kc × 32 slice (16 KB) stays in L1 for every row tile
 
-// running[r][0..31] = min(running, norms − 2·(e_r · block)) for MR rows and one 32-wide block.
-template <int MR>
-void FoldBlock(const float* e, int64_t e_stride, int64_t dim, const float* block, const float* norms, float* running) {
+// One row tile × one 32-wide block × one dimension slice [s0, s0 + kc). `ep` is the tile's packed embeddings
+// ([D][MR], this slice's rows), `b` the block's slice ([kc][32]). Dot products accumulate in `partial` across
+// slices; the last slice folds them into running = min(running, norms − 2·dot).
+void SliceKernel(const float* ep, int64_t kc, const float* b, bool first, bool last, const float* norms,
+                 float* partial, float* running) {
   const DF df;
   constexpr int64_t W = CpuPrototypes::kBlock;
+  constexpr int MR = kRows;
   const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
   for (int64_t v0 = 0; v0 < W; v0 += 2 * nl) {  // two vectors of columns at a time
     hn::Vec<DF> acc0[MR], acc1[MR];
-    for (int r = 0; r < MR; ++r) acc0[r] = acc1[r] = hn::Zero(df);
-    for (int64_t i = 0; i < dim; ++i) {
-      const auto b0 = hn::Load(df, block + i * W + v0);
-      const auto b1 = hn::Load(df, block + i * W + v0 + nl);
+    for (int r = 0; r < MR; ++r) {
+      acc0[r] = first ? hn::Zero(df) : hn::Load(df, partial + r * W + v0);
+      acc1[r] = first ? hn::Zero(df) : hn::Load(df, partial + r * W + v0 + nl);
+    }
+    for (int64_t i = 0; i < kc; ++i) {
+      const auto b0 = hn::Load(df, b + i * W + v0);
+      const auto b1 = hn::Load(df, b + i * W + v0 + nl);
       for (int r = 0; r < MR; ++r) {
-        const auto a = hn::Set(df, e[r * e_stride + i]);
+        const auto a = hn::Set(df, ep[i * MR + r]);
         acc0[r] = hn::MulAdd(a, b0, acc0[r]);
         acc1[r] = hn::MulAdd(a, b1, acc1[r]);
       }
+    }
+    if (!last) {
+      for (int r = 0; r < MR; ++r) {
+        hn::Store(acc0[r], df, partial + r * W + v0);
+        hn::Store(acc1[r], df, partial + r * W + v0 + nl);
+      }
+      continue;
     }
     const auto n0 = hn::Load(df, norms + v0), n1 = hn::Load(df, norms + v0 + nl);
     const auto minus2 = hn::Set(df, -2.0f);
@@ -59,14 +74,27 @@ void FoldBlock(const float* e, int64_t e_stride, int64_t dim, const float* block
 void MinSqDistanceImpl(const CpuPrototypes& pp, const float* e, int64_t rows, int64_t e_stride, float* out) {
   const DF df;
   constexpr int64_t W = CpuPrototypes::kBlock;
-  constexpr int kRows = kRegs / 2;
+  constexpr int MR = kRows;
   const int64_t dim = pp.dim, classes = static_cast<int64_t>(pp.counts.size());
 #pragma omp parallel
   {
     const int threads = team_size(), tid = team_rank();
     const int64_t r0 = rows * tid / threads, r1 = rows * (tid + 1) / threads, n = r1 - r0;
-    float* running = scratch_floats(ScratchSlot::PrototypeRunning, static_cast<size_t>(std::max<int64_t>(n, 1) * W));
+    const int64_t tiles = std::max<int64_t>((n + MR - 1) / MR, 1);
+    const auto tile_floats = static_cast<size_t>(tiles * MR * W);
+    float* running = scratch_floats(ScratchSlot::PrototypeRunning, tile_floats);
+    float* partial = scratch_floats(ScratchSlot::PrototypePartial, tile_floats);
     float* e_norm = scratch_floats(ScratchSlot::PrototypeNorms, static_cast<size_t>(std::max<int64_t>(n, 1)));
+    // This thread's rows packed per tile as [D][MR] (padding rows zero): broadcasts read one contiguous stream.
+    float* ep = scratch_floats(ScratchSlot::PrototypePackedRows, static_cast<size_t>(tiles * MR * dim));
+    for (int64_t t = 0; t < tiles; ++t) {
+      float* dst = ep + t * MR * dim;
+      for (int r = 0; r < MR; ++r) {
+        const int64_t row = t * MR + r;
+        const float* er = row < n ? e + (r0 + row) * e_stride : nullptr;
+        for (int64_t i = 0; i < dim; ++i) dst[i * MR + r] = er ? er[i] : 0.0f;
+      }
+    }
     for (int64_t r = 0; r < n; ++r) {
       const float* er = e + (r0 + r) * e_stride;
       float s = 0;
@@ -74,22 +102,17 @@ void MinSqDistanceImpl(const CpuPrototypes& pp, const float* e, int64_t rows, in
       e_norm[r] = s;
     }
     for (int64_t c = 0; c < classes; ++c) {
-      std::fill(running, running + n * W, std::numeric_limits<float>::infinity());
+      std::fill(running, running + tile_floats, std::numeric_limits<float>::infinity());
       const int64_t first = pp.first_block[static_cast<size_t>(c)], blocks = pp.blocks[static_cast<size_t>(c)];
-      for (int64_t b0 = 0; b0 < blocks; b0 += kChunkBlocks) {
-        const int64_t b1 = std::min(blocks, b0 + kChunkBlocks);
-        int64_t r = 0;
-        auto tile = [&](auto mr, int64_t row) {
-          constexpr int MR = decltype(mr)::value;
-          for (int64_t b = b0; b < b1; ++b) {
-            const int64_t blk = first + b;
-            FoldBlock<MR>(e + (r0 + row) * e_stride, e_stride, dim, pp.packed.get() + blk * W * dim, pp.norms.get() + blk * W,
-                          running + row * W);
+      for (int64_t b = first; b < first + blocks; ++b) {
+        const float* block = pp.packed.get() + b * W * dim;
+        for (int64_t s0 = 0; s0 < dim; s0 += kKc) {
+          const int64_t kc = std::min(kKc, dim - s0);
+          for (int64_t t = 0; t < tiles; ++t) {
+            SliceKernel(ep + t * MR * dim + s0 * MR, kc, block + s0 * W, s0 == 0, s0 + kc == dim,
+                        pp.norms.get() + b * W, partial + t * MR * W, running + t * MR * W);
           }
-        };
-        for (; r + kRows <= n; r += kRows) tile(std::integral_constant<int, kRows>{}, r);
-        for (; r + 4 <= n; r += 4) tile(std::integral_constant<int, 4>{}, r);
-        for (; r < n; ++r) tile(std::integral_constant<int, 1>{}, r);
+        }
       }
       for (int64_t r = 0; r < n; ++r) {
         auto m = hn::Load(df, running + r * W);

@@ -14,6 +14,8 @@ enum class ScratchSlot : int {
   AttentionRow,
   PrototypeRunning,
   PrototypeNorms,
+  PrototypePartial,
+  PrototypePackedRows,
   Bf16Staging,
   OneDnnScratchpad,
   kCount

@@ -1,0 +1,35 @@
+// f32 → bf16 rounding of one vector (round to nearest even, NaN kept quiet), per Highway target: included by
+// the kernels that write bf16 (convert.cpp, attention.cpp) inside their HWY_NAMESPACE.
+#if defined(PIXOOD_CPU_BF16_INL_H_) == defined(HWY_TARGET_TOGGLE)
+#ifdef PIXOOD_CPU_BF16_INL_H_
+#undef PIXOOD_CPU_BF16_INL_H_
+#else
+#define PIXOOD_CPU_BF16_INL_H_
+#endif
+
+#include <hwy/highway.h>
+
+HWY_BEFORE_NAMESPACE();
+namespace pixood::cpu {
+namespace HWY_NAMESPACE {
+
+// Stores the bf16 bits of the lanes of v at out (Lanes(df) values).
+template <class DF>
+HWY_INLINE void StoreBf16(DF df, hwy::HWY_NAMESPACE::Vec<DF> v, uint16_t* HWY_RESTRICT out) {
+  namespace hn = hwy::HWY_NAMESPACE;
+  const hn::RebindToUnsigned<DF> du;
+  const hn::RebindToSigned<DF> di;
+  const hn::Rebind<uint16_t, DF> d16;
+  const auto bits = hn::BitCast(du, v);
+  const auto lsb = hn::And(hn::ShiftRight<16>(bits), hn::Set(du, 1u));
+  auto rounded = hn::ShiftRight<16>(hn::Add(bits, hn::Add(lsb, hn::Set(du, 0x7fffu))));
+  const auto quiet_nan = hn::Or(hn::ShiftRight<16>(bits), hn::Set(du, 0x40u));
+  rounded = hn::IfThenElse(hn::RebindMask(du, hn::IsNaN(v)), quiet_nan, rounded);
+  hn::StoreU(hn::DemoteTo(d16, hn::BitCast(di, rounded)), d16, out);
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace pixood::cpu
+HWY_AFTER_NAMESPACE();
+
+#endif  // PIXOOD_CPU_BF16_INL_H_
