@@ -453,8 +453,9 @@ def main():
         f"## PixOOD pipeline peers, {started.strftime('%Y-%m-%d %H:%M %Z')}",
         "",
         f"- machine: {model_name}, {cores} cores ({cpus} CPUs), {ARGS.threads} thread(s) for every system",
-        f"- load average (1 min): {load_before:.2f} at the start, {load_after:.2f} at the end"
-        + (" -- a busy machine: every figure is inflated and noisy" if load_before > 0.5 * (os.cpu_count() or 1) else ""),
+        f"- load average (1 min): {load_before:.2f} at the start, {load_after:.2f} at the end (the systems' own "
+        f"{ARGS.threads} threads count toward the end figure; a start above "
+        f"{0.5 * (os.cpu_count() or 1):.1f} means other work was running)",
         f"- command: `{shlex.join([sys.executable] + sys.argv)}`",
         f"- pixood, each round: `{commands[0]}` (and `--precision bf16`)",
         f"- versions: torch {torch.__version__}, onnxruntime {ort.__version__}, numpy {np.__version__}, "

@@ -165,7 +165,8 @@ json report_json(const BenchReport& r) {
         "the original pipeline's structure: the same backbone, decoder and prototypes, then float64 N-P scoring "
         "serialised class by class (the SciPy code path) and a single-threaded upsample";
     j["speedup"] = {{"end_to_end", r.baseline->end_to_end.mean_ms / r.pixood.end_to_end.mean_ms},
-                    {"end_to_end_whole_frame", r.baseline->whole_frame.mean_ms / r.pixood.whole_frame.mean_ms}};
+                    {"end_to_end_whole_frame", r.baseline->whole_frame.mean_ms / r.pixood.whole_frame.mean_ms},
+                    {"end_to_end_p50", r.baseline->end_to_end.p50_ms / r.pixood.end_to_end.p50_ms}};
   }
   return j;
 }
@@ -209,8 +210,10 @@ std::string report_text(const BenchReport& r) {
                      r.threads, r.arch, r.label, upper(o.precision), b.end_to_end.mean_ms,
                      b.end_to_end.fps, r.pixood.end_to_end.mean_ms, r.pixood.end_to_end.fps, energy_cell(b.energy),
                      energy_cell(r.pixood.energy));
-    t += fmt::format("speed-up: {:.2f}x end to end, {:.2f}x whole frame\n",
-                     b.end_to_end.mean_ms / r.pixood.end_to_end.mean_ms, b.whole_frame.mean_ms / r.pixood.whole_frame.mean_ms);
+    // Means, as the paper's table; the p50 ratio beside it resists the outliers of a shared machine.
+    t += fmt::format("speed-up: {:.2f}x end to end, {:.2f}x whole frame (means); {:.2f}x end to end (p50)\n",
+                     b.end_to_end.mean_ms / r.pixood.end_to_end.mean_ms, b.whole_frame.mean_ms / r.pixood.whole_frame.mean_ms,
+                     b.end_to_end.p50_ms / r.pixood.end_to_end.p50_ms);
   }
   return t;
 }

@@ -120,6 +120,8 @@ TEST(BenchCli, BaselineInTheSameRunWithTable3Layout) {
   expect_stats(j["baseline"]["end_to_end_whole_frame"], "baseline whole", 2);
   EXPECT_NEAR(j["speedup"]["end_to_end"].get<double>(),
               j["baseline"]["end_to_end"]["mean_ms"].get<double>() / j["end_to_end"]["mean_ms"].get<double>(), 1e-9);
+  EXPECT_NEAR(j["speedup"]["end_to_end_p50"].get<double>(),
+              j["baseline"]["end_to_end"]["p50_ms"].get<double>() / j["end_to_end"]["p50_ms"].get<double>(), 1e-9);
   EXPECT_EQ(j["settings"]["classes"], json::array({0, 1, 2}));
   EXPECT_EQ(j["settings"]["baseline_iters"], 2);
 }
