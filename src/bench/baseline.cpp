@@ -1,7 +1,6 @@
 // The original pipeline's structure (serial float64 scoring, single-threaded upsample) for speed-up figures.
 #include "bench/baseline.h"
 
-#include <omp.h>
 
 #include <algorithm>
 #include <chrono>
@@ -9,6 +8,7 @@
 
 #include "backend/backend.h"
 #include "core/check.h"
+#include "core/threads.h"
 #include "io/file_format.h"
 #include "io/safetensors.h"
 #include "model/pixood_model.h"
@@ -83,7 +83,7 @@ struct BaselinePipeline::Impl {
 BaselinePipeline::BaselinePipeline(const std::string& model_path, const DetectorOptions& opt)
     : impl_(std::make_unique<Impl>()) {
   Impl& d = *impl_;
-  if (opt.threads > 0) omp_set_num_threads(opt.threads);
+  set_thread_count(opt.threads);
   d.model = read_model(model_path);
   d.classes = parse_class_selection(opt.classes, d.model.classes, d.model.eval_classes);
   d.label = opt.label > 0 ? opt.label : d.model.label;
@@ -93,14 +93,23 @@ BaselinePipeline::BaselinePipeline(const std::string& model_path, const Detector
   const Precision precision = precision_from_name(opt.precision);
   d.backbone = std::make_unique<BackboneStage>(loaded.weights, *d.backend, precision);
   d.decoder = std::make_unique<DecoderStage>(d.model.decoder, L * loaded.weights.arch.embed_dim, *d.backend, precision);
-  d.prototypes = d.backend->prepare_prototypes(d.model.prototypes, Precision::F32);
+  d.prototypes = d.backend->prepare_prototypes(d.model.prototypes, precision);  // as the Detector
 }
 
 BaselinePipeline::~BaselinePipeline() = default;
 
 const std::vector<int>& BaselinePipeline::classes() const { return impl_->classes; }
 
+void BaselinePipeline::run(const Image& img, StageOutputs& out) {
+  StageTimes times;
+  run_impl(img, out.anomaly, times, &out);
+}
+
 void BaselinePipeline::run(const Image& img, std::vector<float>& anomaly, StageTimes& times) {
+  run_impl(img, anomaly, times, nullptr);
+}
+
+void BaselinePipeline::run_impl(const Image& img, std::vector<float>& anomaly, StageTimes& times, StageOutputs* keep) {
   Impl& d = *impl_;
   const PixoodModel& m = d.model;
   const ArchConfig& a = d.backbone->arch();
@@ -150,13 +159,20 @@ void BaselinePipeline::run(const Image& img, std::vector<float>& anomaly, StageT
   score_reference(m.np, ScoringVariant::Baseline, logits.data(), sims.data(), Ph, scores.data());
   times.scoring_ms = ms_since(t);
 
-  const int threads = omp_get_max_threads();
-  omp_set_num_threads(1);
+  const int threads = max_thread_count();
+  set_thread_count(1);
   UpsampleStage up(head_h, head_w, img.height, img.width);
   anomaly.resize(static_cast<size_t>(img.width) * static_cast<size_t>(img.height));
   up.anomaly(scores.data(), static_cast<int>(C), d.classes, anomaly.data());
-  omp_set_num_threads(threads);
+  set_thread_count(threads);
   times.upsample_ms = ms_since(t);
+  if (keep) {
+    keep->classes = static_cast<int>(C);
+    keep->features = std::move(features);
+    keep->logits = std::move(logits);
+    keep->sims = std::move(sims);
+    keep->scores = std::move(scores);
+  }
   times.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 

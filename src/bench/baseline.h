@@ -21,6 +21,16 @@ LoadedBackbone load_model_backbone(const std::string& model_path, const PixoodMo
 // Only its architecture (from the tensors' names and shapes; no weight is converted).
 ArchConfig model_backbone_arch(const std::string& model_path, const PixoodModel& model);
 
+// Every stage's output for one frame, kept for comparing precisions (`pixood bench --accuracy`).
+struct StageOutputs {
+  std::vector<float> features;  // [P, L·D] the tapped, normalised patch tokens
+  std::vector<float> logits;    // [Ph, C] decoder logits (at the head's grid)
+  std::vector<float> sims;      // [Ph, C] nearest-prototype similarities
+  std::vector<float> scores;    // [Ph, C] N–P scores
+  std::vector<float> anomaly;   // [H, W]
+  int classes = 0;              // C
+};
+
 class BaselinePipeline {
  public:
   // options: precision, classes, label, backend and threads as for Detector::open (scoring is ignored).
@@ -32,8 +42,11 @@ class BaselinePipeline {
   const std::vector<int>& classes() const;
   // image → anomaly [H, W] (1 − max over the classes), stage times as the Detector reports them.
   void run(const Image& image, std::vector<float>& anomaly, StageTimes& times);
+  // The same, keeping every stage's output (untimed).
+  void run(const Image& image, StageOutputs& out);
 
  private:
+  void run_impl(const Image& image, std::vector<float>& anomaly, StageTimes& times, StageOutputs* keep);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -159,6 +159,14 @@ json report_json(const BenchReport& r) {
   j["energy"] = p["energy"];
   j["memory"] = {{"peak_rss_mb", static_cast<double>(r.memory.peak_rss_bytes) / (1024.0 * 1024.0)},
                  {"source", r.memory.source}};
+  if (!r.accuracy.empty()) {
+    json a = json::object();
+    for (const StageDeviation& d : r.accuracy) {
+      a[d.stage] = {{"max_abs", d.max_abs}, {"max_ref", d.max_ref}, {"mean_abs", d.mean_abs}};
+      if (d.argmax_agree >= 0) a[d.stage]["argmax_agreement"] = d.argmax_agree;
+    }
+    j["accuracy_vs_fp32"] = a;
+  }
   if (r.baseline) {
     j["baseline"] = pipeline_json(*r.baseline, r.work, r.sensors_unavailable);
     j["baseline"]["description"] =
@@ -198,6 +206,16 @@ std::string report_text(const BenchReport& r) {
   t += fmt::format("  peak memory: {:.1f} MB ({})\n", static_cast<double>(r.memory.peak_rss_bytes) / (1024.0 * 1024.0),
                    r.memory.source);
   t += energy_text(r.pixood.energy);
+  if (!r.accuracy.empty()) {
+    t += fmt::format("\naccuracy: {} vs fp32 on the same backend, one frame (every stage's output; scoring in float64):\n",
+                     o.precision);
+    for (const StageDeviation& d : r.accuracy) {
+      t += fmt::format("  {:<10} max |diff| {:.3g} (of max |fp32| {:.3g}), mean |diff| {:.3g}{}\n", d.stage, d.max_abs,
+                       d.max_ref, d.mean_abs,
+                       d.argmax_agree >= 0 ? fmt::format(", arg-max class agrees on {:.2f} % of patches", 100 * d.argmax_agree)
+                                           : "");
+    }
+  }
   if (r.baseline) {
     const PipelineResult& b = *r.baseline;
     t += fmt::format("\nbaseline: the original pipeline's structure, float64 serial scoring, single-threaded upsample ({} frames):\n{}",

@@ -2,7 +2,6 @@
 #include "bench/runner.h"
 
 #include <fmt/format.h>
-#include <omp.h>
 
 #include <algorithm>
 #include <chrono>
@@ -14,6 +13,7 @@
 
 #include "bench/baseline.h"
 #include "core/check.h"
+#include "core/threads.h"
 #include "model/pixood_model.h"
 #include "pixood/detector.h"
 #include "stages/preprocess.h"
@@ -200,7 +200,7 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
   dopt.threads = o.threads;
   dopt.label = o.size;
   Detector det = Detector::open(o.model, dopt);
-  rep.threads = omp_get_max_threads();
+  rep.threads = max_thread_count();
   rep.classes = det.classes();
   rep.label = det.info().label;
 
@@ -248,6 +248,11 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
                           base.run(img, anomaly, t);
                           return t;
                         });
+  }
+  if (o.accuracy) {
+    tick(progress, "accuracy vs fp32", 0, 1);
+    rep.accuracy = compare_with_fp32(o.model, dopt, to_rgb(decode_image(bytes, image_name)));
+    tick(progress, "accuracy vs fp32", 1, 1);
   }
   rep.load_after = load_average();
   return rep;

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/accuracy.h"
 #include "bench/energy/sensor.h"
 #include "bench/flops.h"
 #include "bench/machine.h"
@@ -25,6 +26,7 @@ struct BenchOptions {
   std::string precision = "fp32", scoring = "lut", classes, backend = "cpu";
   int threads = 0;    // 0 = OpenMP's default
   bool baseline = false;
+  bool accuracy = false;  // also compare every stage's output with fp32 on one frame
   EnergyOptions energy;
   std::string command;  // the command line, for the report
 };
@@ -71,6 +73,7 @@ struct BenchReport {
   MemoryUsage memory;  // after the pixood loop (before the baseline is loaded)
   PipelineResult pixood;
   std::optional<PipelineResult> baseline;
+  std::vector<StageDeviation> accuracy;  // --accuracy: per stage vs fp32 (empty otherwise)
   std::string sensor;  // the energy sensor used, or ""
   std::vector<std::string> sensors_unavailable;
 };

@@ -148,6 +148,39 @@ TEST(BenchCli, GivenImageAndBf16) {
   EXPECT_THAT(j["settings"]["image"].get<std::string>(), HasSubstr("frame.png"));
 }
 
+// --accuracy: bf16 deviates from fp32 at the backbone, and fp32 against itself deviates nowhere (same backend,
+// deterministic kernels), so the comparison is real in both directions.
+TEST(BenchCli, AccuracyAgainstFp32) {
+  test::TempDir tmp;
+  const std::string model = make_model(tmp);
+  const char* stages[] = {"features", "logits", "sims", "scores", "anomaly"};
+  for (const std::string precision : {"bf16", "fp32"}) {
+    SCOPED_TRACE(precision);
+    const auto out = tmp / ("acc_" + precision + ".json");
+    const auto r = test::run_cli({"bench", "--model", model, "--iters", "1", "--warmup", "0", "--precision", precision,
+                                  "--size", "96", "--energy", "none", "--accuracy", "--json", out.string()});
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    EXPECT_THAT(r.out, HasSubstr("accuracy: " + precision + " vs fp32"));
+    const json a = read_json(out)["accuracy_vs_fp32"];
+    for (const char* s : stages) {
+      ASSERT_TRUE(a.contains(s)) << s;
+      EXPECT_GT(a[s]["max_ref"].get<double>(), 0.0) << s;
+      EXPECT_GE(a[s]["max_abs"].get<double>(), a[s]["mean_abs"].get<double>()) << s;
+    }
+    const double agree = a["logits"]["argmax_agreement"].get<double>();
+    EXPECT_GE(agree, 0.0);
+    EXPECT_LE(agree, 1.0);
+    if (precision == "fp32") {
+      for (const char* s : stages) EXPECT_EQ(a[s]["max_abs"].get<double>(), 0.0) << s;
+      EXPECT_EQ(agree, 1.0);
+    } else {
+      // bf16 keeps 8 mantissa bits: the features move, but by far less than their scale.
+      EXPECT_GT(a["features"]["max_abs"].get<double>(), 0.0);
+      EXPECT_LT(a["features"]["max_abs"].get<double>(), 0.1 * a["features"]["max_ref"].get<double>());
+    }
+  }
+}
+
 // A stand-in tegrastats on PATH (the CLI spawns `tegrastats --interval 100`): lines every 20 ms.
 TEST(BenchCli, EnergyFromTegrastats) {
   test::TempDir tmp;

@@ -61,6 +61,8 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
   cmd->add_option("--json", *json, "Also write the results as JSON to this file");
   cmd->add_flag("--baseline", o->baseline, "Also time the original pipeline's structure (float64 serial scoring, "
                                            "single-threaded upsample) in the same run and print the speed-up");
+  cmd->add_flag("--accuracy", o->accuracy, "Also run one frame in fp32 and print each stage's largest deviation "
+                "from it (features, logits, similarities, scores, anomaly map)");
   cmd->add_option("--energy", o->energy.mode, "Energy sensor: auto, none, nvml, tegrastats, rapl")
       ->check(CLI::IsMember({"auto", "none", "nvml", "tegrastats", "rapl"}))
       ->capture_default_str();
