@@ -3,7 +3,6 @@
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
-#include "core/threads.h"
 
 #include <chrono>
 #include <filesystem>
@@ -11,6 +10,7 @@
 #include <system_error>
 
 #include "core/check.h"
+#include "core/threads.h"
 #include "fit/feature_cache.h"
 #include "fit/fit_eval.h"
 #include "data/patch_labels.h"

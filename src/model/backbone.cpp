@@ -1,10 +1,9 @@
 // pixood::Backbone: the public face of the loader + backbone stage.
 #include "pixood/backbone.h"
 
-#include "core/threads.h"
-
 #include "backend/backend.h"
 #include "core/check.h"
+#include "core/threads.h"
 #include "model/backbone_loader.h"
 #include "stages/backbone.h"
 

@@ -1,14 +1,13 @@
 // The Detector chains the stages: preprocess → backbone → decoder → prototypes → scoring → upsample.
 #include "pixood/detector.h"
 
-#include "core/threads.h"
-
 #include <chrono>
 #include <map>
 #include <mutex>
 
 #include "backend/backend.h"
 #include "core/check.h"
+#include "core/threads.h"
 #include "model/backbone_loader.h"
 #include "model/pixood_model.h"
 #include "stages/backbone.h"

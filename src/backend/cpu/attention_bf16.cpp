@@ -4,7 +4,6 @@
 // softmax in fp32, P in bf16 and O = P·V straight into the output rows. Tasks run in parallel; each GEMM runs
 // single-threaded inside its task (oneDNN does not nest OpenMP regions).
 #include <dnnl.hpp>
-#include "core/threads.h"
 
 #include <algorithm>
 #include <cmath>

@@ -13,12 +13,12 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include "core/threads.h"
 
 #include "backend/cpu/cpu_kernels.h"
 #include "backend/cpu/cpu_prototypes.h"
 #include "backend/cpu/scratch.h"
 #include "core/check.h"
+#include "core/threads.h"
 
 HWY_BEFORE_NAMESPACE();
 namespace pixood::cpu {
