@@ -3,11 +3,11 @@
 
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 
 #include "backend/backend.h"
 #include "core/check.h"
+#include "core/stopwatch.h"
 #include "core/threads.h"
 #include "io/file_format.h"
 #include "io/safetensors.h"
@@ -22,15 +22,6 @@
 namespace pixood::bench {
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double ms_since(Clock::time_point& t) {
-  const auto now = Clock::now();
-  const double ms = std::chrono::duration<double, std::milli>(now - t).count();
-  t = now;
-  return ms;
-}
 
 BackboneLoadOptions load_options(const PixoodModel& m) {
   BackboneLoadOptions bo;
@@ -173,7 +164,7 @@ void BaselinePipeline::run_impl(const Image& img, std::vector<float>& anomaly, S
     keep->sims = std::move(sims);
     keep->scores = std::move(scores);
   }
-  times.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  times.total_ms = ms_between(t0, Clock::now());
 }
 
 }  // namespace pixood::bench

@@ -4,7 +4,6 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <ctime>
@@ -13,6 +12,7 @@
 
 #include "bench/baseline.h"
 #include "core/check.h"
+#include "core/stopwatch.h"
 #include "core/threads.h"
 #include "model/pixood_model.h"
 #include "pixood/detector.h"
@@ -21,10 +21,6 @@
 namespace pixood::bench {
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double ms_between(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
 
 std::string iso_date() {
   const std::time_t now = std::time(nullptr);

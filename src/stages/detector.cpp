@@ -1,12 +1,12 @@
 // The Detector chains the stages: preprocess → backbone → decoder → prototypes → scoring → upsample.
 #include "pixood/detector.h"
 
-#include <chrono>
 #include <map>
 #include <mutex>
 
 #include "backend/backend.h"
 #include "core/check.h"
+#include "core/stopwatch.h"
 #include "core/threads.h"
 #include "model/backbone_loader.h"
 #include "model/pixood_model.h"
@@ -19,19 +19,6 @@
 #include "stages/upsample.h"
 
 namespace pixood {
-
-namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double ms_since(Clock::time_point& t) {
-  const auto now = Clock::now();
-  const double ms = std::chrono::duration<double, std::milli>(now - t).count();
-  t = now;
-  return ms;
-}
-
-}  // namespace
 
 std::vector<int> parse_class_selection(const std::string& text, const std::vector<std::string>& names,
                                        const std::vector<int>& defaults) {
@@ -156,7 +143,7 @@ void Detector::Impl::run(const Image& img, Detection& out) {
   out.class_map.resize(want_map ? pixels : 0);
   if (want_map) c.upsample->class_map(head.logits, C, out.class_map.data());
   times.upsample_ms = ms_since(t);
-  times.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - t_start).count();
+  times.total_ms = ms_between(t_start, Clock::now());
 }
 
 Detector::Detector(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}

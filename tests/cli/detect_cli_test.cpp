@@ -11,6 +11,8 @@
 namespace pixood {
 namespace {
 
+using test::expect_error;
+
 using ::testing::HasSubstr;
 
 void write_rgb(const std::string& path, int w, int h, int seed) {
@@ -71,10 +73,6 @@ TEST(DetectCli, BadInput) {
   const std::string model = make_model(tmp);
   const std::string img = (tmp / "x.png").string();
   write_rgb(img, 64, 64, 4);
-  auto expect_error = [](const test::CliResult& r, const std::string& needle) {
-    EXPECT_EQ(r.exit_code, 1) << r.out;
-    EXPECT_THAT(r.out, HasSubstr(needle));
-  };
   expect_error(test::run_cli({"detect", "--model", model, "--input", img, "--classes", "7"}), "out of range 0..2");
   std::filesystem::create_directory(tmp / "empty");
   expect_error(test::run_cli({"detect", "--model", model, "--input", (tmp / "empty").string()}), "holds no");

@@ -20,6 +20,8 @@
 namespace pixood {
 namespace {
 
+using test::expect_error;
+
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 using ::testing::Not;
@@ -64,10 +66,6 @@ size_t lines(const fs::path& path) {
   return n;
 }
 
-void expect_error(const test::CliResult& r, const std::string& needle) {
-  EXPECT_EQ(r.exit_code, 1) << r.out;
-  EXPECT_THAT(r.out, HasSubstr(needle));
-}
 
 // A folder dataset of two frames whose pooled AP, AUROC and FPR95 are known (see eval_report_test): AP 34/45.
 fs::path make_known_folder(const test::TempDir& tmp, const fs::path& scores) {

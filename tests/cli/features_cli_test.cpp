@@ -14,6 +14,8 @@
 namespace pixood {
 namespace {
 
+using test::expect_error;
+
 using ::testing::HasSubstr;
 
 const std::string kBackbone = test::fixture("backbones/dinov2/model.safetensors").string();
@@ -32,11 +34,6 @@ test::CliResult features(const std::vector<std::string>& extra) {
   return test::run_cli(args);
 }
 
-void expect_error(const test::CliResult& r, const std::string& needle) {
-  EXPECT_EQ(r.exit_code, 1) << r.out;
-  EXPECT_THAT(r.out, HasSubstr("error: "));
-  EXPECT_THAT(r.out, HasSubstr(needle));
-}
 
 TEST(FeaturesCli, WritesFeaturesAndTiming) {
   test::TempDir tmp;

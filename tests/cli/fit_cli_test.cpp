@@ -15,6 +15,8 @@
 namespace pixood {
 namespace {
 
+using test::expect_error;
+
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
@@ -26,11 +28,6 @@ test::CliResult fit(const std::vector<std::string>& extra) {
   return test::run_cli(args);
 }
 
-void expect_error(const test::CliResult& r, const std::string& needle) {
-  EXPECT_EQ(r.exit_code, 1) << r.out;
-  EXPECT_THAT(r.out, HasSubstr("error: "));
-  EXPECT_THAT(r.out, HasSubstr(needle));
-}
 
 // images/<name>.png and labels/<name>.png: three vertical bands (grey road, green grass, blue sky) in a per-frame
 // order, textured and noisy.

@@ -12,6 +12,8 @@
 namespace pixood {
 namespace {
 
+using test::expect_error;
+
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
@@ -54,10 +56,6 @@ TEST(SynthCli, RailDefaults) {
 
 TEST(SynthCli, BadInput) {
   test::TempDir tmp;
-  const auto expect_error = [](const test::CliResult& r, const std::string& needle) {
-    EXPECT_EQ(r.exit_code, 1) << r.out;
-    EXPECT_THAT(r.out, HasSubstr(needle));
-  };
   const std::string out = (tmp / "o").string();
   expect_error(test::run_cli({"synth", "--out", out, "--frames", "0"}), "--frames must be at least 1");
   expect_error(test::run_cli({"synth", "--out", out, "--kind", "boat"}), "unknown synth kind 'boat'");

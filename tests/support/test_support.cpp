@@ -12,6 +12,8 @@
 #include <random>
 #include <stdexcept>
 
+#include "model/random_weights.h"
+
 namespace pixood::test {
 
 std::filesystem::path fixtures_dir() { return PIXOOD_FIXTURES_DIR; }
@@ -79,6 +81,22 @@ Diff compare(std::span<const float> actual, std::span<const float> reference) {
     d.ref_max_abs = std::max(d.ref_max_abs, std::abs(b));
   }
   return d;
+}
+
+void expect_error(const CliResult& r, const std::string& needle) {
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_THAT(r.out, ::testing::HasSubstr("error: "));
+  EXPECT_THAT(r.out, ::testing::HasSubstr(needle));
+}
+
+Image random_image(int w, int h, uint64_t seed) {
+  Image img;
+  img.width = w;
+  img.height = h;
+  img.planes.resize(static_cast<size_t>(3) * static_cast<size_t>(w) * static_cast<size_t>(h));
+  Rng rng(seed);
+  for (float& v : img.planes) v = static_cast<float>(rng.uniform());
+  return img;
 }
 
 }  // namespace pixood::test

@@ -1,9 +1,18 @@
-// Helpers shared by the test programs: fixture paths, temporary folders, running the CLI, comparing arrays.
+// Helpers shared by the test programs: fixture paths, temporary folders, running the CLI, comparing arrays,
+// capturing pixood::Error messages, random images.
 #pragma once
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <concepts>
+#include <cstdint>
 #include <filesystem>
 #include <span>
 #include <string>
 #include <vector>
+
+#include "pixood/error.h"
+#include "pixood/image.h"
 
 namespace pixood::test {
 
@@ -29,6 +38,29 @@ struct CliResult {
 };
 // Runs build/pixood with the given arguments (each passed as one argv entry).
 CliResult run_cli(const std::vector<std::string>& args);
+// A CLI run that failed cleanly: exit code 1, an "error: " line, and `needle` in the output.
+void expect_error(const CliResult& r, const std::string& needle);
+
+// The message of the pixood::Error that `f` throws; a test failure if it throws nothing.
+template <std::invocable F>
+std::string error_of(F&& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no pixood::Error thrown";
+  return {};
+}
+
+// `f` throws a pixood::Error whose message contains `needle`.
+template <std::invocable F>
+void expect_error(F&& f, const std::string& needle) {
+  EXPECT_THAT(error_of(f), ::testing::HasSubstr(needle));
+}
+
+// A w × h float RGB image of uniform [0, 1) values (deterministic per seed).
+Image random_image(int w, int h, uint64_t seed);
 
 void write_file(const std::filesystem::path& path, std::span<const unsigned char> bytes);
 std::vector<unsigned char> read_file(const std::filesystem::path& path);

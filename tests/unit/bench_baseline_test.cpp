@@ -40,15 +40,7 @@ std::string small_model(const test::TempDir& tmp, int eval_scale_factor) {
   return path;
 }
 
-Image random_image(int w, int h, uint64_t seed) {
-  Image img;
-  img.width = w;
-  img.height = h;
-  img.planes.resize(static_cast<size_t>(3 * w * h));
-  Rng rng(seed);
-  for (float& v : img.planes) v = static_cast<float>(rng.uniform());
-  return img;
-}
+using test::random_image;
 
 class BaselineVsDetector : public ::testing::TestWithParam<int> {};
 

@@ -39,15 +39,7 @@ void touch(const fs::path& path) {
   std::ofstream(path) << "x";
 }
 
-template <class F>
-void expect_error(F&& f, const std::string& needle) {
-  try {
-    f();
-    ADD_FAILURE() << "no error; expected one containing: " << needle;
-  } catch (const Error& e) {
-    EXPECT_THAT(e.what(), HasSubstr(needle));
-  }
-}
+using test::expect_error;
 
 // A 40x32 LaF frame: free space (1) in columns 5..34 of rows 16..28, one object patch, and for `wide` frames
 // free space also in columns 35..38 of row 29. Everything else 0 (background, ego vehicle).

@@ -94,16 +94,5 @@ inline std::vector<std::byte> to_bytes(std::string_view s) {
   return out;
 }
 
-// The message of the pixood::Error that `f` throws; a test failure if it throws nothing.
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected a pixood::Error";
-  return "";
-}
 
 }  // namespace pixood::test

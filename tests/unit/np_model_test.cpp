@@ -13,6 +13,7 @@
 #include "model/np_synthetic.h"
 #include "model/random_weights.h"
 #include "pixood/error.h"
+#include "support/test_support.h"
 
 namespace pixood {
 namespace {
@@ -32,15 +33,7 @@ const Gaussian2 kClass = gaussian(12.0, 0.75, 9.0, 0.18, 0.01);
 const Gaussian2 kOod = gaussian(0, 0, 15.4, -0.0035, 0.0115);
 constexpr double kMaxLogit = 27.0;
 
-template <class F>
-void expect_error(F&& f, const std::string& needle) {
-  try {
-    f();
-    ADD_FAILURE() << "no error; expected one mentioning '" << needle << "'";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-  }
-}
+using test::expect_error;
 
 double max_table_error(const CalibrationTable& small, const CalibrationTable& full) {
   double worst = 0;

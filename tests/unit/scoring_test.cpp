@@ -12,21 +12,14 @@
 #include "model/np_synthetic.h"
 #include "model/random_weights.h"
 #include "pixood/error.h"
+#include "support/test_support.h"
 
 namespace pixood {
 namespace {
 
 constexpr ScoringVariant kVariants[] = {ScoringVariant::Baseline, ScoringVariant::Exact, ScoringVariant::Lut};
 
-template <class F>
-void expect_error(F&& f, const std::string& needle) {
-  try {
-    f();
-    ADD_FAILURE() << "no error; expected one mentioning '" << needle << "'";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-  }
-}
+using test::expect_error;
 
 // 4 synthetic classes, 400 x 400 calibration grid, tables compacted at 1e-6, 200 x 200 LUT.
 const NpModel& test_model() {

@@ -25,16 +25,7 @@ using ::testing::HasSubstr;
 const std::set<int> kCityIds = {0, 1, 4, 5, 7, 8, 9, 11, 12, 13, 17, 19, 20, 21, 22, 23, 24, 26, 27, 28};
 const std::set<int> kRailIds = {0, 1, 2, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 15, 17, 18, 255};
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no error thrown";
-  return {};
-}
+using test::error_of;
 
 // Every regular file under `root`, relative path → bytes.
 std::map<std::string, std::vector<unsigned char>> tree(const fs::path& root) {

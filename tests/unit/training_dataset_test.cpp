@@ -42,17 +42,7 @@ void write_text(const fs::path& path, const std::string& text) {
   std::ofstream(path) << text;
 }
 
-// Runs `f` and returns the pixood::Error message it throws (fails the test when nothing is thrown).
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no error thrown";
-  return {};
-}
+using test::error_of;
 
 // A Cityscapes tree with two cities; labelIds chosen to cover mapped, unmapped and out-of-table values.
 void make_cityscapes(const fs::path& root) {

@@ -2,11 +2,11 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 
 #include "cli_util.h"
 #include "commands.h"
+#include "core/stopwatch.h"
 #include "core/tensor.h"
 #include "io/npy.h"
 #include "model/random_model.h"
@@ -46,9 +46,9 @@ void run_features(const FeaturesArgs& a) {
   if (a.repeat > 0) {
     std::vector<double> ms;
     for (int i = 0; i < a.repeat; ++i) {
-      const auto t0 = std::chrono::steady_clock::now();
+      auto t = Clock::now();
       bb.extract(input.data_as<float>(), size.height, size.width, taps, features);
-      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      ms.push_back(ms_since(t));
     }
     fmt::print("backbone_ms: {:.3f}\n", median(ms));
     fmt::print("peak_rss_mb: {:.1f}\n", peak_rss_mb());
