@@ -13,15 +13,13 @@ import argparse
 import json
 import os
 import platform
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
-import zlib
-import struct
 
 import numpy as np
+
+from peer_common import median_ms, write_png_rgb8
 
 
 def write_png(path, width, height):
@@ -31,24 +29,7 @@ def write_png(path, width, height):
         rows.append(0)
         for x in range(width):
             rows += bytes(((x * 7 + y * 3) % 256, (x * y) % 256, (255 - x // 8) % 256))
-    def chunk(tag, data):
-        c = struct.pack(">I", len(data)) + tag + data
-        return c + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
-    png = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))
-    png += chunk(b"IDAT", zlib.compress(bytes(rows), 6)) + chunk(b"IEND", b"")
-    with open(path, "wb") as f:
-        f.write(png)
-
-
-def median_ms(fn, warmup, iters):
-    for _ in range(warmup):
-        fn()
-    ts = []
-    for _ in range(iters):
-        t0 = time.perf_counter()
-        fn()
-        ts.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(ts)
+    write_png_rgb8(path, width, height, rows)
 
 
 def build_model(family):

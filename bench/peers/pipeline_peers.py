@@ -31,12 +31,9 @@ import os
 import platform
 import shlex
 import statistics
-import struct
 import subprocess
 import sys
 import tempfile
-import time
-import zlib
 
 
 def parse():
@@ -63,6 +60,8 @@ for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
+from peer_common import median_ms, np_score, np_table, timings_ms, write_png_rgb8  # noqa: E402
+
 
 def write_frame_png(path, width=2048, height=1024):
     """A deterministic street-like RGB frame (sky, road, lane marks, mild noise), as a PNG (stdlib zlib)."""
@@ -84,30 +83,7 @@ def write_frame_png(path, width=2048, height=1024):
     img[lane] = 230
     img = np.clip(img + rng.integers(-8, 9, (height, width, 1)), 0, 255).astype(np.uint8)
     raw = b"".join(b"\x00" + img[r].tobytes() for r in range(height))
-
-    def chunk(tag, data):
-        c = struct.pack(">I", len(data)) + tag + data
-        return c + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
-
-    png = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))
-    png += chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
-    with open(path, "wb") as f:
-        f.write(png)
-
-
-def timings_ms(fn, warmup, iters):
-    for _ in range(warmup):
-        fn()
-    ts = []
-    for _ in range(iters):
-        t0 = time.perf_counter()
-        fn()
-        ts.append((time.perf_counter() - t0) * 1e3)
-    return ts
-
-
-def median_ms(fn, warmup, iters):
-    return statistics.median(timings_ms(fn, warmup, iters))
+    write_png_rgb8(path, width, height, raw)
 
 
 def run(cmd, **kw):
@@ -272,36 +248,18 @@ def ort_variants(work, head, features, x, threads):
 
 def scipy_scoring(tensors, cfg, logits, sims, grid_n):
     """The original's eval_neyman_pearson_task on full-size tables of the model's Gaussians; median ms."""
-    from scipy.interpolate import interp1d
     from scipy.stats import multivariate_normal
     means, covs, ood_cov = tensors["np.class_mean"], tensors["np.class_cov"], tensors["np.ood_cov"]
     lut = cfg["lut"]
     grid = np.stack(np.meshgrid(np.linspace(lut["logit_min"], lut["logit_max"], grid_n),
                                 np.linspace(0.0, 1.0, grid_n)), -1).reshape(-1, 2)
     p_ood = multivariate_normal.pdf(grid, mean=np.zeros(2), cov=ood_cov, allow_singular=True)
-    tables = []
-    for c in range(means.shape[0]):
-        p_c = multivariate_normal.pdf(grid, mean=means[c], cov=covs[c], allow_singular=True)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = p_c / p_ood
-        rs = np.argsort(r)
-        rr = r[rs]
-        keep = rr[1:] != rr[:-1]
-        xs = (0.5 * (rr[1:] + rr[:-1]))[keep]
-        ys = np.cumsum(p_c[rs][1:][keep]) / np.sum(p_c)
-        tables.append(interp1d(np.concatenate([[0.0], xs, [np.inf]]), np.concatenate([[0.0], ys, [1.0]]),
-                               kind="linear"))
+    tables = [np_table(multivariate_normal.pdf(grid, mean=means[c], cov=covs[c], allow_singular=True), p_ood)
+              for c in range(means.shape[0])]
     points = len(tables[0].x)
 
     def score():
-        out = np.zeros_like(sims)
-        for c in range(logits.shape[1]):
-            z = np.stack([logits[:, c], sims[:, c]], axis=1)
-            p1 = multivariate_normal.pdf(z, mean=means[c], cov=covs[c])
-            p2 = multivariate_normal.pdf(z, mean=np.array([0, 0]), cov=ood_cov)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                out[:, c] = tables[c](p1 / p2)
-        return out
+        return np_score(logits, sims, means, covs, ood_cov, tables)
 
     return median_ms(score, 2, max(ARGS.iters, 21)), points
 

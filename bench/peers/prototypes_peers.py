@@ -17,7 +17,6 @@ import json
 import os
 import statistics
 import subprocess
-import time
 
 
 def parse():
@@ -35,6 +34,8 @@ os.environ["OMP_NUM_THREADS"] = str(ARGS.threads)
 
 import torch  # noqa: E402
 
+from peer_common import timings_ms  # noqa: E402
+
 C, K, D = 19, 1000, 384
 GFLOP = 2e-9 * ARGS.patches * C * K * D
 
@@ -46,16 +47,6 @@ def torch_cdist(e, protos):
 def torch_matmul(e, cat, norms):
     d = norms[None, :] - 2.0 * (e @ cat.T)
     return (d.view(e.shape[0], C, K).min(dim=2).values + (e * e).sum(1, keepdim=True)).clamp_min(0)
-
-
-def time_torch(fn, iters):
-    fn()
-    out = []
-    for _ in range(iters):
-        t = time.perf_counter()
-        fn()
-        out.append((time.perf_counter() - t) * 1e3)
-    return out
 
 
 def time_pixood(iters):
@@ -84,8 +75,8 @@ def main():
     dev = (torch_matmul(e, cat, norms).double() - ref).abs().max().item() / ref.abs().max().item()
     times = {"torch cdist + min (per class)": [], "torch matmul + min (fused graph)": []}
     for r in range(ARGS.rounds):
-        times["torch cdist + min (per class)"] += time_torch(lambda: torch_cdist(e, protos), ARGS.iters)
-        times["torch matmul + min (fused graph)"] += time_torch(lambda: torch_matmul(e, cat, norms), ARGS.iters)
+        times["torch cdist + min (per class)"] += timings_ms(lambda: torch_cdist(e, protos), 1, ARGS.iters)
+        times["torch matmul + min (fused graph)"] += timings_ms(lambda: torch_matmul(e, cat, norms), 1, ARGS.iters)
         for k, v in time_pixood(ARGS.iters).items():
             times.setdefault(k, []).extend(v)
         print(f"round {r + 1}/{ARGS.rounds} done", flush=True)

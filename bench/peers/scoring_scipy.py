@@ -34,8 +34,9 @@ for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[var] = str(ARGS.threads)
 
 import numpy as np  # noqa: E402
-from scipy.interpolate import interp1d  # noqa: E402
 from scipy.stats import multivariate_normal, norm  # noqa: E402
+
+from peer_common import np_score, np_table  # noqa: E402
 
 
 def synthetic(rng, classes, per_class):
@@ -67,26 +68,13 @@ def fit(labels, logits, sims, classes, grid_n):
         means.append(np.mean(z, 0))
         covs.append(np.cov(z.T))
         p_c = multivariate_normal.pdf(grid, mean=means[-1], cov=covs[-1], allow_singular=True)
-        r = p_c / p_ood
-        rs = np.argsort(r)
-        rr = r[rs]
-        keep = rr[1:] != rr[:-1]
-        x = (0.5 * (rr[1:] + rr[:-1]))[keep]
-        y = np.cumsum(p_c[rs][1:][keep]) / np.sum(p_c)
-        tables.append(interp1d(np.concatenate([[0.0], x, [np.inf]]), np.concatenate([[0.0], y, [1.0]]), kind="linear"))
+        tables.append(np_table(p_c, p_ood))
     return dict(means=means, covs=covs, ood_cov=s_cov, interp=tables)
 
 
 def score(model, logits, nm_sim):
     """The original's eval_neyman_pearson_task (NumPy part)."""
-    out = np.zeros_like(nm_sim)
-    for c in range(logits.shape[1]):
-        z = np.stack([logits[:, c], nm_sim[:, c]], axis=1)
-        p1 = multivariate_normal.pdf(z, mean=model["means"][c], cov=model["covs"][c])
-        p2 = multivariate_normal.pdf(z, mean=np.array([0, 0]), cov=model["ood_cov"])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            out[:, c] = model["interp"][c](p1 / p2)
-    return out
+    return np_score(logits, nm_sim, model["means"], model["covs"], model["ood_cov"], model["interp"])
 
 
 def main():
