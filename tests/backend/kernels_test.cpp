@@ -196,6 +196,10 @@ TEST(PrototypesKernel, MatchesReference) {
     }
     EXPECT_EQ(dr[4], 0.0f);
     EXPECT_LE(dc[4], 1e-5 * 4 * dim);
+    // One row: with two or more threads, a thread has no rows and must leave the output alone.
+    std::vector<float> one(C, -1.0f);
+    cpu->min_sq_distance(*pc, e.data() + dim, 1, dim, one.data());
+    for (size_t c = 0; c < C; ++c) EXPECT_NEAR(one[c], dr[C + c], 1e-5 * 4 * dim) << c;
   }
 }
 

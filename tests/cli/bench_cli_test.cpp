@@ -19,14 +19,6 @@ namespace {
 using ::testing::HasSubstr;
 using nlohmann::json;
 
-std::string make_model(const test::TempDir& tmp) {
-  const std::string path = (tmp / "m.pixood").string();
-  const auto r = test::run_cli({"random-model", "--arch", "dinov3_vits16", "--depth", "2", "--classes", "3",
-                                "--prototypes", "8", "--size", "128", "--out", path});
-  EXPECT_EQ(r.exit_code, 0) << r.out;
-  return path;
-}
-
 json read_json(const std::filesystem::path& p) {
   std::ifstream f(p);
   return json::parse(f);
@@ -54,7 +46,7 @@ void expect_stats(const json& s, const std::string& what, int count) {
 
 TEST(BenchCli, JsonKeysAndOrderedPercentiles) {
   test::TempDir tmp;
-  const std::string model = make_model(tmp);
+  const std::string model = test::make_cli_model(tmp);
   const auto out = tmp / "bench.json";
   const auto r = test::run_cli({"bench", "--model", model, "--iters", "5", "--warmup", "1", "--energy", "none", "--json",
                                 out.string(), "--threads", "2"});
@@ -104,7 +96,7 @@ TEST(BenchCli, JsonKeysAndOrderedPercentiles) {
 
 TEST(BenchCli, BaselineInTheSameRunWithTable3Layout) {
   test::TempDir tmp;
-  const std::string model = make_model(tmp);
+  const std::string model = test::make_cli_model(tmp);
   const auto out = tmp / "bench.json";
   const auto r = test::run_cli({"bench", "--model", model, "--iters", "3", "--warmup", "0", "--baseline",
                                 "--baseline-iters", "2", "--energy", "none", "--json", out.string(), "--classes", "all"});
@@ -128,7 +120,7 @@ TEST(BenchCli, BaselineInTheSameRunWithTable3Layout) {
 
 TEST(BenchCli, GivenImageAndBf16) {
   test::TempDir tmp;
-  const std::string model = make_model(tmp);
+  const std::string model = test::make_cli_model(tmp);
   std::vector<uint8_t> rgb(200 * 100 * 3);
   for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = static_cast<uint8_t>(i * 7 % 251);
   const std::string img = (tmp / "frame.png").string();
@@ -152,7 +144,7 @@ TEST(BenchCli, GivenImageAndBf16) {
 // deterministic kernels), so the comparison is real in both directions.
 TEST(BenchCli, AccuracyAgainstFp32) {
   test::TempDir tmp;
-  const std::string model = make_model(tmp);
+  const std::string model = test::make_cli_model(tmp);
   const char* stages[] = {"features", "logits", "sims", "scores", "anomaly"};
   for (const std::string precision : {"bf16", "fp32"}) {
     SCOPED_TRACE(precision);
@@ -184,7 +176,7 @@ TEST(BenchCli, AccuracyAgainstFp32) {
 // A stand-in tegrastats on PATH (the CLI spawns `tegrastats --interval 100`): lines every 20 ms.
 TEST(BenchCli, EnergyFromTegrastats) {
   test::TempDir tmp;
-  const std::string model = make_model(tmp);
+  const std::string model = test::make_cli_model(tmp);
   std::filesystem::create_directory(tmp / "bin");
   {
     std::ofstream f(tmp / "bin" / "tegrastats");
@@ -225,7 +217,7 @@ TEST(BenchCli, Help) {
 
 TEST(BenchCli, BadOptions) {
   test::TempDir tmp;
-  const std::string model = make_model(tmp);
+  const std::string model = test::make_cli_model(tmp);
   auto expect_error = [](const test::CliResult& r, const std::string& needle) {
     EXPECT_NE(r.exit_code, 0) << r.out;
     EXPECT_THAT(r.out, HasSubstr(needle));

@@ -21,17 +21,9 @@ void write_rgb(const std::string& path, int w, int h, int seed) {
   write_png_rgb8(path, w, h, rgb);
 }
 
-std::string make_model(const test::TempDir& tmp) {
-  const std::string path = (tmp / "m.pixood").string();
-  const auto r = test::run_cli({"random-model", "--arch", "dinov3_vits16", "--depth", "2", "--classes", "3",
-                                "--prototypes", "8", "--size", "128", "--out", path});
-  EXPECT_EQ(r.exit_code, 0) << r.out;
-  return path;
-}
-
 TEST(DetectCli, FolderOfImagesOfDifferentSizes) {
   test::TempDir tmp;
-  const std::string model = make_model(tmp);
+  const std::string model = test::make_cli_model(tmp);
   std::filesystem::create_directory(tmp / "in");
   write_rgb((tmp / "in" / "a.png").string(), 160, 96, 1);
   write_rgb((tmp / "in" / "b.png").string(), 90, 140, 2);
@@ -53,7 +45,7 @@ TEST(DetectCli, FolderOfImagesOfDifferentSizes) {
 
 TEST(DetectCli, ScoringVariantsWithinTolerance) {
   test::TempDir tmp;
-  const std::string model = make_model(tmp);
+  const std::string model = test::make_cli_model(tmp);
   const std::string img = (tmp / "x.png").string();
   write_rgb(img, 128, 64, 3);
   std::vector<std::vector<float>> maps;
@@ -70,7 +62,7 @@ TEST(DetectCli, ScoringVariantsWithinTolerance) {
 
 TEST(DetectCli, BadInput) {
   test::TempDir tmp;
-  const std::string model = make_model(tmp);
+  const std::string model = test::make_cli_model(tmp);
   const std::string img = (tmp / "x.png").string();
   write_rgb(img, 64, 64, 4);
   expect_error(test::run_cli({"detect", "--model", model, "--input", img, "--classes", "7"}), "out of range 0..2");

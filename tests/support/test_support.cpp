@@ -83,6 +83,14 @@ Diff compare(std::span<const float> actual, std::span<const float> reference) {
   return d;
 }
 
+std::string make_cli_model(const TempDir& tmp) {
+  const std::string path = (tmp / "m.pixood").string();
+  const CliResult r = run_cli({"random-model", "--arch", "dinov3_vits16", "--depth", "2", "--classes", "3",
+                               "--prototypes", "8", "--size", "128", "--out", path});
+  EXPECT_EQ(r.exit_code, 0) << r.out;
+  return path;
+}
+
 void expect_error(const CliResult& r, const std::string& needle) {
   EXPECT_EQ(r.exit_code, 1) << r.out;
   EXPECT_THAT(r.out, ::testing::HasSubstr("error: "));

@@ -38,6 +38,8 @@ struct CliResult {
 };
 // Runs build/pixood with the given arguments (each passed as one argv entry).
 CliResult run_cli(const std::vector<std::string>& args);
+// tmp/m.pixood from `pixood random-model`: a 2-block DINOv3-S/16, 3 classes × 8 prototypes, label 128.
+std::string make_cli_model(const TempDir& tmp);
 // A CLI run that failed cleanly: exit code 1, an "error: " line, and `needle` in the output.
 void expect_error(const CliResult& r, const std::string& needle);
 

@@ -80,13 +80,14 @@ void MinSqDistanceImpl(const CpuPrototypes& pp, const float* e, int64_t rows, in
   {
     const int threads = team_size(), tid = team_rank();
     const int64_t r0 = rows * tid / threads, r1 = rows * (tid + 1) / threads, n = r1 - r0;
-    const int64_t tiles = std::max<int64_t>((n + MR - 1) / MR, 1);
+    const int64_t tiles = (n + MR - 1) / MR;  // 0 for a thread without rows: it computes nothing
     const auto tile_floats = static_cast<size_t>(tiles * MR * W);
-    float* running = scratch_floats(ScratchSlot::PrototypeRunning, tile_floats);
-    float* partial = scratch_floats(ScratchSlot::PrototypePartial, tile_floats);
+    float* running = scratch_floats(ScratchSlot::PrototypeRunning, std::max<size_t>(tile_floats, 1));
+    float* partial = scratch_floats(ScratchSlot::PrototypePartial, std::max<size_t>(tile_floats, 1));
     float* e_norm = scratch_floats(ScratchSlot::PrototypeNorms, static_cast<size_t>(std::max<int64_t>(n, 1)));
     // This thread's rows packed per tile as [D][MR] (padding rows zero): broadcasts read one contiguous stream.
-    float* ep = scratch_floats(ScratchSlot::PrototypePackedRows, static_cast<size_t>(tiles * MR * dim));
+    float* ep =
+        scratch_floats(ScratchSlot::PrototypePackedRows, static_cast<size_t>(std::max<int64_t>(tiles * MR * dim, 1)));
     for (int64_t t = 0; t < tiles; ++t) {
       float* dst = ep + t * MR * dim;
       for (int r = 0; r < MR; ++r) {
