@@ -9,21 +9,14 @@
 namespace pixood {
 namespace {
 
-std::vector<float> random_vector(size_t n, uint64_t seed) {
-  Rng rng(seed);
-  std::vector<float> v(n);
-  for (float& x : v) x = static_cast<float>(rng.normal());
-  return v;
-}
-
 void linear(benchmark::State& state, Precision precision, Epilogue::Kind kind) {
   const int64_t m = state.range(0), k = state.range(1), n = state.range(2);
   auto be = create_backend("cpu");
-  Tensor w = Tensor::from_f32({n, k}, random_vector(static_cast<size_t>(n * k), 1));
-  Tensor b = Tensor::from_f32({n}, random_vector(static_cast<size_t>(n), 2));
+  Tensor w = Tensor::from_f32({n, k}, normal_floats(static_cast<size_t>(n * k), 1));
+  Tensor b = Tensor::from_f32({n}, normal_floats(static_cast<size_t>(n), 2));
   auto l = be->prepare_linear(w, b, precision);
-  const auto x = random_vector(static_cast<size_t>(m * k), 3);
-  const auto gamma = random_vector(static_cast<size_t>(n), 4);
+  const auto x = normal_floats(static_cast<size_t>(m * k), 3);
+  const auto gamma = normal_floats(static_cast<size_t>(n), 4);
   std::vector<float> y(static_cast<size_t>(m * n));
   const Epilogue e{kind, gamma.data()};
   for (auto _ : state) {
@@ -37,7 +30,7 @@ void attention(benchmark::State& state) {
   const int64_t n = state.range(0);
   const int heads = 6, d = 64;
   auto be = create_backend("cpu");
-  const auto qkv = random_vector(static_cast<size_t>(n * 3 * heads * d), 5);
+  const auto qkv = normal_floats(static_cast<size_t>(n * 3 * heads * d), 5);
   std::vector<float> out(static_cast<size_t>(n * heads * d));
   const AttentionShape s{n, heads, d, nullptr, nullptr, 0};
   for (auto _ : state) {
@@ -50,8 +43,8 @@ void attention(benchmark::State& state) {
 void layer_norm(benchmark::State& state) {
   const int64_t n = state.range(0), d = 384;
   auto be = create_backend("cpu");
-  const auto x = random_vector(static_cast<size_t>(n * d), 6);
-  const auto w = random_vector(static_cast<size_t>(d), 7);
+  const auto x = normal_floats(static_cast<size_t>(n * d), 6);
+  const auto w = normal_floats(static_cast<size_t>(d), 7);
   std::vector<float> y(x.size());
   for (auto _ : state) {
     be->layer_norm(x.data(), n, d, w.data(), w.data(), 1e-6f, y.data(), d);
@@ -65,10 +58,10 @@ void prototypes(benchmark::State& state, const char* backend_name, Precision pre
   auto be = create_backend(backend_name);
   std::vector<Tensor> protos;
   for (int64_t c = 0; c < classes; ++c) {
-    protos.push_back(Tensor::from_f32({k, dim}, random_vector(static_cast<size_t>(k * dim), static_cast<uint64_t>(c))));
+    protos.push_back(Tensor::from_f32({k, dim}, normal_floats(static_cast<size_t>(k * dim), static_cast<uint64_t>(c))));
   }
   auto pp = be->prepare_prototypes(protos, precision);
-  const auto e = random_vector(static_cast<size_t>(rows * dim), 99);
+  const auto e = normal_floats(static_cast<size_t>(rows * dim), 99);
   std::vector<float> out(static_cast<size_t>(rows * classes));
   for (auto _ : state) {
     be->min_sq_distance(*pp, e.data(), rows, dim, out.data());

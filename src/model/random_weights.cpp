@@ -20,6 +20,13 @@ double Rng::normal() {
   return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
 }
 
+std::vector<float> normal_floats(size_t n, uint64_t seed, double scale) {
+  Rng rng(seed);
+  std::vector<float> v(n);
+  for (float& x : v) x = static_cast<float>(scale * rng.normal());
+  return v;
+}
+
 namespace {
 
 bool ends_with(const std::string& s, const std::string& suffix) {

@@ -2,6 +2,7 @@
 // since no pretrained weights can be shipped.
 #pragma once
 #include <cstdint>
+#include <vector>
 
 #include "core/tensor.h"
 #include "model/weight_spec.h"
@@ -25,5 +26,8 @@ class Rng {
  private:
   uint64_t state_;
 };
+
+// n values scale · N(0, 1) in float, from Rng(seed): the random inputs of tests and benchmarks.
+std::vector<float> normal_floats(size_t n, uint64_t seed, double scale = 1.0);
 
 }  // namespace pixood

@@ -26,10 +26,7 @@ ArchConfig small_arch(const std::string& name, int dim, int heads, int depth, Ff
 }
 
 std::vector<float> random_input(int h, int w, uint64_t seed) {
-  Rng rng(seed);
-  std::vector<float> v(static_cast<size_t>(3 * h * w));
-  for (float& x : v) x = static_cast<float>(rng.normal());
-  return v;
+  return normal_floats(static_cast<size_t>(3 * h * w), seed);
 }
 
 void run_both(const ArchConfig& arch, int height, int width, const std::vector<int>& taps) {

@@ -15,13 +15,6 @@
 namespace pixood {
 namespace {
 
-std::vector<float> random_vector(size_t n, uint64_t seed, double scale = 1.0) {
-  Rng rng(seed);
-  std::vector<float> v(n);
-  for (float& x : v) x = static_cast<float>(scale * rng.normal());
-  return v;
-}
-
 void expect_close(const std::vector<float>& actual, const std::vector<float>& ref, double rel, const char* what) {
   const test::Diff d = test::compare(actual, ref);
   EXPECT_LE(d.max_abs, rel * d.ref_max_abs) << what << ": max abs err " << d.max_abs << " vs ref max " << d.ref_max_abs;
@@ -40,11 +33,11 @@ TEST_P(LinearKernel, MatchesReference) {
   auto ref = create_backend("ref");
   auto cpu = create_backend("cpu");
   const uint64_t seed = static_cast<uint64_t>(c.rows * 131 + c.in * 7 + c.out);
-  Tensor w = Tensor::from_f32({c.out, c.in}, random_vector(static_cast<size_t>(c.out * c.in), seed, 0.1));
-  Tensor b = Tensor::from_f32({c.out}, random_vector(static_cast<size_t>(c.out), seed + 1));
-  const auto x = random_vector(static_cast<size_t>(c.rows * c.in), seed + 2);
-  const auto gamma = random_vector(static_cast<size_t>(c.out), seed + 3);
-  const auto residual = random_vector(static_cast<size_t>(c.rows * c.out), seed + 4);
+  Tensor w = Tensor::from_f32({c.out, c.in}, normal_floats(static_cast<size_t>(c.out * c.in), seed, 0.1));
+  Tensor b = Tensor::from_f32({c.out}, normal_floats(static_cast<size_t>(c.out), seed + 1));
+  const auto x = normal_floats(static_cast<size_t>(c.rows * c.in), seed + 2);
+  const auto gamma = normal_floats(static_cast<size_t>(c.out), seed + 3);
+  const auto residual = normal_floats(static_cast<size_t>(c.rows * c.out), seed + 4);
   Epilogue e{c.kind, c.kind == Epilogue::Kind::ScaledResidual ? gamma.data() : nullptr};
   // bf16's reference is the fp32 reference on the same (unrounded) inputs: the bound covers the rounding.
   auto lr = ref->prepare_linear(w, b, Precision::F32);
@@ -81,9 +74,9 @@ TEST(LayerNormKernel, MatchesReference) {
   auto cpu = create_backend("cpu");
   for (int64_t dim : {384, 64, 100, 7}) {
     const int64_t rows = 37;
-    auto x = random_vector(static_cast<size_t>(rows * dim), static_cast<uint64_t>(dim), 3.0);
+    auto x = normal_floats(static_cast<size_t>(rows * dim), static_cast<uint64_t>(dim), 3.0);
     for (size_t i = 0; i < x.size(); ++i) x[i] += 5.0f;  // an offset the variance must survive
-    const auto w = random_vector(static_cast<size_t>(dim), 11), b = random_vector(static_cast<size_t>(dim), 12);
+    const auto w = normal_floats(static_cast<size_t>(dim), 11), b = normal_floats(static_cast<size_t>(dim), 12);
     std::vector<float> yr(x.size()), yc(x.size());
     ref->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, yr.data(), dim);
     cpu->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, yc.data(), dim);
@@ -110,7 +103,7 @@ TEST_P(AttentionKernel, MatchesReference) {
   auto cpu = create_backend("cpu");
   const int64_t D = static_cast<int64_t>(c.heads) * c.head_dim;
   // Scale 1.5 gives peaked (non-uniform) attention rows.
-  const auto qkv = random_vector(static_cast<size_t>(c.tokens * 3 * D), static_cast<uint64_t>(c.tokens), 1.5);
+  const auto qkv = normal_floats(static_cast<size_t>(c.tokens * 3 * D), static_cast<uint64_t>(c.tokens), 1.5);
   std::vector<float> cs, sn;
   AttentionShape s{c.tokens, c.heads, c.head_dim, nullptr, nullptr, c.prefix, c.precision};
   if (c.rope) {
@@ -150,7 +143,7 @@ TEST(SwigluKernel, MatchesReference) {
   auto ref = create_backend("ref");
   auto cpu = create_backend("cpu");
   const int64_t rows = 9, hidden = 37;
-  const auto x = random_vector(static_cast<size_t>(rows * 2 * hidden), 5, 2.0);
+  const auto x = normal_floats(static_cast<size_t>(rows * 2 * hidden), 5, 2.0);
   std::vector<float> yr(static_cast<size_t>(rows * hidden)), yc(yr.size());
   ref->swiglu(x.data(), rows, hidden, yr.data());
   cpu->swiglu(x.data(), rows, hidden, yc.data());
@@ -177,10 +170,10 @@ TEST(PrototypesKernel, MatchesReference) {
     std::vector<Tensor> classes;
     std::vector<std::vector<float>> raw;
     for (int64_t k : {1, 31, 32, 33, 300}) {
-      raw.push_back(random_vector(static_cast<size_t>(k * dim), static_cast<uint64_t>(k)));
+      raw.push_back(normal_floats(static_cast<size_t>(k * dim), static_cast<uint64_t>(k)));
       classes.push_back(Tensor::from_f32({k, dim}, raw.back()));
     }
-    auto e = random_vector(static_cast<size_t>(rows * dim), 77);
+    auto e = normal_floats(static_cast<size_t>(rows * dim), 77);
     // Row 0 sits exactly on a prototype: distance 0 after the clamp.
     std::copy_n(raw[4].begin() + 5 * dim, dim, e.begin());
     auto pr = ref->prepare_prototypes(classes, Precision::F32);
@@ -212,7 +205,7 @@ namespace {
 // The vectorised f32 → bf16 conversion equals the scalar reference (core/half.h) bit for bit, NaN and ±inf
 // included, on every remainder length.
 TEST(ConvertKernel, Bf16MatchesScalarBitForBit) {
-  std::vector<float> x = random_vector(4099, 123, 1e3);
+  std::vector<float> x = normal_floats(4099, 123, 1e3);
   x[0] = NAN;
   x[1] = INFINITY;
   x[2] = -INFINITY;
@@ -244,9 +237,9 @@ TEST(PrototypesKernel, Bf16WithinRoundingBound) {
   const int64_t dim = 64, rows = 300;
   std::vector<Tensor> classes;
   for (int64_t k : {1, 50, 1000}) {
-    classes.push_back(Tensor::from_f32({k, dim}, random_vector(static_cast<size_t>(k * dim), static_cast<uint64_t>(k))));
+    classes.push_back(Tensor::from_f32({k, dim}, normal_floats(static_cast<size_t>(k * dim), static_cast<uint64_t>(k))));
   }
-  const auto e = random_vector(static_cast<size_t>(rows * dim), 78);
+  const auto e = normal_floats(static_cast<size_t>(rows * dim), 78);
   auto pr = ref->prepare_prototypes(classes, Precision::F32);
   auto pc = cpu->prepare_prototypes(classes, Precision::BF16);
   EXPECT_EQ(pc->precision, Precision::BF16);

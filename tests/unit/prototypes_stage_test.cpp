@@ -12,13 +12,6 @@
 namespace pixood {
 namespace {
 
-std::vector<float> random_values(size_t n, uint64_t seed) {
-  Rng rng(seed);
-  std::vector<float> v(n);
-  for (float& x : v) x = static_cast<float>(rng.normal());
-  return v;
-}
-
 // sims[p, c] from plain loops.
 std::vector<float> direct_sims(const std::vector<float>& e, int64_t P, int64_t D, const std::vector<std::vector<float>>& protos) {
   std::vector<float> out;
@@ -41,10 +34,10 @@ std::vector<float> direct_sims(const std::vector<float>& e, int64_t P, int64_t D
 
 TEST(PrototypeStage, SimilarityOfNearestPrototype) {
   const int64_t D = 16, gh = 3, gw = 5, P = gh * gw;
-  std::vector<std::vector<float>> raw = {random_values(7 * D, 1), random_values(40 * D, 2)};
+  std::vector<std::vector<float>> raw = {normal_floats(7 * D, 1), normal_floats(40 * D, 2)};
   std::vector<Tensor> protos = {Tensor::from_f32({7, D}, raw[0]), Tensor::from_f32({40, D}, raw[1])};
-  const auto e = random_values(static_cast<size_t>(P * D), 3);
-  const auto logits = random_values(static_cast<size_t>(P * 2), 4);
+  const auto e = normal_floats(static_cast<size_t>(P * D), 3);
+  const auto logits = normal_floats(static_cast<size_t>(P * 2), 4);
   for (const char* name : {"ref", "cpu"}) {
     auto be = create_backend(name);
     PrototypeStage stage(protos, 0.5, 1, *be, Precision::F32);
@@ -58,11 +51,11 @@ TEST(PrototypeStage, SimilarityOfNearestPrototype) {
 
 TEST(PrototypeStage, ScaleFactorUpsamplesFeaturesAndLogits) {
   const int64_t D = 8, C = 3, gh = 2, gw = 3, f = 4;
-  std::vector<std::vector<float>> raw = {random_values(5 * D, 5), random_values(5 * D, 6), random_values(9 * D, 7)};
+  std::vector<std::vector<float>> raw = {normal_floats(5 * D, 5), normal_floats(5 * D, 6), normal_floats(9 * D, 7)};
   std::vector<Tensor> protos;
   for (const auto& r : raw) protos.push_back(Tensor::from_f32({static_cast<int64_t>(r.size()) / D, D}, r));
-  const auto e = random_values(static_cast<size_t>(gh * gw * D), 8);
-  const auto logits = random_values(static_cast<size_t>(gh * gw * C), 9);
+  const auto e = normal_floats(static_cast<size_t>(gh * gw * D), 8);
+  const auto logits = normal_floats(static_cast<size_t>(gh * gw * C), 9);
   auto be = create_backend("ref");
   PrototypeStage stage(protos, 0.5, static_cast<int>(f), *be, Precision::F32);
   const auto out = stage.forward(e.data(), D, logits.data(), gh, gw);
