@@ -15,6 +15,13 @@ option(PIXOOD_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(PIXOOD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(PIXOOD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 
+# Rebuilds of unchanged sources (other worktrees, the fuzz build, a fresh clone) come from ccache where it exists.
+find_program(PIXOOD_CCACHE ccache)
+if(PIXOOD_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_C_COMPILER_LAUNCHER ${PIXOOD_CCACHE})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${PIXOOD_CCACHE})
+endif()
+
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)
 
