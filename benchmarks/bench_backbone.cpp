@@ -20,8 +20,7 @@ void run(benchmark::State& state, const char* arch_name, int height, int width, 
   const ArchConfig& arch = find_arch(arch_name);
   const BackboneWeights w = map_weights(make_random_checkpoint(arch, CheckpointLayout::Original, 1), arch,
                                         CheckpointLayout::Original, "random");
-  auto backend = create_backend("cpu");
-  BackboneStage stage(w, *backend, precision);
+  BackboneStage stage(w, get_backend(BackendKind::Cpu), precision);
   const PatchGrid g = stage.grid_for(height, width);
   std::vector<float> x(static_cast<size_t>(3 * height * width), 0.1f);
   std::vector<int> taps = {2, 5, 8, 11};
@@ -34,9 +33,9 @@ void run(benchmark::State& state, const char* arch_name, int height, int width, 
   state.counters["GFLOP/s"] = benchmark::Counter(backbone_flops(arch, g) * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
 
-BENCHMARK_CAPTURE(run, dinov2_vits14_630x308_fp32, "dinov2_vits14", 308, 630, Precision::F32)
+BENCHMARK_CAPTURE(run, dinov2_vits14_630x308_fp32, "dinov2_vits14", 308, 630, Precision::FP32)
     ->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
-BENCHMARK_CAPTURE(run, dinov3_vits16_640x320_fp32, "dinov3_vits16", 320, 640, Precision::F32)
+BENCHMARK_CAPTURE(run, dinov3_vits16_640x320_fp32, "dinov3_vits16", 320, 640, Precision::FP32)
     ->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
 BENCHMARK_CAPTURE(run, dinov2_vits14_630x308_bf16, "dinov2_vits14", 308, 630, Precision::BF16)
     ->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();

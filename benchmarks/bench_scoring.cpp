@@ -40,7 +40,7 @@ const float* inputs(bool sims, int64_t patches) {
   return (sims ? d.sims.data() : d.logits.data()) + kFitRows * kClasses;
 }
 
-void score(benchmark::State& state, ScoringVariant v, bool reference, bool full_tables) {
+void score(benchmark::State& state, Scoring v, bool reference, bool full_tables) {
   const int64_t patches = state.range(0);
   const NpModel& m = model(full_tables);
   const NpScorer scorer(m);
@@ -88,13 +88,13 @@ void compact(benchmark::State& state) {
 }
 
 #define PIXOOD_PATCHES ->Arg(990)->Arg(48510)->UseRealTime()->Unit(benchmark::kMillisecond)
-BENCHMARK_CAPTURE(score, baseline, ScoringVariant::Baseline, false, false) PIXOOD_PATCHES;
-BENCHMARK_CAPTURE(score, exact, ScoringVariant::Exact, false, false) PIXOOD_PATCHES;
-BENCHMARK_CAPTURE(score, lut, ScoringVariant::Lut, false, false) PIXOOD_PATCHES;
-BENCHMARK_CAPTURE(score, baseline_reference, ScoringVariant::Baseline, true, false) PIXOOD_PATCHES;
-BENCHMARK_CAPTURE(score, exact_reference, ScoringVariant::Exact, true, false) PIXOOD_PATCHES;
-BENCHMARK_CAPTURE(score, lut_reference, ScoringVariant::Lut, true, false) PIXOOD_PATCHES;
-BENCHMARK_CAPTURE(score, baseline_full, ScoringVariant::Baseline, false, true) PIXOOD_PATCHES;
+BENCHMARK_CAPTURE(score, baseline, Scoring::Baseline, false, false) PIXOOD_PATCHES;
+BENCHMARK_CAPTURE(score, exact, Scoring::Exact, false, false) PIXOOD_PATCHES;
+BENCHMARK_CAPTURE(score, lut, Scoring::Lut, false, false) PIXOOD_PATCHES;
+BENCHMARK_CAPTURE(score, baseline_reference, Scoring::Baseline, true, false) PIXOOD_PATCHES;
+BENCHMARK_CAPTURE(score, exact_reference, Scoring::Exact, true, false) PIXOOD_PATCHES;
+BENCHMARK_CAPTURE(score, lut_reference, Scoring::Lut, true, false) PIXOOD_PATCHES;
+BENCHMARK_CAPTURE(score, baseline_full, Scoring::Baseline, false, true) PIXOOD_PATCHES;
 BENCHMARK(build_table)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(compact)->UseRealTime()->Unit(benchmark::kMillisecond);
 

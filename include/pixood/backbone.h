@@ -6,13 +6,15 @@
 //   and prepares the weights on the chosen backend. Errors are pixood::Error naming the file and key.
 // - extract() takes an ImageNet-normalised [3, H, W] float tensor and returns [L, h, w, D] features
 //   (L = number of taps, in tap order; h = H / patch, w = W / patch).
-// - Not thread-safe: a Backbone reuses its buffers across calls (allocated on the first frame of each size,
-//   reused afterwards). Use one Backbone per thread.
+// - One thread at a time: a Backbone reuses its buffers across calls (one plan per input size, the last few
+//   sizes kept). Use one Backbone per thread.
 #pragma once
 #include <memory>
 #include <span>
 #include <string>
 #include <vector>
+
+#include "pixood/options.h"
 
 namespace pixood {
 
@@ -20,9 +22,9 @@ struct BackboneOptions {
   std::string arch;            // torch-hub name (dinov2_vits14, dinov2_vits14_reg, dinov3_vits16, ...); "" = from file
   int heads = 0;               // attention heads; 0 = config.json beside the file, else the named architecture
   std::string pos_interp;      // DINOv2 override: scale_offset | size | size_antialias; "" = the file's reference
-  std::string backend = "cpu";  // cpu | ref
-  std::string precision = "fp32";  // fp32 | bf16
-  int threads = 0;             // OpenMP threads for this process; 0 = leave as is (all cores by default)
+  BackendKind backend = BackendKind::Cpu;
+  Precision precision = Precision::FP32;
+  int threads = 0;             // threads of this Backbone's calls; 0 = the process default
 };
 
 struct BackboneInfo {

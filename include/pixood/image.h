@@ -42,6 +42,26 @@ struct Image {
   std::vector<float> planes;  // [3, height, width] f32
 };
 
+// A borrowed view of an RGB image in one of the layouts the API accepts, without a copy.
+enum class PixelFormat {
+  RGB8,        // 8-bit RGB, interleaved [height, width, 3], rows `row_stride` bytes apart (≥ 3·width)
+  PlanarF32,   // float in [0, 1], planar [3, height, width], contiguous
+};
+
+struct ImageView {
+  int width = 0;
+  int height = 0;
+  PixelFormat format = PixelFormat::PlanarF32;
+  const void* data = nullptr;
+  int64_t row_stride = 0;  // RGB8: bytes from one row to the next (0 = 3·width)
+
+  ImageView() = default;
+  ImageView(const Image& image);  // NOLINT(google-explicit-constructor): an Image is a planar view of itself
+  static ImageView rgb8(const uint8_t* data, int width, int height, int64_t row_stride = 0);
+  static ImageView planar(const float* data, int width, int height);
+  int64_t stride() const { return row_stride > 0 ? row_stride : 3 * static_cast<int64_t>(width); }
+};
+
 // value / (2^bit_depth − 1) in float; gray is replicated into R, G and B; alpha is dropped without compositing,
 // which is what Pillow's convert("RGB") does for RGBA and LA. (For 16-bit images Pillow would first reduce or
 // clip to 8 bits; this keeps the full precision.)

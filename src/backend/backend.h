@@ -1,29 +1,42 @@
-// The backend interface: the short, fixed list of kernels the stages are written in. Stages own the algorithm
-// (shapes, checks, layer loop); a backend owns only the arithmetic. `ref` is the oracle every other backend is
-// tested against.
+// The backend interface: memory, prepared weights and the short, fixed list of kernels the stages are written
+// in, plus two coarse entry points (the whole backbone, the whole head) a device backend may fuse or capture.
+// Stages own the algorithm (shapes, checks, the layer loop, the scoring variant); a backend owns the arithmetic
+// and the memory. `ref` is the oracle every other backend is tested against. What a new backend implements and
+// which tests it must pass: docs/architecture.md.
 #pragma once
+#include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
-#include <string>
+#include <span>
 #include <string_view>
 #include <vector>
 
+#include "backend/buffer.h"
+#include "core/stopwatch.h"
 #include "core/tensor.h"
+#include "pixood/image.h"
+#include "pixood/options.h"
 
 namespace pixood {
 
-enum class Precision { F32, BF16 };
-std::string_view precision_name(Precision precision);
-// "fp32" | "bf16"; throws pixood::Error naming the option otherwise.
-Precision precision_from_name(std::string_view name);
+class Resampler;
+struct NpModel;
+struct UpsampleTables;
+struct BackboneModel;
+struct BackbonePlan;
+struct HeadModel;
+struct HeadPlan;
+enum class TapLayout;
 
-// A Linear layer's weights after Backend::prepare_linear: packed / converted as the backend likes.
+// A Linear layer's weights after Backend::prepare_linear: packed / converted / uploaded as the backend likes.
 class PreparedLinear {
  public:
   virtual ~PreparedLinear() = default;
   int64_t in_features = 0;
   int64_t out_features = 0;
-  Precision precision = Precision::F32;
+  Precision precision = Precision::FP32;
+  size_t bytes = 0;  // memory the prepared weights hold
 };
 
 // Per-class prototype sets after Backend::prepare_prototypes.
@@ -32,7 +45,17 @@ class PreparedPrototypes {
   virtual ~PreparedPrototypes() = default;
   int64_t dim = 0;
   std::vector<int64_t> counts;  // prototypes per class
-  Precision precision = Precision::F32;
+  Precision precision = Precision::FP32;
+  size_t bytes = 0;
+};
+
+// The Neyman–Pearson model after Backend::prepare_scorer (per-class constants, tables, the LUT).
+class PreparedScorer {
+ public:
+  virtual ~PreparedScorer() = default;
+  int classes = 0;
+  bool has_lut = false;
+  size_t bytes = 0;
 };
 
 // What linear() does after y = x·Wᵀ + b.
@@ -43,7 +66,7 @@ struct Epilogue {
     ScaledResidual,  // y = y_before + gamma ⊙ (x·Wᵀ + b): y holds the residual stream on entry
   };
   Kind kind = Kind::None;
-  const float* gamma = nullptr;  // [N], ScaledResidual only
+  const float* gamma = nullptr;  // [N], ScaledResidual only (backend memory)
 };
 
 // Multi-head self-attention over a packed qkv buffer.
@@ -56,41 +79,139 @@ struct AttentionShape {
   const float* rope_cos = nullptr;
   const float* rope_sin = nullptr;
   int64_t prefix = 0;
-  // BF16: q·kᵀ and p·v in bf16 with fp32 accumulation; the softmax stays fp32.
-  Precision precision = Precision::F32;
+  // BF16/FP16: q·kᵀ and p·v with low-precision operands and fp32 accumulation; the softmax stays fp32.
+  Precision precision = Precision::FP32;
+};
+
+// The stages of a frame, in order (timing marks).
+enum class StageId : int { Preprocess, Backbone, Decoder, Prototypes, Scoring, Upsample, kCount };
+
+// Per-plan execution state: whatever a backend builds for one input size and reuses on every frame of it
+// (oneDNN primitives, a CUDA graph, streams, events), and the stage timing marks. Made by
+// Backend::create_context, used by one thread at a time, destroyed with its plan (so it is bounded by the
+// plan cache).
+class ExecContext {
+ public:
+  virtual ~ExecContext() = default;
+  // Timing marks. The default reads the host's steady clock; device backends record events instead.
+  virtual void begin_frame();
+  virtual void mark(StageId stage);
+  // Waits until the frame's work is done and its times are known.
+  virtual void end_frame();
+  double stage_ms(StageId stage) const { return ms_[static_cast<size_t>(stage)]; }
+  double total_ms() const { return total_ms_; }
+
+ protected:
+  std::array<double, static_cast<size_t>(StageId::kCount)> ms_{};
+  double total_ms_ = 0;
+
+ private:
+  Clock::time_point start_, last_;
+};
+
+struct Normalization {
+  std::array<float, 3> mean{}, std{};
+};
+
+struct PatchGrid {
+  int height = 0, width = 0;  // patches
+  int64_t patches() const { return static_cast<int64_t>(height) * width; }
 };
 
 class Backend {
  public:
   virtual ~Backend() = default;
-  virtual std::string_view name() const = 0;
+  virtual BackendKind kind() const = 0;
+  std::string_view name() const { return pixood::name(kind()); }
   virtual bool supports(Precision precision) const = 0;
 
+  // --- memory ---
+  // True when buffers are plain host memory (kernels may then also read and write any host pointer).
+  virtual bool host_memory() const = 0;
+  // Zero-filled, 64-byte aligned (or the device's alignment).
+  virtual Buffer allocate(size_t bytes) = 0;
+  virtual void upload(Buffer& dst, size_t dst_offset, const void* src, size_t bytes) = 0;
+  virtual void download(void* dst, const Buffer& src, size_t src_offset, size_t bytes) = 0;
+  virtual std::unique_ptr<ExecContext> create_context() = 0;
+  // allocate + upload.
+  Buffer constant(std::span<const float> values);
+
+  // --- weights (prepared once, shared read-only by every context afterwards) ---
   // weight [N, K] f32, bias [N] f32 or empty.
   virtual std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias,
                                                          Precision precision) = 0;
-  // x [M, K] f32 → y [M, N] f32, with the epilogue.
-  virtual void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y,
-                      const Epilogue& epilogue) = 0;
-  // Row-wise LayerNorm (biased variance): y = (x − μ)/√(σ² + eps)·w + b; x [M, D] contiguous, row m of y at
-  // y + m·y_stride (y_stride ≥ D; y may alias x when y_stride = D).
-  virtual void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias,
-                          float eps, float* y, int64_t y_stride) = 0;
-  // qkv [N, 3·H·d] (q | k | v, each head-major) → out [N, H·d]: softmax(q·kᵀ/√d)·v per head.
-  virtual void attention(const float* qkv, const AttentionShape& shape, float* out) = 0;
-  // SwiGLU gate: x12 [M, 2H] → out [M, H] = silu(x12[:, :H]) ⊙ x12[:, H:].
-  virtual void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out) = 0;
-
   // One [K_c, D] f32 tensor per class (K_c ≥ 1).
   virtual std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes,
                                                                  Precision precision) = 0;
+  // Validates the model (throws naming the class at fault).
+  virtual std::unique_ptr<PreparedScorer> prepare_scorer(const NpModel& model) = 0;
+
+  // --- kernels: every pointer is this backend's memory unless stated otherwise ---
+  // The caller's image (host memory) → out [3, h, w]: to float, resized (`resize`, null when the size is
+  // unchanged: a copy) and normalised. `staging` holds [3, H, W] floats for an RGB8 image.
+  virtual void preprocess(ExecContext& ctx, const ImageView& image, Resampler* resize, const Normalization& norm,
+                          float* staging, float* out) = 0;
+  // input [3, H, W] → tokens [P, D] = im2col(input) · Wᵀ + b, `patches` [P, 3·p·p] scratch; a DINOv3 remainder
+  // at the bottom/right is skipped.
+  virtual void patch_embed(ExecContext& ctx, const PreparedLinear& proj, const float* input, int height, int width,
+                           int patch, PatchGrid grid, float* patches, float* tokens) = 0;
+  // x [prefix + P, D]: row 0 = cls (+ pos_cls), rows 1..registers = the register tokens, rows prefix.. +=
+  // pos_patch [P, D]. pos_cls / pos_patch null: no position embedding (DINOv3).
+  virtual void embed_tokens(ExecContext& ctx, float* x, int64_t dim, const float* cls, const float* pos_cls,
+                            const float* registers, int64_t num_registers, const float* pos_patch,
+                            int64_t patches) = 0;
+  // x [M, K] f32 → y [M, N] f32, with the epilogue.
+  virtual void linear(ExecContext& ctx, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
+                      const Epilogue& epilogue) = 0;
+  // Row-wise LayerNorm (biased variance): y = (x − μ)/√(σ² + eps)·w + b; x [M, D] contiguous, row m of y at
+  // y + m·y_stride (y_stride ≥ D; y may alias x when y_stride = D).
+  virtual void layer_norm(ExecContext& ctx, const float* x, int64_t rows, int64_t dim, const float* weight,
+                          const float* bias, float eps, float* y, int64_t y_stride) = 0;
+  // qkv [N, 3·H·d] (q | k | v, each head-major) → out [N, H·d]: softmax(q·kᵀ/√d)·v per head.
+  virtual void attention(ExecContext& ctx, const float* qkv, const AttentionShape& shape, float* out) = 0;
+  // SwiGLU gate: x12 [M, 2H] → out [M, H] = silu(x12[:, :H]) ⊙ x12[:, H:].
+  virtual void swiglu(ExecContext& ctx, const float* x12, int64_t rows, int64_t hidden, float* out) = 0;
+  // Bilinear resampling of row-layout data: in [h·w, C] (row p at in + p·in_stride) → out [h'·w', C] with
+  // resample's grid geometry; `planes` holds C·(h·w + h'·w') floats of scratch.
+  virtual void resample_rows(ExecContext& ctx, Resampler& resample, const float* in, int64_t in_stride,
+                             int64_t channels, float* out, float* planes) = 0;
   // e [P, D] (row p at e + p·e_stride) → out [P, C]: min over class c's prototypes of ‖e − μ‖², clamped at 0.
   // Never holds a P × ΣK matrix.
-  virtual void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride,
-                               float* out) = 0;
+  virtual void min_sq_distance(ExecContext& ctx, const PreparedPrototypes& prototypes, const float* e,
+                               int64_t rows, int64_t e_stride, float* out) = 0;
+  // sims[i] = 1 / (1 + slope · √d2[i]).
+  virtual void similarity(ExecContext& ctx, const float* d2, int64_t n, float slope, float* sims) = 0;
+  // logits, sims, scores [patches, C]: scores = F_c(r_c(logit, sim)) in the chosen variant.
+  virtual void np_score(ExecContext& ctx, const PreparedScorer& scorer, Scoring variant, const float* logits,
+                        const float* sims, int64_t patches, float* scores) = 0;
+  // scores [h·w, C] → anomaly [H, W] = 1 − max over `classes` (host list) of the bilinearly upsampled scores;
+  // per_class (null = not wanted) [classes.size(), H, W]; `scratch` holds classes.size()·h·W floats.
+  virtual void upsample_anomaly(ExecContext& ctx, const UpsampleTables& tables, const float* scores,
+                                int num_classes, std::span<const int> classes, float* anomaly, float* per_class,
+                                float* scratch) = 0;
+  // logits [h·w, C] → out [H, W]: arg-max per patch, nearest-neighbour upsampled; `scratch` holds h·w bytes.
+  virtual void class_map(ExecContext& ctx, const UpsampleTables& tables, const float* logits, int num_classes,
+                         uint8_t* out, uint8_t* scratch) = 0;
+
+  // --- coarse entry points ---
+  // The whole backbone: patch embedding, positions or RoPE, the blocks, the tapped final norms. The default is
+  // the shared layer loop of stages/backbone.cpp written in the kernels above.
+  virtual void run_backbone(ExecContext& ctx, const BackboneModel& model, BackbonePlan& plan, const float* input,
+                            std::span<const int> taps, float* features, TapLayout layout);
+  // The whole head: decoder → prototype distances → similarity → N–P scores → upsample → 1 − max. The default is
+  // stages/head.cpp's chain of the kernels above.
+  virtual void run_head(ExecContext& ctx, const HeadModel& model, HeadPlan& plan, const float* features);
+  // One whole frame, `frame` calling the kernels in a fixed order with fixed arguments for a plan. The default
+  // runs it; a device backend may capture it once per plan and replay it.
+  virtual void run_frame(ExecContext& ctx, const std::function<void()>& frame) { frame(); }
 };
 
-// "ref" (plain loops, double accumulation) or "cpu" (oneDNN GEMMs, vectorised kernels).
-std::unique_ptr<Backend> create_backend(std::string_view name);
+using BackendFactory = std::function<std::shared_ptr<Backend>()>;
+// Adds a backend to the registry (later registrations of a kind replace earlier ones). The built-in backends
+// are registered before the first lookup.
+void register_backend(BackendKind kind, BackendFactory factory);
+// The process's instance of a registered backend (made on first use, shared by every Model and test); throws
+// naming the registered backends otherwise.
+std::shared_ptr<Backend> get_backend(BackendKind kind);
 
 }  // namespace pixood

@@ -1,23 +1,103 @@
-// create_backend by name, and precision names.
+// The backend registry: the built-in backends, register_backend / get_backend, and the public queries.
+#include <map>
+#include <mutex>
+
 #include "backend/backend.h"
 #include "backend/cpu/cpu_kernels.h"
 #include "backend/ref/ref_kernels.h"
 #include "core/check.h"
+#include "core/threads.h"
+#include "pixood/runtime.h"
+
+#ifdef PIXOOD_HAVE_CUDA
+#include "backend/cuda/cuda_backend.h"
+#endif
 
 namespace pixood {
 
-std::string_view precision_name(Precision precision) { return precision == Precision::F32 ? "fp32" : "bf16"; }
+namespace {
 
-Precision precision_from_name(std::string_view name) {
-  if (name == "fp32") return Precision::F32;
-  if (name == "bf16") return Precision::BF16;
-  fail("unknown precision '{}' (expected fp32 or bf16)", name);
+struct Registry {
+  std::mutex mutex;
+  std::map<BackendKind, BackendFactory> factories;
+  std::map<BackendKind, std::shared_ptr<Backend>> instances;
+
+  Registry() {
+    factories[BackendKind::Ref] = [] { return std::shared_ptr<Backend>(ref::make_backend()); };
+    factories[BackendKind::Cpu] = [] { return std::shared_ptr<Backend>(cpu::make_backend()); };
+#ifdef PIXOOD_HAVE_CUDA
+    if (cuda::device_count() > 0) factories[BackendKind::Cuda] = [] { return cuda::make_backend(); };
+#endif
+  }
+};
+
+Registry& registry() {
+  static Registry r;
+  return r;
 }
 
-std::unique_ptr<Backend> create_backend(std::string_view name) {
-  if (name == "ref") return ref::make_backend();
-  if (name == "cpu") return cpu::make_backend();
-  fail("unknown backend '{}' (expected ref or cpu)", name);
+std::string registered_names(const Registry& r) {
+  std::string s;
+  for (const auto& [kind, f] : r.factories) s += (s.empty() ? "" : ", ") + std::string(name(kind));
+  return s;
+}
+
+}  // namespace
+
+void register_backend(BackendKind kind, BackendFactory factory) {
+  Registry& r = registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  r.factories[kind] = std::move(factory);
+  r.instances.erase(kind);
+}
+
+std::shared_ptr<Backend> get_backend(BackendKind kind) {
+  Registry& r = registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  auto it = r.instances.find(kind);
+  if (it != r.instances.end()) return it->second;
+  auto f = r.factories.find(kind);
+  if (f == r.factories.end()) {
+#ifdef PIXOOD_HAVE_CUDA
+    const char* why = kind == BackendKind::Cuda ? " (built with CUDA, but no CUDA device is visible)" : "";
+#else
+    const char* why = kind == BackendKind::Cuda ? " (this build has no CUDA: configure with -DPIXOOD_CUDA=ON)" : "";
+#endif
+    fail("backend '{}' is not available{}; this build has: {}", name(kind), why, registered_names(r));
+  }
+  return r.instances.emplace(kind, f->second()).first->second;
+}
+
+std::vector<BackendKind> available_backends() {
+  Registry& r = registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  std::vector<BackendKind> out;
+  for (const auto& [kind, f] : r.factories) out.push_back(kind);
+  return out;
+}
+
+bool backend_available(BackendKind kind) {
+  Registry& r = registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  return r.factories.count(kind) > 0;
+}
+
+std::vector<Precision> backend_precisions(BackendKind kind) {
+  const std::shared_ptr<Backend> b = get_backend(kind);
+  std::vector<Precision> out;
+  for (Precision p : all_precisions())
+    if (b->supports(p)) out.push_back(p);
+  return out;
+}
+
+void set_default_threads(int threads) {
+  PIXOOD_CHECK(threads >= 0, "set_default_threads: {} is negative", threads);
+  process_default_threads().store(threads);
+}
+
+int default_threads() {
+  const int n = process_default_threads().load();
+  return n > 0 ? n : max_thread_count();
 }
 
 }  // namespace pixood

@@ -48,7 +48,7 @@ std::vector<StageDeviation> compare_with_fp32(const std::string& model_path, con
   }
   {
     DetectorOptions fp32 = options;
-    fp32.precision = "fp32";
+    fp32.precision = Precision::FP32;
     BaselinePipeline p(model_path, fp32);
     p.run(frame, ref);
   }

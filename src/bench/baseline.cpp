@@ -64,27 +64,31 @@ ArchConfig model_backbone_arch(const std::string& model_path, const PixoodModel&
 struct BaselinePipeline::Impl {
   PixoodModel model;
   std::vector<int> classes;
-  int label = 0;
-  std::unique_ptr<Backend> backend;
+  int label = 0, threads = 0;
+  std::shared_ptr<Backend> backend;
+  std::unique_ptr<ExecContext> ctx;
   std::unique_ptr<BackboneStage> backbone;
-  std::unique_ptr<DecoderStage> decoder;
+  DecoderModel decoder;
+  std::map<int64_t, DecoderPlan> decoder_plans;  // per patch count
   std::unique_ptr<PreparedPrototypes> prototypes;
 };
 
 BaselinePipeline::BaselinePipeline(const std::string& model_path, const DetectorOptions& opt)
     : impl_(std::make_unique<Impl>()) {
   Impl& d = *impl_;
-  set_thread_count(opt.threads);
+  d.threads = opt.threads;
   d.model = read_model(model_path);
-  d.classes = parse_class_selection(opt.classes, d.model.classes, d.model.eval_classes);
+  d.classes = opt.classes.resolve(d.model.classes, d.model.eval_classes);
   d.label = opt.label > 0 ? opt.label : d.model.label;
-  d.backend = create_backend(opt.backend);
+  d.backend = get_backend(opt.backend);
+  PIXOOD_CHECK(d.backend->host_memory(), "the baseline pipeline runs on a host backend (ref or cpu), not {}",
+               d.backend->name());
+  d.ctx = d.backend->create_context();
   const LoadedBackbone loaded = load_model_backbone(model_path, d.model);
   const int64_t L = static_cast<int64_t>(d.model.backbone.taps.size());
-  const Precision precision = precision_from_name(opt.precision);
-  d.backbone = std::make_unique<BackboneStage>(loaded.weights, *d.backend, precision);
-  d.decoder = std::make_unique<DecoderStage>(d.model.decoder, L * loaded.weights.arch.embed_dim, *d.backend, precision);
-  d.prototypes = d.backend->prepare_prototypes(d.model.prototypes, precision);  // as the Detector
+  d.backbone = std::make_unique<BackboneStage>(loaded.weights, d.backend, opt.precision);
+  d.decoder = prepare_decoder(*d.backend, d.model.decoder, L * loaded.weights.arch.embed_dim, opt.precision);
+  d.prototypes = d.backend->prepare_prototypes(d.model.prototypes, opt.precision);  // as the Detector
 }
 
 BaselinePipeline::~BaselinePipeline() = default;
@@ -102,6 +106,7 @@ void BaselinePipeline::run(const Image& img, std::vector<float>& anomaly, StageT
 
 void BaselinePipeline::run_impl(const Image& img, std::vector<float>& anomaly, StageTimes& times, StageOutputs* keep) {
   Impl& d = *impl_;
+  const ThreadScope threads(d.threads);
   const PixoodModel& m = d.model;
   const ArchConfig& a = d.backbone->arch();
   auto t = Clock::now();
@@ -119,7 +124,9 @@ void BaselinePipeline::run_impl(const Image& img, std::vector<float>& anomaly, S
   times.backbone_ms = ms_since(t);
 
   std::vector<float> logits(static_cast<size_t>(P * C));  // [P, C]
-  d.decoder->forward(features.data(), P, logits.data());
+  auto plan = d.decoder_plans.find(P);
+  if (plan == d.decoder_plans.end()) plan = d.decoder_plans.emplace(P, plan_decoder(*d.backend, d.decoder, P)).first;
+  decoder_forward(*d.backend, *d.ctx, d.decoder, plan->second, features.data(), logits.data());
   times.decoder_ms = ms_since(t);
 
   int head_h = grid.height, head_w = grid.width;
@@ -141,21 +148,23 @@ void BaselinePipeline::run_impl(const Image& img, std::vector<float>& anomaly, S
   }
   const int64_t Ph = static_cast<int64_t>(head_h) * head_w;
   std::vector<float> sims(static_cast<size_t>(Ph * C));  // [Ph, C]
-  d.backend->min_sq_distance(*d.prototypes, e.data(), Ph, D, sims.data());
+  d.backend->min_sq_distance(*d.ctx, *d.prototypes, e.data(), Ph, D, sims.data());
   const float slope = static_cast<float>(m.sim_slope);  // in float, as the Detector
   for (float& v : sims) v = 1.0f / (1.0f + slope * std::sqrt(v));
   times.prototypes_ms = ms_since(t);
 
   std::vector<float> scores(static_cast<size_t>(Ph * C));  // [Ph, C]
-  score_reference(m.np, ScoringVariant::Baseline, logits.data(), sims.data(), Ph, scores.data());
+  score_reference(m.np, Scoring::Baseline, logits.data(), sims.data(), Ph, scores.data());
   times.scoring_ms = ms_since(t);
 
-  const int threads = max_thread_count();
-  set_thread_count(1);
-  UpsampleStage up(head_h, head_w, img.height, img.width);
-  anomaly.resize(static_cast<size_t>(img.width) * static_cast<size_t>(img.height));
-  up.anomaly(scores.data(), static_cast<int>(C), d.classes, anomaly.data());
-  set_thread_count(threads);
+  {
+    const ThreadScope one(1);
+    const UpsampleTables up = make_upsample_tables(head_h, head_w, img.height, img.width);
+    anomaly.resize(static_cast<size_t>(img.width) * static_cast<size_t>(img.height));
+    std::vector<float> horizontal(d.classes.size() * static_cast<size_t>(head_h) * static_cast<size_t>(img.width));
+    d.backend->upsample_anomaly(*d.ctx, up, scores.data(), static_cast<int>(C), d.classes, anomaly.data(), nullptr,
+                                horizontal.data());
+  }
   times.upsample_ms = ms_since(t);
   if (keep) {
     keep->classes = static_cast<int>(C);

@@ -144,8 +144,8 @@ json report_json(const BenchReport& r) {
                    {"image_height", r.image_height}, {"encoded_bytes", r.encoded_bytes},
                    {"input_width", r.input_width}, {"input_height", r.input_height},
                    {"grid", {r.work.grid_h, r.work.grid_w}}, {"head_grid", {r.work.head_h, r.work.head_w}},
-                   {"tokens", r.work.tokens}, {"label", r.label}, {"precision", o.precision}, {"scoring", o.scoring},
-                   {"classes", r.classes}, {"backend", o.backend}, {"threads", r.threads}, {"iters", o.iters},
+                   {"tokens", r.work.tokens}, {"label", r.label}, {"precision", name(o.precision)}, {"scoring", name(o.scoring)},
+                   {"classes", r.classes}, {"backend", name(o.backend)}, {"threads", r.threads}, {"iters", o.iters},
                    {"warmup", o.warmup}, {"baseline", o.baseline},
                    {"baseline_iters", o.baseline ? (o.baseline_iters > 0 ? o.baseline_iters : o.iters) : 0},
                    {"energy_mode", o.energy.mode}, {"percentiles", kPercentileDefinition}};
@@ -194,8 +194,8 @@ std::string report_text(const BenchReport& r) {
     if (!classes.empty()) classes += ',';
     classes += std::to_string(c);
   }
-  t += fmt::format("settings: {} {}, scoring {}, classes {}, {} thread(s), {} iterations after {} warm-up\n", o.backend,
-                   o.precision, o.scoring, classes, r.threads, o.iters, o.warmup);
+  t += fmt::format("settings: {} {}, scoring {}, classes {}, {} thread(s), {} iterations after {} warm-up\n",
+                   name(o.backend), name(o.precision), name(o.scoring), classes, r.threads, o.iters, o.warmup);
   if (r.load_before >= 0) {
     const bool busy = r.load_before > 0.5 * m.logical_cpus;
     t += fmt::format("load average (1 min): {:.2f} before, {:.2f} after{}\n", r.load_before, r.load_after,
@@ -208,7 +208,7 @@ std::string report_text(const BenchReport& r) {
   t += energy_text(r.pixood.energy);
   if (!r.accuracy.empty()) {
     t += fmt::format("\naccuracy: {} vs fp32 on the same backend, one frame (every stage's output; scoring in float64):\n",
-                     o.precision);
+                     name(o.precision));
     for (const StageDeviation& d : r.accuracy) {
       t += fmt::format("  {:<10} max |diff| {:.3g} (of max |fp32| {:.3g}), mean |diff| {:.3g}{}\n", d.stage, d.max_abs,
                        d.max_ref, d.mean_abs,
@@ -225,7 +225,7 @@ std::string report_text(const BenchReport& r) {
     t += "| Platf. | Model | Res. | Prec. | Baseline ms / FPS | pixood ms / FPS | Baseline J | pixood J |\n";
     t += "|---|---|---|---|---|---|---|---|\n";
     t += fmt::format("| {} ({} thr.) | {} | {} px | {} | {:.2f} / {:.1f} | {:.2f} / {:.1f} | {} | {} |\n", m.cpu_model,
-                     r.threads, r.arch, r.label, upper(o.precision), b.end_to_end.mean_ms,
+                     r.threads, r.arch, r.label, upper(std::string(name(o.precision))), b.end_to_end.mean_ms,
                      b.end_to_end.fps, r.pixood.end_to_end.mean_ms, r.pixood.end_to_end.fps, energy_cell(b.energy),
                      energy_cell(r.pixood.energy));
     // Means, as the paper's table; the p50 ratio beside it resists the outliers of a shared machine.

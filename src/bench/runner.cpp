@@ -16,6 +16,7 @@
 #include "core/threads.h"
 #include "model/pixood_model.h"
 #include "pixood/detector.h"
+#include "pixood/runtime.h"
 #include "stages/preprocess.h"
 
 namespace pixood::bench {
@@ -196,9 +197,9 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
   dopt.threads = o.threads;
   dopt.label = o.size;
   Detector det = Detector::open(o.model, dopt);
-  rep.threads = max_thread_count();
+  rep.threads = o.threads > 0 ? o.threads : default_threads();
   rep.classes = det.classes();
-  rep.label = det.info().label;
+  rep.label = det.session().label();
 
   EnergyOptions eo = o.energy;
   eo.pipeline_on_gpu = false;  // the backends (cpu, ref) compute on the CPU

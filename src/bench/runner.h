@@ -13,6 +13,7 @@
 #include "bench/machine.h"
 #include "bench/memory.h"
 #include "bench/stats.h"
+#include "pixood/options.h"
 
 namespace pixood::bench {
 
@@ -23,8 +24,12 @@ struct BenchOptions {
   int size = 0;       // resolution label; 0 = the model's
   int iters = 2000, warmup = 50;
   int baseline_iters = 0;  // 0 = iters
-  std::string precision = "fp32", scoring = "lut", classes, backend = "cpu";
-  int threads = 0;    // 0 = OpenMP's default
+  Precision precision = Precision::FP32;
+  Scoring scoring = Scoring::Lut;
+  ClassSelection classes;
+  BackendKind backend = BackendKind::Cpu;
+  int threads = 0;    // 0 = the process default
+  int sessions = 1;   // > 1: also time N sessions on one model in N threads (throughput, memory)
   bool baseline = false;
   bool accuracy = false;  // also compare every stage's output with fp32 on one frame
   EnergyOptions energy;

@@ -6,6 +6,8 @@
 #include <omp.h>
 #endif
 
+#include <atomic>
+
 namespace pixood {
 
 inline void set_thread_count(int n) {
@@ -48,5 +50,34 @@ inline bool in_parallel_region() {
   return false;
 #endif
 }
+
+// The process's default thread count for pixood's calls (0 = OpenMP's own default); set only by
+// pixood::set_default_threads.
+inline std::atomic<int>& process_default_threads() {
+  static std::atomic<int> n{0};
+  return n;
+}
+
+// Runs the calls in its scope with `threads` OpenMP threads (0 = the process default) and restores the calling
+// thread's previous setting afterwards: OpenMP's thread count is a per-thread setting, so this touches no other
+// thread.
+class ThreadScope {
+ public:
+  explicit ThreadScope(int threads) {
+    const int n = threads > 0 ? threads : process_default_threads().load();
+    if (n > 0 && n != max_thread_count()) {
+      saved_ = max_thread_count();
+      set_thread_count(n);
+    }
+  }
+  ~ThreadScope() {
+    if (saved_ > 0) set_thread_count(saved_);
+  }
+  ThreadScope(const ThreadScope&) = delete;
+  ThreadScope& operator=(const ThreadScope&) = delete;
+
+ private:
+  int saved_ = 0;
+};
 
 }  // namespace pixood

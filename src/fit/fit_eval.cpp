@@ -17,25 +17,49 @@ constexpr int kHistogramBits = 20;
 
 }  // namespace
 
+struct FittedHead::Plan {
+  DecoderPlan decoder;
+  PrototypePlan prototypes;
+};
+
 FittedHead::FittedHead(const std::vector<DecoderLayer>& decoder, const std::vector<Tensor>& prototypes, int64_t taps,
-                       int64_t dim, double sim_slope, Backend& backend)
-    : decoder_(decoder, taps * dim, backend, Precision::F32),
-      prototypes_(prototypes, sim_slope, 1, backend, Precision::F32),
+                       int64_t dim, double sim_slope, std::shared_ptr<Backend> backend)
+    : backend_(std::move(backend)),
+      ctx_(backend_->create_context()),
+      decoder_(prepare_decoder(*backend_, decoder, taps * dim, Precision::FP32)),
+      prototypes_(prepare_prototype_stage(*backend_, prototypes, sim_slope, 1, Precision::FP32)),
       taps_(taps),
       dim_(dim),
-      classes_(static_cast<int>(decoder_.classes())) {
-  PIXOOD_CHECK(prototypes_.classes() == classes_, "fitted head: {} prototype sets for {} classes",
-               prototypes_.classes(), classes_);
+      classes_(static_cast<int>(decoder_.classes)) {
+  PIXOOD_CHECK(backend_->host_memory(), "fit runs on a host-memory backend (ref or cpu), not {}", backend_->name());
+  PIXOOD_CHECK(prototypes_.classes == classes_, "fitted head: {} prototype sets for {} classes", prototypes_.classes,
+               classes_);
 }
+
+FittedHead::~FittedHead() = default;
 
 void FittedHead::run(const float* features, int64_t patches, std::vector<float>& logits, std::vector<float>& sims) {
   const auto n = static_cast<size_t>(patches * classes_);
+  auto& slot = plans_[patches];
+  if (!slot) {
+    slot = std::make_unique<Plan>();
+    slot->decoder = plan_decoder(*backend_, decoder_, patches);
+    // The Detector's prototype stage (eval_scale_factor 1): the patches as one row of the grid.
+    slot->prototypes = plan_prototypes(*backend_, prototypes_, 1, static_cast<int>(patches));
+  }
   logits.resize(n);
-  decoder_.forward(features, patches, logits.data());
-  // The Detector's prototype stage (eval_scale_factor 1): the patches as one row of the grid.
-  const PrototypeStage::Output out =
-      prototypes_.forward(features + (taps_ - 1) * dim_, taps_ * dim_, logits.data(), 1, static_cast<int>(patches));
+  decoder_forward(*backend_, *ctx_, decoder_, slot->decoder, features, logits.data());
+  const PrototypeOutput out = prototypes_forward(*backend_, *ctx_, prototypes_, slot->prototypes,
+                                                 features + (taps_ - 1) * dim_, taps_ * dim_, logits.data());
   sims.assign(out.sims, out.sims + n);
+}
+
+void FittedHead::upsample(const float* scores, int grid_h, int grid_w, int height, int width,
+                          const std::vector<int>& classes, std::vector<float>& anomaly) {
+  const UpsampleTables t = make_upsample_tables(grid_h, grid_w, height, width);
+  anomaly.resize(static_cast<size_t>(height) * static_cast<size_t>(width));
+  horizontal_.resize(classes.size() * static_cast<size_t>(grid_h) * static_cast<size_t>(width));
+  backend_->upsample_anomaly(*ctx_, t, scores, classes_, classes, anomaly.data(), nullptr, horizontal_.data());
 }
 
 UnitHistogram::UnitHistogram() : bins_(size_t{1} << kHistogramBits, 0) {}
@@ -124,10 +148,8 @@ FitEvaluation evaluate_fit(size_t frames, const TrainFrameSource& source,
 
     // Anomaly score at the eval-class pixels, LUT scores upsampled as the Detector does.
     lut_scores.resize(static_cast<size_t>(P * C));
-    scorer.score(ScoringVariant::Lut, logits.data(), sims.data(), P, lut_scores.data());
-    UpsampleStage ups(gh, gw, H, W);
-    anomaly.resize(static_cast<size_t>(H) * static_cast<size_t>(W));
-    ups.anomaly(lut_scores.data(), C, eval_classes, anomaly.data());
+    scorer.score(Scoring::Lut, logits.data(), sims.data(), P, lut_scores.data());
+    head.upsample(lut_scores.data(), gh, gw, H, W, eval_classes, anomaly);
     for (int64_t i = 0; i < static_cast<int64_t>(H) * W; ++i)
       if (in_eval[labels[i]]) ev.anomaly.add(anomaly[static_cast<size_t>(i)]);
     if (progress) progress(static_cast<int64_t>(f + 1), static_cast<int64_t>(frames), "");

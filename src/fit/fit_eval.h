@@ -2,6 +2,7 @@
 // N–P scores), and the fit's evaluation: decoder mIoU, N–P per-class accuracy, the anomaly-score quantile.
 #pragma once
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <vector>
 
@@ -16,16 +17,27 @@ namespace pixood {
 
 class FittedHead {
  public:
-  // taps · dim = the decoder's input width; the prototypes see the last tap. The backend must outlive the head.
+  // taps · dim = the decoder's input width; the prototypes see the last tap. A host-memory backend (fit runs on
+  // the CPU's arrays).
   FittedHead(const std::vector<DecoderLayer>& decoder, const std::vector<Tensor>& prototypes, int64_t taps,
-             int64_t dim, double sim_slope, Backend& backend);
+             int64_t dim, double sim_slope, std::shared_ptr<Backend> backend);
+  ~FittedHead();
   int classes() const { return classes_; }
+  Backend& backend() { return *backend_; }
   // features [P, taps · dim] → logits and sims [P, C].
   void run(const float* features, int64_t patches, std::vector<float>& logits, std::vector<float>& sims);
+  // scores [h·w, C] → anomaly [H, W] = 1 − max over `classes`, upsampled as the Detector does.
+  void upsample(const float* scores, int grid_h, int grid_w, int height, int width, const std::vector<int>& classes,
+                std::vector<float>& anomaly);
 
  private:
-  DecoderStage decoder_;
-  PrototypeStage prototypes_;
+  struct Plan;
+  std::shared_ptr<Backend> backend_;
+  std::unique_ptr<ExecContext> ctx_;
+  DecoderModel decoder_;
+  PrototypeModel prototypes_;
+  std::map<int64_t, std::unique_ptr<Plan>> plans_;  // per row count (frames of one size share one)
+  std::vector<float> horizontal_;
   int64_t taps_, dim_;
   int classes_;
 };

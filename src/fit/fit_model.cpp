@@ -52,7 +52,7 @@ void check_writable(const std::string& file, const char* what) {
 std::vector<int> eval_class_list(const std::string& text, const std::vector<std::string>& names) {
   if (text.empty()) return names.size() >= 2 ? std::vector<int>{0, 1} : std::vector<int>{0};
   try {
-    return parse_class_selection(text, names, {});
+    return ClassSelection::parse(text).resolve(names, {});
   } catch (const Error& e) {
     fail("--eval-classes: {}", e.what());
   }
@@ -145,13 +145,13 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
     return [&o, name](int64_t d, int64_t t, const std::string& n) { o.progress(name, d, t, n); };
   };
   PIXOOD_CHECK(!o.out.empty(), "fit: no output model path (--out)");
-  PIXOOD_CHECK(o.threads >= 0, "--threads must be >= 0, got {}", o.threads);
-  PIXOOD_CHECK(o.label > 0, "--size must be positive, got {}", o.label);
+  PIXOOD_CHECK(o.threads >= 0, "FitOptions::threads: {} is negative", o.threads);
+  PIXOOD_CHECK(o.label > 0, "FitOptions::label: the resolution label must be positive, got {}", o.label);
   PIXOOD_CHECK(o.np_grid >= 2, "N-P grid must be >= 2, got {}", o.np_grid);
   PIXOOD_CHECK(o.decoder.batch > 0, "--batch must be positive, got {}", o.decoder.batch);
   PIXOOD_CHECK(o.threshold_quantile >= 0 && o.threshold_quantile <= 1, "threshold quantile {} outside [0, 1]",
                o.threshold_quantile);
-  set_thread_count(o.threads);
+  const ThreadScope threads(o.threads);
   PIXOOD_CHECK(train.size() > 0, "the training dataset is empty (no frames)");
   const std::vector<std::string> all_names = train.class_names();
   int C = static_cast<int>(all_names.size());
@@ -177,14 +177,14 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
     PIXOOD_CHECK(tap >= 0 && tap < arch.depth, "--taps: block {} is out of range for the {}-block backbone {}", tap,
                  arch.depth, o.backbone);
   const int64_t L = static_cast<int64_t>(taps.size()), D = arch.embed_dim;
-  std::unique_ptr<Backend> backend = create_backend(o.backend);
-  BackboneStage backbone(loaded.weights, *backend, Precision::F32);
+  std::shared_ptr<Backend> backend = get_backend(o.backend);
+  BackboneStage backbone(loaded.weights, backend, Precision::FP32);
   FeatureSpec spec;
   spec.backbone_fingerprint = file_fingerprint(o.backbone);
   spec.taps = taps;
   spec.label = o.label;
   spec.rounding = o.rounding;
-  spec.backend = o.backend;
+  spec.backend = std::string(name(o.backend));
   const std::string cache_root = o.cache_dir.empty() ? o.out + ".cache" : o.cache_dir;
   const FeatureCache train_cache(cache_root, spec, "train");
   std::optional<FeatureCache> val_cache;
@@ -279,7 +279,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
 
   // Neyman–Pearson model on the training patches' (logit_c, sim_c).
   t = Clock::now();
-  FittedHead head(dec.layers, protos.prototypes, L, D, 0.5, *backend);
+  FittedHead head(dec.layers, protos.prototypes, L, D, 0.5, backend);
   std::vector<float> all_logits, all_sims, logits, sims;
   std::vector<uint8_t> all_labels;
   for (size_t f = 0; f < train.size(); ++f) {
@@ -363,8 +363,8 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
       {"drop_empty_classes", o.drop_empty_classes},
       {"table_max_error", o.table_max_error},
       {"seed", o.seed},
-      {"threads", o.threads > 0 ? o.threads : max_thread_count()},
-      {"backend", o.backend}};
+      {"threads", max_thread_count()},
+      {"backend", name(o.backend)}};
   m.provenance = {{"created_by", "pixood fit"},
                   {"pixood_version", version()},
                   {"dataset", o.dataset},

@@ -10,6 +10,7 @@
 #include "data/training_dataset.h"
 #include "fit/decoder_fit.h"
 #include "fit/prototype_fit.h"
+#include "pixood/options.h"
 #include "stages/preprocess.h"
 
 namespace pixood {
@@ -33,7 +34,7 @@ struct FitOptions {
   // Leave classes with fewer than 2 training patches out of the model (their pixels become ignored, the other
   // classes' train ids close up) instead of failing on the first one, as the original does.
   bool drop_empty_classes = false;
-  std::string backend = "cpu";
+  BackendKind backend = BackendKind::Cpu;
   nlohmann::json dataset = nlohmann::json::object();  // what the caller says about the data (goes to provenance)
   // Progress of a stage ("features train", "decoder", ...), and one-line messages.
   std::function<void(const std::string& stage, int64_t done, int64_t total, const std::string& note)> progress;

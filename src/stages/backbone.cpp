@@ -3,176 +3,202 @@
 #include "stages/backbone.h"
 
 #include <algorithm>
-#include <cstring>
 
 #include "core/check.h"
 #include "stages/pos_embed.h"
+#include "stages/rope.h"
 
 namespace pixood {
-
-struct BackboneStage::Block {
-  std::vector<float> norm1_w, norm1_b, norm2_w, norm2_b, ls1, ls2;
-  std::unique_ptr<PreparedLinear> qkv, proj, fc1, fc2;
-};
-
-// Everything that depends on the input size: buffers and position tables, built on the first frame of a size.
-struct BackboneStage::SizeCache {
-  PatchGrid grid;
-  int64_t tokens = 0;
-  std::vector<float> patches;    // [P, 3·p·p] im2col
-  std::vector<float> pos_patch;  // [P, D] (DINOv2)
-  RopeTables rope;               // (DINOv3)
-  std::vector<float> x, h, qkv, attn, ffn, ffn_gated;
-};
 
 namespace {
 
 std::vector<float> vec(const Tensor& t) { return t.empty() ? std::vector<float>{} : t.to_f32_vector(); }
 
+size_t floats(int64_t n) { return static_cast<size_t>(n) * sizeof(float); }
+
 }  // namespace
 
-BackboneStage::BackboneStage(const BackboneWeights& w, Backend& backend, Precision precision)
-    : arch_(w.arch), backend_(backend), precision_(precision) {
-  PIXOOD_CHECK(backend.supports(precision), "backend '{}' does not support {}", backend.name(),
-               precision_name(precision));
-  const int64_t D = arch_.embed_dim, p = arch_.patch;
-  patch_embed_ = backend.prepare_linear(w.patch_w.reshaped({D, 3 * p * p}), w.patch_b, precision);
-  cls_ = vec(w.cls_token);
-  registers_ = vec(w.registers);
-  norm_w_ = vec(w.norm_w);
-  norm_b_ = vec(w.norm_b);
-  // An owning copy: a borrowed tensor would keep the whole checkpoint mapped.
-  if (!w.pos_embed.empty()) pos_embed_ = Tensor::from_f32(w.pos_embed.shape(), vec(w.pos_embed));
-  for (const BlockWeights& b : w.blocks) {
-    auto k = std::make_unique<Block>();
-    k->norm1_w = vec(b.norm1_w);
-    k->norm1_b = vec(b.norm1_b);
-    k->norm2_w = vec(b.norm2_w);
-    k->norm2_b = vec(b.norm2_b);
-    k->ls1 = vec(b.ls1);
-    k->ls2 = vec(b.ls2);
-    k->qkv = backend.prepare_linear(b.qkv_w, b.qkv_b, precision);
-    k->proj = backend.prepare_linear(b.proj_w, b.proj_b, precision);
-    k->fc1 = backend.prepare_linear(b.fc1_w, b.fc1_b, precision);
-    k->fc2 = backend.prepare_linear(b.fc2_w, b.fc2_b, precision);
-    blocks_.push_back(std::move(k));
+std::unique_ptr<BackboneModel> prepare_backbone(Backend& backend, const BackboneWeights& w, Precision precision) {
+  PIXOOD_CHECK(backend.supports(precision), "backend '{}' does not support {}", backend.name(), name(precision));
+  auto m = std::make_unique<BackboneModel>();
+  m->arch = w.arch;
+  m->precision = precision;
+  const ArchConfig& a = m->arch;
+  const int64_t D = a.embed_dim, p = a.patch;
+  size_t bytes = 0;
+  auto constant = [&](const Tensor& t) {
+    const std::vector<float> v = vec(t);
+    bytes += floats(static_cast<int64_t>(v.size()));
+    return v.empty() ? Buffer() : backend.constant(v);
+  };
+  m->patch_embed = backend.prepare_linear(w.patch_w.reshaped({D, 3 * p * p}), w.patch_b, precision);
+  bytes += m->patch_embed->bytes;
+  m->cls = constant(w.cls_token);
+  m->registers = constant(w.registers);
+  m->norm_w = constant(w.norm_w);
+  m->norm_b = constant(w.norm_b);
+  if (!w.pos_embed.empty()) {
+    // An owning copy: a borrowed tensor would keep the whole checkpoint mapped.
+    m->pos_embed = Tensor::from_f32(w.pos_embed.shape(), vec(w.pos_embed));
+    m->pos_cls = backend.constant({m->pos_embed.data_as<float>(), static_cast<size_t>(D)});  // row 0: never resampled
+    bytes += m->pos_embed.nbytes() + floats(D);
   }
+  for (const BlockWeights& b : w.blocks) {
+    BackboneModel::Block k;
+    k.norm1_w = constant(b.norm1_w);
+    k.norm1_b = constant(b.norm1_b);
+    k.norm2_w = constant(b.norm2_w);
+    k.norm2_b = constant(b.norm2_b);
+    k.ls1 = constant(b.ls1);
+    k.ls2 = constant(b.ls2);
+    k.qkv = backend.prepare_linear(b.qkv_w, b.qkv_b, precision);
+    k.proj = backend.prepare_linear(b.proj_w, b.proj_b, precision);
+    k.fc1 = backend.prepare_linear(b.fc1_w, b.fc1_b, precision);
+    k.fc2 = backend.prepare_linear(b.fc2_w, b.fc2_b, precision);
+    bytes += k.qkv->bytes + k.proj->bytes + k.fc1->bytes + k.fc2->bytes;
+    m->blocks.push_back(std::move(k));
+  }
+  m->bytes = bytes;
+  return m;
 }
 
-BackboneStage::~BackboneStage() = default;
-
-PatchGrid BackboneStage::grid_for(int height, int width) const {
-  const int p = arch_.patch;
+PatchGrid BackboneModel::grid_for(int height, int width) const {
+  const int p = arch.patch;
   PIXOOD_CHECK(height >= p && width >= p, "input {}x{} (W x H) is smaller than one {}x{} patch", width, height, p, p);
   // The original DINOv2 asserts divisibility; DINOv3's patch conv floors the remainder away.
-  PIXOOD_CHECK(arch_.family == Family::DINOv3 || (height % p == 0 && width % p == 0),
+  PIXOOD_CHECK(arch.family == Family::DINOv3 || (height % p == 0 && width % p == 0),
                "input {}x{} (W x H): DINOv2 needs both sides to be multiples of the patch size {}", width, height, p);
   return PatchGrid{height / p, width / p};
 }
 
-BackboneStage::SizeCache& BackboneStage::cache_for(int height, int width) {
-  auto key = std::make_pair(height, width);
-  auto it = caches_.find(key);
-  if (it != caches_.end()) return *it->second;
-  auto c = std::make_unique<SizeCache>();
-  c->grid = grid_for(height, width);
-  const int64_t P = c->grid.patches(), D = arch_.embed_dim, p = arch_.patch;
-  c->tokens = arch_.prefix_tokens() + P;
-  const auto N = static_cast<size_t>(c->tokens);
-  c->patches.resize(static_cast<size_t>(P * 3 * p * p));
-  if (arch_.family == Family::DINOv2) {
-    c->pos_patch = interpolate_pos_embed(pos_embed_, arch_.pos_grid, c->grid.height, c->grid.width,
-                                         arch_.pos_interp, arch_.interp_offset);
+BackbonePlan plan_backbone(Backend& backend, const BackboneModel& m, int height, int width) {
+  const ArchConfig& a = m.arch;
+  BackbonePlan c;
+  c.height = height;
+  c.width = width;
+  c.grid = m.grid_for(height, width);
+  const int64_t P = c.grid.patches(), D = a.embed_dim, p = a.patch;
+  c.tokens = a.prefix_tokens() + P;
+  const int64_t N = c.tokens;
+  c.patches = backend.allocate(floats(P * 3 * p * p));
+  if (a.family == Family::DINOv2) {
+    c.pos_patch = backend.constant(
+        interpolate_pos_embed(m.pos_embed, a.pos_grid, c.grid.height, c.grid.width, a.pos_interp, a.interp_offset));
   } else {
-    c->rope = make_rope_tables(c->grid.height, c->grid.width, arch_.head_dim(), arch_.rope_periods);
+    const RopeTables rope = make_rope_tables(c.grid.height, c.grid.width, a.head_dim(), a.rope_periods);
+    c.rope_cos = backend.constant(rope.cos);
+    c.rope_sin = backend.constant(rope.sin);
   }
-  const size_t ffn_width = static_cast<size_t>(arch_.ffn_hidden) * (arch_.ffn == FfnKind::SwiGLU ? 2 : 1);
-  c->x.resize(N * D);
-  c->h.resize(N * D);
-  c->qkv.resize(N * 3 * D);
-  c->attn.resize(N * D);
-  c->ffn.resize(N * ffn_width);
-  if (arch_.ffn == FfnKind::SwiGLU) c->ffn_gated.resize(N * arch_.ffn_hidden);
-  return *caches_.emplace(key, std::move(c)).first->second;
+  const int64_t ffn_width = static_cast<int64_t>(a.ffn_hidden) * (a.ffn == FfnKind::SwiGLU ? 2 : 1);
+  c.x = backend.allocate(floats(N * D));
+  c.h = backend.allocate(floats(N * D));
+  c.qkv = backend.allocate(floats(N * 3 * D));
+  c.attn = backend.allocate(floats(N * D));
+  c.ffn = backend.allocate(floats(N * ffn_width));
+  if (a.ffn == FfnKind::SwiGLU) c.ffn_gated = backend.allocate(floats(N * a.ffn_hidden));
+  return c;
 }
 
-void BackboneStage::embed(const float* input, int height, int width, SizeCache& c) {
-  const int p = arch_.patch, gw = c.grid.width;
-  const int64_t D = arch_.embed_dim, P = c.grid.patches(), row = 3LL * p * p;
-  // im2col in the conv weight's (channel, ky, kx) order; a DINOv3 remainder at the bottom/right is skipped.
-#pragma omp parallel for schedule(static)
-  for (int64_t t = 0; t < P; ++t) {
-    const int py = static_cast<int>(t / gw), px = static_cast<int>(t % gw);
-    float* dst = c.patches.data() + t * row;
-    for (int ch = 0; ch < 3; ++ch) {
-      for (int ky = 0; ky < p; ++ky) {
-        const float* src = input + (static_cast<int64_t>(ch) * height + py * p + ky) * width + px * p;
-        std::memcpy(dst + (ch * p + ky) * p, src, sizeof(float) * p);
-      }
-    }
-  }
-  const int64_t prefix = arch_.prefix_tokens();
-  float* x = c.x.data();
-  backend_.linear(*patch_embed_, c.patches.data(), P, x + prefix * D, Epilogue{});
-  std::copy(cls_.begin(), cls_.end(), x);
-  if (arch_.family == Family::DINOv2) {
-    const float* pos = pos_embed_.data_as<float>();  // row 0: the cls position, never interpolated
-    for (int64_t i = 0; i < D; ++i) x[i] += pos[i];
-    float* patches = x + prefix * D;
-    for (int64_t i = 0; i < P * D; ++i) patches[i] += c.pos_patch[static_cast<size_t>(i)];
-  }
-  // Registers come after the position add, so they carry none.
-  std::copy(registers_.begin(), registers_.end(), x + D);
+size_t BackbonePlan::bytes() const {
+  size_t b = 0;
+  for (const Buffer* x : {&patches, &pos_patch, &rope_cos, &rope_sin, &this->x, &h, &qkv, &attn, &ffn, &ffn_gated})
+    b += x->bytes();
+  return b;
 }
 
-void BackboneStage::forward(const float* input, int height, int width, std::span<const int> taps, float* out,
-                            TapLayout layout) {
+void backbone_forward(Backend& backend, ExecContext& ctx, const BackboneModel& m, BackbonePlan& c, const float* input,
+                      std::span<const int> taps, float* out, TapLayout layout) {
+  const ArchConfig& a = m.arch;
   PIXOOD_CHECK(!taps.empty(), "no taps requested");
   int last = -1;
   for (int t : taps) {
-    PIXOOD_CHECK(t >= 0 && t < arch_.depth, "tap {} is out of range: {} has blocks 0..{}", t, arch_.name,
-                 arch_.depth - 1);
+    PIXOOD_CHECK(t >= 0 && t < a.depth, "tap {} is out of range: {} has blocks 0..{}", t, a.name, a.depth - 1);
     last = std::max(last, t);
   }
-  SizeCache& c = cache_for(height, width);
-  embed(input, height, width, c);
-  const int64_t N = c.tokens, D = arch_.embed_dim, P = c.grid.patches(), prefix = arch_.prefix_tokens();
+  const int64_t N = c.tokens, D = a.embed_dim, P = c.grid.patches(), prefix = a.prefix_tokens();
+  float* x = c.x.floats();
+  backend.patch_embed(ctx, *m.patch_embed, input, c.height, c.width, a.patch, c.grid, c.patches.floats(),
+                      x + prefix * D);
+  backend.embed_tokens(ctx, x, D, m.cls.floats(), m.pos_cls.floats(), m.registers.floats(), a.registers,
+                       c.pos_patch.floats(), P);
   AttentionShape shape;
   shape.tokens = N;
-  shape.heads = arch_.heads;
-  shape.head_dim = arch_.head_dim();
-  shape.precision = precision_;
-  if (arch_.family == Family::DINOv3) {
-    shape.rope_cos = c.rope.cos.data();
-    shape.rope_sin = c.rope.sin.data();
+  shape.heads = a.heads;
+  shape.head_dim = a.head_dim();
+  shape.precision = m.precision;
+  if (a.family == Family::DINOv3) {
+    shape.rope_cos = c.rope_cos.floats();
+    shape.rope_sin = c.rope_sin.floats();
     shape.prefix = prefix;
   }
-  float* x = c.x.data();
+  float* h = c.h.floats();
   for (int i = 0; i <= last; ++i) {
-    const Block& b = *blocks_[static_cast<size_t>(i)];
-    backend_.layer_norm(x, N, D, b.norm1_w.data(), b.norm1_b.data(), arch_.ln_eps, c.h.data(), D);
-    backend_.linear(*b.qkv, c.h.data(), N, c.qkv.data(), Epilogue{});
-    backend_.attention(c.qkv.data(), shape, c.attn.data());
-    backend_.linear(*b.proj, c.attn.data(), N, x, Epilogue{Epilogue::Kind::ScaledResidual, b.ls1.data()});
-    backend_.layer_norm(x, N, D, b.norm2_w.data(), b.norm2_b.data(), arch_.ln_eps, c.h.data(), D);
-    const float* hidden = c.ffn.data();
-    if (arch_.ffn == FfnKind::Mlp) {
-      backend_.linear(*b.fc1, c.h.data(), N, c.ffn.data(), Epilogue{Epilogue::Kind::Gelu});
+    const BackboneModel::Block& b = m.blocks[static_cast<size_t>(i)];
+    backend.layer_norm(ctx, x, N, D, b.norm1_w.floats(), b.norm1_b.floats(), a.ln_eps, h, D);
+    backend.linear(ctx, *b.qkv, h, N, c.qkv.floats(), Epilogue{});
+    backend.attention(ctx, c.qkv.floats(), shape, c.attn.floats());
+    backend.linear(ctx, *b.proj, c.attn.floats(), N, x, Epilogue{Epilogue::Kind::ScaledResidual, b.ls1.floats()});
+    backend.layer_norm(ctx, x, N, D, b.norm2_w.floats(), b.norm2_b.floats(), a.ln_eps, h, D);
+    const float* hidden = c.ffn.floats();
+    if (a.ffn == FfnKind::Mlp) {
+      backend.linear(ctx, *b.fc1, h, N, c.ffn.floats(), Epilogue{Epilogue::Kind::Gelu});
     } else {
-      backend_.linear(*b.fc1, c.h.data(), N, c.ffn.data(), Epilogue{});
-      backend_.swiglu(c.ffn.data(), N, arch_.ffn_hidden, c.ffn_gated.data());
-      hidden = c.ffn_gated.data();
+      backend.linear(ctx, *b.fc1, h, N, c.ffn.floats(), Epilogue{});
+      backend.swiglu(ctx, c.ffn.floats(), N, a.ffn_hidden, c.ffn_gated.floats());
+      hidden = c.ffn_gated.floats();
     }
-    backend_.linear(*b.fc2, hidden, N, x, Epilogue{Epilogue::Kind::ScaledResidual, b.ls2.data()});
+    backend.linear(ctx, *b.fc2, hidden, N, x, Epilogue{Epilogue::Kind::ScaledResidual, b.ls2.floats()});
     for (size_t l = 0; l < taps.size(); ++l) {
       if (taps[l] != i) continue;
       // LayerNorm is per token, so normalising only the patch tokens equals norm(whole sequence)[prefix:].
       const int64_t L = static_cast<int64_t>(taps.size());
       float* dst = layout == TapLayout::Stacked ? out + static_cast<int64_t>(l) * P * D : out + static_cast<int64_t>(l) * D;
-      backend_.layer_norm(x + prefix * D, P, D, norm_w_.data(), norm_b_.data(), arch_.ln_eps, dst,
-                          layout == TapLayout::Stacked ? D : L * D);
+      backend.layer_norm(ctx, x + prefix * D, P, D, m.norm_w.floats(), m.norm_b.floats(), a.ln_eps, dst,
+                         layout == TapLayout::Stacked ? D : L * D);
     }
   }
+}
+
+// One size's plan for BackboneStage: the backbone's buffers, its context, and (device backends) the host ↔ device
+// staging of the input and the features.
+struct BackboneStage::Plan {
+  BackbonePlan backbone;
+  std::unique_ptr<ExecContext> ctx;
+  Buffer input, features;  // device backends only
+  size_t features_floats = 0;
+  size_t bytes() const { return backbone.bytes() + input.bytes() + features.bytes(); }
+};
+
+BackboneStage::BackboneStage(const BackboneWeights& weights, std::shared_ptr<Backend> backend, Precision precision,
+                             PlanLimits limits)
+    : backend_(std::move(backend)),
+      model_(prepare_backbone(*backend_, weights, precision)),
+      plans_(limits.max_plans, limits.max_bytes) {}
+
+BackboneStage::~BackboneStage() = default;
+
+void BackboneStage::forward(const float* input, int height, int width, std::span<const int> taps, float* out,
+                            TapLayout layout) {
+  Plan& p = plans_.get({height, width}, [&] {
+    auto plan = std::make_unique<Plan>();
+    plan->backbone = plan_backbone(*backend_, *model_, height, width);
+    plan->ctx = backend_->create_context();
+    return plan;
+  });
+  const size_t n_in = 3 * static_cast<size_t>(height) * static_cast<size_t>(width);
+  const size_t n_out = taps.size() * static_cast<size_t>(p.backbone.grid.patches()) * static_cast<size_t>(arch().embed_dim);
+  if (backend_->host_memory()) {
+    backend_->run_backbone(*p.ctx, *model_, p.backbone, input, taps, out, layout);
+    return;
+  }
+  if (p.input.empty()) p.input = backend_->allocate(n_in * sizeof(float));
+  if (p.features_floats < n_out) {
+    p.features = backend_->allocate(n_out * sizeof(float));
+    p.features_floats = n_out;
+  }
+  backend_->upload(p.input, 0, input, n_in * sizeof(float));
+  backend_->run_backbone(*p.ctx, *model_, p.backbone, p.input.floats(), taps, p.features.floats(), layout);
+  backend_->download(out, p.features, 0, n_out * sizeof(float));
 }
 
 }  // namespace pixood

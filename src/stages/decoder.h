@@ -2,7 +2,6 @@
 // concatenated tap features [P, L·D] to class logits [P, C].
 #pragma once
 #include <memory>
-#include <string>
 #include <vector>
 
 #include "backend/backend.h"
@@ -15,20 +14,26 @@ struct DecoderLayer {
   bool gelu = false;  // exact-erf GELU after this layer
 };
 
-class DecoderStage {
- public:
-  // Checks the chain of shapes (layer i's out = layer i+1's in); `input_dim` = L·D.
-  DecoderStage(const std::vector<DecoderLayer>& layers, int64_t input_dim, Backend& backend, Precision precision);
-  int64_t classes() const { return classes_; }
-  // x [P, L·D] → logits [P, C]. Intermediate buffers are kept per row count.
-  void forward(const float* x, int64_t rows, float* logits);
-
- private:
-  Backend& backend_;
-  std::vector<std::unique_ptr<PreparedLinear>> layers_;
-  std::vector<bool> gelu_;
-  int64_t classes_ = 0;
-  std::vector<std::vector<float>> hidden_;
+struct DecoderModel {
+  std::vector<std::unique_ptr<PreparedLinear>> layers;
+  std::vector<bool> gelu;
+  int64_t input_dim = 0, classes = 0;
+  size_t bytes = 0;
 };
+
+// Checks the chain of shapes (layer i's out = layer i+1's in); `input_dim` = L·D.
+DecoderModel prepare_decoder(Backend& backend, const std::vector<DecoderLayer>& layers, int64_t input_dim,
+                             Precision precision);
+
+struct DecoderPlan {
+  int64_t rows = 0;
+  std::vector<Buffer> hidden;  // [rows, width of layer i] for every layer but the last
+  size_t bytes() const;
+};
+
+DecoderPlan plan_decoder(Backend& backend, const DecoderModel& model, int64_t rows);
+// x [rows, L·D] → logits [rows, C] (backend memory).
+void decoder_forward(Backend& backend, ExecContext& ctx, const DecoderModel& model, DecoderPlan& plan, const float* x,
+                     float* logits);
 
 }  // namespace pixood

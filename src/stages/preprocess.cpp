@@ -1,6 +1,7 @@
 // Input sizing and normalisation of pixood.md §1.
 #include "stages/preprocess.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/check.h"
@@ -39,6 +40,38 @@ Preprocessor::Preprocessor(int in_height, int in_width, InputSize size, const st
   }
 }
 
+void preprocess_into(const ImageView& image, Resampler* resize, const std::array<float, 3>& mean,
+                     const std::array<float, 3>& std, float* staging, float* out) {
+  const size_t pixels = static_cast<size_t>(image.width) * static_cast<size_t>(image.height);
+  const float* planes = static_cast<const float*>(image.data);
+  if (image.format == PixelFormat::RGB8) {
+    // Division, not a reciprocal multiply: torchvision's to_tensor divides by 255 (and so does to_rgb).
+    const auto* rgb = static_cast<const uint8_t*>(image.data);
+    const int64_t stride = image.stride();
+#pragma omp parallel for schedule(static) if (pixels > 65536)
+    for (int y = 0; y < image.height; ++y) {
+      const uint8_t* row = rgb + y * stride;
+      float* dst = staging + static_cast<size_t>(y) * static_cast<size_t>(image.width);
+      for (int x = 0; x < image.width; ++x)
+        for (size_t c = 0; c < 3; ++c) dst[c * pixels + static_cast<size_t>(x)] = static_cast<float>(row[3 * x + static_cast<int>(c)]) / 255.0f;
+    }
+    planes = staging;
+  }
+  const PlanarDims o = resize ? resize->output() : PlanarDims{3, image.height, image.width};
+  const size_t n = 3 * static_cast<size_t>(o.height) * static_cast<size_t>(o.width);
+  if (resize) {
+    resize->run({planes, 3 * pixels}, {out, n});
+  } else {
+    std::copy(planes, planes + n, out);
+  }
+  const size_t plane = n / 3;
+  for (size_t c = 0; c < 3; ++c) {
+    const float m = mean[c], s = std[c];
+    float* p = out + c * plane;
+    for (size_t i = 0; i < plane; ++i) p[i] = (p[i] - m) / s;
+  }
+}
+
 void Preprocessor::run(const Image& image, std::span<float> out) {
   const size_t pixels = static_cast<size_t>(in_w_) * static_cast<size_t>(in_h_);
   PIXOOD_CHECK(image.width == in_w_ && image.height == in_h_ && image.planes.size() == 3 * pixels,
@@ -46,17 +79,7 @@ void Preprocessor::run(const Image& image, std::span<float> out) {
                image.planes.size(), in_w_, in_h_);
   const size_t n = 3 * static_cast<size_t>(size_.height) * static_cast<size_t>(size_.width);
   PIXOOD_CHECK(out.size() == n, "preprocess: output buffer holds {} values, expected {}", out.size(), n);
-  if (resize_) {
-    resize_->run(image.planes, out);
-  } else {
-    std::copy(image.planes.begin(), image.planes.end(), out.begin());
-  }
-  const size_t plane = n / 3;
-  for (size_t c = 0; c < 3; ++c) {
-    const float m = mean_[c], s = std_[c];
-    float* p = out.data() + c * plane;
-    for (size_t i = 0; i < plane; ++i) p[i] = (p[i] - m) / s;
-  }
+  preprocess_into(ImageView(image), resize_.get(), mean_, std_, nullptr, out.data());
 }
 
 Tensor preprocess(const Image& image, InputSize size, const std::array<float, 3>& mean,

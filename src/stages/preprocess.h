@@ -45,6 +45,12 @@ class Preprocessor {
   std::unique_ptr<Resampler> resize_;  // null when the size is unchanged
 };
 
+// The arithmetic of both: `image` (RGB8 converted to float into `staging`, [3, H, W]; float planes read in
+// place) resized by `resize` (null: copied) into out [3, h, w], then (x − mean) / std per channel. The host
+// backends' preprocess kernel.
+void preprocess_into(const ImageView& image, Resampler* resize, const std::array<float, 3>& mean,
+                     const std::array<float, 3>& std, float* staging, float* out);
+
 // [3, size.height, size.width] f32: bilinear antialiased resize (torch interpolate, align_corners=False; skipped
 // when the size is unchanged, where torch copies too), then (x − mean) / std per channel.
 Tensor preprocess(const Image& image, InputSize size, const std::array<float, 3>& mean = kImagenetMean,

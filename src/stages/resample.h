@@ -52,6 +52,9 @@ class Resampler {
   ResampleMode mode() const { return mode_; }
   PlanarDims input() const { return in_; }
   PlanarDims output() const { return {in_.channels, rows_.out, cols_.out}; }
+  // The per-axis tables (a device backend uploads them).
+  const ResampleAxis& rows() const { return rows_; }
+  const ResampleAxis& cols() const { return cols_; }
   // src: in.channels·in.height·in.width floats; dst: channels·out_h·out_w floats.
   void run(std::span<const float> src, std::span<float> dst);
   std::vector<float> run(std::span<const float> src);

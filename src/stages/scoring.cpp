@@ -178,21 +178,6 @@ void check_inputs(const float* logits, const float* sims, int64_t patches, const
 
 }  // namespace
 
-std::string_view scoring_variant_name(ScoringVariant v) {
-  switch (v) {
-    case ScoringVariant::Baseline: return "baseline";
-    case ScoringVariant::Exact: return "exact";
-    case ScoringVariant::Lut: return "lut";
-  }
-  return "?";
-}
-
-ScoringVariant parse_scoring_variant(std::string_view name) {
-  for (ScoringVariant v : {ScoringVariant::Baseline, ScoringVariant::Exact, ScoringVariant::Lut})
-    if (name == scoring_variant_name(v)) return v;
-  fail("unknown scoring variant '{}' (expected baseline, exact or lut)", name);
-}
-
 LutGrid build_lut(const NpModel& model, double logit_min, double logit_max, int n) {
   PIXOOD_CHECK(n >= 2, "LUT: needs at least 2 nodes per axis, got {}", n);
   PIXOOD_CHECK(std::isfinite(logit_min) && std::isfinite(logit_max) && logit_max > logit_min,
@@ -247,18 +232,18 @@ void score_baseline_reference(const NpModel& model, const float* logits, const f
   }
 }
 
-void score_reference(const NpModel& model, ScoringVariant variant, const float* logits, const float* sims,
+void score_reference(const NpModel& model, Scoring variant, const float* logits, const float* sims,
                      int64_t patches, float* scores) {
   check_np_model(model);
   check_inputs(logits, sims, patches, scores);
   const int64_t classes = static_cast<int64_t>(model.classes.size());
-  if (variant == ScoringVariant::Baseline) {
+  if (variant == Scoring::Baseline) {
     std::vector<double> out(static_cast<size_t>(patches * classes));
     score_baseline_reference(model, logits, sims, patches, out.data());
     for (size_t i = 0; i < out.size(); ++i) scores[i] = static_cast<float>(out[i]);
     return;
   }
-  if (variant == ScoringVariant::Exact) {
+  if (variant == Scoring::Exact) {
     for (int64_t c = 0; c < classes; ++c) {
       const ExactAccess::Class32 e = ExactAccess::make(model.classes[static_cast<size_t>(c)], model.ood);
       const CalibrationTable& t = model.tables[static_cast<size_t>(c)];
@@ -430,23 +415,23 @@ void NpScorer::score_lut(const float* logits, const float* sims, int64_t patches
   }
 }
 
-void NpScorer::score(ScoringVariant variant, const float* logits, const float* sims, int64_t patches,
+void NpScorer::score(Scoring variant, const float* logits, const float* sims, int64_t patches,
                      float* scores) const {
   PIXOOD_CHECK(patches >= 0, "scoring: negative patch count {}", patches);
   PIXOOD_CHECK(patches == 0 || (logits && sims && scores), "scoring: null logits, sims or scores");
   switch (variant) {
-    case ScoringVariant::Baseline: {
+    case Scoring::Baseline: {
       std::vector<double> out(static_cast<size_t>(patches) * static_cast<size_t>(classes_));
       score_baseline(logits, sims, patches, out.data());
       for (size_t i = 0; i < out.size(); ++i) scores[i] = static_cast<float>(out[i]);
       return;
     }
-    case ScoringVariant::Exact: score_exact(logits, sims, patches, scores); return;
-    case ScoringVariant::Lut: score_lut(logits, sims, patches, scores); return;
+    case Scoring::Exact: score_exact(logits, sims, patches, scores); return;
+    case Scoring::Lut: score_lut(logits, sims, patches, scores); return;
   }
 }
 
-Tensor NpScorer::score(ScoringVariant variant, const Tensor& logits, const Tensor& sims) const {
+Tensor NpScorer::score(Scoring variant, const Tensor& logits, const Tensor& sims) const {
   for (const auto& [name, t] : {std::pair<const char*, const Tensor*>{"logits", &logits}, {"sims", &sims}}) {
     PIXOOD_CHECK(t->dtype() == DType::F32, "scoring: tensor '{}' must be F32, got {}", name, dtype_name(t->dtype()));
     PIXOOD_CHECK(t->rank() == 2 && t->dim(1) == classes_, "scoring: tensor '{}' must be [P, {}], got {}", name,

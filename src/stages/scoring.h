@@ -7,6 +7,7 @@
 
 #include "core/tensor.h"
 #include "model/np_model.h"
+#include "pixood/options.h"
 
 namespace pixood {
 
@@ -20,11 +21,7 @@ namespace pixood {
 //   inputs (|logit|, |sim| beyond 1e9 are clamped there, where every score has long saturated).
 // "lut": bilinear interpolation in the model's LutGrid (align_corners = true, border clamp).
 // Non-finite inputs give NaN in every variant.
-enum class ScoringVariant { Baseline, Exact, Lut };
 
-std::string_view scoring_variant_name(ScoringVariant v);
-// "baseline" | "exact" | "lut"; throws naming the valid names.
-ScoringVariant parse_scoring_variant(std::string_view name);
 
 // The grid LUT of a model's classes and tables: values[c, i, j] = baseline score (float64, rounded to float32)
 // at node (i, j), logit axis [logit_min, logit_max], sim axis [0, 1], n x n nodes.
@@ -32,7 +29,7 @@ LutGrid build_lut(const NpModel& model, double logit_min, double logit_max, int 
 
 // Reference implementations (the oracles): plain loops, class by class like the original, no precomputed
 // tables beyond what the variant defines. logits, sims, scores: [patches, C] row-major, C = model classes.
-void score_reference(const NpModel& model, ScoringVariant variant, const float* logits, const float* sims,
+void score_reference(const NpModel& model, Scoring variant, const float* logits, const float* sims,
                      int64_t patches, float* scores);
 // The baseline reference in float64 (what the parity tests compare with the original at 1e-9). Densities as
 // SciPy computes them: eigendecomposition whitening, logpdf then exp.
@@ -48,11 +45,11 @@ class NpScorer {
   int classes() const { return classes_; }
   bool has_lut() const { return !lut_.empty(); }
 
-  void score(ScoringVariant variant, const float* logits, const float* sims, int64_t patches, float* scores) const;
+  void score(Scoring variant, const float* logits, const float* sims, int64_t patches, float* scores) const;
   // Baseline with float64 output.
   void score_baseline(const float* logits, const float* sims, int64_t patches, double* scores) const;
   // logits, sims: [P, C] F32 tensors; returns scores [P, C] F32.
-  Tensor score(ScoringVariant variant, const Tensor& logits, const Tensor& sims) const;
+  Tensor score(Scoring variant, const Tensor& logits, const Tensor& sims) const;
 
  private:
   // Search layout: x padded with +inf to a multiple of kSearchStride, top[b] = x[b * kSearchStride] (a small,

@@ -1,33 +1,23 @@
-// The upsample stage: per-class score maps on the patch grid → the anomaly map at the original image size,
+// The upsample stage: per-class score maps on the head's grid → the anomaly map at the original image size,
 // anomaly = 1 − max over the chosen classes of the bilinearly upsampled (align_corners=False) scores, plus the
-// arg-max class map (nearest). Fused: no full-size per-class plane is stored unless asked for.
+// arg-max class map (nearest). The tables are planned once per (grid, image) size pair; the arithmetic is the
+// backend's upsample_anomaly / class_map (the CPU kernel is fused: no full-size per-class plane unless asked).
 #pragma once
-#include <cstdint>
-#include <span>
 #include <vector>
 
 #include "stages/resample.h"
 
 namespace pixood {
 
-class UpsampleStage {
- public:
-  // Plans both axes for grid_h×grid_w → out_h×out_w (once per size pair).
-  UpsampleStage(int grid_h, int grid_w, int out_h, int out_w);
-  int out_h() const { return rows_.out; }
-  int out_w() const { return cols_.out; }
-  // scores [h·w, C] (patch-major, C classes) → anomaly [out_h, out_w]; per_class (optional, may be empty)
-  // [classes.size(), out_h, out_w] holds the upsampled scores of the chosen classes.
-  void anomaly(const float* scores, int num_classes, std::span<const int> classes, float* anomaly,
-               std::span<float> per_class = {});
-  // logits [h·w, C] → class map [out_h, out_w]: arg-max per patch, nearest-neighbour upsampled.
-  void class_map(const float* logits, int num_classes, uint8_t* out);
-
- private:
-  ResampleAxis rows_, cols_;
-  std::vector<int> nearest_rows_, nearest_cols_;
-  std::vector<float> horizontal_;  // [classes, grid_h, out_w]
-  std::vector<uint8_t> argmax_;    // [grid_h, grid_w]
+struct UpsampleTables {
+  ResampleAxis rows, cols;                      // bilinear, grid → image, PyTorch's taps
+  std::vector<int> nearest_rows, nearest_cols;  // PyTorch legacy nearest: min(floor(dst · in/out), in − 1)
+  int grid_h() const { return rows.in; }
+  int grid_w() const { return cols.in; }
+  int out_h() const { return rows.out; }
+  int out_w() const { return cols.out; }
 };
+
+UpsampleTables make_upsample_tables(int grid_h, int grid_w, int out_h, int out_w);
 
 }  // namespace pixood

@@ -1,5 +1,6 @@
-// The whole backbone forward on the CPU backend against the ref backend, for every architecture variant
-// (reference: ref backend; tolerance 1e-4 × max |ref|, as the golden tests).
+// The whole backbone forward on every registered backend and precision against the ref backend, for every
+// architecture variant (reference: ref backend in fp32; tolerance 1e-4 × max |ref| in fp32, as the golden tests;
+// 2e-2 × max |ref| in bf16/fp16, the CUDA issue's feature bound).
 #include <gtest/gtest.h>
 
 #include <vector>
@@ -7,6 +8,7 @@
 #include "model/random_weights.h"
 #include "pixood/error.h"
 #include "stages/backbone.h"
+#include "support/backends.h"
 #include "support/test_support.h"
 
 namespace pixood {
@@ -29,12 +31,13 @@ std::vector<float> random_input(int h, int w, uint64_t seed) {
   return normal_floats(static_cast<size_t>(3 * h * w), seed);
 }
 
+class BackboneOnBackend : public ::testing::TestWithParam<test::BackendCase> {};
+
 void run_both(const ArchConfig& arch, int height, int width, const std::vector<int>& taps) {
+  const test::BackendCase bc = BackboneOnBackend::GetParam();
   const TensorMap ckpt = make_random_checkpoint(arch, CheckpointLayout::Original, 7);
   const BackboneWeights w = map_weights(ckpt, arch, CheckpointLayout::Original, "random");
-  auto ref = create_backend("ref");
-  auto cpu = create_backend("cpu");
-  BackboneStage sr(w, *ref, Precision::F32), sc(w, *cpu, Precision::F32);
+  BackboneStage sr(w, get_backend(BackendKind::Ref), Precision::FP32), sc(w, get_backend(bc.kind), bc.precision);
   const PatchGrid g = sr.grid_for(height, width);
   const auto x = random_input(height, width, 3);
   const size_t n = taps.size() * static_cast<size_t>(g.patches() * arch.embed_dim);
@@ -42,7 +45,8 @@ void run_both(const ArchConfig& arch, int height, int width, const std::vector<i
   sr.forward(x.data(), height, width, taps, fr.data());
   sc.forward(x.data(), height, width, taps, fc.data());
   const test::Diff d = test::compare(fc, fr);
-  EXPECT_LE(d.max_abs, 1e-4 * d.ref_max_abs) << arch.name << " " << width << "x" << height;
+  EXPECT_LE(d.max_abs, (bc.precision == Precision::FP32 ? 1e-4 : 2e-2) * d.ref_max_abs)
+      << arch.name << " " << width << "x" << height;
   EXPECT_GT(d.ref_max_abs, 0.1);
   // A second frame of the same size reuses every buffer and gives the same features.
   std::vector<float> fc2(n);
@@ -50,30 +54,32 @@ void run_both(const ArchConfig& arch, int height, int width, const std::vector<i
   EXPECT_EQ(fc, fc2);
 }
 
-TEST(BackboneStage, Dinov2SquareGridMatchesRef) {
+TEST_P(BackboneOnBackend, Dinov2SquareGridMatchesRef) {
   run_both(small_arch("dinov2_vits14", 64, 2, 2, FfnKind::Mlp), 56, 56, {0, 1});
 }
 
-TEST(BackboneStage, Dinov2RegistersSwigluMatchesRef) {
+TEST_P(BackboneOnBackend, Dinov2RegistersSwigluMatchesRef) {
   run_both(small_arch("dinov2_vitg14_reg", 64, 1, 2, FfnKind::SwiGLU), 56, 56, {1});
 }
 
-TEST(BackboneStage, Dinov3MatchesRefOnNonSquareInput) {
+TEST_P(BackboneOnBackend, Dinov3MatchesRefOnNonSquareInput) {
   run_both(small_arch("dinov3_vits16", 128, 2, 2, FfnKind::Mlp), 80, 112, {1, 0});
   // Sides that are not multiples of 16: the remainder is floored away.
   run_both(small_arch("dinov3_vits16", 128, 2, 1, FfnKind::Mlp), 70, 100, {0});
 }
 
-TEST(BackboneStage, Dinov3SwigluMatchesRef) {
+TEST_P(BackboneOnBackend, Dinov3SwigluMatchesRef) {
   run_both(small_arch("dinov3_vits16plus", 128, 2, 2, FfnKind::SwiGLU), 64, 48, {0, 1});
 }
+
+INSTANTIATE_TEST_SUITE_P(Backends, BackboneOnBackend, ::testing::ValuesIn(test::backend_cases(false)),
+                         test::backend_param_name);
 
 TEST(BackboneStage, RejectsBadInputs) {
   const ArchConfig arch = small_arch("dinov2_vits14", 64, 2, 2, FfnKind::Mlp);
   const BackboneWeights w =
       map_weights(make_random_checkpoint(arch, CheckpointLayout::Original, 1), arch, CheckpointLayout::Original, "r");
-  auto cpu = create_backend("cpu");
-  BackboneStage s(w, *cpu, Precision::F32);
+  BackboneStage s(w, get_backend(BackendKind::Cpu), Precision::FP32);
   EXPECT_THROW(s.grid_for(13, 56), Error);  // smaller than a patch
   EXPECT_THROW(s.grid_for(57, 56), Error);  // not a multiple of 14
   std::vector<float> x(3 * 56 * 56), out(64 * 16);
@@ -95,8 +101,7 @@ TEST(BackboneStage, InterleavedLayoutIsTheChannelConcatenation) {
   a.ffn_hidden = 128;
   const BackboneWeights w =
       map_weights(make_random_checkpoint(a, CheckpointLayout::Original, 2), a, CheckpointLayout::Original, "r");
-  auto cpu = create_backend("cpu");
-  BackboneStage s(w, *cpu, Precision::F32);
+  BackboneStage s(w, get_backend(BackendKind::Cpu), Precision::FP32);
   std::vector<float> x(3 * 48 * 64, 0.3f);
   const std::vector<int> taps = {2, 0};
   const int64_t P = 12, D = 64, L = 2;

@@ -11,6 +11,7 @@
 #include "stages/preprocess.h"
 #include "model/backbone_loader.h"
 #include "pixood/backbone.h"
+#include "pixood/runtime.h"
 #include "support/test_support.h"
 
 namespace pixood {
@@ -57,7 +58,7 @@ std::string weights_path(const GoldenCase& c) {
   return test::fixture("backbones/" + c.family + "/" + (c.layout == "hf" ? "model.safetensors" : "original.pth"));
 }
 
-class BackboneGolden : public ::testing::TestWithParam<std::tuple<GoldenCase, std::string>> {};
+class BackboneGolden : public ::testing::TestWithParam<std::tuple<GoldenCase, BackendKind>> {};
 
 TEST_P(BackboneGolden, MatchesReference) {
   const auto& [c, backend] = GetParam();
@@ -77,19 +78,21 @@ TEST_P(BackboneGolden, MatchesReference) {
   EXPECT_LE(d.max_abs, 1e-4 * d.ref_max_abs) << c.name << ": max abs err " << d.max_abs << ", ref max " << d.ref_max_abs;
 }
 
-std::vector<std::tuple<GoldenCase, std::string>> all_cases() {
-  std::vector<std::tuple<GoldenCase, std::string>> v;
+// Every registered backend in fp32.
+std::vector<std::tuple<GoldenCase, BackendKind>> all_cases() {
+  std::vector<std::tuple<GoldenCase, BackendKind>> v;
   for (const GoldenCase& c : load_cases()) {
-    v.emplace_back(c, "cpu");
-    // The ref backend is slow: check it on the small inputs only.
-    if (c.grid_h * c.grid_w <= 100) v.emplace_back(c, "ref");
+    for (BackendKind k : available_backends()) {
+      // The ref backend is slow: check it on the small inputs only.
+      if (k != BackendKind::Ref || c.grid_h * c.grid_w <= 100) v.emplace_back(c, k);
+    }
   }
   return v;
 }
 
-std::string case_name(const ::testing::TestParamInfo<std::tuple<GoldenCase, std::string>>& info) {
+std::string case_name(const ::testing::TestParamInfo<std::tuple<GoldenCase, BackendKind>>& info) {
   const GoldenCase& c = std::get<0>(info.param);
-  return c.family + "_" + c.name + "_" + std::get<1>(info.param);
+  return c.family + "_" + c.name + "_" + std::string(name(std::get<1>(info.param)));
 }
 
 INSTANTIATE_TEST_SUITE_P(Fixtures, BackboneGolden, ::testing::ValuesIn(all_cases()), case_name);

@@ -11,11 +11,13 @@
 #include <nlohmann/json.hpp>
 
 #include "backend/backend.h"
+#include "stages/decoder.h"
 #include "io/npy.h"
 #include "model/pixood_model.h"
 #include "pixood/detector.h"
 #include "stages/decoder.h"
 #include "stages/scoring.h"
+#include "support/backends.h"
 #include "support/test_support.h"
 
 namespace pixood {
@@ -157,7 +159,7 @@ TEST(ConvertParity, ExactScoresMatchOriginal) {
   for (const char* tag : {"clouds", "wide"}) {
     const ScoreSet s = score_set(tag);
     std::vector<float> got(s.orig.size());
-    scorer.score(ScoringVariant::Exact, s.logits.data(), s.sims.data(), s.rows, got.data());
+    scorer.score(Scoring::Exact, s.logits.data(), s.sims.data(), s.rows, got.data());
     double worst = 0;
     for (size_t i = 0; i < s.orig.size(); ++i) worst = std::max(worst, std::abs(got[i] - s.orig[i]));
     std::printf("[%s] exact: max |pixood - original| %.3e\n", tag, worst);
@@ -206,25 +208,28 @@ TEST(ConvertParity, LutAgreesWithTheCompactTables) {
 
 TEST(ConvertParity, PrototypeDistancesMatchOriginal) {
   // Reference: the original's knn_dist_min (torch.cdist in float32) and the same distances in float64.
-  // Tolerance: 1e-4 relative, through the cpu (and ref) backend's min_sq_distance.
+  // Tolerance: 1e-4 relative, through every registered backend's fp32 min_sq_distance.
   const PixoodModel& m = model();
   const Tensor feats = load("proto_features.npy", DType::F32);
   const auto want = values<float>(load("proto_dists.npy", DType::F32));
   const auto want64 = values<double>(load("proto_dists_f64.npy", DType::F64));
   const int64_t N = feats.dim(0), D = feats.dim(1), C = static_cast<int64_t>(m.classes.size());
-  for (const char* name : {"cpu", "ref"}) {
-    auto be = create_backend(name);
-    auto prepared = be->prepare_prototypes(m.prototypes, Precision::F32);
-    std::vector<float> sq(static_cast<size_t>(N * C));
-    be->min_sq_distance(*prepared, feats.data_as<float>(), N, D, sq.data());
+  for (const test::BackendCase& bc : test::backend_cases(true, true)) {
+    const std::string name = test::backend_case_name(bc);
+    auto be = get_backend(bc.kind);
+    auto ctx = be->create_context();
+    auto prepared = be->prepare_prototypes(m.prototypes, Precision::FP32);
+    test::DeviceArray df(*be, values<float>(feats)), dsq(*be, static_cast<size_t>(N * C));
+    be->min_sq_distance(*ctx, *prepared, df.get(), N, D, dsq.get());
+    const std::vector<float> sq = dsq.host();
     double worst = 0, worst64 = 0;
     for (size_t i = 0; i < sq.size(); ++i) {
       const double d = std::sqrt(static_cast<double>(sq[i]));
       worst = std::max(worst, std::abs(d - want[i]) / want[i]);
       worst64 = std::max(worst64, std::abs(d - want64[i]) / want64[i]);
     }
-    std::printf("[%s] prototype distances: max rel. error %.3e vs the original (float32), %.3e vs float64\n", name,
-                worst, worst64);
+    std::printf("[%s] prototype distances: max rel. error %.3e vs the original (float32), %.3e vs float64\n",
+                name.c_str(), worst, worst64);
     EXPECT_LE(worst, 1e-4) << name;
     EXPECT_LE(worst64, 1e-4) << name;
   }
@@ -236,13 +241,18 @@ TEST(ConvertParity, DecoderMatchesOriginal) {
   const PixoodModel& m = model();
   const Tensor feats = load("decoder_features.npy", DType::F32);
   const auto want = values<float>(load("decoder_logits.npy", DType::F32));
-  for (const char* name : {"cpu", "ref"}) {
-    auto be = create_backend(name);
-    DecoderStage stage(m.decoder, feats.dim(1), *be, Precision::F32);
-    std::vector<float> got(want.size());
-    stage.forward(feats.data_as<float>(), feats.dim(0), got.data());
+  for (const test::BackendCase& bc : test::backend_cases(true, true)) {
+    const std::string name = test::backend_case_name(bc);
+    auto be = get_backend(bc.kind);
+    auto ctx = be->create_context();
+    const DecoderModel dm = prepare_decoder(*be, m.decoder, feats.dim(1), Precision::FP32);
+    DecoderPlan plan = plan_decoder(*be, dm, feats.dim(0));
+    test::DeviceArray df(*be, values<float>(feats)), dout(*be, want.size());
+    decoder_forward(*be, *ctx, dm, plan, df.get(), dout.get());
+    const std::vector<float> got = dout.host();
     const test::Diff d = test::compare(got, want);
-    std::printf("[%s] decoder: max |pixood - original| %.3e (max |logit| %.3f)\n", name, d.max_abs, d.ref_max_abs);
+    std::printf("[%s] decoder: max |pixood - original| %.3e (max |logit| %.3f)\n", name.c_str(), d.max_abs,
+                d.ref_max_abs);
     EXPECT_LE(d.max_abs, 1e-5 * d.ref_max_abs) << name;
   }
 }
@@ -261,9 +271,9 @@ Image e2e_image(size_t k) {
 // Max |anomaly - the original's| of one scoring variant over the e2e images; checks sizes, grids, contrast.
 double e2e_error(const std::string& model_file, const std::string& scoring, const std::string& what) {
   DetectorOptions opt;
-  opt.scoring = scoring;
+  opt.scoring = parse_scoring(scoring);
   Detector det = Detector::open(model_file, opt);
-  EXPECT_EQ(det.info().label, model().label);
+  EXPECT_EQ(det.session().label(), model().label);
   EXPECT_EQ(det.info().taps, model().backbone.taps);
   EXPECT_EQ(det.classes(), model().eval_classes);
   double worst = 0;

@@ -213,8 +213,8 @@ TEST(NpParity, ExactMatchesOriginal) {
   const NpModel m = fx.model();
   const TestPoints t = test_points(fx);
   std::vector<float> ref(t.orig.size()), fast(t.orig.size());
-  score_reference(m, ScoringVariant::Exact, t.logits.data(), t.sims.data(), t.rows, ref.data());
-  NpScorer(m).score(ScoringVariant::Exact, t.logits.data(), t.sims.data(), t.rows, fast.data());
+  score_reference(m, Scoring::Exact, t.logits.data(), t.sims.data(), t.rows, ref.data());
+  NpScorer(m).score(Scoring::Exact, t.logits.data(), t.sims.data(), t.rows, fast.data());
   expect_scores(t, ref, 1e-5, "exact reference");
   expect_scores(t, fast, 1e-5, "exact fast");
 }
@@ -232,7 +232,7 @@ TEST(NpParity, LutWithinItsInterpolationError) {
   const TestPoints t = test_points(fx);
   const int classes = fx.classes();
   std::vector<float> lut(t.orig.size());
-  NpScorer(m).score(ScoringVariant::Lut, t.logits.data(), t.sims.data(), t.rows, lut.data());
+  NpScorer(m).score(Scoring::Lut, t.logits.data(), t.sims.data(), t.rows, lut.data());
   const LutGrid& g = m.lut;
   const double dl = (g.logit_max - g.logit_min) / (g.n_logit - 1), ds = 1.0 / (g.n_sim - 1);
   struct Cell {

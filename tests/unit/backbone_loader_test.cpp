@@ -141,7 +141,7 @@ TEST(BackboneLoader, LargerVariantsAtReducedDepth) {
     EXPECT_EQ(lo.weights.arch.depth, 1);
     EXPECT_THAT(lo.weights.arch.name, HasSubstr("custom"));
     BackboneOptions opt;
-    opt.backend = "ref";
+    opt.backend = BackendKind::Ref;
     opt.pos_interp = "size";  // the layouts' default DINOv2 variants differ; compare like with like
     const int p = a.patch;
     const auto fo = features_of(po, 2 * p, 3 * p, opt), fh = features_of(ph, 2 * p, 3 * p, opt);

@@ -48,8 +48,8 @@ TEST_P(BaselineVsDetector, SameAnomalyMap) {
   test::TempDir tmp;
   const std::string model = small_model(tmp, GetParam());
   DetectorOptions opt;
-  opt.scoring = "baseline";
-  opt.classes = "all";
+  opt.scoring = Scoring::Baseline;
+  opt.classes = ClassSelection::all();
   Detector det = Detector::open(model, opt);
   BaselinePipeline base(model, opt);
   EXPECT_EQ(base.classes(), det.classes());

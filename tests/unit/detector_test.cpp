@@ -65,16 +65,16 @@ TEST(Detector, AnomalyMapHasTheImageSizeAndRange) {
   EXPECT_EQ(d3.anomaly, d.anomaly);
 }
 
-TEST(Detector, ScoringVariantsAgree) {
+TEST(Detector, ScoringsAgree) {
   test::TempDir tmp;
   const std::string model = small_model(tmp);
   const Image img = random_image(150, 90, 3);
   std::map<std::string, std::vector<float>> maps;
-  for (const char* v : {"baseline", "exact", "lut"}) {
+  for (Scoring v : all_scorings()) {
     DetectorOptions opt;
     opt.scoring = v;
-    opt.classes = "all";
-    maps[v] = Detector::open(model, opt).run(img).anomaly;
+    opt.classes = ClassSelection::all();
+    maps[std::string(name(v))] = Detector::open(model, opt).run(img).anomaly;
   }
   // exact vs baseline: 1e-5 on scores (the variant's stated bound, plus fp32 rounding).
   EXPECT_LE(test::compare(maps["exact"], maps["baseline"]).max_abs, 2e-5);
@@ -87,8 +87,8 @@ TEST(Detector, RefAndCpuBackendsAgree) {
   const std::string model = small_model(tmp);
   const Image img = random_image(120, 60, 4);
   DetectorOptions r, c;
-  r.backend = "ref";
-  r.scoring = c.scoring = "baseline";
+  r.backend = BackendKind::Ref;
+  r.scoring = c.scoring = Scoring::Baseline;
   const auto a = Detector::open(model, r).run(img).anomaly;
   const auto b = Detector::open(model, c).run(img).anomaly;
   EXPECT_LE(test::compare(b, a).max_abs, 1e-3);
@@ -105,24 +105,36 @@ TEST(Detector, EvalScaleFactorRunsTheHeadOnAFinerGrid) {
 
 TEST(Detector, ClassSelection) {
   const std::vector<std::string> names = {"road", "sidewalk", "building"};
-  EXPECT_EQ(parse_class_selection("", names, {1}), (std::vector<int>{1}));
-  EXPECT_EQ(parse_class_selection("", names, {}), (std::vector<int>{0, 1, 2}));
-  EXPECT_EQ(parse_class_selection("all", names, {1}), (std::vector<int>{0, 1, 2}));
-  EXPECT_EQ(parse_class_selection("road", names, {}), (std::vector<int>{0, 1}));
-  EXPECT_EQ(parse_class_selection("2,building,0", names, {}), (std::vector<int>{2, 2, 0}));
-  EXPECT_THROW(parse_class_selection("3", names, {}), Error);
-  EXPECT_THROW(parse_class_selection("sky", names, {}), Error);
-  EXPECT_THROW(parse_class_selection("road", {"only"}, {}), Error);
+  auto sel = [&](const char* text, const std::vector<int>& defaults) {
+    return ClassSelection::parse(text).resolve(names, defaults);
+  };
+  EXPECT_EQ(sel("", {1}), (std::vector<int>{1}));
+  EXPECT_EQ(sel("", {}), (std::vector<int>{0, 1, 2}));
+  EXPECT_EQ(sel("all", {1}), (std::vector<int>{0, 1, 2}));
+  EXPECT_EQ(sel("road", {}), (std::vector<int>{0, 1}));
+  EXPECT_EQ(sel("2,building,0", {}), (std::vector<int>{2, 2, 0}));
+  EXPECT_THROW(sel("3", {}), Error);
+  EXPECT_THROW(sel("sky", {}), Error);
+  EXPECT_THROW(ClassSelection::road().resolve({"only"}, {}), Error);
+  EXPECT_THROW(ClassSelection::parse("road,,0"), Error);
+  // The message names the item at fault and the model's classes.
+  test::expect_error([&] { sel("road,banana", {}); }, "'banana' is neither a class name nor an index");
+  EXPECT_EQ(ClassSelection::parse("2,building").text(), "2,building");
+  EXPECT_EQ(ClassSelection::list({"0", "1"}).resolve(names, {}), (std::vector<int>{0, 1}));
 }
 
 TEST(Detector, BadOptions) {
   test::TempDir tmp;
   const std::string model = small_model(tmp);
+  EXPECT_THROW(parse_scoring("magic"), Error);
   DetectorOptions opt;
-  opt.scoring = "magic";
-  EXPECT_THROW(Detector::open(model, opt), Error);
+  opt.label = -1;
+  test::expect_error([&] { Detector::open(model, opt); }, "SessionOptions::label");
   opt = {};
-  opt.classes = "9";
+  opt.precision = Precision::FP16;
+  test::expect_error([&] { Detector::open(model, opt); }, "does not compute in fp16");
+  opt = {};
+  opt.classes = ClassSelection::parse("9");
   try {
     Detector::open(model, opt);
     ADD_FAILURE();
@@ -137,13 +149,13 @@ TEST(Detector, BadOptions) {
 namespace pixood {
 namespace {
 
-// One Detector shared by threads (serialised internally) and one Detector per thread (concurrent, sharing
-// oneDNN's primitive cache) both give the single-threaded answer.
+// One Detector shared by threads (serialised internally) and one Detector per thread (concurrent) both give the
+// single-threaded answer.
 TEST(Detector, SafeFromSeveralThreads) {
   test::TempDir tmp;
   const std::string model = small_model(tmp);
   const Image img = random_image(112, 56, 9);
-  for (const char* precision : {"fp32", "bf16"}) {
+  for (Precision precision : {Precision::FP32, Precision::BF16}) {
     DetectorOptions opt;
     opt.precision = precision;
     const std::vector<float> expected = Detector::open(model, opt).run(img).anomaly;
@@ -161,7 +173,7 @@ TEST(Detector, SafeFromSeveralThreads) {
       });
     }
     for (auto& t : threads) t.join();
-    for (const auto& g : got) EXPECT_EQ(g, expected) << precision;
+    for (const auto& g : got) EXPECT_EQ(g, expected) << name(precision);
   }
 }
 

@@ -179,7 +179,7 @@ TEST_F(FitModelTest, FitsATinyWorldWhoseModelFindsAnUnknownBlob) {
   EXPECT_LT(m.threshold, 1.0f);
 
   DetectorOptions dopt;
-  dopt.classes = "all";
+  dopt.classes = ClassSelection::all();
   Detector det = Detector::open(s.model_path, dopt);
   EXPECT_EQ(det.info().classes, kClasses);
   // An unseen magenta blob on a known scene.

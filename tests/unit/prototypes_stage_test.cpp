@@ -38,14 +38,16 @@ TEST(PrototypeStage, SimilarityOfNearestPrototype) {
   std::vector<Tensor> protos = {Tensor::from_f32({7, D}, raw[0]), Tensor::from_f32({40, D}, raw[1])};
   const auto e = normal_floats(static_cast<size_t>(P * D), 3);
   const auto logits = normal_floats(static_cast<size_t>(P * 2), 4);
-  for (const char* name : {"ref", "cpu"}) {
-    auto be = create_backend(name);
-    PrototypeStage stage(protos, 0.5, 1, *be, Precision::F32);
-    const auto out = stage.forward(e.data(), D, logits.data(), gh, gw);
-    EXPECT_EQ(out.grid_h, gh);
+  for (BackendKind name : {BackendKind::Ref, BackendKind::Cpu}) {
+    auto be = get_backend(name);
+    auto ctx = be->create_context();
+    const PrototypeModel stage = prepare_prototype_stage(*be, protos, 0.5, 1, Precision::FP32);
+    PrototypePlan plan = plan_prototypes(*be, stage, gh, gw);
+    const auto out = prototypes_forward(*be, *ctx, stage, plan, e.data(), D, logits.data());
+    EXPECT_EQ(plan.out_h, gh);
     EXPECT_EQ(out.logits, logits.data());  // no copy without upsampling
     const auto expect = direct_sims(e, P, D, raw);
-    for (size_t i = 0; i < expect.size(); ++i) ASSERT_NEAR(out.sims[i], expect[i], 1e-5) << name << " " << i;
+    for (size_t i = 0; i < expect.size(); ++i) ASSERT_NEAR(out.sims[i], expect[i], 1e-5) << pixood::name(name) << " " << i;
   }
 }
 
@@ -56,11 +58,13 @@ TEST(PrototypeStage, ScaleFactorUpsamplesFeaturesAndLogits) {
   for (const auto& r : raw) protos.push_back(Tensor::from_f32({static_cast<int64_t>(r.size()) / D, D}, r));
   const auto e = normal_floats(static_cast<size_t>(gh * gw * D), 8);
   const auto logits = normal_floats(static_cast<size_t>(gh * gw * C), 9);
-  auto be = create_backend("ref");
-  PrototypeStage stage(protos, 0.5, static_cast<int>(f), *be, Precision::F32);
-  const auto out = stage.forward(e.data(), D, logits.data(), gh, gw);
-  ASSERT_EQ(out.grid_h, gh * f);
-  ASSERT_EQ(out.grid_w, gw * f);
+  auto be = get_backend(BackendKind::Ref);
+  auto ctx = be->create_context();
+  const PrototypeModel stage = prepare_prototype_stage(*be, protos, 0.5, static_cast<int>(f), Precision::FP32);
+  PrototypePlan plan = plan_prototypes(*be, stage, gh, gw);
+  const auto out = prototypes_forward(*be, *ctx, stage, plan, e.data(), D, logits.data());
+  ASSERT_EQ(plan.out_h, gh * f);
+  ASSERT_EQ(plan.out_w, gw * f);
   const int64_t Po = gh * gw * f * f;
   // Reference: planes through resize_by_scale, back to rows.
   auto upsample = [&](const std::vector<float>& rows, int64_t channels) {

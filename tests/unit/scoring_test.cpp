@@ -17,7 +17,7 @@
 namespace pixood {
 namespace {
 
-constexpr ScoringVariant kVariants[] = {ScoringVariant::Baseline, ScoringVariant::Exact, ScoringVariant::Lut};
+constexpr Scoring kVariants[] = {Scoring::Baseline, Scoring::Exact, Scoring::Lut};
 
 using test::expect_error;
 
@@ -70,10 +70,10 @@ double max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {
   return d;
 }
 
-TEST(ScoringVariant, NamesRoundTrip) {
-  for (ScoringVariant v : kVariants) EXPECT_EQ(parse_scoring_variant(scoring_variant_name(v)), v);
-  EXPECT_EQ(scoring_variant_name(ScoringVariant::Lut), "lut");
-  expect_error([] { parse_scoring_variant("LUT"); }, "expected baseline, exact or lut");
+TEST(Scoring, NamesRoundTrip) {
+  for (Scoring v : kVariants) EXPECT_EQ(parse_scoring(name(v)), v);
+  EXPECT_EQ(name(Scoring::Lut), "lut");
+  expect_error([] { parse_scoring("LUT"); }, "expected baseline, exact or lut");
 }
 
 TEST(Scoring, FastMatchesReferenceOnRandomInputs) {
@@ -94,13 +94,13 @@ TEST(Scoring, FastMatchesReferenceOnRandomInputs) {
   }
   std::printf("baseline fast vs reference: %.3e\n", worst);
   EXPECT_LE(worst, 1e-12);
-  for (ScoringVariant v : kVariants) {
+  for (Scoring v : kVariants) {
     std::vector<float> ref(l.size()), fast(l.size());
     score_reference(m, v, l.data(), s.data(), patches, ref.data());
     scorer.score(v, l.data(), s.data(), patches, fast.data());
     const double d = max_abs_diff(ref, fast);
-    std::printf("%s fast vs reference: %.3e\n", std::string(scoring_variant_name(v)).c_str(), d);
-    EXPECT_LE(d, v == ScoringVariant::Baseline ? 1e-7 : 1e-6) << scoring_variant_name(v);
+    std::printf("%s fast vs reference: %.3e\n", std::string(name(v)).c_str(), d);
+    EXPECT_LE(d, v == Scoring::Baseline ? 1e-7 : 1e-6) << name(v);
     for (float x : fast) {
       ASSERT_TRUE(std::isfinite(x));
       ASSERT_GE(x, 0.0f);
@@ -131,8 +131,8 @@ TEST(Scoring, FastMatchesReferenceOnTablesOfEverySize) {
     for (size_t i = 0; i < l.size(); ++i) worst = std::max(worst, std::abs(b_ref[i] - b_fast[i]));
     EXPECT_LE(worst, 1e-12) << n << " points";
     std::vector<float> e_ref(l.size()), e_fast(l.size());
-    score_reference(m, ScoringVariant::Exact, l.data(), s.data(), 700, e_ref.data());
-    scorer.score(ScoringVariant::Exact, l.data(), s.data(), 700, e_fast.data());
+    score_reference(m, Scoring::Exact, l.data(), s.data(), 700, e_ref.data());
+    scorer.score(Scoring::Exact, l.data(), s.data(), 700, e_fast.data());
     EXPECT_LE(max_abs_diff(e_ref, e_fast), 1e-6) << n << " points";
   }
 }
@@ -149,7 +149,7 @@ TEST(Scoring, ExactAgreesWithBaselineOnRandomInputs) {
   std::vector<double> base(l.size());
   std::vector<float> exact(l.size());
   scorer.score_baseline(l.data(), s.data(), 6000, base.data());
-  scorer.score(ScoringVariant::Exact, l.data(), s.data(), 6000, exact.data());
+  scorer.score(Scoring::Exact, l.data(), s.data(), 6000, exact.data());
   double worst = 0;
   for (size_t i = 0; i < l.size(); ++i) worst = std::max(worst, std::abs(exact[i] - base[i]));
   std::printf("exact vs baseline: %.3e\n", worst);
@@ -177,8 +177,8 @@ TEST(Scoring, ExactSaturatesWithoutNaN) {
     }
   const int64_t patches = static_cast<int64_t>(l.size()) / classes;
   std::vector<float> fast(l.size()), ref(l.size());
-  scorer.score(ScoringVariant::Exact, l.data(), s.data(), patches, fast.data());
-  score_reference(m, ScoringVariant::Exact, l.data(), s.data(), patches, ref.data());
+  scorer.score(Scoring::Exact, l.data(), s.data(), patches, fast.data());
+  score_reference(m, Scoring::Exact, l.data(), s.data(), patches, ref.data());
   int above = 0, below = 0;
   const LogDensity2 dood(m.ood);
   for (size_t i = 0; i < l.size(); ++i) {
@@ -216,13 +216,13 @@ TEST(Scoring, NonFiniteInputsGiveNaNInEveryVariant) {
     ss.insert(ss.end(), classes, s[k]);
   }
   const int64_t patches = static_cast<int64_t>(l.size());
-  for (ScoringVariant v : kVariants) {
+  for (Scoring v : kVariants) {
     std::vector<float> fast(ll.size()), ref(ll.size());
     scorer.score(v, ll.data(), ss.data(), patches, fast.data());
     score_reference(m, v, ll.data(), ss.data(), patches, ref.data());
     for (size_t i = 0; i < ll.size(); ++i) {
-      EXPECT_TRUE(std::isnan(fast[i])) << scoring_variant_name(v) << " " << i;
-      EXPECT_TRUE(std::isnan(ref[i])) << scoring_variant_name(v) << " " << i;
+      EXPECT_TRUE(std::isnan(fast[i])) << name(v) << " " << i;
+      EXPECT_TRUE(std::isnan(ref[i])) << name(v) << " " << i;
     }
   }
 }
@@ -260,8 +260,8 @@ TEST(Scoring, LutNodesBordersAndMidpoints) {
   add(1e30f, -1e30f, [&](int c) { return node(c, 0, n - 1); });
   const int64_t patches = static_cast<int64_t>(l.size()) / classes;
   std::vector<float> fast(l.size()), ref(l.size());
-  scorer.score(ScoringVariant::Lut, l.data(), s.data(), patches, fast.data());
-  score_reference(m, ScoringVariant::Lut, l.data(), s.data(), patches, ref.data());
+  scorer.score(Scoring::Lut, l.data(), s.data(), patches, fast.data());
+  score_reference(m, Scoring::Lut, l.data(), s.data(), patches, ref.data());
   for (size_t i = 0; i < l.size(); ++i) {
     EXPECT_NEAR(fast[i], want[i], 1e-7) << "entry " << i;
     EXPECT_NEAR(ref[i], want[i], 1e-7) << "entry " << i;
@@ -288,16 +288,16 @@ TEST(Scoring, TensorInterfaceChecksShapes) {
   std::vector<float> l, s;
   random_inputs(m, 10, 3, l, s);
   const Tensor tl = Tensor::from_f32({10, 4}, l), ts = Tensor::from_f32({10, 4}, s);
-  const Tensor out = scorer.score(ScoringVariant::Exact, tl, ts);
+  const Tensor out = scorer.score(Scoring::Exact, tl, ts);
   std::vector<float> want(l.size());
-  scorer.score(ScoringVariant::Exact, l.data(), s.data(), 10, want.data());
+  scorer.score(Scoring::Exact, l.data(), s.data(), 10, want.data());
   ASSERT_EQ(out.shape(), (Shape{10, 4}));
   for (size_t i = 0; i < want.size(); ++i) EXPECT_EQ(out.data_as<float>()[i], want[i]);
-  expect_error([&] { scorer.score(ScoringVariant::Lut, tl.reshaped({20, 2}), ts); }, "tensor 'logits' must be [P, 4]");
-  expect_error([&] { scorer.score(ScoringVariant::Lut, tl, ts.slice_rows(0, 5)); }, "differ in patches");
+  expect_error([&] { scorer.score(Scoring::Lut, tl.reshaped({20, 2}), ts); }, "tensor 'logits' must be [P, 4]");
+  expect_error([&] { scorer.score(Scoring::Lut, tl, ts.slice_rows(0, 5)); }, "differ in patches");
   expect_error(
       [&] {
-        scorer.score(ScoringVariant::Lut, tl, Tensor::zeros(DType::F64, {10, 4}));
+        scorer.score(Scoring::Lut, tl, Tensor::zeros(DType::F64, {10, 4}));
       },
       "tensor 'sims' must be F32");
 }
@@ -307,7 +307,7 @@ TEST(Scoring, InvalidModelsAreRejected) {
   m.tables[1].x[5] = m.tables[1].x[4];
   expect_error([&] { NpScorer{m}; }, "class 1: calibration table x is not strictly increasing");
   float z[4] = {1, 1, 1, 1}, out[4];
-  expect_error([&] { score_reference(m, ScoringVariant::Baseline, z, z, 1, out); }, "class 1");
+  expect_error([&] { score_reference(m, Scoring::Baseline, z, z, 1, out); }, "class 1");
   m = test_model();
   m.tables.pop_back();
   expect_error([&] { NpScorer{m}; }, "4 classes but 3 calibration tables");
@@ -320,7 +320,7 @@ TEST(Scoring, InvalidModelsAreRejected) {
   m = test_model();
   m.lut.values.clear();
   const NpScorer no_lut(m);
-  expect_error([&] { no_lut.score(ScoringVariant::Lut, z, z, 1, out); }, "no LUT");
+  expect_error([&] { no_lut.score(Scoring::Lut, z, z, 1, out); }, "no LUT");
 }
 
 // AP = sum_k (R_k - R_{k-1}) P_k over distinct thresholds, scores sorted descending; positives = anomalies.

@@ -9,6 +9,7 @@
 #include <cctype>
 
 #include "core/check.h"
+#include "pixood/runtime.h"
 
 namespace pixood::cli {
 
@@ -88,6 +89,49 @@ std::vector<std::filesystem::path> list_images(const std::string& path) {
                  it->first);
   }
   return out;
+}
+
+namespace {
+
+template <class E>
+CLI::Option* add_enum_option(CLI::App* cmd, const std::string& flag, E& target, const std::vector<E>& values,
+                             const std::string& help) {
+  std::map<std::string, E> names;
+  std::string list;
+  for (E v : values) {
+    names.emplace(std::string(name(v)), v);
+    list += (list.empty() ? "" : ", ") + std::string(name(v));
+  }
+  return cmd->add_option(flag, target, fmt::format("{}: {} (default {})", help, list, name(target)))
+      ->transform(CLI::CheckedTransformer(names));
+}
+
+}  // namespace
+
+CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help) {
+  return add_enum_option(cmd, "--backend", target, available_backends(), help);
+}
+
+CLI::Option* add_precision_option(CLI::App* cmd, Precision& target, const std::string& help) {
+  return add_enum_option(cmd, "--precision", target, all_precisions(), help);
+}
+
+CLI::Option* add_scoring_option(CLI::App* cmd, Scoring& target) {
+  return add_enum_option(cmd, "--scoring", target, all_scorings(), "N-P scoring variant");
+}
+
+CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std::string& flag) {
+  return cmd
+      ->add_option_function<std::string>(
+          flag,
+          [&target, flag](const std::string& text) {
+            try {
+              target = ClassSelection::parse(text);
+            } catch (const Error& e) {
+              throw CLI::ValidationError(flag, e.what());
+            }
+          },
+          "Classes of 1 - max: road (train ids 0,1), all, or a comma-separated list of ids/names (default: the model's)");
 }
 
 std::string StageSeries::summary() const {

@@ -4,7 +4,10 @@
 #include <string>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
 #include "pixood/detector.h"
+#include "pixood/options.h"
 #include "stages/preprocess.h"
 
 namespace pixood::cli {
@@ -20,6 +23,13 @@ std::string join_ints(const std::vector<int>& values);
 // The image itself, or the PNG/JPEG files in a folder and its subfolders, sorted by path; an error if there are none
 // or if two share a file stem (their outputs would collide).
 std::vector<std::filesystem::path> list_images(const std::string& path);
+
+// The typed options as CLI flags: the valid names in the help (backends: those this build registered), the flag's
+// own wording in errors.
+CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help = "Compute backend");
+CLI::Option* add_precision_option(CLI::App* cmd, Precision& target, const std::string& help = "Arithmetic precision");
+CLI::Option* add_scoring_option(CLI::App* cmd, Scoring& target);
+CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std::string& flag = "--classes");
 
 // Per-stage times of many frames, summarised by their medians.
 class StageSeries {

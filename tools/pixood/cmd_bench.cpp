@@ -6,6 +6,7 @@
 
 #include "bench/report.h"
 #include "bench/runner.h"
+#include "cli_util.h"
 #include "commands.h"
 #include "progress.h"
 
@@ -53,10 +54,10 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
   cmd->add_option("--iters", o->iters, "Timed iterations")->capture_default_str();
   cmd->add_option("--warmup", o->warmup, "Untimed warm-up iterations")->capture_default_str();
   cmd->add_option("--baseline-iters", o->baseline_iters, "Timed iterations of the baseline (default: --iters)");
-  cmd->add_option("--precision", o->precision, "fp32 or bf16")->check(CLI::IsMember({"fp32", "bf16"}));
-  cmd->add_option("--scoring", o->scoring, "Scoring variant")->check(CLI::IsMember({"lut", "exact", "baseline"}));
-  cmd->add_option("--classes", o->classes, "Classes of 1 - max: road, all, or a list of ids/names (default: the model's)");
-  cmd->add_option("--backend", o->backend, "Compute backend")->check(CLI::IsMember({"cpu", "ref"}));
+  add_precision_option(cmd, o->precision);
+  add_scoring_option(cmd, o->scoring);
+  add_classes_option(cmd, o->classes);
+  add_backend_option(cmd, o->backend);
   cmd->add_option("--threads", o->threads, "Threads (default: all cores)");
   cmd->add_option("--json", *json, "Also write the results as JSON to this file");
   cmd->add_flag("--baseline", o->baseline, "Also time the original pipeline's structure (float64 serial scoring, "

@@ -20,21 +20,15 @@ namespace {
 namespace fs = std::filesystem;
 
 struct DetectArgs {
-  std::string model, input, output = "detect-out", scoring = "lut", classes, backend = "cpu", precision = "fp32";
-  int size = 0, threads = 0;
+  std::string model, input, output = "detect-out";
+  DetectorOptions options;
   float threshold = -1;
   bool save_classes = false, save_heatmap = false;
 };
 
 void run_detect(const DetectArgs& a) {
   const std::vector<fs::path> inputs = list_images(a.input);
-  DetectorOptions opt;
-  opt.scoring = a.scoring;
-  opt.classes = a.classes;
-  opt.backend = a.backend;
-  opt.precision = a.precision;
-  opt.threads = a.threads;
-  opt.label = a.size;
+  DetectorOptions opt = a.options;
   opt.class_map = a.save_classes;
   Detector det = Detector::open(a.model, opt);
   const float threshold = a.threshold >= 0 ? a.threshold : det.info().threshold;
@@ -57,7 +51,7 @@ void run_detect(const DetectArgs& a) {
   }
   progress.finish();
   fmt::print("{} image(s) -> {} (threshold {:.3f}, scoring {}, classes {})\n", inputs.size(), a.output, threshold,
-             a.scoring, join_ints(det.classes()));
+             name(opt.scoring), join_ints(det.classes()));
   fmt::print("{}\n", series.summary());
 }
 
@@ -69,16 +63,16 @@ void add_detect_command(CLI::App& app) {
   cmd->add_option("--model", a->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--input", a->input, "An image (PNG/JPEG) or a folder of images (searched recursively)")->required()->check(CLI::ExistingPath);
   cmd->add_option("--output", a->output, "Output folder (created if missing)");
-  cmd->add_option("--size", a->size, "Resolution label S (default: the model's)")->check(CLI::PositiveNumber);
-  cmd->add_option("--scoring", a->scoring, "Scoring variant")->check(CLI::IsMember({"lut", "exact", "baseline"}));
-  cmd->add_option("--classes", a->classes, "Classes of 1 - max: road (train ids 0,1), all, or a list of ids/names (default: the model's)");
+  cmd->add_option("--size", a->options.label, "Resolution label S (default: the model's)")->check(CLI::PositiveNumber);
+  add_scoring_option(cmd, a->options.scoring);
+  add_classes_option(cmd, a->options.classes);
   cmd->add_option("--threshold", a->threshold, "Overlay threshold on the anomaly score (default: the model's)")
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_flag("--save-classes", a->save_classes, "Also write NAME.classes.png (arg-max class, Cityscapes colours)");
   cmd->add_flag("--save-heatmap", a->save_heatmap, "Also write NAME.heatmap.png (the anomaly map in gray)");
-  cmd->add_option("--backend", a->backend, "Compute backend")->check(CLI::IsMember({"cpu", "ref"}));
-  cmd->add_option("--precision", a->precision, "fp32 or bf16")->check(CLI::IsMember({"fp32", "bf16"}));
-  cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(CLI::NonNegativeNumber);
+  add_backend_option(cmd, a->options.backend);
+  add_precision_option(cmd, a->options.precision);
+  cmd->add_option("--threads", a->options.threads, "Threads (default: all cores)")->check(CLI::NonNegativeNumber);
   cmd->callback([a] { run_detect(*a); });
 }
 

@@ -18,7 +18,8 @@ namespace {
 
 struct FitArgs {
   std::string backbone, dataset, root, out, taps, rounding = "paper", split = "train", split_file, val_split,
-      val_split_file, classes_file, knn_type = "condensation", eval_classes = "road", cache, backend = "cpu";
+      val_split_file, classes_file, knn_type = "condensation", eval_classes = "road", cache;
+  BackendKind backend = BackendKind::Cpu;
   int size = 1792, epochs = 30, batch = 4, prototypes = 1000, knn_epochs = 100, threads = 0, np_grid = 2000;
   double lr = 1e-4, weight_decay = 5e-4, knn_lr = 0.1;
   uint64_t seed = 42;
@@ -122,7 +123,7 @@ void add_fit_command(CLI::App& app) {
   cmd->add_option("--np-grid", a->np_grid, "Calibration grid of the N-P tables (the original: 2000)")->check(CLI::Range(2, 4000));
   cmd->add_option("--seed", a->seed, "Seed of every random choice (the original: 42)");
   cmd->add_option("--threads", a->threads, "Threads (default: all cores); results are deterministic per seed and thread count")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--backend", a->backend, "Compute backend of the backbone and the head")->check(CLI::IsMember({"cpu", "ref"}));
+  add_backend_option(cmd, a->backend, "Compute backend of the backbone and the head");
   cmd->add_flag("--embed-backbone", a->embed_backbone, "Embed the backbone's tensors in the model (default: reference the checkpoint by a relative path)");
   cmd->add_flag("--drop-empty-classes", a->drop_empty_classes, "Leave classes with fewer than 2 training patches out of the model (default: an error, as the original)");
   cmd->callback([a] { run_fit(*a); });

@@ -103,10 +103,10 @@ std::string safe_name(const std::string& s) {
 
 Detector open_detector(const Session& s, const Run& run) {
   DetectorOptions o;
-  o.scoring = run.info.scoring;
-  o.classes = s.args.classes;
-  o.backend = s.args.backend;
-  o.precision = s.args.precision;
+  o.scoring = parse_scoring(run.info.scoring);
+  o.classes = ClassSelection::parse(s.args.classes);
+  o.backend = parse_backend(s.args.backend);
+  o.precision = parse_precision(s.args.precision);
   o.threads = s.args.threads;
   o.label = run.info.size;
   return Detector::open(run.model, o);

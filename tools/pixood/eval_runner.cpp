@@ -135,10 +135,10 @@ RunResult execute_run(Session& s, Run& run, const fs::path& out) {
   if (!run.model.empty()) {
     det.emplace(open_detector(s, run));
     const ModelInfo& mi = det->info();
-    if (run.info.size == 0) run.info.size = mi.label;
+    if (run.info.size == 0) run.info.size = det->session().label();
     std::vector<std::string> class_names;
     for (int c : det->classes()) class_names.push_back(mi.classes.at(static_cast<size_t>(c)));
-    run.info.details = {{"label", mi.label},
+    run.info.details = {{"label", det->session().label()},
                         {"classes", class_names},
                         {"backbone", mi.backbone.arch},
                         {"backend", s.args.backend},

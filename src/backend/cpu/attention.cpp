@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "backend/cpu/cpu_kernels.h"
+#include "core/check.h"
 #include "backend/cpu/scratch.h"
 #include "core/half.h"
 
@@ -241,7 +242,7 @@ HWY_EXPORT(AttentionImpl);
 HWY_EXPORT(SoftmaxRowsBf16Impl);
 
 void attention(const float* qkv, const AttentionShape& shape, float* out) {
-  if (shape.precision == Precision::BF16) return attention_bf16(qkv, shape, out);
+  PIXOOD_CHECK(shape.precision == Precision::FP32, "cpu::attention is the fp32 kernel (bf16: attention_bf16)");
   HWY_DYNAMIC_DISPATCH(AttentionImpl)(qkv, shape, out);
 }
 

@@ -7,9 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
-#include <mutex>
-
+#include "backend/cpu/cpu_context.h"
 #include "backend/cpu/cpu_kernels.h"
 #include "backend/cpu/onednn_context.h"
 #include "backend/cpu/scratch.h"
@@ -78,22 +76,15 @@ Plan make_plan(int64_t n, int64_t d, int64_t dim) {
   return p;
 }
 
-Plan& plan_for(int64_t n, int64_t d, int64_t dim) {
-  static std::mutex mutex;
-  static std::map<std::tuple<int64_t, int64_t, int64_t>, Plan> plans;
-  std::lock_guard<std::mutex> lock(mutex);
-  auto key = std::make_tuple(n, d, dim);
-  auto it = plans.find(key);
-  if (it == plans.end()) it = plans.emplace(key, make_plan(n, d, dim)).first;
-  return it->second;
-}
+// The plans' key in the context's cache.
+const char kPlanTag = 0;
 
 }  // namespace
 
-void attention_bf16(const float* qkv, const AttentionShape& shape, float* out) {
+void attention_bf16(CpuContext& cctx, const float* qkv, const AttentionShape& shape, float* out) {
   const int64_t n = shape.tokens, d = shape.head_dim, heads = shape.heads, dim = heads * d, stride = 3 * dim;
   const int64_t half = d / 2;
-  Plan& p = plan_for(n, d, dim);
+  Plan& p = cctx.cached<Plan>(&kPlanTag, n, (d << 32) | dim, [&] { return make_plan(n, d, dim); });
   auto& ctx = OneDnnContext::get();
   const int64_t n_pad = p.n_pad;
   const size_t packed_k = p.k_packed.get_size() / sizeof(uint16_t), packed_v = p.v_packed.get_size() / sizeof(uint16_t);
@@ -149,10 +140,10 @@ void attention_bf16(const float* qkv, const AttentionShape& shape, float* out) {
     memory kpack(p.k_packed, ctx.engine, kp_of(h));
     memory vplain(memory::desc({n_pad, d}, dt::bf16, tag::ab), ctx.engine, v_of(h));
     memory vpack(p.v_packed, ctx.engine, vp_of(h));
-    p.k_reorder.execute(ctx.stream, kplain, kpack);
-    p.v_reorder.execute(ctx.stream, vplain, vpack);
+    p.k_reorder.execute(cctx.stream(), kplain, kpack);
+    p.v_reorder.execute(cctx.stream(), vplain, vpack);
   }
-  ctx.stream.wait();
+  cctx.stream().wait();
   const int64_t tiles = (n + kTile - 1) / kTile;
 #pragma omp parallel
   {

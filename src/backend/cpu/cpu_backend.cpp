@@ -1,36 +1,80 @@
-// The CPU backend: oneDNN for GEMMs, Highway kernels for the rest.
+// The CPU backend: oneDNN for GEMMs, Highway kernels for the rest, host memory, a oneDNN stream and the
+// per-shape primitives in each plan's context.
+#include "backend/cpu/cpu_context.h"
 #include "backend/cpu/cpu_kernels.h"
+#include "backend/host_backend.h"
 #include "core/check.h"
+#include "model/np_model.h"
+#include "stages/scoring.h"
 
 namespace pixood::cpu {
 
 namespace {
 
-class CpuBackend : public Backend {
+class CpuScorer : public PreparedScorer {
  public:
-  std::string_view name() const override { return "cpu"; }
-  // bf16 runs everywhere oneDNN does: natively with AVX-512 BF16 / AMX, emulated (slow, still correct) elsewhere.
-  bool supports(Precision) const override { return true; }
+  explicit CpuScorer(const NpModel& model) : scorer(model) {}
+  NpScorer scorer;
+};
+
+CpuContext& cpu_context(ExecContext& ctx) { return static_cast<CpuContext&>(ctx); }
+
+class CpuBackend : public HostBackend {
+ public:
+  BackendKind kind() const override { return BackendKind::Cpu; }
+  bool supports(Precision p) const override { return p == Precision::FP32 || p == Precision::BF16; }
+  std::unique_ptr<ExecContext> create_context() override { return std::make_unique<CpuContext>(); }
+
   std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision p) override {
+    check_precision(p);
     return cpu::prepare_linear(weight, bias, p);
   }
-  void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y, const Epilogue& e) override {
-    cpu::linear(layer, x, rows, y, e);
+  void linear(ExecContext& ctx, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
+              const Epilogue& e) override {
+    cpu::linear(cpu_context(ctx), layer, x, rows, y, e);
   }
-  void layer_norm(const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps, float* y,
-                  int64_t y_stride) override {
+  void layer_norm(ExecContext&, const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps,
+                  float* y, int64_t y_stride) override {
     cpu::layer_norm(x, rows, dim, w, b, eps, y, y_stride);
   }
-  void attention(const float* qkv, const AttentionShape& s, float* out) override { cpu::attention(qkv, s, out); }
-  void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out) override {
+  void attention(ExecContext& ctx, const float* qkv, const AttentionShape& s, float* out) override {
+    if (s.precision == Precision::BF16) return cpu::attention_bf16(cpu_context(ctx), qkv, s, out);
+    cpu::attention(qkv, s, out);
+  }
+  void swiglu(ExecContext&, const float* x12, int64_t rows, int64_t hidden, float* out) override {
     cpu::swiglu(x12, rows, hidden, out);
   }
   std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision p) override {
+    check_precision(p);
     return cpu::prepare_prototypes(classes, p);
   }
-  void min_sq_distance(const PreparedPrototypes& pp, const float* e, int64_t rows, int64_t e_stride,
+  void min_sq_distance(ExecContext& ctx, const PreparedPrototypes& pp, const float* e, int64_t rows, int64_t e_stride,
                        float* out) override {
+    if (pp.precision == Precision::BF16) return cpu::min_sq_distance_bf16(cpu_context(ctx), pp, e, rows, e_stride, out);
     cpu::min_sq_distance(pp, e, rows, e_stride, out);
+  }
+  std::unique_ptr<PreparedScorer> prepare_scorer(const NpModel& model) override {
+    auto s = std::make_unique<CpuScorer>(model);
+    s->classes = s->scorer.classes();
+    s->has_lut = s->scorer.has_lut();
+    return s;
+  }
+  void np_score(ExecContext&, const PreparedScorer& scorer, Scoring variant, const float* logits, const float* sims,
+                int64_t patches, float* scores) override {
+    static_cast<const CpuScorer&>(scorer).scorer.score(variant, logits, sims, patches, scores);
+  }
+  void upsample_anomaly(ExecContext&, const UpsampleTables& t, const float* scores, int num_classes,
+                        std::span<const int> classes, float* anomaly, float* per_class, float* scratch) override {
+    cpu::upsample_anomaly(t, scores, num_classes, classes, anomaly, per_class, scratch);
+  }
+  void class_map(ExecContext&, const UpsampleTables& t, const float* logits, int num_classes, uint8_t* out,
+                 uint8_t* scratch) override {
+    cpu::class_map(t, logits, num_classes, out, scratch);
+  }
+
+ private:
+  void check_precision(Precision p) const {
+    PIXOOD_CHECK(supports(p), "the cpu backend computes in fp32 and bf16, not {}", pixood::name(p));
   }
 };
 

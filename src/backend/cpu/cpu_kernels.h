@@ -3,32 +3,42 @@
 #pragma once
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "backend/backend.h"
 
 namespace pixood::cpu {
 
+class CpuContext;
+
 // oneDNN matmul with weights packed once; `precision` BF16 converts weights and activations to bf16
-// (fp32 accumulation, fp32 output).
+// (fp32 accumulation, fp32 output). The per-row-count primitives live in the context.
 std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision precision);
-void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y, const Epilogue& epilogue);
+void linear(CpuContext& ctx, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
+            const Epilogue& epilogue);
 
 void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias, float eps,
                 float* y, int64_t y_stride);
+// fp32 attention (Highway); bf16: attention_bf16 (oneDNN, per-shape plans in the context).
 void attention(const float* qkv, const AttentionShape& shape, float* out);
-void attention_bf16(const float* qkv, const AttentionShape& shape, float* out);
+void attention_bf16(CpuContext& ctx, const float* qkv, const AttentionShape& shape, float* out);
 // Each row's first n of n_pad scores → softmax probabilities (padding → 0), rounded to bf16 into out
 // ([rows, n_pad]); scores is overwritten (exponentials).
 void softmax_rows_bf16(float* scores, int64_t rows, int64_t n, int64_t n_pad, uint16_t* out);
 void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out);
+// fp32 or bf16 by `precision` (bf16: prepare_prototypes_bf16).
 std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision precision);
 void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride, float* out);
 std::unique_ptr<PreparedPrototypes> prepare_prototypes_bf16(const std::vector<Tensor>& classes);
-void min_sq_distance_bf16(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride,
-                          float* out);
+void min_sq_distance_bf16(CpuContext& ctx, const PreparedPrototypes& prototypes, const float* e, int64_t rows,
+                          int64_t e_stride, float* out);
 // out[r · out_stride] = min over the row x[r · stride + 0 .. cols).
 void row_min(const float* x, int64_t rows, int64_t cols, int64_t stride, float* out, int64_t out_stride);
+// The fused upsample (separable bilinear, max over classes folded into the vertical pass) and the class map.
+void upsample_anomaly(const UpsampleTables& tables, const float* scores, int num_classes, std::span<const int> classes,
+                      float* anomaly, float* per_class, float* horizontal);
+void class_map(const UpsampleTables& tables, const float* logits, int num_classes, uint8_t* out, uint8_t* argmax);
 
 std::unique_ptr<Backend> make_backend();
 

@@ -2,10 +2,11 @@
 // and the LayerScale residual (binary mul + sum post-ops) fused into the GEMM's epilogue.
 #include <dnnl.hpp>
 
-#include <map>
-#include <mutex>
-#include <tuple>
+#include <cmath>
+#include <string>
+#include <vector>
 
+#include "backend/cpu/cpu_context.h"
 #include "backend/cpu/cpu_kernels.h"
 #include "backend/cpu/onednn_context.h"
 #include "backend/cpu/scratch.h"
@@ -24,15 +25,37 @@ class OneDnnLinear : public PreparedLinear {
   memory weights;  // packed [K, N]
   memory bias;     // [1, N] f32, or empty
   dt compute_type = dt::f32;
-  struct Prim {
-    dnnl::matmul matmul;
-    memory src, dst, gamma;
-    size_t scratchpad = 0;
-  };
-  // Primitives per (rows, epilogue): created on first use, reused for every later frame of that size.
-  mutable std::map<std::tuple<int64_t, int>, Prim> prims;
-  mutable std::mutex mutex;
 };
+
+// The matmul of one (layer, rows, epilogue), kept in the execution context (one per plan) and reused by every
+// later frame of that size; its memory objects get this call's data handles. Where oneDNN has no optimised
+// kernel for the fused epilogue (it falls back to its reference matmul: oneDNN 2.6 on AVX2 for binary_mul + sum,
+// ~1000x slower), the epilogue is split off: the GEMM with its bias writes `partial`, and a loop applies the rest.
+struct LinearPrim {
+  dnnl::matmul matmul;
+  memory src, dst, gamma;
+  size_t scratchpad = 0;
+  bool split = false;
+  std::vector<float> partial;  // [rows, N] when split
+};
+
+bool is_reference_impl(const dnnl::matmul::primitive_desc& pd) {
+  return std::string(pd.impl_info_str()).rfind("ref", 0) == 0;
+}
+
+// y = epilogue(partial): exact-erf GELU, or y += γ ⊙ partial.
+void apply_epilogue(const Epilogue& e, const float* partial, int64_t rows, int64_t n, float* y) {
+#pragma omp parallel for schedule(static)
+  for (int64_t m = 0; m < rows; ++m) {
+    const float* t = partial + m * n;
+    float* out = y + m * n;
+    if (e.kind == Epilogue::Kind::Gelu) {
+      for (int64_t j = 0; j < n; ++j) out[j] = 0.5f * t[j] * (1.0f + std::erf(t[j] * 0.70710678118654752f));
+    } else {
+      for (int64_t j = 0; j < n; ++j) out[j] += e.gamma[j] * t[j];
+    }
+  }
+}
 
 memory::desc weights_any(int64_t k, int64_t n, dt type) { return memory::desc({k, n}, type, tag::any); }
 
@@ -50,32 +73,30 @@ std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tenso
   const Tensor w32 = weight.to_f32();
   // A representative row count picks the packed layout; brgemm matmul keeps it for every other row count.
   const memory::desc src({1024, k}, l->compute_type, tag::ab), dst({1024, n}, dt::f32, tag::ab);
+  dnnl::stream stream(ctx.engine);  // prepare may run in several threads at once: a stream of its own
   const auto pd = dnnl::matmul::primitive_desc(dnnl::matmul::desc(src, weights_any(k, n, l->compute_type), dst),
                                                ctx.engine);
   // W is [N, K] row-major = the [K, N] matrix in "ba" order.
   memory plain(memory::desc({k, n}, dt::f32, tag::ba), ctx.engine, const_cast<float*>(w32.data_as<float>()));
   l->weights = memory(pd.weights_desc(), ctx.engine);
-  dnnl::reorder(plain, l->weights).execute(ctx.stream, plain, l->weights);
+  dnnl::reorder(plain, l->weights).execute(stream, plain, l->weights);
   if (!bias.empty()) {
     PIXOOD_CHECK(bias.numel() == n, "linear bias has {} values, expected {}", bias.numel(), n);
     l->bias = memory(memory::desc({1, n}, dt::f32, tag::ab), ctx.engine);
     const Tensor b32 = bias.to_f32();
     std::copy_n(b32.data_as<float>(), n, static_cast<float*>(l->bias.get_data_handle()));
   }
-  ctx.stream.wait();
+  stream.wait();
+  l->bytes = l->weights.get_desc().get_size() + (l->bias ? static_cast<size_t>(n) * sizeof(float) : 0);
   return l;
 }
 
-void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y, const Epilogue& e) {
+void linear(CpuContext& cctx, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
+            const Epilogue& e) {
   const auto& l = static_cast<const OneDnnLinear&>(layer);
   auto& ctx = OneDnnContext::get();
   const int64_t k = l.in_features, n = l.out_features;
-  OneDnnLinear::Prim* prim = nullptr;
-  {
-    std::lock_guard<std::mutex> lock(l.mutex);
-    auto key = std::make_tuple(rows, static_cast<int>(e.kind));
-    auto it = l.prims.find(key);
-    if (it == l.prims.end()) {
+  LinearPrim* prim = &cctx.cached<LinearPrim>(&l, rows, static_cast<int64_t>(e.kind), [&] {
       const memory::desc src({rows, k}, l.compute_type, tag::ab), dst({rows, n}, dt::f32, tag::ab);
       const memory::desc gamma({1, n}, dt::f32, tag::ab);
       dnnl::post_ops po;
@@ -87,15 +108,19 @@ void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y,
       dnnl::primitive_attr attr = user_scratchpad_attr();
       attr.set_post_ops(po);
       const memory::desc bias_md = l.bias ? l.bias.get_desc() : memory::desc();
-      const auto pd = dnnl::matmul::primitive_desc(dnnl::matmul::desc(src, l.weights.get_desc(), bias_md, dst),
-                                                   attr, ctx.engine);
-      OneDnnLinear::Prim p{dnnl::matmul(pd), memory(src, ctx.engine, DNNL_MEMORY_NONE),
-                           memory(dst, ctx.engine, DNNL_MEMORY_NONE), memory(gamma, ctx.engine, DNNL_MEMORY_NONE),
-                           pd.scratchpad_desc().get_size()};
-      it = l.prims.emplace(key, std::move(p)).first;
-    }
-    prim = &it->second;
-  }
+      const dnnl::matmul::desc md(src, l.weights.get_desc(), bias_md, dst);
+      auto pd = dnnl::matmul::primitive_desc(md, attr, ctx.engine);
+      bool split = false;
+      if (e.kind != Epilogue::Kind::None && is_reference_impl(pd)) {
+        pd = dnnl::matmul::primitive_desc(md, user_scratchpad_attr(), ctx.engine);
+        split = true;
+      }
+      LinearPrim p{dnnl::matmul(pd), memory(src, ctx.engine, DNNL_MEMORY_NONE),
+                   memory(dst, ctx.engine, DNNL_MEMORY_NONE), memory(gamma, ctx.engine, DNNL_MEMORY_NONE),
+                   pd.scratchpad_desc().get_size(), split, {}};
+      if (split) p.partial.resize(static_cast<size_t>(rows * n));
+      return p;
+  });
   // bf16 compute converts the activations once per call; fp32 uses them in place.
   const void* src_ptr = x;
   if (l.compute_type == dt::bf16) {
@@ -104,7 +129,7 @@ void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y,
     src_ptr = staging;
   }
   prim->src.set_data_handle(const_cast<void*>(src_ptr));
-  prim->dst.set_data_handle(y);
+  prim->dst.set_data_handle(prim->split ? prim->partial.data() : y);
   std::unordered_map<int, memory> args = {{DNNL_ARG_SRC, prim->src},
                                           {DNNL_ARG_WEIGHTS, l.weights},
                                           {DNNL_ARG_DST, prim->dst},
@@ -112,11 +137,14 @@ void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y,
   if (l.bias) args[DNNL_ARG_BIAS] = l.bias;
   if (e.kind == Epilogue::Kind::ScaledResidual) {
     PIXOOD_CHECK(e.gamma != nullptr, "ScaledResidual epilogue without gamma");
-    prim->gamma.set_data_handle(const_cast<float*>(e.gamma));
-    args[DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1] = prim->gamma;
+    if (!prim->split) {
+      prim->gamma.set_data_handle(const_cast<float*>(e.gamma));
+      args[DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1] = prim->gamma;
+    }
   }
-  prim->matmul.execute(ctx.stream, args);
-  ctx.stream.wait();
+  prim->matmul.execute(cctx.stream(), args);
+  cctx.stream().wait();
+  if (prim->split) apply_epilogue(e, prim->partial.data(), rows, n, y);
 }
 
 }  // namespace pixood::cpu

@@ -1,8 +1,8 @@
 // The shared oneDNN engine/stream and bf16 staging.
 #include "backend/cpu/onednn_context.h"
 
+#include "backend/cpu/cpu_context.h"
 #include "backend/cpu/scratch.h"
-
 
 namespace pixood::cpu {
 
@@ -11,6 +11,7 @@ OneDnnContext& OneDnnContext::get() {
   return ctx;
 }
 
+CpuContext::CpuContext() : stream_(OneDnnContext::get().engine) {}
 
 dnnl::primitive_attr user_scratchpad_attr() {
   dnnl::primitive_attr attr;

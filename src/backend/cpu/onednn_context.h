@@ -1,4 +1,5 @@
-// The process-wide oneDNN CPU engine and stream, and the f32 → bf16 conversion the bf16 paths feed it with.
+// The process-wide oneDNN CPU engine (thread-safe; streams belong to execution contexts), user scratchpads and the
+// f32 → bf16 conversion the bf16 paths feed it with.
 #pragma once
 #include <dnnl.hpp>
 
@@ -8,12 +9,11 @@ namespace pixood::cpu {
 
 struct OneDnnContext {
   dnnl::engine engine{dnnl::engine::kind::cpu, 0};
-  dnnl::stream stream{engine};
   static OneDnnContext& get();
 };
 
 // Every pixood primitive uses a user-managed scratchpad: oneDNN's primitive cache hands the same primitive to
-// identical layers and to other Detectors, and its library-managed scratchpad is not safe to share between
+// identical layers and to other sessions, and its library-managed scratchpad is not safe to share between
 // concurrent executions. These are the attributes to create them with, and the calling thread's scratchpad.
 dnnl::primitive_attr user_scratchpad_attr();
 dnnl::memory thread_scratchpad(size_t bytes);

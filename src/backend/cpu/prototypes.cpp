@@ -190,11 +190,12 @@ std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>
       p->norms[static_cast<size_t>(blk * W + col)] = norm;
     }
   }
+  p->bytes = static_cast<size_t>(total_blocks * W * (p->dim + 1)) * sizeof(float);
   return p;
 }
 
 void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride, float* out) {
-  if (prototypes.precision == Precision::BF16) return min_sq_distance_bf16(prototypes, e, rows, e_stride, out);
+  PIXOOD_CHECK(prototypes.precision == Precision::FP32, "cpu::min_sq_distance is the fp32 kernel (bf16: min_sq_distance_bf16)");
   HWY_DYNAMIC_DISPATCH(MinSqDistanceImpl)(static_cast<const CpuPrototypes&>(prototypes), e, rows, e_stride, out);
 }
 

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <map>
 
+#include "backend/cpu/cpu_context.h"
 #include "backend/cpu/cpu_kernels.h"
 #include "backend/cpu/onednn_context.h"
 #include "backend/cpu/scratch.h"
@@ -27,7 +28,6 @@ class Bf16Prototypes : public PreparedPrototypes {
   struct Class {
     memory weights;  // packed bf16 [D, K]
     memory norms;    // f32 [1, K]
-    std::map<int64_t, std::pair<dnnl::matmul, size_t>> prims;  // per row count: primitive, scratchpad bytes
   };
   std::vector<Class> classes;
 };
@@ -64,16 +64,18 @@ std::unique_ptr<PreparedPrototypes> prepare_prototypes_bf16(const std::vector<Te
         dnnl::matmul::desc(src, memory::desc({D, K}, dt::bf16, tag::any), dst), ctx.engine);
     memory plain(memory::desc({D, K}, dt::bf16, tag::ba), ctx.engine, rounded.data());  // μ [K, D] = [D, K] "ba"
     c.weights = memory(pd.weights_desc(), ctx.engine);
-    dnnl::reorder(plain, c.weights).execute(ctx.stream, plain, c.weights);
-    ctx.stream.wait();
+    dnnl::stream stream(ctx.engine);  // prepare may run in several threads at once
+    dnnl::reorder(plain, c.weights).execute(stream, plain, c.weights);
+    stream.wait();
+    p->bytes += c.weights.get_desc().get_size() + static_cast<size_t>(K) * sizeof(float);
     p->classes.push_back(std::move(c));
   }
   return p;
 }
 
-void min_sq_distance_bf16(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride,
-                          float* out) {
-  auto& pp = const_cast<Bf16Prototypes&>(static_cast<const Bf16Prototypes&>(prototypes));
+void min_sq_distance_bf16(CpuContext& cctx, const PreparedPrototypes& prototypes, const float* e, int64_t rows,
+                          int64_t e_stride, float* out) {
+  const auto& pp = static_cast<const Bf16Prototypes&>(prototypes);
   auto& ctx = OneDnnContext::get();
   const int64_t D = pp.dim, C = static_cast<int64_t>(pp.classes.size());
   int64_t kmax = 0;
@@ -93,12 +95,12 @@ void min_sq_distance_bf16(const PreparedPrototypes& prototypes, const float* e, 
   }
   float* tile = scratch_floats(ScratchSlot::PrototypeRunning, static_cast<size_t>(kChunkRows * kmax));
   for (int64_t c = 0; c < C; ++c) {
-    auto& cls = pp.classes[static_cast<size_t>(c)];
+    const auto& cls = pp.classes[static_cast<size_t>(c)];
     const int64_t K = pp.counts[static_cast<size_t>(c)];
     for (int64_t r0 = 0; r0 < rows; r0 += kChunkRows) {
       const int64_t n = std::min(kChunkRows, rows - r0);
-      auto it = cls.prims.find(n);
-      if (it == cls.prims.end()) {
+      // Per (class, row count): the primitive and its scratchpad size, kept in the plan's context.
+      auto& prim = cctx.cached<std::pair<dnnl::matmul, size_t>>(&cls, n, 0, [&] {
         dnnl::primitive_attr attr = user_scratchpad_attr();
         attr.set_output_scales(0, {-2.0f});
         dnnl::post_ops po;
@@ -107,16 +109,16 @@ void min_sq_distance_bf16(const PreparedPrototypes& prototypes, const float* e, 
         const memory::desc src({n, D}, dt::bf16, tag::ab), dst({n, K}, dt::f32, tag::ab);
         const auto pd =
             dnnl::matmul::primitive_desc(dnnl::matmul::desc(src, cls.weights.get_desc(), dst), attr, ctx.engine);
-        it = cls.prims.emplace(n, std::make_pair(dnnl::matmul(pd), pd.scratchpad_desc().get_size())).first;
-      }
+        return std::make_pair(dnnl::matmul(pd), pd.scratchpad_desc().get_size());
+      });
       memory src(memory::desc({n, D}, dt::bf16, tag::ab), ctx.engine, eb + r0 * D);
       memory dst(memory::desc({n, K}, dt::f32, tag::ab), ctx.engine, tile);
-      it->second.first.execute(ctx.stream, {{DNNL_ARG_SRC, src},
+      prim.first.execute(cctx.stream(), {{DNNL_ARG_SRC, src},
                                             {DNNL_ARG_WEIGHTS, cls.weights},
                                             {DNNL_ARG_DST, dst},
                                             {DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1, cls.norms},
-                                            {DNNL_ARG_SCRATCHPAD, thread_scratchpad(it->second.second)}});
-      ctx.stream.wait();
+                                            {DNNL_ARG_SCRATCHPAD, thread_scratchpad(prim.second)}});
+      cctx.stream().wait();
       row_min(tile, n, K, K, out + r0 * C + c, C);
       for (int64_t r = 0; r < n; ++r) {
         float& o = out[(r0 + r) * C + c];

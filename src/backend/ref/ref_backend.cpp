@@ -1,6 +1,9 @@
 // The reference backend: keeps weights as given and calls the plain kernels.
+#include "backend/host_backend.h"
 #include "backend/ref/ref_kernels.h"
 #include "core/check.h"
+#include "model/np_model.h"
+#include "stages/scoring.h"
 
 namespace pixood::ref {
 
@@ -16,48 +19,79 @@ class RefPrototypes : public PreparedPrototypes {
   std::vector<Tensor> classes;
 };
 
-class RefBackend : public Backend {
+class RefScorer : public PreparedScorer {
  public:
-  std::string_view name() const override { return "ref"; }
-  bool supports(Precision p) const override { return p == Precision::F32; }
+  NpModel model;
+};
+
+class RefBackend : public HostBackend {
+ public:
+  BackendKind kind() const override { return BackendKind::Ref; }
+  bool supports(Precision p) const override { return p == Precision::FP32; }
 
   std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision p) override {
-    PIXOOD_CHECK(p == Precision::F32, "the ref backend computes in fp32 only");
+    PIXOOD_CHECK(p == Precision::FP32, "the ref backend computes in fp32 only");
+    PIXOOD_CHECK(weight.rank() == 2, "linear weight must be [out, in], got {}", shape_str(weight.shape()));
     auto l = std::make_unique<RefLinear>();
     l->weight = weight.to_f32();
     if (!bias.empty()) l->bias = bias.to_f32();
     l->out_features = weight.dim(0);
     l->in_features = weight.dim(1);
+    l->bytes = l->weight.nbytes() + l->bias.nbytes();
     return l;
   }
-  void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y, const Epilogue& e) override {
+  void linear(ExecContext&, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
+              const Epilogue& e) override {
     const auto& l = static_cast<const RefLinear&>(layer);
     ref::linear(l.weight.data_as<float>(), l.bias.empty() ? nullptr : l.bias.data_as<float>(), l.out_features,
                 l.in_features, x, rows, y, e);
   }
-  void layer_norm(const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps, float* y,
-                  int64_t y_stride) override {
+  void layer_norm(ExecContext&, const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps,
+                  float* y, int64_t y_stride) override {
     ref::layer_norm(x, rows, dim, w, b, eps, y, y_stride);
   }
-  void attention(const float* qkv, const AttentionShape& s, float* out) override { ref::attention(qkv, s, out); }
-  void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out) override {
+  void attention(ExecContext&, const float* qkv, const AttentionShape& s, float* out) override {
+    ref::attention(qkv, s, out);
+  }
+  void swiglu(ExecContext&, const float* x12, int64_t rows, int64_t hidden, float* out) override {
     ref::swiglu(x12, rows, hidden, out);
   }
   std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision p) override {
-    PIXOOD_CHECK(p == Precision::F32, "the ref backend computes in fp32 only");
+    PIXOOD_CHECK(p == Precision::FP32, "the ref backend computes in fp32 only");
     auto r = std::make_unique<RefPrototypes>();
     for (const Tensor& t : classes) {
       PIXOOD_CHECK(t.rank() == 2 && t.dim(0) >= 1, "prototypes must be [K, D] with K >= 1, got {}", shape_str(t.shape()));
       r->classes.push_back(t.to_f32());
       r->counts.push_back(t.dim(0));
       r->dim = t.dim(1);
+      r->bytes += r->classes.back().nbytes();
     }
     return r;
   }
-  void min_sq_distance(const PreparedPrototypes& pp, const float* e, int64_t rows, int64_t e_stride,
+  void min_sq_distance(ExecContext&, const PreparedPrototypes& pp, const float* e, int64_t rows, int64_t e_stride,
                        float* out) override {
     const auto& r = static_cast<const RefPrototypes&>(pp);
     ref::min_sq_distance(r.classes, e, rows, r.dim, e_stride, out);
+  }
+  std::unique_ptr<PreparedScorer> prepare_scorer(const NpModel& model) override {
+    check_np_model(model);
+    auto s = std::make_unique<RefScorer>();
+    s->model = model;
+    s->classes = static_cast<int>(model.classes.size());
+    s->has_lut = !model.lut.values.empty();
+    return s;
+  }
+  void np_score(ExecContext&, const PreparedScorer& scorer, Scoring variant, const float* logits, const float* sims,
+                int64_t patches, float* scores) override {
+    score_reference(static_cast<const RefScorer&>(scorer).model, variant, logits, sims, patches, scores);
+  }
+  void upsample_anomaly(ExecContext&, const UpsampleTables& t, const float* scores, int num_classes,
+                        std::span<const int> classes, float* anomaly, float* per_class, float*) override {
+    ref::upsample_anomaly(t, scores, num_classes, classes, anomaly, per_class);
+  }
+  void class_map(ExecContext&, const UpsampleTables& t, const float* logits, int num_classes, uint8_t* out,
+                 uint8_t*) override {
+    ref::class_map(t, logits, num_classes, out);
   }
 };
 

@@ -10,9 +10,9 @@
 namespace pixood {
 
 struct Backbone::Impl {
-  std::unique_ptr<Backend> backend;
   std::unique_ptr<BackboneStage> stage;
   BackboneInfo info;
+  int threads = 0;
 };
 
 Backbone::Backbone(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -21,14 +21,15 @@ Backbone& Backbone::operator=(Backbone&&) noexcept = default;
 Backbone::~Backbone() = default;
 
 Backbone Backbone::load(const std::string& path, const BackboneOptions& options) {
-  PIXOOD_CHECK(options.threads >= 0, "threads must be >= 0, got {}", options.threads);
-  set_thread_count(options.threads);
-  const Precision precision = precision_from_name(options.precision);
+  PIXOOD_CHECK(options.threads >= 0, "BackboneOptions::threads: {} is negative", options.threads);
   auto impl = std::make_unique<Impl>();
-  impl->backend = create_backend(options.backend);
+  std::shared_ptr<Backend> backend = get_backend(options.backend);
+  PIXOOD_CHECK(backend->supports(options.precision), "the {} backend does not compute in {}", backend->name(),
+               name(options.precision));
   LoadedBackbone loaded = load_backbone(path, {options.arch, options.heads, options.pos_interp});
-  impl->stage = std::make_unique<BackboneStage>(loaded.weights, *impl->backend, precision);
+  impl->stage = std::make_unique<BackboneStage>(loaded.weights, std::move(backend), options.precision);
   impl->info = backbone_info(loaded);
+  impl->threads = options.threads;
   return Backbone(std::move(impl));
 }
 
@@ -41,6 +42,7 @@ std::pair<int, int> Backbone::grid(int height, int width) const {
 
 void Backbone::extract(const float* input, int height, int width, std::span<const int> taps,
                        std::vector<float>& out) {
+  ThreadScope threads(impl_->threads);
   const PatchGrid g = impl_->stage->grid_for(height, width);
   out.resize(taps.size() * static_cast<size_t>(g.patches()) * static_cast<size_t>(impl_->info.embed_dim));
   impl_->stage->forward(input, height, width, taps, out.data());

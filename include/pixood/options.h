@@ -1,0 +1,77 @@
+// Typed options of the public API: compute backend, precision, scoring variant and class selection, with the
+// names the CLI, the Python module and the error messages use.
+//
+// Contract: parse_* accept exactly the names that name() returns and throw pixood::Error naming the valid ones
+// otherwise. ClassSelection is resolved against a model's class names when a Session is created.
+#pragma once
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace pixood {
+
+// Where the arithmetic runs. Which of these this build has: available_backends() (include/pixood/backends.h).
+enum class BackendKind {
+  Ref,   // plain loops with double accumulation: the oracle every other backend is tested against
+  Cpu,   // oneDNN GEMMs + Highway kernels, OpenMP threads
+  Cuda,  // NVIDIA GPUs (built with PIXOOD_CUDA)
+};
+
+enum class Precision {
+  FP32,
+  BF16,  // bf16 operands, fp32 accumulation; LayerNorm statistics and softmax stay fp32
+  FP16,  // fp16 operands, fp32 accumulation (GPU backends)
+};
+
+// The Neyman–Pearson scoring variants of the paper.
+enum class Scoring {
+  Baseline,  // float64 linear-space densities, as the original
+  Exact,     // float32 log-space densities, searchsorted table lookup
+  Lut,       // bilinear interpolation in the model's 200×200 grid
+};
+
+std::string_view name(BackendKind kind);
+std::string_view name(Precision precision);
+std::string_view name(Scoring scoring);
+BackendKind parse_backend(std::string_view text);
+Precision parse_precision(std::string_view text);
+Scoring parse_scoring(std::string_view text);
+// Every value of the enum, in declaration order (for help texts and tests).
+std::vector<Precision> all_precisions();
+std::vector<Scoring> all_scorings();
+
+// How many per-input-size plans a Session keeps (least recently used evicted first).
+struct PlanLimits {
+  size_t max_plans = 4;                 // input sizes kept
+  size_t max_bytes = size_t{1} << 30;   // buffers of all kept plans; the plan in use is never evicted
+};
+
+// Which classes `anomaly = 1 − max_c F_c` runs over.
+class ClassSelection {
+ public:
+  // The model's evaluation classes (what it was fitted to score against).
+  ClassSelection() = default;
+  static ClassSelection model_default() { return {}; }
+  static ClassSelection all();
+  // Cityscapes train ids 0 and 1 (road, sidewalk).
+  static ClassSelection road();
+  // Class indices or names, in order (names are matched exactly against the model's class names).
+  static ClassSelection list(std::vector<std::string> items);
+  // "" (model default) | "all" | "road" | "0,1" | "road,sidewalk" | a mix of indices and names.
+  static ClassSelection parse(std::string_view text);
+
+  // The selected indices for a model with these class names and default classes. Throws pixood::Error naming the
+  // item that is neither a class name nor an index in range, and the model's classes.
+  std::vector<int> resolve(const std::vector<std::string>& class_names, const std::vector<int>& defaults) const;
+  // The selection as parse() reads it back.
+  std::string text() const;
+
+ private:
+  enum class Kind { ModelDefault, All, Road, List };
+  Kind kind_ = Kind::ModelDefault;
+  std::vector<std::string> items_;
+};
+
+}  // namespace pixood

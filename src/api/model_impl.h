@@ -1,0 +1,29 @@
+// What pixood::Model and pixood::Session share inside the library: the loaded model, and its prepared weights per
+// (backend, precision).
+#pragma once
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "model/pixood_model.h"
+#include "pixood/model.h"
+#include "stages/frame.h"
+
+namespace pixood {
+
+struct Model::Impl {
+  std::string path;
+  // The head's weights (owned copies) and settings; the backbone's tensors are not kept: each preparation reads
+  // them from the file again, so that no second copy of the weights stays in memory after it.
+  PixoodModel head;
+  ModelInfo info;
+
+  mutable std::mutex mutex;
+  mutable std::map<std::pair<BackendKind, Precision>, std::shared_ptr<const PreparedModel>> prepared;
+
+  // Prepared on first use, then shared. Thread-safe.
+  std::shared_ptr<const PreparedModel> prepare(BackendKind backend, Precision precision) const;
+};
+
+}  // namespace pixood

@@ -1,0 +1,144 @@
+// Names and parsing of the public option types, and class selections.
+#include "pixood/options.h"
+
+#include <array>
+
+#include "core/check.h"
+
+namespace pixood {
+
+namespace {
+
+template <class E, size_t N>
+E parse_enum(std::string_view text, const std::array<E, N>& values, const char* what) {
+  std::string valid;
+  for (size_t i = 0; i < N; ++i) {
+    if (text == name(values[i])) return values[i];
+    valid += (i == 0 ? "" : i + 1 == N ? " or " : ", ") + std::string(name(values[i]));
+  }
+  fail("unknown {} '{}' (expected {})", what, text, valid);
+}
+
+constexpr std::array<BackendKind, 3> kBackends = {BackendKind::Ref, BackendKind::Cpu, BackendKind::Cuda};
+constexpr std::array<Precision, 3> kPrecisions = {Precision::FP32, Precision::BF16, Precision::FP16};
+constexpr std::array<Scoring, 3> kScorings = {Scoring::Baseline, Scoring::Exact, Scoring::Lut};
+
+}  // namespace
+
+std::string_view name(BackendKind kind) {
+  switch (kind) {
+    case BackendKind::Ref: return "ref";
+    case BackendKind::Cpu: return "cpu";
+    case BackendKind::Cuda: return "cuda";
+  }
+  return "?";
+}
+
+std::string_view name(Precision precision) {
+  switch (precision) {
+    case Precision::FP32: return "fp32";
+    case Precision::BF16: return "bf16";
+    case Precision::FP16: return "fp16";
+  }
+  return "?";
+}
+
+std::string_view name(Scoring scoring) {
+  switch (scoring) {
+    case Scoring::Lut: return "lut";
+    case Scoring::Exact: return "exact";
+    case Scoring::Baseline: return "baseline";
+  }
+  return "?";
+}
+
+BackendKind parse_backend(std::string_view text) { return parse_enum(text, kBackends, "backend"); }
+Precision parse_precision(std::string_view text) { return parse_enum(text, kPrecisions, "precision"); }
+Scoring parse_scoring(std::string_view text) { return parse_enum(text, kScorings, "scoring variant"); }
+std::vector<Precision> all_precisions() { return {kPrecisions.begin(), kPrecisions.end()}; }
+std::vector<Scoring> all_scorings() { return {kScorings.begin(), kScorings.end()}; }
+
+ClassSelection ClassSelection::all() {
+  ClassSelection s;
+  s.kind_ = Kind::All;
+  return s;
+}
+
+ClassSelection ClassSelection::road() {
+  ClassSelection s;
+  s.kind_ = Kind::Road;
+  return s;
+}
+
+ClassSelection ClassSelection::list(std::vector<std::string> items) {
+  PIXOOD_CHECK(!items.empty(), "classes: an empty list selects nothing");
+  for (const std::string& i : items) PIXOOD_CHECK(!i.empty(), "classes: an empty item in the list");
+  ClassSelection s;
+  s.kind_ = Kind::List;
+  s.items_ = std::move(items);
+  return s;
+}
+
+ClassSelection ClassSelection::parse(std::string_view text) {
+  if (text.empty()) return model_default();
+  if (text == "all") return all();
+  if (text == "road") return road();
+  std::vector<std::string> items;
+  size_t pos = 0;
+  while (true) {
+    const size_t comma = text.find(',', pos);
+    items.emplace_back(text.substr(pos, comma == std::string_view::npos ? std::string_view::npos : comma - pos));
+    if (comma == std::string_view::npos) break;
+    pos = comma + 1;
+  }
+  return list(std::move(items));
+}
+
+std::string ClassSelection::text() const {
+  switch (kind_) {
+    case Kind::ModelDefault: return "";
+    case Kind::All: return "all";
+    case Kind::Road: return "road";
+    case Kind::List: break;
+  }
+  std::string s;
+  for (const std::string& i : items_) s += (s.empty() ? "" : ",") + i;
+  return s;
+}
+
+std::vector<int> ClassSelection::resolve(const std::vector<std::string>& names, const std::vector<int>& defaults) const {
+  const int C = static_cast<int>(names.size());
+  std::vector<int> all_ids(static_cast<size_t>(C));
+  for (int c = 0; c < C; ++c) all_ids[static_cast<size_t>(c)] = c;
+  switch (kind_) {
+    case Kind::ModelDefault: return defaults.empty() ? all_ids : defaults;
+    case Kind::All: return all_ids;
+    case Kind::Road:
+      PIXOOD_CHECK(C >= 2, "classes 'road' needs train ids 0 and 1, but the model has {} class(es)", C);
+      return {0, 1};
+    case Kind::List: break;
+  }
+  std::string known;
+  for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
+  std::vector<int> out;
+  for (const std::string& item : items_) {
+    int id = -1;
+    for (int c = 0; c < C; ++c)
+      if (names[static_cast<size_t>(c)] == item) id = c;
+    if (id < 0) {
+      size_t used = 0;
+      try {
+        id = std::stoi(item, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      PIXOOD_CHECK(used == item.size(), "classes: '{}' is neither a class name nor an index (the model's classes: {})",
+                   item, known);
+      PIXOOD_CHECK(id >= 0 && id < C, "classes: index {} is out of range 0..{}", id, C - 1);
+    }
+    out.push_back(id);
+  }
+  return out;
+}
+
+}  // namespace pixood

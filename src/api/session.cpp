@@ -1,0 +1,84 @@
+// pixood::Session: options checked once, one plan per input size in an LRU, frames run on the plan.
+#include "pixood/session.h"
+
+#include <mutex>
+#include <tuple>
+
+#include "api/model_impl.h"
+#include "core/check.h"
+#include "core/lru.h"
+#include "core/threads.h"
+
+namespace pixood {
+
+struct Session::Impl {
+  std::shared_ptr<const Model::Impl> model;
+  std::shared_ptr<const PreparedModel> prepared;
+  SessionOptions options;
+  FrameSpec spec;
+  std::mutex mutex;
+  LruCache<std::tuple<int, int, int>, FramePlan> plans;
+
+  Impl(std::shared_ptr<const Model::Impl> m, const SessionOptions& o)
+      : model(std::move(m)), options(o), plans(o.plans.max_plans, o.plans.max_bytes) {}
+};
+
+Session::Session(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Session::Session(Session&&) noexcept = default;
+Session& Session::operator=(Session&&) noexcept = default;
+Session::~Session() = default;
+
+Session Model::session(const SessionOptions& o) const {
+  PIXOOD_CHECK(o.label >= 0, "SessionOptions::label: {} is negative (0 = the model's label)", o.label);
+  PIXOOD_CHECK(o.threads >= 0, "SessionOptions::threads: {} is negative (0 = the process default)", o.threads);
+  PIXOOD_CHECK(o.plans.max_plans >= 1, "SessionOptions::plans.max_plans must be at least 1");
+  const PixoodModel& m = impl_->head;
+  auto impl = std::make_unique<Session::Impl>(impl_, o);
+  FrameSpec& s = impl->spec;
+  s.classes = o.classes.resolve(m.classes, m.eval_classes);
+  s.label = o.label > 0 ? o.label : m.label;
+  s.rounding = m.rounding;
+  s.norm = Normalization{m.mean, m.std};
+  s.taps = m.backbone.taps;
+  s.scoring = o.scoring;
+  s.class_scores = o.class_scores;
+  s.class_map = o.class_map;
+  impl->prepared = impl_->prepare(o.backend, o.precision);
+  PIXOOD_CHECK(o.scoring != Scoring::Lut || impl->prepared->head.scorer->has_lut,
+               "{}: the model has no LUT for scoring 'lut' (use exact or baseline)", impl_->path);
+  return Session(std::move(impl));
+}
+
+const SessionOptions& Session::options() const { return impl_->options; }
+const std::vector<int>& Session::classes() const { return impl_->spec.classes; }
+int Session::label() const { return impl_->spec.label; }
+
+void Session::detect(const ImageView& image, Detection& out) {
+  check_image(image);
+  Impl& d = *impl_;
+  std::lock_guard<std::mutex> lock(d.mutex);
+  ThreadScope threads(d.options.threads);
+  FramePlan& plan = d.plans.get(std::make_tuple(image.height, image.width, static_cast<int>(image.format)), [&] {
+    return build_frame_plan(*d.prepared, d.spec, image.height, image.width, image.format);
+  });
+  run_frame(*d.prepared, d.spec, plan, image, out);
+}
+
+Detection Session::detect(const ImageView& image) {
+  Detection d;
+  detect(image, d);
+  return d;
+}
+
+PlanStats Session::plan_stats() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  const auto& p = impl_->plans;
+  return PlanStats{p.size(), p.bytes(), p.built(), p.reused(), p.evicted()};
+}
+
+size_t Session::memory_bytes() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->plans.bytes();
+}
+
+}  // namespace pixood

@@ -1,0 +1,104 @@
+// The kernels ref and cpu share, and host memory.
+#include "backend/host_backend.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <new>
+
+#include "core/check.h"
+#include "stages/preprocess.h"
+#include "stages/resample.h"
+
+namespace pixood {
+
+namespace {
+
+void release_host(void* data, void*) { std::free(data); }
+
+}  // namespace
+
+Buffer HostBackend::allocate(size_t bytes) {
+  constexpr size_t kAlign = 64;
+  const size_t rounded = std::max<size_t>(kAlign, (bytes + kAlign - 1) / kAlign * kAlign);
+  void* p = std::aligned_alloc(kAlign, rounded);
+  if (!p) throw std::bad_alloc();
+  std::memset(p, 0, rounded);
+  return Buffer(p, bytes, release_host, nullptr);
+}
+
+void HostBackend::upload(Buffer& dst, size_t dst_offset, const void* src, size_t bytes) {
+  PIXOOD_CHECK(dst_offset + bytes <= dst.bytes(), "upload: {} bytes at {} into a buffer of {}", bytes, dst_offset,
+               dst.bytes());
+  if (bytes) std::memcpy(static_cast<char*>(dst.data()) + dst_offset, src, bytes);
+}
+
+void HostBackend::download(void* dst, const Buffer& src, size_t src_offset, size_t bytes) {
+  PIXOOD_CHECK(src_offset + bytes <= src.bytes(), "download: {} bytes at {} from a buffer of {}", bytes, src_offset,
+               src.bytes());
+  if (bytes) std::memcpy(dst, static_cast<const char*>(src.data()) + src_offset, bytes);
+}
+
+std::unique_ptr<ExecContext> HostBackend::create_context() { return std::make_unique<ExecContext>(); }
+
+void HostBackend::preprocess(ExecContext&, const ImageView& image, Resampler* resize, const Normalization& norm,
+                             float* staging, float* out) {
+  preprocess_into(image, resize, norm.mean, norm.std, staging, out);
+}
+
+void HostBackend::patch_embed(ExecContext& ctx, const PreparedLinear& proj, const float* input, int height, int width,
+                              int patch, PatchGrid grid, float* patches, float* tokens) {
+  const int p = patch, gw = grid.width;
+  const int64_t P = grid.patches(), row = 3LL * p * p;
+  // im2col in the conv weight's (channel, ky, kx) order.
+#pragma omp parallel for schedule(static)
+  for (int64_t t = 0; t < P; ++t) {
+    const int py = static_cast<int>(t / gw), px = static_cast<int>(t % gw);
+    float* dst = patches + t * row;
+    for (int ch = 0; ch < 3; ++ch) {
+      for (int ky = 0; ky < p; ++ky) {
+        const float* src = input + (static_cast<int64_t>(ch) * height + py * p + ky) * width + px * p;
+        std::memcpy(dst + (ch * p + ky) * p, src, sizeof(float) * static_cast<size_t>(p));
+      }
+    }
+  }
+  linear(ctx, proj, patches, P, tokens, Epilogue{});
+}
+
+void HostBackend::embed_tokens(ExecContext&, float* x, int64_t dim, const float* cls, const float* pos_cls,
+                               const float* registers, int64_t num_registers, const float* pos_patch,
+                               int64_t patches) {
+  std::copy(cls, cls + dim, x);
+  if (pos_cls) {
+    for (int64_t i = 0; i < dim; ++i) x[i] += pos_cls[i];
+  }
+  const int64_t prefix = 1 + num_registers;
+  if (pos_patch) {
+    float* p = x + prefix * dim;
+    for (int64_t i = 0; i < patches * dim; ++i) p[i] += pos_patch[i];
+  }
+  // Registers come after the position add, so they carry none.
+  if (num_registers) std::copy(registers, registers + num_registers * dim, x + dim);
+}
+
+void HostBackend::resample_rows(ExecContext&, Resampler& resample, const float* in, int64_t in_stride,
+                                int64_t channels, float* out, float* planes) {
+  const PlanarDims i = resample.input(), o = resample.output();
+  PIXOOD_CHECK(i.channels == channels, "resample_rows: {} channels, the resampler has {}", channels, i.channels);
+  const int64_t P = static_cast<int64_t>(i.height) * i.width, Po = static_cast<int64_t>(o.height) * o.width;
+  float* planes_in = planes;
+  float* planes_out = planes + P * channels;
+  // [P, C] rows (with a stride) → [C, h, w] planes, resample, back to rows.
+  for (int64_t p = 0; p < P; ++p)
+    for (int64_t c = 0; c < channels; ++c) planes_in[c * P + p] = in[p * in_stride + c];
+  resample.run({planes_in, static_cast<size_t>(P * channels)}, {planes_out, static_cast<size_t>(Po * channels)});
+  for (int64_t p = 0; p < Po; ++p)
+    for (int64_t c = 0; c < channels; ++c) out[p * channels + c] = planes_out[c * Po + p];
+}
+
+void HostBackend::similarity(ExecContext&, const float* d2, int64_t n, float slope, float* sims) {
+  for (int64_t i = 0; i < n; ++i) sims[i] = 1.0f / (1.0f + slope * std::sqrt(d2[i]));
+}
+
+}  // namespace pixood

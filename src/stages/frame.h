@@ -1,0 +1,63 @@
+// The whole frame: preprocess → backbone → head (decoder → prototypes → scoring → upsample), built once per
+// input size as a FramePlan (every buffer, table and execution context) and replayed for every frame of that size.
+// PreparedModel is the weights of one (backend, precision) pair, shared read-only by every plan.
+#pragma once
+#include <array>
+#include <memory>
+#include <vector>
+
+#include "backend/backend.h"
+#include "pixood/session.h"
+#include "stages/backbone.h"
+#include "stages/head.h"
+#include "stages/preprocess.h"
+
+namespace pixood {
+
+struct PixoodModel;
+
+struct PreparedModel {
+  std::shared_ptr<Backend> backend;
+  Precision precision = Precision::FP32;
+  std::unique_ptr<BackboneModel> backbone;
+  HeadModel head;
+  size_t bytes() const { return backbone->bytes + head.bytes(); }
+};
+
+// Checks the head against the backbone (taps, decoder width, prototype width) and prepares both.
+std::unique_ptr<PreparedModel> prepare_model(std::shared_ptr<Backend> backend, const BackboneWeights& backbone,
+                                             const PixoodModel& model, Precision precision, const std::string& what);
+
+// What a plan needs from the session besides the image size.
+struct FrameSpec {
+  int label = 0;
+  Rounding rounding = Rounding::Paper;
+  Normalization norm;
+  std::vector<int> taps;
+  Scoring scoring = Scoring::Lut;
+  std::vector<int> classes;
+  bool class_scores = false, class_map = false;
+};
+
+struct FramePlan {
+  int in_h = 0, in_w = 0;
+  PixelFormat format = PixelFormat::PlanarF32;
+  InputSize size;
+  std::unique_ptr<Resampler> resize;  // null when the image already has the network's size
+  std::unique_ptr<ExecContext> ctx;
+  Buffer staging, input, features;
+  BackbonePlan backbone;
+  HeadPlan head;
+  Buffer anomaly, class_scores, class_map;  // device backends: the outputs before download
+  size_t bytes() const;
+};
+
+std::unique_ptr<FramePlan> build_frame_plan(const PreparedModel& model, const FrameSpec& spec, int height, int width,
+                                            PixelFormat format);
+// Runs the frame and fills `out` (sizes, classes, grid, times and the wanted maps).
+void run_frame(const PreparedModel& model, const FrameSpec& spec, FramePlan& plan, const ImageView& image,
+               Detection& out);
+// Throws naming what is wrong with the view (empty, null, a row stride below 3·width).
+void check_image(const ImageView& image);
+
+}  // namespace pixood

@@ -1,0 +1,45 @@
+// Test backends and device arrays.
+#include "support/backends.h"
+
+#include "pixood/runtime.h"
+
+namespace pixood::test {
+
+std::vector<BackendCase> backend_cases(bool with_ref, bool fp32_only) {
+  std::vector<BackendCase> out;
+  for (BackendKind k : available_backends()) {
+    if (k == BackendKind::Ref && !with_ref) continue;
+    for (Precision p : backend_precisions(k))
+      if (!fp32_only || p == Precision::FP32) out.push_back({k, p});
+  }
+  return out;
+}
+
+std::string backend_case_name(const BackendCase& c) {
+  return std::string(name(c.kind)) + "_" + std::string(name(c.precision));
+}
+
+void PrintTo(const BackendCase& c, std::ostream* os) { *os << backend_case_name(c); }
+
+double kernel_tolerance(Precision p) {
+  switch (p) {
+    case Precision::FP32: return 1e-5;
+    case Precision::BF16: return 2e-2;
+    case Precision::FP16: return 1e-2;
+  }
+  return 0;
+}
+
+DeviceArray::DeviceArray(Backend& backend, const std::vector<float>& values)
+    : backend_(&backend), buffer_(backend.constant(values)), count_(values.size()) {}
+
+DeviceArray::DeviceArray(Backend& backend, size_t count)
+    : backend_(&backend), buffer_(backend.allocate(count * sizeof(float))), count_(count) {}
+
+std::vector<float> DeviceArray::host() const {
+  std::vector<float> v(count_);
+  backend_->download(v.data(), buffer_, 0, count_ * sizeof(float));
+  return v;
+}
+
+}  // namespace pixood::test

@@ -1,0 +1,47 @@
+// The backends the tests run on: every registered backend and the precisions it computes here, so a backend added
+// later (by registering) gets every parameterised test; and host arrays copied onto a backend's memory.
+#pragma once
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "backend/backend.h"
+
+namespace pixood::test {
+
+struct BackendCase {
+  BackendKind kind = BackendKind::Cpu;
+  Precision precision = Precision::FP32;
+};
+
+// Registered backends × their precisions; `with_ref` keeps ref itself (for tests against fixtures rather than
+// against ref); `fp32_only` keeps fp32.
+std::vector<BackendCase> backend_cases(bool with_ref, bool fp32_only = false);
+std::string backend_case_name(const BackendCase& c);
+inline std::string backend_param_name(const ::testing::TestParamInfo<BackendCase>& info) {
+  return backend_case_name(info.param);
+}
+void PrintTo(const BackendCase& c, std::ostream* os);
+
+// Tolerances relative to the reference's largest magnitude, per precision: fp32 1e-5; bf16 2e-2 (operands rounded to
+// 8 significant bits); fp16 1e-2 (11 bits, fp32 accumulation).
+double kernel_tolerance(Precision p);
+
+// A host array on a backend: uploaded at construction, read back with host().
+class DeviceArray {
+ public:
+  DeviceArray(Backend& backend, const std::vector<float>& values);
+  DeviceArray(Backend& backend, size_t count);  // zeros
+  float* get() { return buffer_.floats(); }
+  const float* get() const { return buffer_.floats(); }
+  std::vector<float> host() const;
+
+ private:
+  Backend* backend_;
+  Buffer buffer_;
+  size_t count_;
+};
+
+}  // namespace pixood::test
