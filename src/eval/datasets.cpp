@@ -401,7 +401,7 @@ std::vector<GroundTruth> EvalDataset::ground_truth(size_t i, std::span<const std
 nlohmann::json EvalDataset::describe() const {
   nlohmann::json j;
   j["dataset"] = dataset_kind_name(kind_);
-  j["root"] = fs::absolute(root_).lexically_normal().string();
+  j["root"] = fs::path(root_).lexically_normal().string();  // as given: a report names no machine's absolute paths
   j["subset"] = subset_;
   j["layout"] = layout_;
   j["frames"] = frames_.size();

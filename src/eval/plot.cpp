@@ -7,13 +7,12 @@
 #include <cmath>
 
 #include "core/check.h"
-#include "eval/plot_font.h"
+#include "io/canvas.h"
+#include "io/font5x7.h"
 
 namespace pixood::eval {
 
 namespace {
-
-using Rgb = std::array<uint8_t, 3>;
 
 constexpr std::array<Rgb, 10> kPalette = {{{31, 119, 180},
                                            {255, 127, 14},
@@ -27,79 +26,6 @@ constexpr std::array<Rgb, 10> kPalette = {{{31, 119, 180},
                                            {23, 190, 207}}};
 constexpr Rgb kBlack = {0, 0, 0}, kGrid = {225, 225, 225}, kMarker = {150, 150, 150}, kBorder = {170, 170, 170};
 
-class Canvas {
- public:
-  Canvas(int w, int h) : w_(w), h_(h), px_(static_cast<size_t>(w) * static_cast<size_t>(h) * 3) {
-    for (size_t i = 0; i < px_.size(); ++i) px_[i] = kPlotBackground[i % 3];
-  }
-  void clip(int x0, int y0, int x1, int y1) { cx0_ = x0, cy0_ = y0, cx1_ = x1, cy1_ = y1; }
-  void unclip() { cx0_ = 0, cy0_ = 0, cx1_ = w_ - 1, cy1_ = h_ - 1; }
-  void set(int x, int y, const Rgb& c) {
-    if (x < cx0_ || y < cy0_ || x > cx1_ || y > cy1_) return;
-    const size_t i = (static_cast<size_t>(y) * static_cast<size_t>(w_) + static_cast<size_t>(x)) * 3;
-    px_[i] = c[0];
-    px_[i + 1] = c[1];
-    px_[i + 2] = c[2];
-  }
-  void fill(int x0, int y0, int x1, int y1, const Rgb& c) {
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) set(x, y, c);
-  }
-  void rect(int x0, int y0, int x1, int y1, const Rgb& c) {
-    fill(x0, y0, x1, y0, c);
-    fill(x0, y1, x1, y1, c);
-    fill(x0, y0, x0, y1, c);
-    fill(x1, y0, x1, y1, c);
-  }
-  // Bresenham with a square pen of `thick` pixels.
-  void line(double fx0, double fy0, double fx1, double fy1, const Rgb& c, int thick) {
-    auto x0 = static_cast<long>(std::lround(fx0)), y0 = static_cast<long>(std::lround(fy0));
-    const auto x1 = static_cast<long>(std::lround(fx1)), y1 = static_cast<long>(std::lround(fy1));
-    const long dx = std::labs(x1 - x0), dy = -std::labs(y1 - y0), sx = x0 < x1 ? 1 : -1, sy = y0 < y1 ? 1 : -1;
-    long err = dx + dy;
-    const int lo = -(thick - 1) / 2, hi = thick / 2;
-    for (;;) {
-      for (int a = lo; a <= hi; ++a)
-        for (int b = lo; b <= hi; ++b) set(static_cast<int>(x0) + a, static_cast<int>(y0) + b, c);
-      if (x0 == x1 && y0 == y1) break;
-      const long e2 = 2 * err;
-      if (e2 >= dy) err += dy, x0 += sx;
-      if (e2 <= dx) err += dx, y0 += sy;
-    }
-  }
-  // Text with its top-left corner at (x, y); vertical text runs upwards from (x, y) = its bottom-left corner.
-  void text(int x, int y, std::string_view s, int scale, const Rgb& c, bool vertical = false) {
-    for (size_t k = 0; k < s.size(); ++k) {
-      const unsigned char ch = static_cast<unsigned char>(s[k]);
-      const auto& g = kFont5x7[ch >= 0x20 && ch <= 0x7e ? ch - 0x20 : '?' - 0x20];
-      const int advance = static_cast<int>(k) * (kGlyphWidth + 1) * scale;
-      for (int gx = 0; gx < kGlyphWidth; ++gx)
-        for (int gy = 0; gy < kGlyphHeight; ++gy) {
-          if (!((g[static_cast<size_t>(gx)] >> gy) & 1)) continue;
-          for (int a = 0; a < scale; ++a)
-            for (int b = 0; b < scale; ++b) {
-              if (vertical) set(x + gy * scale + b, y - advance - gx * scale - a, c);
-              else set(x + advance + gx * scale + a, y + gy * scale + b, c);
-            }
-        }
-    }
-  }
-  RawImage image() const {
-    RawImage r;
-    r.width = w_;
-    r.height = h_;
-    r.channels = 3;
-    r.bit_depth = 8;
-    r.samples.assign(px_.begin(), px_.end());
-    return r;
-  }
-
- private:
-  int w_, h_;
-  std::vector<uint8_t> px_;
-  int cx0_ = 0, cy0_ = 0, cx1_ = w_ - 1, cy1_ = h_ - 1;
-};
-
 std::string tick_label(double v, double step) {
   const int decimals = step >= 1 ? 0 : static_cast<int>(std::ceil(-std::log10(step) - 1e-9));
   return fmt::format("{:.{}f}", v, std::max(decimals, 0));
@@ -108,10 +34,6 @@ std::string tick_label(double v, double step) {
 }  // namespace
 
 std::array<uint8_t, 3> series_color(size_t i) { return kPalette[i % kPalette.size()]; }
-
-int text_width(std::string_view text, int scale) {
-  return text.empty() ? 0 : static_cast<int>(text.size()) * (kGlyphWidth + 1) * scale - scale;
-}
 
 void decimate(std::vector<double>& x, std::vector<double>& y, size_t max_points) {
   PIXOOD_CHECK(x.size() == y.size(), "decimate: {} x values, {} y values", x.size(), y.size());
@@ -135,7 +57,7 @@ RawImage render_plot(const PlotOptions& o, std::span<const PlotSeries> series) {
   PIXOOD_CHECK(o.width >= 200 && o.height >= 150 && o.width <= 8192 && o.height <= 8192,
                "plot: size {}x{} (200x150 to 8192x8192)", o.width, o.height);
   PIXOOD_CHECK(o.x_max > o.x_min && o.y_max > o.y_min && o.ticks > 0, "plot: empty axis range");
-  Canvas c(o.width, o.height);
+  Canvas c(o.width, o.height, kPlotBackground);
   const int scale = 2;
   const int left = 34 + text_width("0.00", scale), right = 24, top = 44, bottom = 70;
   const int x0 = left, x1 = o.width - right, y0 = top, y1 = o.height - bottom;

@@ -8,6 +8,7 @@
 #include <string_view>
 #include <vector>
 
+#include "io/canvas.h"  // text_width
 #include "pixood/image.h"
 
 namespace pixood::eval {
@@ -35,8 +36,6 @@ RawImage render_plot(const PlotOptions& options, std::span<const PlotSeries> ser
 
 // The colour of series i (a 10-colour qualitative palette, repeated).
 std::array<uint8_t, 3> series_color(size_t i);
-// Width in pixels of `text` drawn at `scale` (glyph 5·scale wide, 1·scale apart).
-int text_width(std::string_view text, int scale);
 
 // Keeps the first and last point and every point at least 1/`max_points` (per axis, in [0, 1] units) away from
 // the last kept one, so a monotone curve keeps at most about 2·max_points points.

@@ -6,13 +6,13 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <numeric>
 #include <set>
 
 #include "core/check.h"
 #include "eval/plot.h"
+#include "io/atomic_file.h"
 #include "io/visualize.h"
 
 namespace pixood::eval {
@@ -132,6 +132,11 @@ void bold_best(std::vector<std::vector<double>>& values, std::vector<std::vector
 
 }  // namespace
 
+double constant_score_ap(const PixelMetrics& m) {
+  const uint64_t all = m.positives + m.negatives;
+  return all ? static_cast<double>(m.positives) / static_cast<double>(all) : NAN;
+}
+
 Curve pr_curve(const PixelAccumulator& acc, size_t max_points) {
   Curve c;
   const auto P = static_cast<double>(acc.positives());
@@ -221,6 +226,8 @@ nlohmann::json report_json(const Report& report) {
   for (Compat c : report.compat) compat.push_back(compat_name(c));
   j["compat"] = compat;
   j["seconds"] = report.seconds;
+  j["units"] = "ap, fpr95, auroc and constant_score here and in frames.csv are fractions in [0, 1]; report.md "
+               "shows them in %";
   nlohmann::json runs = nlohmann::json::array();
   for (const RunResult& rr : report.runs) {
     for (const ProtocolResult& p : rr.protocols) {
@@ -244,6 +251,11 @@ nlohmann::json report_json(const Report& report) {
       e["ap"] = num(head.ap);
       e["fpr95"] = num(head.fpr95);
       e["auroc"] = num(head.auroc);
+      e["constant_score"] = {{"ap", num(constant_score_ap(head))},
+                             {"fpr95", 1.0},
+                             {"auroc", 0.5},
+                             {"definition", "a score equal on every pixel: AP = the positive rate, the floor a "
+                                            "useful method must clear"}};
       nlohmann::json all = nlohmann::json::object();
       for (const PixelMetrics& m : p.metrics) all[std::string(compat_name(m.compat))] = metrics_json(m);
       e["metrics"] = all;
@@ -269,7 +281,9 @@ std::string report_markdown(const Report& report) {
   md += fmt::format("{} frames from `{}` ({}).", d.value("frames", 0), d.value("root", "?"), d.value("layout", "?"));
   if (d.value("unlabeled_images", 0) > 0)
     md += fmt::format(" {} images without labels were not evaluated.", d.value("unlabeled_images", 0));
-  md += " AP, FPR95 and AUROC are over the pooled pixels of all frames, in %.\n\n";
+  md += " AP, FPR95 and AUROC are over the pooled pixels of all frames, in % (report.json and frames.csv hold the "
+        "same figures as fractions in [0, 1]). *Constant score* is the floor: a map equal on every pixel has AP = "
+        "the share of positive pixels and FPR95 = 100 %.\n\n";
   const std::vector<std::string> protocols = protocols_of(report);
   for (const std::string& p : protocols)
     if (d.contains("protocols") && d["protocols"].contains(p))
@@ -325,22 +339,30 @@ std::string report_markdown(const Report& report) {
       for (const std::string& c : cells[r]) md += " " + c + " |";
       md += "\n";
     }
-    md += "\n";
+    md += "| *constant score* |";
+    for (const auto& g : groups) {
+      const ProtocolResult* any = nullptr;
+      for (const std::string& row : rows)
+        if (const auto it = cell.find({row, g}); it != cell.end() && !any) any = it->second;
+      md += any ? fmt::format(" {} | {} |", pct(constant_score_ap(any->metrics.at(ci))), pct(1.0)) : " | |";
+    }
+    md += "\n\n";
   }
 
   bool any_segments = false;
   for (const RunResult& r : report.runs)
     for (const ProtocolResult& p : r.protocols) any_segments |= p.segments.has_value();
-  md += "## Every run\n\n| run | protocol | frames | compat | AP | FPR95 | AUROC | positives | negatives | void |";
-  md += any_segments ? " sIoU gt | PPV | mean F1 |\n" : "\n";
-  md += "|---|---|---:|---|---:|---:|---:|---:|---:|---:|";
+  md += "## Every run\n\n| run | protocol | frames | compat | AP % | constant-score AP % | FPR95 % | AUROC % | "
+        "positives | negatives | void |";
+  md += any_segments ? " sIoU gt % | PPV % | mean F1 % |\n" : "\n";
+  md += "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|";
   md += any_segments ? "---:|---:|---:|\n" : "\n";
   for (const RunResult& r : report.runs)
     for (const ProtocolResult& p : r.protocols)
       for (const PixelMetrics& m : p.metrics) {
-        md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |", md_cell(r.run.id), p.protocol,
-                          p.frames, compat_name(m.compat), pct(m.ap), pct(m.fpr95), pct(m.auroc), p.counts.positives,
-                          p.counts.negatives, p.counts.void_pixels);
+        md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |", md_cell(r.run.id), p.protocol,
+                          p.frames, compat_name(m.compat), pct(m.ap), pct(constant_score_ap(m)), pct(m.fpr95),
+                          pct(m.auroc), p.counts.positives, p.counts.negatives, p.counts.void_pixels);
         if (any_segments) {
           if (p.segments) md += fmt::format(" {} | {} | {} |", pct(p.segments->siou_gt), pct(p.segments->ppv),
                                             pct(p.segments->mean_f1));
@@ -361,16 +383,17 @@ std::string report_markdown(const Report& report) {
                             p.segments->gt_instances, p.segments->pred_segments);
     md += "\n";
   }
-  md += "## Files\n\n- `report.json`: every figure and setting\n- `frames.csv`: per-frame AP, FPR95, AUROC and pixel "
-        "counts\n";
+  md += "## Files\n\n- `report.json`: every figure and setting (metrics as fractions in [0, 1])\n- `frames.csv`: "
+        "per-frame AP, FPR95, AUROC (fractions in [0, 1]) and pixel counts\n";
   for (const std::string& p : protocols)
     md += fmt::format("- `pr_{0}.png`, `roc_{0}.png`: curves of the {0} protocol, one per run\n", p);
   bool any_overlay = false;
   for (const RunResult& r : report.runs)
     for (const ProtocolResult& p : r.protocols) any_overlay |= !p.worst.empty();
   if (any_overlay) {
-    md += "\n## Worst frames (per-frame AP, then FPR95)\n\nLeft: pixels scoring above the run's TPR-95 % threshold in "
-          "red, GT anomaly outlines in green, void tinted blue; right: the score map.\n\n";
+    md += "\n## Worst frames (per-frame AP, then FPR95, in %)\n\nLeft: evaluated pixels scoring above the run's "
+          "TPR-95 % threshold painted red to yellow, void (not evaluated) pixels dark gray; right: the score map "
+          "(inferno colour map, 0 to 1); a green ring around each ground-truth object on both; colour bars below.\n\n";
     for (const RunResult& r : report.runs)
       for (const ProtocolResult& p : r.protocols) {
         if (p.worst.empty()) continue;
@@ -425,13 +448,25 @@ RawImage roc_plot(const Report& report, const std::string& protocol) {
   return render_plot(o, series);
 }
 
+void remove_stale_overlays(const std::string& report_dir, const RunResult& result) {
+  std::error_code ec;
+  for (const ProtocolResult& p : result.protocols) {
+    const fs::path dir = fs::path(report_dir) / "overlays" / result.run.id / p.protocol;
+    if (!fs::is_directory(dir, ec)) continue;
+    std::set<std::string> keep;
+    for (const WorstFrame& w : p.worst) keep.insert((fs::path(report_dir) / w.overlay).lexically_normal().string());
+    for (const auto& e : fs::directory_iterator(dir, ec))
+      if (e.is_regular_file() && e.path().extension() == ".png" && !keep.count(e.path().lexically_normal().string()))
+        fs::remove(e.path(), ec);
+  }
+}
+
 void write_report(const std::string& dir, const Report& report) {
   fs::create_directories(dir);
   auto write_text = [&](const std::string& name, const std::string& text) {
-    const fs::path path = fs::path(dir) / name;
-    std::ofstream f(path, std::ios::binary);
-    f << text;
-    PIXOOD_CHECK(f.good(), "cannot write {}", path.string());
+    AtomicFile f((fs::path(dir) / name).string());
+    f.write(text.data(), text.size());
+    f.commit();
   };
   write_text("report.json", report_json(report).dump(2) + "\n");
   write_text("report.md", report_markdown(report));
@@ -442,50 +477,86 @@ void write_report(const std::string& dir, const Report& report) {
   }
 }
 
+std::vector<uint8_t> outline_ring(const GroundTruth& gt, int thickness) {
+  const int w = gt.width, h = gt.height;
+  const size_t n = static_cast<size_t>(w) * static_cast<size_t>(h);
+  // Dilate the positives by `thickness` (a square, separably); the ring is the dilation minus the positives,
+  // so the object itself stays visible inside it however small it is.
+  std::vector<uint8_t> rows(n, 0), ring(n, 0);
+  for (int y = 0; y < h; ++y) {
+    int last = -1 - thickness;  // the nearest positive at or left of x
+    for (int x = 0; x < w; ++x) {
+      if (gt.labels[static_cast<size_t>(y) * static_cast<size_t>(w) + static_cast<size_t>(x)] == kPositive) last = x;
+      if (x - last <= thickness) rows[static_cast<size_t>(y) * static_cast<size_t>(w) + static_cast<size_t>(x)] = 1;
+    }
+    last = w + thickness;
+    for (int x = w - 1; x >= 0; --x) {
+      if (gt.labels[static_cast<size_t>(y) * static_cast<size_t>(w) + static_cast<size_t>(x)] == kPositive) last = x;
+      if (last - x <= thickness) rows[static_cast<size_t>(y) * static_cast<size_t>(w) + static_cast<size_t>(x)] = 1;
+    }
+  }
+  for (int x = 0; x < w; ++x) {
+    int last = -1 - thickness;
+    for (int y = 0; y < h; ++y) {
+      if (rows[static_cast<size_t>(y) * static_cast<size_t>(w) + static_cast<size_t>(x)]) last = y;
+      if (y - last <= thickness) ring[static_cast<size_t>(y) * static_cast<size_t>(w) + static_cast<size_t>(x)] = 1;
+    }
+    last = h + thickness;
+    for (int y = h - 1; y >= 0; --y) {
+      if (rows[static_cast<size_t>(y) * static_cast<size_t>(w) + static_cast<size_t>(x)]) last = y;
+      if (last - y <= thickness) ring[static_cast<size_t>(y) * static_cast<size_t>(w) + static_cast<size_t>(x)] = 1;
+    }
+  }
+  for (size_t i = 0; i < n; ++i)
+    if (gt.labels[i] == kPositive) ring[i] = 0;
+  return ring;
+}
+
 RawImage frame_overlay(const Image& image, std::span<const float> scores, const GroundTruth& gt, float threshold) {
   const int w = gt.width, h = gt.height;
   const size_t n = static_cast<size_t>(w) * static_cast<size_t>(h);
   PIXOOD_CHECK(scores.size() == n && gt.labels.size() == n, "overlay: {} scores, {} labels for {}x{}", scores.size(),
                gt.labels.size(), w, h);
-  Image base = image;
-  if (base.planes.size() != 3 * n || base.width != w || base.height != h) {
-    base.width = w;
-    base.height = h;
-    base.planes.assign(3 * n, 0.6f);
-  }
-  const RawImage left = anomaly_overlay(base, scores, threshold);
-  const RawImage right = anomaly_heatmap(w, h, scores);
-  RawImage out;
-  out.width = 2 * w;
-  out.height = h;
-  out.channels = 3;
-  out.bit_depth = 8;
-  out.samples.resize(static_cast<size_t>(out.width) * static_cast<size_t>(h) * 3);
-  auto at = [&](int x, int y) { return gt.labels[static_cast<size_t>(y) * static_cast<size_t>(w) + static_cast<size_t>(x)]; };
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      const size_t i = static_cast<size_t>(y) * static_cast<size_t>(w) + static_cast<size_t>(x);
-      uint16_t* dst = &out.samples[(static_cast<size_t>(y) * static_cast<size_t>(out.width) + static_cast<size_t>(x)) * 3];
-      for (size_t c = 0; c < 3; ++c) dst[c] = left.samples[i * 3 + c];
-      const uint8_t g = at(x, y);
-      bool edge = false;
-      if (g == kPositive)
-        for (int dy = -1; dy <= 1 && !edge; ++dy)
-          for (int dx = -1; dx <= 1 && !edge; ++dx) {
-            const int xx = x + dx, yy = y + dy;
-            edge = xx < 0 || yy < 0 || xx >= w || yy >= h || at(xx, yy) != kPositive;
-          }
-      if (edge) {
-        dst[0] = 0, dst[1] = 255, dst[2] = 0;
-      } else if (g == kVoid) {
-        dst[0] = static_cast<uint16_t>(dst[0] * 6 / 10);
-        dst[1] = static_cast<uint16_t>(dst[1] * 6 / 10);
-        dst[2] = static_cast<uint16_t>(std::min(255, dst[2] * 6 / 10 + 90));
+  const bool has_image = image.planes.size() == 3 * n && image.width == w && image.height == h;
+  const std::vector<uint8_t> ring = outline_ring(gt, std::max(2, w / 512));
+  constexpr Rgb kRing = {0, 255, 0};
+  RawImage top;
+  top.width = 2 * w;
+  top.height = h;
+  top.channels = 3;
+  top.bit_depth = 8;
+  top.samples.resize(static_cast<size_t>(top.width) * static_cast<size_t>(h) * 3);
+  for (size_t i = 0; i < n; ++i) {
+    const size_t y = i / static_cast<size_t>(w), x = i % static_cast<size_t>(w);
+    uint16_t* left = &top.samples[(y * static_cast<size_t>(top.width) + x) * 3];
+    uint16_t* right = left + static_cast<size_t>(w) * 3;
+    float rgb[3];
+    for (size_t c = 0; c < 3; ++c) rgb[c] = has_image ? std::clamp(image.planes[c * n + i], 0.0f, 1.0f) : 0.6f;
+    Rgb px;
+    if (gt.labels[i] == kVoid) {
+      // Not evaluated: a dark gray picture, never painted (no tint that mixes with the paint).
+      const float g = (0.299f * rgb[0] + 0.587f * rgb[1] + 0.114f * rgb[2]) * 0.35f;
+      px.fill(static_cast<uint8_t>(std::lround(g * 255.0f)));
+    } else {
+      for (size_t c = 0; c < 3; ++c) px[c] = static_cast<uint8_t>(std::lround(rgb[c] * 0.5f * 255.0f));
+      if (scores[i] > threshold) {
+        const Rgb hot = hot_color(scores[i], threshold);
+        for (size_t c = 0; c < 3; ++c) px[c] = static_cast<uint8_t>(std::lround(0.25f * px[c] + 0.75f * hot[c]));
       }
-      uint16_t* r = dst + static_cast<size_t>(w) * 3;
-      r[0] = r[1] = r[2] = right.samples[i];
     }
-  return out;
+    const Rgb map = score_color(scores[i]);
+    for (size_t c = 0; c < 3; ++c) {
+      left[c] = ring[i] ? kRing[c] : px[c];
+      right[c] = ring[i] ? kRing[c] : map[c];
+    }
+  }
+  Footer f(std::max(top.width, 480));
+  f.colour_bar([&](float v) { return threshold_paint(v, threshold); }, threshold, fmt::format("threshold {:.4g}", threshold),
+               "left: the image, painted where the score exceeds the run's threshold at TPR 95 %");
+  f.colour_bar(score_color, threshold, "", "right: the anomaly score");
+  f.swatches({{kRing, "ground-truth anomaly (a ring around each object)"},
+              {{60, 60, 60}, "void: not evaluated by this protocol (gray, never painted)"}});
+  return f.below(top);
 }
 
 }  // namespace pixood::eval

@@ -73,6 +73,13 @@ ProtocolResult protocol_result(const RunState& state, size_t k, std::span<const 
 // pixel) after all others, ranked by FPR95 descending when defined. At most n.
 std::vector<size_t> worst_frames(std::span<const FrameRow> rows, size_t n);
 
+// The AP of a constant score (every pixel tied): the positive rate, the floor a useful method must clear.
+double constant_score_ap(const PixelMetrics& m);
+
+// Removes overlay pictures under report_dir/overlays/<run>/<protocol>/ that `result` no longer lists (a rerun
+// with a smaller --worst, or frames whose rank changed), so the folder holds exactly the report's pictures.
+void remove_stale_overlays(const std::string& report_dir, const RunResult& result);
+
 nlohmann::json report_json(const Report& report);
 std::string report_markdown(const Report& report);
 std::string frames_csv(const Report& report);
@@ -82,8 +89,13 @@ RawImage roc_plot(const Report& report, const std::string& protocol);
 // Writes report.json, report.md, frames.csv, pr_<protocol>.png and roc_<protocol>.png into `dir`.
 void write_report(const std::string& dir, const Report& report);
 
-// A worst-frame picture: left, the image darkened with pixels scoring above `threshold` in red, GT anomaly outlines
-// in green and void pixels tinted blue; right, the anomaly map in gray. `image` may be empty (a gray background).
+// Pixels within `thickness` (a square) of a positive (1) pixel that are not positive themselves: the outline drawn
+// around each ground-truth object, outside it, so that small objects keep both their pixels and a visible mark.
+std::vector<uint8_t> outline_ring(const GroundTruth& gt, int thickness);
+// A worst-frame picture: left, the image darkened, evaluated pixels scoring above `threshold` painted (red to
+// yellow), void pixels dark gray and never painted; right, the anomaly map in the score colour map; on both a
+// green ring of max(2, width / 512) px around each GT object; below, colour bars and the legend. `image` may be
+// empty (a gray background).
 RawImage frame_overlay(const Image& image, std::span<const float> scores, const GroundTruth& gt, float threshold);
 
 }  // namespace pixood::eval

@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "core/check.h"
+#include "io/atomic_file.h"
 #include "io/image_codecs.h"
 
 namespace pixood::io {
@@ -89,11 +90,9 @@ Image load_rgb(const std::string& path) { return to_rgb(read_image(path)); }
 
 void write_png(const std::string& path, const RawImage& image) {
   const std::vector<uint8_t> bytes = encode_png(image);
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  if (!f) fail("cannot create {}: {}", path, std::strerror(errno));
-  f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-  f.close();
-  if (!f) fail("cannot write {}: {}", path, std::strerror(errno));
+  AtomicFile f(path);  // a reader (or a resumed run) never sees half a PNG under its final name
+  f.write(bytes.data(), bytes.size());
+  f.commit();
 }
 
 void write_png_rgb8(const std::string& path, int width, int height, std::span<const uint8_t> rgb) {

@@ -3,6 +3,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <map>
+
 #include "io/npy.h"
 #include "model/random_model.h"
 #include "pixood/image.h"
@@ -34,8 +36,8 @@ TEST(DetectCli, FolderOfImagesOfDifferentSizes) {
   EXPECT_EQ(read_npy((tmp / "out" / "a.anomaly.npy").string()).shape(), (Shape{96, 160}));
   EXPECT_EQ(read_npy((tmp / "out" / "b.anomaly.npy").string()).shape(), (Shape{140, 90}));
   const RawImage overlay = read_image((tmp / "out" / "b.overlay.png").string());
-  EXPECT_EQ(overlay.width, 90);
-  EXPECT_EQ(overlay.height, 140);
+  EXPECT_EQ(overlay.width, 480);   // the image, widened for the footer
+  EXPECT_GT(overlay.height, 140);  // the image and the footer (colour bar, threshold, scoring region)
   EXPECT_TRUE(std::filesystem::exists(tmp / "out" / "a.classes.png"));
   for (float v : read_npy((tmp / "out" / "a.anomaly.npy").string()).to_f32_vector()) {
     ASSERT_GE(v, 0.0f);
@@ -85,6 +87,134 @@ TEST(DetectCli, BadInput) {
   const auto help = test::run_cli({"detect", "--help"});
   EXPECT_EQ(help.exit_code, 0);
   EXPECT_THAT(help.out, HasSubstr("--scoring"));
+}
+
+TEST(DetectCli, NestedFoldersMirrorTheInputTree) {
+  namespace fs = std::filesystem;
+  test::TempDir tmp;
+  const std::string model = test::make_cli_model(tmp);
+  for (const char* scene : {"01_synth_track", "02_synth_track"}) {
+    fs::create_directories(tmp / "in" / scene);
+    write_rgb((tmp / "in" / scene / "000000.png").string(), scene[1] == '1' ? 64 : 48, 48, scene[1]);
+  }
+  const auto r = test::run_cli({"detect", "--model", model, "--input", (tmp / "in").string(), "--output",
+                                (tmp / "out").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  for (const char* scene : {"01_synth_track", "02_synth_track"})
+    for (const char* f : {"000000.anomaly.npy", "000000.overlay.png"})
+      EXPECT_TRUE(fs::is_regular_file(tmp / "out" / scene / f)) << scene << "/" << f;
+  // Each output is its own input's: the two frames differ in size.
+  EXPECT_EQ(read_npy((tmp / "out" / "01_synth_track" / "000000.anomaly.npy").string()).shape(), (Shape{48, 64}));
+  EXPECT_EQ(read_npy((tmp / "out" / "02_synth_track" / "000000.anomaly.npy").string()).shape(), (Shape{48, 48}));
+}
+
+TEST(DetectCli, OutputInsideInputIsNeverReadBack) {
+  namespace fs = std::filesystem;
+  test::TempDir tmp;
+  const std::string model = test::make_cli_model(tmp);
+  fs::create_directories(tmp / "in");
+  write_rgb((tmp / "in" / "frame.png").string(), 64, 48, 1);
+  const std::vector<std::string> args = {"detect", "--model", model, "--input", (tmp / "in").string(), "--output",
+                                         (tmp / "in" / "out").string()};
+  ASSERT_EQ(test::run_cli(args).exit_code, 0);
+  const auto second = test::run_cli(args);
+  ASSERT_EQ(second.exit_code, 0) << second.out;
+  EXPECT_THAT(second.out, HasSubstr("1 image(s)"));
+  EXPECT_THAT(second.out, HasSubstr("0 computed, 1 already done"));
+  EXPECT_FALSE(fs::exists(tmp / "in" / "out" / "out"));
+  EXPECT_FALSE(fs::exists(tmp / "in" / "out" / "frame.overlay.overlay.png"));
+}
+
+TEST(DetectCli, UnsupportedAndCorruptFilesWithKeepGoing) {
+  namespace fs = std::filesystem;
+  test::TempDir tmp;
+  const std::string model = test::make_cli_model(tmp);
+  fs::create_directories(tmp / "in");
+  write_rgb((tmp / "in" / "a.png").string(), 64, 48, 1);
+  write_rgb((tmp / "in" / "c.png").string(), 64, 48, 2);
+  const std::string junk = "not an image";
+  test::write_file(tmp / "in" / "b.png", {reinterpret_cast<const unsigned char*>(junk.data()), junk.size()});
+  test::write_file(tmp / "in" / "d.webp", {reinterpret_cast<const unsigned char*>(junk.data()), junk.size()});
+  const std::vector<std::string> base = {"detect", "--model", model, "--input", (tmp / "in").string(), "--output",
+                                         (tmp / "out").string()};
+  // A folder holding a WebP: a clear refusal naming it, before any work.
+  expect_error(test::run_cli(base), "d.webp");
+  EXPECT_FALSE(fs::exists(tmp / "out" / "a.anomaly.npy"));
+  std::vector<std::string> keep = base;
+  keep.push_back("--keep-going");
+  const auto r = test::run_cli(keep);
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("b.png"));
+  EXPECT_THAT(r.out, HasSubstr("d.webp"));
+  EXPECT_THAT(r.out, HasSubstr("2 of 4 file(s) failed"));
+  EXPECT_TRUE(fs::is_regular_file(tmp / "out" / "a.anomaly.npy"));
+  EXPECT_TRUE(fs::is_regular_file(tmp / "out" / "c.anomaly.npy"));
+  EXPECT_FALSE(fs::exists(tmp / "out" / "b.anomaly.npy"));
+  for (const auto& e : fs::directory_iterator(tmp / "out"))
+    EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos) << "a temporary file left: " << e.path();
+  // Rerun: the finished frames are skipped; another threshold redoes every frame.
+  const auto again = test::run_cli(keep);
+  EXPECT_THAT(again.out, HasSubstr("0 computed, 2 already done"));
+  keep.insert(keep.end(), {"--threshold", "0.3"});
+  const auto other = test::run_cli(keep);
+  EXPECT_THAT(other.out, HasSubstr("other settings"));
+  EXPECT_THAT(other.out, HasSubstr("2 computed, 0 already done"));
+}
+
+TEST(DetectCli, KilledRunsResumeToTheSameOutputs) {
+  namespace fs = std::filesystem;
+  test::TempDir tmp;
+  const std::string model = test::make_cli_model(tmp);
+  for (int i = 0; i < 6; ++i) {
+    fs::create_directories(tmp / "in" / std::to_string(i % 2));
+    write_rgb((tmp / "in" / std::to_string(i % 2) / ("f" + std::to_string(i) + ".png")).string(), 96, 64, i);
+  }
+  auto args = [&](const fs::path& out) {
+    return std::vector<std::string>{"detect", "--model", model, "--input", (tmp / "in").string(), "--output",
+                                    out.string(), "--save-classes", "--threads", "1"};
+  };
+  ASSERT_EQ(test::run_cli(args(tmp / "ref")).exit_code, 0);
+  auto files = [](const fs::path& dir) {
+    std::map<std::string, std::vector<unsigned char>> m;
+    for (const auto& e : fs::recursive_directory_iterator(dir))
+      if (e.is_regular_file() && e.path().filename().string()[0] != '.')
+        m[e.path().lexically_relative(dir).string()] = test::read_file(e.path());
+    return m;
+  };
+  const auto ref = files(tmp / "ref");
+  ASSERT_EQ(ref.size(), 18u);
+  int k = 0;
+  for (const char* delay : {"0.05", "0.3", "0.8", "1.5"}) {
+    const fs::path out = tmp / ("killed" + std::to_string(k++));
+    std::string cmd = "timeout -s KILL " + std::string(delay) + " '" + std::string(PIXOOD_CLI_PATH) + "'";
+    for (const std::string& a : args(out)) cmd += " '" + a + "'";
+    cmd += " >/dev/null 2>&1";
+    (void)std::system(cmd.c_str());  // SIGKILL somewhere in the run (or after it)
+    if (fs::exists(out))
+      for (const auto& e : fs::recursive_directory_iterator(out)) {
+        if (!e.is_regular_file() || e.path().string().find(".tmp.") != std::string::npos) continue;
+        const auto rel = e.path().lexically_relative(out).string();
+        if (rel[0] != '.') EXPECT_EQ(test::read_file(e.path()), ref.at(rel)) << "half-written under its name: " << rel;
+      }
+    const auto r = test::run_cli(args(out));
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    EXPECT_EQ(files(out), ref) << "after a kill at " << delay << " s";
+  }
+}
+
+TEST(DetectCli, PicturesExplainThemselves) {
+  test::TempDir tmp;
+  const std::string model = test::make_cli_model(tmp);
+  const std::string img = (tmp / "x.png").string();
+  write_rgb(img, 64, 48, 3);
+  const auto r = test::run_cli({"detect", "--model", model, "--input", img, "--output", (tmp / "o").string(),
+                                "--save-classes", "--save-heatmap"});
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  for (const char* f : {"x.overlay.png", "x.heatmap.png", "x.classes.png"}) {
+    const RawImage p = read_image((tmp / "o" / f).string());
+    EXPECT_EQ(p.channels, 3) << f;
+    EXPECT_GT(p.height, 48) << f << ": no footer (legend / colour bar)";
+  }
 }
 
 }  // namespace

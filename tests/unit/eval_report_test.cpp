@@ -13,6 +13,7 @@
 #include "eval/frame_pipeline.h"
 #include "eval/plot.h"
 #include "eval/report.h"
+#include "io/visualize.h"
 #include "pixood/error.h"
 #include "support/test_support.h"
 
@@ -315,18 +316,69 @@ TEST(EvalReport, OrderedPipelineKeepsOrderAndNamesFirstError) {
 }
 
 TEST(EvalReport, FrameOverlayPicture) {
-  const GroundTruth gt = gt_of(4, 3, {0, 1, 1, 0, 0, 1, 1, 255, 0, 0, 0, 255});
-  const std::vector<float> scores = {0.1f, 0.9f, 0.2f, 0.0f, 0.0f, 0.6f, 1.0f, 0.3f, 0.0f, 0.0f, 0.0f, 0.5f};
+  // 12x8, all void except a road band (rows 4..7, label 0) holding a 1-pixel object (label 1) at (6, 5).
+  std::vector<uint8_t> labels(96, 255);
+  for (int y = 4; y < 8; ++y)
+    for (int x = 0; x < 12; ++x) labels[static_cast<size_t>(y * 12 + x)] = 0;
+  labels[5 * 12 + 6] = 1;
+  const GroundTruth gt = gt_of(12, 8, labels);
+  std::vector<float> scores(96, 0.9f);  // above the threshold everywhere, void included
+  scores[5 * 12 + 6] = 1.0f;
   const RawImage img = frame_overlay(Image{}, scores, gt, 0.5f);
-  EXPECT_EQ(img.width, 8);
-  EXPECT_EQ(img.height, 3);
-  auto px = [&](int x, int y, int c) { return img.samples[static_cast<size_t>((y * 8 + x) * 3 + c)]; };
-  EXPECT_EQ(px(1, 0, 1), 255);  // GT outline
-  EXPECT_EQ(px(1, 0, 0), 0);
-  EXPECT_GT(px(3, 1, 2), px(3, 1, 0));  // void tinted blue
-  EXPECT_EQ(px(6, 1, 0), 255);  // right half: the map (1.0 -> white)
-  EXPECT_EQ(px(4, 0, 0), std::lround(0.1 * 255));
+  EXPECT_EQ(img.width, 480);  // 2 x 12 px, on a canvas wide enough for the legend
+  EXPECT_GT(img.height, 8);
+  auto px = [&](int x, int y) {
+    const size_t i = static_cast<size_t>((y * img.width + x) * 3);
+    return std::array<int, 3>{img.samples[i], img.samples[i + 1], img.samples[i + 2]};
+  };
+  // Void: gray, never painted and never tinted (the old blue tint over red read as magenta).
+  const auto v = px(3, 1);
+  EXPECT_EQ(v[0], v[1]);
+  EXPECT_EQ(v[1], v[2]);
+  // Evaluated pixels above the threshold: painted red.
+  EXPECT_GT(px(1, 7)[0], 150);
+  EXPECT_LT(px(1, 7)[2], 80);
+  // The 1-pixel object keeps its own paint, and a 2-pixel green ring around it survives.
+  EXPECT_NE(px(6, 5), (std::array<int, 3>{0, 255, 0}));
+  for (const auto& [x, y] : std::vector<std::pair<int, int>>{{4, 5}, {8, 5}, {6, 3}, {6, 7}, {5, 4}})
+    EXPECT_EQ(px(x, y), (std::array<int, 3>{0, 255, 0})) << x << "," << y;
+  EXPECT_NE(px(3, 5), (std::array<int, 3>{0, 255, 0}));
+  // Right half: the score map in the colour map (1.0 -> inferno's pale yellow), the ring drawn there too.
+  EXPECT_EQ(px(12 + 0, 0), (std::array<int, 3>{score_color(0.9f)[0], score_color(0.9f)[1], score_color(0.9f)[2]}));
+  EXPECT_EQ(px(12 + 4, 5), (std::array<int, 3>{0, 255, 0}));
   EXPECT_THROW(frame_overlay(Image{}, F{0.0f}, gt, 0.5f), Error);
+}
+
+TEST(EvalReport, ConstantScoreBaselineAndUnitsInTheReport) {
+  const RunState s = hand_state();
+  const Report r = hand_report(s, {Compat::Exact});
+  const nlohmann::json j = report_json(r);
+  EXPECT_DOUBLE_EQ(j["runs"][0]["constant_score"]["ap"].get<double>(), 3.0 / 7.0);  // 3 positives, 4 negatives
+  EXPECT_DOUBLE_EQ(j["runs"][0]["constant_score"]["fpr95"].get<double>(), 1.0);
+  EXPECT_THAT(j["units"].get<std::string>(), HasSubstr("fractions in [0, 1]"));
+  const std::string md = report_markdown(r);
+  EXPECT_THAT(md, HasSubstr("| *constant score* | 42.86 | 100.00 |"));
+  EXPECT_THAT(md, HasSubstr("in %"));
+  EXPECT_THAT(md, HasSubstr("| AP % | constant-score AP % | FPR95 % |"));
+  EXPECT_THAT(md, HasSubstr("fractions in [0, 1]"));
+}
+
+TEST(EvalReport, StaleOverlaysAreRemoved) {
+  test::TempDir tmp;
+  RunResult rr;
+  rr.run.id = "m-lut";
+  ProtocolResult p;
+  p.protocol = "road";
+  p.worst = {{0, "overlays/m-lut/road/01_a.png"}};
+  rr.protocols.push_back(p);
+  const fs::path dir = tmp / "overlays" / "m-lut" / "road";
+  fs::create_directories(dir);
+  for (const char* f : {"01_a.png", "02_b.png", "03_c.png", "notes.txt"}) test::write_file(dir / f, {});
+  remove_stale_overlays(tmp.path().string(), rr);
+  EXPECT_TRUE(fs::exists(dir / "01_a.png"));
+  EXPECT_FALSE(fs::exists(dir / "02_b.png"));  // left from a run with a larger --worst
+  EXPECT_FALSE(fs::exists(dir / "03_c.png"));
+  EXPECT_TRUE(fs::exists(dir / "notes.txt"));
 }
 
 TEST(EvalReport, WriteReportFiles) {

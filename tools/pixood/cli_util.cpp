@@ -5,7 +5,6 @@
 
 #include <algorithm>
 #include <fstream>
-#include <map>
 #include <cctype>
 
 #include "core/check.h"
@@ -65,29 +64,6 @@ std::string join_ints(const std::vector<int>& values) {
     s += std::to_string(v);
   }
   return s;
-}
-
-std::vector<std::filesystem::path> list_images(const std::string& path) {
-  namespace fs = std::filesystem;
-  PIXOOD_CHECK(fs::exists(path), "input '{}' does not exist", path);
-  if (!fs::is_directory(path)) return {fs::path(path)};
-  std::vector<fs::path> out;
-  for (const auto& e : fs::recursive_directory_iterator(path, fs::directory_options::follow_directory_symlink)) {
-    if (!e.is_regular_file()) continue;
-    std::string ext = e.path().extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-    if (ext == ".png" || ext == ".jpg" || ext == ".jpeg") out.push_back(e.path());
-  }
-  std::sort(out.begin(), out.end());
-  PIXOOD_CHECK(!out.empty(), "folder '{}' holds no .png / .jpg / .jpeg images", path);
-  // Outputs are named by file stem, so two images of one name in different subfolders would overwrite each other.
-  std::map<std::string, fs::path> seen;
-  for (const fs::path& p : out) {
-    auto [it, fresh] = seen.emplace(p.stem().string(), p);
-    PIXOOD_CHECK(fresh, "'{}' and '{}' share the name '{}': outputs would collide", it->second.string(), p.string(),
-                 it->first);
-  }
-  return out;
 }
 
 std::string StageSeries::summary() const {

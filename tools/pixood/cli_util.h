@@ -1,6 +1,5 @@
 // Small helpers shared by the CLI's subcommands: list parsing, medians, enum options.
 #pragma once
-#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -16,10 +15,6 @@ double median(std::vector<double> values);
 double peak_rss_mb();
 Rounding parse_rounding(const std::string& name);
 std::string join_ints(const std::vector<int>& values);
-
-// The image itself, or the PNG/JPEG files in a folder and its subfolders, sorted by path; an error if there are none
-// or if two share a file stem (their outputs would collide).
-std::vector<std::filesystem::path> list_images(const std::string& path);
 
 // Per-stage times of many frames, summarised by their medians.
 class StageSeries {

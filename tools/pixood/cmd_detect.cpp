@@ -1,33 +1,27 @@
-// `pixood detect`: anomaly maps, overlays and class maps for one image or a folder of images.
+// `pixood detect`: anomaly maps, overlays and class maps for one image or a folder tree (run/detect_folder.h).
 #include <fmt/format.h>
 
-#include <algorithm>
-#include <filesystem>
+#include <memory>
 
 #include "cli_util.h"
 #include "commands.h"
 #include "core/check.h"
-#include "core/tensor.h"
-#include "io/npy.h"
-#include "io/visualize.h"
 #include "pixood/detector.h"
 #include "progress.h"
+#include "run/detect_folder.h"
 
 namespace pixood::cli {
 
 namespace {
 
-namespace fs = std::filesystem;
-
 struct DetectArgs {
   std::string model, input, output = "detect-out", scoring = "lut", classes, backend = "cpu", precision = "fp32";
   int size = 0, threads = 0;
   float threshold = -1;
-  bool save_classes = false, save_heatmap = false;
+  bool save_classes = false, save_heatmap = false, keep_going = false;
 };
 
 void run_detect(const DetectArgs& a) {
-  const std::vector<fs::path> inputs = list_images(a.input);
   DetectorOptions opt;
   opt.scoring = a.scoring;
   opt.classes = a.classes;
@@ -35,49 +29,69 @@ void run_detect(const DetectArgs& a) {
   opt.precision = a.precision;
   opt.threads = a.threads;
   opt.label = a.size;
-  opt.class_map = a.save_classes;
+  opt.class_map = true;  // the overlay's scoring region
   Detector det = Detector::open(a.model, opt);
-  const float threshold = a.threshold >= 0 ? a.threshold : det.info().threshold;
-  fs::create_directories(a.output);
-  PIXOOD_CHECK(fs::is_directory(a.output), "--output '{}' is not a folder", a.output);
+  run::DetectFolderOptions o;
+  o.input = a.input;
+  o.output = a.output;
+  o.threshold = a.threshold;
+  o.save_heatmap = a.save_heatmap;
+  o.save_classes = a.save_classes;
+  o.keep_going = a.keep_going;
+  o.settings = {{"model", run::file_identity(a.model)}, {"scoring", a.scoring}, {"classes", a.classes},
+                {"backend", a.backend}, {"precision", a.precision}, {"size", a.size}};
+  std::unique_ptr<Progress> progress;
+  o.progress = [&](int64_t done, int64_t total, const std::string& frame) {
+    if (!progress) progress = std::make_unique<Progress>("detect", total);
+    progress->tick(done, frame);
+  };
+  const run::DetectFolderResult r = run::detect_folder(det, o);
+  if (progress) progress->finish();
   StageSeries series;
-  Detection d;
-  Progress progress("detect", static_cast<int64_t>(inputs.size()));
-  for (size_t i = 0; i < inputs.size(); ++i) {
-    const fs::path& in = inputs[i];
-    const Image img = load_rgb(in.string());
-    det.run(img, d);
-    series.add(d.times);
-    const std::string stem = (fs::path(a.output) / in.stem()).string();
-    write_npy(stem + ".anomaly.npy", Tensor::from_f32({d.height, d.width}, d.anomaly));
-    write_png(stem + ".overlay.png", anomaly_overlay(img, d.anomaly, threshold));
-    if (a.save_heatmap) write_png(stem + ".heatmap.png", anomaly_heatmap(d.width, d.height, d.anomaly));
-    if (a.save_classes) write_png(stem + ".classes.png", class_colors(d.width, d.height, d.class_map));
-    progress.tick(static_cast<int64_t>(i + 1), in.filename().string());
+  for (const StageTimes& t : r.times) series.add(t);
+  if (r.run.settings_changed) fmt::print("{}: an earlier run had other settings; every frame was redone\n", a.output);
+  fmt::print("{} image(s) -> {} ({} computed, {} already done; threshold {:.3f}, scoring {}, classes {})\n",
+             r.listing.items.size(), a.output, r.run.processed, r.run.reused, r.threshold, a.scoring,
+             join_ints(det.classes()));
+  if (r.listing.excluded > 0)
+    fmt::print("{} path(s) below the output folder or named like outputs were not read as inputs\n", r.listing.excluded);
+  if (!r.times.empty()) fmt::print("{}\n", series.summary());
+  if (!r.run.failed.empty()) {
+    fmt::print(stderr, "{} file(s) failed and were skipped (--keep-going):\n", r.run.failed.size());
+    for (const run::FailedFrame& f : r.run.failed) fmt::print(stderr, "  {}: {}\n", f.path, f.message);
+    fail("{} of {} file(s) failed; rerun after fixing them (finished frames are kept and skipped)",
+         r.run.failed.size(), r.listing.items.size() + r.listing.unsupported.size());
   }
-  progress.finish();
-  fmt::print("{} image(s) -> {} (threshold {:.3f}, scoring {}, classes {})\n", inputs.size(), a.output, threshold,
-             a.scoring, join_ints(det.classes()));
-  fmt::print("{}\n", series.summary());
 }
 
 }  // namespace
 
 void add_detect_command(CLI::App& app) {
   auto a = std::make_shared<DetectArgs>();
-  auto* cmd = app.add_subcommand("detect", "Anomaly maps (NAME.anomaly.npy) and overlays (NAME.overlay.png) for images");
+  auto* cmd = app.add_subcommand(
+      "detect", "Anomaly maps (NAME.anomaly.npy) and overlays (NAME.overlay.png) for an image or a folder tree");
   cmd->add_option("--model", a->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--input", a->input, "An image (PNG/JPEG) or a folder of images (searched recursively)")->required()->check(CLI::ExistingPath);
-  cmd->add_option("--output", a->output, "Output folder (created if missing)");
+  cmd->add_option("--input", a->input,
+                  "An image (PNG/JPEG) or a folder, searched recursively; outputs mirror its subfolders")
+      ->required()
+      ->check(CLI::ExistingPath);
+  cmd->add_option("--output", a->output,
+                  "Output folder (default detect-out, created if missing); a rerun skips the frames it finished");
   cmd->add_option("--size", a->size, "Resolution label S (default: the model's)")->check(CLI::PositiveNumber);
-  cmd->add_option("--scoring", a->scoring, "Scoring variant")->check(CLI::IsMember({"lut", "exact", "baseline"}));
-  cmd->add_option("--classes", a->classes, "Classes of 1 - max: road (train ids 0,1), all, or a list of ids/names (default: the model's)");
+  cmd->add_option("--scoring", a->scoring, "Scoring variant (default lut)")
+      ->check(CLI::IsMember({"lut", "exact", "baseline"}));
+  cmd->add_option("--classes", a->classes,
+                  "Classes of 1 - max: road (train ids 0,1), all, or a list of ids/names (default: the model's)");
   cmd->add_option("--threshold", a->threshold, "Overlay threshold on the anomaly score (default: the model's)")
       ->check(CLI::Range(0.0, 1.0));
-  cmd->add_flag("--save-classes", a->save_classes, "Also write NAME.classes.png (arg-max class, Cityscapes colours)");
-  cmd->add_flag("--save-heatmap", a->save_heatmap, "Also write NAME.heatmap.png (the anomaly map in gray)");
-  cmd->add_option("--backend", a->backend, "Compute backend")->check(CLI::IsMember({"cpu", "ref"}));
-  cmd->add_option("--precision", a->precision, "fp32 or bf16")->check(CLI::IsMember({"fp32", "bf16"}));
+  cmd->add_flag("--save-classes", a->save_classes,
+                "Also write NAME.classes.png (arg-max class, Cityscapes/RailSem19 colours by name, with a legend)");
+  cmd->add_flag("--save-heatmap", a->save_heatmap,
+                "Also write NAME.heatmap.png (the anomaly map in a colour map, with a colour bar)");
+  cmd->add_flag("--keep-going", a->keep_going,
+                "Skip files that fail (unreadable, unsupported format), list them at the end and exit 1");
+  cmd->add_option("--backend", a->backend, "Compute backend (default cpu)")->check(CLI::IsMember({"cpu", "ref"}));
+  cmd->add_option("--precision", a->precision, "fp32 or bf16 (default fp32)")->check(CLI::IsMember({"fp32", "bf16"}));
   cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(CLI::NonNegativeNumber);
   cmd->callback([a] { run_detect(*a); });
 }

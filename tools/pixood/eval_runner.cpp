@@ -171,6 +171,7 @@ RunResult execute_run(Session& s, Run& run, const fs::path& out) {
   for (size_t k = 0; k < s.protocols.size(); ++k)
     result.protocols.push_back(protocol_result(state, k, s.compat, s.args.segments ? s.track : std::string()));
   overlays(s, run, result, det ? &*det : nullptr, out);
+  remove_stale_overlays(out.string(), result);
   if (det && run.maps && !s.args.keep_maps) {
     run.maps.reset();
     fs::remove_all(run.state_dir / "maps");
@@ -258,7 +259,7 @@ nlohmann::json settings_json(const EvalArgs& a, const Session& s) {
   for (Compat c : s.compat) compat.push_back(compat_name(c));
   return {{"pixood_version", version()},
           {"dataset", a.dataset},
-          {"root", fs::absolute(a.root).lexically_normal().string()},
+          {"root", fs::path(a.root).lexically_normal().string()},
           {"subset", s.dataset.subset()},
           {"protocols", s.protocols},
           {"roi", a.roi},

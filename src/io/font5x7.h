@@ -3,7 +3,7 @@
 #include <array>
 #include <cstdint>
 
-namespace pixood::eval {
+namespace pixood {
 
 inline constexpr int kGlyphWidth = 5, kGlyphHeight = 7;
 
@@ -105,4 +105,4 @@ inline constexpr std::array<std::array<uint8_t, 5>, 95> kFont5x7 = {{
     {0x08, 0x04, 0x08, 0x10, 0x08},  // ~
 }};
 
-}  // namespace pixood::eval
+}  // namespace pixood

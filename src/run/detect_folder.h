@@ -1,0 +1,41 @@
+// `pixood detect` over an image or a folder tree as a library call: per frame the anomaly map
+// (NAME.anomaly.npy), the overlay (NAME.overlay.png) and optionally the heatmap and the class map, written into
+// a tree that mirrors the input's, resumable and crash-safe (run/folder_run.h).
+#pragma once
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "pixood/detector.h"
+#include "run/folder_run.h"
+
+namespace pixood::run {
+
+struct DetectFolderOptions {
+  std::string input, output;
+  float threshold = -1;  // overlay threshold; < 0 = the model's
+  bool save_heatmap = false, save_classes = false;
+  bool keep_going = false;
+  // What else the outputs depend on (the model file and the detector options), for the resume check.
+  nlohmann::json settings = nlohmann::json::object();
+  std::function<void(int64_t done, int64_t total, const std::string& frame)> progress;
+};
+
+struct DetectFolderResult {
+  FolderListing listing;
+  FolderRunResult run;
+  std::vector<StageTimes> times;  // of the frames computed by this run
+  float threshold = 0;
+};
+
+// The output suffixes a run writes with these options (".anomaly.npy", ".overlay.png", ...).
+std::vector<std::string> detect_output_suffixes(const DetectFolderOptions& options);
+// Lists the inputs, then runs `det` on every frame not done yet. The Detector must fill class maps
+// (DetectorOptions::class_map): the overlay's scoring region and the class pictures come from them.
+DetectFolderResult detect_folder(Detector& det, const DetectFolderOptions& options);
+
+// The model file's identity for resume keys: its absolute path, size and modification time.
+nlohmann::json file_identity(const std::string& path);
+
+}  // namespace pixood::run
