@@ -240,6 +240,12 @@ std::unique_ptr<TrainingDataset> open_railsem19(const fs::path& root, const Trai
     opts.split_file = (root / "splits" / (options.split + ".txt")).string();
     PIXOOD_CHECK(fs::is_regular_file(opts.split_file, ec), "railsem19: missing split file '{}'", opts.split_file);
   }
+  // Without splits/ every frame is the training set: another split would be the same frames.
+  PIXOOD_CHECK(!opts.split_file.empty() || options.split == "train",
+               "railsem19: no split '{}': '{}' has no splits/ folder (RailSem19 has no official split), so every "
+               "frame is the training set. Write {}/splits/{}.txt and train.txt (frame names, one per line), or use "
+               "--split-file and --val-split-file",
+               options.split, root.string(), root.string(), options.split);
   frames = finish_frames(std::move(frames), opts, "railsem19", images.string());
   const fs::path config = root / "rs19-config.json";
   std::vector<std::string> names =
@@ -324,10 +330,24 @@ ClassesFile read_classes_file(const std::string& path) {
 }
 
 std::unique_ptr<TrainingDataset> open_folder(const fs::path& root, const TrainingDatasetOptions& options) {
-  const fs::path images = root / "images";
-  const fs::path labels = root / "labels";
+  fs::path images = root / "images";
+  fs::path labels = root / "labels";
   require_folder(images, "folder", "image folder");
   require_folder(labels, "folder", "label folder");
+  std::error_code ec;
+  if (fs::is_directory(images / options.split, ec)) {  // ROOT/images/<split>/ + ROOT/labels/<split>/
+    images /= options.split;
+    labels /= options.split;
+    require_folder(labels, "folder", "label folder");
+  } else {
+    // A flat ROOT/images/ is one set of frames: another split of it would be the same frames.
+    PIXOOD_CHECK(options.split == "train" || !options.split_file.empty(),
+                 "folder: no split '{}' ('{}' does not exist): a flat '{}' holds one set of frames, so a "
+                 "validation split of it would be the training frames. Put the splits in {}/<split>/ and "
+                 "{}/<split>/, or name the frames with --split-file and --val-split-file",
+                 options.split, (images / options.split).string(), images.string(), images.string(),
+                 labels.string());
+  }
   ClassesFile classes = read_classes_file(options.classes_file);
   std::vector<LabeledFrame> frames;
   std::set<std::string> names;

@@ -20,7 +20,9 @@ const char* dataset_kind_name(DatasetKind kind);
 
 struct TrainingDatasetOptions {
   // Cityscapes: the leftImg8bit/<split> folder. RailSem19: <root>/splits/<split>.txt when a splits/ folder exists
-  // (as `pixood synth` writes it), else every frame. Folder: unused.
+  // (as `pixood synth` writes it), else every frame (then only "train" is accepted). Folder: images/<split>/ +
+  // labels/<split>/ when images/<split>/ exists, else the flat images/ + labels/ (then only "train", or a split
+  // file, is accepted: any other split of one flat set would be the same frames).
   std::string split = "train";
   // Optional, every kind: a text file of frame names (one per line, '#' comments; a path or a file name is cut
   // to its frame name) to keep, in that order. Takes precedence over `split` for RailSem19.

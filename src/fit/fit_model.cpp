@@ -7,6 +7,7 @@
 #include <chrono>
 #include <filesystem>
 #include <numeric>
+#include <set>
 #include <system_error>
 
 #include "core/check.h"
@@ -49,8 +50,33 @@ void check_writable(const std::string& file, const char* what) {
   }
 }
 
-std::vector<int> eval_class_list(const std::string& text, const std::vector<std::string>& names) {
-  if (text.empty()) return names.size() >= 2 ? std::vector<int>{0, 1} : std::vector<int>{0};
+}  // namespace
+
+std::vector<int> default_eval_classes(const std::vector<std::string>& names, std::string* warning) {
+  // A railway set (RailSem19 names): the track the train drives on. A city set: road + sidewalk, the original's.
+  std::vector<int> track;
+  for (int c = 0; c < static_cast<int>(names.size()); ++c)
+    for (const char* t : kTrackClassNames)
+      if (names[static_cast<size_t>(c)] == t) track.push_back(c);
+  if (!track.empty()) return track;
+  if (names.size() >= 2 && names[0] == "road" && names[1] == "sidewalk") return {0, 1};
+  std::vector<int> first = names.size() >= 2 ? std::vector<int>{0, 1} : std::vector<int>{0};
+  if (warning) {
+    std::string which;
+    for (int c : first) which += fmt::format("{}{} '{}'", which.empty() ? "" : ", ", c, names[static_cast<size_t>(c)]);
+    *warning = fmt::format("no default evaluation classes for these class names: the model's anomaly score will be "
+                           "1 - max over train ids {}, which is only right if those are the surfaces obstacles stand "
+                           "on; pass --eval-classes (names or ids) to say which classes are normal",
+                           which);
+  }
+  return first;
+}
+
+namespace {
+
+std::vector<int> eval_class_list(const std::string& text, const std::vector<std::string>& names,
+                                 std::string* warning) {
+  if (text.empty()) return default_eval_classes(names, warning);
   try {
     return parse_class_selection(text, names, {});
   } catch (const Error& e) {
@@ -161,7 +187,35 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
     PIXOOD_CHECK(val->class_names() == all_names,
                  "the validation dataset's classes differ from the training dataset's");
   }
-  std::vector<int> eval_classes = eval_class_list(o.eval_classes, all_names);
+  std::vector<std::string> warnings;
+  const auto warn = [&](const std::string& m) {
+    warnings.push_back(m);
+    log("warning: " + m);
+  };
+  if (val) {
+    // Validation frames that are also training frames would give training-set metrics and threshold.
+    std::set<std::string> trained;
+    for (size_t i = 0; i < train.size(); ++i)
+      if (!train.frame(i).image_path.empty())
+        trained.insert(fs::absolute(train.frame(i).image_path).lexically_normal().string());
+    size_t shared = 0;
+    std::string example;
+    for (size_t i = 0; i < val->size(); ++i) {
+      const std::string& p = val->frame(i).image_path;
+      if (!p.empty() && trained.count(fs::absolute(p).lexically_normal().string())) {
+        if (shared++ == 0) example = p;
+      }
+    }
+    PIXOOD_CHECK(shared == 0,
+                 "the validation split shares {} of its {} frame(s) with the training split (e.g. '{}'): its metrics "
+                 "and the threshold would come from training frames. Give validation frames the fit does not train "
+                 "on (a separate split, or --split-file and --val-split-file naming disjoint frames), or no "
+                 "validation split",
+                 shared, val->size(), example);
+  }
+  std::string default_warning;
+  std::vector<int> eval_classes = eval_class_list(o.eval_classes, all_names, &default_warning);
+  if (!default_warning.empty()) warn(default_warning);
   check_writable(o.out, "model");
   const std::string stem = (fs::path(o.out).parent_path() / fs::path(o.out).stem()).string();
   FitSummary summary{o.out, stem + ".report.json", stem + ".report.md", {}};
@@ -322,6 +376,23 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
   } else if (val) {
     threshold_source = "default 0.5 (no validation pixel of an eval class)";
   }
+  std::string eval_names;
+  for (int c : eval_classes) eval_names += (eval_names.empty() ? "" : ", ") + names[static_cast<size_t>(c)];
+  if (val && ev.anomaly.count() == 0)
+    warn(fmt::format("no validation pixel is labelled with an eval class ({}): the threshold is a default 0.5; "
+                     "check --eval-classes",
+                     eval_names));
+  if (val && ev.anomaly.count() > 0 && ev.pixels > 0 &&
+      static_cast<double>(ev.anomaly.count()) < 0.01 * static_cast<double>(ev.pixels))
+    warn(fmt::format("the eval classes ({}) cover only {} of the {} validation pixels ({:.2f} %): is the anomaly "
+                     "score over the right classes (--eval-classes)?",
+                     eval_names, ev.anomaly.count(), ev.pixels,
+                     100.0 * static_cast<double>(ev.anomaly.count()) / static_cast<double>(ev.pixels)));
+  if (val && ev.anomaly.count() > 0 && threshold >= 0.999)
+    warn(fmt::format("threshold {:.4f}: the anomaly score is near 1 even on the validation pixels of the eval "
+                     "classes ({}), so overlays will flag almost nothing; the model does not recognise those classes "
+                     "(too little training, or the wrong --eval-classes)",
+                     threshold, eval_names));
   timings["evaluation"] = seconds_since(t);
 
   // The model.
@@ -404,6 +475,11 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
        {"evaluation_split", val ? "val" : "train"},
        {"classes", classes},
        {"eval_classes", eval_classes},
+       {"eval_class_names", [&] {
+          std::vector<std::string> v;
+          for (int c : eval_classes) v.push_back(names[static_cast<size_t>(c)]);
+          return v;
+        }()},
        {"dropped_classes", dropped},
        {"decoder", {{"epoch_loss", numbers(dec.epoch_loss)}, {"steps", dec.steps}, {"miou", finite(ev.miou)},
                     {"pixels", ev.pixels},
@@ -425,6 +501,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
             return a;
           }()}}},
        {"threshold", {{"value", threshold}, {"source", threshold_source}}},
+       {"warnings", warnings},
        {"cache", {{"folder", fs::path(train_cache.folder()).parent_path().string()},
                   {"train", {{"reused", train_x.reused}, {"computed", train_x.computed}}},
                   {"val", {{"reused", val_x.reused}, {"computed", val_x.computed}}}}},

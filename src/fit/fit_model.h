@@ -21,7 +21,7 @@ struct FitOptions {
   std::vector<int> taps;  // empty = the last block of each quarter
   int label = 1792;       // resolution label S of training (the original's INPUT.IMG_SIZE); stored in the model
   Rounding rounding = Rounding::Paper;
-  std::string eval_classes;  // "" = {0, 1} (the original's road + sidewalk; all for a 1-class set); "all"; a list
+  std::string eval_classes;  // "" = default_eval_classes(); "road" = {0, 1}; "all"; a list of ids or names
   DecoderTrainOptions decoder;
   PrototypeFitOptions prototypes;
   int np_grid = 2000;             // calibration grid of the N–P tables (the original's)
@@ -49,6 +49,14 @@ struct FitSummary {
 // the report (<out stem>.report.json / .report.md). Deterministic for a seed and a thread count. Errors name the
 // class without training patches, the frame with inconsistent sizes, the folder that cannot be written.
 FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, const FitOptions& options);
+
+// RailSem19's track classes: the surface a train drives on, where an obstacle matters.
+inline constexpr const char* kTrackClassNames[] = {"rail-track", "trackbed", "rail-raised", "rail-embedded",
+                                                   "tram-track"};
+// The default classes of 1 − max for a training set's class names: the track classes when any is present
+// (RailSem19), road + sidewalk when those are train ids 0 and 1 (Cityscapes, the original's default), else train
+// ids 0 and 1 with `warning` set (such a default may well be wrong).
+std::vector<int> default_eval_classes(const std::vector<std::string>& names, std::string* warning = nullptr);
 
 // The report's Markdown rendering.
 std::string report_markdown(const nlohmann::json& report);

@@ -28,6 +28,13 @@ std::string report_markdown(const nlohmann::json& r) {
   s += fmt::format("Frames: {} training, {} validation. Metrics below are on the **{}** split.\n\n",
                    r["frames"]["train"].get<int64_t>(), r["frames"]["val"].get<int64_t>(),
                    r["evaluation_split"].get<std::string>());
+  if (r.contains("warnings") && !r["warnings"].empty()) {
+    s += "## Warnings\n\n";
+    for (const auto& w : r["warnings"]) s += "- **" + w.get<std::string>() + "**\n";
+    s += "\n";
+  }
+  if (r.contains("eval_class_names"))
+    s += fmt::format("Anomaly score: 1 − max over {}.\n\n", r["eval_class_names"].dump());
 
   if (!r["dropped_classes"].empty())
     s += fmt::format("Left out for lack of training patches (--drop-empty-classes): {}.\n\n", r["dropped_classes"].dump());

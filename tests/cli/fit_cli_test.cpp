@@ -122,6 +122,44 @@ TEST_F(FitCliTest, FitsAFolderDatasetWhoseModelDetects) {
   EXPECT_EQ(test::read_file(tmp_ / "m.pixood"), test::read_file(tmp_ / "again.pixood"));
 }
 
+TEST_F(FitCliTest, ValidationIsNeverOnTheTrainingFrames) {
+  std::vector<std::string> a = args("m.pixood");
+  a.erase(a.begin() + 8, a.begin() + 10);  // no --split-file: every frame of the flat folder trains
+  std::vector<std::string> b = a;
+  b.insert(b.end(), {"--val-split", "val"});
+  expect_error(fit(b), "a flat");
+  b = a;
+  b.insert(b.end(), {"--val-split-file", (root_ / "val.txt").string()});
+  expect_error(fit(b), "shares 2 of its 2 frame(s) with the training split");
+  // Split folders: images/<split>/ + labels/<split>/.
+  const fs::path split = tmp_ / "split";
+  for (const char* d : {"images/train", "images/val", "labels/train", "labels/val"}) fs::create_directories(split / d);
+  for (int i = 0; i < 8; ++i) {
+    const std::string name = std::string("f").append(std::to_string(i));
+    const char* to = i < 6 ? "train" : "val";
+    fs::copy_file(root_ / "images" / (name + ".png"), split / "images" / to / (name + ".png"));
+    fs::copy_file(root_ / "labels" / (name + ".png"), split / "labels" / to / (name + ".png"));
+  }
+  a[5] = split.string();
+  a.insert(a.end(), {"--val-split", "val"});
+  const auto r = fit(a);
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("training frames: 6 (3 classes), validation frames: 2"));
+  EXPECT_THAT(r.out, HasSubstr("decoder mIoU (val)"));
+}
+
+TEST_F(FitCliTest, WarnsWhenTheDefaultEvalClassesCannotBeRight) {
+  std::vector<std::string> a = args("m.pixood");
+  const auto it = std::find(a.begin(), a.end(), "--eval-classes");
+  a.erase(it, it + 2);  // the default, for class names that are neither Cityscapes' nor RailSem19's
+  const auto r = fit(a);
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("warning: no default evaluation classes"));
+  std::ifstream report(tmp_ / "m.report.md");
+  const std::string md((std::istreambuf_iterator<char>(report)), std::istreambuf_iterator<char>());
+  EXPECT_THAT(md, HasSubstr("## Warnings"));
+}
+
 TEST_F(FitCliTest, HelpListsTheOptions) {
   const auto r = fit({"--help"});
   EXPECT_EQ(r.exit_code, 0) << r.out;

@@ -262,6 +262,17 @@ void expect_fit_error(const std::function<void()>& f, const std::string& needle)
   }
 }
 
+TEST(FitDefaults, EvalClassesFollowTheDataset) {
+  // RailSem19: the track (tram-track, rail-track, trackbed, rail-raised, rail-embedded), not road + sidewalk.
+  std::string warning;
+  EXPECT_EQ(default_eval_classes(railsem19_class_names(), &warning), (std::vector<int>{3, 12, 15, 17, 18}));
+  EXPECT_TRUE(warning.empty());
+  EXPECT_EQ(default_eval_classes(cityscapes_class_names(), &warning), (std::vector<int>{0, 1}));
+  EXPECT_TRUE(warning.empty());
+  EXPECT_EQ(default_eval_classes({"grass", "soil", "water"}, &warning), (std::vector<int>{0, 1}));
+  EXPECT_THAT(warning, ::testing::HasSubstr("--eval-classes"));
+}
+
 TEST_F(FitModelTest, RefusesBadInput) {
   const MemoryDataset empty(kClasses, {}, "x");
   expect_fit_error([&] { fit_model(empty, nullptr, options("e.pixood")); }, "training dataset is empty");

@@ -337,6 +337,21 @@ TEST(TrainingDataset, ReadsSynthRail) {
   }
   for (int c : {10, 12, 15, 17}) EXPECT_TRUE(seen.count(c)) << "id " << c;  // sky, rail-track, trackbed, rails
   for (int c : seen) EXPECT_TRUE(c < 19 || c == 255) << c;
+  // Without splits/ every frame trains: a validation split of them is refused, not the same frames again.
+  fs::remove_all(fs::path(o.out) / "splits");
+  EXPECT_EQ(TrainingDataset::open(DatasetKind::RailSem19, o.out)->size(), 3u);
+  test::expect_error([&] { TrainingDataset::open(DatasetKind::RailSem19, o.out, val); }, "no splits/ folder");
+}
+
+TEST(TrainingDataset, FolderSplitsAreFoldersAndAFlatFolderHasNoValidationSplit) {
+  test::TempDir tmp;
+  make_folder(tmp.path());
+  write_text(tmp / "classes.json", R"({"classes": ["road", "walk"], "ignore": [0, 255], "map": {"7": 0, "8": 1}})");
+  TrainingDatasetOptions o;
+  o.classes_file = (tmp / "classes.json").string();
+  EXPECT_GT(TrainingDataset::open(DatasetKind::Folder, tmp.path().string(), o)->size(), 0u);
+  o.split = "val";
+  test::expect_error([&] { TrainingDataset::open(DatasetKind::Folder, tmp.path().string(), o); }, "no split 'val'");
 }
 
 }  // namespace

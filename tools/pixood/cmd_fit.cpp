@@ -18,7 +18,7 @@ namespace {
 
 struct FitArgs {
   std::string backbone, dataset, root, out, taps, rounding = "paper", split = "train", split_file, val_split,
-      val_split_file, classes_file, knn_type = "condensation", eval_classes = "road", cache, backend = "cpu";
+      val_split_file, classes_file, knn_type = "condensation", eval_classes, cache, backend = "cpu";
   int size = 1792, epochs = 30, batch = 4, prototypes = 1000, knn_epochs = 100, threads = 0, np_grid = 2000;
   double lr = 1e-4, weight_decay = 5e-4, knn_lr = 0.1;
   uint64_t seed = 42;
@@ -106,7 +106,9 @@ void add_fit_command(CLI::App& app) {
   cmd->add_option("--rounding", a->rounding, "Side rounding to the patch size")->check(CLI::IsMember({"paper", "original"}));
   cmd->add_option("--split", a->split, "Training split (Cityscapes: the leftImg8bit/<split> folder)");
   cmd->add_option("--split-file", a->split_file, "Text file of training frame names to keep, one per line");
-  cmd->add_option("--val-split", a->val_split, "Validation split: metrics and the overlay threshold (default: none)");
+  cmd->add_option("--val-split", a->val_split,
+                  "Validation split: metrics and the overlay threshold (default: none); its frames must not be "
+                  "training frames");
   cmd->add_option("--val-split-file", a->val_split_file, "Text file of validation frame names");
   cmd->add_option("--classes-file", a->classes_file, "folder datasets: JSON with the class names, ignore values and id map");
   cmd->add_option("--epochs", a->epochs, "Decoder epochs (the original: 30)")->check(CLI::NonNegativeNumber);
@@ -117,7 +119,9 @@ void add_fit_command(CLI::App& app) {
   cmd->add_option("--knn-type", a->knn_type, "Prototype objective")->check(CLI::IsMember({"condensation", "softkmeans"}));
   cmd->add_option("--knn-epochs", a->knn_epochs, "Prototype epochs (the original: 100)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--knn-lr", a->knn_lr, "Prototype AdamW learning rate, cosine schedule (the original: 0.1)")->check(CLI::PositiveNumber);
-  cmd->add_option("--eval-classes", a->eval_classes, "Default classes of 1 - max stored in the model: road (train ids 0,1), all, or a list of ids/names");
+  cmd->add_option("--eval-classes", a->eval_classes,
+                  "Default classes of 1 - max stored in the model: road (train ids 0,1), all, or a list of ids/names "
+                  "(default: road + sidewalk for Cityscapes names, the track classes for RailSem19 names)");
   cmd->add_option("--cache", a->cache, "Feature cache folder (default: <out>.cache); a rerun reuses the frames found there");
   cmd->add_option("--np-grid", a->np_grid, "Calibration grid of the N-P tables (the original: 2000)")->check(CLI::Range(2, 4000));
   cmd->add_option("--seed", a->seed, "Seed of every random choice (the original: 42)");
