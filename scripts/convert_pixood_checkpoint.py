@@ -34,14 +34,30 @@ import sys
 import tempfile
 import warnings
 
-import numpy as np
-import scipy
-import torch
-import yaml
-from safetensors import SafetensorError
-from safetensors.torch import load_file as load_safetensors
-from safetensors.torch import save_file as save_safetensors
-from scipy.stats import multivariate_normal
+# The third-party packages are imported after the arguments are parsed (import_dependencies), so that --help
+# and argument errors work without them.
+np = scipy = torch = yaml = SafetensorError = load_safetensors = save_safetensors = multivariate_normal = None
+
+
+def import_dependencies():
+    global np, scipy, torch, yaml, SafetensorError, load_safetensors, save_safetensors, multivariate_normal
+    missing = []
+    for module in ("numpy", "scipy", "torch", "yaml", "safetensors"):
+        try:
+            __import__(module)
+        except ImportError:
+            missing.append("pyyaml" if module == "yaml" else module)
+    if missing:
+        sys.exit(f"error: missing Python package(s): {', '.join(missing)} (pip install {' '.join(missing)}; "
+                 "see scripts/requirements-reference.txt)")
+    import numpy as np  # noqa: F811
+    import scipy  # noqa: F811
+    import torch  # noqa: F811
+    import yaml  # noqa: F811
+    from safetensors import SafetensorError  # noqa: F811
+    from safetensors.torch import load_file as load_safetensors  # noqa: F811
+    from safetensors.torch import save_file as save_safetensors  # noqa: F811
+    from scipy.stats import multivariate_normal  # noqa: F811
 
 SCHEMA_VERSION = 1
 LUT_NODES = 200
@@ -625,6 +641,7 @@ def main():
                     help="attention heads of the backbone (default: config.json beside it, else the torch-hub "
                          "architecture of its width)")
     a = ap.parse_args()
+    import_dependencies()
     if not (a.table_max_error >= 0 and math.isfinite(a.table_max_error)):
         fail(f"--table-max-error {a.table_max_error} must be >= 0")
     if a.eval_scale_factor < 1:
