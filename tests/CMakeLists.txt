@@ -22,3 +22,13 @@ foreach(suite unit backend parity cli)
       PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
   endif()
 endforeach()
+
+# Every command shown in README.md and docs/ runs (or is excluded with a reason), and every --help matches
+# docs/commands.md: tests/docs/doc_commands.py (Python standard library only).
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME docs.commands
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/docs/doc_commands.py
+            --pixood $<TARGET_FILE:pixood_cli> --source ${PROJECT_SOURCE_DIR})
+  set_tests_properties(docs.commands PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2" TIMEOUT 400)
+endif()

@@ -1,0 +1,390 @@
+#!/usr/bin/env python3
+"""Every command shown in README.md and docs/**/*.md runs, and every command's --help matches its documentation.
+
+Commands are the lines of fenced blocks without a language or marked sh/bash/shell/console (blocks of layouts,
+output or JSON are fenced as ```text, ```json, ...), joined across trailing backslashes, and inline code spans
+that start with a program (pixood, build/pixood, ./run, python, bench/, scripts/). Each command must be in
+COMMANDS below, as one of:
+  run       run on generated data (a small synthetic world, a random backbone) after the substitutions given,
+            in doc order in one scratch folder; exit 0 and the files listed must appear;
+  options   a synopsis or a fragment (`pixood detect --size S`): every --option in it must be an option of
+            that subcommand's --help;
+  exclude   not run, with the reason (real datasets, PyTorch, hours of work).
+A bare `pixood <subcommand>` or `./run <verb>` name needs no entry (the name is checked). A command that is in
+the docs but not in COMMANDS fails the test with its file and line: add it to the table. An entry the docs no
+longer show fails too. Then every subcommand's --help options must equal the options listed for it in
+docs/commands.md, the reference of every command.
+
+usage: doc_commands.py --pixood BUILD/pixood --source REPO [--keep DIR] [--only SUBSTRING]
+"""
+
+import argparse
+import glob
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+# Sizes small enough for the whole file to take well under 3 minutes on two busy cores.
+SMALL_FIT = {"--size": "112", "--epochs": "1", "--prototypes": "4", "--knn-epochs": "1", "--np-grid": "100",
+             "--threads": "2"}
+SMALL_WORLD = {"--frames": "4", "--val-frames": "2", "--anomaly-frames": "2", "--width": "256", "--height": "128"}
+# random-model: 2 blocks, 3 classes x 8 prototypes, a small N-P grid (the full ViT-S takes minutes to bench here).
+TINY_MODEL = {"--depth": "2", "--classes": "3", "--prototypes": "8", "--size": "112"}
+# Rails need a larger label: at 112 no 14-pixel patch is 90 % track, and the track class would be dropped.
+RAIL_FIT = {**SMALL_FIT, "--size": "448"}
+RAIL_WORLD = {**SMALL_WORLD, "--frames": "6", "--width": "384", "--height": "216"}
+
+# Paths of the docs' examples -> the generated stand-ins made by setup().
+PATHS = [("/data/cityscapes", "world"), ("/data/lostandfound", "world/anomalies"),
+         ("/data/LostAndFound", "world/anomalies"), ("/data/osdar_ar", "rails/anomalies"),
+         ("dinov2_vitl14.pth", "dinov2_vits14_pretrain.pth"), ("models/pixood_cityscapes.pixood", "city.pixood"),
+         ("demo-out/world", "world"), ("demo-out/demo.pixood", "city.pixood"), ("image.png", "frame.png"),
+         ("dinov2_cs.pixood", "city.pixood"), ("dinov3_cs.pixood", "city.pixood"),
+         ("dinov2_rs.pixood", "rails.pixood"), ("dinov3_rs.pixood", "rails.pixood")]
+
+NEEDS_TORCH = "needs PyTorch / ONNX Runtime / SciPy (scripts/requirements-reference.txt), which CI does not install"
+
+COMMANDS = {
+    # README.md
+    "./run demo": {"exclude": "the whole demo (minutes); its steps (synth, random-backbone, fit, detect, eval) run "
+                              "below at small sizes"},
+    "./run test": {"exclude": "the test suite itself"},
+    "./run help": {"run": {"cwd": "source"}},
+    "./run build": {"exclude": "the build that this suite runs after"},
+    "build/pixood fit --backbone dinov2_vits14_pretrain.pth --dataset cityscapes --root /data/cityscapes "
+    "--split train --val-split val --size 1792 --out city.pixood":
+        {"run": {"set": {**SMALL_FIT, "--drop-empty-classes": None}, "files": ["city.pixood", "city.report.md"]}},
+    "build/pixood detect --model city.pixood --input /data/lostandfound/leftImg8bit/test --output out/":
+        {"run": {"files": ["out/01_Synth_Street/01_Synth_Street_000000_000000_leftImg8bit.anomaly.npy",
+                           "out/01_Synth_Street/01_Synth_Street_000000_000000_leftImg8bit.overlay.png"]}},
+    "build/pixood eval --dataset laf --root /data/lostandfound --protocol road,full --model city.pixood --out eval/":
+        {"run": {"files": ["eval/report.md", "eval/report.json", "eval/pr_road.png"]}},
+    "build/pixood features --backbone dinov2_vits14_pretrain.pth --image frame.png --size 640 --taps 2,5,8,11 "
+    "--out features.npy --repeat 20": {"run": {"set": {"--size": "112", "--repeat": "2"}, "files": ["features.npy"]}},
+    "build/pixood detect --model M.pixood --input IMAGE_OR_FOLDER [--output DIR] [--size S] "
+    "[--scoring lut|exact|baseline] [--classes road|all|LIST] [--threshold T] [--save-classes] [--save-heatmap] "
+    "[--keep-going] [--backend cpu|ref] [--precision fp32|bf16] [--threads N]": {"options": "detect"},
+    "pixood bench --model M.pixood [--precision fp32|bf16] [--baseline]": {"options": "bench"},
+    # docs/BENCHMARKS.md
+    "python bench/peers/backbone_peers.py --pixood build/pixood --threads 2 --iters 20": {"exclude": NEEDS_TORCH},
+    "pixood features --repeat 20": {"options": "features"},
+    "pixood features --precision bf16": {"options": "features"},
+    "python bench/peers/prototypes_peers.py --bench build/benchmarks/bench_kernels --threads 2 --rounds 5":
+        {"exclude": NEEDS_TORCH},
+    "python bench/peers/scoring_scipy.py --patches 990 48510": {"exclude": NEEDS_TORCH},
+    "python bench/peers/pipeline_peers.py --pixood build/pixood --threads 2 --iters 21 --rounds 3 --pixood-baseline":
+        {"exclude": NEEDS_TORCH},
+    "pixood features --repeat 20 --precision bf16": {"options": "features"},
+    "pixood eval --dataset laf --root demo-out/world/anomalies --protocol road,full --model demo-out/demo.pixood "
+    "--sizes 448,644 --scoring lut,exact,baseline [--precision bf16]": {"options": "eval"},
+    "bench/measure_all.sh OUT PYTHON": {"exclude": "reruns every benchmark (an hour) with the reference Python "
+                                                   "environment"},
+    # docs/bench.md
+    "pixood bench --model M.pixood [--size S] [--iters 2000] [--warmup 50] [--precision fp32|bf16] "
+    "[--scoring lut|exact|baseline] [--classes road|all|LIST] [--threads N] [--image IMG] [--json OUT] "
+    "[--baseline [--baseline-iters N]] [--energy auto|none|nvml|tegrastats|rapl] [--tegrastats-log FILE] "
+    "[--gpu I] [--backend cpu|ref] [--accuracy]": {"options": "bench"},
+    "pixood random-model --arch dinov2_vits14 --out m.pixood": {"run": {"set": TINY_MODEL, "files": ["m.pixood"]}},
+    "pixood random-model --arch dinov2_vits14 --out vits14.pixood":
+        {"run": {"set": TINY_MODEL, "files": ["vits14.pixood"]}},
+    "pixood bench --model vits14.pixood --iters 100 --warmup 10 --threads 2 --baseline --baseline-iters 30 --json "
+    "vits14_fp32.json": {"run": {"set": {"--iters": "2", "--warmup": "1", "--baseline-iters": "2", "--size": "112",
+                                         "--energy": "none"},
+                                 "files": ["vits14_fp32.json"]}},
+    # docs/convert.md
+    "python scripts/convert_pixood_checkpoint.py --experiment /path/to/PixOOD --backbone "
+    "~/.cache/torch/hub/checkpoints/dinov2_vitl14_pretrain.pth --out models/pixood_cityscapes.pixood":
+        {"exclude": "needs an original PixOOD experiment and PyTorch; tests/parity/convert_parity_test.cpp covers "
+                    "the converter's output on a fixture"},
+    "pixood detect --model models/pixood_cityscapes.pixood --input image.png --output out/":
+        {"run": {"files": ["out/frame.anomaly.npy", "out/frame.overlay.png"]}},
+    "pixood detect --model": {"options": "detect"},
+    "pixood detect --size S": {"options": "detect"},
+    "python scripts/convert_pixood_checkpoint.py --help":
+        {"run": {"cwd": "source", "block_imports": ["numpy", "scipy", "torch", "safetensors", "yaml"]}},
+    # docs/eval.md
+    "pixood eval --dataset laf|fs_laf|ra21|ro21|osdar_ar|folder --root DIR [--protocol road,full] [--subset S] "
+    "(--model M.pixood [--model M2.pixood] [--sizes 1792,896,640] [--scoring lut,exact,baseline] | --scores DIR "
+    "[--scores DIR2]) [--name N]... [--compat exact,smiyc,ood_metrics] [--segments [--track anomaly|obstacle]] "
+    "[--roi LAF_roi_2048.png] [--mask-map 0:0,255:1,128:255] [--mask-suffix S] [--laf-root DIR] [--worst N] "
+    "[--threads N] [--out REPORT_DIR] [--keep-maps]": {"options": "eval"},
+    "pixood eval --dataset laf --root /data/LostAndFound --protocol road,full --model dinov2_cs.pixood --model "
+    "dinov3_cs.pixood --sizes 2048 --roi LAF_roi_2048.png --out laf-report":
+        {"run": {"set": {"--sizes": "112"}, "drop": ["--roi LAF_roi_2048.png"], "files": ["laf-report/report.md"],
+                 "note": "without SMIYC's ROI file (a 2048x1024 mask of the real dataset): the derived ROI"}},
+    "pixood eval --dataset osdar_ar --root /data/osdar_ar --model dinov2_rs.pixood --model dinov3_rs.pixood "
+    "--sizes 1792,896,640 --out osdar-report": {"run": {"set": {"--sizes": "112"},
+                                                        "files": ["osdar-report/report.md"]}},
+    "pixood eval --dataset ro21 --root /data/dataset_ObstacleTrack --subset validation --scores maps/ --compat "
+    "exact,smiyc --segments": {"exclude": "needs SMIYC's RoadObstacle21 (dataset_ObstacleTrack), which cannot be "
+                                          "generated here; eval_cli_test runs ro21 on a hand-made layout"},
+    # docs/fit.md
+    "pixood fit --backbone dinov2_vitl14.pth --dataset cityscapes --root /data/cityscapes --val-split val --out "
+    "cityscapes.pixood": {"run": {"set": {**SMALL_FIT, "--drop-empty-classes": None},
+                                  "files": ["cityscapes.pixood", "cityscapes.report.json"]}},
+    # docs/model-format.md
+    "pixood detect --model FILE": {"options": "detect"},
+    # docs/synthetic-world.md
+    "pixood synth --out DIR --kind city|rail --frames N [--val-frames M] [--anomalies [--anomaly-frames K]] "
+    "[--seed S] [--width W --height H]": {"options": "synth"},
+    "pixood synth --out world --kind city --frames 60 --anomalies":
+        {"run": {"set": SMALL_WORLD, "files": ["world/synth.json", "world/README.md"]}},
+    "pixood fit --backbone dinov2_vits14_pretrain.pth --dataset cityscapes --root world --val-split val "
+    "--drop-empty-classes --out city.pixood": {"run": {"set": SMALL_FIT, "files": ["city.pixood"]}},
+    "pixood eval --dataset laf --root world/anomalies --protocol road,full --model city.pixood --out city-eval":
+        {"run": {"files": ["city-eval/report.md"]}},
+    "pixood synth --out rails --kind rail --frames 60 --anomalies":
+        {"run": {"set": RAIL_WORLD, "files": ["rails/synth.json", "rails/rs19-config.json"]}},
+    "pixood fit --backbone dinov2_vits14_pretrain.pth --dataset railsem19 --root rails --val-split val "
+    "--drop-empty-classes --out rails.pixood":
+        {"run": {"set": RAIL_FIT, "files": ["rails.pixood"],
+                 "report_has": ("rails.report.json", '"eval_class_names": [\n    "rail-track"')}},
+    "pixood eval --dataset osdar_ar --root rails/anomalies --model rails.pixood --out rails-eval":
+        {"run": {"files": ["rails-eval/report.md"]}},
+    # docs/example-eval/README.md
+    "build/pixood eval --dataset laf --root demo-out/world/anomalies --protocol road,full --model "
+    "demo-out/demo.pixood --name demo --sizes 448,644 --scoring lut,exact,baseline --worst 1 --out "
+    "docs/example-eval": {"run": {"set": {"--sizes": "112", "--out": "example-eval"},
+                                  "files": ["example-eval/report.md", "example-eval/report.json"]}},
+}
+
+SHELL_LANGS = ("", "sh", "bash", "shell", "console")
+
+
+def doc_files(source):
+    files = [os.path.join(source, "README.md")]
+    files += sorted(glob.glob(os.path.join(source, "docs", "**", "*.md"), recursive=True))
+    return [f for f in files if os.path.isfile(f)]
+
+
+def normalise(cmd):
+    return " ".join(cmd.replace("\\\n", " ").split())
+
+
+def extract(path):
+    """(line, command, where) for every command of a doc: fenced shell blocks and inline spans."""
+    text = open(path, encoding="utf-8").read()
+    out = []
+    lines = text.split("\n")
+    in_block, lang, start = False, "", 0
+    pending, pending_line = "", 0
+    outside = []  # the text outside fenced blocks, for the inline spans
+    for i, line in enumerate(lines, 1):
+        m = re.match(r"^\s*```(\S*)", line)
+        if m:
+            in_block, lang = (not in_block), m.group(1) if not in_block else lang
+            pending_line = 0
+            outside.append("")
+            continue
+        if not in_block:
+            outside.append(line)
+            continue
+        outside.append("")
+        if lang not in SHELL_LANGS:
+            continue
+        stripped = line.strip()
+        if not pending and (not stripped or stripped.startswith("#")):
+            continue
+        if pending_line and not pending and not starts_program(stripped) and out and out[-1][2] == "block":
+            # A synopsis continued on the next line without a backslash: part of the previous command.
+            line_no, prev, _ = out.pop()
+            pending, pending_line = prev, line_no
+        if not pending:
+            pending_line = i
+        pending += " " + stripped
+        if stripped.endswith("\\"):
+            pending = pending[:-1]
+            continue
+        cmd = re.sub(r"\s+#\s.*$", "", pending).strip()  # a trailing comment
+        out.append((pending_line, normalise(cmd), "block"))
+        pending = ""
+    body = "\n".join(outside)
+    for m in re.finditer(r"`([^`\n]*(?:\n[^`\n]+)?)`", body):
+        span = normalise(m.group(1))
+        if starts_program(span) and " " in span:
+            out.append((body.count("\n", 0, m.start()) + 1, span, "inline"))
+    return out
+
+
+def starts_program(text):
+    first = text.split()[0] if text.split() else ""
+    return first in ("pixood", "build/pixood", "./run", "python", "python3") or first.startswith(("bench/", "scripts/"))
+
+
+def bare_name_ok(cmd, subcommands, verbs):
+    parts = cmd.split()
+    if len(parts) == 2 and parts[0] in ("pixood", "build/pixood") and parts[1] in subcommands:
+        return True
+    return len(parts) == 2 and parts[0] == "./run" and parts[1] in verbs
+
+
+def options_of(text):
+    return set(re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", text))
+
+
+def help_options(pixood, sub):
+    r = subprocess.run([pixood, sub, "--help"], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise SystemExit(f"FAIL: pixood {sub} --help exited {r.returncode}: {r.stderr}")
+    return options_of(r.stdout) - {"--help"}, r.stdout
+
+
+def set_option(cmd, opt, value):
+    if re.search(rf"(?<![\w-]){re.escape(opt)}(?![\w-])", cmd):
+        if value is None:
+            return cmd
+        return re.sub(rf"(?<![\w-]){re.escape(opt)}\s+\S+", f"{opt} {value}", cmd)
+    return cmd + (f" {opt}" if value is None else f" {opt} {value}")
+
+
+def prepare(cmd, spec, pixood):
+    for old, new in PATHS:
+        cmd = cmd.replace(old, new)
+    for d in spec.get("drop", []):
+        cmd = cmd.replace(d, "")
+    for opt, value in spec.get("set", {}).items():
+        cmd = set_option(cmd, opt, value)
+    cmd = re.sub(r"^(build/)?pixood ", shlex.quote(pixood) + " ", cmd)
+    cmd = re.sub(r"^python3? ", shlex.quote(sys.executable) + " ", cmd)
+    return " ".join(cmd.split())
+
+
+def run(cmd, cwd, env, log):
+    t = time.time()
+    r = subprocess.run(["bash", "-c", cmd], cwd=cwd, env=env, capture_output=True, text=True)
+    log.append(f"[{time.time() - t:5.1f} s] {cmd}")
+    return r
+
+
+def setup(work, pixood, env):
+    """The stand-ins of the docs' files: a random 12-block backbone named like the published checkpoint (pixood
+    tells formats by content), a small city and rail world, one frame."""
+    steps = [
+        [pixood, "random-backbone", "--arch", "dinov2_vits14", "--embed-dim", "32", "--heads", "1", "--depth", "12",
+         "--mlp", "64", "--layer-scale", "0.1", "--pos-scale", "0.1", "--seed", "1", "--out",
+         "dinov2_vits14_pretrain.pth"],
+        [pixood, "synth", "--out", "world", "--kind", "city", "--frames", "4", "--val-frames", "2", "--anomalies",
+         "--anomaly-frames", "2", "--width", "256", "--height", "128", "--seed", "3"],
+        [pixood, "synth", "--out", "rails", "--kind", "rail", "--anomalies", "--seed", "3"] +
+        [x for kv in RAIL_WORLD.items() for x in kv],
+    ]
+    steps.append([pixood, "fit", "--backbone", "dinov2_vits14_pretrain.pth", "--dataset", "railsem19", "--root",
+                  "rails", "--val-split", "val", "--drop-empty-classes", "--out", "rails.pixood"] +
+                 [x for kv in RAIL_FIT.items() for x in kv])
+    for s in steps:
+        r = subprocess.run(s, cwd=work, env=env, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise SystemExit(f"FAIL: setup {' '.join(s)}:\n{r.stdout}\n{r.stderr}")
+    shutil.copy(glob.glob(os.path.join(work, "world/anomalies/leftImg8bit/test/*/*.png"))[0],
+                os.path.join(work, "frame.png"))
+
+
+def check_reference(source, pixood, subcommands, failures):
+    """docs/commands.md: per subcommand a '### `pixood NAME`' section whose options equal --help's."""
+    path = os.path.join(source, "docs", "commands.md")
+    text = open(path, encoding="utf-8").read()
+    sections = dict(re.findall(r"^### `pixood ([a-z-]+)`\n(.*?)(?=^### |\Z)", text, re.S | re.M))
+    for sub in subcommands:
+        if sub not in sections:
+            failures.append(f"docs/commands.md has no section '### `pixood {sub}`'")
+            continue
+        have, _ = help_options(pixood, sub)
+        documented = options_of(sections[sub])
+        for o in sorted(have - documented):
+            failures.append(f"pixood {sub} --help has {o}, which docs/commands.md does not document")
+        documented.discard("--help")
+        for o in sorted(documented - have):
+            failures.append(f"docs/commands.md documents {o} for pixood {sub}, which its --help does not have")
+    for sub in sections:
+        if sub not in subcommands:
+            failures.append(f"docs/commands.md documents 'pixood {sub}', which is not a subcommand")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--pixood", required=True)
+    ap.add_argument("--source", required=True)
+    ap.add_argument("--keep", help="run in this folder and keep it")
+    ap.add_argument("--only", help="run only the commands containing this text")
+    a = ap.parse_args()
+    pixood, source = os.path.abspath(a.pixood), os.path.abspath(a.source)
+    r = subprocess.run([pixood, "--help"], capture_output=True, text=True)
+    subcommands = re.findall(r"^\s{2}([a-z][a-z-]+)\s", r.stdout.split("Subcommands:")[-1], re.M)
+    verbs = re.findall(r"^\s{2}([a-z-]+)\s", subprocess.run([os.path.join(source, "run"), "help"],
+                                                            capture_output=True, text=True).stdout, re.M)
+    if not subcommands or not verbs:
+        raise SystemExit(f"FAIL: could not read the subcommands ({subcommands}) or ./run verbs ({verbs})")
+
+    failures, found = [], []
+    for path in doc_files(source):
+        rel = os.path.relpath(path, source)
+        for line, cmd, where in extract(path):
+            if cmd in COMMANDS:
+                found.append((rel, line, cmd))
+            elif not bare_name_ok(cmd, subcommands, verbs):
+                failures.append(f"{rel}:{line}: a command that tests/docs/doc_commands.py does not handle:\n    "
+                                f"{cmd}\n  add it to COMMANDS there (run it on generated data, check its options, "
+                                f"or exclude it with the reason)")
+    seen = {c for _, _, c in found}
+    for cmd in COMMANDS:
+        if cmd not in seen:
+            failures.append(f"COMMANDS lists a command that no doc shows any more (remove it): {cmd}")
+    check_reference(source, pixood, subcommands, failures)
+
+    work = a.keep or tempfile.mkdtemp(prefix="pixood-docs-")
+    os.makedirs(work, exist_ok=True)
+    env = dict(os.environ, OMP_NUM_THREADS=os.environ.get("OMP_NUM_THREADS", "2"))
+    log, done = [], set()
+    t0 = time.time()
+    try:
+        setup(work, pixood, env)
+        for rel, line, cmd in found:
+            spec = COMMANDS[cmd]
+            if "options" in spec:
+                have, _ = help_options(pixood, spec["options"])
+                for o in sorted(options_of(cmd) - have):
+                    failures.append(f"{rel}:{line}: {o} is not an option of pixood {spec['options']}: {cmd}")
+                continue
+            if "run" not in spec or cmd in done or (a.only and a.only not in cmd):
+                continue
+            done.add(cmd)
+            s = spec["run"]
+            full = prepare(cmd, s, pixood)
+            cmd_env = env
+            if s.get("block_imports"):  # the packages made unimportable, whatever this machine has installed
+                blocked = os.path.join(work, "blocked-imports")
+                os.makedirs(blocked, exist_ok=True)
+                for m in s["block_imports"]:
+                    with open(os.path.join(blocked, m + ".py"), "w") as f:
+                        f.write(f"raise ImportError('{m} is blocked by doc_commands.py')\n")
+                cmd_env = dict(env, PYTHONPATH=blocked + os.pathsep + env.get("PYTHONPATH", ""))
+            r = run(full, source if s.get("cwd") == "source" else work, cmd_env, log)
+            if r.returncode != 0:
+                failures.append(f"{rel}:{line}: exit {r.returncode}: {full}\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}")
+                continue
+            for f in s.get("files", []):
+                if not glob.glob(os.path.join(work, f)):
+                    failures.append(f"{rel}:{line}: '{f}' was not written by: {full}")
+            if "report_has" in s:
+                file, needle = s["report_has"]
+                if needle not in open(os.path.join(work, file), encoding="utf-8").read():
+                    failures.append(f"{rel}:{line}: {file} lacks {needle!r} after: {full}")
+    finally:
+        print("\n".join(log))
+        print(f"{len(found)} documented commands, {len(done)} run, in {time.time() - t0:.1f} s ({work})")
+        if not a.keep:
+            shutil.rmtree(work, ignore_errors=True)
+    if failures:
+        print("\nFAILED:\n" + "\n\n".join(failures))
+        return 1
+    print("all documented commands handled")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
