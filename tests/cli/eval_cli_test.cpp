@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -242,8 +243,8 @@ TEST(EvalCli, ModelSweepTwoSizesThreeScoringsInOneCommand) {
   size_t overlays = 0;
   for (const auto& f : fs::directory_iterator(tmp / "rep/overlays/demo-s48-lut/full")) {
     const RawImage o = read_image(f.path().string());
-    EXPECT_EQ(o.width, 2 * kW);
-    EXPECT_EQ(o.height, kH);
+    EXPECT_EQ(o.width, std::max(2 * kW, 480));  // image | score map, on a canvas wide enough for the legend
+    EXPECT_GT(o.height, kH);                    // and the colour bars / legend below
     ++overlays;
   }
   EXPECT_EQ(overlays, 2u);
