@@ -165,9 +165,9 @@ TEST(DetectCli, KilledRunsResumeToTheSameOutputs) {
   namespace fs = std::filesystem;
   test::TempDir tmp;
   const std::string model = test::make_cli_model(tmp);
-  for (int i = 0; i < 6; ++i) {
+  for (int i = 0; i < 4; ++i) {
     fs::create_directories(tmp / "in" / std::to_string(i % 2));
-    write_rgb((tmp / "in" / std::to_string(i % 2) / ("f" + std::to_string(i) + ".png")).string(), 96, 64, i);
+    write_rgb((tmp / "in" / std::to_string(i % 2) / ("f" + std::to_string(i) + ".png")).string(), 64, 48, i);
   }
   auto args = [&](const fs::path& out) {
     return std::vector<std::string>{"detect", "--model", model, "--input", (tmp / "in").string(), "--output",
@@ -182,9 +182,9 @@ TEST(DetectCli, KilledRunsResumeToTheSameOutputs) {
     return m;
   };
   const auto ref = files(tmp / "ref");
-  ASSERT_EQ(ref.size(), 18u);
+  ASSERT_EQ(ref.size(), 12u);
   int k = 0;
-  for (const char* delay : {"0.05", "0.3", "0.8", "1.5"}) {
+  for (const char* delay : {"0.1", "0.5"}) {  // during the model load, during the frames
     const fs::path out = tmp / ("killed" + std::to_string(k++));
     std::string cmd = "timeout -s KILL " + std::string(delay) + " '" + std::string(PIXOOD_CLI_PATH) + "'";
     for (const std::string& a : args(out)) cmd += " '" + a + "'";

@@ -232,7 +232,7 @@ TEST(ImageWrite, BadImagesAndPathsAreErrors) {
   EXPECT_THAT([&] { encode_png(img); }, ::testing::ThrowsMessage<Error>(HasSubstr("1 samples")));
   img.samples = {1, 2};
   EXPECT_THAT([&] { write_png("/nonexistent-dir/x.png", img); },
-              ::testing::ThrowsMessage<Error>(HasSubstr("cannot create /nonexistent-dir/x.png")));
+              ::testing::ThrowsMessage<Error>(HasSubstr("cannot write '/nonexistent-dir/x.png'")));
 }
 
 }  // namespace
