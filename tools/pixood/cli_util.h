@@ -1,28 +1,28 @@
 // Small helpers shared by the CLI's subcommands: list parsing, medians, enum options.
 #pragma once
-#include <filesystem>
 #include <string>
 #include <vector>
+
+#include <fmt/format.h>
 
 #include <CLI/CLI.hpp>
 
 #include "pixood/detector.h"
+#include "pixood/error.h"
 #include "pixood/options.h"
-#include "stages/preprocess.h"
 
 namespace pixood::cli {
+
+// The CLI's own errors: a pixood::Error with a formatted message (main prints "error: ..." and exits 1).
+template <class... Args>
+[[noreturn]] void fail(fmt::format_string<Args...> f, Args&&... args) {
+  throw Error(fmt::format(f, std::forward<Args>(args)...));
+}
 
 // "2,5,8,11" → {2, 5, 8, 11}; errors name the option.
 std::vector<int> parse_int_list(const std::string& text, const std::string& option);
 double median(std::vector<double> values);
-// The process's peak resident set size so far (VmHWM), in MiB.
-double peak_rss_mb();
-Rounding parse_rounding(const std::string& name);
 std::string join_ints(const std::vector<int>& values);
-
-// The image itself, or the PNG/JPEG files in a folder and its subfolders, sorted by path; an error if there are none
-// or if two share a file stem (their outputs would collide).
-std::vector<std::filesystem::path> list_images(const std::string& path);
 
 // The typed options as CLI flags: the valid names in the help (backends: those this build registered), the flag's
 // own wording in errors.

@@ -22,17 +22,10 @@ std::string command_line(int argc, char** argv) {
 
 void run_bench_command(bench::BenchOptions o, const std::string& json_path, int argc, char** argv) {
   o.command = command_line(argc, argv);
-  std::unique_ptr<Progress> bar;
-  std::string current;
-  const bench::BenchReport r = bench::run_bench(o, [&](const std::string& phase, int64_t done, int64_t total) {
-    if (phase != current) {
-      if (bar) bar->finish();
-      bar = std::make_unique<Progress>(phase, total);
-      current = phase;
-    }
-    bar->tick(done);
-  });
-  if (bar) bar->finish();
+  PhaseProgress bars;
+  const bench::BenchReport r = bench::run_bench(
+      o, [&](const std::string& phase, int64_t done, int64_t total) { bars.tick(phase, done, total); });
+  bars.finish();
   fmt::print("{}", bench::report_text(r));
   if (!json_path.empty()) {
     bench::write_report_json(json_path, r);

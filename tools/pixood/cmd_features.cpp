@@ -1,18 +1,10 @@
 // `pixood features`: backbone patch features of one image, written as [L, h, w, D] float32 .npy.
 #include <fmt/format.h>
 
-#include <algorithm>
-#include <cmath>
-
 #include "cli_util.h"
 #include "commands.h"
-#include "core/stopwatch.h"
-#include "core/tensor.h"
-#include "io/npy.h"
-#include "model/random_model.h"
 #include "pixood/backbone.h"
-#include "pixood/image.h"
-#include "stages/preprocess.h"
+#include "run/features.h"
 
 namespace pixood::cli {
 
@@ -35,25 +27,19 @@ void run_features(const FeaturesArgs& a) {
   opt.precision = a.precision;
   opt.threads = a.threads;
   Backbone bb = Backbone::load(a.backbone, opt);
-  const std::vector<int> taps = a.taps.empty() ? default_taps(bb.info().depth) : parse_int_list(a.taps, "--taps");
-  const Image img = load_rgb(a.image);
-  const InputSize size = target_size(img.height, img.width, a.size, bb.info().patch, parse_rounding(a.rounding));
-  const Tensor input = preprocess(img, size, kImagenetMean, kImagenetStd);
-  if (!a.dump_input.empty()) write_npy(a.dump_input, input);
-  std::vector<float> features;
-  bb.extract(input.data_as<float>(), size.height, size.width, taps, features);
-  const auto [gh, gw] = bb.grid(size.height, size.width);
-  fmt::print("grid: {} {}\n", gh, gw);
-  write_npy(a.out, Tensor::from_f32({static_cast<int64_t>(taps.size()), gh, gw, bb.info().embed_dim}, features));
+  run::FeaturesRequest r;
+  r.image = a.image;
+  r.out = a.out;
+  r.dump_input = a.dump_input;
+  r.label = a.size;
+  r.rounding = a.rounding;
+  if (!a.taps.empty()) r.taps = parse_int_list(a.taps, "--taps");
+  r.repeat = a.repeat;
+  const run::FeaturesResult f = run::write_features(bb, r);
+  fmt::print("grid: {} {}\n", f.grid_h, f.grid_w);
   if (a.repeat > 0) {
-    std::vector<double> ms;
-    for (int i = 0; i < a.repeat; ++i) {
-      auto t = Clock::now();
-      bb.extract(input.data_as<float>(), size.height, size.width, taps, features);
-      ms.push_back(ms_since(t));
-    }
-    fmt::print("backbone_ms: {:.3f}\n", median(ms));
-    fmt::print("peak_rss_mb: {:.1f}\n", peak_rss_mb());
+    fmt::print("backbone_ms: {:.3f}\n", f.backbone_ms);
+    fmt::print("peak_rss_mb: {:.1f}\n", f.peak_rss_mb);
   }
 }
 

@@ -1,6 +1,9 @@
 // A progress bar with ETA on stderr: redrawn in place on a terminal, a line every few seconds otherwise.
 #pragma once
 #include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
 #include <string>
 
 namespace pixood::cli {
@@ -18,6 +21,19 @@ class Progress {
   bool tty_;
   bool finished_ = false;
   std::chrono::steady_clock::time_point start_, last_print_;
+};
+
+// Bars for work reported by phase (the library's progress callbacks): a new phase finishes the previous bar.
+class PhaseProgress {
+ public:
+  void tick(const std::string& phase, int64_t done, int64_t total, const std::string& note = {});
+  void finish();
+  // A callback for the library, drawing into this object (which must outlive it).
+  std::function<void(const std::string&, int64_t, int64_t, const std::string&)> callback();
+
+ private:
+  std::unique_ptr<Progress> bar_;
+  std::string phase_;
 };
 
 }  // namespace pixood::cli

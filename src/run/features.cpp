@@ -1,0 +1,44 @@
+// One image through the backbone to a .npy of features.
+#include "run/features.h"
+
+#include <algorithm>
+
+#include "bench/memory.h"
+#include "core/check.h"
+#include "core/stopwatch.h"
+#include "io/npy.h"
+#include "model/random_model.h"
+#include "stages/preprocess.h"
+
+namespace pixood::run {
+
+FeaturesResult write_features(Backbone& bb, const FeaturesRequest& r) {
+  PIXOOD_CHECK(r.label > 0, "features: the resolution label must be positive, got {}", r.label);
+  PIXOOD_CHECK(r.repeat >= 0, "features: repeat {} is negative", r.repeat);
+  const std::vector<int> taps = r.taps.empty() ? default_taps(bb.info().depth) : r.taps;
+  const Image img = load_rgb(r.image);
+  const InputSize size = target_size(img.height, img.width, r.label, bb.info().patch, parse_rounding(r.rounding));
+  const Tensor input = preprocess(img, size, kImagenetMean, kImagenetStd);
+  if (!r.dump_input.empty()) write_npy(r.dump_input, input);
+  std::vector<float> features;
+  bb.extract(input.data_as<float>(), size.height, size.width, taps, features);
+  FeaturesResult out;
+  std::tie(out.grid_h, out.grid_w) = bb.grid(size.height, size.width);
+  write_npy(r.out, Tensor::from_f32({static_cast<int64_t>(taps.size()), out.grid_h, out.grid_w, bb.info().embed_dim},
+                                    features));
+  if (r.repeat > 0) {
+    std::vector<double> ms;
+    for (int i = 0; i < r.repeat; ++i) {
+      auto t = Clock::now();
+      bb.extract(input.data_as<float>(), size.height, size.width, taps, features);
+      ms.push_back(ms_since(t));
+    }
+    std::sort(ms.begin(), ms.end());
+    const size_t n = ms.size();
+    out.backbone_ms = n % 2 ? ms[n / 2] : 0.5 * (ms[n / 2 - 1] + ms[n / 2]);
+    out.peak_rss_mb = static_cast<double>(bench::memory_usage().peak_rss_bytes) / (1024.0 * 1024.0);
+  }
+  return out;
+}
+
+}  // namespace pixood::run
