@@ -5,6 +5,7 @@
 
 #include <cctype>
 
+#include "backend/cpu/bf16_path.h"
 #include "io/atomic_file.h"
 #include "pixood/version.h"
 
@@ -129,6 +130,17 @@ std::string energy_cell(const EnergyResult& e) {
 
 }  // namespace
 
+namespace {
+
+bool cpu_bf16(const BenchOptions& o) { return o.backend == "cpu" && o.precision == "bf16"; }
+
+// Which bf16 the CPU backend runs here: native bf16 GEMMs, or fp32 kernels on rounded operands (about fp32 speed).
+std::string bf16_path_note(const BenchOptions& o) {
+  return cpu_bf16(o) ? fmt::format(" ({})", cpu::bf16_path_name(cpu::bf16_path())) : std::string();
+}
+
+}  // namespace
+
 json report_json(const BenchReport& r) {
   const BenchOptions& o = r.options;
   json j;
@@ -149,6 +161,7 @@ json report_json(const BenchReport& r) {
                    {"warmup", o.warmup}, {"baseline", o.baseline},
                    {"baseline_iters", o.baseline ? (o.baseline_iters > 0 ? o.baseline_iters : o.iters) : 0},
                    {"energy_mode", o.energy.mode}, {"percentiles", kPercentileDefinition}};
+  if (cpu_bf16(o)) j["settings"]["bf16_path"] = cpu::bf16_path_name(cpu::bf16_path());
   j["flops"] = {{"backbone_gflop", r.work.backbone * 1e-9}, {"decoder_gflop", r.work.decoder * 1e-9},
                 {"prototypes_gflop", r.work.prototypes * 1e-9}, {"total_gflop", r.work.total() * 1e-9},
                 {"counted", "linear layers and attention matmuls (backbones.md section 4); prototypes as 2*P*sum(K)*D"}};
@@ -194,8 +207,8 @@ std::string report_text(const BenchReport& r) {
     if (!classes.empty()) classes += ',';
     classes += std::to_string(c);
   }
-  t += fmt::format("settings: {} {}, scoring {}, classes {}, {} thread(s), {} iterations after {} warm-up\n", o.backend,
-                   o.precision, o.scoring, classes, r.threads, o.iters, o.warmup);
+  t += fmt::format("settings: {} {}{}, scoring {}, classes {}, {} thread(s), {} iterations after {} warm-up\n", o.backend,
+                   o.precision, bf16_path_note(o), o.scoring, classes, r.threads, o.iters, o.warmup);
   if (r.load_before >= 0) {
     const bool busy = r.load_before > 0.5 * m.logical_cpus;
     t += fmt::format("load average (1 min): {:.2f} before, {:.2f} after{}\n", r.load_before, r.load_after,

@@ -1,11 +1,19 @@
 // Every CPU kernel against the reference backend on fresh random inputs (reference: ref backend, double
-// accumulation). Tolerances are relative to the reference's largest magnitude: fp32 1e-5, bf16 2e-2.
+// accumulation). Tolerances are relative to the reference's largest magnitude: fp32 1e-5, bf16 2e-2. bf16 runs
+// on every path this CPU has (native oneDNN bf16 where present, the fp32 kernels on bf16-rounded operands
+// everywhere), each named in the test output; the rounded-operand path is also held to fp32 tolerances against
+// the reference on the same rounded operands (the same math).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "backend/backend.h"
+#include "backend/cpu/cpu_kernels.h"
 #include "backend/cpu/onednn_context.h"
 #include "core/half.h"
 #include "model/random_weights.h"
@@ -18,6 +26,53 @@ namespace {
 void expect_close(const std::vector<float>& actual, const std::vector<float>& ref, double rel, const char* what) {
   const test::Diff d = test::compare(actual, ref);
   EXPECT_LE(d.max_abs, rel * d.ref_max_abs) << what << ": max abs err " << d.max_abs << " vs ref max " << d.ref_max_abs;
+}
+
+std::vector<float> rounded_bf16(std::vector<float> x) {
+  for (float& v : x) v = bf16_to_f32(f32_to_bf16(v));
+  return x;
+}
+
+// The bf16 paths to test on this CPU: the native one where oneDNN has a bf16 matmul, and the fp32 kernels on
+// rounded operands (what runs where it has none, forced elsewhere). Says which in the output.
+std::vector<cpu::Bf16Path> bf16_paths() {
+  static const bool said = [] {
+    if (!cpu::bf16_native_available()) {
+      std::printf("[ bf16     ] native oneDNN bf16 matmul not available on this CPU: not tested here\n");
+    }
+    return true;
+  }();
+  (void)said;
+  std::vector<cpu::Bf16Path> paths;
+  if (cpu::bf16_native_available()) paths.push_back(cpu::Bf16Path::Native);
+  paths.push_back(cpu::Bf16Path::Fp32Kernels);
+  return paths;
+}
+
+// Forces a bf16 path for its lifetime and names it in the test output (nullopt: leaves the path alone).
+class ScopedBf16Path {
+ public:
+  explicit ScopedBf16Path(std::optional<cpu::Bf16Path> path) : active_(path.has_value()) {
+    if (!active_) return;
+    cpu::set_bf16_path_for_testing(path);
+    std::printf("[ bf16     ] path: %s\n", std::string(cpu::bf16_path_name(*path)).c_str());
+  }
+  ~ScopedBf16Path() {
+    if (active_) cpu::set_bf16_path_for_testing(std::nullopt);
+  }
+  ScopedBf16Path(const ScopedBf16Path&) = delete;
+  ScopedBf16Path& operator=(const ScopedBf16Path&) = delete;
+
+ private:
+  bool active_;
+};
+
+// Every bf16 path for bf16 cases; one pass (no path) for fp32.
+std::vector<std::optional<cpu::Bf16Path>> paths_for(Precision p) {
+  if (p == Precision::F32) return {std::nullopt};
+  std::vector<std::optional<cpu::Bf16Path>> out;
+  for (cpu::Bf16Path path : bf16_paths()) out.emplace_back(path);
+  return out;
 }
 
 struct LinearCase {
@@ -41,15 +96,28 @@ TEST_P(LinearKernel, MatchesReference) {
   Epilogue e{c.kind, c.kind == Epilogue::Kind::ScaledResidual ? gamma.data() : nullptr};
   // bf16's reference is the fp32 reference on the same (unrounded) inputs: the bound covers the rounding.
   auto lr = ref->prepare_linear(w, b, Precision::F32);
-  auto lc = cpu->prepare_linear(w, b, c.precision);
-  std::vector<float> yr = residual, yc = residual;
+  std::vector<float> yr = residual;
   ref->linear(*lr, x.data(), c.rows, yr.data(), e);
-  cpu->linear(*lc, x.data(), c.rows, yc.data(), e);
-  // Running a second time reuses the cached primitive: same answer.
-  std::vector<float> yc2 = residual;
-  cpu->linear(*lc, x.data(), c.rows, yc2.data(), e);
-  expect_close(yc, yr, c.precision == Precision::F32 ? 1e-5 : 2e-2, "linear");
-  EXPECT_EQ(yc, yc2);
+  for (const std::optional<cpu::Bf16Path> path : paths_for(c.precision)) {
+    ScopedBf16Path scoped(path);
+    auto lc = cpu->prepare_linear(w, b, c.precision);
+    std::vector<float> yc = residual;
+    cpu->linear(*lc, x.data(), c.rows, yc.data(), e);
+    // Running a second time reuses the cached primitive: same answer.
+    std::vector<float> yc2 = residual;
+    cpu->linear(*lc, x.data(), c.rows, yc2.data(), e);
+    expect_close(yc, yr, c.precision == Precision::F32 ? 1e-5 : 2e-2, "linear");
+    EXPECT_EQ(yc, yc2);
+    if (c.precision == Precision::BF16 && path == cpu::Bf16Path::Fp32Kernels) {
+      // The same math as the reference on bf16-rounded weights and activations (bias, gamma, residual f32).
+      auto lr_rounded = ref->prepare_linear(Tensor::from_f32({c.out, c.in}, rounded_bf16(w.to_f32_vector())), b,
+                                            Precision::F32);
+      const auto xr = rounded_bf16(x);
+      std::vector<float> yrr = residual;
+      ref->linear(*lr_rounded, xr.data(), c.rows, yrr.data(), e);
+      expect_close(yc, yrr, 1e-5, "linear, reference on rounded operands");
+    }
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(
@@ -95,6 +163,54 @@ struct AttentionCase {
   Precision precision = Precision::F32;
 };
 
+// Attention as both bf16 paths define it: q (RoPE-rotated, scaled), k (rotated) and v rounded to bf16, scores
+// and softmax in double, the normalised probabilities rounded to bf16, p·v in double.
+std::vector<float> attention_on_rounded(const std::vector<float>& qkv, const AttentionShape& s) {
+  const int64_t n = s.tokens, d = s.head_dim, dim = s.heads * d, half = d / 2;
+  const float scale = 1.0f / std::sqrt(static_cast<float>(d));
+  const auto rnd = [](float v) { return bf16_to_f32(f32_to_bf16(v)); };
+  std::vector<float> out(static_cast<size_t>(n * dim));
+  for (int64_t h = 0; h < s.heads; ++h) {
+    std::vector<float> q(static_cast<size_t>(n * d)), k(q.size()), v(q.size());
+    for (int64_t t = 0; t < n; ++t) {
+      const float* sq = qkv.data() + t * 3 * dim + h * d;
+      const float* sk = sq + dim;
+      for (int64_t c = 0; c < d; ++c) {
+        float qc = sq[c], kc = sk[c];
+        if (s.rope_cos && t >= s.prefix) {
+          const float* cs = s.rope_cos + (t - s.prefix) * d;
+          const float* sn = s.rope_sin + (t - s.prefix) * d;
+          const int64_t o = c < half ? c + half : c - half;
+          const float sign = c < half ? -1.0f : 1.0f;
+          qc = sq[c] * cs[c] + sign * sq[o] * sn[c];
+          kc = sk[c] * cs[c] + sign * sk[o] * sn[c];
+        }
+        q[t * d + c] = rnd(qc * scale);
+        k[t * d + c] = rnd(kc);
+        v[t * d + c] = rnd(sk[dim + c]);
+      }
+    }
+    std::vector<double> p(static_cast<size_t>(n));
+    for (int64_t i = 0; i < n; ++i) {
+      double mx = -HUGE_VAL, sum = 0;
+      for (int64_t j = 0; j < n; ++j) {
+        double dot = 0;
+        for (int64_t c = 0; c < d; ++c) dot += static_cast<double>(q[i * d + c]) * k[j * d + c];
+        p[j] = dot;
+        mx = std::max(mx, dot);
+      }
+      for (double& e : p) sum += (e = std::exp(e - mx));
+      for (double& e : p) e = rnd(static_cast<float>(e / sum));
+      for (int64_t c = 0; c < d; ++c) {
+        double acc = 0;
+        for (int64_t j = 0; j < n; ++j) acc += p[j] * v[j * d + c];
+        out[i * dim + h * d + c] = static_cast<float>(acc);
+      }
+    }
+  }
+  return out;
+}
+
 class AttentionKernel : public ::testing::TestWithParam<AttentionCase> {};
 
 TEST_P(AttentionKernel, MatchesReference) {
@@ -117,11 +233,28 @@ TEST_P(AttentionKernel, MatchesReference) {
     s.rope_cos = cs.data();
     s.rope_sin = sn.data();
   }
-  std::vector<float> yr(static_cast<size_t>(c.tokens * D)), yc(yr.size());
+  std::vector<float> yr(static_cast<size_t>(c.tokens * D));
   ref->attention(qkv.data(), s, yr.data());
-  cpu->attention(qkv.data(), s, yc.data());
-  // bf16: q, k, v and the probabilities rounded to bf16 (2^-9 relative each): 2e-2 of the largest output.
-  expect_close(yc, yr, c.precision == Precision::F32 ? 1e-5 : 2e-2, "attention");
+  for (const std::optional<cpu::Bf16Path> path : paths_for(c.precision)) {
+    ScopedBf16Path scoped(path);
+    std::vector<float> yc(yr.size());
+    cpu->attention(qkv.data(), s, yc.data());
+    // bf16: q, k, v and the probabilities rounded to bf16 (2^-9 relative each): 2e-2 of the largest output.
+    expect_close(yc, yr, c.precision == Precision::F32 ? 1e-5 : 2e-2, "attention");
+    if (c.precision == Precision::BF16 && path == cpu::Bf16Path::Fp32Kernels) {
+      // Against the same rounding in double. A probability whose f32 and double values fall on either side of a
+      // bf16 rounding boundary moves its output by 2^-8·p·v, as large as the bf16 bound itself, but rarely: the
+      // check is on the mean: ≤ 2e-6 of the largest output (measured 1e-8 to 7e-8; the unrounded fp32 kernel
+      // is 3e-4 to 5e-4 away from this reference).
+      const auto yb = attention_on_rounded(qkv, s);
+      double sum = 0, ref_max = 0;
+      for (size_t i = 0; i < yc.size(); ++i) {
+        sum += std::abs(static_cast<double>(yc[i]) - yb[i]);
+        ref_max = std::max(ref_max, std::abs(static_cast<double>(yb[i])));
+      }
+      EXPECT_LE(sum / static_cast<double>(yc.size()), 2e-6 * ref_max) << "attention, reference on rounded operands";
+    }
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Shapes, AttentionKernel,
@@ -241,14 +374,29 @@ TEST(PrototypesKernel, Bf16WithinRoundingBound) {
   }
   const auto e = normal_floats(static_cast<size_t>(rows * dim), 78);
   auto pr = ref->prepare_prototypes(classes, Precision::F32);
-  auto pc = cpu->prepare_prototypes(classes, Precision::BF16);
-  EXPECT_EQ(pc->precision, Precision::BF16);
-  std::vector<float> dr(static_cast<size_t>(rows * 3)), dc(dr.size());
+  std::vector<float> dr(static_cast<size_t>(rows * 3));
   ref->min_sq_distance(*pr, e.data(), rows, dim, dr.data());
-  cpu->min_sq_distance(*pc, e.data(), rows, dim, dc.data());
   const double norm = 2.0 * std::sqrt(static_cast<double>(dim)) * 1.5;  // ‖e‖ + ‖μ‖ for unit normals, with margin
-  for (size_t i = 0; i < dr.size(); ++i) {
-    ASSERT_NEAR(std::sqrt(dc[i]), std::sqrt(dr[i]), norm / 256.0) << i;
+  for (const cpu::Bf16Path path : bf16_paths()) {
+    ScopedBf16Path scoped(path);
+    auto pc = cpu->prepare_prototypes(classes, Precision::BF16);
+    EXPECT_EQ(pc->precision, Precision::BF16);
+    std::vector<float> dc(dr.size());
+    cpu->min_sq_distance(*pc, e.data(), rows, dim, dc.data());
+    for (size_t i = 0; i < dr.size(); ++i) {
+      ASSERT_NEAR(std::sqrt(dc[i]), std::sqrt(dr[i]), norm / 256.0) << i;
+    }
+    if (path == cpu::Bf16Path::Fp32Kernels) {
+      // The same math as the reference on the rounded prototypes and rows: the fp32 kernel's bound (see
+      // MatchesReference), 1e-5 × 4·dim.
+      std::vector<Tensor> rounded;
+      for (const Tensor& t : classes) rounded.push_back(Tensor::from_f32(t.shape(), rounded_bf16(t.to_f32_vector())));
+      auto prr = ref->prepare_prototypes(rounded, Precision::F32);
+      const auto er = rounded_bf16(e);
+      std::vector<float> drr(dr.size());
+      ref->min_sq_distance(*prr, er.data(), rows, dim, drr.data());
+      for (size_t i = 0; i < drr.size(); ++i) ASSERT_NEAR(dc[i], drr[i], 1e-5 * 4 * dim) << i;
+    }
   }
 }
 

@@ -16,6 +16,10 @@ double median(std::vector<double> values);
 double peak_rss_mb();
 Rounding parse_rounding(const std::string& name);
 std::string join_ints(const std::vector<int>& values);
+// --precision's help text (every command that takes it).
+inline constexpr const char* kPrecisionHelp =
+    "fp32 or bf16 (bf16: operands rounded to bf16, fp32 accumulation; native bf16 GEMMs on CPUs with AVX-512 BF16 "
+    "or AMX; on AVX2-only CPUs fp32 kernels on the rounded operands, at about fp32 speed)";
 
 // The image itself, or the PNG/JPEG files in a folder and its subfolders, sorted by path; an error if there are none
 // or if two share a file stem (their outputs would collide).

@@ -6,6 +6,7 @@
 
 #include "bench/report.h"
 #include "bench/runner.h"
+#include "cli_util.h"
 #include "commands.h"
 #include "progress.h"
 
@@ -53,7 +54,7 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
   cmd->add_option("--iters", o->iters, "Timed iterations")->capture_default_str();
   cmd->add_option("--warmup", o->warmup, "Untimed warm-up iterations")->capture_default_str();
   cmd->add_option("--baseline-iters", o->baseline_iters, "Timed iterations of the baseline (default: --iters)");
-  cmd->add_option("--precision", o->precision, "fp32 or bf16")->check(CLI::IsMember({"fp32", "bf16"}));
+  cmd->add_option("--precision", o->precision, kPrecisionHelp)->check(CLI::IsMember({"fp32", "bf16"}));
   cmd->add_option("--scoring", o->scoring, "Scoring variant")->check(CLI::IsMember({"lut", "exact", "baseline"}));
   cmd->add_option("--classes", o->classes, "Classes of 1 - max: road, all, or a list of ids/names (default: the model's)");
   cmd->add_option("--backend", o->backend, "Compute backend")->check(CLI::IsMember({"cpu", "ref"}));

@@ -77,7 +77,7 @@ void add_detect_command(CLI::App& app) {
   cmd->add_flag("--save-classes", a->save_classes, "Also write NAME.classes.png (arg-max class, Cityscapes colours)");
   cmd->add_flag("--save-heatmap", a->save_heatmap, "Also write NAME.heatmap.png (the anomaly map in gray)");
   cmd->add_option("--backend", a->backend, "Compute backend")->check(CLI::IsMember({"cpu", "ref"}));
-  cmd->add_option("--precision", a->precision, "fp32 or bf16")->check(CLI::IsMember({"fp32", "bf16"}));
+  cmd->add_option("--precision", a->precision, kPrecisionHelp)->check(CLI::IsMember({"fp32", "bf16"}));
   cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(CLI::NonNegativeNumber);
   cmd->callback([a] { run_detect(*a); });
 }

@@ -1,6 +1,7 @@
 // `pixood eval`: the options of the benchmark evaluation (the work is in eval_runner.cpp).
 #include <memory>
 
+#include "cli_util.h"
 #include "commands.h"
 #include "core/check.h"
 #include "eval_runner.h"
@@ -26,7 +27,7 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--scoring", a->scoring, "Comma-separated scoring variants to sweep: lut, exact, baseline");
   cmd->add_option("--classes", a->classes, "Classes of 1 - max: road, all, or a list (default: the model's)");
   cmd->add_option("--backend", a->backend, "Compute backend: cpu | ref");
-  cmd->add_option("--precision", a->precision, "fp32 | bf16");
+  cmd->add_option("--precision", a->precision, kPrecisionHelp);
   cmd->add_option("--compat", a->compat,
                   "Comma-separated metric computations: exact (default; sklearn / Fishyscapes), smiyc (the SMIYC "
                   "leaderboard code), ood_metrics (the ood_metrics package); the first fills the headline table");

@@ -72,7 +72,7 @@ void add_features_command(CLI::App& app) {
   cmd->add_option("--repeat", a->repeat, "Time N more forward passes after a warm-up; prints backbone_ms (median)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--dump-input", a->dump_input, "Also write the preprocessed [3, H, W] input tensor (.npy)");
   cmd->add_option("--backend", a->backend, "Compute backend")->check(CLI::IsMember({"cpu", "ref"}));
-  cmd->add_option("--precision", a->precision, "fp32 or bf16 (bf16: GEMMs in bf16 with fp32 accumulation)")->check(CLI::IsMember({"fp32", "bf16"}));
+  cmd->add_option("--precision", a->precision, kPrecisionHelp)->check(CLI::IsMember({"fp32", "bf16"}));
   cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--heads", a->heads, "Attention heads (default: config.json beside the file, else the named architecture)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--pos-interp", a->pos_interp, "DINOv2 position-grid resampling override")

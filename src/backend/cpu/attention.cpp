@@ -1,6 +1,8 @@
 // Multi-head attention on the CPU, fp32. Per head: Q (scaled, RoPE-rotated), Kᵀ (rotated, zero-padded) and V are
 // packed once; then each (head, query tile) task computes its score rows S = Q·Kᵀ with a register-blocked
 // microkernel, a softmax in place and O = P·V, so a tile's scores stay in L2 and the N×N matrix never exists.
+// With bf16 operands (bf16 attention where oneDNN has no bf16 matmul) q, k, v and the normalised probabilities
+// are rounded to bf16 as the native bf16 kernel (attention_bf16.cpp) rounds them; products are exact in f32.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "backend/cpu/attention.cpp"
 #include <hwy/foreach_target.h>  // must precede highway.h
@@ -127,7 +129,15 @@ void ValuesForTile(const float* s, int64_t n_pad, int64_t n, const float* v, con
   for (; r < rows; ++r) WeightedValues<1, VD>(s + r * n_pad, n_pad, n, v, inv_sum + r, o + r * o_stride, o_stride);
 }
 
-void AttentionTile(const Packed& pk, int h, int64_t row0, int rows, float* s, float* inv_sum, float* out,
+// The probabilities of a softmax row (numerators times inv_sum) rounded to bf16, in place over n_pad columns.
+void RoundProbabilities(float* s, int64_t n_pad, float inv_sum) {
+  const DF df;
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
+  const auto inv = hn::Set(df, inv_sum);
+  for (int64_t j = 0; j < n_pad; j += nl) hn::Store(RoundToBf16(df, hn::Mul(hn::Load(df, s + j), inv)), df, s + j);
+}
+
+void AttentionTile(const Packed& pk, int h, int64_t row0, int rows, bool bf16, float* s, float* inv_sum, float* out,
                    int64_t out_stride) {
   const DF df;
   const int nl = static_cast<int>(hn::Lanes(df));
@@ -137,7 +147,13 @@ void AttentionTile(const Packed& pk, int h, int64_t row0, int rows, float* s, fl
   for (; r + kQkRows <= rows; r += kQkRows) ScoreRows<kQkRows>(q + r * pk.d, kt, pk.n_pad, pk.d, s + r * pk.n_pad);
   for (; r + 4 <= rows; r += 4) ScoreRows<4>(q + r * pk.d, kt, pk.n_pad, pk.d, s + r * pk.n_pad);
   for (; r < rows; ++r) ScoreRows<1>(q + r * pk.d, kt, pk.n_pad, pk.d, s + r * pk.n_pad);
-  for (int i = 0; i < rows; ++i) inv_sum[i] = SoftmaxRow(s + i * pk.n_pad, pk.n, pk.n_pad);
+  for (int i = 0; i < rows; ++i) {
+    inv_sum[i] = SoftmaxRow(s + i * pk.n_pad, pk.n, pk.n_pad);
+    if (bf16) {
+      RoundProbabilities(s + i * pk.n_pad, pk.n_pad, inv_sum[i]);
+      inv_sum[i] = 1.0f;
+    }
+  }
   const float* v = pk.v + static_cast<int64_t>(h) * pk.n_pad * pk.d;
   float* o = out + row0 * out_stride + static_cast<int64_t>(h) * pk.d;
   switch (pk.d % nl == 0 ? pk.d / nl : 0) {
@@ -156,7 +172,7 @@ void AttentionTile(const Packed& pk, int h, int64_t row0, int rows, float* s, fl
   }
 }
 
-void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
+void AttentionImpl(const float* qkv, const AttentionShape& shape, bool bf16, float* out) {
   const int64_t n = shape.tokens;
   const int heads = shape.heads, d = shape.head_dim, half = d / 2;
   const int64_t dim = static_cast<int64_t>(heads) * d, stride = 3 * dim;
@@ -168,6 +184,8 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
   float* kt = q + heads * n * d;
   float* v = kt + heads * d * n_pad;
   const float scale = 1.0f / std::sqrt(static_cast<float>(d));
+  // bf16 operands: rounded after scaling and rotation, as the native path converts them.
+  const auto op = [bf16](float x) { return bf16 ? bf16_to_f32(f32_to_bf16(x)) : x; };
 #pragma omp parallel for schedule(static)
   for (int64_t t = 0; t < n_pad; ++t) {
     for (int h = 0; h < heads; ++h) {
@@ -182,21 +200,21 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
       }
       const float* src_q = qkv + t * stride + h * d;
       const float* src_k = src_q + dim;
-      std::copy(src_q + dim * 2, src_q + dim * 2 + d, vh);
+      for (int c = 0; c < d; ++c) vh[c] = op(src_q[dim * 2 + c]);
       float* qh = q + (h * n + t) * d;
       if (shape.rope_cos && t >= shape.prefix) {
         const float* cs = shape.rope_cos + (t - shape.prefix) * d;
         const float* sn = shape.rope_sin + (t - shape.prefix) * d;
         for (int m = 0; m < half; ++m) {
-          qh[m] = (src_q[m] * cs[m] - src_q[m + half] * sn[m]) * scale;
-          qh[m + half] = (src_q[m + half] * cs[m + half] + src_q[m] * sn[m + half]) * scale;
-          kcol[m * kKeyBlock] = src_k[m] * cs[m] - src_k[m + half] * sn[m];
-          kcol[(m + half) * kKeyBlock] = src_k[m + half] * cs[m + half] + src_k[m] * sn[m + half];
+          qh[m] = op((src_q[m] * cs[m] - src_q[m + half] * sn[m]) * scale);
+          qh[m + half] = op((src_q[m + half] * cs[m + half] + src_q[m] * sn[m + half]) * scale);
+          kcol[m * kKeyBlock] = op(src_k[m] * cs[m] - src_k[m + half] * sn[m]);
+          kcol[(m + half) * kKeyBlock] = op(src_k[m + half] * cs[m + half] + src_k[m] * sn[m + half]);
         }
       } else {
         for (int c = 0; c < d; ++c) {
-          qh[c] = src_q[c] * scale;
-          kcol[c * kKeyBlock] = src_k[c];
+          qh[c] = op(src_q[c] * scale);
+          kcol[c * kKeyBlock] = op(src_k[c]);
         }
       }
     }
@@ -210,7 +228,7 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
       const int h = static_cast<int>(task / tiles);
       const int64_t row0 = (task % tiles) * kTileRows;
       const int rows = static_cast<int>(std::min<int64_t>(kTileRows, n - row0));
-      AttentionTile(pk, h, row0, rows, scores, scores + kTileRows * n_pad, out, dim);
+      AttentionTile(pk, h, row0, rows, bf16, scores, scores + kTileRows * n_pad, out, dim);
     }
   }
 }
@@ -242,7 +260,11 @@ HWY_EXPORT(SoftmaxRowsBf16Impl);
 
 void attention(const float* qkv, const AttentionShape& shape, float* out) {
   if (shape.precision == Precision::BF16) return attention_bf16(qkv, shape, out);
-  HWY_DYNAMIC_DISPATCH(AttentionImpl)(qkv, shape, out);
+  HWY_DYNAMIC_DISPATCH(AttentionImpl)(qkv, shape, false, out);
+}
+
+void attention_bf16_on_fp32_kernels(const float* qkv, const AttentionShape& shape, float* out) {
+  HWY_DYNAMIC_DISPATCH(AttentionImpl)(qkv, shape, true, out);
 }
 
 void softmax_rows_bf16(float* scores, int64_t rows, int64_t n, int64_t n_pad, uint16_t* out) {

@@ -2,7 +2,8 @@
 // Per head: Q (scaled, RoPE-rotated), K and V are converted to bf16 once, K and V reordered into the GEMM
 // kernel's packed layout; each (head, query tile) task then computes S = Q·Kᵀ into an L2-resident tile, the
 // softmax in fp32, P in bf16 and O = P·V straight into the output rows. Tasks run in parallel; each GEMM runs
-// single-threaded inside its task (oneDNN does not nest OpenMP regions).
+// single-threaded inside its task (oneDNN does not nest OpenMP regions). Where oneDNN has no bf16 matmul, the
+// fp32 kernel (attention.cpp) computes the same math on bf16-rounded operands.
 #include <dnnl.hpp>
 
 #include <algorithm>
@@ -91,6 +92,7 @@ Plan& plan_for(int64_t n, int64_t d, int64_t dim) {
 }  // namespace
 
 void attention_bf16(const float* qkv, const AttentionShape& shape, float* out) {
+  if (bf16_path() != Bf16Path::Native) return attention_bf16_on_fp32_kernels(qkv, shape, out);
   const int64_t n = shape.tokens, d = shape.head_dim, heads = shape.heads, dim = heads * d, stride = 3 * dim;
   const int64_t half = d / 2;
   Plan& p = plan_for(n, d, dim);

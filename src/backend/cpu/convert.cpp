@@ -1,5 +1,6 @@
 // f32 → bf16 (round to nearest even, NaN kept quiet) on the CPU, vectorised with Highway; bit-exact with
-// core/half.h's scalar f32_to_bf16 and with PyTorch's .to(torch.bfloat16).
+// core/half.h's scalar f32_to_bf16 and with PyTorch's .to(torch.bfloat16). round_to_bf16 keeps the rounded
+// values as f32 (the bf16 paths that run on fp32 kernels).
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "backend/cpu/convert.cpp"
 #include <hwy/foreach_target.h>  // must precede highway.h
@@ -26,6 +27,14 @@ void ToBf16Range(const float* x, uint16_t* out, int64_t n) {
   for (int64_t i = vec_end; i < n; ++i) out[i] = f32_to_bf16(x[i]);
 }
 
+void RoundBf16Range(const float* x, float* out, int64_t n) {
+  const hn::ScalableTag<float> df;
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
+  const int64_t vec_end = n / nl * nl;
+  for (int64_t i = 0; i < vec_end; i += nl) hn::StoreU(RoundToBf16(df, hn::LoadU(df, x + i)), df, out + i);
+  for (int64_t i = vec_end; i < n; ++i) out[i] = bf16_to_f32(f32_to_bf16(x[i]));
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace pixood::cpu
 HWY_AFTER_NAMESPACE();
@@ -33,18 +42,33 @@ HWY_AFTER_NAMESPACE();
 #if HWY_ONCE
 namespace pixood::cpu {
 HWY_EXPORT(ToBf16Range);
+HWY_EXPORT(RoundBf16Range);
 
-void to_bf16(const float* x, uint16_t* out, int64_t n) {
+namespace {
+
+// Runs range(x + i, out + i, len) over n values: serially for small arrays and from inside a parallel region (the
+// attention kernel's per-row and per-tile conversions: even an inactive OpenMP region costs a team set-up,
+// allocations included), else in chunks over the team.
+template <class Out, class Range>
+void over_chunks(const float* x, Out* out, int64_t n, Range range) {
   constexpr int64_t kChunk = 1 << 15;
-  // Small arrays, and calls from inside a parallel region (the attention kernel's per-row and per-tile
-  // conversions), run serially: even an inactive OpenMP region costs a team set-up, allocations included.
-  if (n <= 2 * kChunk || in_parallel_region()) return HWY_DYNAMIC_DISPATCH(ToBf16Range)(x, out, n);
+  if (n <= 2 * kChunk || in_parallel_region()) return range(x, out, n);
   const int64_t chunks = (n + kChunk - 1) / kChunk;
 #pragma omp parallel for schedule(static)
   for (int64_t c = 0; c < chunks; ++c) {
     const int64_t i0 = c * kChunk;
-    HWY_DYNAMIC_DISPATCH(ToBf16Range)(x + i0, out + i0, std::min(kChunk, n - i0));
+    range(x + i0, out + i0, std::min(kChunk, n - i0));
   }
+}
+
+}  // namespace
+
+void to_bf16(const float* x, uint16_t* out, int64_t n) {
+  over_chunks(x, out, n, [](const float* a, uint16_t* b, int64_t m) { HWY_DYNAMIC_DISPATCH(ToBf16Range)(a, b, m); });
+}
+
+void round_to_bf16(const float* x, float* out, int64_t n) {
+  over_chunks(x, out, n, [](const float* a, float* b, int64_t m) { HWY_DYNAMIC_DISPATCH(RoundBf16Range)(a, b, m); });
 }
 
 }  // namespace pixood::cpu

@@ -9,7 +9,8 @@ namespace {
 class CpuBackend : public Backend {
  public:
   std::string_view name() const override { return "cpu"; }
-  // bf16 runs everywhere oneDNN does: natively with AVX-512 BF16 / AMX, emulated (slow, still correct) elsewhere.
+  // bf16 runs on every x86-64: oneDNN bf16 matmuls where it has them (AVX-512 BF16 / AMX), elsewhere the fp32
+  // kernels on bf16-rounded operands (the same math at about fp32 speed; onednn_context.h, Bf16Path).
   bool supports(Precision) const override { return true; }
   std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision p) override {
     return cpu::prepare_linear(weight, bias, p);

@@ -10,14 +10,17 @@
 namespace pixood::cpu {
 
 // oneDNN matmul with weights packed once; `precision` BF16 converts weights and activations to bf16
-// (fp32 accumulation, fp32 output).
+// (fp32 accumulation, fp32 output), or rounds them to bf16 for the fp32 matmul where oneDNN has no bf16 matmul.
 std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision precision);
 void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y, const Epilogue& epilogue);
 
 void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias, float eps,
                 float* y, int64_t y_stride);
 void attention(const float* qkv, const AttentionShape& shape, float* out);
+// bf16 attention: oneDNN bf16 matmuls where native (Bf16Path::Native), else the fp32 kernel on bf16-rounded
+// q, k, v and probabilities (attention_bf16_on_fp32_kernels).
 void attention_bf16(const float* qkv, const AttentionShape& shape, float* out);
+void attention_bf16_on_fp32_kernels(const float* qkv, const AttentionShape& shape, float* out);
 // Each row's first n of n_pad scores → softmax probabilities (padding → 0), rounded to bf16 into out
 // ([rows, n_pad]); scores is overwritten (exponentials).
 void softmax_rows_bf16(float* scores, int64_t rows, int64_t n, int64_t n_pad, uint16_t* out);

@@ -16,4 +16,9 @@ class CpuPrototypes : public PreparedPrototypes {
   std::vector<int64_t> first_block, blocks;   // per class
 };
 
+// The fp32 kernel on packed prototypes, whatever their `precision` says (bf16 on fp32 kernels packs rounded
+// prototypes and passes rounded rows).
+void min_sq_distance_packed(const CpuPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride,
+                            float* out);
+
 }  // namespace pixood::cpu

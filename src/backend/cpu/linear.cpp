@@ -1,10 +1,12 @@
 // Linear layers on oneDNN matmul: weights reordered once into the layout the GEMM kernel wants; bias, exact GELU
-// and the LayerScale residual (binary mul + sum post-ops) fused into the GEMM's epilogue.
+// and the LayerScale residual (binary mul + sum post-ops) fused into the GEMM's epilogue. bf16 without a native
+// bf16 matmul (Bf16Path::Fp32Kernels): the fp32 matmul on bf16-rounded weights (once) and activations (per call).
 #include <dnnl.hpp>
 
 #include <map>
 #include <mutex>
 #include <tuple>
+#include <vector>
 
 #include "backend/cpu/cpu_kernels.h"
 #include "backend/cpu/onednn_context.h"
@@ -24,6 +26,7 @@ class OneDnnLinear : public PreparedLinear {
   memory weights;  // packed [K, N]
   memory bias;     // [1, N] f32, or empty
   dt compute_type = dt::f32;
+  bool round_activations = false;  // bf16 on fp32 kernels (Bf16Path::Fp32Kernels): weights were rounded once
   struct Prim {
     dnnl::matmul matmul;
     memory src, dst, gamma;
@@ -46,14 +49,23 @@ std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tenso
   l->out_features = n;
   l->in_features = k;
   l->precision = precision;
-  l->compute_type = precision == Precision::BF16 ? dt::bf16 : dt::f32;
+  const bool bf16 = precision == Precision::BF16, native = bf16 && bf16_path() == Bf16Path::Native;
+  l->compute_type = native ? dt::bf16 : dt::f32;
+  l->round_activations = bf16 && !native;
   const Tensor w32 = weight.to_f32();
+  const float* w = w32.data_as<float>();
+  std::vector<float> rounded;
+  if (l->round_activations) {
+    rounded.resize(static_cast<size_t>(n * k));
+    round_to_bf16(w, rounded.data(), n * k);
+    w = rounded.data();
+  }
   // A representative row count picks the packed layout; brgemm matmul keeps it for every other row count.
   const memory::desc src({1024, k}, l->compute_type, tag::ab), dst({1024, n}, dt::f32, tag::ab);
   const auto pd = dnnl::matmul::primitive_desc(dnnl::matmul::desc(src, weights_any(k, n, l->compute_type), dst),
                                                ctx.engine);
   // W is [N, K] row-major = the [K, N] matrix in "ba" order.
-  memory plain(memory::desc({k, n}, dt::f32, tag::ba), ctx.engine, const_cast<float*>(w32.data_as<float>()));
+  memory plain(memory::desc({k, n}, dt::f32, tag::ba), ctx.engine, const_cast<float*>(w));
   l->weights = memory(pd.weights_desc(), ctx.engine);
   dnnl::reorder(plain, l->weights).execute(ctx.stream, plain, l->weights);
   if (!bias.empty()) {
@@ -96,11 +108,15 @@ void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y,
     }
     prim = &it->second;
   }
-  // bf16 compute converts the activations once per call; fp32 uses them in place.
+  // bf16 converts (or, on fp32 kernels, rounds) the activations once per call; fp32 uses them in place.
   const void* src_ptr = x;
   if (l.compute_type == dt::bf16) {
     auto* staging = reinterpret_cast<uint16_t*>(scratch_floats(ScratchSlot::Bf16Staging, static_cast<size_t>(rows * k + 1) / 2));
     to_bf16(x, staging, rows * k);
+    src_ptr = staging;
+  } else if (l.round_activations) {
+    float* staging = scratch_floats(ScratchSlot::Bf16Staging, static_cast<size_t>(rows * k));
+    round_to_bf16(x, staging, rows * k);
     src_ptr = staging;
   }
   prim->src.set_data_handle(const_cast<void*>(src_ptr));

@@ -1,8 +1,10 @@
-// The process-wide oneDNN CPU engine and stream, and the f32 → bf16 conversion the bf16 paths feed it with.
+// The process-wide oneDNN CPU engine and stream, and the f32 → bf16 conversions the bf16 paths feed it with.
 #pragma once
 #include <dnnl.hpp>
 
 #include <cstdint>
+
+#include "backend/cpu/bf16_path.h"
 
 namespace pixood::cpu {
 
@@ -20,5 +22,7 @@ dnnl::memory thread_scratchpad(size_t bytes);
 
 // f32 -> bf16, round to nearest even, NaN stays NaN (backend/cpu/convert.cpp).
 void to_bf16(const float* x, uint16_t* out, int64_t n);
+// The same rounding, the result kept as f32 (low 16 bits zero); out may be x.
+void round_to_bf16(const float* x, float* out, int64_t n);
 
 }  // namespace pixood::cpu

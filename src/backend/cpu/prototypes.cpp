@@ -195,7 +195,12 @@ std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>
 
 void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride, float* out) {
   if (prototypes.precision == Precision::BF16) return min_sq_distance_bf16(prototypes, e, rows, e_stride, out);
-  HWY_DYNAMIC_DISPATCH(MinSqDistanceImpl)(static_cast<const CpuPrototypes&>(prototypes), e, rows, e_stride, out);
+  min_sq_distance_packed(static_cast<const CpuPrototypes&>(prototypes), e, rows, e_stride, out);
+}
+
+void min_sq_distance_packed(const CpuPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride,
+                            float* out) {
+  HWY_DYNAMIC_DISPATCH(MinSqDistanceImpl)(prototypes, e, rows, e_stride, out);
 }
 
 }  // namespace pixood::cpu

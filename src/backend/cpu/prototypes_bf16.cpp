@@ -1,13 +1,15 @@
 // Per-class nearest-prototype squared distance in bf16 (AMX / AVX-512 BF16 through oneDNN matmul, fp32
 // accumulation): for row chunks of e, dst = ‖μ̂‖² − 2 ê·μ̂ with the scale and the norm fused as post-ops, then a
 // row minimum. ‖ê‖² and ‖μ̂‖² are taken of the bf16-rounded vectors, so d² is the distance between the rounded
-// vectors (never meaningfully negative) rather than a mix of rounded and unrounded terms.
+// vectors (never meaningfully negative) rather than a mix of rounded and unrounded terms. Where oneDNN has no bf16
+// matmul, the fp32 kernel (prototypes.cpp) computes the same distances on the rounded prototypes and rows.
 #include <dnnl.hpp>
 
 #include <algorithm>
 #include <map>
 
 #include "backend/cpu/cpu_kernels.h"
+#include "backend/cpu/cpu_prototypes.h"
 #include "backend/cpu/onednn_context.h"
 #include "backend/cpu/scratch.h"
 #include "core/check.h"
@@ -34,7 +36,35 @@ class Bf16Prototypes : public PreparedPrototypes {
 
 }  // namespace
 
+namespace {
+
+// Bf16Path::Fp32Kernels: the fp32 packing of the bf16-rounded prototypes, labelled bf16.
+std::unique_ptr<PreparedPrototypes> prepare_rounded(const std::vector<Tensor>& classes) {
+  std::vector<Tensor> rounded;
+  for (const Tensor& t : classes) {
+    PIXOOD_CHECK(t.rank() == 2, "prototypes must be [K, D], got {}", shape_str(t.shape()));
+    const Tensor f = t.to_f32();
+    std::vector<float> r(static_cast<size_t>(f.numel()));
+    round_to_bf16(f.data_as<float>(), r.data(), f.numel());
+    rounded.push_back(Tensor::from_f32(f.shape(), r));
+  }
+  auto p = prepare_prototypes(rounded, Precision::F32);
+  p->precision = Precision::BF16;
+  return p;
+}
+
+void min_sq_distance_rounded(const CpuPrototypes& pp, const float* e, int64_t rows, int64_t e_stride, float* out) {
+  const int64_t D = pp.dim;
+  float* er = scratch_floats(ScratchSlot::Bf16Staging, static_cast<size_t>(rows * D));
+#pragma omp parallel for schedule(static)
+  for (int64_t r = 0; r < rows; ++r) round_to_bf16(e + r * e_stride, er + r * D, D);
+  min_sq_distance_packed(pp, er, rows, D, out);
+}
+
+}  // namespace
+
 std::unique_ptr<PreparedPrototypes> prepare_prototypes_bf16(const std::vector<Tensor>& classes) {
+  if (bf16_path() != Bf16Path::Native) return prepare_rounded(classes);
   auto& ctx = OneDnnContext::get();
   auto p = std::make_unique<Bf16Prototypes>();
   p->precision = Precision::BF16;
@@ -73,6 +103,9 @@ std::unique_ptr<PreparedPrototypes> prepare_prototypes_bf16(const std::vector<Te
 
 void min_sq_distance_bf16(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride,
                           float* out) {
+  if (const auto* packed = dynamic_cast<const CpuPrototypes*>(&prototypes)) {
+    return min_sq_distance_rounded(*packed, e, rows, e_stride, out);
+  }
   auto& pp = const_cast<Bf16Prototypes&>(static_cast<const Bf16Prototypes&>(prototypes));
   auto& ctx = OneDnnContext::get();
   const int64_t D = pp.dim, C = static_cast<int64_t>(pp.classes.size());
