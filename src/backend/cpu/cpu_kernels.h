@@ -14,6 +14,8 @@ namespace pixood::cpu {
 std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision precision);
 void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y, const Epilogue& epilogue);
 
+// y[r, j] += gamma[j] · t[r, j] for rows × n (the ScaledResidual epilogue where the GEMM cannot fuse it).
+void add_scaled_rows(const float* t, const float* gamma, int64_t rows, int64_t n, float* y);
 void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias, float eps,
                 float* y, int64_t y_stride);
 void attention(const float* qkv, const AttentionShape& shape, float* out);

@@ -1,10 +1,12 @@
 // Linear layers on oneDNN matmul: weights reordered once into the layout the GEMM kernel wants; bias, exact GELU
-// and the LayerScale residual (binary mul + sum post-ops) fused into the GEMM's epilogue. bf16 without a native
+// and the LayerScale residual (binary mul + sum post-ops) fused into the GEMM's epilogue where oneDNN has a kernel
+// for them (not on AVX2: there the residual is a separate pass, add_scaled_rows). bf16 without a native
 // bf16 matmul (Bf16Path::Fp32Kernels): the fp32 matmul on bf16-rounded weights (once) and activations (per call).
 #include <dnnl.hpp>
 
 #include <map>
 #include <mutex>
+#include <string>
 #include <tuple>
 #include <vector>
 
@@ -31,6 +33,9 @@ class OneDnnLinear : public PreparedLinear {
     dnnl::matmul matmul;
     memory src, dst, gamma;
     size_t scratchpad = 0;
+    // ScaledResidual where oneDNN only has its reference matmul for the fused post-ops (AVX2): the GEMM writes
+    // x·Wᵀ + b to scratch and add_scaled_rows adds γ ⊙ it to y.
+    bool residual_unfused = false;
   };
   // Primitives per (rows, epilogue): created on first use, reused for every later frame of that size.
   mutable std::map<std::tuple<int64_t, int>, Prim> prims;
@@ -96,14 +101,19 @@ void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y,
         po.append_binary(dnnl::algorithm::binary_mul, gamma);
         po.append_sum(1.0f);
       }
-      dnnl::primitive_attr attr = user_scratchpad_attr();
-      attr.set_post_ops(po);
       const memory::desc bias_md = l.bias ? l.bias.get_desc() : memory::desc();
-      const auto pd = dnnl::matmul::primitive_desc(dnnl::matmul::desc(src, l.weights.get_desc(), bias_md, dst),
-                                                   attr, ctx.engine);
+      auto make_pd = [&](const dnnl::post_ops& ops) {
+        dnnl::primitive_attr attr = user_scratchpad_attr();
+        attr.set_post_ops(ops);
+        return dnnl::matmul::primitive_desc(dnnl::matmul::desc(src, l.weights.get_desc(), bias_md, dst), attr,
+                                            ctx.engine);
+      };
+      auto pd = make_pd(po);
+      const bool unfused = e.kind == Epilogue::Kind::ScaledResidual && std::string(pd.impl_info_str()).starts_with("ref");
+      if (unfused) pd = make_pd(dnnl::post_ops());
       OneDnnLinear::Prim p{dnnl::matmul(pd), memory(src, ctx.engine, DNNL_MEMORY_NONE),
                            memory(dst, ctx.engine, DNNL_MEMORY_NONE), memory(gamma, ctx.engine, DNNL_MEMORY_NONE),
-                           pd.scratchpad_desc().get_size()};
+                           pd.scratchpad_desc().get_size(), unfused};
       it = l.prims.emplace(key, std::move(p)).first;
     }
     prim = &it->second;
@@ -120,7 +130,8 @@ void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y,
     src_ptr = staging;
   }
   prim->src.set_data_handle(const_cast<void*>(src_ptr));
-  prim->dst.set_data_handle(y);
+  float* unfused = prim->residual_unfused ? scratch_floats(ScratchSlot::LinearUnfused, static_cast<size_t>(rows * n)) : nullptr;
+  prim->dst.set_data_handle(unfused ? unfused : y);
   std::unordered_map<int, memory> args = {{DNNL_ARG_SRC, prim->src},
                                           {DNNL_ARG_WEIGHTS, l.weights},
                                           {DNNL_ARG_DST, prim->dst},
@@ -129,10 +140,11 @@ void linear(const PreparedLinear& layer, const float* x, int64_t rows, float* y,
   if (e.kind == Epilogue::Kind::ScaledResidual) {
     PIXOOD_CHECK(e.gamma != nullptr, "ScaledResidual epilogue without gamma");
     prim->gamma.set_data_handle(const_cast<float*>(e.gamma));
-    args[DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1] = prim->gamma;
+    if (!unfused) args[DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1] = prim->gamma;
   }
   prim->matmul.execute(ctx.stream, args);
   ctx.stream.wait();
+  if (unfused) add_scaled_rows(unfused, e.gamma, rows, n, y);
 }
 
 }  // namespace pixood::cpu

@@ -18,6 +18,7 @@ enum class ScratchSlot : int {
   PrototypePackedRows,
   Bf16Staging,
   OneDnnScratchpad,
+  LinearUnfused,
   kCount
 };
 
