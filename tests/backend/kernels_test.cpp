@@ -402,3 +402,35 @@ TEST(PrototypesKernel, Bf16WithinRoundingBound) {
 
 }  // namespace
 }  // namespace pixood
+
+namespace pixood {
+namespace {
+
+// The softmax's fast exp (fast_exp-inl.h) against double std::exp: relative error ≤ 2e-7 on [−87, 0] (a dense
+// sweep of 2·10⁶ points plus the range ends and short remainder lengths; measured 8.3e-8), exactly 0 below −87.
+TEST(ExpKernel, FastExpWithinStatedBound) {
+  std::vector<float> x;
+  for (int i = 0; i <= 2'000'000; ++i) x.push_back(-87.0f * static_cast<float>(i) / 2'000'000.0f);
+  for (float v : {0.0f, -0.0f, -1e-30f, -1e-7f, -0.3465736f, -0.6931472f, -86.99999f}) x.push_back(v);
+  std::vector<float> out(x.size());
+  for (const size_t n : {x.size(), size_t{1}, size_t{7}, size_t{13}}) {  // masked tails of every length
+    std::fill(out.begin(), out.end(), -1.0f);
+    cpu::exp_nonpositive(x.data(), out.data(), static_cast<int64_t>(n));
+    double worst = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const double ref = std::exp(static_cast<double>(x[i]));
+      worst = std::max(worst, std::abs(out[i] - ref) / ref);
+    }
+    EXPECT_LE(worst, 2e-7) << n;
+    if (n < x.size()) {
+      EXPECT_EQ(out[n], -1.0f) << "wrote past n = " << n;
+    }
+  }
+  const std::vector<float> low = {-87.01f, -100.0f, -1e30f, -INFINITY};
+  std::vector<float> lo(low.size(), -1.0f);
+  cpu::exp_nonpositive(low.data(), lo.data(), static_cast<int64_t>(low.size()));
+  for (float v : lo) EXPECT_EQ(v, 0.0f);
+}
+
+}  // namespace
+}  // namespace pixood

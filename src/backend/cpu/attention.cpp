@@ -12,6 +12,7 @@
 #include <hwy/aligned_allocator.h>
 
 #include "backend/cpu/bf16-inl.h"
+#include "backend/cpu/fast_exp-inl.h"
 
 #include <algorithm>
 #include <cmath>
@@ -105,7 +106,7 @@ float SoftmaxRow(float* s, int64_t n, int64_t n_pad) {
   auto vsum = hn::Zero(df);
   j = 0;
   for (; j + nl <= n; j += nl) {
-    const auto e = hn::Exp(df, hn::Sub(hn::Load(df, s + j), vmx));
+    const auto e = ExpNonPositive(df, hn::Sub(hn::Load(df, s + j), vmx));
     hn::Store(e, df, s + j);
     vsum = hn::Add(vsum, e);
   }
@@ -233,6 +234,17 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, bool bf16, flo
   }
 }
 
+void ExpNonPositiveImpl(const float* x, float* out, int64_t n) {
+  const DF df;
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
+  int64_t i = 0;
+  for (; i + nl <= n; i += nl) hn::StoreU(ExpNonPositive(df, hn::LoadU(df, x + i)), df, out + i);
+  if (i < n) {
+    const auto m = hn::FirstN(df, static_cast<size_t>(n - i));
+    hn::BlendedStore(ExpNonPositive(df, hn::MaskedLoad(m, df, x + i)), m, df, out + i);
+  }
+}
+
 // Rows of scores → probabilities (normalised, padding 0) rounded to bf16 into `out` ([rows, n_pad]), for the
 // bf16 path: normalising and rounding in one pass saves a pass over the score tile.
 void SoftmaxRowsBf16Impl(float* s, int64_t rows, int64_t n, int64_t n_pad, uint16_t* out) {
@@ -257,6 +269,9 @@ HWY_AFTER_NAMESPACE();
 namespace pixood::cpu {
 HWY_EXPORT(AttentionImpl);
 HWY_EXPORT(SoftmaxRowsBf16Impl);
+HWY_EXPORT(ExpNonPositiveImpl);
+
+void exp_nonpositive(const float* x, float* out, int64_t n) { HWY_DYNAMIC_DISPATCH(ExpNonPositiveImpl)(x, out, n); }
 
 void attention(const float* qkv, const AttentionShape& shape, float* out) {
   if (shape.precision == Precision::BF16) return attention_bf16(qkv, shape, out);

@@ -26,6 +26,8 @@ void attention_bf16_on_fp32_kernels(const float* qkv, const AttentionShape& shap
 // Each row's first n of n_pad scores → softmax probabilities (padding → 0), rounded to bf16 into out
 // ([rows, n_pad]); scores is overwritten (exponentials).
 void softmax_rows_bf16(float* scores, int64_t rows, int64_t n, int64_t n_pad, uint16_t* out);
+// out[i] = e^x[i] for x[i] ≤ 0 by the softmax's fast exp (fast_exp-inl.h: relative error ≤ 2e-7, 0 below −87).
+void exp_nonpositive(const float* x, float* out, int64_t n);
 void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out);
 std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision precision);
 void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride, float* out);
