@@ -4,6 +4,7 @@
 // everywhere), each named in the test output; the rounded-operand path is also held to fp32 tolerances against
 // the reference on the same rounded operands (the same math).
 #include <gtest/gtest.h>
+#include <hwy/targets.h>
 
 #include <algorithm>
 #include <cmath>
@@ -430,6 +431,39 @@ TEST(ExpKernel, FastExpWithinStatedBound) {
   std::vector<float> lo(low.size(), -1.0f);
   cpu::exp_nonpositive(low.data(), lo.data(), static_cast<int64_t>(low.size()));
   for (float v : lo) EXPECT_EQ(v, 0.0f);
+}
+
+}  // namespace
+}  // namespace pixood
+
+namespace pixood {
+namespace {
+
+// The attention kernel on every Highway target compiled in that this CPU runs (SSE4, SSSE3 and scalar as well as
+// the best one): their register blocking differs. Targets this CPU lacks (AVX-512 on an AVX2
+// machine) are named in the output as not run.
+TEST(AttentionKernel, EveryRunnableTargetMatchesReference) {
+  auto ref = create_backend("ref");
+  auto cpu = create_backend("cpu");
+  const int64_t n = 130, heads = 2, d = 64;
+  const auto qkv = normal_floats(static_cast<size_t>(n * 3 * heads * d), 17, 1.5);
+  const AttentionShape s{n, heads, static_cast<int>(d), nullptr, nullptr, 0};
+  std::vector<float> yr(static_cast<size_t>(n * heads * d));
+  ref->attention(qkv.data(), s, yr.data());
+  const int64_t supported = hwy::SupportedTargets();  // before the mock below narrows it
+  for (int64_t bits = HWY_TARGETS; bits != 0; bits &= bits - 1) {
+    const int64_t target = bits & -bits;
+    if ((supported & target) == 0) {
+      std::printf("[ target   ] %s: not run (this CPU lacks it)\n", hwy::TargetName(target));
+      continue;
+    }
+    hwy::SetSupportedTargetsForTest(target);
+    std::printf("[ target   ] %s\n", hwy::TargetName(target));
+    std::vector<float> yc(yr.size());
+    cpu->attention(qkv.data(), s, yc.data());
+    expect_close(yc, yr, 1e-5, hwy::TargetName(target));
+  }
+  hwy::SetSupportedTargetsForTest(0);
 }
 
 }  // namespace

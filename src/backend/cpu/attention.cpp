@@ -28,8 +28,14 @@ namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 using DF = hn::ScalableTag<float>;
 
-// Rows per microkernel step: fill the register file (32 vector registers from AVX-512 on, 16 below).
-constexpr int kRegs = HWY_MAX_BYTES >= 64 ? 24 : 8;
+// Accumulators per microkernel step: fill the register file (32 vector registers from AVX-512 on, 16 below,
+// leaving room for the loads and the broadcast).
+constexpr int kRegs = HWY_MAX_BYTES >= 64 ? 24 : 12;
+// Value columns per P·V step: the whole head (VD vectors) from AVX-512 on; two vectors below, so that six rows
+// share each load of V (with 16 registers a whole 64-wide head leaves one row per step, and the V rows of the head,
+// 250 KB at 991 tokens, stream from L2 once per query row).
+template <int VD>
+constexpr int kValueChunk = HWY_MAX_BYTES >= 64 ? VD : std::min(VD, 2);
 constexpr int kQkRows = kRegs / 2;  // S tile: kQkRows × 2 vectors
 constexpr int kTileRows = 48;       // query rows per task
 constexpr int64_t kKeyBlock = 32;   // keys per packed K block (a multiple of 2 vectors on every target)
@@ -70,26 +76,26 @@ void ScoreRows(const float* q, const float* kt, int64_t n_pad, int d, float* s) 
   }
 }
 
-// O[r, :] = (Σ_j P[r, j]·V[j, :]) / sum[r] for MR rows, head dim = VD vectors.
-template <int MR, int VD>
-void WeightedValues(const float* p, int64_t n_pad, int64_t n, const float* v, const float* inv_sum, float* o,
-                    int64_t o_stride) {
+// O[r, :] = (Σ_j P[r, j]·V[j, :]) / sum[r] for MR rows and VC vectors of columns (V rows v_stride apart).
+template <int MR, int VC>
+void WeightedValues(const float* p, int64_t n_pad, int64_t n, const float* v, int64_t v_stride, const float* inv_sum,
+                    float* o, int64_t o_stride) {
   const DF df;
   const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
-  hn::Vec<DF> acc[MR][VD];
+  hn::Vec<DF> acc[MR][VC];
   for (int r = 0; r < MR; ++r)
-    for (int k = 0; k < VD; ++k) acc[r][k] = hn::Zero(df);
+    for (int k = 0; k < VC; ++k) acc[r][k] = hn::Zero(df);
   for (int64_t j = 0; j < n; ++j) {
-    hn::Vec<DF> vj[VD];
-    for (int k = 0; k < VD; ++k) vj[k] = hn::Load(df, v + j * VD * nl + k * nl);
+    hn::Vec<DF> vj[VC];
+    for (int k = 0; k < VC; ++k) vj[k] = hn::Load(df, v + j * v_stride + k * nl);
     for (int r = 0; r < MR; ++r) {
       const auto a = hn::Set(df, p[r * n_pad + j]);
-      for (int k = 0; k < VD; ++k) acc[r][k] = hn::MulAdd(a, vj[k], acc[r][k]);
+      for (int k = 0; k < VC; ++k) acc[r][k] = hn::MulAdd(a, vj[k], acc[r][k]);
     }
   }
   for (int r = 0; r < MR; ++r) {
     const auto scale = hn::Set(df, inv_sum[r]);
-    for (int k = 0; k < VD; ++k) hn::StoreU(hn::Mul(acc[r][k], scale), df, o + r * o_stride + k * nl);
+    for (int k = 0; k < VC; ++k) hn::StoreU(hn::Mul(acc[r][k], scale), df, o + r * o_stride + k * nl);
   }
 }
 
@@ -122,12 +128,18 @@ float SoftmaxRow(float* s, int64_t n, int64_t n_pad) {
 template <int VD>
 void ValuesForTile(const float* s, int64_t n_pad, int64_t n, const float* v, const float* inv_sum, int rows,
                    float* o, int64_t o_stride) {
-  constexpr int MR = std::max(1, kRegs / VD);
-  int r = 0;
-  for (; r + MR <= rows; r += MR) {
-    WeightedValues<MR, VD>(s + r * n_pad, n_pad, n, v, inv_sum + r, o + r * o_stride, o_stride);
+  constexpr int VC = kValueChunk<VD>;
+  constexpr int MR = std::max(1, kRegs / VC);
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(DF())), d = VD * nl;
+  for (int c0 = 0; c0 < VD; c0 += VC) {
+    const float* vc = v + c0 * nl;
+    float* oc = o + c0 * nl;
+    int r = 0;
+    for (; r + MR <= rows; r += MR) {
+      WeightedValues<MR, VC>(s + r * n_pad, n_pad, n, vc, d, inv_sum + r, oc + r * o_stride, o_stride);
+    }
+    for (; r < rows; ++r) WeightedValues<1, VC>(s + r * n_pad, n_pad, n, vc, d, inv_sum + r, oc + r * o_stride, o_stride);
   }
-  for (; r < rows; ++r) WeightedValues<1, VD>(s + r * n_pad, n_pad, n, v, inv_sum + r, o + r * o_stride, o_stride);
 }
 
 // The probabilities of a softmax row (numerators times inv_sum) rounded to bf16, in place over n_pad columns.
