@@ -199,42 +199,44 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, bool bf16, flo
   const float scale = 1.0f / std::sqrt(static_cast<float>(d));
   // bf16 operands: rounded after scaling and rotation, as the native path converts them.
   const auto op = [bf16](float x) { return bf16 ? bf16_to_f32(f32_to_bf16(x)) : x; };
-#pragma omp parallel for schedule(static)
-  for (int64_t t = 0; t < n_pad; ++t) {
-    for (int h = 0; h < heads; ++h) {
-      float* vh = v + (h * n_pad + t) * d;
-      float* kh = kt + static_cast<int64_t>(h) * d * n_pad;
-      // Key t's column inside its packed block.
-      float* kcol = kh + (t / kKeyBlock) * kKeyBlock * d + t % kKeyBlock;
-      if (t >= n) {
-        std::fill(vh, vh + d, 0.0f);
-        for (int c = 0; c < d; ++c) kcol[c * kKeyBlock] = 0.0f;
-        continue;
-      }
-      const float* src_q = qkv + t * stride + h * d;
-      const float* src_k = src_q + dim;
-      for (int c = 0; c < d; ++c) vh[c] = op(src_q[dim * 2 + c]);
-      float* qh = q + (h * n + t) * d;
-      if (shape.rope_cos && t >= shape.prefix) {
-        const float* cs = shape.rope_cos + (t - shape.prefix) * d;
-        const float* sn = shape.rope_sin + (t - shape.prefix) * d;
-        for (int m = 0; m < half; ++m) {
-          qh[m] = op((src_q[m] * cs[m] - src_q[m + half] * sn[m]) * scale);
-          qh[m + half] = op((src_q[m + half] * cs[m + half] + src_q[m] * sn[m + half]) * scale);
-          kcol[m * kKeyBlock] = op(src_k[m] * cs[m] - src_k[m + half] * sn[m]);
-          kcol[(m + half) * kKeyBlock] = op(src_k[m + half] * cs[m + half] + src_k[m] * sn[m + half]);
+  const int64_t tiles = (n + kTileRows - 1) / kTileRows;
+  // One parallel region for the packing and the tiles (the loop's implicit barrier between them): one team
+  // start and one join per call instead of two.
+#pragma omp parallel
+  {
+#pragma omp for schedule(static)
+    for (int64_t t = 0; t < n_pad; ++t) {
+      for (int h = 0; h < heads; ++h) {
+        float* vh = v + (h * n_pad + t) * d;
+        float* kh = kt + static_cast<int64_t>(h) * d * n_pad;
+        // Key t's column inside its packed block.
+        float* kcol = kh + (t / kKeyBlock) * kKeyBlock * d + t % kKeyBlock;
+        if (t >= n) {
+          std::fill(vh, vh + d, 0.0f);
+          for (int c = 0; c < d; ++c) kcol[c * kKeyBlock] = 0.0f;
+          continue;
         }
-      } else {
-        for (int c = 0; c < d; ++c) {
-          qh[c] = op(src_q[c] * scale);
-          kcol[c * kKeyBlock] = op(src_k[c]);
+        const float* src_q = qkv + t * stride + h * d;
+        const float* src_k = src_q + dim;
+        for (int c = 0; c < d; ++c) vh[c] = op(src_q[dim * 2 + c]);
+        float* qh = q + (h * n + t) * d;
+        if (shape.rope_cos && t >= shape.prefix) {
+          const float* cs = shape.rope_cos + (t - shape.prefix) * d;
+          const float* sn = shape.rope_sin + (t - shape.prefix) * d;
+          for (int m = 0; m < half; ++m) {
+            qh[m] = op((src_q[m] * cs[m] - src_q[m + half] * sn[m]) * scale);
+            qh[m + half] = op((src_q[m + half] * cs[m + half] + src_q[m] * sn[m + half]) * scale);
+            kcol[m * kKeyBlock] = op(src_k[m] * cs[m] - src_k[m + half] * sn[m]);
+            kcol[(m + half) * kKeyBlock] = op(src_k[m + half] * cs[m + half] + src_k[m] * sn[m + half]);
+          }
+        } else {
+          for (int c = 0; c < d; ++c) {
+            qh[c] = op(src_q[c] * scale);
+            kcol[c * kKeyBlock] = op(src_k[c]);
+          }
         }
       }
     }
-  }
-  const int64_t tiles = (n + kTileRows - 1) / kTileRows;
-#pragma omp parallel
-  {
     float* scores = scratch_floats(ScratchSlot::AttentionScores, static_cast<size_t>(kTileRows * n_pad + kTileRows));
 #pragma omp for schedule(dynamic)
     for (int64_t task = 0; task < heads * tiles; ++task) {
