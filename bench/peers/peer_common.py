@@ -1,5 +1,6 @@
-"""Pieces the peer scripts share: a stdlib PNG writer, wall-clock timing, and the original PixOOD N-P scoring in
-NumPy/SciPy (table construction and eval_neyman_pearson_task), so that every script times the same code path.
+"""Pieces the peer scripts share: a stdlib PNG writer, wall-clock timing, OpenVINO sessions on an ONNX file, and
+the original PixOOD N-P scoring in NumPy/SciPy (table construction and eval_neyman_pearson_task), so that every
+script times the same code path.
 
 Imported by the scripts in this folder (`python bench/peers/X.py` puts the folder on sys.path). NumPy and SciPy
 are imported where used: the PNG writer and the timers need neither.
@@ -36,6 +37,30 @@ def timings_ms(fn, warmup, iters):
 
 def median_ms(fn, warmup, iters):
     return statistics.median(timings_ms(fn, warmup, iters))
+
+
+OPENVINO_PRECISIONS = ("f32", "bf16")
+
+
+def openvino_session(onnx_path, precision, threads):
+    """OpenVINO's CPU plugin on an ONNX file (the same graph as ONNX Runtime's): latency hint, `threads` inference
+    threads, INFERENCE_PRECISION_HINT = precision ("f32" or "bf16"). Returns (run(inputs dict) -> outputs list,
+    the precision the plugin reports after compiling, version). On a CPU without bf16 instructions the plugin
+    may run f32 whatever the hint: the reported precision says which ran."""
+    import openvino as ov
+    core = ov.Core()
+    config = {"PERFORMANCE_HINT": "LATENCY", "INFERENCE_NUM_THREADS": int(threads), "NUM_STREAMS": 1,
+              "INFERENCE_PRECISION_HINT": precision}
+    compiled = core.compile_model(core.read_model(onnx_path), "CPU", config)
+    request = compiled.create_infer_request()
+    outputs = list(compiled.outputs)
+
+    def run(inputs):
+        res = request.infer(inputs)
+        return [res[o] for o in outputs]
+
+    effective = str(compiled.get_property("INFERENCE_PRECISION_HINT"))
+    return run, effective, ov.get_version()
 
 
 def np_table(p_c, p_ood):

@@ -8,6 +8,9 @@ One run, one machine, one thread count:
   * ONNX Runtime CPU EP: the backbone alone, and backbone + decoder + prototype distances as one graph, in fp32
     and in the other precisions this ORT offers on a CPU (dynamic int8 quantisation, an fp16 export): each is
     measured, none assumed to help;
+  * OpenVINO CPU plugin on the same two fp32 ONNX files, latency hint, --threads inference threads,
+    INFERENCE_PRECISION_HINT f32 and bf16 (the note says which precision the plugin reports it runs: a CPU without
+    bf16 instructions may run f32 whatever the hint);
   * PyTorch CPU, fp32 and bf16 autocast, the same two graphs;
   * the original SciPy scoring code path: per class two multivariate_normal.pdf calls and interp1d on the
     full-size calibration table (grid x grid nodes, as the original builds it) of the model's own Gaussians, on
@@ -17,7 +20,7 @@ Peers are timed on the preprocessed input tensor (pixood's own, from `pixood fea
 paper's figure, image loading and normalisation are excluded. Figures are medians over round-robin rounds
 (pixood: the median of its rounds' p50).
 
-Needs (PyPI): torch, transformers, safetensors, onnx, onnxruntime, numpy, scipy.
+Needs (PyPI): torch, transformers, safetensors, onnx, onnxruntime, openvino, numpy, scipy.
 Usage: python bench/peers/pipeline_peers.py --pixood build/pixood [--threads 2] [--iters 21] [--rounds 3]
            [--warmup 3] [--family dinov2|dinov3] [--grid 2000] [--pixood-baseline] [--out DIR]
 The iterations are split into rounds in which every system takes its turn, so that bursts of other work on a
@@ -60,7 +63,8 @@ for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
-from peer_common import median_ms, np_score, np_table, timings_ms, write_png_rgb8  # noqa: E402
+from peer_common import (OPENVINO_PRECISIONS, median_ms, np_score, np_table, openvino_session,  # noqa: E402
+                         timings_ms, write_png_rgb8)
 
 
 def write_frame_png(path, width=2048, height=1024):
@@ -332,6 +336,18 @@ def main():
             peers[key] = {"features": lambda fs=fs: fs.run(None, {"x": x}), "head": lambda hs=hs: hs.run(None, {"x": x})}
         except Exception as e:  # noqa: BLE001 - a variant this ORT cannot run is reported, not fatal
             notes[key] = f"run failed: {str(e)[:160]}"
+    ov_version = "not run"
+    for prec in OPENVINO_PRECISIONS:
+        # The same fp32 ONNX files as ONNX Runtime's; the precision hint picks f32 or bf16 inference.
+        key = ("OpenVINO CPU", f"{prec} hint")
+        try:
+            fs, effective, ov_version = openvino_session(os.path.join(work, "features_fp32.onnx"), prec, ARGS.threads)
+            hs, _, _ = openvino_session(os.path.join(work, "head_fp32.onnx"), prec, ARGS.threads)
+            devs[key] = dev(hs({"x": x})[0])
+            peers[key] = {"features": lambda fs=fs: fs({"x": x}), "head": lambda hs=hs: hs({"x": x})}
+            notes[key] = f"runs {effective}"
+        except Exception as e:  # noqa: BLE001 - reported, not fatal
+            notes[key] = f"failed: {str(e)[:160]}"
     for prec in ("fp32", "bf16 autocast"):
         def in_mode(fn, bf16=prec != "fp32"):
             def call():
@@ -362,6 +378,7 @@ def main():
 
     rows = []
     order = [("ONNX Runtime CPU EP", p) for p in ("fp32", "int8 dynamic", "fp16")]
+    order += [("OpenVINO CPU", f"{p} hint") for p in OPENVINO_PRECISIONS]
     order += [("PyTorch CPU", "fp32"), ("PyTorch CPU", "bf16 autocast")]
     for key in order:
         if key not in peers:
@@ -370,6 +387,8 @@ def main():
         t = times[key]
         rows.append({"system": key[0], "precision": key[1], "backbone": statistics.median(t["features"]),
                      "backbone_min": min(t["features"]), "head": statistics.median(t["head"]), "dev": devs[key]})
+        if key in notes:
+            rows[-1]["note"] = notes[key]
 
     scipy_ms, points = scipy_scoring(tensors, cfg, ref_logits.astype(np.float32), ref_sims.astype(np.float32), ARGS.grid)
     rows.append({"system": "SciPy (original scoring code path)", "precision": "float64", "scoring": scipy_ms,
@@ -407,6 +426,9 @@ def main():
         best["note"] = (best.get("note", "") + " fastest ORT precision after fp32 (measured)").strip()
     ort_fp32 = next((r["backbone"] for r in rows if r["system"].startswith("ONNX") and r["precision"] == "fp32"
                      and "backbone" in r), None)
+    # Each row against OpenVINO with the matching hint: bf16 rows against its bf16 hint, the others against f32.
+    ov = {p: r["backbone"] for p in OPENVINO_PRECISIONS for r in rows
+          if r["system"].startswith("OpenVINO") and r["precision"] == f"{p} hint" and "backbone" in r}
     lines = [
         f"## PixOOD pipeline peers, {started.strftime('%Y-%m-%d %H:%M %Z')}",
         "",
@@ -416,7 +438,8 @@ def main():
         f"{0.5 * (os.cpu_count() or 1):.1f} means other work was running)",
         f"- command: `{shlex.join([sys.executable] + sys.argv)}`",
         f"- pixood, each round: `{commands[0]}` (and `--precision bf16`)",
-        f"- versions: torch {torch.__version__}, onnxruntime {ort.__version__}, numpy {np.__version__}, "
+        f"- versions: torch {torch.__version__}, onnxruntime {ort.__version__}, openvino {ov_version}, "
+        f"numpy {np.__version__}, "
         f"scipy {scipy.__version__}, python {platform.python_version()}",
         f"- model: {arch} random weights (same file for every system), {ARGS.classes} classes x {ARGS.prototypes} "
         f"prototypes; frame 2048x1024 -> {x.shape[3]}x{x.shape[2]} ({h * w} patches)",
@@ -426,18 +449,20 @@ def main():
         "disturbed by other processes); 'head' = backbone + decoder + prototype distances; 'dev' = max |logits - "
         "PyTorch fp32| / max |logits|",
         "",
-        "| system | precision | backbone | (min) | vs ORT fp32 | head | N-P scoring | upsample | end to end (paper) | "
-        "whole frame | dev | note |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| system | precision | backbone | (min) | vs ORT fp32 | vs OpenVINO (same precision hint) | head | "
+        "N-P scoring | upsample | end to end (paper) | whole frame | dev | note |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         ratio = f"{r['backbone'] / ort_fp32:.2f}x" if ort_fp32 and r.get("backbone") else "–"
+        ov_ref = ov.get("bf16" if "bf16" in r["precision"] else "f32")
+        ov_ratio = f"{r['backbone'] / ov_ref:.2f}x" if ov_ref and r.get("backbone") else "–"
         note = r.get("note", "")
         if "gflops" in r:
             note = f"backbone {r['gflops']:.0f} GFLOP/s"
         d = f"{r['dev']:.1e}" if "dev" in r else "–"
         lines.append(f"| {r['system']} | {r['precision']} | {fmt_ms(r.get('backbone'))} | "
-                     f"{fmt_ms(r.get('backbone_min'))} | {ratio} | "
+                     f"{fmt_ms(r.get('backbone_min'))} | {ratio} | {ov_ratio} | "
                      f"{fmt_ms(r.get('head'))} | {fmt_ms(r.get('scoring'))} | {fmt_ms(r.get('upsample'))} | "
                      f"{fmt_ms(r.get('end_to_end'))} | {fmt_ms(r.get('whole'))} | {d} | {note} |")
     table = "\n".join(lines) + "\n"
