@@ -57,7 +57,7 @@ def openvino_session(onnx_path, precision, threads):
 
     def run(inputs):
         res = request.infer(inputs)
-        return [res[o] for o in outputs]
+        return [res[o].copy() for o in outputs]  # copies: the request may reuse its buffers
 
     effective = str(compiled.get_property("INFERENCE_PRECISION_HINT"))
     return run, effective, ov.get_version()
