@@ -34,10 +34,6 @@ class Bf16Prototypes : public PreparedPrototypes {
   std::vector<Class> classes;
 };
 
-}  // namespace
-
-namespace {
-
 // Bf16Path::Fp32Kernels: the fp32 packing of the bf16-rounded prototypes, labelled bf16.
 std::unique_ptr<PreparedPrototypes> prepare_rounded(const std::vector<Tensor>& classes) {
   std::vector<Tensor> rounded;
