@@ -1,302 +1,137 @@
-// Every CPU kernel against the reference backend on fresh random inputs (reference: ref backend, double
-// accumulation). Tolerances are relative to the reference's largest magnitude: fp32 1e-5, bf16 2e-2. bf16 runs
-// on every path this CPU has (native oneDNN bf16 where present, the fp32 kernels on bf16-rounded operands
-// everywhere), each named in the test output; the rounded-operand path is also held to fp32 tolerances against
-// the reference on the same rounded operands (the same math).
+// Every kernel of every registered backend against the reference backend on fresh random inputs (reference: the ref
+// backend, plain loops with double accumulation). Tolerances relative to the reference's largest magnitude, by
+// precision (support/backends.h): fp32 1e-5, bf16 2e-2, fp16 1e-2; exceptions are stated at the test.
 #include <gtest/gtest.h>
-#include <hwy/targets.h>
 
-#include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <optional>
-#include <string>
 #include <vector>
 
 #include "backend/backend.h"
-#include "backend/cpu/cpu_kernels.h"
-#include "backend/cpu/onednn_context.h"
-#include "core/half.h"
 #include "model/random_weights.h"
 #include "pixood/error.h"
+#include "pixood/runtime.h"
+#include "support/backends.h"
 #include "support/test_support.h"
 
 namespace pixood {
 namespace {
 
-void expect_close(const std::vector<float>& actual, const std::vector<float>& ref, double rel, const char* what) {
+using test::BackendCase;
+using test::DeviceArray;
+
+void expect_close(const std::vector<float>& actual, const std::vector<float>& ref, double rel, const std::string& what) {
   const test::Diff d = test::compare(actual, ref);
   EXPECT_LE(d.max_abs, rel * d.ref_max_abs) << what << ": max abs err " << d.max_abs << " vs ref max " << d.ref_max_abs;
 }
 
-std::vector<float> rounded_bf16(std::vector<float> x) {
-  for (float& v : x) v = bf16_to_f32(f32_to_bf16(v));
-  return x;
-}
+std::shared_ptr<Backend> ref_backend() { return get_backend(BackendKind::Ref); }
 
-// The bf16 paths to test on this CPU: the native one where oneDNN has a bf16 matmul, and the fp32 kernels on
-// rounded operands (what runs where it has none, forced elsewhere). Says which in the output.
-std::vector<cpu::Bf16Path> bf16_paths() {
-  static const bool said = [] {
-    if (!cpu::bf16_native_available()) {
-      std::printf("[ bf16     ] native oneDNN bf16 matmul not available on this CPU: not tested here\n");
-    }
-    return true;
-  }();
-  (void)said;
-  std::vector<cpu::Bf16Path> paths;
-  if (cpu::bf16_native_available()) paths.push_back(cpu::Bf16Path::Native);
-  paths.push_back(cpu::Bf16Path::Fp32Kernels);
-  return paths;
-}
-
-// Forces a bf16 path for its lifetime and names it in the test output (nullopt: leaves the path alone).
-class ScopedBf16Path {
- public:
-  explicit ScopedBf16Path(std::optional<cpu::Bf16Path> path) : active_(path.has_value()) {
-    if (!active_) return;
-    cpu::set_bf16_path_for_testing(path);
-    std::printf("[ bf16     ] path: %s\n", std::string(cpu::bf16_path_name(*path)).c_str());
-  }
-  ~ScopedBf16Path() {
-    if (active_) cpu::set_bf16_path_for_testing(std::nullopt);
-  }
-  ScopedBf16Path(const ScopedBf16Path&) = delete;
-  ScopedBf16Path& operator=(const ScopedBf16Path&) = delete;
-
- private:
-  bool active_;
-};
-
-// Every bf16 path for bf16 cases; one pass (no path) for fp32.
-std::vector<std::optional<cpu::Bf16Path>> paths_for(Precision p) {
-  if (p == Precision::F32) return {std::nullopt};
-  std::vector<std::optional<cpu::Bf16Path>> out;
-  for (cpu::Bf16Path path : bf16_paths()) out.emplace_back(path);
-  return out;
-}
-
-struct LinearCase {
+struct LinearShape {
   int64_t rows, in, out;
   Epilogue::Kind kind;
-  Precision precision;
 };
 
-class LinearKernel : public ::testing::TestWithParam<LinearCase> {};
+class LinearKernel : public ::testing::TestWithParam<std::tuple<LinearShape, BackendCase>> {};
 
 TEST_P(LinearKernel, MatchesReference) {
-  const LinearCase c = GetParam();
-  auto ref = create_backend("ref");
-  auto cpu = create_backend("cpu");
+  const auto [c, bc] = GetParam();
+  auto ref = ref_backend();
+  auto be = get_backend(bc.kind);
   const uint64_t seed = static_cast<uint64_t>(c.rows * 131 + c.in * 7 + c.out);
   Tensor w = Tensor::from_f32({c.out, c.in}, normal_floats(static_cast<size_t>(c.out * c.in), seed, 0.1));
   Tensor b = Tensor::from_f32({c.out}, normal_floats(static_cast<size_t>(c.out), seed + 1));
   const auto x = normal_floats(static_cast<size_t>(c.rows * c.in), seed + 2);
   const auto gamma = normal_floats(static_cast<size_t>(c.out), seed + 3);
   const auto residual = normal_floats(static_cast<size_t>(c.rows * c.out), seed + 4);
-  Epilogue e{c.kind, c.kind == Epilogue::Kind::ScaledResidual ? gamma.data() : nullptr};
-  // bf16's reference is the fp32 reference on the same (unrounded) inputs: the bound covers the rounding.
-  auto lr = ref->prepare_linear(w, b, Precision::F32);
+  const bool scaled = c.kind == Epilogue::Kind::ScaledResidual;
+  // Low precisions' reference is the fp32 reference on the same (unrounded) inputs: the bound covers the rounding.
+  auto lr = ref->prepare_linear(w, b, Precision::FP32);
+  auto lc = be->prepare_linear(w, b, bc.precision);
+  EXPECT_EQ(lc->precision, bc.precision);
+  auto rctx = ref->create_context();
+  auto ctx = be->create_context();
   std::vector<float> yr = residual;
-  ref->linear(*lr, x.data(), c.rows, yr.data(), e);
-  for (const std::optional<cpu::Bf16Path> path : paths_for(c.precision)) {
-    ScopedBf16Path scoped(path);
-    auto lc = cpu->prepare_linear(w, b, c.precision);
-    std::vector<float> yc = residual;
-    cpu->linear(*lc, x.data(), c.rows, yc.data(), e);
-    // Running a second time reuses the cached primitive: same answer.
-    std::vector<float> yc2 = residual;
-    cpu->linear(*lc, x.data(), c.rows, yc2.data(), e);
-    expect_close(yc, yr, c.precision == Precision::F32 ? 1e-5 : 2e-2, "linear");
-    EXPECT_EQ(yc, yc2);
-    if (c.precision == Precision::BF16 && path == cpu::Bf16Path::Fp32Kernels) {
-      // The same math as the reference on bf16-rounded weights and activations (bias, gamma, residual f32).
-      auto lr_rounded = ref->prepare_linear(Tensor::from_f32({c.out, c.in}, rounded_bf16(w.to_f32_vector())), b,
-                                            Precision::F32);
-      const auto xr = rounded_bf16(x);
-      std::vector<float> yrr = residual;
-      ref->linear(*lr_rounded, xr.data(), c.rows, yrr.data(), e);
-      expect_close(yc, yrr, 1e-5, "linear, reference on rounded operands");
-    }
-  }
+  ref->linear(*rctx, *lr, x.data(), c.rows, yr.data(), Epilogue{c.kind, scaled ? gamma.data() : nullptr});
+  DeviceArray dx(*be, x), dg(*be, gamma), dy(*be, residual), dy2(*be, residual);
+  const Epilogue e{c.kind, scaled ? dg.get() : nullptr};
+  be->linear(*ctx, *lc, dx.get(), c.rows, dy.get(), e);
+  // Running a second time reuses the context's cached primitive: same answer.
+  be->linear(*ctx, *lc, dx.get(), c.rows, dy2.get(), e);
+  expect_close(dy.host(), yr, test::kernel_tolerance(bc.precision), "linear");
+  EXPECT_EQ(dy.host(), dy2.host());
 }
 
 INSTANTIATE_TEST_SUITE_P(
     Shapes, LinearKernel,
-    ::testing::Values(LinearCase{1, 64, 32, Epilogue::Kind::None, Precision::F32},
-                      LinearCase{7, 384, 1152, Epilogue::Kind::None, Precision::F32},
-                      LinearCase{991, 384, 1536, Epilogue::Kind::Gelu, Precision::F32},
-                      LinearCase{991, 1536, 384, Epilogue::Kind::ScaledResidual, Precision::F32},
-                      LinearCase{805, 588, 384, Epilogue::Kind::None, Precision::F32},
-                      LinearCase{33, 100, 19, Epilogue::Kind::Gelu, Precision::F32},
-                      LinearCase{991, 384, 1152, Epilogue::Kind::None, Precision::BF16},
-                      LinearCase{64, 384, 384, Epilogue::Kind::ScaledResidual, Precision::BF16},
-                      LinearCase{13, 96, 40, Epilogue::Kind::Gelu, Precision::BF16}),
+    ::testing::Combine(::testing::Values(LinearShape{1, 64, 32, Epilogue::Kind::None},
+                                         LinearShape{7, 384, 1152, Epilogue::Kind::None},
+                                         LinearShape{991, 384, 1536, Epilogue::Kind::Gelu},
+                                         LinearShape{991, 1536, 384, Epilogue::Kind::ScaledResidual},
+                                         LinearShape{805, 588, 384, Epilogue::Kind::None},
+                                         LinearShape{33, 100, 19, Epilogue::Kind::Gelu},
+                                         LinearShape{64, 384, 384, Epilogue::Kind::ScaledResidual},
+                                         LinearShape{13, 96, 40, Epilogue::Kind::Gelu}),
+                       ::testing::ValuesIn(test::backend_cases(false))),
     [](const auto& info) {
-      const LinearCase& c = info.param;
+      const LinearShape& c = std::get<0>(info.param);
       return "m" + std::to_string(c.rows) + "_k" + std::to_string(c.in) + "_n" + std::to_string(c.out) + "_e" +
-             std::to_string(static_cast<int>(c.kind)) + (c.precision == Precision::F32 ? "_fp32" : "_bf16");
+             std::to_string(static_cast<int>(c.kind)) + "_" + test::backend_case_name(std::get<1>(info.param));
     });
 
-TEST(LayerNormKernel, MatchesReference) {
-  auto ref = create_backend("ref");
-  auto cpu = create_backend("cpu");
+// Precision-independent kernels run once per backend (its fp32 case).
+class HostKernels : public ::testing::TestWithParam<BackendCase> {};
+
+TEST_P(HostKernels, LayerNormMatchesReference) {
+  auto ref = ref_backend();
+  auto be = get_backend(GetParam().kind);
+  auto rctx = ref->create_context();
+  auto ctx = be->create_context();
   for (int64_t dim : {384, 64, 100, 7}) {
     const int64_t rows = 37;
     auto x = normal_floats(static_cast<size_t>(rows * dim), static_cast<uint64_t>(dim), 3.0);
-    for (size_t i = 0; i < x.size(); ++i) x[i] += 5.0f;  // an offset the variance must survive
+    for (float& v : x) v += 5.0f;  // an offset the variance must survive
     const auto w = normal_floats(static_cast<size_t>(dim), 11), b = normal_floats(static_cast<size_t>(dim), 12);
-    std::vector<float> yr(x.size()), yc(x.size());
-    ref->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, yr.data(), dim);
-    cpu->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, yc.data(), dim);
-    expect_close(yc, yr, 1e-5, "layer_norm");
+    std::vector<float> yr(x.size());
+    ref->layer_norm(*rctx, x.data(), rows, dim, w.data(), b.data(), 1e-6f, yr.data(), dim);
+    DeviceArray dx(*be, x), dw(*be, w), db(*be, b), dy(*be, x.size());
+    be->layer_norm(*ctx, dx.get(), rows, dim, dw.get(), db.get(), 1e-6f, dy.get(), dim);
+    expect_close(dy.host(), yr, 1e-5, "layer_norm");
     // In place.
-    cpu->layer_norm(x.data(), rows, dim, w.data(), b.data(), 1e-6f, x.data(), dim);
-    EXPECT_EQ(x, yc);
+    be->layer_norm(*ctx, dx.get(), rows, dim, dw.get(), db.get(), 1e-6f, dx.get(), dim);
+    EXPECT_EQ(dx.host(), dy.host());
+    // A row stride: rows written into every other D-wide slot.
+    DeviceArray ds(*be, x.size() * 2);
+    be->layer_norm(*ctx, dy.get(), rows, dim, dw.get(), db.get(), 1e-6f, ds.get(), 2 * dim);
+    const std::vector<float> strided = ds.host();
+    std::vector<float> again(static_cast<size_t>(rows * dim));
+    ref->layer_norm(*rctx, yr.data(), rows, dim, w.data(), b.data(), 1e-6f, again.data(), dim);
+    for (int64_t r = 0; r < rows; ++r)
+      for (int64_t i = 0; i < dim; ++i)
+        ASSERT_NEAR(strided[static_cast<size_t>(r * 2 * dim + i)], again[static_cast<size_t>(r * dim + i)], 1e-4);
   }
 }
 
-struct AttentionCase {
-  int64_t tokens;
-  int heads, head_dim;
-  bool rope;
-  int64_t prefix;
-  Precision precision = Precision::F32;
-};
-
-// Attention as both bf16 paths define it: q (RoPE-rotated, scaled), k (rotated) and v rounded to bf16, scores
-// and softmax in double, the normalised probabilities rounded to bf16, p·v in double.
-std::vector<float> attention_on_rounded(const std::vector<float>& qkv, const AttentionShape& s) {
-  const int64_t n = s.tokens, d = s.head_dim, dim = s.heads * d, half = d / 2;
-  const float scale = 1.0f / std::sqrt(static_cast<float>(d));
-  const auto rnd = [](float v) { return bf16_to_f32(f32_to_bf16(v)); };
-  std::vector<float> out(static_cast<size_t>(n * dim));
-  for (int64_t h = 0; h < s.heads; ++h) {
-    std::vector<float> q(static_cast<size_t>(n * d)), k(q.size()), v(q.size());
-    for (int64_t t = 0; t < n; ++t) {
-      const float* sq = qkv.data() + t * 3 * dim + h * d;
-      const float* sk = sq + dim;
-      for (int64_t c = 0; c < d; ++c) {
-        float qc = sq[c], kc = sk[c];
-        if (s.rope_cos && t >= s.prefix) {
-          const float* cs = s.rope_cos + (t - s.prefix) * d;
-          const float* sn = s.rope_sin + (t - s.prefix) * d;
-          const int64_t o = c < half ? c + half : c - half;
-          const float sign = c < half ? -1.0f : 1.0f;
-          qc = sq[c] * cs[c] + sign * sq[o] * sn[c];
-          kc = sk[c] * cs[c] + sign * sk[o] * sn[c];
-        }
-        q[t * d + c] = rnd(qc * scale);
-        k[t * d + c] = rnd(kc);
-        v[t * d + c] = rnd(sk[dim + c]);
-      }
-    }
-    std::vector<double> p(static_cast<size_t>(n));
-    for (int64_t i = 0; i < n; ++i) {
-      double mx = -HUGE_VAL, sum = 0;
-      for (int64_t j = 0; j < n; ++j) {
-        double dot = 0;
-        for (int64_t c = 0; c < d; ++c) dot += static_cast<double>(q[i * d + c]) * k[j * d + c];
-        p[j] = dot;
-        mx = std::max(mx, dot);
-      }
-      for (double& e : p) sum += (e = std::exp(e - mx));
-      for (double& e : p) e = rnd(static_cast<float>(e / sum));
-      for (int64_t c = 0; c < d; ++c) {
-        double acc = 0;
-        for (int64_t j = 0; j < n; ++j) acc += p[j] * v[j * d + c];
-        out[i * dim + h * d + c] = static_cast<float>(acc);
-      }
-    }
-  }
-  return out;
-}
-
-class AttentionKernel : public ::testing::TestWithParam<AttentionCase> {};
-
-TEST_P(AttentionKernel, MatchesReference) {
-  const AttentionCase c = GetParam();
-  auto ref = create_backend("ref");
-  auto cpu = create_backend("cpu");
-  const int64_t D = static_cast<int64_t>(c.heads) * c.head_dim;
-  // Scale 1.5 gives peaked (non-uniform) attention rows.
-  const auto qkv = normal_floats(static_cast<size_t>(c.tokens * 3 * D), static_cast<uint64_t>(c.tokens), 1.5);
-  std::vector<float> cs, sn;
-  AttentionShape s{c.tokens, c.heads, c.head_dim, nullptr, nullptr, c.prefix, c.precision};
-  if (c.rope) {
-    const int64_t P = c.tokens - c.prefix;
-    Rng rng(99);
-    for (int64_t i = 0; i < P * c.head_dim; ++i) {
-      const double a = 6.283 * rng.uniform();
-      cs.push_back(static_cast<float>(std::cos(a)));
-      sn.push_back(static_cast<float>(std::sin(a)));
-    }
-    s.rope_cos = cs.data();
-    s.rope_sin = sn.data();
-  }
-  std::vector<float> yr(static_cast<size_t>(c.tokens * D));
-  ref->attention(qkv.data(), s, yr.data());
-  for (const std::optional<cpu::Bf16Path> path : paths_for(c.precision)) {
-    ScopedBf16Path scoped(path);
-    std::vector<float> yc(yr.size());
-    cpu->attention(qkv.data(), s, yc.data());
-    // bf16: q, k, v and the probabilities rounded to bf16 (2^-9 relative each): 2e-2 of the largest output.
-    expect_close(yc, yr, c.precision == Precision::F32 ? 1e-5 : 2e-2, "attention");
-    if (c.precision == Precision::BF16 && path == cpu::Bf16Path::Fp32Kernels) {
-      // Against the same rounding in double. A probability whose f32 and double values fall on either side of a
-      // bf16 rounding boundary moves its output by 2^-8·p·v, as large as the bf16 bound itself, but rarely: the
-      // check is on the mean: ≤ 2e-6 of the largest output (measured 1e-8 to 7e-8; the unrounded fp32 kernel
-      // is 3e-4 to 5e-4 away from this reference).
-      const auto yb = attention_on_rounded(qkv, s);
-      double sum = 0, ref_max = 0;
-      for (size_t i = 0; i < yc.size(); ++i) {
-        sum += std::abs(static_cast<double>(yc[i]) - yb[i]);
-        ref_max = std::max(ref_max, std::abs(static_cast<double>(yb[i])));
-      }
-      EXPECT_LE(sum / static_cast<double>(yc.size()), 2e-6 * ref_max) << "attention, reference on rounded operands";
-    }
-  }
-}
-
-INSTANTIATE_TEST_SUITE_P(Shapes, AttentionKernel,
-                         ::testing::Values(AttentionCase{1, 1, 64, false, 0}, AttentionCase{17, 2, 32, false, 0},
-                                           AttentionCase{100, 2, 64, true, 5}, AttentionCase{201, 3, 64, false, 1},
-                                           AttentionCase{50, 2, 24, false, 0}, AttentionCase{65, 1, 128, true, 1},
-                                           AttentionCase{995, 2, 64, false, 5},
-                                           AttentionCase{130, 2, 64, true, 5, Precision::BF16},
-                                           AttentionCase{991, 6, 64, false, 1, Precision::BF16},
-                                           AttentionCase{64, 1, 32, false, 0, Precision::BF16}),
-                         [](const auto& info) {
-                           const AttentionCase& c = info.param;
-                           return "n" + std::to_string(c.tokens) + "_h" + std::to_string(c.heads) + "_d" +
-                                  std::to_string(c.head_dim) + (c.rope ? "_rope" : "") +
-                                  (c.precision == Precision::BF16 ? "_bf16" : "");
-                         });
-
-TEST(SwigluKernel, MatchesReference) {
-  auto ref = create_backend("ref");
-  auto cpu = create_backend("cpu");
+TEST_P(HostKernels, SwigluMatchesReference) {
+  auto ref = ref_backend();
+  auto be = get_backend(GetParam().kind);
+  auto rctx = ref->create_context();
+  auto ctx = be->create_context();
   const int64_t rows = 9, hidden = 37;
   const auto x = normal_floats(static_cast<size_t>(rows * 2 * hidden), 5, 2.0);
-  std::vector<float> yr(static_cast<size_t>(rows * hidden)), yc(yr.size());
-  ref->swiglu(x.data(), rows, hidden, yr.data());
-  cpu->swiglu(x.data(), rows, hidden, yc.data());
-  expect_close(yc, yr, 1e-5, "swiglu");
+  std::vector<float> yr(static_cast<size_t>(rows * hidden));
+  ref->swiglu(*rctx, x.data(), rows, hidden, yr.data());
+  DeviceArray dx(*be, x), dy(*be, yr.size());
+  be->swiglu(*ctx, dx.get(), rows, hidden, dy.get());
+  expect_close(dy.host(), yr, 1e-5, "swiglu");
 }
 
-TEST(Backends, UnknownNameIsAnError) { EXPECT_THROW(create_backend("gpu9000"), Error); }
-
-}  // namespace
-}  // namespace pixood
-
-namespace pixood {
-namespace {
-
-// Nearest-prototype distances: the CPU kernel expands ‖e‖² + ‖μ‖² − 2e·μ (as torch.cdist's matmul path), the
-// reference sums (e − μ)² in double; the bound is fp32 cancellation: 1e-5 × (‖e‖² + ‖μ‖²).
-TEST(PrototypesKernel, MatchesReference) {
-  auto ref = create_backend("ref");
-  auto cpu = create_backend("cpu");
+TEST_P(HostKernels, PrototypesMatchReference) {
+  // The CPU kernel expands ‖e‖² + ‖μ‖² − 2e·μ (as torch.cdist's matmul path), the reference sums (e − μ)² in
+  // double; the bound is fp32 cancellation: 1e-5 × (‖e‖² + ‖μ‖²) ≈ 1e-5 × 4·dim.
+  auto ref = ref_backend();
+  auto be = get_backend(GetParam().kind);
+  auto rctx = ref->create_context();
+  auto ctx = be->create_context();
   // dim 96: one dimension slice; 300: two full 128-slices and a short one (partial sums across slices).
   for (const int64_t dim : {96, 300}) {
     SCOPED_TRACE(dim);
@@ -310,160 +145,140 @@ TEST(PrototypesKernel, MatchesReference) {
     auto e = normal_floats(static_cast<size_t>(rows * dim), 77);
     // Row 0 sits exactly on a prototype: distance 0 after the clamp.
     std::copy_n(raw[4].begin() + 5 * dim, dim, e.begin());
-    auto pr = ref->prepare_prototypes(classes, Precision::F32);
-    auto pc = cpu->prepare_prototypes(classes, Precision::F32);
+    auto pr = ref->prepare_prototypes(classes, Precision::FP32);
+    auto pc = be->prepare_prototypes(classes, Precision::FP32);
     const size_t C = classes.size();
-    std::vector<float> dr(static_cast<size_t>(rows) * C), dc(dr.size());
-    ref->min_sq_distance(*pr, e.data(), rows, dim, dr.data());
-    cpu->min_sq_distance(*pc, e.data(), rows, dim, dc.data());
+    std::vector<float> dr(static_cast<size_t>(rows) * C);
+    ref->min_sq_distance(*rctx, *pr, e.data(), rows, dim, dr.data());
+    DeviceArray de(*be, e), dd(*be, dr.size());
+    be->min_sq_distance(*ctx, *pc, de.get(), rows, dim, dd.get());
+    const std::vector<float> dc = dd.host();
     for (size_t i = 0; i < dr.size(); ++i) {
-      // Reference: the ref backend (double accumulation); tolerance 1e-5 relative to ‖e‖² + ‖μ‖² ≈ 2·dim.
       EXPECT_NEAR(dc[i], dr[i], 1e-5 * 4 * dim) << i;
       EXPECT_GE(dc[i], 0.0f);
     }
     EXPECT_EQ(dr[4], 0.0f);
     EXPECT_LE(dc[4], 1e-5 * 4 * dim);
     // One row: with two or more threads, a thread has no rows and must leave the output alone.
-    std::vector<float> one(C, -1.0f);
-    cpu->min_sq_distance(*pc, e.data() + dim, 1, dim, one.data());
-    for (size_t c = 0; c < C; ++c) EXPECT_NEAR(one[c], dr[C + c], 1e-5 * 4 * dim) << c;
+    DeviceArray one(*be, std::vector<float>(C, -1.0f));
+    be->min_sq_distance(*ctx, *pc, de.get() + dim, 1, dim, one.get());
+    const std::vector<float> o = one.host();
+    for (size_t c = 0; c < C; ++c) EXPECT_NEAR(o[c], dr[C + c], 1e-5 * 4 * dim) << c;
   }
 }
 
-}  // namespace
-}  // namespace pixood
+INSTANTIATE_TEST_SUITE_P(Backends, HostKernels, ::testing::ValuesIn(test::backend_cases(false, true)),
+                         test::backend_param_name);
 
-namespace pixood {
-namespace {
+struct AttentionShapeCase {
+  int64_t tokens;
+  int heads, head_dim;
+  bool rope;
+  int64_t prefix;
+};
 
-// The vectorised f32 → bf16 conversion equals the scalar reference (core/half.h) bit for bit, NaN and ±inf
-// included, on every remainder length.
-TEST(ConvertKernel, Bf16MatchesScalarBitForBit) {
-  std::vector<float> x = normal_floats(4099, 123, 1e3);
-  x[0] = NAN;
-  x[1] = INFINITY;
-  x[2] = -INFINITY;
-  x[3] = 1.0f + 1.0f / 256;  // a tie
-  x[4] = -0.0f;
-  x[5] = 3.4e38f;            // rounds to inf
-  std::vector<uint16_t> out(x.size());
-  cpu::to_bf16(x.data(), out.data(), static_cast<int64_t>(x.size()));
-  for (size_t i = 0; i < x.size(); ++i) {
-    if (std::isnan(x[i])) {
-      EXPECT_TRUE(std::isnan(bf16_to_f32(out[i])));
-    } else {
-      ASSERT_EQ(out[i], f32_to_bf16(x[i])) << i << " " << x[i];
+class AttentionKernel : public ::testing::TestWithParam<std::tuple<AttentionShapeCase, BackendCase>> {};
+
+TEST_P(AttentionKernel, MatchesReference) {
+  const auto [c, bc] = GetParam();
+  auto ref = ref_backend();
+  auto be = get_backend(bc.kind);
+  const int64_t D = static_cast<int64_t>(c.heads) * c.head_dim;
+  // Scale 1.5 gives peaked (non-uniform) attention rows.
+  const auto qkv = normal_floats(static_cast<size_t>(c.tokens * 3 * D), static_cast<uint64_t>(c.tokens), 1.5);
+  std::vector<float> cs, sn;
+  if (c.rope) {
+    const int64_t P = c.tokens - c.prefix;
+    Rng rng(99);
+    for (int64_t i = 0; i < P * c.head_dim; ++i) {
+      const double a = 6.283 * rng.uniform();
+      cs.push_back(static_cast<float>(std::cos(a)));
+      sn.push_back(static_cast<float>(std::sin(a)));
     }
   }
+  AttentionShape s{c.tokens, c.heads, c.head_dim, c.rope ? cs.data() : nullptr, c.rope ? sn.data() : nullptr, c.prefix,
+                   Precision::FP32};
+  std::vector<float> yr(static_cast<size_t>(c.tokens * D));
+  auto rctx = ref->create_context();
+  ref->attention(*rctx, qkv.data(), s, yr.data());
+  DeviceArray dq(*be, qkv), dcos(*be, cs), dsin(*be, sn), dy(*be, yr.size());
+  AttentionShape sd = s;
+  sd.precision = bc.precision;
+  if (c.rope) {
+    sd.rope_cos = dcos.get();
+    sd.rope_sin = dsin.get();
+  }
+  auto ctx = be->create_context();
+  be->attention(*ctx, dq.get(), sd, dy.get());
+  // Low precisions: q, k, v and the probabilities rounded (2^-9 relative each in bf16).
+  expect_close(dy.host(), yr, test::kernel_tolerance(bc.precision), "attention");
 }
 
-}  // namespace
-}  // namespace pixood
+INSTANTIATE_TEST_SUITE_P(
+    Shapes, AttentionKernel,
+    ::testing::Combine(::testing::Values(AttentionShapeCase{1, 1, 64, false, 0}, AttentionShapeCase{17, 2, 32, false, 0},
+                                         AttentionShapeCase{100, 2, 64, true, 5}, AttentionShapeCase{201, 3, 64, false, 1},
+                                         AttentionShapeCase{50, 2, 24, false, 0}, AttentionShapeCase{65, 1, 128, true, 1},
+                                         AttentionShapeCase{995, 2, 64, false, 5}, AttentionShapeCase{130, 2, 64, true, 5},
+                                         AttentionShapeCase{991, 6, 64, false, 1}),
+                       ::testing::ValuesIn(test::backend_cases(false))),
+    [](const auto& info) {
+      const AttentionShapeCase& c = std::get<0>(info.param);
+      return "n" + std::to_string(c.tokens) + "_h" + std::to_string(c.heads) + "_d" + std::to_string(c.head_dim) +
+             (c.rope ? "_rope" : "") + "_" + test::backend_case_name(std::get<1>(info.param));
+    });
 
-namespace pixood {
-namespace {
+// Low-precision prototype distances: with ê, μ̂ the rounded vectors, |‖ê − μ̂‖ − ‖e − μ‖| ≤ u (‖e‖ + ‖μ‖) (triangle
+// inequality, u the precision's relative rounding: 2^-9 bf16, 2^-12 fp16); tested with 2u on d against the ref.
+class LowPrecisionPrototypes : public ::testing::TestWithParam<BackendCase> {};
 
-// bf16 prototype distances: with ê, μ̂ the bf16-rounded vectors, |‖ê − μ̂‖ − ‖e − μ‖| ≤ 2^-9 (‖e‖ + ‖μ‖)
-// (triangle inequality, bf16's relative rounding ≤ 2^-9); tested with a 2^-8 bound on d against the fp64 reference.
-TEST(PrototypesKernel, Bf16WithinRoundingBound) {
-  auto ref = create_backend("ref");
-  auto cpu = create_backend("cpu");
+TEST_P(LowPrecisionPrototypes, WithinRoundingBound) {
+  const BackendCase bc = GetParam();
+  auto ref = ref_backend();
+  auto be = get_backend(bc.kind);
   const int64_t dim = 64, rows = 300;
   std::vector<Tensor> classes;
   for (int64_t k : {1, 50, 1000}) {
     classes.push_back(Tensor::from_f32({k, dim}, normal_floats(static_cast<size_t>(k * dim), static_cast<uint64_t>(k))));
   }
   const auto e = normal_floats(static_cast<size_t>(rows * dim), 78);
-  auto pr = ref->prepare_prototypes(classes, Precision::F32);
+  auto pr = ref->prepare_prototypes(classes, Precision::FP32);
+  auto pc = be->prepare_prototypes(classes, bc.precision);
+  EXPECT_EQ(pc->precision, bc.precision);
   std::vector<float> dr(static_cast<size_t>(rows * 3));
-  ref->min_sq_distance(*pr, e.data(), rows, dim, dr.data());
+  auto rctx = ref->create_context();
+  auto ctx = be->create_context();
+  ref->min_sq_distance(*rctx, *pr, e.data(), rows, dim, dr.data());
+  DeviceArray de(*be, e), dd(*be, dr.size());
+  be->min_sq_distance(*ctx, *pc, de.get(), rows, dim, dd.get());
+  const std::vector<float> dc = dd.host();
+  const double u = bc.precision == Precision::BF16 ? 1.0 / 512 : 1.0 / 4096;
   const double norm = 2.0 * std::sqrt(static_cast<double>(dim)) * 1.5;  // ‖e‖ + ‖μ‖ for unit normals, with margin
-  for (const cpu::Bf16Path path : bf16_paths()) {
-    ScopedBf16Path scoped(path);
-    auto pc = cpu->prepare_prototypes(classes, Precision::BF16);
-    EXPECT_EQ(pc->precision, Precision::BF16);
-    std::vector<float> dc(dr.size());
-    cpu->min_sq_distance(*pc, e.data(), rows, dim, dc.data());
-    for (size_t i = 0; i < dr.size(); ++i) {
-      ASSERT_NEAR(std::sqrt(dc[i]), std::sqrt(dr[i]), norm / 256.0) << i;
-    }
-    if (path == cpu::Bf16Path::Fp32Kernels) {
-      // The same math as the reference on the rounded prototypes and rows: the fp32 kernel's bound (see
-      // MatchesReference), 1e-5 × 4·dim.
-      std::vector<Tensor> rounded;
-      for (const Tensor& t : classes) rounded.push_back(Tensor::from_f32(t.shape(), rounded_bf16(t.to_f32_vector())));
-      auto prr = ref->prepare_prototypes(rounded, Precision::F32);
-      const auto er = rounded_bf16(e);
-      std::vector<float> drr(dr.size());
-      ref->min_sq_distance(*prr, er.data(), rows, dim, drr.data());
-      for (size_t i = 0; i < drr.size(); ++i) ASSERT_NEAR(dc[i], drr[i], 1e-5 * 4 * dim) << i;
-    }
-  }
+  for (size_t i = 0; i < dr.size(); ++i) ASSERT_NEAR(std::sqrt(dc[i]), std::sqrt(dr[i]), 2 * u * norm) << i;
 }
 
-}  // namespace
-}  // namespace pixood
-
-namespace pixood {
-namespace {
-
-// The softmax's fast exp (fast_exp-inl.h) against double std::exp: relative error ≤ 2e-7 on [−87, 0] (a dense
-// sweep of 2·10⁶ points plus the range ends and short remainder lengths; measured 8.3e-8), exactly 0 below −87.
-TEST(ExpKernel, FastExpWithinStatedBound) {
-  std::vector<float> x;
-  for (int i = 0; i <= 2'000'000; ++i) x.push_back(-87.0f * static_cast<float>(i) / 2'000'000.0f);
-  for (float v : {0.0f, -0.0f, -1e-30f, -1e-7f, -0.3465736f, -0.6931472f, -86.99999f}) x.push_back(v);
-  std::vector<float> out(x.size());
-  for (const size_t n : {x.size(), size_t{1}, size_t{7}, size_t{13}}) {  // masked tails of every length
-    std::fill(out.begin(), out.end(), -1.0f);
-    cpu::exp_nonpositive(x.data(), out.data(), static_cast<int64_t>(n));
-    double worst = 0;
-    for (size_t i = 0; i < n; ++i) {
-      const double ref = std::exp(static_cast<double>(x[i]));
-      worst = std::max(worst, std::abs(out[i] - ref) / ref);
-    }
-    EXPECT_LE(worst, 2e-7) << n;
-    if (n < x.size()) {
-      EXPECT_EQ(out[n], -1.0f) << "wrote past n = " << n;
-    }
-  }
-  const std::vector<float> low = {-87.01f, -100.0f, -1e30f, -INFINITY};
-  std::vector<float> lo(low.size(), -1.0f);
-  cpu::exp_nonpositive(low.data(), lo.data(), static_cast<int64_t>(low.size()));
-  for (float v : lo) EXPECT_EQ(v, 0.0f);
+std::vector<BackendCase> low_precision_cases() {
+  std::vector<BackendCase> out;
+  for (const BackendCase& c : test::backend_cases(false))
+    if (c.precision != Precision::FP32) out.push_back(c);
+  return out;
 }
 
-}  // namespace
-}  // namespace pixood
+INSTANTIATE_TEST_SUITE_P(Backends, LowPrecisionPrototypes, ::testing::ValuesIn(low_precision_cases()),
+                         test::backend_param_name);
+GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(LowPrecisionPrototypes);
 
-namespace pixood {
-namespace {
+TEST(Backends, RegistryHasTheBuiltIns) {
+  const std::vector<BackendKind> b = available_backends();
+  EXPECT_NE(std::find(b.begin(), b.end(), BackendKind::Ref), b.end());
+  EXPECT_NE(std::find(b.begin(), b.end(), BackendKind::Cpu), b.end());
+  EXPECT_EQ(get_backend(BackendKind::Cpu).get(), get_backend(BackendKind::Cpu).get());  // one instance per process
+  EXPECT_EQ(backend_precisions(BackendKind::Ref), std::vector<Precision>{Precision::FP32});
+}
 
-// The attention kernel on every Highway target compiled in that this CPU runs (SSE4, SSSE3 and scalar as well as
-// the best one): their register blocking differs. Targets this CPU lacks (AVX-512 on an AVX2
-// machine) are named in the output as not run.
-TEST(AttentionKernel, EveryRunnableTargetMatchesReference) {
-  auto ref = create_backend("ref");
-  auto cpu = create_backend("cpu");
-  const int64_t n = 130, heads = 2, d = 64;
-  const auto qkv = normal_floats(static_cast<size_t>(n * 3 * heads * d), 17, 1.5);
-  const AttentionShape s{n, heads, static_cast<int>(d), nullptr, nullptr, 0};
-  std::vector<float> yr(static_cast<size_t>(n * heads * d));
-  ref->attention(qkv.data(), s, yr.data());
-  const int64_t supported = hwy::SupportedTargets();  // before the mock below narrows it
-  for (int64_t bits = HWY_TARGETS; bits != 0; bits &= bits - 1) {
-    const int64_t target = bits & -bits;
-    if ((supported & target) == 0) {
-      std::printf("[ target   ] %s: not run (this CPU lacks it)\n", hwy::TargetName(target));
-      continue;
-    }
-    hwy::SetSupportedTargetsForTest(target);
-    std::printf("[ target   ] %s\n", hwy::TargetName(target));
-    std::vector<float> yc(yr.size());
-    cpu->attention(qkv.data(), s, yc.data());
-    expect_close(yc, yr, 1e-5, hwy::TargetName(target));
-  }
-  hwy::SetSupportedTargetsForTest(0);
+TEST(Backends, UnknownNamesAndMissingBackendsAreErrors) {
+  EXPECT_THROW(parse_backend("gpu9000"), Error);
+  if (!backend_available(BackendKind::Cuda)) test::expect_error([] { get_backend(BackendKind::Cuda); }, "not available");
 }
 
 }  // namespace

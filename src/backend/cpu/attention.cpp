@@ -20,6 +20,7 @@
 
 #include "backend/cpu/cpu_kernels.h"
 #include "backend/cpu/scratch.h"
+#include "core/check.h"
 #include "core/half.h"
 
 HWY_BEFORE_NAMESPACE();
@@ -288,7 +289,7 @@ HWY_EXPORT(ExpNonPositiveImpl);
 void exp_nonpositive(const float* x, float* out, int64_t n) { HWY_DYNAMIC_DISPATCH(ExpNonPositiveImpl)(x, out, n); }
 
 void attention(const float* qkv, const AttentionShape& shape, float* out) {
-  if (shape.precision == Precision::BF16) return attention_bf16(qkv, shape, out);
+  PIXOOD_CHECK(shape.precision == Precision::FP32, "cpu::attention is the fp32 kernel (bf16: attention_bf16)");
   HWY_DYNAMIC_DISPATCH(AttentionImpl)(qkv, shape, false, out);
 }
 

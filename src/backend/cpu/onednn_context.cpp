@@ -1,8 +1,9 @@
-// The shared oneDNN engine/stream, user scratchpads and the bf16 path probe.
+// The shared oneDNN engine, user scratchpads and the bf16 path probe.
 #include "backend/cpu/onednn_context.h"
 
 #include <atomic>
 
+#include "backend/cpu/cpu_context.h"
 #include "backend/cpu/scratch.h"
 #include "core/check.h"
 
@@ -13,6 +14,7 @@ OneDnnContext& OneDnnContext::get() {
   return ctx;
 }
 
+CpuContext::CpuContext() : stream_(OneDnnContext::get().engine) {}
 
 dnnl::primitive_attr user_scratchpad_attr() {
   dnnl::primitive_attr attr;

@@ -18,7 +18,6 @@ enum class ScratchSlot : int {
   PrototypePackedRows,
   Bf16Staging,
   OneDnnScratchpad,
-  LinearUnfused,
   kCount
 };
 
