@@ -51,7 +51,9 @@ endforeach()
 # Tests and benchmarks reach internal headers as "core/...", "io/...".
 add_library(pixood_internal INTERFACE)
 target_include_directories(pixood_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pixood_internal INTERFACE pixood pixood_tools nlohmann_json::nlohmann_json fmt::fmt)
+# They may call the backends' libraries directly (Highway's target control, oneDNN's ISA query).
+target_link_libraries(pixood_internal INTERFACE pixood pixood_tools nlohmann_json::nlohmann_json fmt::fmt hwy::hwy
+                      DNNL::dnnl)
 if(NOT PIXOOD_FUZZ AND PIXOOD_OPENMP)
   target_link_libraries(pixood_internal INTERFACE OpenMP::OpenMP_CXX)
 endif()

@@ -80,6 +80,9 @@ COMMANDS = {
     "python bench/peers/pipeline_peers.py --pixood build/pixood --threads 2 --iters 21 --rounds 3 --pixood-baseline":
         {"exclude": NEEDS_TORCH},
     "pixood features --repeat 20 --precision bf16": {"options": "features"},
+    "pixood random-backbone --arch dinov2_vits14": {"options": "random-backbone"},
+    "python bench/peers/pipeline_peers.py --pixood build/pixood --threads 2 --iters 6 --rounds 2 --warmup 1 --grid 500 "
+    "--out /tmp/pp1": {"exclude": NEEDS_TORCH},
     "pixood eval --dataset laf --root demo-out/world/anomalies --protocol road,full --model demo-out/demo.pixood "
     "--sizes 448,644 --scoring lut,exact,baseline [--precision bf16]": {"options": "eval"},
     "bench/measure_all.sh OUT PYTHON": {"exclude": "reruns every benchmark (an hour) with the reference Python "

@@ -23,11 +23,16 @@ template <class... Args>
 std::vector<int> parse_int_list(const std::string& text, const std::string& option);
 double median(std::vector<double> values);
 std::string join_ints(const std::vector<int>& values);
+// --precision's help text (every command that takes it).
+inline constexpr const char* kPrecisionHelp =
+    "Arithmetic precision (bf16: operands rounded to bf16, fp32 accumulation; native bf16 GEMMs on CPUs with "
+    "AVX-512 BF16 or AMX; on AVX2-only CPUs fp32 kernels on the rounded operands, at about fp32 speed; fp16: GPU "
+    "backends)";
 
 // The typed options as CLI flags: the valid names in the help (backends: those this build registered), the flag's
 // own wording in errors.
 CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help = "Compute backend");
-CLI::Option* add_precision_option(CLI::App* cmd, Precision& target, const std::string& help = "Arithmetic precision");
+CLI::Option* add_precision_option(CLI::App* cmd, Precision& target, const std::string& help = kPrecisionHelp);
 CLI::Option* add_scoring_option(CLI::App* cmd, Scoring& target);
 CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std::string& flag = "--classes");
 

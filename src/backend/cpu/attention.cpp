@@ -1,6 +1,8 @@
 // Multi-head attention on the CPU, fp32. Per head: Q (scaled, RoPE-rotated), Kᵀ (rotated, zero-padded) and V are
 // packed once; then each (head, query tile) task computes its score rows S = Q·Kᵀ with a register-blocked
 // microkernel, a softmax in place and O = P·V, so a tile's scores stay in L2 and the N×N matrix never exists.
+// With bf16 operands (bf16 attention where oneDNN has no bf16 matmul) q, k, v and the normalised probabilities
+// are rounded to bf16 as the native bf16 kernel (attention_bf16.cpp) rounds them; products are exact in f32.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "backend/cpu/attention.cpp"
 #include <hwy/foreach_target.h>  // must precede highway.h
@@ -10,14 +12,15 @@
 #include <hwy/aligned_allocator.h>
 
 #include "backend/cpu/bf16-inl.h"
+#include "backend/cpu/fast_exp-inl.h"
 
 #include <algorithm>
 #include <cmath>
 #include <vector>
 
 #include "backend/cpu/cpu_kernels.h"
-#include "core/check.h"
 #include "backend/cpu/scratch.h"
+#include "core/check.h"
 #include "core/half.h"
 
 HWY_BEFORE_NAMESPACE();
@@ -26,8 +29,14 @@ namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 using DF = hn::ScalableTag<float>;
 
-// Rows per microkernel step: fill the register file (32 vector registers from AVX-512 on, 16 below).
-constexpr int kRegs = HWY_MAX_BYTES >= 64 ? 24 : 8;
+// Accumulators per microkernel step: fill the register file (32 vector registers from AVX-512 on, 16 below,
+// leaving room for the loads and the broadcast).
+constexpr int kRegs = HWY_MAX_BYTES >= 64 ? 24 : 12;
+// Value columns per P·V step: the whole head (VD vectors) from AVX-512 on; two vectors below, so that six rows
+// share each load of V (with 16 registers a whole 64-wide head leaves one row per step, and the V rows of the head,
+// 250 KB at 991 tokens, stream from L2 once per query row).
+template <int VD>
+constexpr int kValueChunk = HWY_MAX_BYTES >= 64 ? VD : std::min(VD, 2);
 constexpr int kQkRows = kRegs / 2;  // S tile: kQkRows × 2 vectors
 constexpr int kTileRows = 48;       // query rows per task
 constexpr int64_t kKeyBlock = 32;   // keys per packed K block (a multiple of 2 vectors on every target)
@@ -68,26 +77,26 @@ void ScoreRows(const float* q, const float* kt, int64_t n_pad, int d, float* s) 
   }
 }
 
-// O[r, :] = (Σ_j P[r, j]·V[j, :]) / sum[r] for MR rows, head dim = VD vectors.
-template <int MR, int VD>
-void WeightedValues(const float* p, int64_t n_pad, int64_t n, const float* v, const float* inv_sum, float* o,
-                    int64_t o_stride) {
+// O[r, :] = (Σ_j P[r, j]·V[j, :]) / sum[r] for MR rows and VC vectors of columns (V rows v_stride apart).
+template <int MR, int VC>
+void WeightedValues(const float* p, int64_t n_pad, int64_t n, const float* v, int64_t v_stride, const float* inv_sum,
+                    float* o, int64_t o_stride) {
   const DF df;
   const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
-  hn::Vec<DF> acc[MR][VD];
+  hn::Vec<DF> acc[MR][VC];
   for (int r = 0; r < MR; ++r)
-    for (int k = 0; k < VD; ++k) acc[r][k] = hn::Zero(df);
+    for (int k = 0; k < VC; ++k) acc[r][k] = hn::Zero(df);
   for (int64_t j = 0; j < n; ++j) {
-    hn::Vec<DF> vj[VD];
-    for (int k = 0; k < VD; ++k) vj[k] = hn::Load(df, v + j * VD * nl + k * nl);
+    hn::Vec<DF> vj[VC];
+    for (int k = 0; k < VC; ++k) vj[k] = hn::Load(df, v + j * v_stride + k * nl);
     for (int r = 0; r < MR; ++r) {
       const auto a = hn::Set(df, p[r * n_pad + j]);
-      for (int k = 0; k < VD; ++k) acc[r][k] = hn::MulAdd(a, vj[k], acc[r][k]);
+      for (int k = 0; k < VC; ++k) acc[r][k] = hn::MulAdd(a, vj[k], acc[r][k]);
     }
   }
   for (int r = 0; r < MR; ++r) {
     const auto scale = hn::Set(df, inv_sum[r]);
-    for (int k = 0; k < VD; ++k) hn::StoreU(hn::Mul(acc[r][k], scale), df, o + r * o_stride + k * nl);
+    for (int k = 0; k < VC; ++k) hn::StoreU(hn::Mul(acc[r][k], scale), df, o + r * o_stride + k * nl);
   }
 }
 
@@ -104,7 +113,7 @@ float SoftmaxRow(float* s, int64_t n, int64_t n_pad) {
   auto vsum = hn::Zero(df);
   j = 0;
   for (; j + nl <= n; j += nl) {
-    const auto e = hn::Exp(df, hn::Sub(hn::Load(df, s + j), vmx));
+    const auto e = ExpNonPositive(df, hn::Sub(hn::Load(df, s + j), vmx));
     hn::Store(e, df, s + j);
     vsum = hn::Add(vsum, e);
   }
@@ -120,15 +129,29 @@ float SoftmaxRow(float* s, int64_t n, int64_t n_pad) {
 template <int VD>
 void ValuesForTile(const float* s, int64_t n_pad, int64_t n, const float* v, const float* inv_sum, int rows,
                    float* o, int64_t o_stride) {
-  constexpr int MR = std::max(1, kRegs / VD);
-  int r = 0;
-  for (; r + MR <= rows; r += MR) {
-    WeightedValues<MR, VD>(s + r * n_pad, n_pad, n, v, inv_sum + r, o + r * o_stride, o_stride);
+  constexpr int VC = kValueChunk<VD>;
+  constexpr int MR = std::max(1, kRegs / VC);
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(DF())), d = VD * nl;
+  for (int c0 = 0; c0 < VD; c0 += VC) {
+    const float* vc = v + c0 * nl;
+    float* oc = o + c0 * nl;
+    int r = 0;
+    for (; r + MR <= rows; r += MR) {
+      WeightedValues<MR, VC>(s + r * n_pad, n_pad, n, vc, d, inv_sum + r, oc + r * o_stride, o_stride);
+    }
+    for (; r < rows; ++r) WeightedValues<1, VC>(s + r * n_pad, n_pad, n, vc, d, inv_sum + r, oc + r * o_stride, o_stride);
   }
-  for (; r < rows; ++r) WeightedValues<1, VD>(s + r * n_pad, n_pad, n, v, inv_sum + r, o + r * o_stride, o_stride);
 }
 
-void AttentionTile(const Packed& pk, int h, int64_t row0, int rows, float* s, float* inv_sum, float* out,
+// The probabilities of a softmax row (numerators times inv_sum) rounded to bf16, in place over n_pad columns.
+void RoundProbabilities(float* s, int64_t n_pad, float inv_sum) {
+  const DF df;
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
+  const auto inv = hn::Set(df, inv_sum);
+  for (int64_t j = 0; j < n_pad; j += nl) hn::Store(RoundToBf16(df, hn::Mul(hn::Load(df, s + j), inv)), df, s + j);
+}
+
+void AttentionTile(const Packed& pk, int h, int64_t row0, int rows, bool bf16, float* s, float* inv_sum, float* out,
                    int64_t out_stride) {
   const DF df;
   const int nl = static_cast<int>(hn::Lanes(df));
@@ -138,7 +161,13 @@ void AttentionTile(const Packed& pk, int h, int64_t row0, int rows, float* s, fl
   for (; r + kQkRows <= rows; r += kQkRows) ScoreRows<kQkRows>(q + r * pk.d, kt, pk.n_pad, pk.d, s + r * pk.n_pad);
   for (; r + 4 <= rows; r += 4) ScoreRows<4>(q + r * pk.d, kt, pk.n_pad, pk.d, s + r * pk.n_pad);
   for (; r < rows; ++r) ScoreRows<1>(q + r * pk.d, kt, pk.n_pad, pk.d, s + r * pk.n_pad);
-  for (int i = 0; i < rows; ++i) inv_sum[i] = SoftmaxRow(s + i * pk.n_pad, pk.n, pk.n_pad);
+  for (int i = 0; i < rows; ++i) {
+    inv_sum[i] = SoftmaxRow(s + i * pk.n_pad, pk.n, pk.n_pad);
+    if (bf16) {
+      RoundProbabilities(s + i * pk.n_pad, pk.n_pad, inv_sum[i]);
+      inv_sum[i] = 1.0f;
+    }
+  }
   const float* v = pk.v + static_cast<int64_t>(h) * pk.n_pad * pk.d;
   float* o = out + row0 * out_stride + static_cast<int64_t>(h) * pk.d;
   switch (pk.d % nl == 0 ? pk.d / nl : 0) {
@@ -157,7 +186,7 @@ void AttentionTile(const Packed& pk, int h, int64_t row0, int rows, float* s, fl
   }
 }
 
-void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
+void AttentionImpl(const float* qkv, const AttentionShape& shape, bool bf16, float* out) {
   const int64_t n = shape.tokens;
   const int heads = shape.heads, d = shape.head_dim, half = d / 2;
   const int64_t dim = static_cast<int64_t>(heads) * d, stride = 3 * dim;
@@ -169,50 +198,65 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, float* out) {
   float* kt = q + heads * n * d;
   float* v = kt + heads * d * n_pad;
   const float scale = 1.0f / std::sqrt(static_cast<float>(d));
-#pragma omp parallel for schedule(static)
-  for (int64_t t = 0; t < n_pad; ++t) {
-    for (int h = 0; h < heads; ++h) {
-      float* vh = v + (h * n_pad + t) * d;
-      float* kh = kt + static_cast<int64_t>(h) * d * n_pad;
-      // Key t's column inside its packed block.
-      float* kcol = kh + (t / kKeyBlock) * kKeyBlock * d + t % kKeyBlock;
-      if (t >= n) {
-        std::fill(vh, vh + d, 0.0f);
-        for (int c = 0; c < d; ++c) kcol[c * kKeyBlock] = 0.0f;
-        continue;
-      }
-      const float* src_q = qkv + t * stride + h * d;
-      const float* src_k = src_q + dim;
-      std::copy(src_q + dim * 2, src_q + dim * 2 + d, vh);
-      float* qh = q + (h * n + t) * d;
-      if (shape.rope_cos && t >= shape.prefix) {
-        const float* cs = shape.rope_cos + (t - shape.prefix) * d;
-        const float* sn = shape.rope_sin + (t - shape.prefix) * d;
-        for (int m = 0; m < half; ++m) {
-          qh[m] = (src_q[m] * cs[m] - src_q[m + half] * sn[m]) * scale;
-          qh[m + half] = (src_q[m + half] * cs[m + half] + src_q[m] * sn[m + half]) * scale;
-          kcol[m * kKeyBlock] = src_k[m] * cs[m] - src_k[m + half] * sn[m];
-          kcol[(m + half) * kKeyBlock] = src_k[m + half] * cs[m + half] + src_k[m] * sn[m + half];
+  // bf16 operands: rounded after scaling and rotation, as the native path converts them.
+  const auto op = [bf16](float x) { return bf16 ? bf16_to_f32(f32_to_bf16(x)) : x; };
+  const int64_t tiles = (n + kTileRows - 1) / kTileRows;
+  // One parallel region for the packing and the tiles (the loop's implicit barrier between them): one team
+  // start and one join per call instead of two.
+#pragma omp parallel
+  {
+#pragma omp for schedule(static)
+    for (int64_t t = 0; t < n_pad; ++t) {
+      for (int h = 0; h < heads; ++h) {
+        float* vh = v + (h * n_pad + t) * d;
+        float* kh = kt + static_cast<int64_t>(h) * d * n_pad;
+        // Key t's column inside its packed block.
+        float* kcol = kh + (t / kKeyBlock) * kKeyBlock * d + t % kKeyBlock;
+        if (t >= n) {
+          std::fill(vh, vh + d, 0.0f);
+          for (int c = 0; c < d; ++c) kcol[c * kKeyBlock] = 0.0f;
+          continue;
         }
-      } else {
-        for (int c = 0; c < d; ++c) {
-          qh[c] = src_q[c] * scale;
-          kcol[c * kKeyBlock] = src_k[c];
+        const float* src_q = qkv + t * stride + h * d;
+        const float* src_k = src_q + dim;
+        for (int c = 0; c < d; ++c) vh[c] = op(src_q[dim * 2 + c]);
+        float* qh = q + (h * n + t) * d;
+        if (shape.rope_cos && t >= shape.prefix) {
+          const float* cs = shape.rope_cos + (t - shape.prefix) * d;
+          const float* sn = shape.rope_sin + (t - shape.prefix) * d;
+          for (int m = 0; m < half; ++m) {
+            qh[m] = op((src_q[m] * cs[m] - src_q[m + half] * sn[m]) * scale);
+            qh[m + half] = op((src_q[m + half] * cs[m + half] + src_q[m] * sn[m + half]) * scale);
+            kcol[m * kKeyBlock] = op(src_k[m] * cs[m] - src_k[m + half] * sn[m]);
+            kcol[(m + half) * kKeyBlock] = op(src_k[m + half] * cs[m + half] + src_k[m] * sn[m + half]);
+          }
+        } else {
+          for (int c = 0; c < d; ++c) {
+            qh[c] = op(src_q[c] * scale);
+            kcol[c * kKeyBlock] = op(src_k[c]);
+          }
         }
       }
     }
-  }
-  const int64_t tiles = (n + kTileRows - 1) / kTileRows;
-#pragma omp parallel
-  {
     float* scores = scratch_floats(ScratchSlot::AttentionScores, static_cast<size_t>(kTileRows * n_pad + kTileRows));
 #pragma omp for schedule(dynamic)
     for (int64_t task = 0; task < heads * tiles; ++task) {
       const int h = static_cast<int>(task / tiles);
       const int64_t row0 = (task % tiles) * kTileRows;
       const int rows = static_cast<int>(std::min<int64_t>(kTileRows, n - row0));
-      AttentionTile(pk, h, row0, rows, scores, scores + kTileRows * n_pad, out, dim);
+      AttentionTile(pk, h, row0, rows, bf16, scores, scores + kTileRows * n_pad, out, dim);
     }
+  }
+}
+
+void ExpNonPositiveImpl(const float* x, float* out, int64_t n) {
+  const DF df;
+  const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
+  int64_t i = 0;
+  for (; i + nl <= n; i += nl) hn::StoreU(ExpNonPositive(df, hn::LoadU(df, x + i)), df, out + i);
+  if (i < n) {
+    const auto m = hn::FirstN(df, static_cast<size_t>(n - i));
+    hn::BlendedStore(ExpNonPositive(df, hn::MaskedLoad(m, df, x + i)), m, df, out + i);
   }
 }
 
@@ -240,10 +284,17 @@ HWY_AFTER_NAMESPACE();
 namespace pixood::cpu {
 HWY_EXPORT(AttentionImpl);
 HWY_EXPORT(SoftmaxRowsBf16Impl);
+HWY_EXPORT(ExpNonPositiveImpl);
+
+void exp_nonpositive(const float* x, float* out, int64_t n) { HWY_DYNAMIC_DISPATCH(ExpNonPositiveImpl)(x, out, n); }
 
 void attention(const float* qkv, const AttentionShape& shape, float* out) {
   PIXOOD_CHECK(shape.precision == Precision::FP32, "cpu::attention is the fp32 kernel (bf16: attention_bf16)");
-  HWY_DYNAMIC_DISPATCH(AttentionImpl)(qkv, shape, out);
+  HWY_DYNAMIC_DISPATCH(AttentionImpl)(qkv, shape, false, out);
+}
+
+void attention_bf16_on_fp32_kernels(const float* qkv, const AttentionShape& shape, float* out) {
+  HWY_DYNAMIC_DISPATCH(AttentionImpl)(qkv, shape, true, out);
 }
 
 void softmax_rows_bf16(float* scores, int64_t rows, int64_t n, int64_t n_pad, uint16_t* out) {
