@@ -7,7 +7,7 @@ target_include_directories(pixood
 target_link_libraries(pixood
   PUBLIC Threads::Threads
   PRIVATE PNG::PNG JPEG::JPEG ZLIB::ZLIB PkgConfig::LIBZIP nlohmann_json::nlohmann_json fmt::fmt
-          DNNL::dnnl hwy::hwy hwy::hwy_contrib ${CMAKE_DL_LIBS})
+          DNNL::dnnl hwy::hwy hwy::hwy_contrib onnx onnx_proto ${CMAKE_DL_LIBS})
 if(PIXOOD_FUZZ)
   # clang 14 crashes compiling Highway kernels inside OpenMP regions; the fuzz build runs on one thread.
   target_compile_options(pixood PUBLIC -Wno-unknown-pragmas -Wno-unused-const-variable)

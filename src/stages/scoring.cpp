@@ -459,4 +459,23 @@ Tensor NpScorer::score(ScoringVariant variant, const Tensor& logits, const Tenso
   return out;
 }
 
+ExactClassTerms exact_class_terms(const NpModel& model, int c) {
+  check_np_model(model);
+  PIXOOD_CHECK(c >= 0 && c < static_cast<int>(model.classes.size()), "scoring: class {} out of range", c);
+  const ExactAccess::Class32 e = ExactAccess::make(model.classes[static_cast<size_t>(c)], model.ood);
+  ExactClassTerms t{e.m0, e.m1, e.k, e.w0, e.w1, e.ko, e.wo0, e.wo1, e.g0, e.g1, e.c0, {}, {}, {}};
+  const CalibrationTable& table = model.tables[static_cast<size_t>(c)];
+  const size_t n = table.x.size();
+  t.log_x.resize(n);
+  t.y.resize(n);
+  t.inv_seg.assign(n, 0.0f);
+  for (size_t j = 0; j < n; ++j) {
+    t.log_x[j] = static_cast<float>(std::log(table.x[j]));
+    t.y[j] = static_cast<float>(table.y[j]);
+  }
+  for (size_t j = 0; j + 1 < n; ++j)
+    if (t.log_x[j + 1] > t.log_x[j]) t.inv_seg[j] = 1.0f / std::expm1(t.log_x[j] - t.log_x[j + 1]);
+  return t;
+}
+
 }  // namespace pixood

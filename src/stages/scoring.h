@@ -30,6 +30,16 @@ ScoringVariant parse_scoring_variant(std::string_view name);
 // at node (i, j), logit axis [logit_min, logit_max], sim axis [0, 1], n x n nodes.
 LutGrid build_lut(const NpModel& model, double logit_min, double logit_max, int n = 200);
 
+// The exact variant's float32 terms for class c, as NpScorer evaluates them (for exporters that bake them):
+// log r = 0.5 (qo - qc) + (g0 d0 + g1 d1) + c0 with d = z - (m0, m1), qc = w0 (d0 - k d1)^2 + w1 d1^2,
+// qo = wo0 (d0 - ko d1)^2 + wo1 d1^2; the table as log x, y and inv_seg[j] = 1 / expm1(log_x[j] - log_x[j+1])
+// (0 where the float32 logs are equal).
+struct ExactClassTerms {
+  float m0, m1, k, w0, w1, ko, wo0, wo1, g0, g1, c0;
+  std::vector<float> log_x, y, inv_seg;
+};
+ExactClassTerms exact_class_terms(const NpModel& model, int c);
+
 // Reference implementations (the oracles): plain loops, class by class like the original, no precomputed
 // tables beyond what the variant defines. logits, sims, scores: [patches, C] row-major, C = model classes.
 void score_reference(const NpModel& model, ScoringVariant variant, const float* logits, const float* sims,

@@ -11,6 +11,7 @@ void add_random_backbone_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
 void add_fit_command(CLI::App& app);
+void add_export_command(CLI::App& app);
 // argc/argv: the command line, recorded in the report.
 void add_bench_command(CLI::App& app, int argc, char** argv);
 

@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   pixood::cli::add_synth_command(app);
   pixood::cli::add_eval_command(app);
   pixood::cli::add_fit_command(app);
+  pixood::cli::add_export_command(app);
   pixood::cli::add_bench_command(app, argc, argv);
   try {
     app.parse(argc, argv);

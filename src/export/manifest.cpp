@@ -1,0 +1,145 @@
+// The export manifest: writing it, and reading back its preprocessing for export_preprocess().
+#include "export/manifest.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include "core/check.h"
+#include "export/reference_outputs.h"
+#include "pixood/version.h"
+
+namespace pixood {
+
+using json = nlohmann::ordered_json;
+
+namespace {
+
+json io_list(const std::vector<ManifestIo>& v) {
+  json a = json::array();
+  for (const ManifestIo& x : v) a.push_back({{"name", x.name}, {"dtype", "float32"}, {"shape", x.shape}});
+  return a;
+}
+
+}  // namespace
+
+json manifest_json(const PixoodModel& model, const LoadedBackbone& lb, const ExportManifest& m) {
+  const ExportOptions& o = m.options;
+  const ArchConfig& a = lb.weights.arch;
+  const BackboneInfo info = backbone_info(lb);
+  json j;
+  j["format"] = "pixood-onnx-export";
+  j["format_version"] = kExportManifestVersion;
+  j["pixood_version"] = version();
+  j["model"] = {{"file", std::filesystem::path(o.model_path).filename().string()},
+                {"fnv1a64", fmt::format("{:016x}", m.model_fingerprint)},
+                {"fingerprint_of", "the .pixood file's bytes (64-bit FNV-1a, as pixood fit's feature cache)"}};
+  j["backbone"] = {{"arch", info.arch},        {"family", info.family},   {"layout", info.layout},
+                   {"pos_interp", info.pos_interp}, {"embed_dim", a.embed_dim}, {"depth", a.depth},
+                   {"heads", a.heads},         {"patch", a.patch},        {"registers", a.registers},
+                   {"taps", model.backbone.taps}};
+  j["export"] = {{"precision", o.precision},
+                 {"graphs", o.graphs},
+                 {"scoring", o.scoring},
+                 {"opset", 17},
+                 {"fp16_note", o.precision == "fp16"
+                                   ? "GEMMs, convolution and GELU in float16; LayerNorm, attention scores + softmax, "
+                                     "the residual stream, prototype distances and all scoring in float32; graph "
+                                     "inputs and outputs float32"
+                                   : "float32 throughout"}};
+  j["image"] = {{"width", o.image_width}, {"height", o.image_height}};
+  j["preprocess"] = {
+      {"image_width", o.image_width},
+      {"image_height", o.image_height},
+      {"input_width", m.net.width},
+      {"input_height", m.net.height},
+      {"rule", o.resize ? (model.rounding == Rounding::Paper ? "paper" : "original") : "none"},
+      {"label", m.label},
+      {"patch", a.patch},
+      {"values", "RGB, samples / (2^bit_depth - 1) in float32 (8-bit: / 255)"},
+      {"resize", "torch.nn.functional.interpolate(mode='bilinear', antialias=True, align_corners=False) to "
+                 "input_height x input_width; skipped when the sizes are equal"},
+      {"mean", model.mean},
+      {"std", model.std},
+      {"normalise", "(x - mean[c]) / std[c] per channel, after the resize"},
+      {"layout", "NCHW [1, 3, input_height, input_width] float32"}};
+  j["head"] = {{"patch_grid", {{"height", m.grid_h}, {"width", m.grid_w}}},
+               {"eval_scale_factor", model.eval_scale_factor},
+               {"grid", {{"height", m.head_h}, {"width", m.head_w}}},
+               {"rows", "row-major over the head grid: row = y * width + x"},
+               {"distances", "squared Euclidean distance of the last tap's feature to each class's nearest "
+                             "prototype, clamped at 0"},
+               {"sim_slope", model.sim_slope},
+               {"similarity", "sim = 1 / (1 + sim_slope * sqrt(distance))"}};
+  j["classes"] = model.classes;
+  j["eval_classes"] = model.eval_classes;
+  j["anomaly_classes"] = m.classes;
+  j["threshold"] = model.threshold;
+  json sc = {{"variant", o.scoring}};
+  if (o.scoring == "lut") {
+    const LutGrid& g = model.np.lut;
+    sc["lut"] = {{"logit_min", g.logit_min}, {"logit_max", g.logit_max}, {"sim_min", g.sim_min},
+                 {"sim_max", g.sim_max},     {"n_logit", g.n_logit},     {"n_sim", g.n_sim},
+                 {"sampling", "GridSample bilinear, align_corners=1, padding border; x = logit, y = sim"}};
+  }
+  j["scoring"] = sc;
+  j["postprocess"] =
+      "anomaly [H, W] = 1 - max over anomaly_classes of the class scores bilinearly upsampled (align_corners=False) "
+      "from the head grid to the image; in [0, 1], higher = more anomalous; 'threshold' is the model's overlay "
+      "threshold";
+  json graphs = json::array();
+  for (const ManifestGraph& g : m.graphs)
+    graphs.push_back({{"file", g.file}, {"role", g.role}, {"inputs", io_list(g.inputs)}, {"outputs", io_list(g.outputs)}});
+  j["graphs"] = graphs;
+  if (!m.reference_files.empty()) {
+    j["reference"] = {{"image", std::filesystem::path(m.reference_image).filename().string()},
+                      {"files", m.reference_files},
+                      {"computed_by", "pixood CPU backend, fp32, scoring " + o.scoring}};
+  }
+  return j;
+}
+
+ExportPreprocess read_export_preprocess(const std::string& path) {
+  std::ifstream in(path);
+  PIXOOD_CHECK(in.good(), "cannot open export manifest {}", path);
+  json j;
+  try {
+    j = json::parse(in);
+  } catch (const std::exception& e) {
+    fail("{}: not valid JSON: {}", path, e.what());
+  }
+  PIXOOD_CHECK(j.is_object() && j.value("format", "") == "pixood-onnx-export",
+               "{}: not a pixood export manifest (key 'format')", path);
+  PIXOOD_CHECK(j.contains("preprocess") && j["preprocess"].is_object(), "{}: key 'preprocess' is missing", path);
+  const json& p = j["preprocess"];
+  ExportPreprocess r;
+  auto get_int = [&](const char* key) {
+    PIXOOD_CHECK(p.contains(key) && p[key].is_number_integer() && p[key].get<int64_t>() > 0 &&
+                     p[key].get<int64_t>() <= 16384,
+                 "{}: preprocess.{} must be a positive integer", path, key);
+    return p[key].get<int>();
+  };
+  r.image_width = get_int("image_width");
+  r.image_height = get_int("image_height");
+  r.input_width = get_int("input_width");
+  r.input_height = get_int("input_height");
+  for (const char* key : {"mean", "std"}) {
+    PIXOOD_CHECK(p.contains(key) && p[key].is_array() && p[key].size() == 3, "{}: preprocess.{} must hold 3 numbers",
+                 path, key);
+    auto& dst = std::string(key) == "mean" ? r.mean : r.std;
+    for (size_t c = 0; c < 3; ++c) {
+      PIXOOD_CHECK(p[key][c].is_number(), "{}: preprocess.{}[{}] is not a number", path, key, c);
+      dst[c] = p[key][c].get<float>();
+    }
+  }
+  for (float s : r.std) PIXOOD_CHECK(s > 0, "{}: preprocess.std must be positive", path);
+  return r;
+}
+
+std::vector<float> export_preprocess(const Image& image, const ExportPreprocess& p) {
+  PIXOOD_CHECK(image.width == p.image_width && image.height == p.image_height,
+               "export preprocess: the image is {}x{}, the export expects {}x{}", image.width, image.height,
+               p.image_width, p.image_height);
+  return reference_preprocess(image, {p.input_height, p.input_width}, p.mean, p.std);
+}
+
+}  // namespace pixood

@@ -1,0 +1,26 @@
+// Graph 2 of the export: logits + squared distances [P, C] → similarity → Neyman–Pearson class scores (grid LUT
+// through GridSample, or the exact float32 log-space form with a two-level table search) → bilinear upsampling
+// to the image size → anomaly = 1 − max over the chosen classes, [H, W] float32.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "export/onnx_graph.h"
+#include "model/np_model.h"
+#include "stages/scoring.h"
+
+namespace pixood::onnx_export {
+
+struct ScoringGraphSpec {
+  ScoringVariant variant = ScoringVariant::Lut;  // Lut or Exact
+  std::vector<int> classes;                      // the max runs over these
+  double sim_slope = 0.5;
+  int head_h = 0, head_w = 0;    // grid of the logits / distances rows
+  int image_h = 0, image_w = 0;  // anomaly map size
+};
+
+// Names the result exactly "anomaly".
+std::string add_scoring_graph(GraphBuilder& b, const std::string& logits, const std::string& distances,
+                              const NpModel& np, const ScoringGraphSpec& spec);
+
+}  // namespace pixood::onnx_export

@@ -1,0 +1,65 @@
+// `pixood export`: a .pixood model as ONNX graphs for one image size (docs/deploy.md).
+#include <fmt/format.h>
+
+#include "commands.h"
+#include "core/check.h"
+#include "pixood/export.h"
+
+namespace pixood::cli {
+
+namespace {
+
+// "2048x1024" → width, height.
+std::pair<int, int> parse_size(const std::string& text) {
+  const size_t x = text.find('x');
+  int w = 0, h = 0;
+  size_t used_w = 0, used_h = 0;
+  try {
+    if (x != std::string::npos) {
+      w = std::stoi(text.substr(0, x), &used_w);
+      h = std::stoi(text.substr(x + 1), &used_h);
+    }
+  } catch (const std::exception&) {
+    used_w = used_h = 0;
+  }
+  PIXOOD_CHECK(x != std::string::npos && used_w == x && used_h == text.size() - x - 1 && w > 0 && h > 0,
+               "--input-size '{}': expected WIDTHxHEIGHT, e.g. 2048x1024", text);
+  return {w, h};
+}
+
+}  // namespace
+
+void add_export_command(CLI::App& app) {
+  auto o = std::make_shared<ExportOptions>();
+  auto size = std::make_shared<std::string>();
+  auto no_resize = std::make_shared<bool>(false);
+  auto* cmd = app.add_subcommand(
+      "export", "Export a model as ONNX graphs for one image size (TensorRT, ONNX Runtime; see docs/deploy.md)");
+  cmd->add_option("--model", o->model_path, "The .pixood model")->required();
+  cmd->add_option("--format", o->format, "Output format")->check(CLI::IsMember({"onnx"}));
+  cmd->add_option("--input-size", *size, "Camera image size WIDTHxHEIGHT: the anomaly map's size; the network input "
+                                         "follows from the model's resize rule")->required();
+  cmd->add_option("--label", o->label, "Resolution label S (default: the model's)")->check(CLI::PositiveNumber);
+  cmd->add_flag("--no-resize", *no_resize, "The network input is the image itself (both sides multiples of the patch)");
+  cmd->add_option("--precision", o->precision, "fp32, or fp16 GEMMs with fp32 LayerNorm/softmax/residuals")
+      ->check(CLI::IsMember({"fp32", "fp16"}));
+  cmd->add_option("--graphs", o->graphs, "split: backbone+head and scoring graphs; single: one graph")
+      ->check(CLI::IsMember({"split", "single"}));
+  cmd->add_option("--scoring", o->scoring, "N-P scoring in the graph: lut (GridSample) or exact (log space)")
+      ->check(CLI::IsMember({"lut", "exact"}));
+  cmd->add_option("--classes", o->classes, "Classes of the anomaly map: the model's eval classes (default), road, "
+                                           "all, or a list of names/indices");
+  cmd->add_option("--reference-image", o->reference_image,
+                  "Also write reference/{input,logits,distances,anomaly}.npy for this image (pixood CPU fp32)");
+  cmd->add_option("--out", o->out_dir, "Output folder")->required();
+  cmd->callback([o, size, no_resize] {
+    std::tie(o->image_width, o->image_height) = parse_size(*size);
+    o->resize = !*no_resize;
+    const ExportResult r = export_onnx(*o);
+    fmt::print("exported {} for {}x{} images (network input {}x{}, {}, {} scoring) to {}:\n", o->model_path,
+               o->image_width, o->image_height, r.input_width, r.input_height, o->precision, o->scoring, o->out_dir);
+    for (const std::string& f : r.files) fmt::print("  {}\n", f);
+  });
+}
+
+}  // namespace pixood::cli
