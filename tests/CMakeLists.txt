@@ -22,3 +22,11 @@ foreach(suite unit backend parity cli)
       PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
   endif()
 endforeach()
+
+# Python tests: pytest under tests/python/ in the project virtual environment (`./run venv`), e.g. the ONNX export
+# run by ONNX Runtime against pixood.
+set(PIXOOD_VENV_PYTHON ${PROJECT_SOURCE_DIR}/.venv/bin/python)
+add_test(NAME python.pytest
+  COMMAND sh -c "test -x '${PIXOOD_VENV_PYTHON}' || { echo 'no ${PIXOOD_VENV_PYTHON}: run ./run venv first'; exit 1; }; exec '${PIXOOD_VENV_PYTHON}' -m pytest -p no:cacheprovider -q '${CMAKE_CURRENT_SOURCE_DIR}/python'")
+set_tests_properties(python.pytest PROPERTIES TIMEOUT 1500
+  ENVIRONMENT "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;OMP_NUM_THREADS=2")

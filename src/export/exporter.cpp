@@ -9,6 +9,7 @@
 
 #include "bench/baseline.h"
 #include "core/check.h"
+#include "export/exporter.h"
 #include "export/head_graph.h"
 #include "export/manifest.h"
 #include "export/reference_outputs.h"
@@ -113,7 +114,11 @@ void check_options(const ExportOptions& o) {
 ExportResult export_onnx(const ExportOptions& o) {
   check_options(o);
   const PixoodModel m = read_model(o.model_path);
-  const LoadedBackbone loaded = bench::load_model_backbone(o.model_path, m);
+  return export_model(m, bench::load_model_backbone(o.model_path, m), o);
+}
+
+ExportResult export_model(const PixoodModel& m, const LoadedBackbone& loaded, const ExportOptions& o) {
+  check_options(o);
   const BackboneWeights& w = loaded.weights;
   const ArchConfig& a = w.arch;
   const ScoringVariant variant = parse_scoring_variant(o.scoring);

@@ -103,13 +103,15 @@ std::vector<std::string> GraphBuilder::node_n(const std::string& op, const std::
                                               int outputs, const std::vector<Attr>& attrs, const std::string& hint) {
   onnx::NodeProto* n = g_.add_node();
   n->set_op_type(op);
-  n->set_name(op + "_" + std::to_string(nodes_++));
   for (const std::string& in : inputs) n->add_input(in);
   std::vector<std::string> outs;
   for (int i = 0; i < outputs; ++i) {
     outs.push_back(unique(hint.empty() ? op : hint));
     n->add_output(outs.back());
   }
+  // Node names = their first output's (unique) name: TensorRT names its layers after them, so precision
+  // constraints can address e.g. "blocks.3.attn.softmax" (docs/deploy.md).
+  n->set_name(outs.front());
   for (const Attr& a : attrs) {
     onnx::AttributeProto* p = n->add_attribute();
     p->set_name(a.name);

@@ -73,7 +73,6 @@ class GraphBuilder {
   std::map<std::string, int> used_;
   std::map<std::string, Elem> types_;
   size_t initializer_bytes_ = 0;
-  int nodes_ = 0;
 };
 
 }  // namespace pixood::onnx_export

@@ -1,0 +1,13 @@
+// The exporter behind pixood::export_onnx (include/pixood/export.h), on a model already in memory.
+#pragma once
+#include "model/backbone_loader.h"
+#include "model/pixood_model.h"
+#include "pixood/export.h"
+
+namespace pixood {
+
+// `model` and `backbone` as read from options.model_path (which still names the file: the manifest's fingerprint
+// and the reference outputs use it).
+ExportResult export_model(const PixoodModel& model, const LoadedBackbone& backbone, const ExportOptions& options);
+
+}  // namespace pixood
