@@ -4,10 +4,11 @@ The honest "same graph, other runtime" comparison: the graphs are `pixood export
 same function on the same preprocessed input (checked here against the export's reference outputs).
 
     .venv/bin/python bench/peers/export_peers.py --pixood build/pixood [--model M.pixood] [--threads 2]
-        [--iters 20] [--rounds 3] [--warmup 2] [--label 640] [--scoring lut] [--out DIR]
+        [--iters 20] [--rounds 3] [--warmup 2] [--label 640] [--arch dinov2_vits14] [--depth 0] [--classes 19]
+        [--prototypes 1000] [--scoring lut] [--out DIR]
 
-Without --model, `pixood random-model` writes a DINOv2 ViT-S/14 with 19 classes x 1000 prototypes (the paper's
-head size). The frame is a generated 2048x1024 street-like PNG. Needs the project venv (numpy, onnxruntime).
+Without --model, `pixood random-model` writes a random --arch (default DINOv2 ViT-S/14, --depth 0 = all its
+blocks) with --classes x --prototypes (default 19 x 1000, the paper's head size). The frame is a generated 2048x1024 street-like PNG. Needs the project venv (numpy, onnxruntime).
 Timing is round robin: each round runs ORT's head graph, ORT's scoring graph and one `pixood bench` process
 (--iters / --rounds each); medians over all rounds (pixood: the median of its rounds' p50).
 """
@@ -58,6 +59,10 @@ def main():
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--warmup", type=int, default=2)
     ap.add_argument("--label", type=int, default=640)
+    ap.add_argument("--arch", default="dinov2_vits14")
+    ap.add_argument("--depth", type=int, default=0)
+    ap.add_argument("--classes", type=int, default=19)
+    ap.add_argument("--prototypes", type=int, default=1000)
     ap.add_argument("--scoring", default="lut", choices=["lut", "exact"])
     ap.add_argument("--out", default="out/export_peers")
     a = ap.parse_args()
@@ -66,10 +71,10 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     model = a.model
     if not model:
-        model = os.path.join(a.out, "vits14.pixood")
+        model = os.path.join(a.out, f"{a.arch}_d{a.depth}_{a.classes}x{a.prototypes}.pixood")
         if not os.path.exists(model):
-            run([a.pixood, "random-model", "--arch", "dinov2_vits14", "--classes", "19", "--prototypes", "1000",
-                 "--size", str(a.label), "--out", model])
+            run([a.pixood, "random-model", "--arch", a.arch, "--depth", str(a.depth), "--classes", str(a.classes),
+                 "--prototypes", str(a.prototypes), "--size", str(a.label), "--out", model])
     W, H = 2048, 1024
     frame = os.path.join(a.out, "frame.png")
     write_png_rgb8(frame, W, H, frame_rows(W, H))

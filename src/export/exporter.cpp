@@ -207,6 +207,7 @@ ExportResult export_model(const PixoodModel& m, const LoadedBackbone& loaded, co
   man.net = net;
   man.classes = classes;
   man.model_fingerprint = file_fingerprint(o.model_path);
+  if (!m.backbone.path.empty()) man.backbone_fingerprint = file_fingerprint(resolve_backbone_path(o.model_path, m));
   man.grid_h = hv.grid_h;
   man.grid_w = hv.grid_w;
   man.head_h = hv.head_h;

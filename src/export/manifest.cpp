@@ -37,6 +37,8 @@ json manifest_json(const PixoodModel& model, const LoadedBackbone& lb, const Exp
                    {"pos_interp", info.pos_interp}, {"embed_dim", a.embed_dim}, {"depth", a.depth},
                    {"heads", a.heads},         {"patch", a.patch},        {"registers", a.registers},
                    {"taps", model.backbone.taps}};
+  j["backbone"]["file"] = model.backbone.path.empty() ? json("embedded in the model") : json(model.backbone.path);
+  if (m.backbone_fingerprint != 0) j["backbone"]["fnv1a64"] = fmt::format("{:016x}", m.backbone_fingerprint);
   j["export"] = {{"precision", o.precision},
                  {"graphs", o.graphs},
                  {"scoring", o.scoring},

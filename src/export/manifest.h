@@ -29,6 +29,7 @@ struct ExportManifest {
   InputSize net;
   std::vector<int> classes;  // the anomaly map's classes
   uint64_t model_fingerprint = 0;
+  uint64_t backbone_fingerprint = 0;  // of a referenced checkpoint file; 0 when embedded
   int grid_h = 0, grid_w = 0, head_h = 0, head_w = 0;
   std::vector<ManifestGraph> graphs;
   std::string reference_image;

@@ -29,6 +29,11 @@ BACKBONES = {
 }
 
 
+# The models' resolution label: small networks (112 x 56 for a 2:1 frame), because the references run pixood's CPU
+# backend, and the graphs' correctness does not depend on the size beyond the shapes the cases vary.
+FIT_LABEL = 112
+
+
 def pixood(*args, check=True):
     r = subprocess.run([PIXOOD, *map(str, args)], capture_output=True, text=True)
     if check and r.returncode != 0:
@@ -67,7 +72,7 @@ class Models:
             model = self.work / f"{name}.pixood"
             if name == base:
                 pixood("fit", "--backbone", bb, "--dataset", "folder", "--root", self.dataset, "--classes-file",
-                       self.dataset / "classes.json", "--size", "224", "--epochs", "2", "--lr", "1e-3",
+                       self.dataset / "classes.json", "--size", str(FIT_LABEL), "--epochs", "2", "--lr", "1e-3",
                        "--prototypes", "8", "--knn-epochs", "2", "--np-grid", "200", "--seed", "1",
                        "--threads", "2", "--cache", self.work / f"{base}.cache", "--out", model)
             else:  # "+f2": the same model with eval_scale_factor 2
@@ -100,15 +105,16 @@ class Exports:
     def __init__(self, work, models):
         self.work, self.models, self.cache = work, models, {}
 
-    def get(self, model, width, height, *options):
-        key = (model, width, height, options)
+    def get(self, model, width, height, *options, reference=True):
+        key = (model, width, height, options, reference)
         if key not in self.cache:
             out = self.work / ("x_" + "_".join([model, f"{width}x{height}", *[o.strip("-") for o in options]]))
             image = self.work / f"frame_{width}x{height}.png"
             if not image.exists():
                 write_png(image, scene(width, height, 1000 + width + height)[0])
-            pixood("export", "--model", self.models.get(model), "--input-size", f"{width}x{height}",
-                   "--reference-image", image, *options, "--out", out)
+            ref = ["--reference-image", image] if reference else []
+            pixood("export", "--model", self.models.get(model), "--input-size", f"{width}x{height}", *ref, *options,
+                   "--out", out)
             self.cache[key] = out
         return self.cache[key]
 

@@ -20,12 +20,13 @@ def write_png(path, array):
 
 
 def scene(width, height, seed):
-    """A smooth street-like RGB frame with three horizontal regions (sky, buildings, road) and texture, plus its
-    label map (0 road, 1 building, 2 sky): enough structure for a small fit to give non-trivial scores."""
+    """A street-like RGB frame with texture and its label map: road (0) the bottom half, building (1) the top left
+    and sky (2) the top right quarter -- regions that hold whole patches even on an 8x4 or 7x3 patch grid, so a
+    small fit gives non-trivial scores."""
     rng = np.random.default_rng(seed)
     yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
-    v = yy / max(height - 1, 1)
-    label = np.where(v > 0.6, 0, np.where(v > 0.3, 1, 2)).astype(np.uint8)
+    v, u = yy / height, xx / width
+    label = np.where(v >= 0.5, 0, np.where(u < 0.5, 1, 2)).astype(np.uint8)
     base = np.array([[110, 110, 115], [150, 90, 70], [120, 170, 230]], np.float32)[label]
     tex = 25 * np.sin(xx[..., None] * (0.05 + 0.1 * rng.random(3)) + yy[..., None] * 0.07 * rng.random(3))
     noise = rng.normal(0, 12, (height, width, 3))

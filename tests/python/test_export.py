@@ -18,14 +18,14 @@ FP32 = dict(features=1e-4, anomaly=1e-4)
 FP16 = dict(features=2e-2, anomaly=1e-2)
 
 
-def run_export(folder):
-    ref = load_reference(folder)
+def run_export(folder, ref_folder=None):
+    ref = load_reference(ref_folder or folder)
     out = Export(str(folder), extra_outputs=("logits", "distances")).run(ref["input"])
     return ref, out
 
 
-def check(folder, tol):
-    ref, out = run_export(folder)
+def check(folder, tol, ref_folder=None):
+    ref, out = run_export(folder, ref_folder)
     for k in ("logits", "distances"):
         assert out[k].shape == ref[k].shape, k
         rel = np.abs(out[k] - ref[k]).max() / np.abs(ref[k]).max()
@@ -40,7 +40,8 @@ def check(folder, tol):
 
 
 # (model, width, height, graphs, scoring): both layouts x both scoring forms on the demo model at 448x224, the
-# other two sizes (4:3 and portrait 2:3) with both layouts; the ViT-S-size models with fewer cases.
+# other two sizes (4:3 and portrait 2:3) with both layouts; the ViT-S-size models with fewer cases (their pixood
+# references cost the most).
 FP32_CASES = [
     ("demo", 448, 224, "split", "lut"),
     ("demo", 448, 224, "split", "exact"),
@@ -53,8 +54,6 @@ FP32_CASES = [
     ("demo+f2", 320, 240, "split", "exact"),
     ("reg_hf", 320, 240, "split", "lut"),
     ("vits14", 448, 224, "split", "lut"),
-    ("vits14", 320, 240, "single", "exact"),
-    ("dinov3s16", 448, 224, "split", "exact"),
     ("dinov3s16", 320, 240, "single", "lut"),
 ]
 
@@ -65,24 +64,29 @@ def test_fp32_matches_pixood(exports, model, width, height, graphs, scoring):
     check(folder, FP32)
 
 
-@pytest.mark.parametrize("model", ["demo", "vits14", "dinov3s16"])
-def test_fp16_within_fp16_tolerances(exports, model):
-    folder = exports.get(model, 448, 224, "--precision", "fp16")
-    check(folder, FP16)
+@pytest.mark.parametrize("model,width,height,graphs,scoring",
+                         [("demo", 448, 224, "split", "lut"), ("vits14", 448, 224, "split", "lut"),
+                          ("dinov3s16", 320, 240, "single", "lut")])
+def test_fp16_within_fp16_tolerances(exports, model, width, height, graphs, scoring):
+    # Against the fp32 case's reference (the same frame, model and options: pixood CPU fp32).
+    opts = ("--graphs", graphs, "--scoring", scoring)
+    ref = exports.get(model, width, height, *opts)
+    folder = exports.get(model, width, height, *opts, "--precision", "fp16", reference=False)
+    check(folder, FP16, ref_folder=ref)
     # And it is a real fp16 graph: its GEMM weights are float16.
     import onnx
 
-    m = onnx.load(str(folder / "pixood_head.onnx"))
+    m = onnx.load(str(folder / json.loads((folder / "pixood-export.json").read_text())["graphs"][0]["file"]))
     types = {i.name: i.data_type for i in m.graph.initializer}
     assert types["blocks.0.attn.qkv.weight"] == onnx.TensorProto.FLOAT16
     assert types["blocks.0.norm1.weight"] == onnx.TensorProto.FLOAT  # LayerNorm stays fp32
 
 
 def test_all_classes_and_no_resize(exports):
-    # The network input is the image itself (224x112 = 16x8 patches of 14), the max over every class.
-    folder = exports.get("demo", 224, 112, "--no-resize", "--classes", "all")
+    # The network input is the image itself (126x70 = 9x5 patches of 14), the max over every class.
+    folder = exports.get("demo", 126, 70, "--no-resize", "--classes", "all")
     man = json.loads((folder / "pixood-export.json").read_text())
-    assert (man["preprocess"]["input_width"], man["preprocess"]["input_height"]) == (224, 112)
+    assert (man["preprocess"]["input_width"], man["preprocess"]["input_height"]) == (126, 70)
     assert man["anomaly_classes"] == [0, 1, 2]
     check(folder, FP32)
 
