@@ -21,5 +21,7 @@ run scoring_scipy "$py" bench/peers/scoring_scipy.py --patches 990 48510
 run metrics "$b/benchmarks/bench_metrics" --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 run pipeline_peers "$py" bench/peers/pipeline_peers.py --pixood "$b/pixood" --threads 2 --iters 21 --rounds 3 \
   --pixood-baseline --out "$out/pipeline"
+run export_peers "$root/.venv/bin/python" bench/peers/export_peers.py --pixood "$b/pixood" --threads 2 --iters 21 \
+  --rounds 3 --out "$out/export"
 run backbone_peers "$py" bench/peers/backbone_peers.py --pixood "$b/pixood" --threads 2 --iters 20 --out "$out/backbone"
 echo "[measure] done: $out"
