@@ -78,8 +78,8 @@ class HeadBuilder {
 std::string rope(GraphBuilder& b, const std::string& x, const std::string& cos, const std::string& sin, int d,
                  const std::string& name) {
   const std::string x1 = b.slice(x, 3, 0, d / 2, name + ".x1"), x2 = b.slice(x, 3, d / 2, d, name + ".x2");
-  const std::string rot = b.node("Concat", {b.node("Neg", {x2}), x1}, {{"axis", int64_t{3}}}, name + ".rot");
-  return b.add(b.mul(x, cos), b.mul(rot, sin), name);
+  const std::string rot = b.node("Concat", {b.node("Neg", {x2}, {}, name + ".neg"), x1}, {{"axis", int64_t{3}}}, name + ".rot");
+  return b.add(b.mul(x, cos, name + ".cos"), b.mul(rot, sin, name + ".sin"), name);
 }
 
 }  // namespace
