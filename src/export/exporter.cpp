@@ -17,7 +17,7 @@
 #include "fit/feature_cache.h"
 #include "io/atomic_file.h"
 #include "io/npy.h"
-#include "pixood/detector.h"
+#include "pixood/options.h"
 #include "pixood/export.h"
 #include "pixood/version.h"
 
@@ -121,11 +121,11 @@ ExportResult export_model(const PixoodModel& m, const LoadedBackbone& loaded, co
   check_options(o);
   const BackboneWeights& w = loaded.weights;
   const ArchConfig& a = w.arch;
-  const ScoringVariant variant = parse_scoring_variant(o.scoring);
-  PIXOOD_CHECK(variant != ScoringVariant::Lut || !m.np.lut.values.empty(),
+  const Scoring variant = parse_scoring(o.scoring);
+  PIXOOD_CHECK(variant != Scoring::Lut || !m.np.lut.values.empty(),
                "export: {} has no LUT (np.lut), so --scoring lut cannot be exported; use --scoring exact",
                o.model_path);
-  const std::vector<int> classes = parse_class_selection(o.classes, m.classes, m.eval_classes);
+  const std::vector<int> classes = ClassSelection::parse(o.classes).resolve(m.classes, m.eval_classes);
 
   // The network input: the model's resize rule for this image size, or the image itself.
   int label = o.label > 0 ? o.label : m.label;

@@ -9,6 +9,7 @@
 #include "model/pixood_model.h"
 #include "model/weight_spec.h"
 #include "pixood/image.h"
+#include "pixood/options.h"
 #include "stages/preprocess.h"
 #include "stages/scoring.h"
 
@@ -25,7 +26,7 @@ struct ReferenceRequest {
   std::string model_path;     // the .pixood file (the Detector opens it for the anomaly map)
   InputSize net;              // the network input size the export was made for
   int label = 0;              // the label that gives `net` for this image
-  ScoringVariant variant = ScoringVariant::Lut;
+  Scoring variant = Scoring::Lut;
   std::string classes;        // the selection text, as the Detector parses it
 };
 

@@ -166,12 +166,12 @@ std::string add_scoring_graph(GraphBuilder& b, const std::string& logits, const 
                                       b.mul(b.scalar("sim_slope", static_cast<float>(spec.sim_slope)), b.node("Sqrt", {d2}))),
                                 "sim");
   std::string scores;
-  if (spec.variant == ScoringVariant::Lut) {
+  if (spec.variant == Scoring::Lut) {
     PIXOOD_CHECK(!np.lut.values.empty(), "export: the model has no LUT (use --scoring exact)");
     scores = lut_scores(b, l, sim, np.lut, spec.classes, P);
   } else {
-    PIXOOD_CHECK(spec.variant == ScoringVariant::Exact, "export: scoring '{}' has no graph form (lut or exact)",
-                 scoring_variant_name(spec.variant));
+    PIXOOD_CHECK(spec.variant == Scoring::Exact, "export: scoring '{}' has no graph form (lut or exact)",
+                 name(spec.variant));
     scores = exact_scores(b, l, sim, np, spec.classes, P);
   }
   // Bilinear (align_corners=False) to the image size, then 1 − max over the classes.

@@ -7,12 +7,13 @@
 
 #include "export/onnx_graph.h"
 #include "model/np_model.h"
+#include "pixood/options.h"
 #include "stages/scoring.h"
 
 namespace pixood::onnx_export {
 
 struct ScoringGraphSpec {
-  ScoringVariant variant = ScoringVariant::Lut;  // Lut or Exact
+  Scoring variant = Scoring::Lut;  // Lut or Exact
   std::vector<int> classes;                      // the max runs over these
   double sim_slope = 0.5;
   int head_h = 0, head_w = 0;    // grid of the logits / distances rows
