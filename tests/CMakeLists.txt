@@ -41,3 +41,11 @@ if(NOT PIXOOD_SANITIZE AND NOT PIXOOD_SANITIZE_THREAD)
             ${PROJECT_BINARY_DIR}/consumer-test)
   set_tests_properties(install.consumer PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1" TIMEOUT 600)
 endif()
+
+# Python tests: pytest under tests/python/ in the project virtual environment (`./run venv`), e.g. the ONNX export
+# run by ONNX Runtime against pixood.
+set(PIXOOD_VENV_PYTHON ${PROJECT_SOURCE_DIR}/.venv/bin/python)
+add_test(NAME python.pytest
+  COMMAND sh -c "test -x '${PIXOOD_VENV_PYTHON}' || { echo 'no ${PIXOOD_VENV_PYTHON}: run ./run venv first'; exit 1; }; exec '${PIXOOD_VENV_PYTHON}' -m pytest -p no:cacheprovider -q '${CMAKE_CURRENT_SOURCE_DIR}/python'")
+set_tests_properties(python.pytest PROPERTIES TIMEOUT 1500
+  ENVIRONMENT "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;OMP_NUM_THREADS=2")

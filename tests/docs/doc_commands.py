@@ -47,6 +47,7 @@ PATHS = [("/data/cityscapes", "world"), ("/data/lostandfound", "world/anomalies"
          ("dinov2_cs.pixood", "city.pixood"), ("dinov3_cs.pixood", "city.pixood"),
          ("dinov2_rs.pixood", "rails.pixood"), ("dinov3_rs.pixood", "rails.pixood")]
 
+NEEDS_TENSORRT = "needs TensorRT and an NVIDIA GPU (none on these machines; docs/deploy.md says what was verified)"
 NEEDS_TORCH = "needs PyTorch / ONNX Runtime / SciPy (scripts/requirements-reference.txt), which CI does not install"
 
 COMMANDS = {
@@ -70,6 +71,20 @@ COMMANDS = {
     "[--scoring lut|exact|baseline] [--classes road|all|LIST] [--threshold T] [--save-classes] [--save-heatmap] "
     "[--keep-going] [--backend cpu|ref] [--precision fp32|bf16] [--threads N]": {"options": "detect"},
     "pixood bench --model M.pixood [--precision fp32|bf16] [--baseline]": {"options": "bench"},
+    "build/pixood export --model M.pixood --input-size 2048x1024 [--precision fp32|fp16] [--graphs split|single] "
+    "[--scoring lut|exact] [--classes road|all|0,1] [--reference-image frame.png] --out DIR":
+        {"options": "export"},
+    # docs/deploy.md
+    "build/pixood export --model M.pixood --input-size 2048x1024 [--label 640] [--no-resize] [--precision fp32|fp16] "
+    "[--graphs split|single] [--scoring lut|exact] [--classes road|all|0,1] [--reference-image frame.png] --out DIR":
+        {"options": "export"},
+    "trtexec --onnx=DIR/pixood_head.onnx --saveEngine=head.plan --fp16 --precisionConstraints=obey "
+    "--layerPrecisions=\"$(python3 fp32_layers.py DIR/pixood_head.onnx)\" trtexec --onnx=DIR/pixood_scoring.onnx "
+    "--saveEngine=scoring.plan": {"exclude": NEEDS_TENSORRT},
+    "python3 -c \"import numpy as np; from polygraphy.json import save_json; save_json([{'image': "
+    "np.load('DIR/reference/input.npy')}], 'inputs.json')\" polygraphy run DIR/pixood_head.onnx --trt --fp16 "
+    "--precision-constraints obey --layer-precisions $(python3 fp32_layers.py DIR/pixood_head.onnx | tr ',' ' ') "
+    "--onnxrt --load-inputs inputs.json --atol 1e-1 --rtol 2e-2": {"exclude": NEEDS_TENSORRT},
     # docs/BENCHMARKS.md
     "python bench/peers/backbone_peers.py --pixood build/pixood --threads 2 --iters 20": {"exclude": NEEDS_TORCH},
     "pixood features --repeat 20": {"options": "features"},
@@ -81,6 +96,7 @@ COMMANDS = {
         {"exclude": NEEDS_TORCH},
     "pixood features --repeat 20 --precision bf16": {"options": "features"},
     "pixood random-backbone --arch dinov2_vits14": {"options": "random-backbone"},
+    "pixood export --input-size 2048x1024": {"options": "export"},
     "python bench/peers/pipeline_peers.py --pixood build/pixood --threads 2 --iters 6 --rounds 2 --warmup 1 --grid 500 "
     "--out /tmp/pp1": {"exclude": NEEDS_TORCH},
     "pixood eval --dataset laf --root demo-out/world/anomalies --protocol road,full --model demo-out/demo.pixood "

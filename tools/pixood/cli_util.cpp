@@ -47,22 +47,6 @@ std::string join_ints(const std::vector<int>& values) {
   return s;
 }
 
-namespace {
-
-template <class E>
-CLI::Option* add_enum_option(CLI::App* cmd, const std::string& flag, E& target, const std::vector<E>& values,
-                             const std::string& help) {
-  std::map<std::string, E> names;
-  std::string list;
-  for (E v : values) {
-    names.emplace(std::string(name(v)), v);
-    list += (list.empty() ? "" : ", ") + std::string(name(v));
-  }
-  return cmd->add_option(flag, target, fmt::format("{}: {} (default {})", help, list, name(target)))
-      ->transform(CLI::CheckedTransformer(names));
-}
-
-}  // namespace
 
 CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help) {
   return add_enum_option(cmd, "--backend", target, available_backends(), help);

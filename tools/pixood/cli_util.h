@@ -29,6 +29,31 @@ inline constexpr const char* kPrecisionHelp =
     "AVX-512 BF16 or AMX; on AVX2-only CPUs fp32 kernels on the rounded operands, at about fp32 speed; fp16: GPU "
     "backends)";
 
+// An enum option by its names (pixood::name of each value): help lists them and the default, a wrong value is
+// an error naming the flag and the valid names.
+template <class E>
+CLI::Option* add_enum_option(CLI::App* cmd, const std::string& flag, E& target, const std::vector<E>& values,
+                             const std::string& help) {
+  std::string list, bar;
+  for (E v : values) {
+    list += (list.empty() ? "" : ", ") + std::string(name(v));
+    bar += (bar.empty() ? "" : "|") + std::string(name(v));
+  }
+  return cmd
+      ->add_option_function<std::string>(
+          flag,
+          [&target, values, flag, list](const std::string& text) {
+            for (E v : values)
+              if (text == name(v)) {
+                target = v;
+                return;
+              }
+            throw CLI::ValidationError(flag, fmt::format("'{}' is not one of {}", text, list));
+          },
+          fmt::format("{} (default {})", help, name(target)))
+      ->option_text(bar);
+}
+
 // The typed options as CLI flags: the valid names in the help (backends: those this build registered), the flag's
 // own wording in errors.
 CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help = "Compute backend");
