@@ -22,16 +22,15 @@ struct RawImage {
   }
 };
 
-// Largest width × height accepted by the decoders (and the writers).
-inline constexpr int64_t kMaxImagePixels = int64_t{1} << 28;
-
 // Decodes a PNG or a JPEG, told apart by content (never by extension). Errors name `name_for_errors`.
 // PNG: 1/2/4/8/16-bit gray, gray+alpha, RGB, RGBA; palette images are expanded to RGB (RGBA when they carry a
 // tRNS chunk); 1/2/4-bit gray is scaled to 8 bits (as Pillow's "L" mode does); 16-bit samples stay 16-bit;
 // gAMA/sRGB/iCCP are ignored (samples as stored); tRNS of gray/RGB images is ignored; Adam7 is de-interlaced.
 // JPEG: gray stays 1 channel, colour comes out as 8-bit RGB (libjpeg-turbo defaults: islow IDCT, fancy
 // upsampling); CMYK is rejected; EXIF orientation is not applied (neither does Pillow's open()).
-// Truncated or corrupt data, unsupported formats, zero sizes and images over kMaxImagePixels throw pixood::Error.
+// Truncated or corrupt data, unsupported formats, zero sizes and images of more pixels than
+// the limit (64 Mi pixels; environment variable PIXOOD_MAX_IMAGE_PIXELS, docs/security.md) throw pixood::Error,
+// checked from the header before the pixels are allocated.
 RawImage decode_image(std::span<const uint8_t> bytes, const std::string& name_for_errors);
 RawImage read_image(const std::string& path);
 

@@ -1,9 +1,13 @@
 // Image entry points: format sniffing, file reading and writing, conversion to planar float RGB.
+#include <algorithm>
 #include <cerrno>
+#include <cstdint>
 #include <cstring>
 #include <fstream>
 
 #include "core/check.h"
+#include "core/limits.h"
+#include "io/atomic_file.h"
 #include "io/image_codecs.h"
 
 namespace pixood::io {
@@ -28,8 +32,12 @@ ImageFormat sniff_image_format(std::span<const uint8_t> bytes, std::string_view*
 
 void check_image_size(int64_t width, int64_t height, const std::string& what) {
   if (width <= 0 || height <= 0) fail("{}: zero-size image ({}x{})", what, width, height);
-  if (width > kMaxImagePixels || height > kMaxImagePixels || width * height > kMaxImagePixels)
-    fail("{}: image too large ({}x{} pixels; the limit is {} pixels)", what, width, height, kMaxImagePixels);
+  // Each side fits an int (the decoders' and RawImage's type) whatever the limit is raised to.
+  const uint64_t max = std::min<uint64_t>(limit_value(Limit::ImagePixels), uint64_t{1} << 40);
+  if (static_cast<uint64_t>(width) > max || static_cast<uint64_t>(height) > max || width > INT32_MAX ||
+      height > INT32_MAX || static_cast<uint64_t>(width) * static_cast<uint64_t>(height) > max)
+    fail("{}: image too large ({}x{} = {} pixels; {})", what, width, height, width * height,
+         limit_note(Limit::ImagePixels));
 }
 
 }  // namespace pixood::io
@@ -89,11 +97,8 @@ Image load_rgb(const std::string& path) { return to_rgb(read_image(path)); }
 
 void write_png(const std::string& path, const RawImage& image) {
   const std::vector<uint8_t> bytes = encode_png(image);
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  if (!f) fail("cannot create {}: {}", path, std::strerror(errno));
-  f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-  f.close();
-  if (!f) fail("cannot write {}: {}", path, std::strerror(errno));
+  // Temp file + rename: a run killed mid-write never leaves a truncated PNG under the final name.
+  write_file_atomic(path, std::as_bytes(std::span(bytes)));
 }
 
 void write_png_rgb8(const std::string& path, int width, int height, std::span<const uint8_t> rgb) {

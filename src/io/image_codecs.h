@@ -17,7 +17,7 @@ ImageFormat sniff_image_format(std::span<const uint8_t> bytes, std::string_view*
 RawImage decode_png(std::span<const uint8_t> bytes, const std::string& name);
 RawImage decode_jpeg(std::span<const uint8_t> bytes, const std::string& name);
 
-// Throws unless 0 < width, height and width·height <= kMaxImagePixels; `what` names the file.
+// Throws unless 0 < width, height and width·height <= the image pixel limit (core/limits.h); `what` names the file.
 void check_image_size(int64_t width, int64_t height, const std::string& what);
 
 }  // namespace pixood::io

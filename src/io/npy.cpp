@@ -7,6 +7,7 @@
 #include <set>
 
 #include "core/check.h"
+#include "core/limits.h"
 #include "io/atomic_file.h"
 #include "io/mapped_file.h"
 #include "io/text_util.h"
@@ -181,6 +182,8 @@ Tensor parse_npy(std::span<const std::byte> bytes, std::shared_ptr<const void> k
   uint64_t hlen = 0;
   for (size_t i = len_bytes; i-- > 0;) hlen = (hlen << 8) | u8(8 + i);
   const size_t start = 8 + len_bytes;
+  PIXOOD_CHECK(within_limit(Limit::HeaderBytes, hlen), "npy file '{}': header length {} is too large ({})", name, hlen,
+               limit_note(Limit::HeaderBytes));
   PIXOOD_CHECK(hlen <= bytes.size() - start, "npy file '{}': header length {} runs past the end of the {}-byte file",
                name, hlen, bytes.size());
   const std::string_view text(reinterpret_cast<const char*>(bytes.data()) + start, static_cast<size_t>(hlen));
@@ -198,6 +201,8 @@ Tensor parse_npy(std::span<const std::byte> bytes, std::shared_ptr<const void> k
   PIXOOD_CHECK(!*h.fortran_order, "npy file '{}': fortran_order is True; only C-order arrays are supported", name);
   const DType dtype = dtype_from_descr(*h.descr, name);
 
+  PIXOOD_CHECK(within_limit(Limit::Rank, h.shape->size()), "npy file '{}': the array has {} dimensions ({})", name,
+               h.shape->size(), limit_note(Limit::Rank));
   uint64_t numel = 1;
   for (int64_t d : *h.shape) {
     PIXOOD_CHECK(!__builtin_mul_overflow(numel, static_cast<uint64_t>(d), &numel),
@@ -207,6 +212,8 @@ Tensor parse_npy(std::span<const std::byte> bytes, std::shared_ptr<const void> k
   PIXOOD_CHECK(!__builtin_mul_overflow(numel, dtype_size(dtype), &nbytes) &&
                    numel <= static_cast<uint64_t>(std::numeric_limits<int64_t>::max()),
                "npy file '{}': shape {} overflows", name, shape_str(*h.shape));
+  PIXOOD_CHECK(within_limit(Limit::TensorBytes, nbytes), "npy file '{}': {} {} is {} bytes ({})", name, *h.descr,
+               shape_str(*h.shape), nbytes, limit_note(Limit::TensorBytes));
   const uint64_t data_at = start + hlen;
   const uint64_t have = bytes.size() - data_at;
   PIXOOD_CHECK(have >= nbytes, "npy file '{}': truncated data: {} {} needs {} bytes, the file holds {}", name,

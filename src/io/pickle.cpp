@@ -6,6 +6,7 @@
 #include <unordered_map>
 
 #include "core/check.h"
+#include "core/limits.h"
 #include "io/text_util.h"
 
 namespace pixood {
@@ -17,7 +18,6 @@ constexpr int kMaxDepth = 64;
 // Every opcode adds at most one object, stack slot or memo entry, so those grow linearly with the input. Values an
 // opcode copies out of a memoized object are bounded too, so that re-fetching one object cannot make work quadratic:
 constexpr size_t kMaxCallArgs = 7;      // _rebuild_tensor_v2 takes the most
-constexpr size_t kMaxRank = 64;         // dims of a tensor's size and stride
 constexpr size_t kMaxShortText = 256;   // storage keys ("0", "17"), locations ("cuda:0"), device names
 
 enum class K : uint8_t { None, Bool, Int, Float, Str, Bytes, Tuple, List, Dict, Tensor, Storage, Global };
@@ -263,7 +263,8 @@ Val Unpickler::resolve_global(std::string_view module, std::string_view name) {
 
 std::vector<int64_t> Unpickler::int_tuple(const Val& v, const char* what) {
   if (v.kind != K::Tuple) bad("tensor {} is {}, not a tuple", what, describe(v));
-  if (objects_[v.obj].items.size() > kMaxRank) bad("tensor {} has more than {} dims", what, kMaxRank);
+  if (!within_limit(Limit::Rank, objects_[v.obj].items.size()))
+    bad("tensor {} has {} dims ({})", what, objects_[v.obj].items.size(), limit_note(Limit::Rank));
   std::vector<int64_t> out;
   for (const Val& x : objects_[v.obj].items) {
     if (x.kind != K::Int || x.i < 0) bad("tensor {} holds {} that is not a non-negative int", what, describe(x));

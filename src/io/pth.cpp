@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "core/check.h"
+#include "core/limits.h"
 #include "io/file_format.h"
 #include "io/mapped_file.h"
 #include "io/pickle.h"
@@ -16,8 +17,6 @@ namespace pixood {
 
 namespace {
 
-// A state_dict pickle is ~100 bytes per tensor; 64 MiB is far beyond any real checkpoint.
-constexpr uint64_t kMaxPickleBytes = uint64_t{64} << 20;
 // Strided views are copied; with stride 0 (an expanded tensor) a copy can be far larger than the file. Copies may
 // total the archive's size plus this much, so that a tiny crafted file cannot demand gigabytes.
 constexpr uint64_t kMaxExpansionBytes = uint64_t{64} << 20;
@@ -58,6 +57,8 @@ const Storage& Checkpoint::storage(const std::string& key, const TensorRef& ref)
   uint64_t want = 0;
   PIXOOD_CHECK(!__builtin_mul_overflow(static_cast<uint64_t>(ref.storage_numel), dtype_size(ref.dtype), &want),
                "checkpoint '{}': storage '{}' size overflows", name_, printable(ref.storage_key));
+  PIXOOD_CHECK(within_limit(Limit::TensorBytes, want), "checkpoint '{}': storage '{}' is {} bytes ({})", name_,
+               printable(ref.storage_key), want, limit_note(Limit::TensorBytes));
   const uint64_t have = zip_.entry_size(entry);
   PIXOOD_CHECK(have == want, "checkpoint '{}': storage '{}' should hold {} {} elements ({} bytes) but has {} bytes",
                name_, printable(ref.storage_key), ref.storage_numel, dtype_name(ref.dtype), want, have);
@@ -204,7 +205,11 @@ TensorMap parse_pth(std::span<const std::byte> bytes, const std::string& name) {
     PIXOOD_CHECK(numeric, "checkpoint '{}': '{}/version' holds '{}', not a version number", name, printable(prefix),
                  printable(s));
   }
-  const auto pickle_bytes = zip.read(prefix + "/data.pkl", kMaxPickleBytes);
+  // A state_dict pickle is ~100 bytes per tensor: the header limit is far beyond any real checkpoint's.
+  const uint64_t pickle_size = zip.entry_size(prefix + "/data.pkl");
+  PIXOOD_CHECK(within_limit(Limit::HeaderBytes, pickle_size), "checkpoint '{}': '{}/data.pkl' is {} bytes ({})", name,
+               printable(prefix), pickle_size, limit_note(Limit::HeaderBytes));
+  const auto pickle_bytes = zip.read(prefix + "/data.pkl", pickle_size);
   const PickleValue::Ptr root = unpickle(pickle_bytes, name + ":" + prefix + "/data.pkl");
   const PickleValue& dict = select_state_dict(*root, name);
 

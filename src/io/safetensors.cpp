@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/check.h"
+#include "core/limits.h"
 #include "io/atomic_file.h"
 #include "io/mapped_file.h"
 
@@ -18,8 +19,6 @@ namespace {
 
 using nlohmann::json;
 
-// The official loader's MAX_HEADER_SIZE.
-constexpr uint64_t kMaxHeaderBytes = 100'000'000;
 constexpr int kMaxJsonDepth = 8;
 
 struct Entry {
@@ -84,6 +83,8 @@ Entry parse_entry(const std::string& key, const json& info, const std::string& f
   const auto shape = info.find("shape");
   PIXOOD_CHECK(shape != info.end() && shape->is_array(), "safetensors file '{}': tensor '{}': \"shape\" is not a list",
                file, key);
+  PIXOOD_CHECK(within_limit(Limit::Rank, shape->size()), "safetensors file '{}': tensor '{}' has {} dimensions ({})",
+               file, key, shape->size(), limit_note(Limit::Rank));
   uint64_t numel = 1;
   for (const json& d : *shape) {
     const uint64_t dim = json_uint(d, file, key, "shape");
@@ -96,6 +97,9 @@ Entry parse_entry(const std::string& key, const json& info, const std::string& f
   }
   PIXOOD_CHECK(numel <= std::numeric_limits<uint64_t>::max() / dtype_size(e.dtype),
                "safetensors file '{}': tensor '{}': shape {} overflows", file, key, shape->dump());
+  PIXOOD_CHECK(within_limit(Limit::TensorBytes, numel * dtype_size(e.dtype)),
+               "safetensors file '{}': tensor '{}': {} {} is {} bytes ({})", file, key, dtype_name(e.dtype),
+               shape->dump(), numel * dtype_size(e.dtype), limit_note(Limit::TensorBytes));
 
   const auto offsets = info.find("data_offsets");
   PIXOOD_CHECK(offsets != info.end() && offsets->is_array() && offsets->size() == 2,
@@ -148,9 +152,10 @@ SafetensorsFile parse_safetensors(std::span<const std::byte> bytes, std::shared_
   PIXOOD_CHECK(bytes.size() >= 8, "safetensors file '{}': {} bytes is too short for the 8-byte header length", name,
                bytes.size());
   const uint64_t n = read_u64_le(bytes.data());
-  PIXOOD_CHECK(n <= kMaxHeaderBytes, "safetensors file '{}': header length {} is absurd (the limit is {})", name, n,
-               kMaxHeaderBytes);
-  PIXOOD_CHECK(n <= bytes.size() - 8, "safetensors file '{}': header length {} is larger than the {} bytes that follow",
+  PIXOOD_CHECK(within_limit(Limit::HeaderBytes, n), "safetensors file '{}': header length {} is too large ({})", name,
+               n, limit_note(Limit::HeaderBytes));
+  PIXOOD_CHECK(n <= bytes.size() - 8,
+               "safetensors file '{}': truncated or corrupt: header length {} is larger than the {} bytes that follow",
                name, n, bytes.size() - 8);
   const std::string_view text(reinterpret_cast<const char*>(bytes.data()) + 8, static_cast<size_t>(n));
   PIXOOD_CHECK(!text.empty() && text.front() == '{', "safetensors file '{}': header does not start with '{{'", name);
@@ -171,8 +176,8 @@ SafetensorsFile parse_safetensors(std::span<const std::byte> bytes, std::shared_
   const uint64_t data_size = bytes.size() - 8 - n;
   for (const Entry& e : entries) {
     PIXOOD_CHECK(e.end <= data_size,
-                 "safetensors file '{}': tensor '{}': data_offsets [{}, {}] run past the end of the {}-byte data "
-                 "section",
+                 "safetensors file '{}': truncated or corrupt: tensor '{}': data_offsets [{}, {}] run past the end of "
+                 "the {}-byte data section",
                  name, e.key, e.begin, e.end, data_size);
   }
   // The official loader requires the tensors to tile the data section exactly: no overlap, no hole, nothing after.

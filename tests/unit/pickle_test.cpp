@@ -319,7 +319,7 @@ TEST(Pickle, BoundsWhatAnOpcodeMayCopy) {
   std::string dims = "(";
   for (int i = 0; i < 65; ++i) dims += "K\x01";
   EXPECT_THAT(err(tensor_with("K\x00"s + dims + "t" + dims + "t\x89" + P().ordered_dict().b)),
-              HasSubstr("tensor size has more than 64 dims"));
+              HasSubstr("tensor size has 65 dims (the limit is 64 dimensions; set PIXOOD_MAX_RANK to raise it)"));
   P key;
   key.proto().op('(').str("storage").global("torch", "FloatStorage").str(std::string(300, '7')).str("cpu").k(1);
   EXPECT_THAT(err(key.op('t').op('Q').stop()), HasSubstr("storage key or location longer than 256 bytes"));

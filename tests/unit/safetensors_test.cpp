@@ -147,7 +147,7 @@ TEST(Safetensors, RejectsBadLengthsAndJson) {
   auto huge = make_file("{}", 0);
   huge[0] = std::byte{0xff};
   huge[4] = std::byte{0x01};
-  EXPECT_THAT(error_of([&] { parse_safetensors(huge, nullptr, "h.st"); }), HasSubstr("absurd"));
+  EXPECT_THAT(error_of([&] { parse_safetensors(huge, nullptr, "h.st"); }), HasSubstr("is too large (the limit is 100000000 bytes; set PIXOOD_MAX_HEADER_BYTES to raise it)"));
   auto past = make_file("{}", 0);
   past[0] = std::byte{200};
   EXPECT_THAT(error_of([&] { parse_safetensors(past, nullptr, "p.st"); }), HasSubstr("larger than the 2 bytes"));
