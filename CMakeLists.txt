@@ -37,6 +37,8 @@ if(PIXOOD_FUZZ)
 endif()
 
 add_subdirectory(src)
+# SHA-256 of model files (src/io/sha256.cpp); linked here so that src/CMakeLists.txt stays as it is.
+target_link_libraries(pixood PRIVATE OpenSSL::Crypto)
 if(NOT PIXOOD_FUZZ)
   add_subdirectory(tools/pixood)
 endif()

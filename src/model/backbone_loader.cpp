@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/check.h"
+#include "core/finite.h"
 #include "io/file_format.h"
 #include "io/pth.h"
 #include "io/safetensors.h"
@@ -145,6 +146,7 @@ LoadedBackbone load_backbone_tensors(const TensorMap& tensors, const std::string
   LoadedBackbone out;
   out.format = std::move(format);
   const ArchConfig arch = resolve_arch(tensors, name, options);
+  for (const auto& [key, t] : tensors) check_finite(t, key, name);
   out.layout = detect_shape(tensors, name).layout;
   out.weights = map_weights(tensors, arch, out.layout, name);
   return out;

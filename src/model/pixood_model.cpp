@@ -3,12 +3,19 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <set>
 
 #include "core/check.h"
+#include "core/finite.h"
+#include "core/warn.h"
 #include "io/file_format.h"
 #include "io/safetensors.h"
+#include "io/sha256.h"
+#include "model/model_integrity.h"
+#include "model/weight_spec.h"
 
 namespace pixood {
 
@@ -52,6 +59,98 @@ T get(const json& j, const char* key, const std::string& file, const char* secti
   }
 }
 
+// The object `key` of `j`, else an error naming the file and the section.
+const json& section(const json& j, const char* key, const std::string& file) {
+  PIXOOD_CHECK(j.contains(key) && j.at(key).is_object(), "{}: metadata has no section '{}' (or it is not an object)",
+               file, key);
+  return j.at(key);
+}
+
+bool finite_all(std::initializer_list<double> v) {
+  for (double x : v)
+    if (!std::isfinite(x)) return false;
+  return true;
+}
+
+void validate_values(const PixoodModel& m, const std::string& what) {
+  const int64_t C = static_cast<int64_t>(m.classes.size());
+  std::set<std::string> names;
+  for (const std::string& n : m.classes) {
+    PIXOOD_CHECK(!n.empty(), "{}: a class name is empty", what);
+    PIXOOD_CHECK(names.insert(n).second, "{}: class name '{}' appears twice", what, n);
+  }
+  for (int t : m.backbone.taps) PIXOOD_CHECK(t >= 0, "{}: backbone tap {} is negative", what, t);
+  PIXOOD_CHECK(m.backbone.heads >= 0, "{}: backbone.heads {} is negative", what, m.backbone.heads);
+  PIXOOD_CHECK(m.backbone.pos_interp.empty() || pos_interp_from_name(m.backbone.pos_interp).has_value(),
+               "{}: backbone.pos_interp '{}' is not scale_offset, size or size_antialias", what, m.backbone.pos_interp);
+  if (!m.backbone.embedded.empty()) {
+    const int depth = detect_shape(m.backbone.embedded, what + " (embedded backbone)").depth;
+    for (int t : m.backbone.taps)
+      PIXOOD_CHECK(t < depth, "{}: backbone tap {} is out of range for the embedded {}-block backbone (taps 0..{})",
+                   what, t, depth, depth - 1);
+  }
+  PIXOOD_CHECK(m.label <= kMaxModelLabel, "{}: resolution label {} is out of range 1..{}", what, m.label,
+               kMaxModelLabel);
+  for (int i = 0; i < 3; ++i) {
+    PIXOOD_CHECK(std::isfinite(m.mean[i]) && std::isfinite(m.std[i]) && m.std[i] > 0,
+                 "{}: preprocess mean/std channel {} ({}, {}) must be finite with std > 0", what, i, m.mean[i],
+                 m.std[i]);
+  }
+  int64_t width = -1;
+  for (size_t i = 0; i < m.decoder.size(); ++i) {
+    const DecoderLayer& l = m.decoder[i];
+    const std::string w = fmt::format("decoder.{}.weight", i), b = fmt::format("decoder.{}.bias", i);
+    PIXOOD_CHECK(l.weight.rank() == 2 && l.weight.dim(0) > 0 && l.weight.dim(1) > 0,
+                 "{}: {} must be [out, in] with out, in > 0, got {}", what, w, shape_str(l.weight.shape()));
+    PIXOOD_CHECK(width < 0 || l.weight.dim(1) == width, "{}: {} takes {} inputs, but the layer before gives {}", what,
+                 w, l.weight.dim(1), width);
+    width = l.weight.dim(0);
+    check_finite(l.weight, w, what);
+    if (!l.bias.empty()) {
+      PIXOOD_CHECK(l.bias.shape() == Shape{l.weight.dim(0)}, "{}: {} has shape {}, expected [{}]", what, b,
+                   shape_str(l.bias.shape()), l.weight.dim(0));
+      check_finite(l.bias, b, what);
+    }
+  }
+  int64_t D = -1;
+  for (int64_t c = 0; c < C; ++c) {
+    const Tensor& p = m.prototypes[static_cast<size_t>(c)];
+    const std::string name = fmt::format("prototypes.{}", c);
+    PIXOOD_CHECK(p.rank() == 2 && p.dim(0) >= 1 && p.dim(1) >= 1, "{}: {} must be [K, D] with K >= 1, got {}", what,
+                 name, shape_str(p.shape()));
+    PIXOOD_CHECK(D < 0 || p.dim(1) == D, "{}: {} has width {}, prototypes.0 {}", what, name, p.dim(1), D);
+    D = p.dim(1);
+    check_finite(p, name, what);
+  }
+  const int64_t L = static_cast<int64_t>(m.backbone.taps.size());
+  PIXOOD_CHECK(m.decoder.front().weight.dim(1) == L * D,
+               "{}: the decoder takes {} inputs, but {} taps of width-{} features (the prototypes' width) give {}",
+               what, m.decoder.front().weight.dim(1), L, D, L * D);
+  PIXOOD_CHECK(std::isfinite(m.sim_slope), "{}: similarity slope {} is not finite", what, m.sim_slope);
+  PIXOOD_CHECK(m.eval_scale_factor <= kMaxEvalScaleFactor, "{}: eval_scale_factor {} is out of range 1..{}", what,
+               m.eval_scale_factor, kMaxEvalScaleFactor);
+  PIXOOD_CHECK(std::isfinite(m.threshold) && m.threshold >= 0 && m.threshold <= 1,
+               "{}: threshold {} is outside [0, 1]", what, m.threshold);
+  PIXOOD_CHECK(std::isfinite(m.table_max_error) && m.table_max_error >= 0 && m.table_max_error <= 1,
+               "{}: neyman_pearson.table_max_error {} is outside [0, 1]", what, m.table_max_error);
+  const LutGrid& g = m.np.lut;
+  PIXOOD_CHECK(g.n_logit >= 2 && g.n_sim >= 2 && g.n_logit <= kMaxLutNodes && g.n_sim <= kMaxLutNodes,
+               "{}: the LUT grid {}x{} needs 2..{} nodes per axis", what, g.n_sim, g.n_logit, kMaxLutNodes);
+  PIXOOD_CHECK(finite_all({g.logit_min, g.logit_max, g.sim_min, g.sim_max}) && g.logit_min < g.logit_max &&
+                   g.sim_min < g.sim_max,
+               "{}: the LUT range logit [{}, {}], sim [{}, {}] is empty or not finite", what, g.logit_min, g.logit_max,
+               g.sim_min, g.sim_max);
+  // The LUT samples F_c, a probability: a value outside [0, 1] (up to float rounding) is a corrupt table.
+  for (size_t i = 0; i < g.values.size(); ++i) {
+    const float v = g.values[i];
+    if (!(v >= -1e-6f && v <= 1 + 1e-6f)) {
+      const size_t plane = static_cast<size_t>(g.n_sim) * static_cast<size_t>(g.n_logit);
+      fail("{}: np.lut value {} at class {}, node {} is outside [0, 1] (the LUT holds probabilities)", what, v,
+           i / plane, i % plane);
+    }
+  }
+}
+
 }  // namespace
 
 void validate_model(const PixoodModel& m, const std::string& what) {
@@ -71,7 +170,12 @@ void validate_model(const PixoodModel& m, const std::string& what) {
   PIXOOD_CHECK(static_cast<int>(m.np.classes.size()) == C && static_cast<int>(m.np.tables.size()) == C,
                "{}: the Neyman-Pearson model has {} classes and {} tables for {} classes", what, m.np.classes.size(),
                m.np.tables.size(), C);
-  check_np_model(m.np);
+  try {
+    check_np_model(m.np);
+  } catch (const Error& e) {
+    fail("{}: {}", what, e.what());
+  }
+  validate_values(m, what);
 }
 
 PixoodModel read_model(const std::string& path) {
@@ -79,6 +183,21 @@ PixoodModel read_model(const std::string& path) {
   PIXOOD_CHECK(format == FileFormat::Safetensors, "{}: not a pixood model: a .pixood file is safetensors, this is {}",
                path, format_name(format));
   const SafetensorsFile f = read_safetensors(path);
+  PIXOOD_CHECK(f.metadata.count("pixood") != 0,
+               "{}: not a pixood model (no 'pixood' entry in the safetensors metadata)", path);
+  const IntegrityCheck integrity = check_integrity(f, path);
+  PixoodModel m = model_from_safetensors(f, path);
+  if (!integrity.has_digest) {
+    warn(fmt::format("{}: written before pixood recorded digests: its settings, tensors and backbone cannot be "
+                     "checked for corruption (re-save it with `pixood verify --rewrite OUT` to add them)",
+                     path));
+  }
+  return m;
+}
+
+namespace {
+
+PixoodModel parse_settings(const SafetensorsFile& f, const std::string& path) {
   auto meta = f.metadata.find("pixood");
   PIXOOD_CHECK(meta != f.metadata.end(), "{}: not a pixood model (no 'pixood' entry in the safetensors metadata)",
                path);
@@ -93,11 +212,13 @@ PixoodModel read_model(const std::string& path) {
   PIXOOD_CHECK(version == kModelSchemaVersion, "{}: unknown schema version {} (this pixood reads version {})", path,
                version, kModelSchemaVersion);
   PixoodModel m;
-  const json& bb = j.at("backbone");
+  const json& bb = section(j, "backbone", path);
   m.backbone.arch = get<std::string>(bb, "arch", path, "backbone");
   m.backbone.taps = get<std::vector<int>>(bb, "taps", path, "backbone");
   m.backbone.heads = bb.value("heads", 0);
   m.backbone.pos_interp = bb.value("pos_interp", std::string());
+  m.backbone.file_size = bb.value("file_size", int64_t{-1});
+  m.backbone.file_sha256 = bb.value("sha256", std::string());
   const std::string source = get<std::string>(bb, "source", path, "backbone");
   if (source == "file") {
     m.backbone.path = get<std::string>(bb, "path", path, "backbone");
@@ -109,7 +230,7 @@ PixoodModel read_model(const std::string& path) {
     PIXOOD_CHECK(!m.backbone.embedded.empty(), "{}: backbone.source is 'embedded' but no 'backbone.*' tensor exists",
                  path);
   }
-  const json& pre = j.at("preprocess");
+  const json& pre = section(j, "preprocess", path);
   m.label = get<int>(pre, "label", path, "preprocess");
   const std::string rounding = get<std::string>(pre, "rounding", path, "preprocess");
   PIXOOD_CHECK(rounding == "paper" || rounding == "original", "{}: preprocess.rounding '{}' is neither paper nor original",
@@ -122,8 +243,9 @@ PixoodModel read_model(const std::string& path) {
   const int64_t C = static_cast<int64_t>(m.classes.size());
   PIXOOD_CHECK(C > 0, "{}: no classes", path);
 
-  const auto layers = j.at("decoder");
-  PIXOOD_CHECK(layers.is_array() && !layers.empty(), "{}: 'decoder' must be a non-empty list of layers", path);
+  PIXOOD_CHECK(j.contains("decoder") && j["decoder"].is_array() && !j["decoder"].empty(),
+               "{}: 'decoder' must be a non-empty list of layers", path);
+  const json& layers = j["decoder"];
   for (size_t i = 0; i < layers.size(); ++i) {
     DecoderLayer l;
     const std::string act = get<std::string>(layers[i], "activation", path, "decoder[]");
@@ -143,11 +265,11 @@ PixoodModel read_model(const std::string& path) {
                  shape_str(p.shape()));
     m.prototypes.push_back(p);
   }
-  m.sim_slope = j.at("similarity").value("slope", 0.5);
+  m.sim_slope = section(j, "similarity", path).value("slope", 0.5);
   m.eval_scale_factor = j.value("eval_scale_factor", 1);
   m.threshold = j.value("threshold", 0.5f);
   m.provenance = j.value("provenance", json::object());
-  const json& npj = j.at("neyman_pearson");
+  const json& npj = section(j, "neyman_pearson", path);
   m.table_max_error = npj.value("table_max_error", 0.0);
   const auto means = f64_values(expect(f.tensors, "np.class_mean", DType::F64, {C, 2}, path));
   const auto covs = f64_values(expect(f.tensors, "np.class_cov", DType::F64, {C, 2, 2}, path));
@@ -170,7 +292,7 @@ PixoodModel read_model(const std::string& path) {
   m.np.ood.mean[1] = om[1];
   for (int a = 0; a < 2; ++a)
     for (int b = 0; b < 2; ++b) m.np.ood.cov[a][b] = oc[static_cast<size_t>(2 * a + b)];
-  const json& lut = j.at("lut");
+  const json& lut = section(j, "lut", path);
   LutGrid& g = m.np.lut;
   g.logit_min = get<double>(lut, "logit_min", path, "lut");
   g.logit_max = get<double>(lut, "logit_max", path, "lut");
@@ -179,11 +301,22 @@ PixoodModel read_model(const std::string& path) {
   g.n_logit = get<int>(lut, "n_logit", path, "lut");
   g.n_sim = get<int>(lut, "n_sim", path, "lut");
   PIXOOD_CHECK(get<bool>(lut, "align_corners", path, "lut"), "{}: only align_corners = true LUTs are supported", path);
-  PIXOOD_CHECK(g.n_logit >= 2 && g.n_sim >= 2, "{}: the LUT needs at least 2×2 nodes", path);
+  PIXOOD_CHECK(g.n_logit >= 2 && g.n_sim >= 2 && g.n_logit <= kMaxLutNodes && g.n_sim <= kMaxLutNodes,
+               "{}: the LUT grid {}x{} needs 2..{} nodes per axis", path, g.n_sim, g.n_logit, kMaxLutNodes);
   const Tensor& values = expect(f.tensors, "np.lut", DType::F32, {C, g.n_sim, g.n_logit}, path);
   g.values = values.to_f32_vector();
   validate_model(m, path);
   return m;
+}
+
+}  // namespace
+
+PixoodModel model_from_safetensors(const SafetensorsFile& f, const std::string& path) {
+  try {
+    return parse_settings(f, path);
+  } catch (const json::exception& e) {
+    fail("{}: malformed 'pixood' metadata: {}", path, e.what());
+  }
 }
 
 void write_model(const std::string& path, const PixoodModel& m) {
@@ -227,8 +360,16 @@ void write_model(const std::string& path, const PixoodModel& m) {
   if (m.backbone.path.empty()) {
     bb["source"] = "embedded";
   } else {
+    // Recorded from the file as it is now, so that an open later can tell it from another or a damaged copy.
+    const std::string file = backbone_path_of(path, m);
+    PIXOOD_CHECK(std::filesystem::is_regular_file(file),
+                 "cannot write '{}': its backbone file '{}' (resolved to '{}') does not exist, so its digest cannot be "
+                 "recorded",
+                 path, m.backbone.path, file);
     bb["source"] = "file";
     bb["path"] = m.backbone.path;
+    bb["file_size"] = std::filesystem::file_size(file);
+    bb["sha256"] = sha256_file(file);
   }
   const json j = {
       {"schema_version", kModelSchemaVersion},
@@ -247,16 +388,28 @@ void write_model(const std::string& path, const PixoodModel& m) {
       {"threshold", m.threshold},
       {"provenance", m.provenance},
   };
-  write_safetensors(path, t, {{"format", "pixood"}, {"pixood", j.dump()}});
+  const std::string settings = j.dump();
+  write_safetensors(path, t, {{"format", "pixood"}, {"pixood", settings}, {kIntegrityKey, integrity_metadata(settings, t)}});
 }
 
-std::string resolve_backbone_path(const std::string& model_path, const PixoodModel& m) {
+std::string backbone_path_of(const std::string& model_path, const PixoodModel& m) {
   PIXOOD_CHECK(!m.backbone.path.empty(), "{}: the backbone is embedded, not referenced", model_path);
   std::filesystem::path p(m.backbone.path);
   if (p.is_relative()) p = std::filesystem::path(model_path).parent_path() / p;
+  return std::filesystem::absolute(p).lexically_normal().string();
+}
+
+std::string resolve_backbone_path(const std::string& model_path, const PixoodModel& m) {
+  const std::string p = backbone_path_of(model_path, m);
   PIXOOD_CHECK(std::filesystem::is_regular_file(p), "{}: backbone file '{}' (resolved to '{}') does not exist",
-               model_path, m.backbone.path, p.string());
-  return std::filesystem::absolute(p).string();
+               model_path, m.backbone.path, p);
+  const BackboneDigest mode = backbone_digest_from_env();
+  const BackboneFileCheck c = check_backbone_file(p, m.backbone, model_path, mode);
+  if (c.recorded && !c.digest_checked) {
+    warn(fmt::format("{}: backbone '{}': digest not checked (PIXOOD_BACKBONE_DIGEST=skip), only its size", model_path,
+                     p));
+  }
+  return p;
 }
 
 }  // namespace pixood

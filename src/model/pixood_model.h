@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/tensor.h"
+#include "io/safetensors.h"
 #include "model/np_model.h"
 #include "stages/decoder.h"
 #include "stages/preprocess.h"
@@ -24,6 +25,10 @@ struct BackboneRef {
   int heads = 0;           // 0: from the checkpoint / named architecture
   std::string pos_interp;  // "" = the checkpoint layout's reference
   std::vector<int> taps;   // 0-based blocks; the decoder sees them concatenated in this order
+  // A referenced file's size and SHA-256 as recorded at write time (write_model fills them from the file);
+  // -1 / "" for an embedded backbone or a file written before they were recorded.
+  int64_t file_size = -1;
+  std::string file_sha256;
 };
 
 struct PixoodModel {
@@ -43,14 +48,27 @@ struct PixoodModel {
   nlohmann::json provenance = nlohmann::json::object();  // free-form: what made the file
 };
 
-// Reads and validates (schema version, every tensor's presence, dtype and shape, class indices). Errors name the
-// file and the key. A referenced backbone path is resolved against the model file's folder (not opened here).
+// Reads, verifies the digests (model_integrity.h; a file without them opens with a warning) and validates
+// (schema version, every tensor's presence, dtype and shape, every value's range, finite weights, class indices).
+// Errors name the file and the key. A referenced backbone path is resolved against the model file's folder (not
+// opened here).
 PixoodModel read_model(const std::string& path);
-// Writes the file (atomically). Validates first, so an invalid model is never written.
+// The model in an already parsed file, validated; no digest check (read_model and `pixood verify` do that first).
+PixoodModel model_from_safetensors(const SafetensorsFile& file, const std::string& path);
+// Writes the file (atomically) with its digests and, for a referenced backbone, that file's size and SHA-256.
+// Validates first, so an invalid model is never written.
 void write_model(const std::string& path, const PixoodModel& model);
-// The backbone checkpoint a referenced model points to, as an absolute path (throws if it does not exist).
+// The backbone checkpoint a referenced model points to, as an absolute path, checked against the size and digest
+// the model recorded (throws if it does not exist or differs; PIXOOD_BACKBONE_DIGEST=skip checks the size only).
 std::string resolve_backbone_path(const std::string& model_path, const PixoodModel& model);
-// Structural checks shared by the reader and the writer.
+// The same path without opening it.
+std::string backbone_path_of(const std::string& model_path, const PixoodModel& model);
+// Structural and value checks shared by the reader and the writer.
 void validate_model(const PixoodModel& model, const std::string& what);
+
+// Bounds of the settings a model may carry (beyond them a file is refused as corrupt).
+inline constexpr int kMaxModelLabel = 32768;
+inline constexpr int kMaxEvalScaleFactor = 16;
+inline constexpr int kMaxLutNodes = 100000;  // per axis
 
 }  // namespace pixood

@@ -30,11 +30,42 @@ Tensor random_matrix(Rng& rng, int64_t rows, int64_t cols, double sd) {
 
 }  // namespace
 
-PixoodModel make_random_model(const RandomModelSpec& spec) {
-  PIXOOD_CHECK(spec.classes >= 2 && spec.classes <= 255, "random model: {} classes (need 2..255)", spec.classes);
-  PIXOOD_CHECK(spec.prototypes_per_class >= 1, "random model: need at least one prototype per class");
+namespace {
+
+ArchConfig random_arch(const RandomModelSpec& spec) {
   ArchConfig arch = find_arch(spec.arch);
   if (spec.depth > 0) arch.depth = spec.depth;
+  if (spec.embed_dim > 0) arch.embed_dim = spec.embed_dim;
+  if (spec.heads > 0) arch.heads = spec.heads;
+  if (spec.mlp > 0) arch.ffn_hidden = spec.mlp;
+  if (arch.family == Family::DINOv3) arch.rope_periods = default_rope_periods(arch.rope_base, arch.head_dim());
+  return arch;
+}
+
+}  // namespace
+
+void check_random_model_spec(const RandomModelSpec& spec) {
+  PIXOOD_CHECK(spec.classes >= 2 && spec.classes <= 255, "random model: --classes {} (need 2..255)", spec.classes);
+  PIXOOD_CHECK(spec.prototypes_per_class >= 1, "random model: --prototypes: need at least one prototype per class");
+  PIXOOD_CHECK(spec.label >= 1 && spec.label <= kMaxModelLabel, "random model: --size {} is outside 1..{}", spec.label,
+               kMaxModelLabel);
+  PIXOOD_CHECK(spec.depth >= 0 && spec.embed_dim >= 0 && spec.heads >= 0 && spec.mlp >= 0,
+               "random model: --depth, --embed-dim, --heads and --mlp must be >= 0");
+  const ArchConfig arch = random_arch(spec);
+  PIXOOD_CHECK(arch.heads > 0 && arch.embed_dim % arch.heads == 0, "random model: --embed-dim {} is not divisible into {} heads",
+               arch.embed_dim, arch.heads);
+  PIXOOD_CHECK(arch.family != Family::DINOv3 || arch.head_dim() % 4 == 0,
+               "random model: DINOv3 RoPE needs a head dim (--embed-dim / --heads) divisible by 4, got {}",
+               arch.head_dim());
+  for (int t : spec.taps) {
+    PIXOOD_CHECK(t >= 0 && t < arch.depth, "random model: --taps: block {} is out of range for a {}-block backbone "
+                 "(0..{})", t, arch.depth, arch.depth - 1);
+  }
+}
+
+PixoodModel make_random_model(const RandomModelSpec& spec) {
+  check_random_model_spec(spec);
+  const ArchConfig arch = random_arch(spec);
   PixoodModel m;
   m.backbone.arch = arch.name;
   m.backbone.embedded = make_random_checkpoint(arch, CheckpointLayout::Original, spec.seed);

@@ -12,6 +12,7 @@ namespace pixood {
 struct RandomModelSpec {
   std::string arch = "dinov2_vits14";  // named architecture of the random backbone
   int depth = 0;                       // 0 = the architecture's depth
+  int embed_dim = 0, heads = 0, mlp = 0;  // 0 = the architecture's (tiny models for tests)
   int classes = 19;
   int prototypes_per_class = 1000;
   std::vector<int> taps;               // empty = the last block of each quarter
@@ -22,6 +23,9 @@ struct RandomModelSpec {
 
 // The backbone is embedded (random, original layout).
 PixoodModel make_random_model(const RandomModelSpec& spec);
+// The checks make_random_model makes first (classes, prototypes, sizes, taps inside the depth), for the CLI to
+// run before any work; errors name the option.
+void check_random_model_spec(const RandomModelSpec& spec);
 
 // The original's default taps for a `depth`-block ViT: the last block of each quarter ([2, 5, 8, 11] for 12).
 std::vector<int> default_taps(int depth);

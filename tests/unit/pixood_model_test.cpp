@@ -100,7 +100,10 @@ TEST(PixoodModel, ReferencedBackboneMustExist) {
   m.backbone.path = "no_such_backbone.safetensors";
   test::TempDir tmp;
   const std::string path = (tmp / "ref.pixood").string();
+  // The writer records the backbone's size and digest, so it must exist then; it is removed afterwards.
+  write_safetensors((tmp / "no_such_backbone.safetensors").string(), {{"x", Tensor::zeros(DType::F32, {1})}});
   write_model(path, m);
+  std::filesystem::remove(tmp / "no_such_backbone.safetensors");
   const PixoodModel r = read_model(path);
   try {
     resolve_backbone_path(path, r);
