@@ -209,9 +209,12 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
   ClassMap cmap;
   cmap.lut.assign(256, kIgnoreLabel);
   std::vector<std::string> names, dropped;
+  PIXOOD_CHECK(o.min_class_patches >= 3, "--min-class-patches {}: at least 3 (a 2-D covariance of fewer points is "
+               "singular)", o.min_class_patches);
+  const int64_t need = o.min_class_patches;
   for (int c = 0; c < C; ++c) {
     const auto k = static_cast<size_t>(c);
-    if (all_counts[k] >= 2) {
+    if (all_counts[k] >= need) {
       cmap.lut[k] = static_cast<uint8_t>(names.size());
       names.push_back(all_names[k]);
       continue;
@@ -220,14 +223,18 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
                  "class {} '{}' has no training patches: no {}x{} patch of the {} training frame(s) has >= 90% of its "
                  "pixels labelled {} (--drop-empty-classes leaves such classes out of the model)",
                  c, all_names[k], arch.patch, arch.patch, train.size(), c);
-    PIXOOD_CHECK(o.drop_empty_classes, "class {} '{}' has only 1 training patch; its N-P model needs 2 "
-                 "(--drop-empty-classes leaves such classes out of the model)", c, all_names[k]);
+    PIXOOD_CHECK(o.drop_empty_classes,
+                 "class {} '{}' has only {} training patch(es); each class needs at least {} (--min-class-patches), "
+                 "because its N-P model is a 2-D Gaussian whose covariance is singular with fewer "
+                 "(--drop-empty-classes leaves such classes out of the model)",
+                 c, all_names[k], all_counts[k], need);
     dropped.push_back(all_names[k]);
     cmap.identity = false;
   }
-  PIXOOD_CHECK(!names.empty(), "no class has 2 or more training patches");
+  PIXOOD_CHECK(!names.empty(), "no class has {} or more training patches", need);
   if (!cmap.identity) {
-    log(fmt::format("dropped {} class(es) without training patches: {}", dropped.size(), fmt::join(dropped, ", ")));
+    log(fmt::format("dropped {} class(es) without training patches (fewer than {}): {}", dropped.size(), need,
+                    fmt::join(dropped, ", ")));
     remap(train_labels, cmap);
     std::vector<int> kept;
     for (int e : eval_classes)

@@ -30,9 +30,12 @@ struct FitOptions {
   uint64_t seed = 42;  // the original's SYSTEM.RNG_SEED; drives every random choice of the fit
   int threads = 0;     // OpenMP threads; 0 = leave as is
   bool embed_backbone = false;
-  // Leave classes with fewer than 2 training patches out of the model (their pixels become ignored, the other
-  // classes' train ids close up) instead of failing on the first one, as the original does.
+  // Leave classes with fewer than min_class_patches training patches out of the model (their pixels become
+  // ignored, the other classes' train ids close up) instead of failing on the first one, as the original does.
   bool drop_empty_classes = false;
+  // Checked before any training: a class's N–P model is a 2-D Gaussian, whose covariance is singular with fewer
+  // than 3 patches (2 points always lie on a line), so 3 is the least that can work.
+  int min_class_patches = 3;
   std::string backend = "cpu";
   nlohmann::json dataset = nlohmann::json::object();  // what the caller says about the data (goes to provenance)
   // Progress of a stage ("features train", "decoder", ...), and one-line messages.

@@ -1,6 +1,8 @@
 // The Detector chains the stages: preprocess → backbone → decoder → prototypes → scoring → upsample.
 #include "pixood/detector.h"
 
+#include <fmt/ranges.h>
+
 #include <map>
 #include <mutex>
 
@@ -46,8 +48,12 @@ std::vector<int> parse_class_selection(const std::string& text, const std::vecto
       } catch (const std::exception&) {
         used = 0;
       }
-      PIXOOD_CHECK(!item.empty() && used == item.size(), "--classes: '{}' is neither a class name nor an index", item);
-      PIXOOD_CHECK(id >= 0 && id < C, "--classes: class {} is out of range 0..{}", id, C - 1);
+      // Names the item, the model's classes, and that the "road" / "all" aliases only work alone.
+      PIXOOD_CHECK(!item.empty() && used == item.size(),
+                   "--classes '{}': '{}' is neither a class name of this model nor an index (classes: {}; 'road' and "
+                   "'all' are aliases only on their own)",
+                   text, item, fmt::join(names, ", "));
+      PIXOOD_CHECK(id >= 0 && id < C, "--classes '{}': class {} is out of range 0..{}", text, id, C - 1);
     }
     out.push_back(id);
     if (comma == std::string::npos) break;

@@ -21,9 +21,11 @@ InputSize target_size(int height, int width, int label, int patch, Rounding roun
   const double p = patch;
   const double short_out = p * std::floor((short_side / (long_side / label)) / p);
   const double long_out = rounding == Rounding::Paper ? p * std::floor(label / p) : label;
+  // Width x height, as image tools print sizes.
   PIXOOD_CHECK(short_out >= p && long_out >= p,
-               "input size: a {}x{} image at resolution label {} gives {}x{}, smaller than one {}-pixel patch",
-               height, width, label, tall ? long_out : short_out, tall ? short_out : long_out, patch);
+               "input size: a {}x{} (width x height) image at resolution label {} would be resized to {}x{}, smaller "
+               "than one {}-pixel patch (its sides are too unequal; crop it or use a larger --size)",
+               width, height, label, tall ? short_out : long_out, tall ? long_out : short_out, patch);
   const int l = static_cast<int>(long_out), s = static_cast<int>(short_out);
   return tall ? InputSize{l, s} : InputSize{s, l};
 }

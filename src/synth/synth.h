@@ -55,6 +55,8 @@ struct SynthSummary {
   std::string anomaly_root;  // <out>/anomalies, or empty
 };
 
+// Checks the options and returns the counts and sizes a run would write (nothing is written).
+SynthSummary plan_synthetic_world(const SynthOptions& options);
 // Writes every frame (in parallel; the bytes do not depend on the thread count) plus README.md, synth.json and,
 // for rail, rs19-config.json and splits/{train,val}.txt. `progress(done, total)` is called after each frame, one
 // call at a time. Errors: a bad option, an unwritable or foreign non-empty output folder.

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/check.h"
+#include "io/atomic_file.h"
 #include "data/training_dataset.h"
 #include "pixood/image.h"
 #include "pixood/version.h"
@@ -44,11 +45,7 @@ void make_dirs(const fs::path& dir) {
 }
 
 void write_text(const fs::path& path, const std::string& text) {
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  PIXOOD_CHECK(f.good(), "cannot write '{}'", path.string());
-  f << text;
-  f.close();
-  PIXOOD_CHECK(f.good(), "cannot write '{}'", path.string());
+  write_file_atomic(path.string(), text);
 }
 
 void write_gray(const fs::path& path, int w, int h, const std::vector<uint8_t>& values) {
@@ -164,22 +161,29 @@ std::string readme(const SynthOptions& o, const SynthSummary& s) {
 
 }  // namespace
 
-SynthSummary write_synthetic_world(const SynthOptions& o, const std::function<void(int, int)>& progress) {
+SynthSummary plan_synthetic_world(const SynthOptions& o) {
   PIXOOD_CHECK(!o.out.empty(), "synth: no output folder");
   PIXOOD_CHECK(o.frames >= 1, "synth: --frames must be at least 1 (got {})", o.frames);
   PIXOOD_CHECK(o.val_frames >= -1, "synth: --val-frames must be 0 or more (got {})", o.val_frames);
   PIXOOD_CHECK(o.anomaly_frames >= -1 && o.anomaly_frames != 0, "synth: --anomaly-frames must be at least 1 (got {})",
                o.anomaly_frames);
+  // The values as given (0 = the default), so that --width -640 is not reported as the default's 640.
+  PIXOOD_CHECK(o.width == 0 || (o.width >= 32 && o.width <= 8192), "synth: --width {} is outside 32..8192", o.width);
+  PIXOOD_CHECK(o.height == 0 || (o.height >= 32 && o.height <= 8192), "synth: --height {} is outside 32..8192",
+               o.height);
   SynthSummary s;
   s.width = o.width > 0 ? o.width : synth_default_width(o.kind);
   s.height = o.height > 0 ? o.height : synth_default_height(o.kind);
-  PIXOOD_CHECK(o.width >= 0 && o.height >= 0 && s.width >= 32 && s.height >= 32 && s.width <= 8192 && s.height <= 8192,
-               "synth: frame size {}x{} outside 32..8192", s.width, s.height);
   s.train = o.frames;
   s.val = o.val_frames >= 0 ? o.val_frames : std::max(1, o.frames / 5);
   s.anomaly = o.anomalies ? (o.anomaly_frames > 0 ? o.anomaly_frames : std::max(1, o.frames / 3)) : 0;
   PIXOOD_CHECK(static_cast<int64_t>(s.train) + s.val <= 99999, "synth: at most 99999 training + validation frames");
   PIXOOD_CHECK(s.anomaly <= 99 * 1000, "synth: at most 99000 anomaly frames");
+  return s;
+}
+
+SynthSummary write_synthetic_world(const SynthOptions& o, const std::function<void(int, int)>& progress) {
+  SynthSummary s = plan_synthetic_world(o);
   const fs::path out(o.out);
   s.root = out.string();
   if (s.anomaly > 0) s.anomaly_root = (out / "anomalies").string();

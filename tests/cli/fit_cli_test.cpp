@@ -19,6 +19,7 @@ using test::expect_error;
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 constexpr int kW = 128, kH = 96;
 
@@ -139,7 +140,22 @@ TEST_F(FitCliTest, NamesAClassWithoutPatchesAndDropsItOnRequest) {
   a.push_back("--drop-empty-classes");
   const auto r = fit(a);
   ASSERT_EQ(r.exit_code, 0) << r.out;
-  EXPECT_THAT(r.out, HasSubstr("dropped 1 class(es) without training patches: lava"));
+  EXPECT_THAT(r.out, HasSubstr("dropped 1 class(es) without training patches (fewer than 3): lava"));
+}
+
+// A class with too few patches for its N-P covariance is found before any training, not at the N-P step.
+TEST_F(FitCliTest, ChecksTheMinimumPatchesPerClassBeforeTraining) {
+  std::vector<std::string> a = args("m.pixood");
+  a.insert(a.end(), {"--min-class-patches", "100000000"});
+  const auto r = fit(a);
+  expect_error(r, "class 0 'road' has only");
+  EXPECT_THAT(r.out, HasSubstr("each class needs at least 100000000 (--min-class-patches)"));
+  EXPECT_THAT(r.out, Not(HasSubstr("decoder")));
+  a.push_back("--drop-empty-classes");
+  expect_error(fit(a), "no class has 100000000 or more training patches");
+  std::vector<std::string> two = args("m.pixood");
+  two.insert(two.end(), {"--min-class-patches", "2"});
+  EXPECT_EQ(fit(two).exit_code, 2);  // below the least that can work
 }
 
 TEST_F(FitCliTest, RefusesBadInput) {

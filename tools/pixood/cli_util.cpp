@@ -3,10 +3,16 @@
 
 #include <fmt/format.h>
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <map>
-#include <cctype>
 
 #include "core/check.h"
 
@@ -88,6 +94,73 @@ std::vector<std::filesystem::path> list_images(const std::string& path) {
                  it->first);
   }
   return out;
+}
+
+namespace {
+
+// The value as a finite number, or an explanation.
+std::string number_check(const std::string& text, double lo, double hi, const char* what) {
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(text.c_str(), &end);
+  if (text.empty() || end != text.c_str() + text.size()) return fmt::format("'{}' is not a number", text);
+  if (!std::isfinite(v) || errno == ERANGE) return fmt::format("{} is not a finite number", text);
+  if (v < lo || v > hi) return fmt::format("{} is not {}", text, what);
+  return {};
+}
+
+void check_writable_folder(const std::filesystem::path& dir, const std::string& path, const std::string& option) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  PIXOOD_CHECK(fs::is_directory(dir, ec), "{} '{}': '{}' is not a folder", option, path, dir.string());
+  PIXOOD_CHECK(::access(dir.c_str(), W_OK | X_OK) == 0, "{} '{}': cannot write in folder '{}': {}", option, path,
+               dir.string(), std::strerror(errno));
+}
+
+}  // namespace
+
+CLI::Validator positive() {
+  return CLI::Validator([](std::string& s) { return number_check(s, 1e-300, HUGE_VAL, "positive"); }, "> 0",
+                        "positive");
+}
+
+CLI::Validator non_negative() {
+  return CLI::Validator([](std::string& s) { return number_check(s, 0, HUGE_VAL, ">= 0"); }, ">= 0", "non_negative");
+}
+
+CLI::Validator between(double lo, double hi) {
+  const std::string range = fmt::format("in {}..{}", lo, hi);
+  return CLI::Validator([=](std::string& s) { return number_check(s, lo, hi, range.c_str()); }, range, "between");
+}
+
+void check_output_file(const std::string& path, const std::string& option) {
+  namespace fs = std::filesystem;
+  PIXOOD_CHECK(!path.empty(), "{}: empty path", option);
+  std::error_code ec;
+  PIXOOD_CHECK(!fs::is_directory(path, ec), "{} '{}' is a folder; give a file name", option, path);
+  const fs::path parent = fs::path(path).parent_path();
+  const fs::path dir = parent.empty() ? fs::path(".") : parent;
+  PIXOOD_CHECK(fs::exists(dir, ec), "{} '{}': folder '{}' does not exist", option, path, dir.string());
+  check_writable_folder(dir, path, option);
+}
+
+void check_output_folder(const std::string& path, const std::string& option) {
+  namespace fs = std::filesystem;
+  PIXOOD_CHECK(!path.empty(), "{}: empty path", option);
+  std::error_code ec;
+  fs::path p = fs::absolute(path, ec).lexically_normal();
+  if (fs::exists(p, ec)) {
+    PIXOOD_CHECK(fs::is_directory(p, ec), "{} '{}' exists and is not a folder", option, path);
+    check_writable_folder(p, path, option);
+    return;
+  }
+  while (!p.empty() && !fs::exists(p, ec) && p != p.root_path()) p = p.parent_path();
+  check_writable_folder(p, path, option);
+}
+
+bool& checks_only() {
+  static bool value = false;
+  return value;
 }
 
 std::string StageSeries::summary() const {

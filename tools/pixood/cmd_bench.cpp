@@ -6,6 +6,7 @@
 
 #include "bench/report.h"
 #include "bench/runner.h"
+#include "cli_util.h"
 #include "commands.h"
 #include "progress.h"
 
@@ -46,10 +47,10 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
   auto json = std::make_shared<std::string>();
   auto* cmd = app.add_subcommand("bench", "Latency (mean/p50/p90/p99/max), FPS, GFLOP/s, peak memory and energy per stage "
                                           "on a fixed frame; --baseline adds the original pipeline's structure");
-  cmd->add_option("--model", o->model, "Model file (.pixood)")->required();
+  cmd->add_option("--model", o->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--image", o->image, "Frame to decode and run each iteration (PNG/JPEG; default: a generated "
                                        "2048x1024 street-like frame, PNG-encoded in memory)");
-  cmd->add_option("--size", o->size, "Resolution label S (default: the model's)");
+  cmd->add_option("--size", o->size, "Resolution label S (default: the model's)")->check(non_negative());
   cmd->add_option("--iters", o->iters, "Timed iterations")->capture_default_str();
   cmd->add_option("--warmup", o->warmup, "Untimed warm-up iterations")->capture_default_str();
   cmd->add_option("--baseline-iters", o->baseline_iters, "Timed iterations of the baseline (default: --iters)");
@@ -57,7 +58,7 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
   cmd->add_option("--scoring", o->scoring, "Scoring variant")->check(CLI::IsMember({"lut", "exact", "baseline"}));
   cmd->add_option("--classes", o->classes, "Classes of 1 - max: road, all, or a list of ids/names (default: the model's)");
   cmd->add_option("--backend", o->backend, "Compute backend")->check(CLI::IsMember({"cpu", "ref"}));
-  cmd->add_option("--threads", o->threads, "Threads (default: all cores)");
+  cmd->add_option("--threads", o->threads, "Threads (default: all cores)")->check(non_negative());
   cmd->add_option("--json", *json, "Also write the results as JSON to this file");
   cmd->add_flag("--baseline", o->baseline, "Also time the original pipeline's structure (float64 serial scoring, "
                                            "single-threaded upsample) in the same run and print the speed-up");
@@ -69,7 +70,11 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
   cmd->add_option("--tegrastats-log", o->energy.tegrastats_log,
                   "Read Jetson power from the lines appended to this tegrastats log during the run");
   cmd->add_option("--gpu", o->energy.gpu_index, "NVML: GPU index")->capture_default_str();
-  cmd->callback([o, json, argc, argv] { run_bench_command(*o, *json, argc, argv); });
+  cmd->callback([o, json, argc, argv] {
+    if (!json->empty()) check_output_file(*json, "--json");
+    if (checks_only()) return;
+    run_bench_command(*o, *json, argc, argv);
+  });
 }
 
 }  // namespace pixood::cli

@@ -46,7 +46,11 @@ void run_detect(const DetectArgs& a) {
   for (size_t i = 0; i < inputs.size(); ++i) {
     const fs::path& in = inputs[i];
     const Image img = load_rgb(in.string());
-    det.run(img, d);
+    try {
+      det.run(img, d);
+    } catch (const Error& e) {
+      fail("{}: {}", in.string(), e.what());  // the stages do not know the file
+    }
     series.add(d.times);
     const std::string stem = (fs::path(a.output) / in.stem()).string();
     write_npy(stem + ".anomaly.npy", Tensor::from_f32({d.height, d.width}, d.anomaly));
@@ -69,17 +73,21 @@ void add_detect_command(CLI::App& app) {
   cmd->add_option("--model", a->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--input", a->input, "An image (PNG/JPEG) or a folder of images (searched recursively)")->required()->check(CLI::ExistingPath);
   cmd->add_option("--output", a->output, "Output folder (created if missing)");
-  cmd->add_option("--size", a->size, "Resolution label S (default: the model's)")->check(CLI::PositiveNumber);
+  cmd->add_option("--size", a->size, "Resolution label S (default: the model's)")->check(positive());
   cmd->add_option("--scoring", a->scoring, "Scoring variant")->check(CLI::IsMember({"lut", "exact", "baseline"}));
   cmd->add_option("--classes", a->classes, "Classes of 1 - max: road (train ids 0,1), all, or a list of ids/names (default: the model's)");
   cmd->add_option("--threshold", a->threshold, "Overlay threshold on the anomaly score (default: the model's)")
-      ->check(CLI::Range(0.0, 1.0));
+      ->check(between(0, 1));
   cmd->add_flag("--save-classes", a->save_classes, "Also write NAME.classes.png (arg-max class, Cityscapes colours)");
   cmd->add_flag("--save-heatmap", a->save_heatmap, "Also write NAME.heatmap.png (the anomaly map in gray)");
   cmd->add_option("--backend", a->backend, "Compute backend")->check(CLI::IsMember({"cpu", "ref"}));
   cmd->add_option("--precision", a->precision, "fp32 or bf16")->check(CLI::IsMember({"fp32", "bf16"}));
-  cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(CLI::NonNegativeNumber);
-  cmd->callback([a] { run_detect(*a); });
+  cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(non_negative());
+  cmd->callback([a] {
+    check_output_folder(a->output, "--output");
+    if (checks_only()) return;
+    run_detect(*a);
+  });
 }
 
 }  // namespace pixood::cli

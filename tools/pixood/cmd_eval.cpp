@@ -1,6 +1,7 @@
 // `pixood eval`: the options of the benchmark evaluation (the work is in eval_runner.cpp).
 #include <memory>
 
+#include "cli_util.h"
 #include "commands.h"
 #include "core/check.h"
 #include "eval_runner.h"
@@ -13,14 +14,16 @@ void add_eval_command(CLI::App& app) {
       "eval", "Evaluate a model (or saved NAME.anomaly.npy maps) on LostAndFound, Fishyscapes LaF, SMIYC RoadAnomaly21 / "
               "RoadObstacle21, OSDaR-AR or a folder: AP, FPR95, AUROC (+ SMIYC segment metrics), report folder");
   cmd->add_option("--dataset", a->dataset, "laf | fs_laf | ra21 | ro21 | osdar_ar | folder")->required();
-  cmd->add_option("--root", a->root, "The dataset's root folder (its real layout, see docs/eval.md)")->required();
+  cmd->add_option("--root", a->root, "The dataset's root folder (its real layout, see docs/eval.md)")->required()
+      ->check(CLI::ExistingDirectory);
   cmd->add_option("--protocol", a->protocol,
                   "Comma-separated protocols: laf road,full; osdar_ar full; the others labels (default: the first)");
   cmd->add_option("--subset", a->subset,
                   "laf: test (default), testValid, testNoKnown, train, trainValid; fs_laf: the labels/ subfolder (val); "
                   "ro21: all, test, validation, noNight, night, snowstorm");
-  cmd->add_option("--model", a->models, "A .pixood model (repeat for several models)");
-  cmd->add_option("--scores", a->scores, "A folder of NAME.anomaly.npy maps (repeat for several methods)");
+  cmd->add_option("--model", a->models, "A .pixood model (repeat for several models)")->check(CLI::ExistingFile);
+  cmd->add_option("--scores", a->scores, "A folder of NAME.anomaly.npy maps (repeat for several methods)")
+      ->check(CLI::ExistingDirectory);
   cmd->add_option("--name", a->names, "Row names of the sources, in order (default: file / folder names)");
   cmd->add_option("--sizes", a->sizes, "Comma-separated resolution labels S to sweep (default: the model's)");
   cmd->add_option("--scoring", a->scoring, "Comma-separated scoring variants to sweep: lut, exact, baseline");
@@ -33,13 +36,15 @@ void add_eval_command(CLI::App& app) {
   cmd->add_flag("--segments", a->segments, "Also the SMIYC segment metrics (sIoU, PPV, mean F1)");
   cmd->add_option("--track", a->track,
                   "Segment size filters: anomaly (500/100 px) or obstacle (50/10 px); default from the dataset");
-  cmd->add_option("--roi", a->roi, "laf full: ROI mask (e.g. SMIYC's LAF_roi_2048.png); default: derived from labels");
+  cmd->add_option("--roi", a->roi, "laf full: ROI mask (e.g. SMIYC's LAF_roi_2048.png); default: derived from labels")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--mask-map", a->mask_map,
                   "osdar_ar / folder: mask value -> class, e.g. 0:0,255:1,128:255 ('*' = other values)");
   cmd->add_option("--mask-suffix", a->mask_suffix, "folder: masks/<rel>/<stem><suffix>.png");
-  cmd->add_option("--laf-root", a->laf_root, "fs_laf: a LostAndFound root holding the images");
+  cmd->add_option("--laf-root", a->laf_root, "fs_laf: a LostAndFound root holding the images")
+      ->check(CLI::ExistingDirectory);
   cmd->add_option("--worst", a->worst, "Overlays of the N worst frames per run and protocol (default 5)");
-  cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(non_negative());
   cmd->add_option("--out", a->out, "Report folder (default eval-out); state/ inside it makes reruns resume");
   cmd->add_flag("--keep-maps", a->keep_maps, "With --model --segments: keep the cached maps under state/");
   cmd->add_option("--max-frames", a->max_frames, "Stop after N frames (state saved)")->group("");
@@ -47,6 +52,8 @@ void add_eval_command(CLI::App& app) {
     for (const char* o : {"--sizes", "--scoring", "--classes", "--backend", "--precision"})
       if (cmd->count(o) > 0) a->model_only_given.push_back(o);
     PIXOOD_CHECK(a->max_frames == -1 || a->max_frames > 0, "--max-frames: {} is not positive", a->max_frames);
+    check_output_folder(a->out, "--out");
+    if (checks_only()) return;
     run_eval(*a);
   });
 }

@@ -2,6 +2,7 @@
 // the demo's backbone, since no pretrained weights can be shipped.
 #include <fmt/format.h>
 
+#include "cli_util.h"
 #include "commands.h"
 #include "core/check.h"
 #include "io/safetensors.h"
@@ -48,18 +49,23 @@ void add_random_backbone_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("random-backbone",
                                  "Write a backbone checkpoint (safetensors) with deterministic random weights (the demo's backbone)");
   cmd->add_option("--arch", a->arch, "Base architecture (its family, patch size and registers)");
-  cmd->add_option("--embed-dim", a->embed_dim, "Width D (default: the architecture's)")->check(CLI::PositiveNumber);
-  cmd->add_option("--depth", a->depth, "Blocks")->check(CLI::PositiveNumber);
-  cmd->add_option("--heads", a->heads, "Attention heads")->check(CLI::PositiveNumber);
-  cmd->add_option("--mlp", a->mlp, "MLP hidden width")->check(CLI::PositiveNumber);
+  cmd->add_option("--embed-dim", a->embed_dim, "Width D (default: the architecture's)")->check(positive());
+  cmd->add_option("--depth", a->depth, "Blocks")->check(positive());
+  cmd->add_option("--heads", a->heads, "Attention heads")->check(positive());
+  cmd->add_option("--mlp", a->mlp, "MLP hidden width")->check(positive());
   cmd->add_option("--layer-scale", a->layer_scale, "LayerScale value for every block (default: random in [0.5, 1.5])")
-      ->check(CLI::PositiveNumber);
+      ->check(positive());
   cmd->add_option("--pos-scale", a->pos_scale, "Scale of the DINOv2 position embeddings (0 = none)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(non_negative());
   cmd->add_option("--layout", a->layout, "Key layout")->check(CLI::IsMember({"original", "hf"}));
   cmd->add_option("--seed", a->seed, "Random seed");
   cmd->add_option("--out", a->out, "Output .safetensors")->required();
-  cmd->callback([a] { run_random_backbone(*a); });
+  cmd->callback([a] {
+    check_output_file(a->out, "--out");
+    (void)find_arch(a->arch);
+    if (checks_only()) return;
+    run_random_backbone(*a);
+  });
 }
 
 }  // namespace pixood::cli

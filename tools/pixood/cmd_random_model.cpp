@@ -14,15 +14,22 @@ void add_random_model_command(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "random-model", "Write a .pixood model with deterministic random weights (timing and smoke tests: it detects nothing)");
   cmd->add_option("--arch", spec->arch, "Backbone architecture (dinov2_vits14, dinov3_vits16, ...)");
-  cmd->add_option("--depth", spec->depth, "Blocks (default: the architecture's)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--depth", spec->depth, "Blocks (default: the architecture's)")->check(non_negative());
+  cmd->add_option("--embed-dim", spec->embed_dim, "Width D (default: the architecture's; small values make tiny test models)")
+      ->check(positive());
+  cmd->add_option("--heads", spec->heads, "Attention heads (default: the architecture's)")->check(positive());
+  cmd->add_option("--mlp", spec->mlp, "MLP hidden width (default: the architecture's)")->check(positive());
   cmd->add_option("--classes", spec->classes, "Number of classes")->check(CLI::Range(2, 255));
-  cmd->add_option("--prototypes", spec->prototypes_per_class, "Prototypes per class")->check(CLI::PositiveNumber);
+  cmd->add_option("--prototypes", spec->prototypes_per_class, "Prototypes per class")->check(positive());
   cmd->add_option("--taps", *taps, "Comma-separated tapped blocks (default: the last block of each quarter)");
-  cmd->add_option("--size", spec->label, "Resolution label S stored in the model")->check(CLI::PositiveNumber);
+  cmd->add_option("--size", spec->label, "Resolution label S stored in the model")->check(positive());
   cmd->add_option("--seed", spec->seed, "Random seed");
   cmd->add_option("--out", *out, "Output .pixood file")->required();
   cmd->callback([spec, out, taps] {
+    check_output_file(*out, "--out");
     if (!taps->empty()) spec->taps = parse_int_list(*taps, "--taps");
+    check_random_model_spec(*spec);
+    if (checks_only()) return;
     write_model(*out, make_random_model(*spec));
     fmt::print("wrote {} ({} with random weights, {} classes x {} prototypes)\n", *out, spec->arch, spec->classes,
                spec->prototypes_per_class);

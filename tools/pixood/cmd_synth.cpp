@@ -4,6 +4,7 @@
 
 #include <chrono>
 
+#include "cli_util.h"
 #include "commands.h"
 #include "progress.h"
 #include "synth/synth.h"
@@ -27,6 +28,9 @@ void add_synth_command(CLI::App& app) {
   cmd->add_option("--height", o->height, "Frame height (default: city 320, rail 360)");
   cmd->callback([o, kind] {
     o->kind = parse_synth_kind(*kind);
+    check_output_folder(o->out, "--out");
+    (void)plan_synthetic_world(*o);
+    if (checks_only()) return;
     const auto start = std::chrono::steady_clock::now();
     std::unique_ptr<Progress> progress;
     const SynthSummary s = write_synthetic_world(*o, [&](int done, int total) {

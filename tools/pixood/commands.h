@@ -13,5 +13,6 @@ void add_eval_command(CLI::App& app);
 void add_fit_command(CLI::App& app);
 // argc/argv: the command line, recorded in the report.
 void add_bench_command(CLI::App& app, int argc, char** argv);
+void add_verify_command(CLI::App& app);
 
 }  // namespace pixood::cli

@@ -13,6 +13,7 @@
 
 #include "cli_util.h"
 #include "core/check.h"
+#include "io/atomic_file.h"
 #include "eval_session.h"
 #include "pixood/version.h"
 #include "progress.h"
@@ -59,9 +60,7 @@ nlohmann::json read_json_file(const fs::path& path) {
 
 void write_json_file(const fs::path& path, const nlohmann::json& j) {
   fs::create_directories(path.parent_path());
-  std::ofstream f(path);
-  f << j.dump(2) << "\n";
-  PIXOOD_CHECK(f.good(), "cannot write {}", path.string());
+  write_file_atomic(path.string(), j.dump(2) + "\n");
 }
 
 SegmentConfig segment_config(const std::string& track, double threshold) {
