@@ -12,6 +12,7 @@
 #include <set>
 
 #include "core/check.h"
+#include "io/atomic_file.h"
 #include "eval/plot.h"
 #include "io/visualize.h"
 
@@ -428,10 +429,7 @@ RawImage roc_plot(const Report& report, const std::string& protocol) {
 void write_report(const std::string& dir, const Report& report) {
   fs::create_directories(dir);
   auto write_text = [&](const std::string& name, const std::string& text) {
-    const fs::path path = fs::path(dir) / name;
-    std::ofstream f(path, std::ios::binary);
-    f << text;
-    PIXOOD_CHECK(f.good(), "cannot write {}", path.string());
+    write_file_atomic((fs::path(dir) / name).string(), text);
   };
   write_text("report.json", report_json(report).dump(2) + "\n");
   write_text("report.md", report_markdown(report));

@@ -50,4 +50,10 @@ void AtomicFile::commit() {
   committed_ = true;
 }
 
+void write_file_atomic(const std::string& path, std::span<const std::byte> bytes) {
+  AtomicFile f(path);
+  f.write(bytes);
+  f.commit();
+}
+
 }  // namespace pixood

@@ -3,6 +3,7 @@
 #include <cstddef>
 #include <span>
 #include <string>
+#include <string_view>
 
 namespace pixood {
 
@@ -24,5 +25,11 @@ class AtomicFile {
   int fd_ = -1;
   bool committed_ = false;
 };
+
+// The whole file at once, atomically.
+void write_file_atomic(const std::string& path, std::span<const std::byte> bytes);
+inline void write_file_atomic(const std::string& path, std::string_view text) {
+  write_file_atomic(path, {reinterpret_cast<const std::byte*>(text.data()), text.size()});
+}
 
 }  // namespace pixood

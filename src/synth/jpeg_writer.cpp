@@ -11,6 +11,7 @@
 #include <fstream>
 
 #include "core/check.h"
+#include "io/atomic_file.h"
 
 namespace pixood::synth {
 namespace {
@@ -76,11 +77,7 @@ std::vector<uint8_t> encode_jpeg_rgb8(int width, int height, std::span<const uin
 
 void write_jpeg_rgb8(const std::string& path, int width, int height, std::span<const uint8_t> rgb, int quality) {
   const std::vector<uint8_t> bytes = encode_jpeg_rgb8(width, height, rgb, quality);
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  PIXOOD_CHECK(f.good(), "cannot create {}: {}", path, std::strerror(errno));
-  f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-  f.close();
-  PIXOOD_CHECK(f.good(), "cannot write {}: {}", path, std::strerror(errno));
+  write_file_atomic(path, std::as_bytes(std::span(bytes)));
 }
 
 }  // namespace pixood::synth

@@ -1,0 +1,170 @@
+// Crash safety of folder runs: `pixood detect` and `pixood eval` killed with SIGKILL at random points and
+// restarted end with exactly the bytes of an uninterrupted run, and no kill ever leaves a half-written file under
+// a final name (every final-named file is byte-identical to the uninterrupted run's). Tiny model and frames.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <thread>
+
+#include "pixood/image.h"
+#include "support/test_support.h"
+
+namespace pixood {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+// Temporary files of AtomicFile (NAME.tmp.XXXXXX), which a SIGKILL leaves behind; never read as outputs.
+bool is_temp(const fs::path& p) { return p.filename().string().find(".tmp.") != std::string::npos; }
+
+// Every regular file below `root` except temporaries and the files `skip` names, relative path → bytes.
+std::map<std::string, std::vector<unsigned char>> snapshot(const fs::path& root,
+                                                           const std::vector<std::string>& skip = {}) {
+  std::map<std::string, std::vector<unsigned char>> out;
+  if (!fs::exists(root)) return out;
+  for (const auto& e : fs::recursive_directory_iterator(root)) {
+    if (!e.is_regular_file() || is_temp(e.path())) continue;
+    const std::string rel = fs::relative(e.path(), root).generic_string();
+    bool skipped = false;
+    for (const std::string& s : skip) skipped = skipped || rel.find(s) != std::string::npos;
+    if (skipped) continue;
+    std::vector<unsigned char> bytes = test::read_file(e.path());
+    if (rel == "report.json") {
+      // The one field that differs between any two runs: the command's wall time.
+      nlohmann::json j = nlohmann::json::parse(bytes.begin(), bytes.end(), nullptr, false);
+      if (j.is_object()) j.erase("seconds");
+      const std::string text = j.dump(2);
+      bytes.assign(text.begin(), text.end());
+    }
+    out[rel] = std::move(bytes);
+  }
+  return out;
+}
+
+// Starts the CLI with stdout/stderr to /dev/null.
+pid_t spawn(const std::vector<std::string>& args) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    std::vector<char*> argv;
+    std::string cli = PIXOOD_CLI_PATH;
+    argv.push_back(cli.data());
+    std::vector<std::string> copy = args;
+    for (std::string& a : copy) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    FILE* null = std::fopen("/dev/null", "w");
+    if (null) {
+      dup2(fileno(null), 1);
+      dup2(fileno(null), 2);
+    }
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+// Exit code, or 128 + signal.
+int wait_for(pid_t pid) {
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+void write_frames(const fs::path& images, const fs::path& masks, int n) {
+  fs::create_directories(images);
+  fs::create_directories(masks);
+  for (int i = 0; i < n; ++i) {
+    const int w = 72 + 8 * (i % 3), h = 48 + 8 * (i % 2);
+    std::vector<uint8_t> rgb(static_cast<size_t>(w * h * 3));
+    for (size_t k = 0; k < rgb.size(); ++k) rgb[k] = static_cast<uint8_t>((k * 7 + static_cast<size_t>(i) * 31) % 251);
+    const std::string name = fmt::format("frame{:02d}", i);
+    write_png_rgb8((images / (name + ".png")).string(), w, h, rgb);
+    RawImage m;
+    m.width = w;
+    m.height = h;
+    m.channels = 1;
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) m.samples.push_back(static_cast<uint16_t>(x > w / 2 && y > h / 2 ? 1 : 0));
+    write_png((masks / (name + ".png")).string(), m);
+  }
+}
+
+std::string tiny_model(const test::TempDir& tmp) {
+  const std::string path = (tmp / "tiny.pixood").string();
+  const test::CliResult r =
+      test::run_cli({"random-model", "--arch", "dinov3_vits16", "--depth", "2", "--embed-dim", "32", "--heads", "2",
+                     "--mlp", "64", "--classes", "3", "--prototypes", "4", "--size", "64", "--out", path});
+  EXPECT_EQ(r.exit_code, 0) << r.out;
+  return path;
+}
+
+// Kills `args` at `kills` random points within one uninterrupted run's duration, checking after each kill that
+// every final-named output is one of the reference's bytes; then runs it to the end and compares everything.
+void kill_and_resume(const std::vector<std::string>& args, const fs::path& out, const fs::path& reference_out,
+                     int kills, const std::vector<std::string>& skip) {
+  const auto t0 = Clock::now();
+  std::vector<std::string> ref_args = args;
+  for (std::string& a : ref_args)
+    if (a == out.string()) a = reference_out.string();
+  ASSERT_EQ(wait_for(spawn(ref_args)), 0);
+  const double full_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  const auto reference = snapshot(reference_out, skip);
+  ASSERT_FALSE(reference.empty());
+
+  std::mt19937 rng(14);
+  std::uniform_real_distribution<double> when(0.0, full_ms);
+  int killed = 0;
+  for (int k = 0; k < kills; ++k) {
+    const pid_t pid = spawn(args);
+    std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(when(rng)));
+    ::kill(pid, SIGKILL);
+    killed += wait_for(pid) == 128 + SIGKILL ? 1 : 0;
+    for (const auto& [rel, bytes] : snapshot(out, skip)) {
+      const auto it = reference.find(rel);
+      ASSERT_NE(it, reference.end()) << "after kill " << k << ": unexpected output " << rel;
+      ASSERT_EQ(bytes, it->second) << "after kill " << k << ": " << rel << " differs (half-written?)";
+    }
+  }
+  EXPECT_GE(killed, kills / 2) << "most kills should land while the command runs";
+  ASSERT_EQ(wait_for(spawn(args)), 0);
+  const auto final_state = snapshot(out, skip);
+  EXPECT_EQ(final_state.size(), reference.size());
+  for (const auto& [rel, bytes] : reference) {
+    const auto it = final_state.find(rel);
+    ASSERT_NE(it, final_state.end()) << rel << " missing after the resumed run";
+    EXPECT_EQ(it->second, bytes) << rel << " differs from the uninterrupted run";
+  }
+}
+
+TEST(CrashCli, DetectKilledAndRestartedMatchesAnUninterruptedRun) {
+  test::TempDir tmp;
+  const std::string model = tiny_model(tmp);
+  write_frames(tmp / "images", tmp / "masks", 8);
+  const fs::path out = tmp / "out";
+  kill_and_resume({"detect", "--model", model, "--input", (tmp / "images").string(), "--output", out.string(),
+                   "--save-heatmap", "--save-classes", "--threads", "1", "--backend", "ref"},
+                  out, tmp / "reference", 12, {});
+}
+
+TEST(CrashCli, EvalKilledAndRestartedMatchesAnUninterruptedRun) {
+  test::TempDir tmp;
+  const std::string model = tiny_model(tmp);
+  write_frames(tmp / "ds/images", tmp / "ds/masks", 8);
+  const fs::path out = tmp / "eval";
+  // state/ is the resumable checkpoint (its chunks depend on where runs stopped); the outputs — report (less its
+  // wall time), frame table, curves, overlays — must be the uninterrupted run's bytes.
+  kill_and_resume({"eval", "--dataset", "folder", "--root", (tmp / "ds").string(), "--model", model, "--out",
+                   out.string(), "--threads", "1", "--worst", "2", "--backend", "ref"},
+                  out, tmp / "reference", 12, {"state/"});
+}
+
+}  // namespace
+}  // namespace pixood
