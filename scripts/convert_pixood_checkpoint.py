@@ -4,8 +4,12 @@
 Needs (PyPI): torch, numpy, scipy, safetensors, pyyaml. Made and tested with torch==2.15.0, numpy==2.4.6,
 scipy==1.17.1, safetensors==0.8.0, pyyaml==6.0.4 (python 3.11); any recent versions should do.
 
+Works with Debian's python3-torch 1.13 too: the checkpoints are unpickled here (the zip's data.pkl with Python's
+pickle, tensors rebuilt from data/<key> with NumPy), not by torch.load, whose pickle_module argument torch 1.13
+ignores when weights_only=False. Missing or too old packages are reported up front (scripts/script_deps.py).
+
 TRUST: the original's checkpoint-latest.pth pickles Python objects (scipy interp1d tables, SimpleNamespace,
-the original's k-means classes), so it is loaded with torch.load(weights_only=False), and unpickling a file can
+the original's k-means classes), so it is unpickled with Python's pickle module, and unpickling a file can
 run arbitrary code. Convert only experiments you made yourself or otherwise trust. (The original's own classes
 are replaced by inert stand-ins while loading, so none of the experiment's code is imported.)
 
@@ -32,7 +36,11 @@ import pickle
 import re
 import sys
 import tempfile
-import warnings
+import zipfile
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_deps import require  # noqa: E402
+require(os.path.basename(__file__), "numpy>=1.22", "scipy>=1.8", "torch>=1.13", "yaml", "safetensors>=0.3")
 
 import numpy as np
 import scipy
@@ -107,20 +115,85 @@ class _Unpickler(pickle.Unpickler):
             raise
 
 
-class _PickleModule:
-    Unpickler = _Unpickler
-    load = staticmethod(lambda f, **kw: _Unpickler(f, **kw).load())
-    __name__ = "pixood_original_pickle"
+# Storage types of torch.save's persistent ids -> NumPy dtypes (BFloat16 has none: read as uint16, viewed later).
+_STORAGE_DTYPES = {"DoubleStorage": "<f8", "FloatStorage": "<f4", "HalfStorage": "<f2", "BFloat16Storage": "<u2",
+                   "LongStorage": "<i8", "IntStorage": "<i4", "ShortStorage": "<i2", "CharStorage": "i1",
+                   "ByteStorage": "u1", "BoolStorage": "?"}
+
+
+class _StorageType:
+    def __init__(self, name):
+        self.name = name
+
+
+class _Storage:
+    def __init__(self, array, bf16):
+        self.array, self.bf16 = array, bf16
+
+
+def _rebuild_tensor_v2(storage, offset, size, stride, requires_grad=False, backward_hooks=None, metadata=None):
+    a = storage.array
+    if any(n == 0 for n in size):
+        out = np.zeros(tuple(size), dtype=a.dtype)
+    else:
+        out = np.lib.stride_tricks.as_strided(a[offset:], shape=tuple(size),
+                                              strides=tuple(s * a.itemsize for s in stride)).copy()
+    out = np.ascontiguousarray(out)
+    if storage.bf16:  # torch.from_numpy takes no uint16 (torch 1.13): reinterpret as int16, then as bfloat16
+        return torch.from_numpy(out.view(np.int16)).view(torch.bfloat16)
+    return torch.from_numpy(out)
+
+
+def _rebuild_parameter(data, requires_grad=False, backward_hooks=None, state=None):
+    return data
+
+
+class _ZipUnpickler(_Unpickler):
+    """data.pkl of a torch.save zip, its tensors rebuilt from data/<key> with NumPy: this needs nothing from
+    torch.load, whose pickle_module argument torch 1.13 ignores when weights_only=False (it then imports the
+    original's packages, 'helpers', ... and fails)."""
+
+    def __init__(self, f, zf, prefix):
+        super().__init__(f)
+        self.zf, self.prefix, self.storages = zf, prefix, {}
+
+    def find_class(self, module, name):
+        if module == "torch._utils" and name == "_rebuild_tensor_v2":
+            return _rebuild_tensor_v2
+        if module == "torch._utils" and name in ("_rebuild_parameter", "_rebuild_parameter_with_state"):
+            return _rebuild_parameter
+        if module in ("torch", "torch.storage") and name in _STORAGE_DTYPES:
+            return _StorageType(name)
+        return super().find_class(module, name)
+
+    def persistent_load(self, pid):
+        if not (isinstance(pid, tuple) and len(pid) == 5 and pid[0] == "storage"):
+            raise pickle.UnpicklingError(f"unsupported persistent id {pid!r}")
+        _, stype, key, _location, _numel = pid
+        name = stype.name if isinstance(stype, _StorageType) else getattr(stype, "__name__", str(stype))
+        if name not in _STORAGE_DTYPES:
+            raise pickle.UnpicklingError(f"unsupported storage type {name}")
+        if key not in self.storages:
+            raw = self.zf.read(f"{self.prefix}/data/{key}")
+            self.storages[key] = _Storage(np.frombuffer(raw, dtype=_STORAGE_DTYPES[name]), name == "BFloat16Storage")
+        return self.storages[key]
 
 
 def load_pickled_checkpoint(path, what):
     if not os.path.isfile(path):
         fail(f"{what} {path} does not exist")
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return torch.load(path, map_location="cpu", weights_only=False, pickle_module=_PickleModule)
-    except (pickle.UnpicklingError, EOFError, RuntimeError, ImportError, AttributeError, ValueError) as e:
+        if not zipfile.is_zipfile(path):
+            fail(f"{what} {path} is not a torch.save zip (saved by PyTorch < 1.6?); re-save it with a recent "
+                 "PyTorch: torch.save(torch.load(path), new_path)")
+        with zipfile.ZipFile(path) as zf:
+            pkls = [n for n in zf.namelist() if n.count("/") == 1 and n.endswith("/data.pkl")]
+            if len(pkls) != 1:
+                fail(f"{what} {path}: expected one <archive>/data.pkl entry, found {len(pkls)}")
+            with zf.open(pkls[0]) as f:
+                return _ZipUnpickler(f, zf, pkls[0].split("/")[0]).load()
+    except (pickle.UnpicklingError, EOFError, ImportError, AttributeError, ValueError, KeyError,
+            zipfile.BadZipFile) as e:
         fail(f"{what} {path} could not be loaded: {type(e).__name__}: {e}")
 
 
@@ -589,8 +662,8 @@ def sha256(path):
 def main():
     ap = argparse.ArgumentParser(
         description="Convert an original PixOOD experiment (vojirt/PixOOD) into a pixood .pixood model file.",
-        epilog="TRUST: checkpoint-latest.pth is a pickle of Python objects and is loaded with "
-               "torch.load(weights_only=False); unpickling can run arbitrary code. Convert only experiments you "
+        epilog="TRUST: checkpoint-latest.pth is a pickle of Python objects and is unpickled with "
+               "Python's pickle module; unpickling can run arbitrary code. Convert only experiments you "
                "made yourself or otherwise trust. See docs/convert.md.")
     ap.add_argument("--experiment", required=True, metavar="DIR",
                     help="the experiment folder: parameters.yaml and checkpoints/checkpoint-latest.pth")

@@ -42,6 +42,10 @@ from functools import partial
 os.environ.setdefault("XFORMERS_DISABLED", "1")
 warnings.filterwarnings("ignore")
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_deps import require  # noqa: E402
+require(os.path.basename(__file__), "numpy>=1.22", "safetensors>=0.3", "torch>=2.0", "transformers>=4.40")
+
 import numpy as np  # noqa: E402
 import safetensors  # noqa: E402
 import torch  # noqa: E402

@@ -13,6 +13,11 @@ import argparse
 import json
 import os
 
+import sys
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_deps import require  # noqa: E402
+require(os.path.basename(__file__), "torch>=1.13")
+
 import torch
 
 

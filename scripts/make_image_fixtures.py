@@ -16,6 +16,12 @@ import shutil
 import struct
 import zlib
 
+import os
+import sys
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_deps import require  # noqa: E402
+require(os.path.basename(__file__), "numpy>=1.22", "PIL>=9")
+
 import numpy as np
 from PIL import Image
 

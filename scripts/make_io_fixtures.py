@@ -11,6 +11,11 @@ import struct
 import zipfile
 from collections import OrderedDict
 
+import sys
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_deps import require  # noqa: E402
+require(os.path.basename(__file__), "numpy>=1.22", "safetensors>=0.3", "torch>=1.13")
+
 import numpy as np
 import safetensors.torch
 import torch

@@ -12,6 +12,11 @@ import json
 import sys
 from pathlib import Path
 
+import os
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_deps import require  # noqa: E402
+require(os.path.basename(__file__), "numpy>=1.22", "ood_metrics", "scipy>=1.8", "sklearn>=1.0")
+
 import numpy as np
 import ood_metrics
 from scipy import ndimage

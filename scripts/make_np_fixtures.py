@@ -26,6 +26,10 @@ import json
 import os
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_deps import require  # noqa: E402
+require(os.path.basename(__file__), "numpy>=1.22", "scipy>=1.8")
+
 import numpy as np
 import scipy
 from scipy.interpolate import interp1d

@@ -76,6 +76,10 @@ from types import SimpleNamespace
 os.environ.setdefault("XFORMERS_DISABLED", "1")
 warnings.filterwarnings("ignore", message="xFormers")
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_deps import require  # noqa: E402
+require(os.path.basename(__file__), "numpy>=1.22", "scipy>=1.8", "torch>=1.13", "yaml")
+
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 import torch  # noqa: E402

@@ -12,6 +12,12 @@ with the same integer formula (synthetic_frame below), so no input file is store
 import argparse
 import pathlib
 
+import os
+import sys
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_deps import require  # noqa: E402
+require(os.path.basename(__file__), "numpy>=1.22", "torch>=1.13")
+
 import numpy as np
 import torch
 import torch.nn.functional as F

@@ -15,6 +15,10 @@ import math
 import os
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_deps import require  # noqa: E402
+require(os.path.basename(__file__), "numpy>=1.22", "torch>=2.0", "safetensors>=0.3")
+
 import numpy as np
 import torch
 import torch.nn.functional as F
