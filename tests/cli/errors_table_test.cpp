@@ -1,0 +1,172 @@
+// docs/errors.md is tested, not just written: every row of its table (command line → exit code and a piece of
+// the output) is run here against files made on the spot, so the table cannot drift from what pixood does.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <sstream>
+
+#include "io/safetensors.h"
+#include "model/model_integrity.h"
+#include "pixood/image.h"
+#include "support/test_support.h"
+
+namespace pixood {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Row {
+  int line = 0;
+  std::string command;  // `VAR=v pixood args...` with {placeholders}
+  int exit_code = 0;
+  std::string expect;   // a substring of stdout + stderr, with {placeholders}
+};
+
+// The table rows: lines "| `command` | what | exit | `expected output` |".
+std::vector<Row> read_table(const fs::path& md) {
+  std::ifstream f(md);
+  std::vector<Row> rows;
+  const std::regex re(R"(^\| `([^`]+)` \| [^|]* \| (\d+) \| `([^`]+)` \|\s*$)");
+  std::string line;
+  for (int n = 1; std::getline(f, line); ++n) {
+    std::smatch m;
+    if (std::regex_match(line, m, re)) rows.push_back({n, m[1], std::stoi(m[2]), m[3]});
+  }
+  return rows;
+}
+
+std::string substitute(std::string s, const std::map<std::string, std::string>& vars) {
+  for (const auto& [k, v] : vars) {
+    const std::string key = "{" + k + "}";
+    for (size_t p = s.find(key); p != std::string::npos; p = s.find(key, p + v.size())) s.replace(p, key.size(), v);
+  }
+  return s;
+}
+
+std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+// Runs "VAR=v ... pixood args" (split on spaces: the table's arguments hold none) through env.
+test::CliResult run(const std::string& command) {
+  std::istringstream in(command);
+  std::string word, cmd = "env";
+  bool cli = false;
+  while (in >> word) {
+    if (!cli && word == "pixood") {
+      cmd += " " + quote(PIXOOD_CLI_PATH);
+      cli = true;
+    } else {
+      cmd += " " + quote(word);
+    }
+  }
+  cmd += " 2>&1";
+  test::CliResult r;
+  FILE* p = popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf{};
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+  const int status = pclose(p);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128;
+  return r;
+}
+
+void png(const fs::path& p, int w, int h, bool flat) {
+  std::vector<uint8_t> rgb(static_cast<size_t>(w) * static_cast<size_t>(h) * 3);
+  for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = flat ? 128 : static_cast<uint8_t>((i * 37) % 256);
+  write_png_rgb8(p.string(), w, h, rgb);
+}
+
+// A copy of `model` with one edit to its tensors, digests recomputed (a well-formed file whose values are bad).
+void edited_model(const std::string& model, const fs::path& out, const std::function<void(TensorMap&)>& edit) {
+  SafetensorsFile f = read_safetensors(model);
+  TensorMap t;
+  for (const auto& [k, v] : f.tensors) {  // owned copies: the file's tensors borrow a read-only mapping
+    Tensor c = Tensor::zeros(v.dtype(), v.shape());
+    std::memcpy(c.mutable_data(), v.data(), v.nbytes());
+    t[k] = std::move(c);
+  }
+  edit(t);
+  auto meta = f.metadata;
+  meta[kIntegrityKey] = integrity_metadata(meta.at("pixood"), t);
+  write_safetensors(out.string(), t, meta);
+}
+
+class ErrorsTable : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const fs::path d = tmp_.path();
+    vars_["tmp"] = d.string();
+    vars_["fixtures"] = test::fixtures_dir().string();
+    const std::string model = (d / "m.pixood").string();
+    const auto r = test::run_cli({"random-model", "--arch", "dinov3_vits16", "--depth", "2", "--embed-dim", "32",
+                                  "--heads", "2", "--mlp", "64", "--classes", "3", "--prototypes", "4", "--size", "64",
+                                  "--out", model});
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    vars_["model"] = model;
+    const auto b = test::run_cli({"random-backbone", "--arch", "dinov3_vits16", "--depth", "1", "--embed-dim", "32",
+                                  "--heads", "2", "--mlp", "64", "--out", (d / "bb.safetensors").string()});
+    ASSERT_EQ(b.exit_code, 0) << b.out;
+    vars_["backbone"] = (d / "bb.safetensors").string();
+    png(d / "image.png", 64, 48, false);
+    png(d / "flat.png", 64, 48, true);
+    png(d / "one_pixel.png", 1, 1, false);
+    png(d / "wide.png", 5000, 2, false);
+    png(d / "small.png", 10, 7, false);
+    std::vector<unsigned char> bytes = test::read_file(d / "image.png");
+    test::write_file(d / "truncated.png", std::vector<unsigned char>(bytes.begin(), bytes.begin() + 60));
+    for (size_t i = 40; i < bytes.size() - 20; i += 7) bytes[i] ^= 0x5a;
+    test::write_file(d / "corrupt.png", bytes);
+    std::ofstream(d / "notes.txt") << "not an image\n";
+    // Models: a flipped bit, NaN and out-of-range values with matching digests, no digests, a truncated file.
+    std::vector<unsigned char> mb = test::read_file(model);
+    std::vector<unsigned char> flipped = mb;
+    flipped[flipped.size() - 3] ^= 0x01;
+    test::write_file(d / "flipped.pixood", flipped);
+    test::write_file(d / "truncated.pixood", std::vector<unsigned char>(mb.begin(), mb.end() - 100));
+    edited_model(model, d / "nan.pixood", [](TensorMap& t) { t.at("decoder.0.weight").mutable_data_as<float>()[5] = NAN; });
+    edited_model(model, d / "lut7.pixood", [](TensorMap& t) {
+      Tensor& l = t.at("np.lut");
+      for (int64_t i = 0; i < l.numel(); ++i) l.mutable_data_as<float>()[i] = 7.0f;
+    });
+    SafetensorsFile f = read_safetensors(model);
+    auto meta = f.metadata;
+    meta.erase(kIntegrityKey);
+    const TensorMap t = f.tensors;
+    write_safetensors((d / "legacy.pixood").string(), t, meta);
+    fs::create_directories(d / "ds/images");
+    fs::create_directories(d / "ds/masks");
+  }
+
+  test::TempDir tmp_;
+  std::map<std::string, std::string> vars_;
+};
+
+TEST_F(ErrorsTable, EveryRowOfDocsErrorsMdHolds) {
+  const std::vector<Row> rows = read_table(fs::path(PIXOOD_SOURCE_DIR) / "docs/errors.md");
+  ASSERT_GE(rows.size(), 30u) << "docs/errors.md lost its table?";
+  for (const Row& row : rows) {
+    const std::string cmd = substitute(row.command, vars_);
+    const test::CliResult r = run(cmd);
+    EXPECT_EQ(r.exit_code, row.exit_code) << "docs/errors.md:" << row.line << ": " << cmd << "\n" << r.out;
+    EXPECT_THAT(r.out, ::testing::HasSubstr(substitute(row.expect, vars_)))
+        << "docs/errors.md:" << row.line << ": " << cmd;
+    if (row.exit_code == 1) EXPECT_THAT(r.out, ::testing::HasSubstr("error: ")) << "docs/errors.md:" << row.line;
+    EXPECT_THAT(r.out, ::testing::Not(::testing::HasSubstr("terminate called"))) << "docs/errors.md:" << row.line;
+  }
+}
+
+}  // namespace
+}  // namespace pixood
