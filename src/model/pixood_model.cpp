@@ -12,6 +12,7 @@
 #include "core/finite.h"
 #include "core/warn.h"
 #include "io/file_format.h"
+#include "io/mapped_file.h"
 #include "io/safetensors.h"
 #include "io/sha256.h"
 #include "model/model_integrity.h"
@@ -57,6 +58,12 @@ T get(const json& j, const char* key, const std::string& file, const char* secti
   } catch (const json::exception&) {
     fail("{}: metadata key '{}.{}' has the wrong type", file, section, key);
   }
+}
+
+// An 8-byte length then '{': a safetensors header, whether or not the file holds all of it.
+bool starts_like_safetensors(const std::string& path) {
+  const auto f = MappedFile::open(path);
+  return f->bytes().size() >= 9 && static_cast<char>(f->bytes()[8]) == '{';
 }
 
 // The object `key` of `j`, else an error naming the file and the section.
@@ -180,6 +187,8 @@ void validate_model(const PixoodModel& m, const std::string& what) {
 
 PixoodModel read_model(const std::string& path) {
   const FileFormat format = detect_file_format(path);
+  // A safetensors file cut short no longer looks like one: let its parser say what is missing.
+  if (format == FileFormat::Unknown && starts_like_safetensors(path)) (void)read_safetensors(path);
   PIXOOD_CHECK(format == FileFormat::Safetensors, "{}: not a pixood model: a .pixood file is safetensors, this is {}",
                path, format_name(format));
   const SafetensorsFile f = read_safetensors(path);

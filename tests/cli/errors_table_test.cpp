@@ -121,6 +121,7 @@ class ErrorsTable : public ::testing::Test {
     ASSERT_EQ(b.exit_code, 0) << b.out;
     vars_["backbone"] = (d / "bb.safetensors").string();
     png(d / "image.png", 64, 48, false);
+    vars_["image"] = (d / "image.png").string();
     png(d / "flat.png", 64, 48, true);
     png(d / "one_pixel.png", 1, 1, false);
     png(d / "wide.png", 5000, 2, false);

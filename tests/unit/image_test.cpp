@@ -101,8 +101,12 @@ TEST(ImageDecode, BadFilesNameTheFileAndTheProblem) {
   expect_error(image_fixture("zero_width.png"), {"zero-size image (0x5)"});
   expect_error(image_fixture("huge.png"), {"too large", "100000x100000"});
   expect_error(image_fixture("huge.jpg"), {"too large", "60000x60000"});
+  // 16000x16000: over the default pixel limit, and with the limit raised, the next defences still hold.
+  expect_error(image_fixture("bomb.png"), {"image too large", "PIXOOD_MAX_IMAGE_PIXELS"});
+  ::setenv("PIXOOD_MAX_IMAGE_PIXELS", "268435456", 1);
   expect_error(image_fixture("bomb.png"), {"cannot fit"});
   expect_error(image_fixture("memory_hog.jpg"), {"more than the decoder's 1024 MiB"});
+  ::unsetenv("PIXOOD_MAX_IMAGE_PIXELS");
   expect_error(image_fixture("not_an_image.gif"), {"unsupported image format GIF"});
   expect_error(image_fixture("random.bin"), {"unsupported image format (not PNG or JPEG)"});
   expect_error(image_fixture("no_such_file.png"), {"cannot open image"});
@@ -232,7 +236,7 @@ TEST(ImageWrite, BadImagesAndPathsAreErrors) {
   EXPECT_THAT([&] { encode_png(img); }, ::testing::ThrowsMessage<Error>(HasSubstr("1 samples")));
   img.samples = {1, 2};
   EXPECT_THAT([&] { write_png("/nonexistent-dir/x.png", img); },
-              ::testing::ThrowsMessage<Error>(HasSubstr("cannot create /nonexistent-dir/x.png")));
+              ::testing::ThrowsMessage<Error>(HasSubstr("cannot write '/nonexistent-dir/x.png'")));
 }
 
 }  // namespace

@@ -42,10 +42,10 @@ TEST(Limits, DefaultsEnvironmentOverridesAndBadValues) {
 }
 
 TEST(Limits, ImagesAreRefusedFromTheirHeader) {
-  Env e("PIXOOD_MAX_IMAGE_PIXELS", "100");
+  Env e("PIXOOD_MAX_IMAGE_PIXELS", "4");
   for (const char* f : {"rgb8.png", "photo420.jpg"}) {
     test::expect_error([&] { read_image(test::fixture(std::string("images/") + f).string()); },
-                       "pixels; the limit is 100 pixels; set PIXOOD_MAX_IMAGE_PIXELS to raise it");
+                       "pixels; the limit is 4 pixels; set PIXOOD_MAX_IMAGE_PIXELS to raise it");
   }
   // Raised, the default refusal of a 100000x100000 header goes away (and the decoder then finds the data missing).
   Env big("PIXOOD_MAX_IMAGE_PIXELS", "100000000000");

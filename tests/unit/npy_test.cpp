@@ -67,7 +67,11 @@ TEST(Npy, WritesVersion2WhenTheHeaderNeedsIt) {
   const auto raw = test::file_bytes(path);
   EXPECT_EQ(static_cast<int>(raw[6]), 2);
   EXPECT_EQ((raw.size() - t.nbytes()) % 64, 0u);
+  // 30000 dimensions is over the rank limit (NumPy itself allows 64); raised, it reads back.
+  EXPECT_THROW(read_npy(path), Error);
+  ::setenv("PIXOOD_MAX_RANK", "30000", 1);
   const Tensor back = read_npy(path);
+  ::unsetenv("PIXOOD_MAX_RANK");
   EXPECT_EQ(back.shape().size(), 30000u);
   EXPECT_EQ(back.dtype(), DType::U16);
 }

@@ -39,7 +39,7 @@ TEST(TargetSize, BadArgumentsAreClearErrors) {
   EXPECT_THAT([] { target_size(1024, 2048, 640, 14, Rounding::Original); },
               ThrowsMessage<Error>(HasSubstr("640 is not a multiple of the patch size 14")));
   EXPECT_THAT([] { target_size(10, 1000, 640, 14, Rounding::Paper); },
-              ThrowsMessage<Error>(HasSubstr("a 10x1000 image at resolution label 640 gives 0x630")));
+              ThrowsMessage<Error>(HasSubstr("a 1000x10 (width x height) image at resolution label 640 would be resized to 630x0")));
   EXPECT_THAT([] { target_size(100, 100, 10, 14, Rounding::Paper); },
               ThrowsMessage<Error>(HasSubstr("smaller than one 14-pixel patch")));
   EXPECT_THAT([] { target_size(100, 100, 0, 14, Rounding::Paper); }, ThrowsMessage<Error>(HasSubstr("label")));

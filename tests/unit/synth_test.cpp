@@ -248,7 +248,7 @@ TEST(Synth, OptionErrors) {
   EXPECT_THAT(error_of([&] { write_synthetic_world(o); }), HasSubstr("--val-frames must be 0 or more"));
   o = options(SynthKind::City, tmp / "out");
   o.width = 16;
-  EXPECT_THAT(error_of([&] { write_synthetic_world(o); }), HasSubstr("frame size 16x72 outside 32..8192"));
+  EXPECT_THAT(error_of([&] { write_synthetic_world(o); }), HasSubstr("--width 16 is outside 32..8192"));
   test::write_file(tmp / "file", std::vector<unsigned char>{'x'});
   o = options(SynthKind::City, tmp / "file" / "sub");
   EXPECT_THAT(error_of([&] { write_synthetic_world(o); }), HasSubstr("cannot create output folder '" + o.out + "'"));
