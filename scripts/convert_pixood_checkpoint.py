@@ -659,6 +659,26 @@ def sha256(path):
     return h.hexdigest()
 
 
+_ST_DTYPES = {torch.float64: "F64", torch.float32: "F32", torch.float16: "F16", torch.bfloat16: "BF16",
+              torch.int64: "I64", torch.int32: "I32", torch.int16: "I16", torch.int8: "I8", torch.uint8: "U8",
+              torch.bool: "BOOL"}
+
+
+def integrity_metadata(settings, tensors):
+    """docs/model-format.md "Integrity": SHA-256 of the settings string and of each tensor's
+    name NUL dtype NUL shape NUL bytes, as src/model/model_integrity.cpp computes them."""
+    per = {}
+    for name in sorted(tensors, key=lambda k: k.encode()):
+        t = tensors[name].contiguous()
+        raw = (t.view(torch.int16) if t.dtype == torch.bfloat16 else t).numpy().tobytes()
+        shape = "[" + ", ".join(str(d) for d in t.shape) + "]"
+        h = hashlib.sha256(f"{name}\0{_ST_DTYPES[t.dtype]}\0{shape}\0".encode())
+        h.update(raw)
+        per[name] = h.hexdigest()
+    return json.dumps({"algorithm": "sha256", "settings": hashlib.sha256(settings.encode()).hexdigest(),
+                       "tensors": per})
+
+
 def main():
     ap = argparse.ArgumentParser(
         description="Convert an original PixOOD experiment (vojirt/PixOOD) into a pixood .pixood model file.",
@@ -891,6 +911,8 @@ def main():
     else:
         backbone["source"] = "file"
         backbone["path"] = os.path.relpath(os.path.abspath(a.backbone), os.path.dirname(out)).replace(os.sep, "/")
+        backbone["file_size"] = os.path.getsize(a.backbone)  # checked with the digest on every open
+        backbone["sha256"] = sha256(a.backbone)
     meta = {
         "schema_version": SCHEMA_VERSION,
         "backbone": backbone,
@@ -933,7 +955,9 @@ def main():
     fd, tmp = tempfile.mkstemp(prefix=".convert-", suffix=".pixood", dir=os.path.dirname(out) or ".")
     os.close(fd)
     try:
-        save_safetensors(tensors, tmp, metadata={"format": "pixood", "pixood": json.dumps(meta)})
+        settings = json.dumps(meta)
+        save_safetensors(tensors, tmp, metadata={"format": "pixood", "pixood": settings,
+                                                 "pixood_integrity": integrity_metadata(settings, tensors)})
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 -> what a plain open() would give

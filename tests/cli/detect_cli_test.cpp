@@ -79,7 +79,10 @@ TEST(DetectCli, BadInput) {
   PixoodModel m = make_random_model(s);
   m.backbone.embedded.clear();
   m.backbone.path = "gone.pth";
+  // The writer records the backbone's size and digest, so the file exists then and is removed after.
+  test::write_file(tmp / "gone.pth", std::vector<unsigned char>{'x'});
   write_model((tmp / "ref.pixood").string(), m);
+  std::filesystem::remove(tmp / "gone.pth");
   expect_error(test::run_cli({"detect", "--model", (tmp / "ref.pixood").string(), "--input", img}),
                "backbone file 'gone.pth'");
   const auto help = test::run_cli({"detect", "--help"});

@@ -28,9 +28,19 @@ void touch(const fs::path& p) {
   std::ofstream(p, std::ios::binary) << "x";
 }
 
+// The scratch folder, removed when the process exits.
+struct Scratch {
+  fs::path path = (fs::exists("/dev/shm") ? fs::path("/dev/shm") : fs::temp_directory_path()) /
+                  ("pixood-fuzz-labels-" + std::to_string(::getpid()));
+  ~Scratch() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
 std::vector<Layout> make_layouts() {
-  const fs::path base = (fs::exists("/dev/shm") ? fs::path("/dev/shm") : fs::temp_directory_path()) /
-                        ("pixood-fuzz-labels-" + std::to_string(::getpid()));
+  static Scratch scratch;
+  const fs::path& base = scratch.path;
   using K = pixood::eval::DatasetKind;
   const std::string fid = "04_Maurener_Weg_8_000000_000030";
   std::vector<Layout> l = {
