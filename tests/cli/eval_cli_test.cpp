@@ -346,11 +346,13 @@ TEST(EvalCli, BadInput) {
   const std::string s = (tmp / "s").string();
   expect_error(test::run_cli({"eval", "--dataset", "kitti", "--root", root.string(), "--scores", s, "--out", out}),
                "unknown dataset 'kitti'");
-  expect_error(test::run_cli({"eval", "--dataset", "folder", "--root", (tmp / "nope").string(), "--scores", s,
-                              "--out", out}),
-               "is not a folder");
+  const auto no_root = test::run_cli({"eval", "--dataset", "folder", "--root", (tmp / "nope").string(), "--scores", s,
+                                      "--out", out});
+  EXPECT_EQ(no_root.exit_code, 2) << no_root.out;  // a bad command line, refused before any work
+  EXPECT_THAT(no_root.out, HasSubstr("--root: Directory does not exist"));
   expect_error(test::run_cli({"eval", "--dataset", "folder", "--root", root.string(), "--out", out}),
                "give --model M.pixood or --scores DIR");
+  test::write_file(tmp / "m.pixood", std::vector<unsigned char>{'x'});  // exists: the exclusivity is what fails
   expect_error(test::run_cli({"eval", "--dataset", "folder", "--root", root.string(), "--scores", s, "--model",
                               (tmp / "m.pixood").string(), "--out", out}),
                "--scores and --model are exclusive");

@@ -177,11 +177,11 @@ TEST_F(FitCliTest, RefusesBadInput) {
   std::ofstream(tmp_ / "plain") << "x";
   a = args("m.pixood");
   a.back() = (tmp_ / "plain" / "m.pixood").string();
-  expect_error(fit(a), "cannot write the model");
+  expect_error(fit(a), "' is not a folder");  // checked before any work
   a = args("m.pixood");
   a.push_back("--cache");
   a.push_back((tmp_ / "plain" / "cache").string());
-  expect_error(fit(a), "cannot create the feature cache folder");
+  expect_error(fit(a), "--cache '");
 
   // A label of another size than its image (the reader's check).
   write_frame(root_, "f2", 2, kH - 6);

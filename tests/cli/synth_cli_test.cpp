@@ -62,7 +62,7 @@ TEST(SynthCli, BadInput) {
   expect_error(test::run_cli({"synth", "--out", out, "--width", "8"}), "outside 32..8192");
   test::write_file(tmp / "plain", std::vector<unsigned char>{'x'});
   expect_error(test::run_cli({"synth", "--out", (tmp / "plain" / "sub").string(), "--frames", "1"}),
-               "cannot create output folder");
+               "is not a folder");
   fs::create_directories(tmp / "busy");
   test::write_file(tmp / "busy" / "keep.txt", std::vector<unsigned char>{'x'});
   expect_error(test::run_cli({"synth", "--out", (tmp / "busy").string(), "--frames", "1"}), "is not empty");
