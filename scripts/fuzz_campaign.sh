@@ -42,15 +42,16 @@ for t in "${targets[@]}"; do
      -close_fd_mask=1 -artifact_prefix="$dir/findings/" corpus > "$dir/log" 2>&1)
   rc=$?
   set -e
-  execs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$dir/log" | tail -1 | awk '{print $2}')
-  rate=$(grep -o 'stat::average_exec_per_sec: [0-9]*' "$dir/log" | tail -1 | awk '{print $2}')
+  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$dir/log" | tail -1 | awk '{print $2}')
+  rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$dir/log" | tail -1 | awk '{print $2}')
   cov=$(grep -o 'cov: [0-9]*' "$dir/log" | tail -1 | awk '{print $2}')
   ft=$(grep -o 'ft: [0-9]*' "$dir/log" | tail -1 | awk '{print $2}')
   findings=$(ls "$dir/findings" | wc -l)
-  # Minimise: the files that keep the coverage, written back to the committed corpus.
+  # Minimise: the files that keep the edge coverage (hit counts ignored, so the committed corpus stays small),
+  # written back to the committed corpus; the campaign's full corpus stays in $dir/corpus for the next run.
   min="$dir/min"
   rm -rf "$min"; mkdir -p "$min"
-  (cd "$dir" && "$t" -merge=1 -rss_limit_mb=2048 -timeout=20 -close_fd_mask=1 "$min" corpus > "$dir/merge.log" 2>&1) || true
+  (cd "$dir" && "$t" -merge=1 -use_counters=0 -rss_limit_mb=2048 -timeout=20 -close_fd_mask=1 "$min" corpus > "$dir/merge.log" 2>&1) || true
   if [ "$(ls "$min" | wc -l)" -gt 0 ]; then
     rm -rf "$root/tests/fuzz/corpus/$name"
     mkdir -p "$root/tests/fuzz/corpus/$name"
