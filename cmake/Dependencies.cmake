@@ -15,6 +15,7 @@ find_package(hwy REQUIRED)
 # pixood export: the ONNX C++ library (checker, shape inference) over protobuf.
 find_package(Protobuf REQUIRED)
 find_package(ONNX REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 if(PIXOOD_BUILD_TESTS)
   find_package(GTest REQUIRED)
 endif()

@@ -27,7 +27,7 @@ target_include_directories(pixood
 target_link_libraries(pixood
   PUBLIC Threads::Threads
   PRIVATE PNG::PNG JPEG::JPEG ZLIB::ZLIB PkgConfig::LIBZIP nlohmann_json::nlohmann_json fmt::fmt
-          DNNL::dnnl hwy::hwy hwy::hwy_contrib ${CMAKE_DL_LIBS})
+          DNNL::dnnl hwy::hwy hwy::hwy_contrib OpenSSL::Crypto ${CMAKE_DL_LIBS})
 set_target_properties(pixood PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 
 add_library(pixood_tools ${PIXOOD_LIBRARY_TYPE} ${PIXOOD_TOOLS_SOURCES})

@@ -464,9 +464,7 @@ void remove_stale_overlays(const std::string& report_dir, const RunResult& resul
 void write_report(const std::string& dir, const Report& report) {
   fs::create_directories(dir);
   auto write_text = [&](const std::string& name, const std::string& text) {
-    AtomicFile f((fs::path(dir) / name).string());
-    f.write(text.data(), text.size());
-    f.commit();
+    write_file_atomic((fs::path(dir) / name).string(), text);
   };
   write_text("report.json", report_json(report).dump(2) + "\n");
   write_text("report.md", report_markdown(report));

@@ -13,6 +13,7 @@
 
 #include "core/check.h"
 #include "eval/eval_run.h"
+#include "io/atomic_file.h"
 #include "pixood/version.h"
 
 namespace pixood::eval {
@@ -77,9 +78,7 @@ nlohmann::json read_json_file(const fs::path& path) {
 
 void write_json_file(const fs::path& path, const nlohmann::json& j) {
   fs::create_directories(path.parent_path());
-  std::ofstream f(path);
-  f << j.dump(2) << "\n";
-  PIXOOD_CHECK(f.good(), "cannot write {}", path.string());
+  write_file_atomic(path.string(), j.dump(2) + "\n");
 }
 
 SegmentConfig segment_config(const std::string& track, double threshold) {

@@ -227,8 +227,13 @@ FolderRunResult run_folder(const FolderListing& listing, const std::string& outp
     fs::create_directories(it.stem.parent_path(), ec);
     try {
       work(it);
+    } catch (const std::bad_alloc&) {
+      throw;
     } catch (const std::exception& e) {
-      if (!o.keep_going) throw;
+      // The stages do not know the file: name it, unless the message already does.
+      const std::string path = it.input.string();
+      const std::string what = e.what();
+      if (!o.keep_going) throw Error(what.find(path) == std::string::npos ? path + ": " + what : what);
       r.failed.push_back({it.input.string(), e.what()});
       if (o.progress) o.progress(k, total, it.rel);
       continue;

@@ -9,7 +9,9 @@
 
 namespace pixood::run {
 
-RandomBackboneInfo write_random_backbone(const RandomBackboneSpec& a, const std::string& out) {
+namespace {
+
+ArchConfig spec_arch(const RandomBackboneSpec& a) {
   ArchConfig arch = find_arch(a.arch);
   if (a.embed_dim > 0) arch.embed_dim = a.embed_dim;
   if (a.heads > 0) arch.heads = a.heads;
@@ -19,6 +21,15 @@ RandomBackboneInfo write_random_backbone(const RandomBackboneSpec& a, const std:
                a.layout);
   PIXOOD_CHECK(arch.embed_dim % arch.heads == 0, "--embed-dim {} is not divisible into {} heads", arch.embed_dim,
                arch.heads);
+  return arch;
+}
+
+}  // namespace
+
+void check_random_backbone_spec(const RandomBackboneSpec& spec) { (void)spec_arch(spec); }
+
+RandomBackboneInfo write_random_backbone(const RandomBackboneSpec& a, const std::string& out) {
+  ArchConfig arch = spec_arch(a);
   if (arch.family == Family::DINOv3) arch.rope_periods = default_rope_periods(arch.rope_base, arch.head_dim());
   const CheckpointLayout layout = a.layout == "hf" ? CheckpointLayout::HuggingFace : CheckpointLayout::Original;
   TensorMap ckpt = make_random_checkpoint(arch, layout, a.seed, a.layer_scale);

@@ -21,7 +21,9 @@ struct RandomBackboneInfo {
   int embed_dim = 0, depth = 0, heads = 0, patch = 0;
 };
 
-// Writes a safetensors checkpoint; throws for inconsistent sizes.
+// Throws for an unknown architecture, an unknown layout or sizes that do not fit together.
+void check_random_backbone_spec(const RandomBackboneSpec& spec);
+// Writes a safetensors checkpoint (after check_random_backbone_spec).
 RandomBackboneInfo write_random_backbone(const RandomBackboneSpec& spec, const std::string& out);
 // Writes a .pixood model (make_random_model) atomically.
 void write_random_model(const RandomModelSpec& spec, const std::string& out);

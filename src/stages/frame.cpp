@@ -1,6 +1,8 @@
 // The frame's plan and its run.
 #include "stages/frame.h"
 
+#include <cmath>
+
 #include "core/check.h"
 #include "model/pixood_model.h"
 
@@ -41,6 +43,18 @@ void check_image(const ImageView& image) {
   PIXOOD_CHECK(image.data != nullptr, "image: {}x{} view has no data", image.width, image.height);
   PIXOOD_CHECK(image.format != PixelFormat::RGB8 || image.stride() >= 3 * static_cast<int64_t>(image.width),
                "image: RGB8 row stride {} is below 3 x width = {}", image.stride(), 3 * static_cast<int64_t>(image.width));
+  if (image.format == PixelFormat::PlanarF32) {
+    // A NaN or Inf pixel would spread through the resize and the backbone into a silently wrong map.
+    const auto* p = static_cast<const float*>(image.data);
+    const int64_t n = 3 * static_cast<int64_t>(image.width) * image.height;
+    int64_t bad = n;
+#pragma omp parallel for schedule(static) reduction(min : bad) if (n > 262144)
+    for (int64_t i = 0; i < n; ++i)
+      if (!std::isfinite(p[i]) && i < bad) bad = i;
+    PIXOOD_CHECK(bad == n, "image: value {} at channel {}, pixel ({}, {}) is not finite (NaN or Inf)", p[bad],
+                 bad / (static_cast<int64_t>(image.width) * image.height), bad % image.width,
+                 bad / image.width % image.height);
+  }
 }
 
 size_t FramePlan::bytes() const {

@@ -81,7 +81,10 @@ TEST(DetectCli, BadInput) {
   PixoodModel m = make_random_model(s);
   m.backbone.embedded.clear();
   m.backbone.path = "gone.pth";
+  // The writer records the backbone's size and digest, so the file exists then and is removed after.
+  test::write_file(tmp / "gone.pth", std::vector<unsigned char>{'x'});
   write_model((tmp / "ref.pixood").string(), m);
+  std::filesystem::remove(tmp / "gone.pth");
   expect_error(test::run_cli({"detect", "--model", (tmp / "ref.pixood").string(), "--input", img}),
                "backbone file 'gone.pth'");
   const auto help = test::run_cli({"detect", "--help"});
@@ -194,7 +197,9 @@ TEST(DetectCli, KilledRunsResumeToTheSameOutputs) {
       for (const auto& e : fs::recursive_directory_iterator(out)) {
         if (!e.is_regular_file() || e.path().string().find(".tmp.") != std::string::npos) continue;
         const auto rel = e.path().lexically_relative(out).string();
-        if (rel[0] != '.') EXPECT_EQ(test::read_file(e.path()), ref.at(rel)) << "half-written under its name: " << rel;
+        if (rel[0] != '.') {
+          EXPECT_EQ(test::read_file(e.path()), ref.at(rel)) << "half-written under its name: " << rel;
+        }
       }
     const auto r = test::run_cli(args(out));
     ASSERT_EQ(r.exit_code, 0) << r.out;

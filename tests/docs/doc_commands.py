@@ -124,6 +124,15 @@ COMMANDS = {
         {"run": {"files": ["out/frame.anomaly.npy", "out/frame.overlay.png"]}},
     "pixood detect --model": {"options": "detect"},
     "pixood detect --size S": {"options": "detect"},
+    "pixood verify demo-out/demo.pixood": {"run": {}},
+    "pixood verify M.pixood": {"options": "verify"},
+    "pixood verify OLD.pixood --rewrite NEW.pixood": {"options": "verify"},
+    "pixood verify --skip-backbone-digest": {"options": "verify"},
+    # docs/security.md
+    "./run fuzz-campaign HOURS": {"exclude": "the fuzz campaign (hours); ./run test runs each fuzzer for 5 s"},
+    "scripts/fuzz_campaign.sh build-fuzz 0.7 fuzz_model fuzz_labels fuzz_safetensors fuzz_npy fuzz_pth fuzz_image":
+        {"exclude": "the recorded campaign (hours)"},
+    "scripts/fuzz_campaign.sh build-fuzz 0.0834 fuzz_cli": {"exclude": "the recorded campaign (minutes)"},
     "python scripts/convert_pixood_checkpoint.py --help":
         {"run": {"cwd": "source", "block_imports": ["numpy", "scipy", "torch", "safetensors", "yaml"]}},
     # docs/eval.md
@@ -178,7 +187,8 @@ SHELL_LANGS = ("", "sh", "bash", "shell", "console")
 def doc_files(source):
     files = [os.path.join(source, "README.md")]
     files += sorted(glob.glob(os.path.join(source, "docs", "**", "*.md"), recursive=True))
-    return [f for f in files if os.path.isfile(f)]
+    # docs/errors.md's rows are commands that must fail: cli.ErrorsTable runs each one.
+    return [f for f in files if os.path.isfile(f) and not f.endswith(os.path.join("docs", "errors.md"))]
 
 
 def normalise(cmd):

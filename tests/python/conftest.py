@@ -1,5 +1,6 @@
 """Fixtures of the Python tests: the pixood CLI, small fitted models on random backbones, exports with their
 reference outputs. Everything is built once per test session under one temporary folder."""
+import hashlib
 import json
 import os
 import struct
@@ -89,6 +90,12 @@ def set_model_config(src, dst, changes):
     cfg = json.loads(header["__metadata__"]["pixood"])
     cfg.update(changes)
     header["__metadata__"]["pixood"] = json.dumps(cfg)
+    # An intended edit: the settings digest (docs/model-format.md "Integrity") is recomputed with it.
+    integrity = header["__metadata__"].get("pixood_integrity")
+    if integrity is not None:
+        record = json.loads(integrity)
+        record["settings"] = hashlib.sha256(header["__metadata__"]["pixood"].encode()).hexdigest()
+        header["__metadata__"]["pixood_integrity"] = json.dumps(record)
     h = json.dumps(header).encode()
     h += b" " * (-len(h) % 8)
     open(dst, "wb").write(struct.pack("<Q", len(h)) + h + data[8 + n:])

@@ -3,7 +3,13 @@
 
 #include <fmt/format.h>
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <map>
 
 #include "pixood/runtime.h"
@@ -72,6 +78,73 @@ CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std
             }
           },
           "Classes of 1 - max: road (train ids 0,1), all, or a comma-separated list of ids/names (default: the model's)");
+}
+
+namespace {
+
+// The value as a finite number, or an explanation.
+std::string number_check(const std::string& text, double lo, double hi, const char* what) {
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(text.c_str(), &end);
+  if (text.empty() || end != text.c_str() + text.size()) return fmt::format("'{}' is not a number", text);
+  if (!std::isfinite(v) || errno == ERANGE) return fmt::format("{} is not a finite number", text);
+  if (v < lo || v > hi) return fmt::format("{} is not {}", text, what);
+  return {};
+}
+
+void check_writable_folder(const std::filesystem::path& dir, const std::string& path, const std::string& option) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) fail("{} '{}': '{}' is not a folder", option, path, dir.string());
+  if (::access(dir.c_str(), W_OK | X_OK) != 0)
+    fail("{} '{}': cannot write in folder '{}': {}", option, path, dir.string(), std::strerror(errno));
+}
+
+}  // namespace
+
+CLI::Validator positive() {
+  return CLI::Validator([](std::string& s) { return number_check(s, 1e-300, HUGE_VAL, "positive"); }, "> 0",
+                        "positive");
+}
+
+CLI::Validator non_negative() {
+  return CLI::Validator([](std::string& s) { return number_check(s, 0, HUGE_VAL, ">= 0"); }, ">= 0", "non_negative");
+}
+
+CLI::Validator between(double lo, double hi) {
+  const std::string range = fmt::format("in {}..{}", lo, hi);
+  return CLI::Validator([=](std::string& s) { return number_check(s, lo, hi, range.c_str()); }, range, "between");
+}
+
+void check_output_file(const std::string& path, const std::string& option) {
+  namespace fs = std::filesystem;
+  if (path.empty()) fail("{}: empty path", option);
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) fail("{} '{}' is a folder; give a file name", option, path);
+  const fs::path parent = fs::path(path).parent_path();
+  const fs::path dir = parent.empty() ? fs::path(".") : parent;
+  if (!fs::exists(dir, ec)) fail("{} '{}': folder '{}' does not exist", option, path, dir.string());
+  check_writable_folder(dir, path, option);
+}
+
+void check_output_folder(const std::string& path, const std::string& option) {
+  namespace fs = std::filesystem;
+  if (path.empty()) fail("{}: empty path", option);
+  std::error_code ec;
+  fs::path p = fs::absolute(path, ec).lexically_normal();
+  if (fs::exists(p, ec)) {
+    if (!fs::is_directory(p, ec)) fail("{} '{}' exists and is not a folder", option, path);
+    check_writable_folder(p, path, option);
+    return;
+  }
+  while (!p.empty() && !fs::exists(p, ec) && p != p.root_path()) p = p.parent_path();
+  check_writable_folder(p, path, option);
+}
+
+bool& checks_only() {
+  static bool value = false;
+  return value;
 }
 
 std::string StageSeries::summary() const {

@@ -61,6 +61,20 @@ CLI::Option* add_precision_option(CLI::App* cmd, Precision& target, const std::s
 CLI::Option* add_scoring_option(CLI::App* cmd, Scoring& target);
 CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std::string& flag = "--classes");
 
+// Option validators with plain messages ("--size: 0 is not a positive number"); CLI11's PositiveNumber prints its
+// bounds with 300 digits and lets NaN through. All refuse NaN and infinities.
+CLI::Validator positive();
+CLI::Validator non_negative();
+CLI::Validator between(double lo, double hi);
+
+// Checks made before any work starts, so that a bad path fails in a second rather than after an hour.
+// A file to write: not a folder, its folder exists and is writable.
+void check_output_file(const std::string& path, const std::string& option);
+// A folder to write into (created if missing): not a file; it, or its nearest existing ancestor, is a writable folder.
+void check_output_folder(const std::string& path, const std::string& option);
+// Set by the option-parsing fuzz target: commands check their options, then return without doing any work.
+bool& checks_only();
+
 // Per-stage times of many frames, summarised by their medians.
 class StageSeries {
  public:

@@ -71,11 +71,11 @@ void add_detect_command(CLI::App& app) {
       ->check(CLI::ExistingPath);
   cmd->add_option("--output", a->output,
                   "Output folder (default detect-out, created if missing); a rerun skips the frames it finished");
-  cmd->add_option("--size", a->options.label, "Resolution label S (default: the model's)")->check(CLI::PositiveNumber);
+  cmd->add_option("--size", a->options.label, "Resolution label S (default: the model's)")->check(positive());
   add_scoring_option(cmd, a->options.scoring);
   add_classes_option(cmd, a->options.classes);
   cmd->add_option("--threshold", a->threshold, "Overlay threshold on the anomaly score (default: the model's)")
-      ->check(CLI::Range(0.0, 1.0));
+      ->check(between(0, 1));
   cmd->add_flag("--save-classes", a->save_classes,
                 "Also write NAME.classes.png (arg-max class, Cityscapes/RailSem19 colours by name, with a legend)");
   cmd->add_flag("--save-heatmap", a->save_heatmap,
@@ -84,8 +84,12 @@ void add_detect_command(CLI::App& app) {
                 "Skip files that fail (unreadable, unsupported format), list them at the end and exit 1");
   add_backend_option(cmd, a->options.backend);
   add_precision_option(cmd, a->options.precision);
-  cmd->add_option("--threads", a->options.threads, "Threads (default: all cores)")->check(CLI::NonNegativeNumber);
-  cmd->callback([a] { run_detect(*a); });
+  cmd->add_option("--threads", a->options.threads, "Threads (default: all cores)")->check(non_negative());
+  cmd->callback([a] {
+    check_output_folder(a->output, "--output");
+    if (checks_only()) return;
+    run_detect(*a);
+  });
 }
 
 }  // namespace pixood::cli

@@ -39,7 +39,7 @@ void add_export_command(CLI::App& app) {
   cmd->add_option("--format", o->format, "Output format")->check(CLI::IsMember({"onnx"}));
   cmd->add_option("--input-size", *size, "Camera image size WIDTHxHEIGHT: the anomaly map's size; the network input "
                                          "follows from the model's resize rule")->required();
-  cmd->add_option("--label", o->label, "Resolution label S (default: the model's)")->check(CLI::PositiveNumber);
+  cmd->add_option("--label", o->label, "Resolution label S (default: the model's)")->check(positive());
   cmd->add_flag("--no-resize", *no_resize, "The network input is the image itself (both sides multiples of the patch)");
   add_enum_option(cmd, "--precision", o->precision, {Precision::FP32, Precision::FP16},
                   "fp32, or fp16 GEMMs with fp32 LayerNorm/softmax/residuals");
