@@ -160,6 +160,12 @@ t0=$SECONDS
 mount -t proc proc "$root/proc"
 mount --rbind /sys "$root/sys" && mount --make-rslave "$root/sys"
 mount --rbind /dev "$root/dev" && mount --make-rslave "$root/dev"
+# apt in a second concurrent check would fail on the shared archive's lock: that run downloads instead.
+exec 7>"$cache/apt-archives.lock"
+if [ "$deb_cache" -eq 1 ] && ! flock -n 7; then
+  say "the .deb cache is in use by another fresh-check: this run downloads its packages"
+  deb_cache=0
+fi
 if [ "$deb_cache" -eq 1 ]; then
   mkdir -p "$cache/apt-archives/partial"
   mount --bind "$cache/apt-archives" "$root/var/cache/apt/archives" && mount --make-private "$root/var/cache/apt/archives"
