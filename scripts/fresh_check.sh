@@ -92,15 +92,16 @@ cleanup() {
   local rc=$?
   trap - EXIT INT TERM
   # Processes still running inside the chroot (after Ctrl-C: apt, ninja, the tests) would keep the mounts busy.
-  local p pids=()
-  for p in /proc/[0-9]*; do
-    [ "$(readlink "$p/root" 2>/dev/null)" = "$root" ] && pids+=("${p#/proc/}")
-  done
-  if [ ${#pids[@]} -gt 0 ]; then
-    kill -TERM "${pids[@]}" 2>/dev/null || true
+  local p pids round
+  for round in 1 2 3 4 5; do
+    pids=()
+    for p in /proc/[0-9]*; do
+      [ "$(readlink "$p/root" 2>/dev/null)" = "$root" ] && pids+=("${p#/proc/}")
+    done
+    [ ${#pids[@]} -eq 0 ] && break
+    if [ "$round" -eq 1 ]; then kill -TERM "${pids[@]}" 2>/dev/null || true; else kill -KILL "${pids[@]}" 2>/dev/null || true; fi
     sleep 2
-    kill -KILL "${pids[@]}" 2>/dev/null || true
-  fi
+  done
   [ -n "$chroot_pid" ] && wait "$chroot_pid" 2>/dev/null || true
   local m
   for m in $(mounts_under_root | sort -r); do
@@ -151,8 +152,8 @@ rm -rf --one-file-system "$root"
   fi
 ) 8>"$cache/base.lock"
 mkdir -p "$root"
+touch "$root/$marker"  # first, so that a run killed while unpacking leaves a root the next run may replace
 tar --numeric-owner -C "$root" -xzf "$tarball"
-touch "$root/$marker"
 record "base system" $((SECONDS - t0)) ok
 
 # 2. What a chroot needs: kernel file systems, name resolution, the release's apt sources.
