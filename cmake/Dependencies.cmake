@@ -1,6 +1,9 @@
 # Every dependency comes from Debian packages; ./run installs them.
 find_package(Threads REQUIRED)
-find_package(OpenMP REQUIRED)
+# The clang fuzz build runs without OpenMP (src/CMakeLists.txt): it must not need clang's runtime (libomp-dev).
+if(NOT PIXOOD_FUZZ)
+  find_package(OpenMP REQUIRED)
+endif()
 find_package(PNG REQUIRED)
 find_package(JPEG REQUIRED)
 find_package(ZLIB REQUIRED)
