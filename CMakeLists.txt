@@ -14,6 +14,10 @@ option(PIXOOD_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(PIXOOD_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(PIXOOD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(PIXOOD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+option(PIXOOD_SANITIZE_THREAD "Build with ThreadSanitizer (./run tsan)" OFF)
+option(PIXOOD_OPENMP "Thread the kernels with OpenMP (off: one thread, as the fuzz and TSan builds)" ON)
+option(PIXOOD_SHARED "Build pixood and pixood_tools as shared libraries" ON)
+include(GNUInstallDirs)
 
 # Rebuilds of unchanged sources (other worktrees, the fuzz build, a fresh clone) come from ccache where it exists.
 find_program(PIXOOD_CCACHE ccache)
@@ -24,10 +28,19 @@ endif()
 
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)
+if(PIXOOD_SHARED AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # Calls inside the shared libraries stay direct (no PLT), as in a static build.
+  add_compile_options(-fno-semantic-interposition)
+endif()
 
 if(PIXOOD_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+endif()
+
+if(PIXOOD_SANITIZE_THREAD)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
 endif()
 
 if(PIXOOD_FUZZ)
@@ -40,6 +53,7 @@ add_subdirectory(src)
 if(NOT PIXOOD_FUZZ)
   add_subdirectory(tools/pixood)
 endif()
+include(cmake/Install.cmake)
 
 if(PIXOOD_BUILD_TESTS)
   enable_testing()

@@ -1,7 +1,8 @@
 # Every dependency comes from Debian packages; ./run installs them.
 find_package(Threads REQUIRED)
-# The clang fuzz build runs without OpenMP (src/CMakeLists.txt): it must not need clang's runtime (libomp-dev).
-if(NOT PIXOOD_FUZZ)
+# The clang fuzz and TSan builds run without OpenMP (src/CMakeLists.txt): they must not need clang's runtime
+# (libomp-dev, not in ./run's list).
+if(PIXOOD_OPENMP AND NOT PIXOOD_FUZZ)
   find_package(OpenMP REQUIRED)
 endif()
 find_package(PNG REQUIRED)

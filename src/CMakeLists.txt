@@ -1,22 +1,59 @@
-# The pixood library: every .cpp under src/ (one concept per file, see docs/architecture.md).
-file(GLOB_RECURSE PIXOOD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-add_library(pixood STATIC ${PIXOOD_SOURCES})
+# Two libraries (docs/architecture.md):
+#   pixood        core, io, model, stages, backend, api — what an application that embeds detection links; its
+#                 public API is include/pixood/ (find_package(pixood) → pixood::pixood);
+#   pixood_tools  fit, eval, synth, bench, data, run — the CLI's workflows on top of it.
+# Sources are globbed per folder (one concept per file).
+set(PIXOOD_CORE_FOLDERS core io model stages backend api)
+set(PIXOOD_TOOLS_FOLDERS bench data eval fit run synth)
+foreach(kind CORE TOOLS)
+  set(PIXOOD_${kind}_SOURCES "")
+  foreach(folder ${PIXOOD_${kind}_FOLDERS})
+    file(GLOB_RECURSE found CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*.cpp)
+    list(APPEND PIXOOD_${kind}_SOURCES ${found})
+  endforeach()
+endforeach()
+
+if(PIXOOD_SHARED)
+  set(PIXOOD_LIBRARY_TYPE SHARED)
+else()
+  set(PIXOOD_LIBRARY_TYPE STATIC)
+endif()
+
+add_library(pixood ${PIXOOD_LIBRARY_TYPE} ${PIXOOD_CORE_SOURCES})
+add_library(pixood::pixood ALIAS pixood)
 target_include_directories(pixood
-  PUBLIC ${PROJECT_SOURCE_DIR}/include
+  PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pixood
   PUBLIC Threads::Threads
   PRIVATE PNG::PNG JPEG::JPEG ZLIB::ZLIB PkgConfig::LIBZIP nlohmann_json::nlohmann_json fmt::fmt
           DNNL::dnnl hwy::hwy hwy::hwy_contrib ${CMAKE_DL_LIBS})
-if(PIXOOD_FUZZ)
-  # clang 14 crashes compiling Highway kernels inside OpenMP regions; the fuzz build runs on one thread.
-  target_compile_options(pixood PUBLIC -Wno-unknown-pragmas -Wno-unused-const-variable)
-else()
-  target_link_libraries(pixood PUBLIC OpenMP::OpenMP_CXX)
-endif()
-target_compile_definitions(pixood PUBLIC PIXOOD_VERSION="${PROJECT_VERSION}")
-pixood_warnings(pixood)
-# Tests and tools reach internal headers as "core/...", "io/...".
+set_target_properties(pixood PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+
+add_library(pixood_tools ${PIXOOD_LIBRARY_TYPE} ${PIXOOD_TOOLS_SOURCES})
+target_include_directories(pixood_tools PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
+target_link_libraries(pixood_tools
+  PUBLIC pixood nlohmann_json::nlohmann_json fmt::fmt
+  PRIVATE JPEG::JPEG DNNL::dnnl hwy::hwy ${CMAKE_DL_LIBS})
+set_target_properties(pixood_tools PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+
+foreach(lib pixood pixood_tools)
+  target_compile_definitions(${lib} PUBLIC PIXOOD_VERSION="${PROJECT_VERSION}")
+  if(PIXOOD_FUZZ OR NOT PIXOOD_OPENMP)
+    # clang 14 crashes compiling Highway kernels inside OpenMP regions: the fuzz (and TSan) builds run on one thread.
+    target_compile_options(${lib} PRIVATE -Wno-unknown-pragmas -Wno-unused-const-variable)
+  else()
+    target_link_libraries(${lib} PRIVATE OpenMP::OpenMP_CXX)
+  endif()
+  pixood_warnings(${lib})
+endforeach()
+
+# Tests and benchmarks reach internal headers as "core/...", "io/...".
 add_library(pixood_internal INTERFACE)
 target_include_directories(pixood_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pixood_internal INTERFACE pixood nlohmann_json::nlohmann_json fmt::fmt)
+# They may call the backends' libraries directly (Highway's target control, oneDNN's ISA query).
+target_link_libraries(pixood_internal INTERFACE pixood pixood_tools nlohmann_json::nlohmann_json fmt::fmt hwy::hwy
+                      DNNL::dnnl)
+if(NOT PIXOOD_FUZZ AND PIXOOD_OPENMP)
+  target_link_libraries(pixood_internal INTERFACE OpenMP::OpenMP_CXX)
+endif()

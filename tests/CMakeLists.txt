@@ -22,3 +22,22 @@ foreach(suite unit backend parity cli)
       PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
   endif()
 endforeach()
+
+# Every command shown in README.md and docs/ runs (or is excluded with a reason), and every --help matches
+# docs/commands.md: tests/docs/doc_commands.py (Python standard library only).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME docs.commands
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/docs/doc_commands.py
+          --pixood $<TARGET_FILE:pixood_cli> --source ${PROJECT_SOURCE_DIR})
+set_tests_properties(docs.commands PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2" TIMEOUT 400)
+
+# The library split: the CLI includes only public and pixood_tools headers; the core never includes tools.
+add_test(NAME lint.includes COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py)
+
+# An outside project builds against the installed tree (find_package(pixood)) and runs on a model.
+if(NOT PIXOOD_SANITIZE AND NOT PIXOOD_SANITIZE_THREAD)
+  add_test(NAME install.consumer
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/consumer/consumer_test.sh ${PROJECT_BINARY_DIR}
+            ${PROJECT_BINARY_DIR}/consumer-test)
+  set_tests_properties(install.consumer PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1" TIMEOUT 600)
+endif()

@@ -3,6 +3,7 @@
 #include <array>
 #include <memory>
 #include <span>
+#include <string_view>
 
 #include "core/tensor.h"
 #include "pixood/image.h"
@@ -14,6 +15,8 @@ namespace pixood {
 //  Paper:    both sides rounded down to a multiple of p (label 640, p 14, 2048×1024 → 630×308).
 //  Original: the long side is the label itself, which must be a multiple of p (the original asserts it).
 enum class Rounding { Paper, Original };
+// "paper" | "original"; throws naming the valid names.
+Rounding parse_rounding(std::string_view name);
 
 struct InputSize {
   int height = 0;

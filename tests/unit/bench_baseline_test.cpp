@@ -3,7 +3,6 @@
 // without eval_scale_factor, and leaves the thread count as it found it. Also the generated benchmark frame.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <omp.h>
 
 #include <algorithm>
 
@@ -14,6 +13,7 @@
 #include "pixood/detector.h"
 #include "pixood/error.h"
 #include "support/test_support.h"
+#include "core/threads.h"
 
 namespace pixood::bench {
 namespace {
@@ -53,7 +53,7 @@ TEST_P(BaselineVsDetector, SameAnomalyMap) {
   Detector det = Detector::open(model, opt);
   BaselinePipeline base(model, opt);
   EXPECT_EQ(base.classes(), det.classes());
-  const int threads = omp_get_max_threads();
+  const int threads = max_thread_count();
   for (uint64_t seed : {1, 2}) {
     const Image img = random_image(150 + static_cast<int>(seed) * 13, 70, seed);
     const Detection d = det.run(img);
@@ -64,7 +64,7 @@ TEST_P(BaselineVsDetector, SameAnomalyMap) {
     const auto [lo, hi] = std::minmax_element(d.anomaly.begin(), d.anomaly.end());
     EXPECT_GT(*hi - *lo, 0.05f) << "degenerate map: " << *lo << " .. " << *hi;
     EXPECT_LE(test::compare(anomaly, d.anomaly).max_abs, 1e-6) << "seed " << seed;
-    EXPECT_EQ(omp_get_max_threads(), threads);
+    EXPECT_EQ(max_thread_count(), threads);
     EXPECT_GT(t.backbone_ms, 0.0);
     EXPECT_GE(t.total_ms, t.preprocess_ms + t.backbone_ms + t.decoder_ms + t.prototypes_ms + t.scoring_ms + t.upsample_ms - 1e-6);
   }

@@ -4,11 +4,8 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <fstream>
 #include <map>
-#include <cctype>
 
-#include "core/check.h"
 #include "pixood/runtime.h"
 
 namespace pixood::cli {
@@ -26,8 +23,7 @@ std::vector<int> parse_int_list(const std::string& text, const std::string& opti
     } catch (const std::exception&) {
       used = 0;
     }
-    PIXOOD_CHECK(!item.empty() && used == item.size(), "{}: '{}' is not a comma-separated list of integers", option,
-                 text);
+    if (item.empty() || used != item.size()) fail("{}: '{}' is not a comma-separated list of integers", option, text);
     out.push_back(v);
     if (comma == std::string::npos) break;
     pos = comma + 1;
@@ -42,23 +38,6 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-double peak_rss_mb() {
-  // VmHWM, not getrusage's ru_maxrss: the latter survives execve, so a child of a big process would report its
-  // parent's peak.
-  std::ifstream status("/proc/self/status");
-  std::string line;
-  while (std::getline(status, line)) {
-    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;  // kB
-  }
-  return 0.0;
-}
-
-Rounding parse_rounding(const std::string& name) {
-  if (name == "paper") return Rounding::Paper;
-  if (name == "original") return Rounding::Original;
-  fail("--rounding: '{}' is neither paper nor original", name);
-}
-
 std::string join_ints(const std::vector<int>& values) {
   std::string s;
   for (int v : values) {
@@ -66,29 +45,6 @@ std::string join_ints(const std::vector<int>& values) {
     s += std::to_string(v);
   }
   return s;
-}
-
-std::vector<std::filesystem::path> list_images(const std::string& path) {
-  namespace fs = std::filesystem;
-  PIXOOD_CHECK(fs::exists(path), "input '{}' does not exist", path);
-  if (!fs::is_directory(path)) return {fs::path(path)};
-  std::vector<fs::path> out;
-  for (const auto& e : fs::recursive_directory_iterator(path, fs::directory_options::follow_directory_symlink)) {
-    if (!e.is_regular_file()) continue;
-    std::string ext = e.path().extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-    if (ext == ".png" || ext == ".jpg" || ext == ".jpeg") out.push_back(e.path());
-  }
-  std::sort(out.begin(), out.end());
-  PIXOOD_CHECK(!out.empty(), "folder '{}' holds no .png / .jpg / .jpeg images", path);
-  // Outputs are named by file stem, so two images of one name in different subfolders would overwrite each other.
-  std::map<std::string, fs::path> seen;
-  for (const fs::path& p : out) {
-    auto [it, fresh] = seen.emplace(p.stem().string(), p);
-    PIXOOD_CHECK(fresh, "'{}' and '{}' share the name '{}': outputs would collide", it->second.string(), p.string(),
-                 it->first);
-  }
-  return out;
 }
 
 namespace {

@@ -1,33 +1,38 @@
 // Small helpers shared by the CLI's subcommands: list parsing, medians, enum options.
 #pragma once
-#include <filesystem>
 #include <string>
 #include <vector>
+
+#include <fmt/format.h>
 
 #include <CLI/CLI.hpp>
 
 #include "pixood/detector.h"
+#include "pixood/error.h"
 #include "pixood/options.h"
-#include "stages/preprocess.h"
 
 namespace pixood::cli {
+
+// The CLI's own errors: a pixood::Error with a formatted message (main prints "error: ..." and exits 1).
+template <class... Args>
+[[noreturn]] void fail(fmt::format_string<Args...> f, Args&&... args) {
+  throw Error(fmt::format(f, std::forward<Args>(args)...));
+}
 
 // "2,5,8,11" → {2, 5, 8, 11}; errors name the option.
 std::vector<int> parse_int_list(const std::string& text, const std::string& option);
 double median(std::vector<double> values);
-// The process's peak resident set size so far (VmHWM), in MiB.
-double peak_rss_mb();
-Rounding parse_rounding(const std::string& name);
 std::string join_ints(const std::vector<int>& values);
-
-// The image itself, or the PNG/JPEG files in a folder and its subfolders, sorted by path; an error if there are none
-// or if two share a file stem (their outputs would collide).
-std::vector<std::filesystem::path> list_images(const std::string& path);
+// --precision's help text (every command that takes it).
+inline constexpr const char* kPrecisionHelp =
+    "Arithmetic precision (bf16: operands rounded to bf16, fp32 accumulation; native bf16 GEMMs on CPUs with "
+    "AVX-512 BF16 or AMX; on AVX2-only CPUs fp32 kernels on the rounded operands, at about fp32 speed; fp16: GPU "
+    "backends)";
 
 // The typed options as CLI flags: the valid names in the help (backends: those this build registered), the flag's
 // own wording in errors.
 CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help = "Compute backend");
-CLI::Option* add_precision_option(CLI::App* cmd, Precision& target, const std::string& help = "Arithmetic precision");
+CLI::Option* add_precision_option(CLI::App* cmd, Precision& target, const std::string& help = kPrecisionHelp);
 CLI::Option* add_scoring_option(CLI::App* cmd, Scoring& target);
 CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std::string& flag = "--classes");
 

@@ -1,14 +1,48 @@
-// `pixood eval`: the options of the benchmark evaluation (the work is in eval_runner.cpp).
+// `pixood eval`: the options of the benchmark evaluation; the work is the library's eval::run_eval.
+#include <fmt/format.h>
+
 #include <memory>
 
+#include "cli_util.h"
 #include "commands.h"
-#include "core/check.h"
-#include "eval_runner.h"
+#include "eval/run_eval.h"
+#include "progress.h"
 
 namespace pixood::cli {
 
+namespace {
+
+void run_eval_command(const eval::EvalOptions& a, const std::vector<std::string>& model_only_given) {
+  if (a.models.empty() && a.scores.empty()) fail("give --model M.pixood or --scores DIR");
+  if (!a.models.empty() && !a.scores.empty())
+    fail("--scores and --model are exclusive: evaluate saved maps or run a model, not both");
+  if (!a.scores.empty())
+    for (const std::string& o : model_only_given) fail("{} applies to --model runs only", o);
+  eval::EvalOptions o = a;
+  PhaseProgress bars;
+  o.progress = bars.callback();
+  o.log = [&](const std::string& message) {
+    bars.finish();
+    fmt::print(stderr, "{}\n", message);
+  };
+  const eval::EvalSummary r = eval::run_eval(o);
+  bars.finish();
+  if (r.stopped) {
+    fmt::print("stopped after {} frame(s) (--max-frames); state saved under {}, rerun to continue\n", r.stopped_after,
+               r.state);
+    return;
+  }
+  fmt::print("{} frame(s) of {} ({}), {} run(s) -> {}\n", r.frames, a.dataset, r.subset, r.runs, r.report);
+  for (const eval::EvalRow& row : r.rows)
+    fmt::print("  {:<28} {:<7} AP {:6.2f}  FPR95 {:6.2f}  AUROC {:6.2f}  ({}; a constant score: AP {:.2f})\n", row.run,
+               row.protocol, 100 * row.ap, 100 * row.fpr95, 100 * row.auroc, row.compat, 100 * row.constant_ap);
+}
+
+}  // namespace
+
 void add_eval_command(CLI::App& app) {
-  auto a = std::make_shared<EvalArgs>();
+  auto a = std::make_shared<eval::EvalOptions>();
+  auto model_only = std::make_shared<std::vector<std::string>>();
   auto* cmd = app.add_subcommand(
       "eval", "Evaluate a model (or saved NAME.anomaly.npy maps) on LostAndFound, Fishyscapes LaF, SMIYC RoadAnomaly21 / "
               "RoadObstacle21, OSDaR-AR or a folder: AP, FPR95, AUROC (+ SMIYC segment metrics), report folder");
@@ -24,9 +58,9 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--name", a->names, "Row names of the sources, in order (default: file / folder names)");
   cmd->add_option("--sizes", a->sizes, "Comma-separated resolution labels S to sweep (default: the model's)");
   cmd->add_option("--scoring", a->scoring, "Comma-separated scoring variants to sweep: lut, exact, baseline");
-  cmd->add_option("--classes", a->classes, "Classes of 1 - max: road, all, or a list (default: the model's)");
-  cmd->add_option("--backend", a->backend, "Compute backend: cpu | ref");
-  cmd->add_option("--precision", a->precision, "fp32 | bf16");
+  add_classes_option(cmd, a->classes);
+  add_backend_option(cmd, a->backend);
+  add_precision_option(cmd, a->precision);
   cmd->add_option("--compat", a->compat,
                   "Comma-separated metric computations: exact (default; sklearn / Fishyscapes), smiyc (the SMIYC "
                   "leaderboard code), ood_metrics (the ood_metrics package); the first fills the headline table");
@@ -43,11 +77,11 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--out", a->out, "Report folder (default eval-out); state/ inside it makes reruns resume");
   cmd->add_flag("--keep-maps", a->keep_maps, "With --model --segments: keep the cached maps under state/");
   cmd->add_option("--max-frames", a->max_frames, "Stop after N frames (state saved)")->group("");
-  cmd->callback([a, cmd] {
+  cmd->callback([a, cmd, model_only] {
     for (const char* o : {"--sizes", "--scoring", "--classes", "--backend", "--precision"})
-      if (cmd->count(o) > 0) a->model_only_given.push_back(o);
-    PIXOOD_CHECK(a->max_frames == -1 || a->max_frames > 0, "--max-frames: {} is not positive", a->max_frames);
-    run_eval(*a);
+      if (cmd->count(o) > 0) model_only->push_back(o);
+    if (a->max_frames != -1 && a->max_frames <= 0) fail("--max-frames: {} is not positive", a->max_frames);
+    run_eval_command(*a, *model_only);
   });
 }
 

@@ -1,18 +1,10 @@
 // `pixood features`: backbone patch features of one image, written as [L, h, w, D] float32 .npy.
 #include <fmt/format.h>
 
-#include <algorithm>
-#include <cmath>
-
 #include "cli_util.h"
 #include "commands.h"
-#include "core/stopwatch.h"
-#include "core/tensor.h"
-#include "io/npy.h"
-#include "model/random_model.h"
 #include "pixood/backbone.h"
-#include "pixood/image.h"
-#include "stages/preprocess.h"
+#include "run/features.h"
 
 namespace pixood::cli {
 
@@ -35,25 +27,19 @@ void run_features(const FeaturesArgs& a) {
   opt.precision = a.precision;
   opt.threads = a.threads;
   Backbone bb = Backbone::load(a.backbone, opt);
-  const std::vector<int> taps = a.taps.empty() ? default_taps(bb.info().depth) : parse_int_list(a.taps, "--taps");
-  const Image img = load_rgb(a.image);
-  const InputSize size = target_size(img.height, img.width, a.size, bb.info().patch, parse_rounding(a.rounding));
-  const Tensor input = preprocess(img, size, kImagenetMean, kImagenetStd);
-  if (!a.dump_input.empty()) write_npy(a.dump_input, input);
-  std::vector<float> features;
-  bb.extract(input.data_as<float>(), size.height, size.width, taps, features);
-  const auto [gh, gw] = bb.grid(size.height, size.width);
-  fmt::print("grid: {} {}\n", gh, gw);
-  write_npy(a.out, Tensor::from_f32({static_cast<int64_t>(taps.size()), gh, gw, bb.info().embed_dim}, features));
+  run::FeaturesRequest r;
+  r.image = a.image;
+  r.out = a.out;
+  r.dump_input = a.dump_input;
+  r.label = a.size;
+  r.rounding = a.rounding;
+  if (!a.taps.empty()) r.taps = parse_int_list(a.taps, "--taps");
+  r.repeat = a.repeat;
+  const run::FeaturesResult f = run::write_features(bb, r);
+  fmt::print("grid: {} {}\n", f.grid_h, f.grid_w);
   if (a.repeat > 0) {
-    std::vector<double> ms;
-    for (int i = 0; i < a.repeat; ++i) {
-      auto t = Clock::now();
-      bb.extract(input.data_as<float>(), size.height, size.width, taps, features);
-      ms.push_back(ms_since(t));
-    }
-    fmt::print("backbone_ms: {:.3f}\n", median(ms));
-    fmt::print("peak_rss_mb: {:.1f}\n", peak_rss_mb());
+    fmt::print("backbone_ms: {:.3f}\n", f.backbone_ms);
+    fmt::print("peak_rss_mb: {:.1f}\n", f.peak_rss_mb);
   }
 }
 
@@ -74,7 +60,7 @@ void add_features_command(CLI::App& app) {
   cmd->add_option("--repeat", a->repeat, "Time N more forward passes after a warm-up; prints backbone_ms (median)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--dump-input", a->dump_input, "Also write the preprocessed [3, H, W] input tensor (.npy)");
   add_backend_option(cmd, a->backend);
-  add_precision_option(cmd, a->precision, "Arithmetic precision (bf16: GEMMs in bf16 with fp32 accumulation)");
+  add_precision_option(cmd, a->precision);
   cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--heads", a->heads, "Attention heads (default: config.json beside the file, else the named architecture)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--pos-interp", a->pos_interp, "DINOv2 position-grid resampling override")

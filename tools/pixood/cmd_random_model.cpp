@@ -3,7 +3,7 @@
 
 #include "cli_util.h"
 #include "commands.h"
-#include "model/random_model.h"
+#include "run/random_files.h"
 
 namespace pixood::cli {
 
@@ -23,7 +23,7 @@ void add_random_model_command(CLI::App& app) {
   cmd->add_option("--out", *out, "Output .pixood file")->required();
   cmd->callback([spec, out, taps] {
     if (!taps->empty()) spec->taps = parse_int_list(*taps, "--taps");
-    write_model(*out, make_random_model(*spec));
+    run::write_random_model(*spec, *out);
     fmt::print("wrote {} ({} with random weights, {} classes x {} prototypes)\n", *out, spec->arch, spec->classes,
                spec->prototypes_per_class);
   });

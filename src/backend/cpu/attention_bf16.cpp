@@ -82,6 +82,7 @@ const char kPlanTag = 0;
 }  // namespace
 
 void attention_bf16(CpuContext& cctx, const float* qkv, const AttentionShape& shape, float* out) {
+  if (bf16_path() != Bf16Path::Native) return attention_bf16_on_fp32_kernels(qkv, shape, out);
   const int64_t n = shape.tokens, d = shape.head_dim, heads = shape.heads, dim = heads * d, stride = 3 * dim;
   const int64_t half = d / 2;
   Plan& p = cctx.cached<Plan>(&kPlanTag, n, (d << 32) | dim, [&] { return make_plan(n, d, dim); });

@@ -13,7 +13,8 @@ namespace pixood::cpu {
 class CpuContext;
 
 // oneDNN matmul with weights packed once; `precision` BF16 converts weights and activations to bf16
-// (fp32 accumulation, fp32 output). The per-row-count primitives live in the context.
+// (fp32 accumulation, fp32 output), or rounds them to bf16 for the fp32 matmul where oneDNN has no bf16 matmul.
+// The per-row-count primitives live in the context.
 std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision precision);
 void linear(CpuContext& ctx, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
             const Epilogue& epilogue);
@@ -23,9 +24,14 @@ void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, 
 // fp32 attention (Highway); bf16: attention_bf16 (oneDNN, per-shape plans in the context).
 void attention(const float* qkv, const AttentionShape& shape, float* out);
 void attention_bf16(CpuContext& ctx, const float* qkv, const AttentionShape& shape, float* out);
+// bf16 attention where oneDNN has no bf16 matmul (Bf16Path::Fp32Kernels, attention_bf16 calls it): the fp32 kernel
+// on bf16-rounded q, k, v and probabilities.
+void attention_bf16_on_fp32_kernels(const float* qkv, const AttentionShape& shape, float* out);
 // Each row's first n of n_pad scores → softmax probabilities (padding → 0), rounded to bf16 into out
 // ([rows, n_pad]); scores is overwritten (exponentials).
 void softmax_rows_bf16(float* scores, int64_t rows, int64_t n, int64_t n_pad, uint16_t* out);
+// out[i] = e^x[i] for x[i] ≤ 0 by the softmax's fast exp (fast_exp-inl.h: relative error ≤ 2e-7, 0 below −87).
+void exp_nonpositive(const float* x, float* out, int64_t n);
 void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out);
 // fp32 or bf16 by `precision` (bf16: prepare_prototypes_bf16).
 std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision precision);

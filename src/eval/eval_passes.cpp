@@ -12,16 +12,14 @@
 #include "core/half.h"
 #include "core/tensor.h"
 #include "eval/frame_pipeline.h"
-#include "eval_session.h"
+#include "eval/eval_run.h"
 #include "io/npy.h"
-#include "progress.h"
 
-namespace pixood::cli {
+namespace pixood::eval {
 
 namespace {
 
 namespace fs = std::filesystem;
-using namespace pixood::eval;
 
 constexpr size_t kCheckpointFrames = 16;
 constexpr double kCheckpointSeconds = 30.0;
@@ -43,18 +41,18 @@ void write_f16_map(const fs::path& path, int width, int height, const std::vecto
 }
 
 // Counts a processed frame against --max-frames and the signal flag; false = stop now.
-bool keep_going(Session& s) {
+bool keep_going(EvalRun& s) {
   if (s.frames_left > 0) --s.frames_left;
   return !g_interrupted.load() && s.frames_left != 0;
 }
 
-void stop_if_requested(const Session& s, size_t frames) {
+void stop_if_requested(const EvalRun& s, size_t frames) {
   if (g_interrupted.load()) fail("interrupted after {} frame(s); state saved, rerun the same command to resume", frames);
   if (s.frames_left == 0) throw StopRequested{frames};
 }
 
 // Scores of frame i: the saved map, or the detector's output (checked against the labels' size).
-std::vector<float> frame_scores(const Session& s, const Run& run, Detector* det, size_t i, const GroundTruth& gt,
+std::vector<float> frame_scores(const EvalRun& s, const Run& run, Detector* det, size_t i, const GroundTruth& gt,
                                 const Image* image) {
   const EvalFrame& f = s.dataset.frames()[i];
   if (run.maps) return run.maps->read(f, gt.width, gt.height);
@@ -65,7 +63,7 @@ std::vector<float> frame_scores(const Session& s, const Run& run, Detector* det,
   return std::move(d.anomaly);
 }
 
-Image frame_image(const Session& s, size_t i) {
+Image frame_image(const EvalRun& s, size_t i) {
   const EvalFrame& f = s.dataset.frames()[i];
   PIXOOD_CHECK(!f.image_path.empty(), "frame {}: its image was not found under {} (needed with --model)", f.id,
                s.dataset.root());
@@ -101,23 +99,23 @@ std::string safe_name(const std::string& s) {
   return out.empty() ? std::string("run") : out;
 }
 
-Detector open_detector(const Session& s, const Run& run) {
+Detector open_detector(const EvalRun& s, const Run& run) {
   DetectorOptions o;
   o.scoring = parse_scoring(run.info.scoring);
-  o.classes = ClassSelection::parse(s.args.classes);
-  o.backend = parse_backend(s.args.backend);
-  o.precision = parse_precision(s.args.precision);
+  o.classes = s.args.classes;
+  o.backend = s.args.backend;
+  o.precision = s.args.precision;
   o.threads = s.args.threads;
   o.label = run.info.size;
   return Detector::open(run.model, o);
 }
 
-void pixel_pass(Session& s, Run& run, RunState& state, Detector* det, bool cache_maps) {
+void pixel_pass(EvalRun& s, Run& run, RunState& state, Detector* det, bool cache_maps) {
   const std::vector<EvalFrame>& frames = s.dataset.frames();
   const size_t start = state.frames_done();
   if (start == frames.size()) return;
-  Progress progress(fmt::format("eval {}{}", run.info.id, start ? fmt::format(" (from frame {})", start) : ""),
-                    static_cast<int64_t>(frames.size() - start));
+  const std::string phase = fmt::format("eval {}{}", run.info.id, start ? fmt::format(" (from frame {})", start) : "");
+  const int64_t total = static_cast<int64_t>(frames.size() - start);
   auto last = std::chrono::steady_clock::now();
   size_t since = 0;
   const bool model = det != nullptr;
@@ -144,7 +142,7 @@ void pixel_pass(Session& s, Run& run, RunState& state, Detector* det, bool cache
       it.pixels = pixels_of(i, it.gt, scores);
     }
     state.add_frame(frames[i].id, std::move(it.pixels));
-    progress.tick(static_cast<int64_t>(i + 1 - start), frames[i].name);
+    if (s.args.progress) s.args.progress(phase, static_cast<int64_t>(i + 1 - start), total, frames[i].name);
     const auto now = std::chrono::steady_clock::now();
     if (++since >= kCheckpointFrames || std::chrono::duration<double>(now - last).count() >= kCheckpointSeconds) {
       state.checkpoint(run.state_dir.string());
@@ -161,15 +159,15 @@ void pixel_pass(Session& s, Run& run, RunState& state, Detector* det, bool cache
     throw;
   }
   state.checkpoint(run.state_dir.string());
-  progress.finish();
   stop_if_requested(s, state.frames_done());
 }
 
-void segment_pass(Session& s, Run& run, RunState& state, const ScoreMaps& maps) {
+void segment_pass(EvalRun& s, Run& run, RunState& state, const ScoreMaps& maps) {
   const std::vector<EvalFrame>& frames = s.dataset.frames();
   const size_t start = state.segment_frames_done();
   if (start == frames.size()) return;
-  Progress progress(fmt::format("segments {}", run.info.id), static_cast<int64_t>(frames.size() - start));
+  const std::string phase = fmt::format("segments {}", run.info.id);
+  const int64_t total = static_cast<int64_t>(frames.size() - start);
   size_t since = 0;
   std::function<std::vector<FrameSegments>(size_t)> produce = [&](size_t i) {
     const std::vector<GroundTruth> gt = s.dataset.ground_truth(i, s.protocols);
@@ -182,7 +180,7 @@ void segment_pass(Session& s, Run& run, RunState& state, const ScoreMaps& maps) 
   };
   std::function<bool(size_t, std::vector<FrameSegments>&)> consume = [&](size_t i, std::vector<FrameSegments>& seg) {
     state.add_segments(frames[i].id, std::move(seg));
-    progress.tick(static_cast<int64_t>(i + 1 - start), frames[i].name);
+    if (s.args.progress) s.args.progress(phase, static_cast<int64_t>(i + 1 - start), total, frames[i].name);
     if (++since >= kCheckpointFrames) {
       state.checkpoint(run.state_dir.string());
       since = 0;
@@ -197,11 +195,10 @@ void segment_pass(Session& s, Run& run, RunState& state, const ScoreMaps& maps) 
     throw;
   }
   state.checkpoint(run.state_dir.string());
-  progress.finish();
   stop_if_requested(s, state.segment_frames_done());
 }
 
-void overlays(Session& s, Run& run, RunResult& result, Detector* det, const fs::path& out) {
+void overlays(EvalRun& s, Run& run, RunResult& result, Detector* det, const fs::path& out) {
   if (s.args.worst <= 0) return;
   for (ProtocolResult& p : result.protocols) {
     const size_t k = static_cast<size_t>(std::find(s.protocols.begin(), s.protocols.end(), p.protocol) -
@@ -232,4 +229,4 @@ void overlays(Session& s, Run& run, RunResult& result, Detector* det, const fs::
   }
 }
 
-}  // namespace pixood::cli
+}  // namespace pixood::eval

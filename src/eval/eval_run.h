@@ -1,4 +1,5 @@
-// `pixood eval` internals shared by the runner and the passes: runs, the session, the passes, signal handling.
+// `pixood eval` internals shared by the runner and the passes: runs, the evaluation's shared state, the passes,
+// signal handling.
 #pragma once
 #include <cstddef>
 #include <cstdint>
@@ -12,24 +13,24 @@
 #include "eval/pixel_metrics.h"
 #include "eval/report.h"
 #include "eval/score_maps.h"
-#include "eval_runner.h"
+#include "eval/run_eval.h"
 #include "pixood/detector.h"
 
-namespace pixood::cli {
+namespace pixood::eval {
 
 struct Run {
-  eval::RunInfo info;
-  std::string model;                    // model runs
-  std::optional<eval::ScoreMaps> maps;  // score runs: the folder; model runs with segments: the cached maps
+  RunInfo info;
+  std::string model;              // model runs
+  std::optional<ScoreMaps> maps;  // score runs: the folder; model runs with segments: the cached maps
   std::filesystem::path state_dir;
 };
 
-// Everything shared by the runs of one command.
-struct Session {
-  const EvalArgs& args;
-  eval::EvalDataset dataset;
+// Everything shared by the runs of one evaluation.
+struct EvalRun {
+  const EvalOptions& args;
+  EvalDataset dataset;
   std::vector<std::string> protocols;
-  std::vector<eval::Compat> compat;
+  std::vector<Compat> compat;
   bool smiyc_bins = false;
   std::string track;
   int workers = 1;
@@ -55,12 +56,12 @@ class SignalGuard {
 
 // A file-name safe form of a run or frame id ("/" becomes "__").
 std::string safe_name(const std::string& s);
-Detector open_detector(const Session& s, const Run& run);
+Detector open_detector(const EvalRun& s, const Run& run);
 // The pixel pass over the frames not in `state` yet; with `cache_maps` it also stores float16 maps for the
 // segment pass. Checkpoints as it goes; throws StopRequested or an Error (interrupted) when asked to stop.
-void pixel_pass(Session& s, Run& run, eval::RunState& state, Detector* det, bool cache_maps);
-void segment_pass(Session& s, Run& run, eval::RunState& state, const eval::ScoreMaps& maps);
+void pixel_pass(EvalRun& s, Run& run, RunState& state, Detector* det, bool cache_maps);
+void segment_pass(EvalRun& s, Run& run, RunState& state, const ScoreMaps& maps);
 // Overlays of the worst frames of each protocol (skipping files already there), recorded in `result`.
-void overlays(Session& s, Run& run, eval::RunResult& result, Detector* det, const std::filesystem::path& out);
+void overlays(EvalRun& s, Run& run, RunResult& result, Detector* det, const std::filesystem::path& out);
 
-}  // namespace pixood::cli
+}  // namespace pixood::eval

@@ -1,5 +1,5 @@
 // `pixood eval`: settings, runs and their resume state, the derived ROI, the report.
-#include "eval_runner.h"
+#include "eval/run_eval.h"
 
 #include <fmt/format.h>
 
@@ -11,18 +11,15 @@
 #include <optional>
 #include <thread>
 
-#include "cli_util.h"
 #include "core/check.h"
-#include "eval_session.h"
+#include "eval/eval_run.h"
 #include "pixood/version.h"
-#include "progress.h"
 
-namespace pixood::cli {
+namespace pixood::eval {
 
 namespace {
 
 namespace fs = std::filesystem;
-using namespace pixood::eval;
 
 std::vector<std::string> split_list(const std::string& text, const std::string& option) {
   std::vector<std::string> out;
@@ -36,6 +33,27 @@ std::vector<std::string> split_list(const std::string& text, const std::string& 
     if (std::find(out.begin(), out.end(), item) == out.end()) out.push_back(item);
     if (comma == text.size()) break;
     pos = comma + 1;
+  }
+  return out;
+}
+
+void log(const EvalRun& s, const std::string& message) {
+  if (s.args.log) s.args.log(message);
+}
+
+// "a,b" → {1, 2}; errors name the option.
+std::vector<int> parse_ints(const std::string& text, const std::string& option) {
+  std::vector<int> out;
+  for (const std::string& item : split_list(text, option)) {
+    size_t used = 0;
+    int v = 0;
+    try {
+      v = std::stoi(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    PIXOOD_CHECK(used == item.size(), "{}: '{}' is not a comma-separated list of integers", option, text);
+    out.push_back(v);
   }
   return out;
 }
@@ -83,7 +101,7 @@ nlohmann::json scores_digest(const std::string& dir) {
 }
 
 // The run's identity for resuming: what its numbers depend on.
-nlohmann::json run_fingerprint(const Session& s, const Run& run) {
+nlohmann::json run_fingerprint(const EvalRun& s, const Run& run) {
   nlohmann::json j;
   j["version"] = 1;
   j["dataset"] = dataset_kind_name(s.dataset.kind());
@@ -100,9 +118,9 @@ nlohmann::json run_fingerprint(const Session& s, const Run& run) {
   if (run.info.source == "model") {
     j["size"] = run.info.size;
     j["scoring"] = run.info.scoring;
-    j["classes"] = s.args.classes;
-    j["backend"] = s.args.backend;
-    j["precision"] = s.args.precision;
+    j["classes"] = s.args.classes.text();
+    j["backend"] = name(s.args.backend);
+    j["precision"] = name(s.args.precision);
     j["model_bytes"] = fs::file_size(run.model);
     j["model_mtime"] = fs::last_write_time(run.model).time_since_epoch().count();
   } else {
@@ -111,7 +129,7 @@ nlohmann::json run_fingerprint(const Session& s, const Run& run) {
   return j;
 }
 
-RunResult execute_run(Session& s, Run& run, const fs::path& out) {
+RunResult execute_run(EvalRun& s, Run& run, const fs::path& out) {
   fs::create_directories(run.state_dir);
   const nlohmann::json fp = run_fingerprint(s, run);
   const fs::path fp_file = run.state_dir / "settings.json";
@@ -119,13 +137,13 @@ RunResult execute_run(Session& s, Run& run, const fs::path& out) {
   if (read_json_file(fp_file) == fp) {
     std::string why;
     if (!state.restore(run.state_dir.string(), s.frame_ids, &why)) {
-      fmt::print(stderr, "{}: saved state unusable ({}); starting over\n", run.info.id, why);
+      log(s, fmt::format("{}: saved state unusable ({}); starting over", run.info.id, why));
       fs::remove_all(run.state_dir);
     } else if (state.frames_done() > 0) {
-      fmt::print(stderr, "{}: resuming after {} of {} frames\n", run.info.id, state.frames_done(), s.frame_ids.size());
+      log(s, fmt::format("{}: resuming after {} of {} frames", run.info.id, state.frames_done(), s.frame_ids.size()));
     }
   } else if (fs::exists(fp_file)) {
-    fmt::print(stderr, "{}: saved state has other settings; starting over\n", run.info.id);
+    log(s, fmt::format("{}: saved state has other settings; starting over", run.info.id));
     fs::remove_all(run.state_dir);
   }
   fs::create_directories(run.state_dir);
@@ -141,8 +159,8 @@ RunResult execute_run(Session& s, Run& run, const fs::path& out) {
     run.info.details = {{"label", det->session().label()},
                         {"classes", class_names},
                         {"backbone", mi.backbone.arch},
-                        {"backend", s.args.backend},
-                        {"precision", s.args.precision}};
+                        {"backend", name(s.args.backend)},
+                        {"precision", name(s.args.precision)}};
   }
   const bool cache_maps = s.args.segments && det.has_value();
   pixel_pass(s, run, state, det ? &*det : nullptr, cache_maps);
@@ -154,7 +172,7 @@ RunResult execute_run(Session& s, Run& run, const fs::path& out) {
     state.start_segments(configs);
     std::string why;
     if (!state.restore_segments(run.state_dir.string(), s.frame_ids, &why)) {
-      fmt::print(stderr, "{}: saved segment state unusable ({}); redoing the segment pass\n", run.info.id, why);
+      log(s, fmt::format("{}: saved segment state unusable ({}); redoing the segment pass", run.info.id, why));
       for (const auto& e : fs::directory_iterator(run.state_dir))
         if (e.path().filename().string().rfind("segments_", 0) == 0) fs::remove(e.path());
     }
@@ -171,6 +189,7 @@ RunResult execute_run(Session& s, Run& run, const fs::path& out) {
   for (size_t k = 0; k < s.protocols.size(); ++k)
     result.protocols.push_back(protocol_result(state, k, s.compat, s.args.segments ? s.track : std::string()));
   overlays(s, run, result, det ? &*det : nullptr, out);
+  remove_stale_overlays(out.string(), result);
   if (det && run.maps && !s.args.keep_maps) {
     run.maps.reset();
     fs::remove_all(run.state_dir / "maps");
@@ -179,7 +198,7 @@ RunResult execute_run(Session& s, Run& run, const fs::path& out) {
 }
 
 // The ROI of LaF "full" when no --roi is given: derived once, cached as roi_derived.png in the report folder.
-void prepare_roi(Session& s, const fs::path& out) {
+void prepare_roi(EvalRun& s, const fs::path& out) {
   if (!s.dataset.needs_derived_roi(s.protocols)) return;
   const fs::path png = out / "roi_derived.png", meta = out / "state" / "roi_derived.json";
   nlohmann::json key = {{"root", fs::absolute(s.dataset.root()).lexically_normal().string()},
@@ -191,12 +210,9 @@ void prepare_roi(Session& s, const fs::path& out) {
     s.dataset.set_roi(std::move(roi));
     return;
   }
-  std::optional<Progress> progress;
   RoiMask roi = s.dataset.derive_roi([&](int64_t done, int64_t total) {
-    if (!progress) progress.emplace("deriving the full-frame ROI", total);
-    progress->tick(done);
+    if (s.args.progress) s.args.progress("deriving the full-frame ROI", done, total, "");
   });
-  if (progress) progress->finish();
   RawImage img;
   img.width = roi.width;
   img.height = roi.height;
@@ -208,13 +224,13 @@ void prepare_roi(Session& s, const fs::path& out) {
   s.dataset.set_roi(std::move(roi));
 }
 
-std::vector<Run> make_runs(const EvalArgs& a, const fs::path& out) {
+std::vector<Run> make_runs(const EvalOptions& a, const fs::path& out) {
   std::vector<std::string> sources = a.models.empty() ? a.scores : a.models;
   PIXOOD_CHECK(a.names.empty() || a.names.size() == sources.size(), "--name: {} name(s) for {} source(s)",
                a.names.size(), sources.size());
   std::vector<int> sizes = {0};
   if (!a.sizes.empty()) {
-    sizes = parse_int_list(a.sizes, "--sizes");
+    sizes = parse_ints(a.sizes, "--sizes");
     for (int v : sizes) PIXOOD_CHECK(v > 0, "--sizes: {} is not a positive resolution label", v);
   }
   const std::vector<std::string> scorings = split_list(a.scoring, "--scoring");
@@ -253,12 +269,12 @@ std::vector<Run> make_runs(const EvalArgs& a, const fs::path& out) {
   return runs;
 }
 
-nlohmann::json settings_json(const EvalArgs& a, const Session& s) {
+nlohmann::json settings_json(const EvalOptions& a, const EvalRun& s) {
   nlohmann::json compat = nlohmann::json::array();
   for (Compat c : s.compat) compat.push_back(compat_name(c));
   return {{"pixood_version", version()},
           {"dataset", a.dataset},
-          {"root", fs::absolute(a.root).lexically_normal().string()},
+          {"root", fs::path(a.root).lexically_normal().string()},
           {"subset", s.dataset.subset()},
           {"protocols", s.protocols},
           {"roi", a.roi},
@@ -270,9 +286,9 @@ nlohmann::json settings_json(const EvalArgs& a, const Session& s) {
           {"names", a.names},
           {"sizes", a.sizes},
           {"scoring", a.models.empty() ? "" : a.scoring},
-          {"classes", a.classes},
-          {"backend", a.backend},
-          {"precision", a.precision},
+          {"classes", a.classes.text()},
+          {"backend", name(a.backend)},
+          {"precision", name(a.precision)},
           {"compat", compat},
           {"segments", a.segments},
           {"track", a.segments ? s.track : ""},
@@ -283,13 +299,10 @@ nlohmann::json settings_json(const EvalArgs& a, const Session& s) {
 
 }  // namespace
 
-void run_eval(const EvalArgs& a) {
+EvalSummary run_eval(const EvalOptions& a) {
   const auto t0 = std::chrono::steady_clock::now();
-  PIXOOD_CHECK(!(a.models.empty() && a.scores.empty()), "give --model M.pixood or --scores DIR");
-  PIXOOD_CHECK(a.models.empty() || a.scores.empty(),
-               "--scores and --model are exclusive: evaluate saved maps or run a model, not both");
-  if (!a.scores.empty())
-    for (const std::string& o : a.model_only_given) fail("{} applies to --model runs only", o);
+  PIXOOD_CHECK(!(a.models.empty() && a.scores.empty()), "eval: no models and no score folders to evaluate");
+  PIXOOD_CHECK(a.models.empty() || a.scores.empty(), "eval: give models or score folders, not both");
   const DatasetKind kind = parse_dataset_kind(a.dataset);
   EvalDatasetOptions dopt;
   dopt.subset = a.subset;
@@ -299,7 +312,7 @@ void run_eval(const EvalArgs& a) {
   dopt.laf_root = a.laf_root;
   PIXOOD_CHECK(a.mask_suffix.empty() || kind == DatasetKind::Folder, "--mask-suffix applies to folder only");
   PIXOOD_CHECK(a.laf_root.empty() || kind == DatasetKind::FsLaf, "--laf-root applies to fs_laf only");
-  Session s{a, EvalDataset::open(kind, a.root, dopt), {}, {}, false, {}, 1, a.max_frames, {}};
+  EvalRun s{a, EvalDataset::open(kind, a.root, dopt), {}, {}, false, {}, 1, a.max_frames, {}};
   s.protocols = a.protocol.empty() ? std::vector<std::string>{s.dataset.protocols()[0]}
                                    : split_list(a.protocol, "--protocol");
   for (const std::string& p : s.protocols) s.dataset.check_protocol(p);
@@ -329,18 +342,21 @@ void run_eval(const EvalArgs& a) {
   report.compat = s.compat;
   report.settings = settings_json(a, s);
   report.dataset = s.dataset.describe();
+  EvalSummary sum;
+  sum.frames = s.frame_ids.size();
+  sum.runs = runs.size();
+  sum.subset = s.dataset.subset();
+  sum.state = (out / "state").string();
   try {
     for (Run& r : runs) report.runs.push_back(execute_run(s, r, out));
   } catch (const StopRequested& stop) {
-    fmt::print("stopped after {} frame(s) (--max-frames); state saved under {}, rerun to continue\n", stop.frames,
-               (out / "state").string());
-    return;
+    sum.stopped = true;
+    sum.stopped_after = stop.frames;
+    return sum;
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   write_report(out.string(), report);
-
-  fmt::print("{} frame(s) of {} ({}), {} run(s) -> {}\n", s.frame_ids.size(), a.dataset, s.dataset.subset(),
-             runs.size(), (out / "report.md").string());
+  sum.report = (out / "report.md").string();
   for (const RunResult& r : report.runs)
     for (const ProtocolResult& p : r.protocols) {
       const PixelMetrics& m = p.metrics.at(0);
@@ -348,9 +364,9 @@ void run_eval(const EvalArgs& a) {
       const double chance = m.positives + m.negatives ? static_cast<double>(m.positives) /
                                                             static_cast<double>(m.positives + m.negatives)
                                                       : 0.0;
-      fmt::print("  {:<28} {:<7} AP {:6.2f}  FPR95 {:6.2f}  AUROC {:6.2f}  ({}; a constant score: AP {:.2f})\n",
-                 r.run.id, p.protocol, 100 * m.ap, 100 * m.fpr95, 100 * m.auroc, compat_name(m.compat), 100 * chance);
+      sum.rows.push_back({r.run.id, p.protocol, std::string(compat_name(m.compat)), m.ap, m.fpr95, m.auroc, chance});
     }
+  return sum;
 }
 
-}  // namespace pixood::cli
+}  // namespace pixood::eval
