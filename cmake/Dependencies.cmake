@@ -1,6 +1,10 @@
 # Every dependency comes from Debian packages; ./run installs them.
 find_package(Threads REQUIRED)
-find_package(OpenMP REQUIRED)
+# The clang fuzz and TSan builds run without OpenMP (src/CMakeLists.txt): they must not need clang's runtime
+# (libomp-dev, not in ./run's list).
+if(PIXOOD_OPENMP AND NOT PIXOOD_FUZZ)
+  find_package(OpenMP REQUIRED)
+endif()
 find_package(PNG REQUIRED)
 find_package(JPEG REQUIRED)
 find_package(ZLIB REQUIRED)
