@@ -139,6 +139,63 @@ std::string bf16_path_note(const BenchOptions& o) {
   return cpu_bf16(o) ? fmt::format(" ({})", cpu::bf16_path_name(cpu::bf16_path())) : std::string();
 }
 
+double mb(int64_t bytes) { return static_cast<double>(bytes) / (1024.0 * 1024.0); }
+
+json sessions_json(const SessionsResult& r) {
+  return {{"sessions", r.sessions}, {"threads_per_session", r.threads_per_session},
+          {"frames_per_session", r.frames_per_session}, {"one_session_fps", r.one_session_fps},
+          {"one_session_threads", r.threads_per_session * r.sessions}, {"one_session", stats_json(r.one_session)},
+          {"all_sessions_fps", r.all_sessions_fps}, {"per_frame", stats_json(r.per_frame)},
+          {"rss_mb", {{"model_open", mb(r.rss_model)}, {"one_session", mb(r.rss_one_session)},
+                      {"all_sessions", mb(r.rss_all_sessions)}}},
+          {"weights_mb", mb(static_cast<int64_t>(r.weights_bytes))}};
+}
+
+std::string sessions_text(const SessionsResult& r) {
+  std::string t = fmt::format("\nsessions: {} Sessions on one Model, {} thread(s) each, {} frames each, at once:\n",
+                              r.sessions, r.threads_per_session, r.frames_per_session);
+  t += fmt::format("  one Session, {} threads: {:.2f} frames/s (mean {:.2f} ms)\n", r.threads_per_session * r.sessions,
+                   r.one_session_fps, r.one_session.mean_ms);
+  t += fmt::format("  {} Sessions:{:>10} {:.2f} frames/s in all ({:.2f}x), per frame mean {:.2f} ms, p99 {:.2f} ms\n",
+                   r.sessions, "", r.all_sessions_fps, r.all_sessions_fps / r.one_session_fps, r.per_frame.mean_ms,
+                   r.per_frame.p99_ms);
+  t += fmt::format("  memory (RSS): {:.1f} MB with the Model open, {:.1f} MB with one Session, {:.1f} MB with {} "
+                   "({:.1f} MB per extra Session); weights {:.1f} MB, held once\n",
+                   mb(r.rss_model), mb(r.rss_one_session), mb(r.rss_all_sessions), r.sessions,
+                   r.sessions > 1 ? mb(r.rss_all_sessions - r.rss_one_session) / (r.sessions - 1) : 0.0,
+                   mb(static_cast<int64_t>(r.weights_bytes)));
+  return t;
+}
+
+json soak_json(const SoakResult& r) {
+  json w = json::array();
+  for (const SoakWindow& x : r.windows)
+    w.push_back({{"first_frame", x.first_frame}, {"frames", x.stats.count}, {"p50_ms", x.stats.p50_ms},
+                 {"p99_ms", x.stats.p99_ms}, {"mean_ms", x.stats.mean_ms}, {"rss_end_mb", mb(x.rss_end)}});
+  json sizes = json::array();
+  for (const auto& [w_, h_] : r.sizes) sizes.push_back({w_, h_});
+  return {{"frames", r.frames}, {"warmup_frames", r.warmup_frames}, {"sizes", sizes},
+          {"rss_after_warmup_mb", mb(r.rss_after_warmup)}, {"rss_end_mb", mb(r.rss_end)},
+          {"rss_growth_mb", mb(r.rss_growth())}, {"windows", w}};
+}
+
+std::string soak_text(const SoakResult& r) {
+  std::string sizes;
+  for (const auto& [w, h] : r.sizes) sizes += fmt::format("{}{}x{}", sizes.empty() ? "" : ", ", w, h);
+  std::string t = fmt::format("soak: {} frames through one Session after {} warm-up frames, cycling over {}\n",
+                              r.frames, r.warmup_frames, sizes);
+  t += "| frames | p50 ms | p99 ms | mean ms | RSS at end MB |\n|---|---|---|---|---|\n";
+  for (const SoakWindow& w : r.windows)
+    t += fmt::format("| {}-{} | {:.2f} | {:.2f} | {:.2f} | {:.2f} |\n", w.first_frame, w.first_frame + w.stats.count - 1,
+                     w.stats.p50_ms, w.stats.p99_ms, w.stats.mean_ms, mb(w.rss_end));
+  const SoakWindow& a = r.windows.front();
+  const SoakWindow& b = r.windows.back();
+  t += fmt::format("RSS: {:.2f} MB after the warm-up, {:.2f} MB at the end, growth {:.3f} MB (largest window end "
+                   "minus after warm-up); p99 last window / first: {:.3f}\n",
+                   mb(r.rss_after_warmup), mb(r.rss_end), mb(r.rss_growth()), b.stats.p99_ms / a.stats.p99_ms);
+  return t;
+}
+
 }  // namespace
 
 json report_json(const BenchReport& r) {
@@ -165,6 +222,10 @@ json report_json(const BenchReport& r) {
   j["flops"] = {{"backbone_gflop", r.work.backbone * 1e-9}, {"decoder_gflop", r.work.decoder * 1e-9},
                 {"prototypes_gflop", r.work.prototypes * 1e-9}, {"total_gflop", r.work.total() * 1e-9},
                 {"counted", "linear layers and attention matmuls (backbones.md section 4); prototypes as 2*P*sum(K)*D"}};
+  if (r.soak) {
+    j["soak"] = soak_json(*r.soak);
+    return j;
+  }
   const json p = pipeline_json(r.pixood, r.work, r.sensors_unavailable);
   j["stages"] = p["stages"];
   j["end_to_end"] = p["end_to_end"];
@@ -180,6 +241,7 @@ json report_json(const BenchReport& r) {
     }
     j["accuracy_vs_fp32"] = a;
   }
+  if (r.sessions) j["sessions"] = sessions_json(*r.sessions);
   if (r.baseline) {
     j["baseline"] = pipeline_json(*r.baseline, r.work, r.sensors_unavailable);
     j["baseline"]["description"] =
@@ -207,9 +269,10 @@ std::string report_text(const BenchReport& r) {
     if (!classes.empty()) classes += ',';
     classes += std::to_string(c);
   }
-  t += fmt::format("settings: {} {}{}, scoring {}, classes {}, {} thread(s), {} iterations after {} warm-up\n",
-                   name(o.backend), name(o.precision), bf16_path_note(o), name(o.scoring), classes, r.threads, o.iters,
-                   o.warmup);
+  t += fmt::format("settings: {} {}{}, scoring {}, classes {}, {} thread(s), {}\n", name(o.backend),
+                   name(o.precision), bf16_path_note(o), name(o.scoring), classes, r.threads,
+                   r.soak ? fmt::format("soak of {} frames", o.soak)
+                          : fmt::format("{} iterations after {} warm-up", o.iters, o.warmup));
   if (r.load_before >= 0) {
     const bool busy = r.load_before > 0.5 * m.logical_cpus;
     t += fmt::format("load average (1 min): {:.2f} before, {:.2f} after{}\n", r.load_before, r.load_after,
@@ -218,10 +281,12 @@ std::string report_text(const BenchReport& r) {
                           : "");
   }
   t += fmt::format("percentiles: {}\n\n", kPercentileDefinition);
+  if (r.soak) return t + soak_text(*r.soak);
   t += fmt::format("pixood ({} frames):\n{}", r.pixood.frames, pipeline_text(r.pixood, r.work));
   t += fmt::format("  peak memory: {:.1f} MB ({})\n", static_cast<double>(r.memory.peak_rss_bytes) / (1024.0 * 1024.0),
                    r.memory.source);
   t += energy_text(r.pixood.energy);
+  if (r.sessions) t += sessions_text(*r.sessions);
   if (!r.accuracy.empty()) {
     t += fmt::format("\naccuracy: {} vs fp32 on the same backend, one frame (every stage's output; scoring in float64):\n",
                      name(o.precision));

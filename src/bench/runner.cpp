@@ -16,6 +16,7 @@
 #include "core/threads.h"
 #include "model/pixood_model.h"
 #include "pixood/detector.h"
+#include "pixood/model.h"
 #include "pixood/runtime.h"
 #include "stages/preprocess.h"
 
@@ -158,6 +159,10 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
   PIXOOD_CHECK(o.baseline_iters >= 0, "--baseline-iters must be 0 or more, got {}", o.baseline_iters);
   PIXOOD_CHECK(o.threads >= 0, "--threads must be 0 or more, got {}", o.threads);
   PIXOOD_CHECK(o.size >= 0, "--size must be positive, got {}", o.size);
+  PIXOOD_CHECK(o.sessions >= 1, "--sessions must be at least 1, got {}", o.sessions);
+  PIXOOD_CHECK(o.soak >= 0, "--soak must be 0 or more frames, got {}", o.soak);
+  PIXOOD_CHECK(o.soak == 0 || (!o.baseline && !o.accuracy && o.sessions == 1),
+               "--soak runs alone: leave out --baseline, --accuracy and --sessions");
   PIXOOD_CHECK(std::filesystem::is_regular_file(o.model), "--model '{}' does not exist or is not a file", o.model);
   PIXOOD_CHECK(o.energy.tegrastats_log.empty() || std::filesystem::is_regular_file(o.energy.tegrastats_log),
                "--tegrastats-log '{}' does not exist or is not a file", o.energy.tegrastats_log);
@@ -229,6 +234,15 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
     return r;
   };
 
+  if (o.soak > 0) {
+    const std::vector<Image> frames = soak_frames(first);
+    rep.soak = run_soak(det.session(), frames, o.soak, o.soak_window, o.warmup,
+                        [&](int64_t done, int64_t total) { tick(progress, "soak", done, total); });
+    rep.memory = memory_usage();
+    rep.load_after = load_average();
+    return rep;
+  }
+
   Detection d;
   rep.pixood = loop("warm-up", "pixood", o.iters, [&](const Image& img) {
     det.run(img, d);
@@ -245,6 +259,11 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
                           base.run(img, anomaly, t);
                           return t;
                         });
+  }
+  if (o.sessions > 1) {
+    const Model model = Model::open(o.model);
+    rep.sessions = run_sessions(model, dopt, o.sessions, o.iters, o.warmup, first,
+                                [&](int64_t done, int64_t total) { tick(progress, "sessions", done, total); });
   }
   if (o.accuracy) {
     tick(progress, "accuracy vs fp32", 0, 1);

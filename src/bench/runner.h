@@ -12,6 +12,8 @@
 #include "bench/flops.h"
 #include "bench/machine.h"
 #include "bench/memory.h"
+#include "bench/sessions.h"
+#include "bench/soak.h"
 #include "bench/stats.h"
 #include "pixood/options.h"
 
@@ -30,6 +32,8 @@ struct BenchOptions {
   BackendKind backend = BackendKind::Cpu;
   int threads = 0;    // 0 = the process default
   int sessions = 1;   // > 1: also time N sessions on one model in N threads (throughput, memory)
+  int soak = 0;       // > 0: instead of the timed loop, this many frames through one Session (bench/soak.h)
+  int soak_window = 1000;
   bool baseline = false;
   bool accuracy = false;  // also compare every stage's output with fp32 on one frame
   EnergyOptions energy;
@@ -79,6 +83,8 @@ struct BenchReport {
   PipelineResult pixood;
   std::optional<PipelineResult> baseline;
   std::vector<StageDeviation> accuracy;  // --accuracy: per stage vs fp32 (empty otherwise)
+  std::optional<SessionsResult> sessions;  // --sessions N > 1
+  std::optional<SoakResult> soak;          // --soak N: then `pixood` is empty (frames 0)
   std::string sensor;  // the energy sensor used, or ""
   std::vector<std::string> sensors_unavailable;
 };
@@ -86,7 +92,8 @@ struct BenchReport {
 // phase ("warm-up", "pixood", "baseline warm-up", "baseline"), iterations done, iterations in the phase.
 using ProgressFn = std::function<void(const std::string& phase, int64_t done, int64_t total)>;
 
-// Throws pixood::Error for bad options (iters < 1, warmup < 0, a missing image, a bad model).
+// Throws pixood::Error for bad options (iters < 1, warmup < 0, a missing image, a bad model, --soak with
+// --baseline, --accuracy or --sessions).
 BenchReport run_bench(const BenchOptions& options, const ProgressFn& progress = {});
 
 // A deterministic 8-bit RGB street-like frame (sky gradient, road, lane marks, mild noise), PNG-encoded.

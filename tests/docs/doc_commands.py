@@ -57,6 +57,12 @@ COMMANDS = {
     "./run test": {"exclude": "the test suite itself"},
     "./run help": {"run": {"cwd": "source"}},
     "./run build": {"exclude": "the build that this suite runs after"},
+    # docs/contributing.md
+    "./run build cmake --build build -j2 --target unit_tests ctest --test-dir build -R Detector":
+        {"exclude": "the developer's build-and-test loop; this suite runs after that build"},
+    "./run fresh-check [--keep] [--log FILE]": {"exclude": "needs root and about 25 minutes (a fresh Debian root, a "
+                                                           "cold build, the whole suite); a documented run"},
+    "./run fresh-check --help": {"run": {"cwd": "source"}},
     "build/pixood fit --backbone dinov2_vits14_pretrain.pth --dataset cityscapes --root /data/cityscapes "
     "--split train --val-split val --size 1792 --out city.pixood":
         {"run": {"set": {**SMALL_FIT, "--drop-empty-classes": None}, "files": ["city.pixood", "city.report.md"]}},

@@ -52,6 +52,15 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
   add_classes_option(cmd, o->classes);
   add_backend_option(cmd, o->backend);
   cmd->add_option("--threads", o->threads, "Threads (default: all cores)")->check(non_negative());
+  cmd->add_option("--sessions", o->sessions, "Also time N Sessions on one Model at once, each in its own thread with "
+                  "--threads threads (default: the cores divided among them), beside one Session with all their "
+                  "threads: frames/s and memory per extra Session")
+      ->check(positive())
+      ->capture_default_str();
+  cmd->add_option("--soak", o->soak, "Instead of the timed loop: this many frames through one Session, cycling over "
+                  "three frame sizes; prints RSS after the warm-up and at the end and p50/p99 per window")
+      ->check(non_negative());
+  cmd->add_option("--soak-window", o->soak_window, "Frames per --soak window")->check(positive())->capture_default_str();
   cmd->add_option("--json", *json, "Also write the results as JSON to this file");
   cmd->add_flag("--baseline", o->baseline, "Also time the original pipeline's structure (float64 serial scoring, "
                                            "single-threaded upsample) in the same run and print the speed-up");
