@@ -172,6 +172,13 @@ if [ "$deb_cache" -eq 1 ]; then
   mount --bind "$cache/apt-archives" "$root/var/cache/apt/archives" && mount --make-private "$root/var/cache/apt/archives"
 fi
 cp -L /etc/resolv.conf "$root/etc/resolv.conf"
+# The host's network, like its DNS: where egress goes through a TLS-inspecting proxy, its CA bundle and pip's
+# certificate setting are the machine's, not the project's, so the chroot gets them as they are.
+if [ -f /etc/ssl/certs/ca-certificates.crt ]; then
+  mkdir -p "$root/etc/pixood-fresh-check"
+  cp -L /etc/ssl/certs/ca-certificates.crt "$root/etc/pixood-fresh-check/host-ca.crt"
+  printf '[global]\ncert = /etc/pixood-fresh-check/host-ca.crt\n' > "$root/etc/pip.conf"
+fi
 rm -f "$root/etc/apt/sources.list"
 cat > "$root/etc/apt/sources.list.d/debian.sources" <<EOF
 Types: deb

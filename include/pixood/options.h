@@ -46,6 +46,9 @@ std::vector<Scoring> all_scorings();
 struct PlanLimits {
   size_t max_plans = 4;                 // input sizes kept
   size_t max_bytes = size_t{1} << 30;   // buffers of all kept plans; the plan in use is never evicted
+  // One frame's working set (its plan's buffers and tables and the Detection's maps), checked from the image's
+  // size before anything is allocated: a larger frame is refused with an Error naming the estimate. 0 = no limit.
+  size_t max_frame_bytes = size_t{4} << 30;
 };
 
 // Which classes `anomaly = 1 − max_c F_c` runs over.

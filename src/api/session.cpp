@@ -59,6 +59,15 @@ void Session::detect(const ImageView& image, Detection& out) {
   std::lock_guard<std::mutex> lock(d.mutex);
   ThreadScope threads(d.options.threads);
   FramePlan& plan = d.plans.get(std::make_tuple(image.height, image.width, static_cast<int>(image.format)), [&] {
+    const size_t budget = d.options.plans.max_frame_bytes;
+    if (budget > 0) {
+      const size_t need = estimate_frame_bytes(*d.prepared, d.spec, image.height, image.width, image.format);
+      PIXOOD_CHECK(need <= budget,
+                   "a {}x{} image needs about {:.1f} MiB of working memory at label {}, over the frame budget of "
+                   "{:.1f} MiB (SessionOptions::plans.max_frame_bytes; pixood detect --max-frame-mib): use a smaller "
+                   "image or label, or raise the budget",
+                   image.width, image.height, need / 1048576.0, d.spec.label, budget / 1048576.0);
+    }
     return build_frame_plan(*d.prepared, d.spec, image.height, image.width, image.format);
   });
   run_frame(*d.prepared, d.spec, plan, image, out);

@@ -1,10 +1,12 @@
 // The frame's plan and its run.
 #include "stages/frame.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/check.h"
 #include "model/pixood_model.h"
+#include "stages/resample.h"
 
 namespace pixood {
 
@@ -60,6 +62,35 @@ void check_image(const ImageView& image) {
 size_t FramePlan::bytes() const {
   return staging.bytes() + input.bytes() + features.bytes() + backbone.bytes() + head.bytes() + anomaly.bytes() +
          class_scores.bytes() + class_map.bytes() + (resize ? static_cast<size_t>(3) * in_h * size.width * sizeof(float) : 0);
+}
+
+size_t estimate_frame_bytes(const PreparedModel& m, const FrameSpec& spec, int height, int width,
+                            PixelFormat format) {
+  const ArchConfig& a = m.backbone->arch;
+  const InputSize in = target_size(height, width, spec.label, a.patch, spec.rounding);
+  const int64_t pixels = static_cast<int64_t>(height) * width, E = static_cast<int64_t>(spec.classes.size());
+  const int64_t P = static_cast<int64_t>(in.height / a.patch) * (in.width / a.patch), N = P + a.prefix_tokens();
+  const int64_t D = a.embed_dim, p = a.patch, C = m.head.classes(), L = static_cast<int64_t>(spec.taps.size());
+  const int64_t hidden = a.ffn_hidden, gates = a.ffn == FfnKind::SwiGLU ? 3 : 1;
+  const int scale = m.head.prototypes.scale;
+  const int64_t gh = in.height / a.patch, gw = in.width / a.patch;
+  const int64_t oh = scale > 1 ? scaled_size(static_cast<int>(gh), scale) : gh;
+  const int64_t ow = scale > 1 ? scaled_size(static_cast<int>(gw), scale) : gw;
+  const int64_t Po = oh * ow;
+  int64_t f = 0;  // floats
+  if (format == PixelFormat::RGB8) f += 3 * pixels;                                  // staging
+  if (in.height != height || in.width != width) f += 3LL * height * in.width;        // resize's intermediate
+  f += 3LL * in.height * in.width;                                                   // network input
+  f += P * 3 * p * p + N * 6 * D + N * hidden * gates;                               // backbone
+  f += N * D;                                                                        // position / RoPE tables
+  f += P * L * D;                                                                    // taps
+  for (const auto& layer : m.head.decoder.layers) f += P * layer->out_features;      // decoder
+  if (scale > 1) f += std::max<int64_t>(m.head.prototypes.dim, C) * (P + Po) + Po * (m.head.prototypes.dim + C);
+  f += 2 * Po * C + P * C + Po * C + E * oh * width + Po;                            // prototypes, scoring
+  f += 2 * (height + width) * 2;                                                     // upsample tables
+  f += pixels * (1 + (spec.class_scores ? E : 0)) + (spec.class_map ? pixels / 4 + 1 : 0);  // the Detection
+  if (!m.backend->host_memory()) f += pixels * (1 + (spec.class_scores ? E : 0)) + pixels / 4 + 1;
+  return static_cast<size_t>(f) * sizeof(float);
 }
 
 std::unique_ptr<FramePlan> build_frame_plan(const PreparedModel& m, const FrameSpec& spec, int height, int width,

@@ -54,6 +54,12 @@ struct FramePlan {
 
 std::unique_ptr<FramePlan> build_frame_plan(const PreparedModel& model, const FrameSpec& spec, int height, int width,
                                             PixelFormat format);
+// The working set of a frame of this size, computed from the shapes alone (nothing allocated): the plan's
+// buffers and tables (what FramePlan::bytes() will count) and the Detection's maps. An upper bound of what the
+// frame allocates, tested against the built plans (tests/unit/frame_budget_test.cpp); what a frame budget
+// (PlanLimits::max_frame_bytes) is checked against before the plan is built.
+size_t estimate_frame_bytes(const PreparedModel& model, const FrameSpec& spec, int height, int width,
+                            PixelFormat format);
 // Runs the frame and fills `out` (sizes, classes, grid, times and the wanted maps).
 void run_frame(const PreparedModel& model, const FrameSpec& spec, FramePlan& plan, const ImageView& image,
                Detection& out);

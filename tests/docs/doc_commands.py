@@ -129,6 +129,9 @@ COMMANDS = {
     "pixood detect --model models/pixood_cityscapes.pixood --input image.png --output out/":
         {"run": {"files": ["out/frame.anomaly.npy", "out/frame.overlay.png"]}},
     "pixood detect --model": {"options": "detect"},
+    "pixood detect --max-frame-mib": {"options": "detect"},
+    "pixood detect --max-frame-mib N": {"options": "detect"},
+    "pixood bench --sessions N": {"options": "bench"},
     "pixood detect --size S": {"options": "detect"},
     "pixood verify demo-out/demo.pixood": {"run": {}},
     "pixood verify M.pixood": {"options": "verify"},

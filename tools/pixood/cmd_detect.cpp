@@ -85,6 +85,12 @@ void add_detect_command(CLI::App& app) {
   add_backend_option(cmd, a->options.backend);
   add_precision_option(cmd, a->options.precision);
   cmd->add_option("--threads", a->options.threads, "Threads (default: all cores)")->check(non_negative());
+  cmd->add_option_function<int64_t>(
+         "--max-frame-mib",
+         [a](int64_t mib) { a->options.plans.max_frame_bytes = static_cast<size_t>(mib) << 20; },
+         "Refuse a frame whose working memory would exceed this many MiB, before allocating (default 4096; 0 = no "
+         "limit)")
+      ->check(non_negative());
   cmd->callback([a] {
     check_output_folder(a->output, "--output");
     if (checks_only()) return;
