@@ -14,6 +14,9 @@ option(PIXOOD_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(PIXOOD_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(PIXOOD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(PIXOOD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+# The CUDA backend (src/backend/cuda): AUTO builds it where nvcc is found, ON requires it, OFF leaves it out.
+set(PIXOOD_CUDA AUTO CACHE STRING "CUDA backend: AUTO (where nvcc is found), ON or OFF")
+set_property(CACHE PIXOOD_CUDA PROPERTY STRINGS AUTO ON OFF)
 
 # Rebuilds of unchanged sources (other worktrees, the fuzz build, a fresh clone) come from ccache where it exists.
 find_program(PIXOOD_CCACHE ccache)
@@ -24,15 +27,16 @@ endif()
 
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)
+include(cmake/Cuda.cmake)
 
 if(PIXOOD_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_compile_options($<$<COMPILE_LANGUAGE:C,CXX>:-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined>)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
 if(PIXOOD_FUZZ)
   # Instrument the library for coverage-guided fuzzing; the targets link libFuzzer's main themselves.
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_compile_options($<$<COMPILE_LANGUAGE:C,CXX>:-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer>)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -202,8 +202,21 @@ class Backend {
   // stages/head.cpp's chain of the kernels above.
   virtual void run_head(ExecContext& ctx, const HeadModel& model, HeadPlan& plan, const float* features);
   // One whole frame, `frame` calling the kernels in a fixed order with fixed arguments for a plan. The default
-  // runs it; a device backend may capture it once per plan and replay it.
+  // runs it; a device backend may capture it once per plan and replay it. Only the caller's image (preprocess) and
+  // the host destinations of download_in_frame may differ from frame to frame.
   virtual void run_frame(ExecContext& ctx, const std::function<void()>& frame) { frame(); }
+  // A frame's output copy, called inside `frame`: ordered after the frame's kernels, and complete when run_frame
+  // returns (or finish_frame, for a launched frame). A device backend stages it through pinned memory. The default
+  // is download().
+  virtual void download_in_frame(ExecContext& ctx, void* dst, const Buffer& src, size_t src_offset, size_t bytes) {
+    download(dst, src, src_offset, bytes);
+  }
+  // Pipelined frames (batches): launch_frame starts a frame (a device backend keeps up to two in flight per context,
+  // on alternating staging buffers, so that the host's copies of one overlap the device's work on the other);
+  // finish_frame waits for the oldest one, completes its downloads and sets ctx's stage times, and returns false
+  // when none was in flight. The default runs the frame at once: nothing is ever in flight.
+  virtual void launch_frame(ExecContext& ctx, const std::function<void()>& frame) { run_frame(ctx, frame); }
+  virtual bool finish_frame(ExecContext& ctx) { return false; }
 };
 
 using BackendFactory = std::function<std::shared_ptr<Backend>()>;

@@ -71,16 +71,18 @@ PatchGrid BackboneModel::grid_for(int height, int width) const {
   return PatchGrid{height / p, width / p};
 }
 
-BackbonePlan plan_backbone(Backend& backend, const BackboneModel& m, int height, int width) {
+BackbonePlan plan_backbone(Backend& backend, const BackboneModel& m, int height, int width, int batch) {
   const ArchConfig& a = m.arch;
+  PIXOOD_CHECK(batch >= 1, "backbone plan: batch {} (at least 1)", batch);
   BackbonePlan c;
   c.height = height;
   c.width = width;
+  c.batch = batch;
   c.grid = m.grid_for(height, width);
   const int64_t P = c.grid.patches(), D = a.embed_dim, p = a.patch;
   c.tokens = a.prefix_tokens() + P;
-  const int64_t N = c.tokens;
-  c.patches = backend.allocate(floats(P * 3 * p * p));
+  const int64_t N = c.tokens * batch;  // rows of every frame
+  c.patches = backend.allocate(floats(batch * P * 3 * p * p));
   if (a.family == Family::DINOv2) {
     c.pos_patch = backend.constant(
         interpolate_pos_embed(m.pos_embed, a.pos_grid, c.grid.height, c.grid.width, a.pos_interp, a.interp_offset));
@@ -116,11 +118,15 @@ void backbone_forward(Backend& backend, ExecContext& ctx, const BackboneModel& m
     last = std::max(last, t);
   }
   const int64_t N = c.tokens, D = a.embed_dim, P = c.grid.patches(), prefix = a.prefix_tokens();
+  const int64_t F = c.batch, rows = F * N, L = static_cast<int64_t>(taps.size());
   float* x = c.x.floats();
-  backend.patch_embed(ctx, *m.patch_embed, input, c.height, c.width, a.patch, c.grid, c.patches.floats(),
-                      x + prefix * D);
-  backend.embed_tokens(ctx, x, D, m.cls.floats(), m.pos_cls.floats(), m.registers.floats(), a.registers,
-                       c.pos_patch.floats(), P);
+  for (int64_t f = 0; f < F; ++f) {
+    const int64_t patch_row = 3LL * a.patch * a.patch;
+    backend.patch_embed(ctx, *m.patch_embed, input + f * 3 * c.height * c.width, c.height, c.width, a.patch, c.grid,
+                        c.patches.floats() + f * P * patch_row, x + (f * N + prefix) * D);
+    backend.embed_tokens(ctx, x + f * N * D, D, m.cls.floats(), m.pos_cls.floats(), m.registers.floats(), a.registers,
+                         c.pos_patch.floats(), P);
+  }
   AttentionShape shape;
   shape.tokens = N;
   shape.heads = a.heads;
@@ -134,27 +140,31 @@ void backbone_forward(Backend& backend, ExecContext& ctx, const BackboneModel& m
   float* h = c.h.floats();
   for (int i = 0; i <= last; ++i) {
     const BackboneModel::Block& b = m.blocks[static_cast<size_t>(i)];
-    backend.layer_norm(ctx, x, N, D, b.norm1_w.floats(), b.norm1_b.floats(), a.ln_eps, h, D);
-    backend.linear(ctx, *b.qkv, h, N, c.qkv.floats(), Epilogue{});
-    backend.attention(ctx, c.qkv.floats(), shape, c.attn.floats());
-    backend.linear(ctx, *b.proj, c.attn.floats(), N, x, Epilogue{Epilogue::Kind::ScaledResidual, b.ls1.floats()});
-    backend.layer_norm(ctx, x, N, D, b.norm2_w.floats(), b.norm2_b.floats(), a.ln_eps, h, D);
+    backend.layer_norm(ctx, x, rows, D, b.norm1_w.floats(), b.norm1_b.floats(), a.ln_eps, h, D);
+    backend.linear(ctx, *b.qkv, h, rows, c.qkv.floats(), Epilogue{});
+    for (int64_t f = 0; f < F; ++f)
+      backend.attention(ctx, c.qkv.floats() + f * N * 3 * D, shape, c.attn.floats() + f * N * D);
+    backend.linear(ctx, *b.proj, c.attn.floats(), rows, x, Epilogue{Epilogue::Kind::ScaledResidual, b.ls1.floats()});
+    backend.layer_norm(ctx, x, rows, D, b.norm2_w.floats(), b.norm2_b.floats(), a.ln_eps, h, D);
     const float* hidden = c.ffn.floats();
     if (a.ffn == FfnKind::Mlp) {
-      backend.linear(ctx, *b.fc1, h, N, c.ffn.floats(), Epilogue{Epilogue::Kind::Gelu});
+      backend.linear(ctx, *b.fc1, h, rows, c.ffn.floats(), Epilogue{Epilogue::Kind::Gelu});
     } else {
-      backend.linear(ctx, *b.fc1, h, N, c.ffn.floats(), Epilogue{});
-      backend.swiglu(ctx, c.ffn.floats(), N, a.ffn_hidden, c.ffn_gated.floats());
+      backend.linear(ctx, *b.fc1, h, rows, c.ffn.floats(), Epilogue{});
+      backend.swiglu(ctx, c.ffn.floats(), rows, a.ffn_hidden, c.ffn_gated.floats());
       hidden = c.ffn_gated.floats();
     }
-    backend.linear(ctx, *b.fc2, hidden, N, x, Epilogue{Epilogue::Kind::ScaledResidual, b.ls2.floats()});
+    backend.linear(ctx, *b.fc2, hidden, rows, x, Epilogue{Epilogue::Kind::ScaledResidual, b.ls2.floats()});
     for (size_t l = 0; l < taps.size(); ++l) {
       if (taps[l] != i) continue;
       // LayerNorm is per token, so normalising only the patch tokens equals norm(whole sequence)[prefix:].
-      const int64_t L = static_cast<int64_t>(taps.size());
-      float* dst = layout == TapLayout::Stacked ? out + static_cast<int64_t>(l) * P * D : out + static_cast<int64_t>(l) * D;
-      backend.layer_norm(ctx, x + prefix * D, P, D, m.norm_w.floats(), m.norm_b.floats(), a.ln_eps, dst,
-                         layout == TapLayout::Stacked ? D : L * D);
+      for (int64_t f = 0; f < F; ++f) {
+        float* frame_out = out + f * L * P * D;
+        float* dst = layout == TapLayout::Stacked ? frame_out + static_cast<int64_t>(l) * P * D
+                                                  : frame_out + static_cast<int64_t>(l) * D;
+        backend.layer_norm(ctx, x + (f * N + prefix) * D, P, D, m.norm_w.floats(), m.norm_b.floats(), a.ln_eps, dst,
+                           layout == TapLayout::Stacked ? D : L * D);
+      }
     }
   }
 }

@@ -45,8 +45,9 @@ std::unique_ptr<BackboneModel> prepare_backbone(Backend& backend, const Backbone
 
 struct BackbonePlan {
   int height = 0, width = 0;
+  int batch = 1;              // frames per forward, each `tokens` rows of the buffers
   PatchGrid grid;
-  int64_t tokens = 0;
+  int64_t tokens = 0;         // per frame
   Buffer patches;             // [P, 3·p·p] im2col
   Buffer pos_patch;           // [P, D] (DINOv2)
   Buffer rope_cos, rope_sin;  // [P, head_dim] (DINOv3)
@@ -54,9 +55,10 @@ struct BackbonePlan {
   size_t bytes() const;
 };
 
-BackbonePlan plan_backbone(Backend& backend, const BackboneModel& model, int height, int width);
+BackbonePlan plan_backbone(Backend& backend, const BackboneModel& model, int height, int width, int batch = 1);
 // input: normalised [3, H, W] (backend memory). out: [L, h, w, D] (Stacked) or [h, w, L·D] (Interleaved) with
-// L = taps.size(), taps 0-based block indices. The shared default of Backend::run_backbone.
+// L = taps.size(), taps 0-based block indices. The shared default of Backend::run_backbone. With plan.batch = B:
+// B inputs and B outputs one after the other; the GEMMs and norms run over all B·tokens rows, attention per frame.
 void backbone_forward(Backend& backend, ExecContext& ctx, const BackboneModel& model, BackbonePlan& plan,
                       const float* input, std::span<const int> taps, float* out, TapLayout layout);
 

@@ -103,12 +103,13 @@ void run_frame(const PreparedModel& m, const FrameSpec& spec, FramePlan& p, cons
     b.run_backbone(ctx, *m.backbone, p.backbone, p.input.floats(), spec.taps, p.features.floats(), TapLayout::Interleaved);
     ctx.mark(StageId::Backbone);
     b.run_head(ctx, m.head, p.head, p.features.floats());
+    if (!host) {
+      b.download_in_frame(ctx, out.anomaly.data(), p.anomaly, 0, pixels * sizeof(float));
+      if (spec.class_scores)
+        b.download_in_frame(ctx, out.class_scores.data(), p.class_scores, 0, out.class_scores.size() * sizeof(float));
+      if (spec.class_map) b.download_in_frame(ctx, out.class_map.data(), p.class_map, 0, pixels);
+    }
   });
-  if (!host) {
-    b.download(out.anomaly.data(), p.anomaly, 0, pixels * sizeof(float));
-    if (spec.class_scores) b.download(out.class_scores.data(), p.class_scores, 0, out.class_scores.size() * sizeof(float));
-    if (spec.class_map) b.download(out.class_map.data(), p.class_map, 0, pixels);
-  }
   ctx.end_frame();
   StageTimes& t = out.times;
   t.preprocess_ms = ctx.stage_ms(StageId::Preprocess);

@@ -327,6 +327,39 @@ NpScorer::NpScorer(const NpModel& model) {
   }
 }
 
+NpScorerTables NpScorer::tables() const {
+  NpScorerTables t;
+  t.classes = classes_;
+  t.offsets32.push_back(0);
+  t.offsets64.push_back(0);
+  for (int c = 0; c < classes_; ++c) {
+    const Class32& e = c32_[static_cast<size_t>(c)];
+    t.exact_class.insert(t.exact_class.end(), {e.m0, e.m1, e.k, e.w0, e.w1, e.ko, e.wo0, e.wo1, e.g0, e.g1, e.c0});
+    const Table32& a = t32_[static_cast<size_t>(c)];
+    t.log_x.insert(t.log_x.end(), a.log_x.begin(), a.log_x.begin() + static_cast<std::ptrdiff_t>(a.n));
+    t.y32.insert(t.y32.end(), a.y.begin(), a.y.begin() + static_cast<std::ptrdiff_t>(a.n));
+    t.inv_seg.insert(t.inv_seg.end(), a.inv_seg.begin(), a.inv_seg.begin() + static_cast<std::ptrdiff_t>(a.n));
+    t.offsets32.push_back(static_cast<int>(t.log_x.size()));
+    const Class64& d = c64_[static_cast<size_t>(c)];
+    t.class64.insert(t.class64.end(), {d.m0, d.m1, d.k, d.w0, d.w1, d.log_norm});
+    const Table64& b = t64_[static_cast<size_t>(c)];
+    t.x64.insert(t.x64.end(), b.x.begin(), b.x.begin() + static_cast<std::ptrdiff_t>(b.n));
+    t.y64.insert(t.y64.end(), b.y.begin(), b.y.begin() + static_cast<std::ptrdiff_t>(b.n));
+    t.offsets64.push_back(static_cast<int>(t.x64.size()));
+  }
+  t.ood64 = {ood64_.m0, ood64_.m1, ood64_.k, ood64_.w0, ood64_.w1, ood64_.log_norm};
+  t.lut = lut_;
+  if (!lut_.empty()) {
+    t.n_logit = lut_geom_.n_logit;
+    t.n_sim = lut_geom_.n_sim;
+    t.logit0 = static_cast<float>(lut_geom_.logit_min);
+    t.sim0 = static_cast<float>(lut_geom_.sim_min);
+    t.logit_scale = static_cast<float>((lut_geom_.n_logit - 1) / (lut_geom_.logit_max - lut_geom_.logit_min));
+    t.sim_scale = static_cast<float>((lut_geom_.n_sim - 1) / (lut_geom_.sim_max - lut_geom_.sim_min));
+  }
+  return t;
+}
+
 void NpScorer::score_baseline(const float* logits, const float* sims, int64_t patches, double* scores) const {
   PIXOOD_CHECK(patches >= 0, "scoring: negative patch count {}", patches);
   PIXOOD_CHECK(patches == 0 || (logits && sims && scores), "scoring: null logits, sims or scores");

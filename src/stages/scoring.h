@@ -38,9 +38,25 @@ void score_baseline_reference(const NpModel& model, const float* logits, const f
 
 // Fast implementations: per-class constants precomputed at construction (which validates the model), threaded
 // over patches (OpenMP, static schedule) and all classes per patch.
+// NpScorer's precomputed constants as flat arrays (what a device backend uploads): per class, its exact-variant
+// float32 constants (m0, m1, k, w0, w1, ko, wo0, wo1, g0, g1, c0) and log-space table, its baseline float64
+// constants (m0, m1, k, w0, w1, log_norm) and table; tables concatenated, class c's at offsets[c] .. offsets[c + 1].
+struct NpScorerTables {
+  int classes = 0;
+  std::vector<float> exact_class, log_x, y32, inv_seg;
+  std::vector<int> offsets32;
+  std::vector<double> class64, ood64, x64, y64;
+  std::vector<int> offsets64;
+  // The LUT (empty without one) and its float32 geometry as score_lut reads it.
+  std::vector<float> lut;
+  int n_logit = 0, n_sim = 0;
+  float logit0 = 0, sim0 = 0, logit_scale = 0, sim_scale = 0;
+};
+
 class NpScorer {
  public:
   explicit NpScorer(const NpModel& model);
+  NpScorerTables tables() const;
 
   int classes() const { return classes_; }
   bool has_lut() const { return !lut_.empty(); }

@@ -1,0 +1,112 @@
+// The fused ViT forward on the GPU. Per block: LayerNorm (fp32 stats) → h in the operand type; qkv GEMM (bias
+// fused) → flash attention → proj GEMM with the LayerScale residual fused (β = 1, γ folded into the weights);
+// LayerNorm → fc1 GEMM (bias fused) → exact GELU in place or SwiGLU → fc2 GEMM with the residual fused. The
+// residual stream x stays fp32 in every precision. GEMMs run over every frame's tokens at once, attention per frame.
+#include "backend/cuda/cuda_backbone.h"
+
+#include <algorithm>
+
+#include "backend/cuda/gemm.h"
+#include "backend/cuda/kernels.h"
+#include "core/check.h"
+
+namespace pixood::cuda {
+
+namespace {
+
+const CudaLinear& lin(const std::unique_ptr<PreparedLinear>& l) { return static_cast<const CudaLinear&>(*l); }
+
+}  // namespace
+
+void fused_backbone(CudaContext& c, const BackboneModel& m, BackbonePlan& plan, const float* input,
+                    std::span<const int> taps, float* out, TapLayout layout) {
+  const ArchConfig& a = m.arch;
+  PIXOOD_CHECK(!taps.empty(), "no taps requested");
+  int last = -1;
+  for (int t : taps) {
+    PIXOOD_CHECK(t >= 0 && t < a.depth, "tap {} is out of range: {} has blocks 0..{}", t, a.name, a.depth - 1);
+    last = std::max(last, t);
+  }
+  PIXOOD_CHECK(a.head_dim() <= max_attention_head_dim() && (a.family != Family::DINOv3 || a.head_dim() % 2 == 0),
+               "CUDA attention: head dimension {} is not supported (at most {})", a.head_dim(),
+               max_attention_head_dim());
+  if (c.skip()) return;
+  const DType t = dtype_of(m.precision);
+  const cudaStream_t s = c.stream();
+  const int F = plan.batch;
+  const int64_t N = plan.tokens, D = a.embed_dim, P = plan.grid.patches(), prefix = a.prefix_tokens();
+  const int64_t rows = F * N;
+  float* x = plan.x.floats();
+
+  // Patch embedding: im2col in the operand type, one GEMM over every frame's patches into an fp32 staging (h is
+  // free until the first block), then the tokens with their positions.
+  im2col(s, input, plan.height, plan.width, a.patch, plan.grid.height, plan.grid.width, F, plan.patches.data(), t);
+  float* patch_tokens = plan.h.floats();
+  gemm(c, lin(m.patch_embed), plan.patches.data(), F * P, patch_tokens, DType::F32);
+  embed_tokens(s, x, D, m.cls.floats(), m.pos_cls.floats(), m.registers.floats(), a.registers, plan.pos_patch.floats(),
+               P, F, N, patch_tokens);
+
+  LayerNormArgs ln;
+  ln.x = x;
+  ln.rows = rows;
+  ln.dim = D;
+  ln.eps = a.ln_eps;
+  ln.y = plan.h.data();
+  ln.yt = t;
+  ln.y_stride = D;
+  AttentionArgs at;
+  at.qkv = plan.qkv.data();
+  at.out = plan.attn.data();
+  at.t = t;
+  at.tokens = N;
+  at.heads = a.heads;
+  at.head_dim = a.head_dim();
+  at.frames = F;
+  if (a.family == Family::DINOv3) {
+    at.rope_cos = plan.rope_cos.floats();
+    at.rope_sin = plan.rope_sin.floats();
+    at.prefix = prefix;
+  }
+  const int64_t L = static_cast<int64_t>(taps.size());
+  for (int i = 0; i <= last; ++i) {
+    const BackboneModel::Block& b = m.blocks[static_cast<size_t>(i)];
+    ln.weight = b.norm1_w.floats();
+    ln.bias = b.norm1_b.floats();
+    layer_norm(s, ln);
+    gemm(c, lin(b.qkv), plan.h.data(), rows, plan.qkv.data(), t);
+    attention(s, at);
+    gemm(c, lin(b.proj), plan.attn.data(), rows, x, DType::F32, b.ls1.floats());
+    ln.weight = b.norm2_w.floats();
+    ln.bias = b.norm2_b.floats();
+    layer_norm(s, ln);
+    gemm(c, lin(b.fc1), plan.h.data(), rows, plan.ffn.data(), t);
+    const void* hidden = plan.ffn.data();
+    if (a.ffn == FfnKind::Mlp) {
+      gelu_inplace(s, plan.ffn.data(), t, rows * a.ffn_hidden);
+    } else {
+      swiglu(s, plan.ffn.data(), t, rows, a.ffn_hidden, plan.ffn_gated.data());
+      hidden = plan.ffn_gated.data();
+    }
+    gemm(c, lin(b.fc2), hidden, rows, x, DType::F32, b.ls2.floats());
+    for (int64_t l = 0; l < L; ++l) {
+      if (taps[static_cast<size_t>(l)] != i) continue;
+      // The final norm on the patch tokens only, frame by frame, straight into the features.
+      LayerNormArgs tn;
+      tn.x = x + prefix * D;
+      tn.rows = F * P;
+      tn.dim = D;
+      tn.weight = m.norm_w.floats();
+      tn.bias = m.norm_b.floats();
+      tn.eps = a.ln_eps;
+      tn.y = out + (layout == TapLayout::Stacked ? l * P * D : l * D);
+      tn.yt = DType::F32;
+      tn.y_stride = layout == TapLayout::Stacked ? D : L * D;
+      tn.group_rows = P;
+      tn.x_group_rows = N;
+      tn.y_group_stride = L * P * D;
+      layer_norm(s, tn);
+    }
+  }
+}
+
+}  // namespace pixood::cuda

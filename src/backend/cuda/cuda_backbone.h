@@ -1,0 +1,17 @@
+// The CUDA backend's whole-backbone entry point (Backend::run_backbone): the layer loop with the activations in
+// the precision's type and the residual stream in fp32, the LayerScale residuals fused into their GEMMs, and the
+// tapped final norms written straight into the features.
+#pragma once
+#include <span>
+
+#include "backend/cuda/cuda_context.h"
+#include "stages/backbone.h"
+
+namespace pixood::cuda {
+
+// As stages/backbone.h backbone_forward, for plan.batch frames at once (inputs [batch, 3, H, W], features one
+// frame's layout after the other).
+void fused_backbone(CudaContext& ctx, const BackboneModel& model, BackbonePlan& plan, const float* input,
+                    std::span<const int> taps, float* features, TapLayout layout);
+
+}  // namespace pixood::cuda

@@ -1,0 +1,25 @@
+// The CUDA backend's entry points for the registry and the tests. No CUDA header here: the rest of the library
+// includes this file only (backend/registry.cpp), and only where the build has the CUDA backend (PIXOOD_HAVE_CUDA).
+#pragma once
+#include <memory>
+#include <string>
+
+namespace pixood {
+class Backend;
+}
+
+namespace pixood::cuda {
+
+// GPUs this build can run on (compute capability 8.0 or newer: the fatbin holds sm_80 … sm_90); 0 without a
+// driver or a device.
+int device_count();
+// Why device_count() is 0 ("no CUDA driver", "no CUDA device", "GPU 0 … has compute capability 7.5 …"), or the
+// device's name and capability when there is one.
+std::string device_status();
+// The backend on device 0.
+std::shared_ptr<Backend> make_backend();
+// Whether plans capture their frames as CUDA graphs (default on; also PIXOOD_CUDA_GRAPHS=0).
+bool graphs_enabled();
+void set_graphs_enabled(bool enabled);
+
+}  // namespace pixood::cuda

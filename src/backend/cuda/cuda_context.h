@@ -1,0 +1,142 @@
+// The CUDA backend's execution context (one per plan): its own stream, cuBLASLt handle and workspace, scratch and
+// device tables built on first use, pinned staging for the caller's images and the outputs, CUDA-event stage
+// timing, and the frame's CUDA graphs.
+//
+// Frames. The first frame of a plan runs eagerly (every lazily built table, GEMM plan and pinned buffer is made
+// then), and is captured right after into a CUDA graph; later frames replay it. A replay still calls the frame's
+// function once, in "stage" mode: the kernels enqueue nothing, the caller's image is copied into the pinned
+// input and the caller's output pointers are noted; then the graph is launched (its first node copies the pinned
+// input to the device, its last ones the outputs to pinned memory) and, when it is done, the pinned outputs are
+// copied to the caller's memory. Pipelined frames (launch / finish) alternate between two such sets of pinned
+// buffers and graphs, so that the host's copies of one frame overlap the GPU's work on the other.
+#pragma once
+#include <cublasLt.h>
+#include <cuda_runtime.h>
+
+#include <array>
+#include <chrono>
+#include <deque>
+#include <functional>
+#include <map>
+#include <memory>
+#include <span>
+#include <tuple>
+#include <vector>
+
+#include "backend/backend.h"
+#include "backend/cuda/cuda_util.h"
+#include "backend/cuda/kernels.h"
+#include "pixood/image.h"
+#include "stages/resample.h"
+
+namespace pixood::cuda {
+
+// Whether plans capture their frames into CUDA graphs (default on; PIXOOD_CUDA_GRAPHS=0 turns it off).
+bool graphs_enabled();
+void set_graphs_enabled(bool enabled);
+
+class CudaContext : public ExecContext {
+ public:
+  enum class Mode {
+    Eager,    // kernels run now
+    Capture,  // kernels are recorded into the frame's graph
+    Stage,    // a replay's host part: no kernels, only the caller's image in and output pointers noted
+  };
+
+  CudaContext();
+  ~CudaContext() override;
+  CudaContext(const CudaContext&) = delete;
+  CudaContext& operator=(const CudaContext&) = delete;
+
+  cudaStream_t stream() const { return stream_; }
+  cublasLtHandle_t lt() const { return lt_; }
+  void* workspace() const { return workspace_.get(); }
+  size_t workspace_bytes() const { return workspace_.bytes(); }
+  Mode mode() const { return mode_; }
+  // True when kernels must enqueue nothing (a replay's staging pass).
+  bool skip() const { return mode_ == Mode::Stage; }
+
+  // Device scratch kept with the context, one buffer per slot, grown when asked for more (never during a capture:
+  // the eager frame before it asked for every size).
+  void* scratch(int slot, size_t bytes);
+  // Per-context state built on first use (GEMM plans, device tables): as CpuContext::cached.
+  template <class T, class Make>
+  T& cached(const void* owner, int64_t a, int64_t b, Make&& make) {
+    const auto key = std::make_tuple(owner, a, b);
+    auto it = cache_.find(key);
+    if (it == cache_.end()) it = cache_.emplace(key, std::make_shared<T>(make())).first;
+    return *static_cast<T*>(it->second.get());
+  }
+  // A resampling axis on the device (an identity axis as one tap of weight 1), built once per table.
+  Axis axis(const ResampleAxis& axis);
+  // A host int list on the device, built once per content.
+  const int* ints(std::span<const int> values);
+
+  // The caller's image on the device (packed: RGB8 rows 3·width bytes apart). Eager: copied into pinned memory and
+  // enqueued to the device; capture: only the device copy is recorded; stage: only the pinned copy (returns null).
+  const void* image_on_device(const ImageView& image);
+  // A device → host copy of `bytes` at `src`. Inside a frame it goes through a pinned mirror (recorded in the graph)
+  // and reaches `dst` when the frame is finished; outside one it is done before returning.
+  void download(void* dst, const void* src, size_t bytes);
+
+  // Timing: CUDA events at the stage marks (graph nodes in a captured frame); total = host wall time of the frame.
+  void begin_frame() override;
+  void mark(StageId stage) override;
+  void end_frame() override;
+
+  // One frame, finished before returning.
+  void run(const std::function<void()>& frame);
+  // Pipelined frames: launch() starts one (finishing the oldest first when two are in flight), finish() waits for
+  // the oldest, copies its outputs to the caller and sets the stage times. Returns false when none was in flight.
+  void launch(const std::function<void()>& frame);
+  bool finish();
+
+ private:
+  struct Mirror {
+    PinnedMemory pinned;
+  };
+  struct Pending {
+    void* dst;
+    const void* src;
+    size_t bytes;
+  };
+  // One set of pinned buffers, events and a graph (two sets for pipelining).
+  struct Set {
+    std::vector<PinnedMemory> inputs;             // per image of the frame, in call order
+    std::map<std::pair<const void*, size_t>, Mirror> mirrors;
+    std::vector<Pending> pending;                 // host copies due when the frame is finished
+    std::vector<cudaEvent_t> events;              // marks; events[0] = the frame's start
+    std::vector<StageId> eager_marks, graph_marks;
+    bool replayed = false;                        // the frame in flight is a graph replay
+    cudaEvent_t done = nullptr;
+    cudaGraphExec_t graph = nullptr;
+    bool graph_failed = false;
+    std::chrono::steady_clock::time_point started;
+  };
+
+  void launch_on(int set, const std::function<void()>& frame);
+  void capture(Set& s, const std::function<void()>& frame);
+  void record_mark(Set& s, std::vector<StageId>& marks, StageId stage);
+  cudaEvent_t event(Set& s, size_t index);
+  void set_times(Set& s);
+
+  cudaStream_t stream_ = nullptr;
+  cublasLtHandle_t lt_ = nullptr;
+  DeviceMemory workspace_;
+  Mode mode_ = Mode::Eager;
+  bool in_frame_ = false;
+  int current_ = 0;       // the set the frame being run uses
+  int next_ = 0;          // the set the next pipelined launch uses
+  size_t inputs_used_ = 0;
+  std::array<Set, 2> sets_;
+  std::deque<int> in_flight_;
+  bool times_set_ = false;
+  std::map<int, DeviceMemory> scratch_;
+  std::map<std::tuple<const void*, int64_t, int64_t>, std::shared_ptr<void>> cache_;
+  std::map<std::pair<std::vector<int>, int>, DeviceMemory> tables_;
+  std::map<std::tuple<int, int, int, uint64_t>, std::array<DeviceMemory, 3>> axes_;
+};
+
+CudaContext& cuda_context(ExecContext& ctx);
+
+}  // namespace pixood::cuda
