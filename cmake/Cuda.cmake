@@ -5,9 +5,9 @@
 # device code instead). Architectures: sm_80 (A100), sm_86 (RTX 30xx, A10), sm_87 (Jetson Orin), sm_89 (RTX 40xx,
 # L4), sm_90 (H100/H200) as machine code, plus compute_90 PTX for later GPUs.
 set(PIXOOD_HAVE_CUDA OFF)
-if(PIXOOD_FUZZ OR PIXOOD_SANITIZE)
+if(PIXOOD_FUZZ OR PIXOOD_SANITIZE OR PIXOOD_SANITIZE_THREAD)
   if(PIXOOD_CUDA STREQUAL "ON")
-    message(FATAL_ERROR "PIXOOD_CUDA=ON cannot be combined with PIXOOD_FUZZ or PIXOOD_SANITIZE")
+    message(FATAL_ERROR "PIXOOD_CUDA=ON cannot be combined with PIXOOD_FUZZ, PIXOOD_SANITIZE or PIXOOD_SANITIZE_THREAD")
   endif()
   return()
 endif()

@@ -4,8 +4,12 @@
 Needs (PyPI): torch, numpy, scipy, safetensors, pyyaml. Made and tested with torch==2.15.0, numpy==2.4.6,
 scipy==1.17.1, safetensors==0.8.0, pyyaml==6.0.4 (python 3.11); any recent versions should do.
 
+Works with Debian's python3-torch 1.13 too: the checkpoints are unpickled here (the zip's data.pkl with Python's
+pickle, tensors rebuilt from data/<key> with NumPy), not by torch.load, whose pickle_module argument torch 1.13
+ignores when weights_only=False. Missing or too old packages are reported up front (scripts/script_deps.py).
+
 TRUST: the original's checkpoint-latest.pth pickles Python objects (scipy interp1d tables, SimpleNamespace,
-the original's k-means classes), so it is loaded with torch.load(weights_only=False), and unpickling a file can
+the original's k-means classes), so it is unpickled with Python's pickle module, and unpickling a file can
 run arbitrary code. Convert only experiments you made yourself or otherwise trust. (The original's own classes
 are replaced by inert stand-ins while loading, so none of the experiment's code is imported.)
 
@@ -32,16 +36,27 @@ import pickle
 import re
 import sys
 import tempfile
-import warnings
+import zipfile
 
-import numpy as np
-import scipy
-import torch
-import yaml
-from safetensors import SafetensorError
-from safetensors.torch import load_file as load_safetensors
-from safetensors.torch import save_file as save_safetensors
-from scipy.stats import multivariate_normal
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_deps import require  # noqa: E402
+
+# The third-party packages are imported after the arguments are parsed (import_dependencies), so that --help
+# and argument errors work without them.
+np = scipy = torch = yaml = SafetensorError = load_safetensors = save_safetensors = multivariate_normal = None
+
+
+def import_dependencies():
+    global np, scipy, torch, yaml, SafetensorError, load_safetensors, save_safetensors, multivariate_normal
+    require(os.path.basename(__file__), "numpy>=1.22", "scipy>=1.8", "torch>=1.13", "yaml", "safetensors>=0.3")
+    import numpy as np  # noqa: F811
+    import scipy  # noqa: F811
+    import torch  # noqa: F811
+    import yaml  # noqa: F811
+    from safetensors import SafetensorError  # noqa: F811
+    from safetensors.torch import load_file as load_safetensors  # noqa: F811
+    from safetensors.torch import save_file as save_safetensors  # noqa: F811
+    from scipy.stats import multivariate_normal  # noqa: F811
 
 SCHEMA_VERSION = 1
 LUT_NODES = 200
@@ -107,20 +122,85 @@ class _Unpickler(pickle.Unpickler):
             raise
 
 
-class _PickleModule:
-    Unpickler = _Unpickler
-    load = staticmethod(lambda f, **kw: _Unpickler(f, **kw).load())
-    __name__ = "pixood_original_pickle"
+# Storage types of torch.save's persistent ids -> NumPy dtypes (BFloat16 has none: read as uint16, viewed later).
+_STORAGE_DTYPES = {"DoubleStorage": "<f8", "FloatStorage": "<f4", "HalfStorage": "<f2", "BFloat16Storage": "<u2",
+                   "LongStorage": "<i8", "IntStorage": "<i4", "ShortStorage": "<i2", "CharStorage": "i1",
+                   "ByteStorage": "u1", "BoolStorage": "?"}
+
+
+class _StorageType:
+    def __init__(self, name):
+        self.name = name
+
+
+class _Storage:
+    def __init__(self, array, bf16):
+        self.array, self.bf16 = array, bf16
+
+
+def _rebuild_tensor_v2(storage, offset, size, stride, requires_grad=False, backward_hooks=None, metadata=None):
+    a = storage.array
+    if any(n == 0 for n in size):
+        out = np.zeros(tuple(size), dtype=a.dtype)
+    else:
+        out = np.lib.stride_tricks.as_strided(a[offset:], shape=tuple(size),
+                                              strides=tuple(s * a.itemsize for s in stride)).copy()
+    out = np.ascontiguousarray(out)
+    if storage.bf16:  # torch.from_numpy takes no uint16 (torch 1.13): reinterpret as int16, then as bfloat16
+        return torch.from_numpy(out.view(np.int16)).view(torch.bfloat16)
+    return torch.from_numpy(out)
+
+
+def _rebuild_parameter(data, requires_grad=False, backward_hooks=None, state=None):
+    return data
+
+
+class _ZipUnpickler(_Unpickler):
+    """data.pkl of a torch.save zip, its tensors rebuilt from data/<key> with NumPy: this needs nothing from
+    torch.load, whose pickle_module argument torch 1.13 ignores when weights_only=False (it then imports the
+    original's packages, 'helpers', ... and fails)."""
+
+    def __init__(self, f, zf, prefix):
+        super().__init__(f)
+        self.zf, self.prefix, self.storages = zf, prefix, {}
+
+    def find_class(self, module, name):
+        if module == "torch._utils" and name == "_rebuild_tensor_v2":
+            return _rebuild_tensor_v2
+        if module == "torch._utils" and name in ("_rebuild_parameter", "_rebuild_parameter_with_state"):
+            return _rebuild_parameter
+        if module in ("torch", "torch.storage") and name in _STORAGE_DTYPES:
+            return _StorageType(name)
+        return super().find_class(module, name)
+
+    def persistent_load(self, pid):
+        if not (isinstance(pid, tuple) and len(pid) == 5 and pid[0] == "storage"):
+            raise pickle.UnpicklingError(f"unsupported persistent id {pid!r}")
+        _, stype, key, _location, _numel = pid
+        name = stype.name if isinstance(stype, _StorageType) else getattr(stype, "__name__", str(stype))
+        if name not in _STORAGE_DTYPES:
+            raise pickle.UnpicklingError(f"unsupported storage type {name}")
+        if key not in self.storages:
+            raw = self.zf.read(f"{self.prefix}/data/{key}")
+            self.storages[key] = _Storage(np.frombuffer(raw, dtype=_STORAGE_DTYPES[name]), name == "BFloat16Storage")
+        return self.storages[key]
 
 
 def load_pickled_checkpoint(path, what):
     if not os.path.isfile(path):
         fail(f"{what} {path} does not exist")
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return torch.load(path, map_location="cpu", weights_only=False, pickle_module=_PickleModule)
-    except (pickle.UnpicklingError, EOFError, RuntimeError, ImportError, AttributeError, ValueError) as e:
+        if not zipfile.is_zipfile(path):
+            fail(f"{what} {path} is not a torch.save zip (saved by PyTorch < 1.6?); re-save it with a recent "
+                 "PyTorch: torch.save(torch.load(path), new_path)")
+        with zipfile.ZipFile(path) as zf:
+            pkls = [n for n in zf.namelist() if n.count("/") == 1 and n.endswith("/data.pkl")]
+            if len(pkls) != 1:
+                fail(f"{what} {path}: expected one <archive>/data.pkl entry, found {len(pkls)}")
+            with zf.open(pkls[0]) as f:
+                return _ZipUnpickler(f, zf, pkls[0].split("/")[0]).load()
+    except (pickle.UnpicklingError, EOFError, ImportError, AttributeError, ValueError, KeyError,
+            zipfile.BadZipFile) as e:
         fail(f"{what} {path} could not be loaded: {type(e).__name__}: {e}")
 
 
@@ -586,11 +666,33 @@ def sha256(path):
     return h.hexdigest()
 
 
+def _st_dtype(dtype):
+    """The safetensors name of a torch dtype (a function: torch is imported only after the arguments are parsed)."""
+    return {torch.float64: "F64", torch.float32: "F32", torch.float16: "F16", torch.bfloat16: "BF16",
+            torch.int64: "I64", torch.int32: "I32", torch.int16: "I16", torch.int8: "I8", torch.uint8: "U8",
+            torch.bool: "BOOL"}[dtype]
+
+
+def integrity_metadata(settings, tensors):
+    """docs/model-format.md "Integrity": SHA-256 of the settings string and of each tensor's
+    name NUL dtype NUL shape NUL bytes, as src/model/model_integrity.cpp computes them."""
+    per = {}
+    for name in sorted(tensors, key=lambda k: k.encode()):
+        t = tensors[name].contiguous()
+        raw = (t.view(torch.int16) if t.dtype == torch.bfloat16 else t).numpy().tobytes()
+        shape = "[" + ", ".join(str(d) for d in t.shape) + "]"
+        h = hashlib.sha256(f"{name}\0{_st_dtype(t.dtype)}\0{shape}\0".encode())
+        h.update(raw)
+        per[name] = h.hexdigest()
+    return json.dumps({"algorithm": "sha256", "settings": hashlib.sha256(settings.encode()).hexdigest(),
+                       "tensors": per})
+
+
 def main():
     ap = argparse.ArgumentParser(
         description="Convert an original PixOOD experiment (vojirt/PixOOD) into a pixood .pixood model file.",
-        epilog="TRUST: checkpoint-latest.pth is a pickle of Python objects and is loaded with "
-               "torch.load(weights_only=False); unpickling can run arbitrary code. Convert only experiments you "
+        epilog="TRUST: checkpoint-latest.pth is a pickle of Python objects and is unpickled with "
+               "Python's pickle module; unpickling can run arbitrary code. Convert only experiments you "
                "made yourself or otherwise trust. See docs/convert.md.")
     ap.add_argument("--experiment", required=True, metavar="DIR",
                     help="the experiment folder: parameters.yaml and checkpoints/checkpoint-latest.pth")
@@ -625,6 +727,7 @@ def main():
                     help="attention heads of the backbone (default: config.json beside it, else the torch-hub "
                          "architecture of its width)")
     a = ap.parse_args()
+    import_dependencies()
     if not (a.table_max_error >= 0 and math.isfinite(a.table_max_error)):
         fail(f"--table-max-error {a.table_max_error} must be >= 0")
     if a.eval_scale_factor < 1:
@@ -818,6 +921,8 @@ def main():
     else:
         backbone["source"] = "file"
         backbone["path"] = os.path.relpath(os.path.abspath(a.backbone), os.path.dirname(out)).replace(os.sep, "/")
+        backbone["file_size"] = os.path.getsize(a.backbone)  # checked with the digest on every open
+        backbone["sha256"] = sha256(a.backbone)
     meta = {
         "schema_version": SCHEMA_VERSION,
         "backbone": backbone,
@@ -860,7 +965,9 @@ def main():
     fd, tmp = tempfile.mkstemp(prefix=".convert-", suffix=".pixood", dir=os.path.dirname(out) or ".")
     os.close(fd)
     try:
-        save_safetensors(tensors, tmp, metadata={"format": "pixood", "pixood": json.dumps(meta)})
+        settings = json.dumps(meta)
+        save_safetensors(tensors, tmp, metadata={"format": "pixood", "pixood": settings,
+                                                 "pixood_integrity": integrity_metadata(settings, tensors)})
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 -> what a plain open() would give

@@ -132,9 +132,12 @@ std::vector<int> ClassSelection::resolve(const std::vector<std::string>& names, 
       } catch (const std::exception&) {
         used = 0;
       }
-      PIXOOD_CHECK(used == item.size(), "classes: '{}' is neither a class name nor an index (the model's classes: {})",
-                   item, known);
-      PIXOOD_CHECK(id >= 0 && id < C, "classes: index {} is out of range 0..{}", id, C - 1);
+      // Names the item, the model's classes, and that the "road" / "all" aliases only work alone.
+      PIXOOD_CHECK(used == item.size(),
+                   "classes '{}': '{}' is neither a class name of this model nor an index (classes: {}; 'road' and "
+                   "'all' are aliases only on their own)",
+                   text(), item, known);
+      PIXOOD_CHECK(id >= 0 && id < C, "classes '{}': class {} is out of range 0..{}", text(), id, C - 1);
     }
     out.push_back(id);
   }

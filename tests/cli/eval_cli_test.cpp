@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -242,8 +243,8 @@ TEST(EvalCli, ModelSweepTwoSizesThreeScoringsInOneCommand) {
   size_t overlays = 0;
   for (const auto& f : fs::directory_iterator(tmp / "rep/overlays/demo-s48-lut/full")) {
     const RawImage o = read_image(f.path().string());
-    EXPECT_EQ(o.width, 2 * kW);
-    EXPECT_EQ(o.height, kH);
+    EXPECT_EQ(o.width, std::max(2 * kW, 480));  // image | score map, on a canvas wide enough for the legend
+    EXPECT_GT(o.height, kH);                    // and the colour bars / legend below
     ++overlays;
   }
   EXPECT_EQ(overlays, 2u);
@@ -346,11 +347,13 @@ TEST(EvalCli, BadInput) {
   const std::string s = (tmp / "s").string();
   expect_error(test::run_cli({"eval", "--dataset", "kitti", "--root", root.string(), "--scores", s, "--out", out}),
                "unknown dataset 'kitti'");
-  expect_error(test::run_cli({"eval", "--dataset", "folder", "--root", (tmp / "nope").string(), "--scores", s,
-                              "--out", out}),
-               "is not a folder");
+  const auto no_root = test::run_cli({"eval", "--dataset", "folder", "--root", (tmp / "nope").string(), "--scores", s,
+                                      "--out", out});
+  EXPECT_EQ(no_root.exit_code, 2) << no_root.out;  // a bad command line, refused before any work
+  EXPECT_THAT(no_root.out, HasSubstr("--root: Directory does not exist"));
   expect_error(test::run_cli({"eval", "--dataset", "folder", "--root", root.string(), "--out", out}),
                "give --model M.pixood or --scores DIR");
+  test::write_file(tmp / "m.pixood", std::vector<unsigned char>{'x'});  // exists: the exclusivity is what fails
   expect_error(test::run_cli({"eval", "--dataset", "folder", "--root", root.string(), "--scores", s, "--model",
                               (tmp / "m.pixood").string(), "--out", out}),
                "--scores and --model are exclusive");

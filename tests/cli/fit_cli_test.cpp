@@ -19,6 +19,7 @@ using test::expect_error;
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 constexpr int kW = 128, kH = 96;
 
@@ -122,6 +123,44 @@ TEST_F(FitCliTest, FitsAFolderDatasetWhoseModelDetects) {
   EXPECT_EQ(test::read_file(tmp_ / "m.pixood"), test::read_file(tmp_ / "again.pixood"));
 }
 
+TEST_F(FitCliTest, ValidationIsNeverOnTheTrainingFrames) {
+  std::vector<std::string> a = args("m.pixood");
+  a.erase(a.begin() + 8, a.begin() + 10);  // no --split-file: every frame of the flat folder trains
+  std::vector<std::string> b = a;
+  b.insert(b.end(), {"--val-split", "val"});
+  expect_error(fit(b), "a flat");
+  b = a;
+  b.insert(b.end(), {"--val-split-file", (root_ / "val.txt").string()});
+  expect_error(fit(b), "shares 2 of its 2 frame(s) with the training split");
+  // Split folders: images/<split>/ + labels/<split>/.
+  const fs::path split = tmp_ / "split";
+  for (const char* d : {"images/train", "images/val", "labels/train", "labels/val"}) fs::create_directories(split / d);
+  for (int i = 0; i < 8; ++i) {
+    const std::string name = std::string("f").append(std::to_string(i));
+    const char* to = i < 6 ? "train" : "val";
+    fs::copy_file(root_ / "images" / (name + ".png"), split / "images" / to / (name + ".png"));
+    fs::copy_file(root_ / "labels" / (name + ".png"), split / "labels" / to / (name + ".png"));
+  }
+  a[5] = split.string();
+  a.insert(a.end(), {"--val-split", "val"});
+  const auto r = fit(a);
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("training frames: 6 (3 classes), validation frames: 2"));
+  EXPECT_THAT(r.out, HasSubstr("decoder mIoU (val)"));
+}
+
+TEST_F(FitCliTest, WarnsWhenTheDefaultEvalClassesCannotBeRight) {
+  std::vector<std::string> a = args("m.pixood");
+  const auto it = std::find(a.begin(), a.end(), "--eval-classes");
+  a.erase(it, it + 2);  // the default, for class names that are neither Cityscapes' nor RailSem19's
+  const auto r = fit(a);
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("warning: no default evaluation classes"));
+  std::ifstream report(tmp_ / "m.report.md");
+  const std::string md((std::istreambuf_iterator<char>(report)), std::istreambuf_iterator<char>());
+  EXPECT_THAT(md, HasSubstr("## Warnings"));
+}
+
 TEST_F(FitCliTest, HelpListsTheOptions) {
   const auto r = fit({"--help"});
   EXPECT_EQ(r.exit_code, 0) << r.out;
@@ -139,7 +178,22 @@ TEST_F(FitCliTest, NamesAClassWithoutPatchesAndDropsItOnRequest) {
   a.push_back("--drop-empty-classes");
   const auto r = fit(a);
   ASSERT_EQ(r.exit_code, 0) << r.out;
-  EXPECT_THAT(r.out, HasSubstr("dropped 1 class(es) without training patches: lava"));
+  EXPECT_THAT(r.out, HasSubstr("dropped 1 class(es) without training patches (fewer than 3): lava"));
+}
+
+// A class with too few patches for its N-P covariance is found before any training, not at the N-P step.
+TEST_F(FitCliTest, ChecksTheMinimumPatchesPerClassBeforeTraining) {
+  std::vector<std::string> a = args("m.pixood");
+  a.insert(a.end(), {"--min-class-patches", "100000000"});
+  const auto r = fit(a);
+  expect_error(r, "class 0 'road' has only");
+  EXPECT_THAT(r.out, HasSubstr("each class needs at least 100000000 (--min-class-patches)"));
+  EXPECT_THAT(r.out, Not(HasSubstr("decoder")));
+  a.push_back("--drop-empty-classes");
+  expect_error(fit(a), "no class has 100000000 or more training patches");
+  std::vector<std::string> two = args("m.pixood");
+  two.insert(two.end(), {"--min-class-patches", "2"});
+  EXPECT_EQ(fit(two).exit_code, 2);  // below the least that can work
 }
 
 TEST_F(FitCliTest, RefusesBadInput) {
@@ -161,11 +215,11 @@ TEST_F(FitCliTest, RefusesBadInput) {
   std::ofstream(tmp_ / "plain") << "x";
   a = args("m.pixood");
   a.back() = (tmp_ / "plain" / "m.pixood").string();
-  expect_error(fit(a), "cannot write the model");
+  expect_error(fit(a), "' is not a folder");  // checked before any work
   a = args("m.pixood");
   a.push_back("--cache");
   a.push_back((tmp_ / "plain" / "cache").string());
-  expect_error(fit(a), "cannot create the feature cache folder");
+  expect_error(fit(a), "--cache '");
 
   // A label of another size than its image (the reader's check).
   write_frame(root_, "f2", 2, kH - 6);

@@ -118,7 +118,7 @@ TEST(Detector, ClassSelection) {
   EXPECT_THROW(ClassSelection::road().resolve({"only"}, {}), Error);
   EXPECT_THROW(ClassSelection::parse("road,,0"), Error);
   // The message names the item at fault and the model's classes.
-  test::expect_error([&] { sel("road,banana", {}); }, "'banana' is neither a class name nor an index");
+  test::expect_error([&] { sel("road,banana", {}); }, "'banana' is neither a class name of this model nor an index");
   EXPECT_EQ(ClassSelection::parse("2,building").text(), "2,building");
   EXPECT_EQ(ClassSelection::list({"0", "1"}).resolve(names, {}), (std::vector<int>{0, 1}));
 }

@@ -3,6 +3,7 @@
 // that name the API field; a session's thread count touches no other thread.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 #include <string>
 #include <thread>
@@ -170,6 +171,9 @@ TEST(Session, BadViewsAndOptionsAreErrors) {
   bad.height = 4;
   bad.planes.resize(7);
   test::expect_error([&] { s.detect(bad); }, "expected 3 planes");
+  Image nan_image = test::random_image(20, 10, 7);
+  nan_image.planes[2 * 200 + 3 * 20 + 5] = std::nanf("");
+  test::expect_error([&] { s.detect(nan_image); }, "channel 2, pixel (5, 3) is not finite");
   SessionOptions o;
   o.threads = -1;
   test::expect_error([&] { model.session(o); }, "SessionOptions::threads");

@@ -4,7 +4,6 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <omp.h>
 
 #include <filesystem>
 #include <fstream>
@@ -15,6 +14,7 @@
 #include "pixood/image.h"
 #include "support/test_support.h"
 #include "synth/jpeg_writer.h"
+#include "core/threads.h"
 
 namespace pixood {
 namespace {
@@ -136,11 +136,11 @@ SynthOptions options(SynthKind kind, const fs::path& out) {
 
 TEST(Synth, WritesIdenticalFilesWhateverTheThreadCount) {
   test::TempDir tmp;
-  const int threads = omp_get_max_threads();
+  const int threads = max_thread_count();
   for (SynthKind kind : {SynthKind::City, SynthKind::Rail}) {
-    omp_set_num_threads(1);
+    set_thread_count(1);
     write_synthetic_world(options(kind, tmp / "one"));
-    omp_set_num_threads(3);
+    set_thread_count(3);
     int calls = 0, last = 0;
     write_synthetic_world(options(kind, tmp / "three"), [&](int done, int total) {
       ++calls;
@@ -156,7 +156,7 @@ TEST(Synth, WritesIdenticalFilesWhateverTheThreadCount) {
       EXPECT_TRUE(bytes == b.at(name)) << name << " differs";
     }
   }
-  omp_set_num_threads(threads);
+  set_thread_count(threads);
 }
 
 TEST(Synth, CityLayoutFiles) {
@@ -248,7 +248,7 @@ TEST(Synth, OptionErrors) {
   EXPECT_THAT(error_of([&] { write_synthetic_world(o); }), HasSubstr("--val-frames must be 0 or more"));
   o = options(SynthKind::City, tmp / "out");
   o.width = 16;
-  EXPECT_THAT(error_of([&] { write_synthetic_world(o); }), HasSubstr("frame size 16x72 outside 32..8192"));
+  EXPECT_THAT(error_of([&] { write_synthetic_world(o); }), HasSubstr("--width 16 is outside 32..8192"));
   test::write_file(tmp / "file", std::vector<unsigned char>{'x'});
   o = options(SynthKind::City, tmp / "file" / "sub");
   EXPECT_THAT(error_of([&] { write_synthetic_world(o); }), HasSubstr("cannot create output folder '" + o.out + "'"));

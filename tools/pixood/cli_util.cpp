@@ -3,12 +3,15 @@
 
 #include <fmt/format.h>
 
-#include <algorithm>
-#include <fstream>
-#include <map>
-#include <cctype>
+#include <unistd.h>
 
-#include "core/check.h"
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <map>
+
 #include "pixood/runtime.h"
 
 namespace pixood::cli {
@@ -26,8 +29,7 @@ std::vector<int> parse_int_list(const std::string& text, const std::string& opti
     } catch (const std::exception&) {
       used = 0;
     }
-    PIXOOD_CHECK(!item.empty() && used == item.size(), "{}: '{}' is not a comma-separated list of integers", option,
-                 text);
+    if (item.empty() || used != item.size()) fail("{}: '{}' is not a comma-separated list of integers", option, text);
     out.push_back(v);
     if (comma == std::string::npos) break;
     pos = comma + 1;
@@ -42,23 +44,6 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-double peak_rss_mb() {
-  // VmHWM, not getrusage's ru_maxrss: the latter survives execve, so a child of a big process would report its
-  // parent's peak.
-  std::ifstream status("/proc/self/status");
-  std::string line;
-  while (std::getline(status, line)) {
-    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;  // kB
-  }
-  return 0.0;
-}
-
-Rounding parse_rounding(const std::string& name) {
-  if (name == "paper") return Rounding::Paper;
-  if (name == "original") return Rounding::Original;
-  fail("--rounding: '{}' is neither paper nor original", name);
-}
-
 std::string join_ints(const std::vector<int>& values) {
   std::string s;
   for (int v : values) {
@@ -68,45 +53,6 @@ std::string join_ints(const std::vector<int>& values) {
   return s;
 }
 
-std::vector<std::filesystem::path> list_images(const std::string& path) {
-  namespace fs = std::filesystem;
-  PIXOOD_CHECK(fs::exists(path), "input '{}' does not exist", path);
-  if (!fs::is_directory(path)) return {fs::path(path)};
-  std::vector<fs::path> out;
-  for (const auto& e : fs::recursive_directory_iterator(path, fs::directory_options::follow_directory_symlink)) {
-    if (!e.is_regular_file()) continue;
-    std::string ext = e.path().extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-    if (ext == ".png" || ext == ".jpg" || ext == ".jpeg") out.push_back(e.path());
-  }
-  std::sort(out.begin(), out.end());
-  PIXOOD_CHECK(!out.empty(), "folder '{}' holds no .png / .jpg / .jpeg images", path);
-  // Outputs are named by file stem, so two images of one name in different subfolders would overwrite each other.
-  std::map<std::string, fs::path> seen;
-  for (const fs::path& p : out) {
-    auto [it, fresh] = seen.emplace(p.stem().string(), p);
-    PIXOOD_CHECK(fresh, "'{}' and '{}' share the name '{}': outputs would collide", it->second.string(), p.string(),
-                 it->first);
-  }
-  return out;
-}
-
-namespace {
-
-template <class E>
-CLI::Option* add_enum_option(CLI::App* cmd, const std::string& flag, E& target, const std::vector<E>& values,
-                             const std::string& help) {
-  std::map<std::string, E> names;
-  std::string list;
-  for (E v : values) {
-    names.emplace(std::string(name(v)), v);
-    list += (list.empty() ? "" : ", ") + std::string(name(v));
-  }
-  return cmd->add_option(flag, target, fmt::format("{}: {} (default {})", help, list, name(target)))
-      ->transform(CLI::CheckedTransformer(names));
-}
-
-}  // namespace
 
 CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help) {
   return add_enum_option(cmd, "--backend", target, available_backends(), help);
@@ -132,6 +78,73 @@ CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std
             }
           },
           "Classes of 1 - max: road (train ids 0,1), all, or a comma-separated list of ids/names (default: the model's)");
+}
+
+namespace {
+
+// The value as a finite number, or an explanation.
+std::string number_check(const std::string& text, double lo, double hi, const char* what) {
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(text.c_str(), &end);
+  if (text.empty() || end != text.c_str() + text.size()) return fmt::format("'{}' is not a number", text);
+  if (!std::isfinite(v) || errno == ERANGE) return fmt::format("{} is not a finite number", text);
+  if (v < lo || v > hi) return fmt::format("{} is not {}", text, what);
+  return {};
+}
+
+void check_writable_folder(const std::filesystem::path& dir, const std::string& path, const std::string& option) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) fail("{} '{}': '{}' is not a folder", option, path, dir.string());
+  if (::access(dir.c_str(), W_OK | X_OK) != 0)
+    fail("{} '{}': cannot write in folder '{}': {}", option, path, dir.string(), std::strerror(errno));
+}
+
+}  // namespace
+
+CLI::Validator positive() {
+  return CLI::Validator([](std::string& s) { return number_check(s, 1e-300, HUGE_VAL, "positive"); }, "> 0",
+                        "positive");
+}
+
+CLI::Validator non_negative() {
+  return CLI::Validator([](std::string& s) { return number_check(s, 0, HUGE_VAL, ">= 0"); }, ">= 0", "non_negative");
+}
+
+CLI::Validator between(double lo, double hi) {
+  const std::string range = fmt::format("in {}..{}", lo, hi);
+  return CLI::Validator([=](std::string& s) { return number_check(s, lo, hi, range.c_str()); }, range, "between");
+}
+
+void check_output_file(const std::string& path, const std::string& option) {
+  namespace fs = std::filesystem;
+  if (path.empty()) fail("{}: empty path", option);
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) fail("{} '{}' is a folder; give a file name", option, path);
+  const fs::path parent = fs::path(path).parent_path();
+  const fs::path dir = parent.empty() ? fs::path(".") : parent;
+  if (!fs::exists(dir, ec)) fail("{} '{}': folder '{}' does not exist", option, path, dir.string());
+  check_writable_folder(dir, path, option);
+}
+
+void check_output_folder(const std::string& path, const std::string& option) {
+  namespace fs = std::filesystem;
+  if (path.empty()) fail("{}: empty path", option);
+  std::error_code ec;
+  fs::path p = fs::absolute(path, ec).lexically_normal();
+  if (fs::exists(p, ec)) {
+    if (!fs::is_directory(p, ec)) fail("{} '{}' exists and is not a folder", option, path);
+    check_writable_folder(p, path, option);
+    return;
+  }
+  while (!p.empty() && !fs::exists(p, ec) && p != p.root_path()) p = p.parent_path();
+  check_writable_folder(p, path, option);
+}
+
+bool& checks_only() {
+  static bool value = false;
+  return value;
 }
 
 std::string StageSeries::summary() const {

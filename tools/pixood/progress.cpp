@@ -50,4 +50,24 @@ void Progress::finish() {
   if (tty_) fmt::print(stderr, "\n");
 }
 
+void PhaseProgress::tick(const std::string& phase, int64_t done, int64_t total, const std::string& note) {
+  if (!bar_ || phase != phase_) {
+    finish();
+    bar_ = std::make_unique<Progress>(phase, total);
+    phase_ = phase;
+  }
+  bar_->tick(done, note);
+}
+
+void PhaseProgress::finish() {
+  if (bar_) bar_->finish();
+  bar_.reset();
+}
+
+std::function<void(const std::string&, int64_t, int64_t, const std::string&)> PhaseProgress::callback() {
+  return [this](const std::string& phase, int64_t done, int64_t total, const std::string& note) {
+    tick(phase, done, total, note);
+  };
+}
+
 }  // namespace pixood::cli
