@@ -1,7 +1,7 @@
 # The CUDA backend's toolchain: nvcc, the five architectures of the fatbin, cuBLASLt. Sets PIXOOD_HAVE_CUDA.
 #
-# PIXOOD_CUDA=AUTO enables it where nvcc is found (PATH, CUDACXX, or /usr/local/cuda), ON fails without it, OFF
-# never looks. The sanitizer and fuzz builds leave it out (nvcc takes no -fsanitize; compute-sanitizer checks the
+# PIXOOD_CUDA=AUTO enables it where nvcc is found (PATH, CUDACXX, or PIXOOD_CUDA_ROOT: /usr/local/cuda), ON fails
+# without it, OFF never looks. The sanitizer and fuzz builds leave it out (nvcc takes no -fsanitize; compute-sanitizer checks the
 # device code instead). Architectures: sm_80 (A100), sm_86 (RTX 30xx, A10), sm_87 (Jetson Orin), sm_89 (RTX 40xx,
 # L4), sm_90 (H100/H200) as machine code, plus compute_90 PTX for later GPUs.
 set(PIXOOD_HAVE_CUDA OFF)
@@ -12,16 +12,18 @@ if(PIXOOD_FUZZ OR PIXOOD_SANITIZE OR PIXOOD_SANITIZE_THREAD)
   return()
 endif()
 if(PIXOOD_CUDA STREQUAL "OFF")
+  message(STATUS "CUDA backend: off (PIXOOD_CUDA=OFF)")
   return()
 endif()
 if(NOT PIXOOD_CUDA STREQUAL "AUTO" AND NOT PIXOOD_CUDA STREQUAL "ON")
   message(FATAL_ERROR "PIXOOD_CUDA must be AUTO, ON or OFF (got '${PIXOOD_CUDA}')")
 endif()
 
-if(NOT CMAKE_CUDA_COMPILER AND NOT DEFINED ENV{CUDACXX} AND EXISTS /usr/local/cuda/bin/nvcc)
+set(PIXOOD_CUDA_ROOT /usr/local/cuda CACHE PATH "Where AUTO and ON look for the CUDA toolkit when nvcc is not on the PATH")
+if(NOT CMAKE_CUDA_COMPILER AND NOT DEFINED ENV{CUDACXX} AND EXISTS ${PIXOOD_CUDA_ROOT}/bin/nvcc)
   find_program(PIXOOD_NVCC_ON_PATH nvcc)
   if(NOT PIXOOD_NVCC_ON_PATH)
-    set(CMAKE_CUDA_COMPILER /usr/local/cuda/bin/nvcc)
+    set(CMAKE_CUDA_COMPILER ${PIXOOD_CUDA_ROOT}/bin/nvcc)
   endif()
 endif()
 include(CheckLanguage)

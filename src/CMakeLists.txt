@@ -19,12 +19,20 @@ else()
   set(PIXOOD_LIBRARY_TYPE STATIC)
 endif()
 
-# The CUDA backend (backend/cuda: .cpp host code and .cu kernels) only where the toolchain is (cmake/Cuda.cmake).
+# The CUDA backend (backend/cuda: .cpp host code and .cu kernels) only where the toolchain is (cmake/Cuda.cmake),
+# as an object library of its own: only its files see the CUDA headers and PIXOOD_HAVE_CUDA is defined for the
+# registry alone, so every other object is the same in CUDA and non-CUDA builds (one ccache entry for both).
+list(FILTER PIXOOD_CORE_SOURCES EXCLUDE REGEX "/backend/cuda/")
 if(PIXOOD_HAVE_CUDA)
-  file(GLOB PIXOOD_CUDA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cu)
-  list(APPEND PIXOOD_CORE_SOURCES ${PIXOOD_CUDA_SOURCES})
-else()
-  list(FILTER PIXOOD_CORE_SOURCES EXCLUDE REGEX "/backend/cuda/")
+  file(GLOB PIXOOD_CUDA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cpp
+       ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cu)
+  add_library(pixood_cuda OBJECT ${PIXOOD_CUDA_SOURCES})
+  target_include_directories(pixood_cuda PRIVATE ${PROJECT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(pixood_cuda PRIVATE fmt::fmt nlohmann_json::nlohmann_json CUDA::cudart_static CUDA::cublasLt)
+  # Kernels in several .cu files call each other only through host launchers: no relocatable device code.
+  target_compile_options(pixood_cuda PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -lineinfo>)
+  pixood_warnings(pixood_cuda)
+  set_source_files_properties(backend/registry.cpp PROPERTIES COMPILE_DEFINITIONS PIXOOD_HAVE_CUDA)
 endif()
 
 add_library(pixood ${PIXOOD_LIBRARY_TYPE} ${PIXOOD_CORE_SOURCES})
@@ -38,11 +46,8 @@ target_link_libraries(pixood
           DNNL::dnnl hwy::hwy hwy::hwy_contrib OpenSSL::Crypto ${CMAKE_DL_LIBS})
 set_target_properties(pixood PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 if(PIXOOD_HAVE_CUDA)
-  # Not PUBLIC: include/pixood/ is the same with or without CUDA; the tests see it through pixood_internal.
-  target_compile_definitions(pixood PRIVATE PIXOOD_HAVE_CUDA)
-  target_link_libraries(pixood PRIVATE CUDA::cudart_static CUDA::cublasLt)
-  # Kernels in several .cu files call each other only through host launchers: no relocatable device code.
-  target_compile_options(pixood PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -lineinfo>)
+  target_sources(pixood PRIVATE $<TARGET_OBJECTS:pixood_cuda>)
+  target_link_libraries(pixood PRIVATE $<LINK_ONLY:CUDA::cudart_static> $<LINK_ONLY:CUDA::cublasLt>)
 endif()
 
 add_library(pixood_tools ${PIXOOD_LIBRARY_TYPE} ${PIXOOD_TOOLS_SOURCES})
@@ -71,7 +76,4 @@ target_link_libraries(pixood_internal INTERFACE pixood pixood_tools nlohmann_jso
                       DNNL::dnnl)
 if(NOT PIXOOD_FUZZ AND PIXOOD_OPENMP)
   target_link_libraries(pixood_internal INTERFACE OpenMP::OpenMP_CXX)
-endif()
-if(PIXOOD_HAVE_CUDA)
-  target_compile_definitions(pixood_internal INTERFACE PIXOOD_HAVE_CUDA)
 endif()

@@ -9,6 +9,9 @@ target_compile_definitions(pixood_test_support PUBLIC
   PIXOOD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   PIXOOD_CLI_PATH="$<TARGET_FILE:pixood_cli>")
 
+if(PIXOOD_HAVE_CUDA)  # the one test file that reaches into the CUDA backend (cmake/Cuda.cmake)
+  set_source_files_properties(backend/cuda_backend_test.cpp PROPERTIES COMPILE_DEFINITIONS PIXOOD_HAVE_CUDA)
+endif()
 foreach(suite unit backend parity cli)
   file(GLOB SUITE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${suite}/*.cpp)
   if(SUITE_SOURCES)
@@ -49,3 +52,8 @@ add_test(NAME python.pytest
   COMMAND sh -c "test -x '${PIXOOD_VENV_PYTHON}' || { echo 'no ${PIXOOD_VENV_PYTHON}: run ./run venv first'; exit 1; }; exec '${PIXOOD_VENV_PYTHON}' -m pytest -p no:cacheprovider -q '${CMAKE_CURRENT_SOURCE_DIR}/python'")
 set_tests_properties(python.pytest PROPERTIES TIMEOUT 1500
   ENVIRONMENT "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;OMP_NUM_THREADS=2")
+
+# The GPU device check cannot run here: its shell syntax, its plan (--dry-run), the Python half's argument parsing
+# and its report on an empty run folder (every input reported missing) can.
+add_test(NAME scripts.device_check
+  COMMAND sh -c "bash -n '${PROJECT_SOURCE_DIR}/scripts/device_check.sh' && '${PROJECT_SOURCE_DIR}/scripts/device_check.sh' run --dry-run && '${PROJECT_SOURCE_DIR}/scripts/device_check.sh' pack --dry-run && d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/scripts/gpu_peers.py' report --dir \"$d\" && grep -q 'gtest_backend.json' \"$d/device_check.json\" && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/scripts/gpu_peers.py' frame --out \"$d/f.png\" --width 64 --height 32 && rm -rf \"$d\"")

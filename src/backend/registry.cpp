@@ -1,6 +1,7 @@
 // The backend registry: the built-in backends, register_backend / get_backend, and the public queries.
 #include <map>
 #include <mutex>
+#include <string>
 
 #include "backend/backend.h"
 #include "backend/cpu/cpu_kernels.h"
@@ -59,9 +60,11 @@ std::shared_ptr<Backend> get_backend(BackendKind kind) {
   auto f = r.factories.find(kind);
   if (f == r.factories.end()) {
 #ifdef PIXOOD_HAVE_CUDA
-    const char* why = kind == BackendKind::Cuda ? " (built with CUDA, but no CUDA device is visible)" : "";
+    const std::string why =
+        kind == BackendKind::Cuda ? " (built with CUDA, but no usable GPU: " + cuda::device_status() + ")" : "";
 #else
-    const char* why = kind == BackendKind::Cuda ? " (this build has no CUDA: configure with -DPIXOOD_CUDA=ON)" : "";
+    const std::string why =
+        kind == BackendKind::Cuda ? " (this build has no CUDA: configure with -DPIXOOD_CUDA=ON)" : "";
 #endif
     fail("backend '{}' is not available{}; this build has: {}", name(kind), why, registered_names(r));
   }

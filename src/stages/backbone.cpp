@@ -108,15 +108,20 @@ size_t BackbonePlan::bytes() const {
   return b;
 }
 
-void backbone_forward(Backend& backend, ExecContext& ctx, const BackboneModel& m, BackbonePlan& c, const float* input,
-                      std::span<const int> taps, float* out, TapLayout layout) {
-  const ArchConfig& a = m.arch;
+int last_tap_block(const ArchConfig& a, std::span<const int> taps) {
   PIXOOD_CHECK(!taps.empty(), "no taps requested");
   int last = -1;
   for (int t : taps) {
     PIXOOD_CHECK(t >= 0 && t < a.depth, "tap {} is out of range: {} has blocks 0..{}", t, a.name, a.depth - 1);
     last = std::max(last, t);
   }
+  return last;
+}
+
+void backbone_forward(Backend& backend, ExecContext& ctx, const BackboneModel& m, BackbonePlan& c, const float* input,
+                      std::span<const int> taps, float* out, TapLayout layout) {
+  const ArchConfig& a = m.arch;
+  const int last = last_tap_block(a, taps);
   const int64_t N = c.tokens, D = a.embed_dim, P = c.grid.patches(), prefix = a.prefix_tokens();
   const int64_t F = c.batch, rows = F * N, L = static_cast<int64_t>(taps.size());
   float* x = c.x.floats();

@@ -56,6 +56,8 @@ struct BackbonePlan {
 };
 
 BackbonePlan plan_backbone(Backend& backend, const BackboneModel& model, int height, int width, int batch = 1);
+// Checks the taps (at least one, each a block of `arch`) and returns the last block a forward must run.
+int last_tap_block(const ArchConfig& arch, std::span<const int> taps);
 // input: normalised [3, H, W] (backend memory). out: [L, h, w, D] (Stacked) or [h, w, L·D] (Interleaved) with
 // L = taps.size(), taps 0-based block indices. The shared default of Backend::run_backbone. With plan.batch = B:
 // B inputs and B outputs one after the other; the GEMMs and norms run over all B·tokens rows, attention per frame.

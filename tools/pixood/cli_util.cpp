@@ -55,7 +55,19 @@ std::string join_ints(const std::vector<int>& values) {
 
 
 CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help) {
-  return add_enum_option(cmd, "--backend", target, available_backends(), help);
+  CLI::Option* o = add_enum_option(cmd, "--backend", target, available_backends(), help);
+  // A backend pixood knows but this build or machine lacks (cuda without a GPU) is an error in the work (exit 1) with
+  // the library's reason, not a usage error.
+  o->each([](const std::string& text) {
+    BackendKind k{};
+    try {
+      k = parse_backend(text);
+    } catch (const Error&) {
+      return;  // not a backend name at all: add_enum_option's check says so (exit 2)
+    }
+    if (!backend_available(k)) backend_precisions(k);  // throws: "backend 'cuda' is not available (why) ..."
+  });
+  return o;
 }
 
 CLI::Option* add_precision_option(CLI::App* cmd, Precision& target, const std::string& help) {

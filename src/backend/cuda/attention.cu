@@ -224,16 +224,6 @@ __global__ void __launch_bounds__(kThreads) attention_kernel(AttentionArgs a, bo
   }
 }
 
-int max_dynamic_smem() {
-  static const int bytes = [] {
-    int device = 0, v = 0;
-    cudaGetDevice(&device);
-    cudaDeviceGetAttribute(&v, cudaDevAttrMaxSharedMemoryPerBlockOptin, device);
-    return v;
-  }();
-  return bytes;
-}
-
 template <class T, int HD>
 void launch(cudaStream_t s, const AttentionArgs& a) {
   using L = Tile<T, HD>;

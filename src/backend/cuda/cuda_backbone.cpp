@@ -21,12 +21,7 @@ const CudaLinear& lin(const std::unique_ptr<PreparedLinear>& l) { return static_
 void fused_backbone(CudaContext& c, const BackboneModel& m, BackbonePlan& plan, const float* input,
                     std::span<const int> taps, float* out, TapLayout layout) {
   const ArchConfig& a = m.arch;
-  PIXOOD_CHECK(!taps.empty(), "no taps requested");
-  int last = -1;
-  for (int t : taps) {
-    PIXOOD_CHECK(t >= 0 && t < a.depth, "tap {} is out of range: {} has blocks 0..{}", t, a.name, a.depth - 1);
-    last = std::max(last, t);
-  }
+  const int last = last_tap_block(a, taps);
   PIXOOD_CHECK(a.head_dim() <= max_attention_head_dim() && (a.family != Family::DINOv3 || a.head_dim() % 2 == 0),
                "CUDA attention: head dimension {} is not supported (at most {})", a.head_dim(),
                max_attention_head_dim());

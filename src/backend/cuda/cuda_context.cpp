@@ -67,7 +67,7 @@ CudaContext::~CudaContext() {
     for (cudaEvent_t e : s.events) cudaEventDestroy(e);
     if (s.done) cudaEventDestroy(s.done);
   }
-  cache_.clear();  // GEMM plans hold cuBLASLt descriptors
+  clear_cache();  // GEMM plans hold cuBLASLt descriptors
   if (lt_) cublasLtDestroy(lt_);
   if (stream_) cudaStreamDestroy(stream_);
 }

@@ -25,6 +25,7 @@
 
 #include "backend/backend.h"
 #include "backend/cuda/cuda_util.h"
+#include "backend/kernel_cache.h"
 #include "backend/cuda/kernels.h"
 #include "pixood/image.h"
 #include "stages/resample.h"
@@ -35,7 +36,8 @@ namespace pixood::cuda {
 bool graphs_enabled();
 void set_graphs_enabled(bool enabled);
 
-class CudaContext : public ExecContext {
+// cached(owner, a, b, make) (KernelCache): GEMM plans and device tables built on first use.
+class CudaContext : public ExecContext, public KernelCache {
  public:
   enum class Mode {
     Eager,    // kernels run now
@@ -59,14 +61,6 @@ class CudaContext : public ExecContext {
   // Device scratch kept with the context, one buffer per slot, grown when asked for more (never during a capture:
   // the eager frame before it asked for every size).
   void* scratch(int slot, size_t bytes);
-  // Per-context state built on first use (GEMM plans, device tables): as CpuContext::cached.
-  template <class T, class Make>
-  T& cached(const void* owner, int64_t a, int64_t b, Make&& make) {
-    const auto key = std::make_tuple(owner, a, b);
-    auto it = cache_.find(key);
-    if (it == cache_.end()) it = cache_.emplace(key, std::make_shared<T>(make())).first;
-    return *static_cast<T*>(it->second.get());
-  }
   // A resampling axis on the device (an identity axis as one tap of weight 1), built once per table.
   Axis axis(const ResampleAxis& axis);
   // A host int list on the device, built once per content.
@@ -132,7 +126,6 @@ class CudaContext : public ExecContext {
   std::deque<int> in_flight_;
   bool times_set_ = false;
   std::map<int, DeviceMemory> scratch_;
-  std::map<std::tuple<const void*, int64_t, int64_t>, std::shared_ptr<void>> cache_;
   std::map<std::pair<std::vector<int>, int>, DeviceMemory> tables_;
   std::map<std::tuple<int, int, int, uint64_t>, std::array<DeviceMemory, 3>> axes_;
 };

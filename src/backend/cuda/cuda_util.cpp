@@ -29,6 +29,16 @@ void check_launch(const char* kernel) {
   if (e != cudaSuccess) fail("CUDA: launching kernel '{}' failed: {} ({})", kernel, cudaGetErrorString(e), cudaGetErrorName(e));
 }
 
+int max_dynamic_smem() {
+  static const int bytes = [] {
+    int device = 0, v = 0;
+    PIXOOD_CUDA_CHECK(cudaGetDevice(&device));
+    PIXOOD_CUDA_CHECK(cudaDeviceGetAttribute(&v, cudaDevAttrMaxSharedMemoryPerBlockOptin, device));
+    return v;
+  }();
+  return bytes;
+}
+
 DeviceMemory::DeviceMemory(size_t bytes) : bytes_(bytes) {
   if (bytes == 0) return;
   const cudaError_t e = cudaMalloc(&ptr_, bytes);

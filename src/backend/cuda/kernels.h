@@ -13,6 +13,8 @@ namespace pixood::cuda {
 // Throw pixood::Error (defined in cuda_util.cpp): a kernel launch failed (cudaGetLastError), or a call did.
 void check_launch(const char* kernel);
 [[noreturn]] void fail_cuda(const char* what, cudaError_t error);
+// The current device's opt-in shared memory per block (bytes): the most a kernel's dynamic tiles may take.
+int max_dynamic_smem();
 
 enum class DType : int { F32 = 0, F16 = 1, BF16 = 2 };
 inline size_t dtype_bytes(DType t) { return t == DType::F32 ? 4 : 2; }

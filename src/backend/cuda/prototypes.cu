@@ -127,16 +127,6 @@ __global__ void min_sq_distance_kernel(PrototypeArgs a, ProtoLayout<T> lay) {
   if (half == 0 && row < a.rows) a.out[row * a.classes + c] = fmaxf(0.0f, enorm + best);
 }
 
-int max_dynamic_smem() {
-  static const int bytes = [] {
-    int device = 0, v = 0;
-    cudaGetDevice(&device);
-    cudaDeviceGetAttribute(&v, cudaDevAttrMaxSharedMemoryPerBlockOptin, device);
-    return v;
-  }();
-  return bytes;
-}
-
 template <class T>
 void launch(cudaStream_t s, const PrototypeArgs& a) {
   const auto kernel = min_sq_distance_kernel<T>;
