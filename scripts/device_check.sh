@@ -13,12 +13,17 @@
 #                                          frame, CUDA events) and the PyTorch fp16 SDPA peers (scripts/gpu_peers.py)
 #                                          on the same GPU, and writes JSON + Markdown under $OUT.
 #   add --dry-run to either: print each step instead of running it (what CI and the build machine can check).
+#   On a machine without a GPU `run` works as a smoke test of the script itself (the cuda tests skip, the CUDA
+#   bench steps fail with pixood's "not available" error, the report says so):
+#     OUT=/tmp/out PIXOOD_DEVICE_GTEST_FILTER='Cuda*' PIXOOD_DEVICE_BUDGET_S=240 scripts/device_check.sh run
 #
 # Why a bundle rather than a build there: the GPU machine has nvcc, CMake, ninja and PyTorch, but none of the Debian
 # development packages the build needs (oneDNN, Highway, libpng, libjpeg, libzip, fmt, CLI11, nlohmann-json,
 # GoogleTest, protobuf/ONNX), and reaches no registry. A ref + cuda-only build would need the cpu backend, the
 # pixood_tools library and the tests to drop oneDNN and Highway: too big a change for now.
-# The device tool call (64 MiB of tree; name the bundle in carry):
+# The bundle of a Release build (all five architectures) is 16 MB as .tar.xz (80 MB unpacked, 80 s of xz on this
+# machine); with the 32 MB of tracked files it fits the 64 MiB a device call takes.
+# The device tool call (name the bundle in carry):
 #   run(command="OUT=$OUT scripts/device_check.sh run", carry=[".device-bundle"], timeout_s=540)
 set -uo pipefail
 
@@ -26,13 +31,14 @@ ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUNDLE_DIR=$ROOT/.device-bundle
 TARBALL=$BUNDLE_DIR/pixood-device.tar.xz
 DRY=0
+PIXLD=""
 VERB=""
 BUILD=""
 for a in "$@"; do
   case $a in
     --dry-run) DRY=1 ;;
     pack | run) VERB=$a ;;
-    -h | --help) sed -n '2,22p' "$0"; exit 0 ;;
+    -h | --help) sed -n '2,27p' "$0"; exit 0 ;;
     *) if [ "$VERB" = pack ] && [ -z "$BUILD" ]; then BUILD=$a; else echo "device_check.sh: unknown argument '$a' (see --help)" >&2; exit 2; fi ;;
   esac
 done
@@ -105,22 +111,27 @@ run_device() {
     # cuBLASLt: the toolkit's, else PyTorch's nvidia-cublas wheel.
     local lt
     lt=$(ls -d /usr/local/cuda/lib64 2>/dev/null; "$py" -c 'import nvidia.cublas, os; print(os.path.join(os.path.dirname(nvidia.cublas.__file__), "lib"))' 2>/dev/null)
-    export LD_LIBRARY_PATH="$dest/lib:$(echo "$lt" | tr '\n' ':')${LD_LIBRARY_PATH:-}"
+    PIXLD="$dest/lib:$(echo "$lt" | tr '\n' ':')${LD_LIBRARY_PATH:-}"
   fi
+  # Only pixood's binaries see the bundled libraries (its libstdc++ among them): PyTorch keeps the machine's.
+  local px="env LD_LIBRARY_PATH=${PIXLD:-}"
+  # The CLI tests' runner (PIXOOD_TEST_CLI) starts pixood with this environment: it finds the bundle too.
   export PIXOOD_TEST_FIXTURES=$ROOT/tests/fixtures PIXOOD_TEST_CLI=$dest/bin/pixood OMP_NUM_THREADS=8
   local bin=$dest/bin
-  step gpu 20 sh -c "nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv | tee '$work/gpu.csv'"
-  step libs 10 sh -c "ldd '$bin/backend_tests' | grep -E 'not found|cublasLt' || true"
-  step registered 10 "$bin/pixood" detect --help
-  step backend_tests 120 "$bin/backend_tests" --gtest_output="json:$work/gtest_backend.json"
-  step parity_tests 60 "$bin/parity_tests" --gtest_output="json:$work/gtest_parity.json"
-  step memcheck 100 sh -c "compute-sanitizer --tool memcheck --leak-check full --error-exitcode 3 '$bin/backend_tests' \
+  step gpu 20 bash -o pipefail -c "nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv | tee '$work/gpu.csv'"
+  step libs 10 sh -c "$px ldd '$bin/backend_tests' | grep -E 'not found|cublasLt' || true"
+  step registered 10 $px "$bin/pixood" detect --help
+  # PIXOOD_DEVICE_GTEST_FILTER narrows the suites (a smoke run of this script on a machine without a GPU).
+  local filter=--gtest_filter=${PIXOOD_DEVICE_GTEST_FILTER:-*}
+  step backend_tests 120 $px "$bin/backend_tests" "$filter" --gtest_output="json:$work/gtest_backend.json"
+  step parity_tests 60 $px "$bin/parity_tests" "$filter" --gtest_output="json:$work/gtest_parity.json"
+  step memcheck 100 sh -c "$px compute-sanitizer --tool memcheck --leak-check full --error-exitcode 3 '$bin/backend_tests' \
       --gtest_filter='*cuda*:*Cuda*' --gtest_brief=1 > '$work/memcheck.log' 2>&1"
   step frame 30 "$py" "$ROOT/scripts/gpu_peers.py" frame --out "$work/frame.png" $dry
-  step model 60 "$bin/pixood" random-model --arch dinov2_vits14 --classes 19 --prototypes 1000 --size 640 \
+  step model 60 $px "$bin/pixood" random-model --arch dinov2_vits14 --classes 19 --prototypes 1000 --size 640 \
       --out "$work/vits14.pixood"
   for p in fp16 fp32; do
-    step "bench_$p" 60 sh -c "'$bin/pixood' bench --model '$work/vits14.pixood' --image '$work/frame.png' --size 640 \
+    step "bench_$p" 60 sh -c "$px '$bin/pixood' bench --model '$work/vits14.pixood' --image '$work/frame.png' --size 640 \
         --backend cuda --precision $p --iters 2000 --warmup 50 --energy auto --json '$work/bench_cuda_$p.json' \
         > '$work/bench_cuda_$p.txt' 2>&1"
   done

@@ -255,7 +255,13 @@ def run_report(a):
     rep["memcheck"] = open(log).read()[-2000:] if os.path.exists(log) else "not run"
     with open(os.path.join(d, "device_check.json"), "w") as f:
         json.dump(rep, f, indent=1)
-    md = ["# pixood device check", "", f"GPU: {rep['torch'].get('device', 'unknown')}", "", "## Tests", "",
+    csv = os.path.join(d, "gpu.csv")
+    gpu = open(csv).read().strip().replace("\n", "; ") if os.path.exists(csv) else ""
+    md = ["# pixood device check", "", f"GPU: {gpu or rep['torch'].get('device', 'unknown')}", "", "## Steps", "",
+          "| step | exit | seconds |", "|---|---|---|"]
+    steps = rep["steps"] if isinstance(rep["steps"], list) else []
+    md += [f"| {st.get('step')} | {st.get('rc', st.get('skipped'))} | {st.get('seconds', '-')} |" for st in steps]
+    md += ["", "## Tests", "",
           "| binary | tests | failed | skipped |", "|---|---|---|---|"]
     for n, c in rep["tests"].items():
         md.append(f"| {n} | {c.get('tests', '-')} | {c.get('failures', c.get('missing', '-'))} | {c.get('skipped', '-')} |")
