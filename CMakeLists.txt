@@ -18,6 +18,9 @@ option(PIXOOD_SANITIZE_THREAD "Build with ThreadSanitizer (./run tsan)" OFF)
 option(PIXOOD_OPENMP "Thread the kernels with OpenMP (off: one thread, as the fuzz and TSan builds)" ON)
 option(PIXOOD_SHARED "Build pixood and pixood_tools as shared libraries" ON)
 include(GNUInstallDirs)
+# The CUDA backend (src/backend/cuda): AUTO builds it where nvcc is found, ON requires it, OFF leaves it out.
+set(PIXOOD_CUDA AUTO CACHE STRING "CUDA backend: AUTO (where nvcc is found), ON or OFF")
+set_property(CACHE PIXOOD_CUDA PROPERTY STRINGS AUTO ON OFF)
 
 # Rebuilds of unchanged sources (other worktrees, the fuzz build, a fresh clone) come from ccache where it exists.
 find_program(PIXOOD_CCACHE ccache)
@@ -28,24 +31,25 @@ endif()
 
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)
+include(cmake/Cuda.cmake)
 if(PIXOOD_SHARED AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   # Calls inside the shared libraries stay direct (no PLT), as in a static build.
-  add_compile_options(-fno-semantic-interposition)
+  add_compile_options($<$<COMPILE_LANGUAGE:C,CXX>:-fno-semantic-interposition>)
 endif()
 
 if(PIXOOD_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_compile_options($<$<COMPILE_LANGUAGE:C,CXX>:-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined>)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
 if(PIXOOD_SANITIZE_THREAD)
-  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_compile_options($<$<COMPILE_LANGUAGE:C,CXX>:-fsanitize=thread -fno-omit-frame-pointer>)
   add_link_options(-fsanitize=thread)
 endif()
 
 if(PIXOOD_FUZZ)
   # Instrument the library for coverage-guided fuzzing; the targets link libFuzzer's main themselves.
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_compile_options($<$<COMPILE_LANGUAGE:C,CXX>:-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer>)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -19,6 +19,22 @@ else()
   set(PIXOOD_LIBRARY_TYPE STATIC)
 endif()
 
+# The CUDA backend (backend/cuda: .cpp host code and .cu kernels) only where the toolchain is (cmake/Cuda.cmake),
+# as an object library of its own: only its files see the CUDA headers and PIXOOD_HAVE_CUDA is defined for the
+# registry alone, so every other object is the same in CUDA and non-CUDA builds (one ccache entry for both).
+list(FILTER PIXOOD_CORE_SOURCES EXCLUDE REGEX "/backend/cuda/")
+if(PIXOOD_HAVE_CUDA)
+  file(GLOB PIXOOD_CUDA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cpp
+       ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cu)
+  add_library(pixood_cuda OBJECT ${PIXOOD_CUDA_SOURCES})
+  target_include_directories(pixood_cuda PRIVATE ${PROJECT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(pixood_cuda PRIVATE fmt::fmt nlohmann_json::nlohmann_json CUDA::cudart_static CUDA::cublasLt)
+  # Kernels in several .cu files call each other only through host launchers: no relocatable device code.
+  target_compile_options(pixood_cuda PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -lineinfo>)
+  pixood_warnings(pixood_cuda)
+  set_source_files_properties(backend/registry.cpp PROPERTIES COMPILE_DEFINITIONS PIXOOD_HAVE_CUDA)
+endif()
+
 add_library(pixood ${PIXOOD_LIBRARY_TYPE} ${PIXOOD_CORE_SOURCES})
 add_library(pixood::pixood ALIAS pixood)
 target_include_directories(pixood
@@ -29,6 +45,10 @@ target_link_libraries(pixood
   PRIVATE PNG::PNG JPEG::JPEG ZLIB::ZLIB PkgConfig::LIBZIP nlohmann_json::nlohmann_json fmt::fmt
           DNNL::dnnl hwy::hwy hwy::hwy_contrib OpenSSL::Crypto ${CMAKE_DL_LIBS})
 set_target_properties(pixood PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+if(PIXOOD_HAVE_CUDA)
+  target_sources(pixood PRIVATE $<TARGET_OBJECTS:pixood_cuda>)
+  target_link_libraries(pixood PRIVATE $<LINK_ONLY:CUDA::cudart_static> $<LINK_ONLY:CUDA::cublasLt>)
+endif()
 
 add_library(pixood_tools ${PIXOOD_LIBRARY_TYPE} ${PIXOOD_TOOLS_SOURCES})
 target_include_directories(pixood_tools PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
