@@ -17,6 +17,17 @@ option(PIXOOD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 option(PIXOOD_SANITIZE_THREAD "Build with ThreadSanitizer (./run tsan)" OFF)
 option(PIXOOD_OPENMP "Thread the kernels with OpenMP (off: one thread, as the fuzz and TSan builds)" ON)
 option(PIXOOD_SHARED "Build pixood and pixood_tools as shared libraries" ON)
+# The Python module (python/, nanobind) needs the project virtual environment's Python (./run venv); pip install .
+# (scikit-build-core) turns it on with its own interpreter.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/.venv/bin/python OR SKBUILD)
+  set(PIXOOD_PYTHON_MODULE_DEFAULT ON)
+else()
+  set(PIXOOD_PYTHON_MODULE_DEFAULT OFF)
+endif()
+option(PIXOOD_PYTHON_MODULE "Build the Python module pixood (python/)" ${PIXOOD_PYTHON_MODULE_DEFAULT})
+if(PIXOOD_PYTHON_MODULE AND NOT SKBUILD AND NOT Python_EXECUTABLE)
+  set(Python_EXECUTABLE ${CMAKE_CURRENT_SOURCE_DIR}/.venv/bin/python)
+endif()
 include(GNUInstallDirs)
 
 # Rebuilds of unchanged sources (other worktrees, the fuzz build, a fresh clone) come from ccache where it exists.
@@ -54,6 +65,9 @@ if(NOT PIXOOD_FUZZ)
   add_subdirectory(tools/pixood)
 endif()
 include(cmake/Install.cmake)
+if(PIXOOD_PYTHON_MODULE AND NOT PIXOOD_FUZZ AND NOT PIXOOD_SANITIZE AND NOT PIXOOD_SANITIZE_THREAD)
+  add_subdirectory(python)
+endif()
 
 if(PIXOOD_BUILD_TESTS)
   enable_testing()

@@ -49,3 +49,12 @@ add_test(NAME python.pytest
   COMMAND sh -c "test -x '${PIXOOD_VENV_PYTHON}' || { echo 'no ${PIXOOD_VENV_PYTHON}: run ./run venv first'; exit 1; }; exec '${PIXOOD_VENV_PYTHON}' -m pytest -p no:cacheprovider -q '${CMAKE_CURRENT_SOURCE_DIR}/python'")
 set_tests_properties(python.pytest PROPERTIES TIMEOUT 1500
   ENVIRONMENT "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;OMP_NUM_THREADS=2")
+
+# The Python module (python/, built with PIXOOD_PYTHON): pytest under tests/python_module/, importing the build
+# tree's package (build/python/pixood).
+if(TARGET _pixood)
+  add_test(NAME python.module
+    COMMAND ${PIXOOD_VENV_PYTHON} -m pytest -p no:cacheprovider -q ${CMAKE_CURRENT_SOURCE_DIR}/python_module)
+  set_tests_properties(python.module PROPERTIES TIMEOUT 900
+    ENVIRONMENT "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;PYTHONPATH=${PROJECT_BINARY_DIR}/python;OMP_NUM_THREADS=2")
+endif()

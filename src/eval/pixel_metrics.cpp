@@ -365,6 +365,18 @@ void PixelAccumulator::merge(const PixelAccumulator& other) {
   frames_ += other.frames_;
 }
 
+void PixelAccumulator::add_counts(std::span<const uint64_t> counts, int64_t frames) {
+  PIXOOD_CHECK(!smiyc_, "pooled counts cannot refill an accumulator with SMIYC bins");
+  PIXOOD_CHECK(counts.size() == 2 * kBins, "pooled counts: {} values, expected {}", counts.size(), 2 * kBins);
+  PIXOOD_CHECK(frames >= 0, "pooled counts: {} frames", frames);
+  for (uint32_t cls = 0; cls < 2; ++cls)
+    for (uint32_t key = 0; key < kBins; key = key == 0x03fe ? 0xfc01 : key + 1)
+      PIXOOD_CHECK(counts[(cls << 16) | key] == 0, "pooled counts: {} pixel(s) on the NaN key {}",
+                   counts[(cls << 16) | key], key);
+  for (size_t i = 0; i < 2 * kBins; ++i) total_[i] += counts[i];
+  frames_ += frames;
+}
+
 uint64_t PixelAccumulator::count(bool positive, uint16_t key) const {
   const size_t i = (positive ? kBins : 0) + key;
   return total_[i] + pending_[i];

@@ -58,6 +58,10 @@ class PixelAccumulator {
   // scores[i] and labels[i] describe pixel i; `frame` names the frame in errors (default: its index).
   void add_frame(std::span<const float> scores, std::span<const uint8_t> labels, std::string_view frame = {});
   void merge(const PixelAccumulator& other);
+  // Adds pooled counts [2 * kBins] (negatives then positives, by order key, as count() reads them) of `frames`
+  // frames: how an accumulator travels between processes (the Python module's pickling). Not with SMIYC bins (their
+  // per-frame entries are not in the counts); counts on NaN keys are an Error.
+  void add_counts(std::span<const uint64_t> counts, int64_t frames);
 
   bool smiyc_bins() const { return smiyc_; }
   int64_t frames() const { return frames_; }

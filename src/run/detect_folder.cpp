@@ -27,16 +27,32 @@ nlohmann::json file_identity(const std::string& path) {
           {"mtime", fs::last_write_time(path, ec).time_since_epoch().count()}};
 }
 
+FrameWriter::FrameWriter(const ModelInfo& info, const std::vector<int>& classes, const DetectFolderOptions& o)
+    : info_(info), save_heatmap_(o.save_heatmap), save_classes_(o.save_classes) {
+  caption_.threshold = o.threshold >= 0 ? o.threshold : info.threshold;
+  for (int c : classes) caption_.scoring_classes.push_back(info.classes.at(static_cast<size_t>(c)));
+  caption_.all_classes = caption_.scoring_classes.size() >= info.classes.size();
+}
+
+StageTimes FrameWriter::run(Session& session, const std::string& input, const std::string& stem) {
+  const Image img = load_rgb(input);
+  session.detect(img, d_);
+  PIXOOD_CHECK(d_.class_map.size() == d_.anomaly.size(), "detect: the session was made without class maps");
+  const std::vector<uint8_t> region =
+      scoring_region(d_.width, d_.height, d_.class_map, d_.classes, static_cast<int>(info_.classes.size()));
+  write_png(stem + ".overlay.png", anomaly_overlay(img, d_.anomaly, region, caption_));
+  if (save_heatmap_) write_png(stem + ".heatmap.png", anomaly_heatmap(d_.width, d_.height, d_.anomaly, threshold()));
+  if (save_classes_) write_png(stem + ".classes.png", class_colors(d_.width, d_.height, d_.class_map, info_.classes));
+  write_npy(stem + ".anomaly.npy", Tensor::from_f32({d_.height, d_.width}, d_.anomaly));
+  return d_.times;
+}
+
 DetectFolderResult detect_folder(Detector& det, const DetectFolderOptions& o) {
   DetectFolderResult r;
   const std::vector<std::string> suffixes = detect_output_suffixes(o);
   r.listing = list_inputs(o.input, o.output, suffixes);
-  const ModelInfo& info = det.info();
-  r.threshold = o.threshold >= 0 ? o.threshold : info.threshold;
-  OverlayCaption caption;
-  caption.threshold = r.threshold;
-  for (int c : det.classes()) caption.scoring_classes.push_back(info.classes.at(static_cast<size_t>(c)));
-  caption.all_classes = caption.scoring_classes.size() >= info.classes.size();
+  FrameWriter writer(det.info(), det.classes(), o);
+  r.threshold = writer.threshold();
 
   FolderRunOptions fo;
   fo.suffixes = suffixes;
@@ -47,19 +63,8 @@ DetectFolderResult detect_folder(Detector& det, const DetectFolderOptions& o) {
   fo.settings["outputs"] = suffixes;
   fo.keep_going = o.keep_going;
   fo.progress = o.progress;
-  Detection d;
   r.run = run_folder(r.listing, o.output, fo, [&](const FolderItem& it) {
-    const Image img = load_rgb(it.input.string());
-    det.run(img, d);
-    PIXOOD_CHECK(d.class_map.size() == d.anomaly.size(), "detect: the detector was opened without class maps");
-    r.times.push_back(d.times);
-    const std::string stem = it.stem.string();
-    const std::vector<uint8_t> region =
-        scoring_region(d.width, d.height, d.class_map, d.classes, static_cast<int>(info.classes.size()));
-    write_png(stem + ".overlay.png", anomaly_overlay(img, d.anomaly, region, caption));
-    if (o.save_heatmap) write_png(stem + ".heatmap.png", anomaly_heatmap(d.width, d.height, d.anomaly, r.threshold));
-    if (o.save_classes) write_png(stem + ".classes.png", class_colors(d.width, d.height, d.class_map, info.classes));
-    write_npy(stem + ".anomaly.npy", Tensor::from_f32({d.height, d.width}, d.anomaly));
+    r.times.push_back(writer.run(det.session(), it.input.string(), it.stem.string()));
   });
   return r;
 }

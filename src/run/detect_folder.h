@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "io/visualize.h"
 #include "pixood/detector.h"
 #include "run/folder_run.h"
 
@@ -27,6 +28,23 @@ struct DetectFolderResult {
   FolderRunResult run;
   std::vector<StageTimes> times;  // of the frames computed by this run
   float threshold = 0;
+};
+
+// One frame's outputs as detect_folder writes them (STEM.anomaly.npy, STEM.overlay.png, and the heatmap and class
+// pictures when asked), each file written atomically; shared by the folder run and the Python module's Ray runner.
+class FrameWriter {
+ public:
+  // `classes`: the session's selected classes (the overlay's caption).
+  FrameWriter(const ModelInfo& info, const std::vector<int>& classes, const DetectFolderOptions& options);
+  float threshold() const { return caption_.threshold; }
+  // Reads the image, detects with `session` (made with class maps), writes the outputs; the frame's stage times.
+  StageTimes run(Session& session, const std::string& input, const std::string& stem);
+
+ private:
+  ModelInfo info_;
+  bool save_heatmap_ = false, save_classes_ = false;
+  OverlayCaption caption_;
+  Detection d_;
 };
 
 // The output suffixes a run writes with these options (".anomaly.npy", ".overlay.png", ...).

@@ -48,9 +48,24 @@ PATHS = [("/data/cityscapes", "world"), ("/data/lostandfound", "world/anomalies"
          ("dinov2_rs.pixood", "rails.pixood"), ("dinov3_rs.pixood", "rails.pixood")]
 
 NEEDS_TENSORRT = "needs TensorRT and an NVIDIA GPU (none on these machines; docs/deploy.md says what was verified)"
+RAY_TESTED = "run on a local Ray cluster by tests/python_module/test_ray.py (CTest python.module)"
 NEEDS_TORCH = "needs PyTorch / ONNX Runtime / SciPy (scripts/requirements-reference.txt), which CI does not install"
 
 COMMANDS = {
+    # docs/python.md and docs/scale.md: the Python module and its Ray runner, run by their own tests
+    "pip install .": {"exclude": "a second full build of the library (minutes); tests/python_module runs the same "
+                                 "module from the project build"},
+    "python -m pytest tests/python_module": {"exclude": "the CTest python.module test itself"},
+    "pixood detect --help": {"run": {}},
+    "pixood eval --scores out/": {"options": "eval"},
+    "python -m pixood.ray detect": {"exclude": RAY_TESTED},
+    "python -m pixood.ray eval": {"exclude": RAY_TESTED},
+    "python -m pixood.ray detect|eval": {"exclude": RAY_TESTED},
+    "python -m pixood.ray detect --model m.pixood --input frames/ --output out/ --workers 8": {"exclude": RAY_TESTED},
+    "python -m pixood.ray eval --model m.pixood --dataset laf --root /data/lostandfound --out eval-out --workers 8":
+        {"exclude": RAY_TESTED},
+    "python -m pixood.ray detect --address auto --model /shared/m.pixood --input /shared/drive42/ --output "
+    "/shared/out --workers 64": {"exclude": "needs a real Ray cluster with a shared file system"},
     # README.md
     "./run demo": {"exclude": "the whole demo (minutes); its steps (synth, random-backbone, fit, detect, eval) run "
                               "below at small sizes"},

@@ -209,6 +209,38 @@ TEST(PixelMetrics, BadInputIsAnError) {
   EXPECT_EQ(acc.metrics().ap, 1.0);
 }
 
+// The pooled counts of one accumulator (as count() reads them) refill another exactly: the Python module's pickling.
+TEST(PixelMetrics, AddCountsRefillsExactly) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  PixelAccumulator a;
+  for (int f = 0; f < 3; ++f) {
+    std::vector<float> scores(1000);
+    std::vector<uint8_t> labels(1000);
+    for (size_t i = 0; i < scores.size(); ++i) {
+      scores[i] = u(rng);
+      labels[i] = u(rng) < 0.1f ? 1 : (u(rng) < 0.05f ? 255 : 0);
+    }
+    a.add_frame(scores, labels);
+  }
+  std::vector<uint64_t> counts(2 * PixelAccumulator::kBins);
+  for (size_t i = 0; i < counts.size(); ++i)
+    counts[i] = a.count(i >= PixelAccumulator::kBins, static_cast<uint16_t>(i % PixelAccumulator::kBins));
+  PixelAccumulator b;
+  b.add_counts(counts, a.frames());
+  EXPECT_EQ(b.frames(), 3);
+  const PixelMetrics ma = a.metrics(), mb = b.metrics();
+  EXPECT_EQ(ma.ap, mb.ap);
+  EXPECT_EQ(ma.auroc, mb.auroc);
+  EXPECT_EQ(ma.fpr95, mb.fpr95);
+  EXPECT_EQ(ma.positives, mb.positives);
+  EXPECT_THROW(b.add_counts(std::vector<uint64_t>(5), 1), Error);
+  counts[0x0001] = 1;  // a NaN key (below -inf's)
+  EXPECT_THROW(b.add_counts(counts, 1), Error);
+  PixelAccumulator s(true);
+  EXPECT_THROW(s.add_counts(std::vector<uint64_t>(2 * PixelAccumulator::kBins), 1), Error);
+}
+
 TEST(PixelMetrics, CompatNames) {
   for (Compat c : {Compat::Exact, Compat::OodMetrics, Compat::Smiyc}) EXPECT_EQ(compat_from_name(compat_name(c)), c);
   EXPECT_FALSE(compat_from_name("sklearn").has_value());

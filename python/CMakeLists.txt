@@ -1,0 +1,40 @@
+# The Python module pixood (nanobind): python/pixood/ (pure Python) + the extension pixood._pixood.
+# In a normal build (PIXOOD_PYTHON_MODULE) the package is assembled in build/python/pixood/ for the tests
+# (PYTHONPATH=build/python);
+# `pip install .` (scikit-build-core, pyproject.toml) builds the same targets and installs the "python" component.
+find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+                OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE nb_found)
+if(NOT nb_found EQUAL 0)
+  message(FATAL_ERROR "PIXOOD_PYTHON_MODULE: ${Python_EXECUTABLE} has no nanobind (./run venv installs it)")
+endif()
+find_package(nanobind CONFIG REQUIRED)
+
+set(PIXOOD_PY_DIR ${PROJECT_BINARY_DIR}/python/pixood)
+nanobind_add_module(_pixood NB_STATIC src/pixood_ext.cpp src/metrics_ext.cpp src/tools_ext.cpp)
+target_link_libraries(_pixood PRIVATE pixood pixood_tools)
+set_target_properties(_pixood PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PIXOOD_PY_DIR})
+if(SKBUILD)
+  set_target_properties(_pixood PROPERTIES INSTALL_RPATH "$ORIGIN")
+endif()
+
+# The pure-Python files beside the extension in the build tree (copied when they change).
+file(GLOB_RECURSE PIXOOD_PY_SOURCES CONFIGURE_DEPENDS RELATIVE ${CMAKE_CURRENT_SOURCE_DIR}/pixood
+     ${CMAKE_CURRENT_SOURCE_DIR}/pixood/*.py ${CMAKE_CURRENT_SOURCE_DIR}/pixood/*.pyi
+     ${CMAKE_CURRENT_SOURCE_DIR}/pixood/py.typed)
+set(copied "")
+foreach(f ${PIXOOD_PY_SOURCES})
+  add_custom_command(OUTPUT ${PIXOOD_PY_DIR}/${f}
+                     COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/pixood/${f} ${PIXOOD_PY_DIR}/${f}
+                     DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/pixood/${f})
+  list(APPEND copied ${PIXOOD_PY_DIR}/${f})
+endforeach()
+add_custom_target(pixood_python_files ALL DEPENDS ${copied})
+
+# Type stubs of the extension, generated from its signatures and docstrings (nanobind's stubgen).
+nanobind_add_stub(pixood_stub MODULE pixood._pixood OUTPUT ${PIXOOD_PY_DIR}/_pixood.pyi
+                  PYTHON_PATH ${PROJECT_BINARY_DIR}/python DEPENDS _pixood pixood_python_files)
+add_custom_target(pixood_python ALL DEPENDS _pixood pixood_python_files pixood_stub)
+
+install(TARGETS _pixood LIBRARY DESTINATION pixood COMPONENT python)
+install(FILES ${PIXOOD_PY_DIR}/_pixood.pyi DESTINATION pixood COMPONENT python)

@@ -1,0 +1,112 @@
+// pixood._pixood.tools: the per-frame work of `pixood detect` and `pixood eval` (pixood_tools), so that the Ray
+// runner (pixood/ray/) writes the CLI's files and reads the CLI's ground truth with the CLI's own code.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
+
+#include <memory>
+#include <mutex>
+
+#include "bindings.h"
+#include "eval/datasets.h"
+#include "run/detect_folder.h"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+
+namespace pixood::py {
+
+namespace {
+
+struct PyFrameWriter {
+  std::unique_ptr<run::FrameWriter> writer;
+  std::vector<std::string> suffixes;
+  std::unique_ptr<std::mutex> mutex = std::make_unique<std::mutex>();
+};
+
+struct PyDataset {
+  std::unique_ptr<eval::EvalDataset> d;
+};
+
+}  // namespace
+
+void bind_tools(nb::module_& m) {
+  nb::class_<PyFrameWriter>(m, "FrameWriter",
+                            "Writes one frame's outputs exactly as `pixood detect` does (STEM.anomaly.npy, "
+                            "STEM.overlay.png, optional heatmap / classes pictures), each file atomically.")
+      .def("__init__", [](PyFrameWriter* self, PyModel& model, PySession& session, float threshold, bool save_heatmap,
+                          bool save_classes) {
+        run::DetectFolderOptions o;
+        o.threshold = threshold, o.save_heatmap = save_heatmap, o.save_classes = save_classes;
+        Session& s = session.s.get();
+        if (!s.options().class_map) throw ArgumentError("FrameWriter: the session needs class_map=True");
+        new (self) PyFrameWriter();
+        self->writer = std::make_unique<run::FrameWriter>(model.m.get().info(), s.classes(), o);
+        self->suffixes = run::detect_output_suffixes(o);
+      }, "model"_a, "session"_a, "threshold"_a = -1.0f, "save_heatmap"_a = false, "save_classes"_a = false)
+      .def_prop_ro("threshold", [](const PyFrameWriter& w) { return w.writer->threshold(); })
+      .def_prop_ro("suffixes", [](const PyFrameWriter& w) { return w.suffixes; }, "The files a frame gets.")
+      .def("run", [](PyFrameWriter& w, PySession& session, const std::string& input, const std::string& stem) {
+        Session& s = session.s.get();
+        nb::gil_scoped_release release;
+        std::lock_guard<std::mutex> lock(*w.mutex);
+        return w.writer->run(s, input, stem).total_ms;
+      }, "session"_a, "input"_a, "stem"_a, "Detects `input` and writes STEM.<suffix> files; returns total ms.");
+
+  m.def("list_inputs", [](const std::string& input, const std::string& output, const std::vector<std::string>& suffixes) {
+    run::FolderListing l;
+    {
+      nb::gil_scoped_release release;
+      l = run::list_inputs(input, output, suffixes);
+    }
+    nb::list out;
+    for (const run::FolderItem& it : l.items) out.append(nb::make_tuple(it.input.string(), it.rel, it.stem.string()));
+    return out;
+  }, "input"_a, "output"_a, "suffixes"_a,
+     "The inputs of `pixood detect --input` (a file or a folder tree) as (image, rel, stem) tuples, in order.");
+
+  nb::class_<PyDataset>(m, "EvalDataset", "A benchmark's frames and ground truth, as `pixood eval` lists them.")
+      .def("__init__", [](PyDataset* self, const std::string& kind, const std::string& root, const std::string& subset,
+                          const std::string& mask_map, const std::string& mask_suffix, const std::string& laf_root,
+                          const std::string& roi, const std::vector<std::string>& protocols) {
+        eval::EvalDatasetOptions o;
+        o.subset = subset, o.mask_map = mask_map, o.mask_suffix = mask_suffix, o.laf_root = laf_root;
+        o.roi_path = roi;
+        const eval::DatasetKind k = eval::parse_dataset_kind(kind);
+        new (self) PyDataset();
+        nb::gil_scoped_release release;
+        self->d = std::make_unique<eval::EvalDataset>(eval::EvalDataset::open(k, root, o));
+        for (const std::string& p : protocols) self->d->check_protocol(p);
+        if (self->d->needs_derived_roi(protocols)) self->d->set_roi(self->d->derive_roi());
+      }, "kind"_a, "root"_a, "subset"_a = "", "mask_map"_a = "", "mask_suffix"_a = "", "laf_root"_a = "",
+         "roi"_a = "", "protocols"_a = std::vector<std::string>{})
+      .def_prop_ro("protocols", [](const PyDataset& d) { return d.d->protocols(); })
+      .def_prop_ro("subset", [](const PyDataset& d) { return d.d->subset(); })
+      .def_prop_ro("frames", [](const PyDataset& d) {
+        nb::list out;
+        for (const eval::EvalFrame& f : d.d->frames()) {
+          nb::dict e;
+          e["id"] = f.id, e["name"] = f.name, e["image_path"] = f.image_path, e["label_path"] = f.label_path;
+          out.append(e);
+        }
+        return out;
+      }, "The frames in evaluation order: dicts of id, name, image_path, label_path.")
+      .def("ground_truth", [](const PyDataset& d, size_t i, const std::vector<std::string>& protocols) {
+        if (i >= d.d->frames().size()) throw ArgumentError("ground_truth: frame index out of range");
+        std::vector<eval::GroundTruth> gt;
+        {
+          nb::gil_scoped_release release;
+          gt = d.d->ground_truth(i, protocols);
+        }
+        nb::list out;
+        for (eval::GroundTruth& g : gt) {
+          auto* keep = new std::vector<uint8_t>(std::move(g.labels));
+          nb::capsule owner(keep, [](void* p) noexcept { delete static_cast<std::vector<uint8_t>*>(p); });
+          out.append(nb::ndarray<nb::numpy, uint8_t>(keep->data(), {size_t(g.height), size_t(g.width)}, owner));
+        }
+        return out;
+      }, "index"_a, "protocols"_a, "uint8 [H, W] ground truth (0, 1, 255 void) of frame `index` per protocol.");
+}
+
+}  // namespace pixood::py

@@ -1,0 +1,244 @@
+"""The Python module pixood against the C++ CLI: the same maps bit for bit, clear errors, no leak, parallel sessions.
+
+Reference: `pixood detect` (the CLI, same build) writes NAME.anomaly.npy; the module must give the identical
+float32 array (np.array_equal, tolerance 0) for the same model, image and options.
+"""
+import gc
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from conftest import cli, frame
+from pngio import scene, write_png
+
+
+def load_u8(path):
+    from pngio import read_png_rgb
+    return read_png_rgb(path).astype(np.uint8)  # 0-255 as float32
+
+
+@pytest.mark.parametrize("options", [[], ["--precision", "bf16"], ["--scoring", "exact", "--classes", "all"]])
+def test_detect_equals_cli_npy(pixood_module, model, dataset, work, options):
+    out = work / ("cli_" + "_".join(o.strip("-") for o in options))
+    images = dataset / "eval/images"
+    cli("detect", "--model", model, "--input", images, "--output", out, "--threads", "1", *options)
+    kw = dict(zip([o.strip("-") for o in options[::2]], options[1::2]))
+    m = pixood_module.Model(str(model))
+    s = m.session(threads=1, **kw)
+    for i in range(3):
+        ref = np.load(out / f"e{i}.anomaly.npy")
+        img = load_u8(images / f"e{i}.png")
+        r = s.detect(img)
+        assert r.anomaly.dtype == np.float32 and r.anomaly.shape == ref.shape
+        assert np.array_equal(r.anomaly, ref), f"e{i}: max|diff| {np.abs(r.anomaly - ref).max()}"
+        # float32 [H, W, 3] in [0, 1] (what the CLI decodes the PNG to) and planar float32 give the same map.
+        f = img.astype(np.float32) / np.float32(255)
+        assert np.array_equal(s.detect(f).anomaly, ref)
+        assert np.array_equal(s.detect(np.ascontiguousarray(f.transpose(2, 0, 1)), layout="chw").anomaly, ref)
+    assert ref.std() > 1e-3, "degenerate reference map"
+
+
+def test_result_arrays_are_views(pixood_module, model):
+    s = pixood_module.Model(str(model)).session(threads=1, class_scores=True, class_map=True)
+    img, _, _ = frame(3, 224, 112)
+    r = s.detect(img)
+    a = r.anomaly
+    assert not a.flags.owndata and a.base is not None  # references the result's memory
+    a2 = r.anomaly
+    assert np.shares_memory(a, a2)  # both views of the same buffer, no copy per access
+    del r
+    gc.collect()
+    assert a.shape == (112, 224) and np.isfinite(a).all()  # the array keeps the result alive
+    r = s.detect(img)
+    assert r.class_scores.shape == (len(r.classes), 112, 224) and r.class_scores.dtype == np.float32
+    assert r.class_map.shape == (112, 224) and r.class_map.dtype == np.uint8
+    assert np.array_equal(np.asarray(r.anomaly), 1 - r.class_scores.max(axis=0)) or np.allclose(
+        r.anomaly, 1 - r.class_scores.max(axis=0), atol=1e-6)
+    assert set(r.times) >= {"backbone_ms", "total_ms"} and r.times["total_ms"] > 0
+    assert r.grid[0] > 0 and r.grid[1] > 0
+
+
+def test_strided_rows_zero_copy(pixood_module, model):
+    """A crop of a larger frame (strided rows, contiguous pixels) is read in place and equals the copied crop."""
+    s = pixood_module.Model(str(model)).session(threads=1)
+    big, _, _ = frame(4, 448, 224)
+    crop = big[20:132, 30:254]
+    assert not crop.flags.c_contiguous
+    assert np.array_equal(s.detect(crop).anomaly, s.detect(np.ascontiguousarray(crop)).anomaly)
+
+
+def test_info_and_runtime(pixood_module, model):
+    m = pixood_module.Model(str(model))
+    info = m.info
+    assert info["classes"] == ["road", "building", "sky"] and info["label"] == 112
+    assert info["backbone"]["embed_dim"] == 64
+    assert "cpu" in pixood_module.available_backends() and "fp32" in pixood_module.backend_precisions("cpu")
+    s = m.session(precision="bf16", threads=2, label=56)
+    assert s.label == 56 and s.options["precision"] == "bf16" and s.options["threads"] == 2
+    assert pixood_module.__version__ == pixood_module.version()
+
+
+def test_bad_input_raises(pixood_module, model):
+    pixood = pixood_module
+    m = pixood.Model(str(model))
+    s = m.session(threads=1)
+    img, _, _ = frame(5, 224, 112)
+    cases = [
+        (img.astype(np.int32), "dtype must be uint8"),
+        (img.astype(np.float64), "dtype must be uint8"),
+        (img[..., :2], "expected 3 channels"),
+        (np.zeros((112, 224, 4), np.uint8), "expected 3 channels"),
+        (img[..., 0], "expected 3 dimensions"),
+        (img[:, ::2], "contiguous rows"),
+        (img[..., ::-1], "contiguous rows"),
+        (np.asfortranarray(img.astype(np.float32) / 255), "C-contiguous"),
+        (np.zeros((0, 10, 3), np.uint8), "empty"),
+    ]
+    for bad, message in cases:
+        with pytest.raises(pixood.ArgumentError, match=message):
+            s.detect(bad)
+    with pytest.raises(pixood.ArgumentError, match="layout"):
+        s.detect(img, layout="nhwc")
+    with pytest.raises(pixood.ArgumentError, match="chw"):
+        s.detect(img, layout="chw")
+    with pytest.raises(TypeError):
+        s.detect("not an image")
+    # ArgumentError is a ValueError and a pixood.Error.
+    with pytest.raises(ValueError, match="unknown backend 'gpu'"):
+        m.session(backend="gpu")
+    with pytest.raises(pixood.ArgumentError, match="precision"):
+        m.session(precision="int4")
+    with pytest.raises(pixood.ArgumentError, match="nosuchclass"):
+        m.session(classes="road,nosuchclass")
+    with pytest.raises(pixood.Error, match="nope.pixood"):
+        pixood.Model("nope.pixood")
+    # Closed objects: a clear error, never a crash; a session outlives its model's handle.
+    m.close()
+    assert m.closed
+    with pytest.raises(pixood.ArgumentError, match="model is closed"):
+        m.session()
+    with pytest.raises(pixood.ArgumentError, match="model is closed"):
+        m.info
+    assert s.detect(img).anomaly.shape == (112, 224)
+    s.close()
+    with pytest.raises(pixood.ArgumentError, match="session is closed"):
+        s.detect(img)
+    with pixood.Model(str(model)) as m2:
+        pass
+    assert m2.closed
+
+
+def test_truncated_model_is_error(pixood_module, model, work):
+    bad = work / "truncated.pixood"
+    bad.write_bytes(model.read_bytes()[:5000])
+    with pytest.raises(pixood_module.Error) as e:
+        pixood_module.Model(str(bad))
+    assert "truncated.pixood" in str(e.value) and not isinstance(e.value, ValueError)
+
+
+def rss_bytes():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * 4096
+
+
+def test_no_leak_over_1000_calls(pixood_module, model):
+    """RSS after 1000 detect calls (result arrays taken and dropped) grows by less than 4 MiB; a leaked result
+    would be 1000 x 32 KiB (the map) = 31 MiB."""
+    s = pixood_module.Model(str(model)).session(threads=1, label=28)
+    img, _, _ = frame(6, 128, 64)
+    for _ in range(100):
+        s.detect(img).anomaly.sum()
+    gc.collect()
+    before = rss_bytes()
+    for _ in range(1000):
+        r = s.detect(img)
+        r.anomaly.sum()
+        r.times
+    del r
+    gc.collect()
+    grown = rss_bytes() - before
+    assert grown < 4 << 20, f"RSS grew by {grown / 2**20:.1f} MiB over 1000 calls"
+
+
+def run_threads(sessions, img, frames):
+    """Wall time of len(sessions) Python threads, each running `frames` detections on its own session."""
+    barrier = threading.Barrier(len(sessions) + 1)
+    results = [None] * len(sessions)
+
+    def work(k):
+        barrier.wait()
+        for _ in range(frames):
+            results[k] = sessions[k].detect(img).anomaly
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(len(sessions))]
+    for t in threads:
+        t.start()
+    barrier.wait()
+    t0 = time.perf_counter()
+    for t in threads:
+        t.join()
+    return time.perf_counter() - t0, results
+
+
+def test_threads_run_concurrently(pixood_module, model):
+    """Two sessions (threads=1 each) in two Python threads: wall time < 1.6 x one thread doing the same per-thread
+    work (serialised by the GIL it would be 2x). The machine is shared: about a second of work per try, one retry;
+    the maps equal a serial run's bit for bit."""
+    m = pixood_module.Model(str(model))
+    sessions = [m.session(threads=1, label=224) for _ in range(2)]
+    img, _, _ = frame(7, 448, 224)
+    serial = sessions[0].detect(img).anomaly
+    t = time.perf_counter()
+    sessions[1].detect(img)
+    frames = max(4, int(1.0 / max(time.perf_counter() - t, 1e-3)))
+    ratios = []
+    for _ in range(2):
+        one, _ = run_threads(sessions[:1], img, frames)
+        two, results = run_threads(sessions, img, frames)
+        for r in results:
+            assert np.array_equal(r, serial)
+        ratios.append(two / one)
+        if ratios[-1] < 1.6:
+            break
+    load = os.getloadavg()[0]
+    assert min(ratios) < 1.6, f"2 threads / 1 thread wall time: {ratios} ({frames} frames per thread, load {load})"
+
+
+def test_gil_released_during_detect(pixood_module, model):
+    """Another Python thread runs while a thread is inside Session.detect (independent of the machine's load: with
+    the GIL held through the call, no main-thread step could fall inside a call)."""
+    s = pixood_module.Model(str(model)).session(threads=1, label=224)
+    img, _, _ = frame(8, 448, 224)
+    s.detect(img)
+    calls = []
+
+    def worker():
+        for _ in range(5):
+            t0 = time.perf_counter()
+            s.detect(img)
+            calls.append((t0, time.perf_counter()))
+    t = threading.Thread(target=worker)
+    t.start()
+    stamps = []
+    while t.is_alive():
+        stamps.append(time.perf_counter())
+    t.join()
+    stamps = np.array(stamps)
+    inside = sum(int(np.count_nonzero((stamps > a) & (stamps < b))) for a, b in calls)
+    assert inside > 100, f"{inside} main-thread steps inside 5 detect calls: the GIL was not released"
+
+
+def test_backbone_features(pixood_module, model, work):
+    bb = work / "bb.safetensors"
+    b = pixood_module.Backbone.load(str(bb), threads=1)
+    assert b.info["patch"] == 14 and b.grid(56, 112) == (4, 8)
+    x = np.random.default_rng(0).normal(size=(3, 56, 112)).astype(np.float32)
+    f = b.extract(x, [0, 1])
+    assert f.shape == (2, 4, 8, 64) and f.dtype == np.float32 and np.isfinite(f).all()
+    assert np.array_equal(f, b.extract(x, [0, 1]))
+    with pytest.raises(pixood_module.ArgumentError, match="float32"):
+        b.extract(x.astype(np.float64), [0])
+    with pytest.raises(pixood_module.Error):
+        b.grid(5, 5)
