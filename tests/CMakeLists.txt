@@ -50,11 +50,17 @@ add_test(NAME python.pytest
 set_tests_properties(python.pytest PROPERTIES TIMEOUT 1500
   ENVIRONMENT "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;OMP_NUM_THREADS=2")
 
-# The Python module (python/, built with PIXOOD_PYTHON): pytest under tests/python_module/, importing the build
-# tree's package (build/python/pixood).
+# The Python module (python/, built with PIXOOD_PYTHON_MODULE): pytest under tests/python_module/, importing the
+# build tree's package (build/python/pixood). The 2-thread wall-time test runs alone (RUN_SERIAL): it measures the
+# cores, which a concurrent test would take.
 if(TARGET _pixood)
+  set(PIXOOD_PY_ENV "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;PYTHONPATH=${PROJECT_BINARY_DIR}/python;OMP_NUM_THREADS=2")
   add_test(NAME python.module
-    COMMAND ${PIXOOD_VENV_PYTHON} -m pytest -p no:cacheprovider -q ${CMAKE_CURRENT_SOURCE_DIR}/python_module)
-  set_tests_properties(python.module PROPERTIES TIMEOUT 900
-    ENVIRONMENT "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;PYTHONPATH=${PROJECT_BINARY_DIR}/python;OMP_NUM_THREADS=2")
+    COMMAND ${PIXOOD_VENV_PYTHON} -m pytest -p no:cacheprovider -q ${CMAKE_CURRENT_SOURCE_DIR}/python_module
+            -k "not threads_run_concurrently")
+  set_tests_properties(python.module PROPERTIES TIMEOUT 900 ENVIRONMENT "${PIXOOD_PY_ENV}")
+  add_test(NAME python.threads
+    COMMAND ${PIXOOD_VENV_PYTHON} -m pytest -p no:cacheprovider -q
+            ${CMAKE_CURRENT_SOURCE_DIR}/python_module/test_module.py -k threads_run_concurrently)
+  set_tests_properties(python.threads PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE ENVIRONMENT "${PIXOOD_PY_ENV}")
 endif()
