@@ -202,8 +202,17 @@ def test_threads_run_concurrently(pixood_module, model):
         ratios.append(two / one)
         if ratios[-1] < 1.6:
             break
-    load = os.getloadavg()[0]
-    assert min(ratios) < 1.6, f"2 threads / 1 thread wall time: {ratios} ({frames} frames per thread, load {load})"
+    if min(ratios) >= 1.6:
+        # Diagnosis only (the test fails either way): NumPy's matmul, which releases the GIL, timed the same way
+        # tells a busy machine (other process groups take the cores) from a serialised binding.
+        a = np.random.default_rng(0).random((300, 300))
+
+        class Matmul:
+            def detect(self, _):
+                return type("R", (), {"anomaly": a @ a})()
+        control = run_threads([Matmul(), Matmul()], None, 200)[0] / run_threads([Matmul()], None, 200)[0]
+        pytest.fail(f"2 threads / 1 thread wall time: {ratios} ({frames} frames per thread, load "
+                    f"{os.getloadavg()[0]:.1f}); NumPy matmul the same way: {control:.2f}")
 
 
 def test_gil_released_during_detect(pixood_module, model):
