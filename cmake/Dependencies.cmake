@@ -16,6 +16,8 @@ find_package(hwy REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(ONNX REQUIRED)
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+# Video files and streams (src/video): FFmpeg's libraries through their pkg-config files.
+pkg_check_modules(FFMPEG REQUIRED IMPORTED_TARGET libavformat libavcodec libswscale libavdevice libavutil)
 if(PIXOOD_BUILD_TESTS)
   find_package(GTest REQUIRED)
 endif()

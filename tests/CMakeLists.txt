@@ -3,7 +3,7 @@ include(GoogleTest)
 file(GLOB SUPPORT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/support/*.cpp)
 add_library(pixood_test_support STATIC ${SUPPORT_SOURCES})
 target_include_directories(pixood_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pixood_test_support PUBLIC pixood_internal GTest::gtest GTest::gmock)
+target_link_libraries(pixood_test_support PUBLIC pixood_internal GTest::gtest GTest::gmock PkgConfig::FFMPEG)
 target_compile_definitions(pixood_test_support PUBLIC
   PIXOOD_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
   PIXOOD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

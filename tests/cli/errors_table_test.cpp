@@ -19,6 +19,7 @@
 #include "model/model_integrity.h"
 #include "pixood/image.h"
 #include "support/test_support.h"
+#include "support/video_support.h"
 
 namespace pixood {
 namespace {
@@ -147,6 +148,12 @@ class ErrorsTable : public ::testing::Test {
     meta.erase(kIntegrityKey);
     const TensorMap t = f.tensors;
     write_safetensors((d / "legacy.pixood").string(), t, meta);
+    // Videos: 10 frames of 64x48, a copy cut off at 90 % (its index at the front), text named .mp4.
+    test::write_synthetic_video(d / "clip.mp4", {.frames = 10, .faststart = true});
+    std::vector<unsigned char> clip = test::read_file(d / "clip.mp4");
+    clip.resize(clip.size() * 9 / 10);
+    test::write_file(d / "cut.mp4", clip);
+    std::ofstream(d / "notes.mp4") << "not a video\n";
     fs::create_directories(d / "ds/images");
     fs::create_directories(d / "ds/masks");
   }

@@ -174,6 +174,22 @@ COMMANDS = {
                  "report_has": ("rails.report.json", '"eval_class_names": [\n    "rail-track"')}},
     "pixood eval --dataset osdar_ar --root rails/anomalies --model rails.pixood --out rails-eval":
         {"run": {"files": ["rails-eval/report.md"]}},
+    # docs/video.md (and its figures in docs/BENCHMARKS.md)
+    "pixood detect --input drive.mp4 --video-out overlay.mp4": {"options": "detect"},
+    "pixood detect --input": {"options": "detect"},
+    "pixood synth --video": {"options": "synth"},
+    "pixood synth --out drive-world --kind city --frames 60 --anomalies --video drive.mp4":
+        {"run": {"set": {**SMALL_WORLD, "--frames": "10"}, "files": ["drive.mp4", "drive-world/synth.json"]}},
+    "pixood detect --model city.pixood --input drive.mp4 --output drive-out/ --video-out drive-overlay.mp4":
+        {"run": {"files": ["drive-out/frames.csv", "drive-out/video.json", "drive-overlay.mp4"]}},
+    "pixood detect --model city.pixood --input drive.mp4 --output drive-maps/ --every 5 --save-maps":
+        {"run": {"files": ["drive-maps/frame_000000_0.000s.anomaly.npy", "drive-maps/frame_000005_0.500s.anomaly.npy"]}},
+    "pixood detect --model city.pixood --input drive.mp4 --output drive-live/ --live":
+        {"run": {"files": ["drive-live/video.json"]}},
+    "pixood detect --model city.pixood --input rtsp://camera.local:8554/front --output cam-out/ --live":
+        {"exclude": "needs an RTSP camera (none on these machines; cli.ErrorsTable opens an rtsp:// URL nobody serves)"},
+    "pixood detect --model city.pixood --input /dev/video0 --output cam-out/ --live --video-out cam.mkv":
+        {"exclude": "needs a camera (none on these machines; cli.ErrorsTable opens /dev/null as one and fails cleanly)"},
     # docs/example-eval/README.md
     "build/pixood eval --dataset laf --root demo-out/world/anomalies --protocol road,full --model "
     "demo-out/demo.pixood --name demo --sizes 448,644 --scoring lut,exact,baseline --worst 1 --out "

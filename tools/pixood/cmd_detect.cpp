@@ -1,6 +1,8 @@
-// `pixood detect`: anomaly maps, overlays and class maps for one image or a folder tree (run/detect_folder.h).
+// `pixood detect`: anomaly maps, overlays and class maps for one image or a folder tree (run/detect_folder.h), or
+// a video file, stream or camera (video/detect_video.h).
 #include <fmt/format.h>
 
+#include <chrono>
 #include <memory>
 
 #include "cli_util.h"
@@ -8,6 +10,8 @@
 #include "pixood/detector.h"
 #include "progress.h"
 #include "run/detect_folder.h"
+#include "video/detect_video.h"
+#include "video/source.h"
 
 namespace pixood::cli {
 
@@ -18,9 +22,69 @@ struct DetectArgs {
   DetectorOptions options;
   float threshold = -1;
   bool save_classes = false, save_heatmap = false, keep_going = false;
+  std::string video_out;
+  int every = 1;
+  bool live = false, save_maps = false;
 };
 
+// Options of one kind of input only, refused for the other (rather than silently ignored).
+void check_input_options(const DetectArgs& a, bool video) {
+  const std::vector<std::pair<const char*, bool>> video_only = {
+      {"--video-out", !a.video_out.empty()}, {"--every", a.every != 1}, {"--live", a.live}, {"--save-maps", a.save_maps}};
+  const std::vector<std::pair<const char*, bool>> images_only = {
+      {"--save-classes", a.save_classes}, {"--save-heatmap", a.save_heatmap}, {"--keep-going", a.keep_going}};
+  for (const auto& [flag, set] : video ? images_only : video_only)
+    if (set)
+      fail("{} applies to {} inputs only; '{}' is {}", flag, video ? "image and folder" : "video", a.input,
+           video ? "a video" : "an image or a folder (video files end in " + video::video_extensions_text() + ")");
+}
+
+void run_detect_video(const DetectArgs& a) {
+  Detector det = Detector::open(a.model, a.options);
+  video::VideoDetectOptions o;
+  o.input = a.input;
+  o.output = a.output;
+  o.video_out = a.video_out;
+  o.every = a.every;
+  o.live = a.live;
+  o.save_maps = a.save_maps;
+  o.threshold = a.threshold >= 0 ? a.threshold : det.info().threshold;
+  std::unique_ptr<Progress> progress;
+  const auto start = std::chrono::steady_clock::now();
+  auto last_line = start;
+  int64_t detected = 0;
+  o.progress = [&](int64_t done, int64_t total) {
+    ++detected;
+    const auto now = std::chrono::steady_clock::now();
+    const double rate = static_cast<double>(detected) / std::chrono::duration<double>(now - start).count();
+    if (total > 0) {  // the length is known: a bar with its ETA
+      if (!progress) progress = std::make_unique<Progress>("detect", total);
+      progress->tick(std::min(done, total), fmt::format("{:.1f} frames/s", rate));
+    } else if (now - last_line >= std::chrono::seconds(5)) {
+      last_line = now;
+      fmt::print(stderr, "detect: {} frames, {:.1f} frames/s\n", detected, rate);
+    }
+  };
+  const video::VideoDetectResult r = video::detect_video(det.session(), o);
+  const double rate = r.seconds > 0 ? static_cast<double>(r.detected) / r.seconds : 0.0;
+  if (progress) {  // the bar's end, also when --every left out the last frames
+    progress->tick(std::min(r.decoded, r.info.frames), fmt::format("{:.1f} frames/s", rate));
+    progress->finish();
+  }
+  StageSeries series;
+  for (const StageTimes& t : r.times) series.add(t);
+  fmt::print("{} frame(s) of {} -> {} ({} decoded, {} skipped by --every, {} dropped to keep up; {:.1f} frames/s; "
+             "{} {}x{} at {:.2f} frames/s)\n",
+             r.detected, a.input, a.output, r.decoded, r.skipped, r.dropped, rate, r.info.codec, r.info.width,
+             r.info.height, r.info.fps);
+  if (!a.video_out.empty()) fmt::print("overlay video: {} ({})\n", a.video_out, r.encoder);
+  if (!r.times.empty()) fmt::print("{}\n", series.summary());
+}
+
 void run_detect(const DetectArgs& a) {
+  const bool video = video::is_video_input(a.input);
+  check_input_options(a, video);
+  if (video) return run_detect_video(a);
   DetectorOptions opt = a.options;
   opt.class_map = true;  // the overlay's scoring region
   Detector det = Detector::open(a.model, opt);
@@ -63,14 +127,21 @@ void run_detect(const DetectArgs& a) {
 void add_detect_command(CLI::App& app) {
   auto a = std::make_shared<DetectArgs>();
   auto* cmd = app.add_subcommand(
-      "detect", "Anomaly maps (NAME.anomaly.npy) and overlays (NAME.overlay.png) for an image or a folder tree");
+      "detect", "Anomaly maps (NAME.anomaly.npy) and overlays (NAME.overlay.png) for an image or a folder tree; "
+               "per-frame results and an overlay video for a video file, stream or camera");
   cmd->add_option("--model", a->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--input", a->input,
-                  "An image (PNG/JPEG) or a folder, searched recursively; outputs mirror its subfolders")
+                  "An image (PNG/JPEG) or a folder, searched recursively (outputs mirror its subfolders); or a video "
+                  "file (.mp4, .mkv, .avi, ...), a stream URL (rtsp://...) or a camera (/dev/video0): docs/video.md")
       ->required()
-      ->check(CLI::ExistingPath);
+      ->check(CLI::Validator(
+          [](std::string& path) {
+            return video::source_kind(path) == video::SourceKind::Url ? std::string() : CLI::ExistingPath(path);
+          },
+          "PATH|URL"));
   cmd->add_option("--output", a->output,
-                  "Output folder (default detect-out, created if missing); a rerun skips the frames it finished");
+                  "Output folder (default detect-out, created if missing); a rerun over images skips the frames "
+                  "it finished (a video run starts over)");
   cmd->add_option("--size", a->options.label, "Resolution label S (default: the model's)")->check(positive());
   add_scoring_option(cmd, a->options.scoring);
   add_classes_option(cmd, a->options.classes);
@@ -82,11 +153,21 @@ void add_detect_command(CLI::App& app) {
                 "Also write NAME.heatmap.png (the anomaly map in a colour map, with a colour bar)");
   cmd->add_flag("--keep-going", a->keep_going,
                 "Skip files that fail (unreadable, unsupported format), list them at the end and exit 1");
+  cmd->add_option("--video-out", a->video_out,
+                  "Video input: also write the overlay video (pixels at or above the threshold painted) to this file "
+                  "(.mp4, .mkv or .avi; H.264 where FFmpeg has libx264, else MPEG-4)");
+  cmd->add_option("--every", a->every, "Video input: detect every N-th frame (default 1)")->check(positive());
+  cmd->add_flag("--live", a->live,
+                "Video input: keep up with the source's clock (a file plays at its frame rate) by dropping the "
+                "frames the detector has no time for; the count is reported");
+  cmd->add_flag("--save-maps", a->save_maps,
+                "Video input: also write each frame's anomaly map as frame_INDEX_TIMEs.anomaly.npy");
   add_backend_option(cmd, a->options.backend);
   add_precision_option(cmd, a->options.precision);
   cmd->add_option("--threads", a->options.threads, "Threads (default: all cores)")->check(non_negative());
   cmd->callback([a] {
     check_output_folder(a->output, "--output");
+    if (!a->video_out.empty()) check_output_file(a->video_out, "--video-out");
     if (checks_only()) return;
     run_detect(*a);
   });

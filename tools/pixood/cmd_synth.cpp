@@ -8,12 +8,14 @@
 #include "commands.h"
 #include "progress.h"
 #include "synth/synth.h"
+#include "video/synth_video.h"
 
 namespace pixood::cli {
 
 void add_synth_command(CLI::App& app) {
   auto o = std::make_shared<SynthOptions>();
   auto kind = std::make_shared<std::string>("city");
+  auto video = std::make_shared<std::string>();
   auto* cmd = app.add_subcommand(
       "synth", "Generate a synthetic world (city streets or railway lines) in the real dataset layouts, optionally "
                "with an anomaly split of unknown objects on the road / track (docs/synthetic-world.md)");
@@ -26,9 +28,13 @@ void add_synth_command(CLI::App& app) {
   cmd->add_option("--seed", o->seed, "Random seed (same seed, same bytes)");
   cmd->add_option("--width", o->width, "Frame width (default 640)");
   cmd->add_option("--height", o->height, "Frame height (default: city 320, rail 360)");
-  cmd->callback([o, kind] {
+  cmd->add_option("--video", *video,
+                  "Also write a stand-in drive for `pixood detect --input`: --frames synthetic frames (independent "
+                  "scenes; objects on the road with --anomalies) as a video at 10 frames/s (.mp4, .mkv, .avi)");
+  cmd->callback([o, kind, video] {
     o->kind = parse_synth_kind(*kind);
     check_output_folder(o->out, "--out");
+    if (!video->empty()) check_output_file(*video, "--video");
     (void)plan_synthetic_world(*o);
     if (checks_only()) return;
     const auto start = std::chrono::steady_clock::now();
@@ -42,6 +48,15 @@ void add_synth_command(CLI::App& app) {
     fmt::print("wrote {} ({} {}x{}: {} train, {} val frames) in {:.1f} s\n", s.root, *kind, s.width, s.height, s.train,
                s.val, seconds);
     if (!s.anomaly_root.empty()) fmt::print("wrote {} ({} anomaly frames)\n", s.anomaly_root, s.anomaly);
+    if (!video->empty()) {
+      video::SynthVideoOptions v;
+      v.kind = o->kind;
+      v.width = s.width, v.height = s.height, v.frames = s.train, v.anomalies = o->anomalies, v.seed = o->seed;
+      Progress bar("video", v.frames);
+      const std::string codec = video::write_synth_video(*video, v, [&](int done, int) { bar.tick(done); });
+      bar.finish();
+      fmt::print("wrote {} ({} frames, {}x{} at {} frames/s, {})\n", *video, v.frames, v.width, v.height, v.fps, codec);
+    }
   });
 }
 
