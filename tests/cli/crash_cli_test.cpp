@@ -100,15 +100,6 @@ void write_frames(const fs::path& images, const fs::path& masks, int n) {
   }
 }
 
-std::string tiny_model(const test::TempDir& tmp) {
-  const std::string path = (tmp / "tiny.pixood").string();
-  const test::CliResult r =
-      test::run_cli({"random-model", "--arch", "dinov3_vits16", "--depth", "2", "--embed-dim", "32", "--heads", "2",
-                     "--mlp", "64", "--classes", "3", "--prototypes", "4", "--size", "64", "--out", path});
-  EXPECT_EQ(r.exit_code, 0) << r.out;
-  return path;
-}
-
 bool is_journal(const std::string& rel) { return rel.size() >= 16 && rel.compare(rel.size() - 16, 16, ".pixood-run.done") == 0; }
 
 // Kills `args` at `kills` random points within one uninterrupted run's duration, checking after each kill that
@@ -171,7 +162,7 @@ void kill_and_resume(const std::vector<std::string>& args, const fs::path& out, 
 
 TEST(CrashCli, DetectKilledAndRestartedMatchesAnUninterruptedRun) {
   test::TempDir tmp;
-  const std::string model = tiny_model(tmp);
+  const std::string model = test::make_tiny_cli_model(tmp);
   write_frames(tmp / "images", tmp / "masks", 8);
   const fs::path out = tmp / "out";
   kill_and_resume({"detect", "--model", model, "--input", (tmp / "images").string(), "--output", out.string(),
@@ -181,7 +172,7 @@ TEST(CrashCli, DetectKilledAndRestartedMatchesAnUninterruptedRun) {
 
 TEST(CrashCli, EvalKilledAndRestartedMatchesAnUninterruptedRun) {
   test::TempDir tmp;
-  const std::string model = tiny_model(tmp);
+  const std::string model = test::make_tiny_cli_model(tmp);
   write_frames(tmp / "ds/images", tmp / "ds/masks", 8);
   const fs::path out = tmp / "eval";
   // state/ is the resumable checkpoint (its chunks depend on where runs stopped); the outputs — report (less its

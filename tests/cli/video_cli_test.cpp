@@ -21,15 +21,6 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-std::string tiny_model(const test::TempDir& tmp) {
-  const std::string path = (tmp / "m.pixood").string();
-  const auto r = test::run_cli({"random-model", "--arch", "dinov3_vits16", "--depth", "2", "--embed-dim", "32",
-                                "--heads", "2", "--mlp", "64", "--classes", "3", "--prototypes", "4", "--size", "64",
-                                "--out", path});
-  EXPECT_EQ(r.exit_code, 0) << r.out;
-  return path;
-}
-
 size_t count_maps(const fs::path& dir) {
   size_t n = 0;
   for (const auto& e : fs::directory_iterator(dir)) n += e.path().string().ends_with(".anomaly.npy");
@@ -40,7 +31,7 @@ nlohmann::json summary(const fs::path& dir) { return nlohmann::json::parse(std::
 
 TEST(VideoCli, MapsOverlayVideoAndEvery) {
   test::TempDir tmp;
-  const std::string model = tiny_model(tmp);
+  const std::string model = test::make_tiny_cli_model(tmp);
   test::write_synthetic_video(tmp / "drive.mp4", {.frames = 10});
   const auto r = test::run_cli({"detect", "--model", model, "--input", (tmp / "drive.mp4").string(), "--output",
                                 (tmp / "out").string(), "--video-out", (tmp / "overlay.mp4").string(), "--every",
@@ -69,7 +60,7 @@ TEST(VideoCli, MapsOverlayVideoAndEvery) {
 // A source far faster than the detector (1000 frames/s): --live drops and says how many.
 TEST(VideoCli, LiveReportsDroppedFrames) {
   test::TempDir tmp;
-  const std::string model = tiny_model(tmp);
+  const std::string model = test::make_tiny_cli_model(tmp);
   test::write_synthetic_video(tmp / "fast.mkv", {.width = 128, .height = 96, .frames = 40, .fps = 1000});
   const auto r = test::run_cli({"detect", "--model", model, "--input", (tmp / "fast.mkv").string(), "--output",
                                 (tmp / "out").string(), "--live", "--threads", "1"});
@@ -83,7 +74,7 @@ TEST(VideoCli, LiveReportsDroppedFrames) {
 
 TEST(VideoCli, TruncatedFileExitsOneAfterTheGoodFrames) {
   test::TempDir tmp;
-  const std::string model = tiny_model(tmp);
+  const std::string model = test::make_tiny_cli_model(tmp);
   test::write_synthetic_video(tmp / "full.mp4", {.frames = 10, .faststart = true});
   std::vector<unsigned char> bytes = test::read_file(tmp / "full.mp4");
   bytes.resize(bytes.size() * 9 / 10);
@@ -100,7 +91,7 @@ TEST(VideoCli, TruncatedFileExitsOneAfterTheGoodFrames) {
 
 TEST(VideoCli, OptionsOfTheOtherInputKindAreRefused) {
   test::TempDir tmp;
-  const std::string model = tiny_model(tmp);
+  const std::string model = test::make_tiny_cli_model(tmp);
   test::write_synthetic_video(tmp / "v.mp4", {.frames = 2});
   std::vector<uint8_t> rgb(64 * 48 * 3, 100);
   write_png_rgb8((tmp / "x.png").string(), 64, 48, rgb);

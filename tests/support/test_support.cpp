@@ -91,6 +91,15 @@ std::string make_cli_model(const TempDir& tmp) {
   return path;
 }
 
+std::string make_tiny_cli_model(const TempDir& tmp) {
+  const std::string path = (tmp / "tiny.pixood").string();
+  const CliResult r = run_cli({"random-model", "--arch", "dinov3_vits16", "--depth", "2", "--embed-dim", "32",
+                               "--heads", "2", "--mlp", "64", "--classes", "3", "--prototypes", "4", "--size", "64",
+                               "--out", path});
+  EXPECT_EQ(r.exit_code, 0) << r.out;
+  return path;
+}
+
 void expect_error(const CliResult& r, const std::string& needle) {
   EXPECT_EQ(r.exit_code, 1) << r.out;
   EXPECT_THAT(r.out, ::testing::HasSubstr("error: "));

@@ -40,6 +40,8 @@ struct CliResult {
 CliResult run_cli(const std::vector<std::string>& args);
 // tmp/m.pixood from `pixood random-model`: a 2-block DINOv3-S/16, 3 classes × 8 prototypes, label 128.
 std::string make_cli_model(const TempDir& tmp);
+// tmp/tiny.pixood: the same with 32-wide blocks, 3 classes x 4 prototypes, label 64 (CLI tests of whole runs).
+std::string make_tiny_cli_model(const TempDir& tmp);
 // A CLI run that failed cleanly: exit code 1, an "error: " line, and `needle` in the output.
 void expect_error(const CliResult& r, const std::string& needle);
 
