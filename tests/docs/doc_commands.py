@@ -133,6 +133,14 @@ COMMANDS = {
     "--sizes 448,644 --scoring lut,exact,baseline [--precision bf16]": {"options": "eval"},
     "bench/measure_all.sh OUT PYTHON": {"exclude": "reruns every benchmark (an hour) with the reference Python "
                                                    "environment"},
+    "pixood bench --model M --size 640 --precision fp32 --iters 6 --warmup 2 --threads 2 --energy none --json ...":
+        {"options": "bench"},
+    "pixood bench --model wide.pixood --image s.png --sessions 2 --iters 20 --warmup 1 --energy none":
+        {"options": "bench"},
+    "pixood bench --model demo192.pixood --image f448.png --soak 10000 --soak-window 1000 --warmup 5 --threads 1 "
+    "--energy none --json soak10k.json": {"options": "bench"},
+    "pixood random-model --arch dinov2_vits14 --depth 4 --embed-dim 192 --heads 3 --mlp 768 --classes 19 "
+    "--prototypes 100 --size 224": {"options": "random-model"},
     # docs/bench.md
     "pixood bench --model M.pixood [--size S] [--iters 2000] [--warmup 50] [--precision fp32|bf16] "
     "[--scoring lut|exact|baseline] [--classes road|all|LIST] [--threads N] [--image IMG] [--json OUT] "
