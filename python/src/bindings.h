@@ -2,6 +2,8 @@
 #pragma once
 #include <nanobind/nanobind.h>
 
+#include <functional>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -29,6 +31,20 @@ struct Handle {
 
 struct PySession {
   Handle<Session> s{std::nullopt, "session"};
+  std::function<void()> stop_video;  // set while a detect_video iteration uses the session (video_ext.cpp)
+  // The session for a call from Python: not while a video iteration runs it in its thread.
+  Session& get() {
+    if (stop_video) throw ArgumentError("this session is running detect_video; finish or break that loop first");
+    return s.get();
+  }
+  void close() {
+    if (stop_video) stop_video();
+    s.value.reset();
+  }
+};
+
+struct PyDetection {
+  std::shared_ptr<Detection> d;
 };
 
 struct PyModel {
@@ -36,6 +52,9 @@ struct PyModel {
 };
 
 void bind_metrics(nanobind::module_& m);
+void bind_video(nanobind::module_& m);
+// Session.detect_video(path, every, live): a VideoFrames iterator of (time in seconds, Detection).
+nanobind::object detect_video(nanobind::handle session, const std::string& path, int every, bool live);
 void bind_tools(nanobind::module_& m);
 
 }  // namespace pixood::py

@@ -53,10 +53,6 @@ nb::dict stage_times(const StageTimes& t) {
   return d;
 }
 
-struct PyDetection {
-  std::shared_ptr<Detection> d;
-};
-
 // A view of `data` owned by the Detection (the array keeps it alive; no copy).
 template <typename T>
 nb::object result_array(const std::shared_ptr<Detection>& d, T* data, std::initializer_list<size_t> shape) {
@@ -138,7 +134,7 @@ ImageView image_view(const nb::ndarray<>& a, const std::string& layout, std::vec
 }
 
 PyDetection detect(PySession& self, const nb::ndarray<>& image, const std::string& layout) {
-  Session& s = self.s.get();
+  Session& s = self.get();
   std::vector<float> planar;
   const ImageView view = image_view(image, layout, planar);
   auto d = std::make_shared<Detection>();
@@ -263,9 +259,16 @@ void bind_api(nb::module_& m) {
            "(copied once to planar), or with layout='chw' float32 [3, H, W] C-contiguous (no copy).\n"
            "Returns a Detection whose maps are at the image's size. Raises ArgumentError for a wrong dtype,\n"
            "shape or layout and pixood.Error for failures of the library.")
-      .def("close", [](PySession& s) { s.s.value.reset(); }, "Releases the session's buffers; later calls raise.")
+      .def("detect_video", &detect_video, "path"_a, "every"_a = 1, "live"_a = false,
+           nb::sig("def detect_video(self, path: str, every: int = 1, live: bool = False) -> VideoFrames"),
+           "Detects the frames of a video file, stream URL or camera as `pixood detect --input` does, decoding\n"
+           "ahead in a thread: iterate it for (time in seconds, Detection), every `every`-th decoded frame; with\n"
+           "live=True the source's clock is kept and frames waiting when a newer one arrives are dropped.\n"
+           "Raises pixood.Error for a bad input before any frame, and for corrupt or truncated data after the\n"
+           "good frames before it; leaving the loop early stops the decoder. The session is busy meanwhile.")
+      .def("close", [](PySession& s) { s.close(); }, "Releases the session's buffers; later calls raise.")
       .def("__enter__", [](nb::handle self) { return self; })
-      .def("__exit__", [](PySession& s, nb::args) { s.s.value.reset(); })
+      .def("__exit__", [](PySession& s, nb::args) { s.close(); })
       .def_prop_ro("closed", [](const PySession& s) { return !s.s.value; })
       .def_prop_ro("classes", [](PySession& s) { return s.s.get().classes(); }, "The selected classes, in order.")
       .def_prop_ro("label", [](PySession& s) { return s.s.get().label(); }, "The resolution label in effect.")
@@ -340,6 +343,7 @@ void bind_api(nb::module_& m) {
 NB_MODULE(_pixood, m) {
   m.doc() = "pixood's C++ library (include/pixood/) for Python; import pixood, not this module.";
   pixood::py::translate_errors(m);
+  pixood::py::bind_video(m);
   pixood::py::bind_api(m);
   nb::module_ metrics = m.def_submodule("metrics", "Pixel-level anomaly metrics (AP, FPR95, AUROC).");
   pixood::py::bind_metrics(metrics);

@@ -48,7 +48,7 @@ void bind_tools(nb::module_& m) {
       .def_prop_ro("threshold", [](const PyFrameWriter& w) { return w.writer->threshold(); })
       .def_prop_ro("suffixes", [](const PyFrameWriter& w) { return w.suffixes; }, "The files a frame gets.")
       .def("run", [](PyFrameWriter& w, PySession& session, const std::string& input, const std::string& stem) {
-        Session& s = session.s.get();
+        Session& s = session.get();
         nb::gil_scoped_release release;
         std::lock_guard<std::mutex> lock(*w.mutex);
         return w.writer->run(s, input, stem).total_ms;

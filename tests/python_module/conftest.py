@@ -1,6 +1,6 @@
 """Fixtures of the Python module's tests: the pixood CLI, a small fitted model on a random backbone, a folder
-dataset with obstacle masks. Built once per test session. `import pixood` finds the build tree's module
-(PYTHONPATH=build/python, set by CTest python.module)."""
+dataset with obstacle masks, two synthetic videos. Built once per test session. `import pixood` finds the build
+tree's module (PYTHONPATH=build/python, set by CTest python.module)."""
 import json
 import os
 import subprocess
@@ -68,6 +68,18 @@ def model(work, dataset):
         dataset / "train/classes.json", "--size", "112", "--epochs", "2", "--lr", "1e-3", "--prototypes", "8",
         "--knn-epochs", "2", "--np-grid", "200", "--seed", "1", "--threads", "2", "--out", out)
     return out
+
+
+@pytest.fixture(scope="session")
+def drive(work):
+    """Videos `pixood synth --video` writes (test_video.py, the docs examples), 224x112 at 10 frames/s: a short
+    one (compared with the CLI) and a longer one (the early break, corrupt data)."""
+    short, long = work / "drive.mp4", work / "drive30.mp4"
+    cli("synth", "--out", work / "drive-world", "--frames", "6", "--width", "224", "--height", "112", "--anomalies",
+        "--video", short)
+    cli("synth", "--out", work / "drive30-world", "--frames", "30", "--width", "224", "--height", "112",
+        "--video", long)
+    return short, long
 
 
 @pytest.fixture(scope="session")
