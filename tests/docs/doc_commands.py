@@ -219,6 +219,9 @@ COMMANDS = {
     "pixood detect --input drive.mp4 --video-out overlay.mp4": {"options": "detect"},
     "pixood detect --input": {"options": "detect"},
     "pixood synth --video": {"options": "synth"},
+    # docs/python.md (its Python examples are run by tests/python_module/test_docs.py)
+    "pixood synth --out drive-world --frames 6 --width 224 --height 112 --video drive.mp4":
+        {"run": {"files": ["drive.mp4"]}},
     "pixood synth --out drive-world --kind city --frames 60 --anomalies --video drive.mp4":
         {"run": {"set": {**SMALL_WORLD, "--frames": "10"}, "files": ["drive.mp4", "drive-world/synth.json"]}},
     "pixood detect --model city.pixood --input drive.mp4 --output drive-out/ --video-out drive-overlay.mp4":
