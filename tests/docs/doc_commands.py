@@ -141,6 +141,8 @@ COMMANDS = {
     "--energy none --json soak10k.json": {"options": "bench"},
     "pixood random-model --arch dinov2_vits14 --depth 4 --embed-dim 192 --heads 3 --mlp 768 --classes 19 "
     "--prototypes 100 --size 224": {"options": "random-model"},
+    "bench/compare_builds.sh OLD_PIXOOD NEW_PIXOOD": {"exclude": "needs a second, older build of pixood; the "
+                                                                 "documented before/after run"},
     # docs/bench.md
     "pixood bench --model M.pixood [--size S] [--iters 2000] [--warmup 50] [--precision fp32|bf16] "
     "[--scoring lut|exact|baseline] [--classes road|all|LIST] [--threads N] [--image IMG] [--json OUT] "
