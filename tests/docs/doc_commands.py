@@ -143,6 +143,7 @@ COMMANDS = {
     "--prototypes 100 --size 224": {"options": "random-model"},
     "bench/compare_builds.sh OLD_PIXOOD NEW_PIXOOD": {"exclude": "needs a second, older build of pixood; the "
                                                                  "documented before/after run"},
+    "pixood --help": {"run": {}},
     # docs/bench.md
     "pixood bench --model M.pixood [--size S] [--iters 2000] [--warmup 50] [--precision fp32|bf16] "
     "[--scoring lut|exact|baseline] [--classes road|all|LIST] [--threads N] [--image IMG] [--json OUT] "
