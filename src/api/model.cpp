@@ -45,19 +45,7 @@ Model Model::open(const std::string& path) {
   impl->path = path;
   PixoodModel m = read_model(path);
   const LoadedBackbone loaded = load_model_backbone(path, m);
-  const ArchConfig& a = loaded.weights.arch;
-  for (int tap : m.backbone.taps) {
-    PIXOOD_CHECK(tap >= 0 && tap < a.depth, "{}: backbone tap {} is out of range for a {}-block backbone", path, tap,
-                 a.depth);
-  }
-  const int64_t L = static_cast<int64_t>(m.backbone.taps.size());
-  PIXOOD_CHECK(m.decoder.front().weight.dim(1) == L * a.embed_dim,
-               "{}: the decoder expects {} input channels but {} taps of a width-{} backbone give {}", path,
-               m.decoder.front().weight.dim(1), L, a.embed_dim, L * a.embed_dim);
-  for (size_t c = 0; c < m.prototypes.size(); ++c) {
-    PIXOOD_CHECK(m.prototypes[c].dim(1) == a.embed_dim, "{}: prototypes.{} have width {}, the backbone {}", path, c,
-                 m.prototypes[c].dim(1), a.embed_dim);
-  }
+  check_head_fits_backbone(m, loaded.weights.arch, path);
   ModelInfo& i = impl->info;
   i.path = path;
   i.classes = m.classes;

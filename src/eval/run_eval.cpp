@@ -14,6 +14,7 @@
 #include "core/check.h"
 #include "eval/eval_run.h"
 #include "io/atomic_file.h"
+#include "io/json_file.h"
 #include "pixood/version.h"
 
 namespace pixood::eval {
@@ -64,16 +65,6 @@ std::string folder_name(const std::string& path) {
   if (p.filename().empty()) p = p.parent_path();
   const std::string name = fs::absolute(p).filename().string();
   return name.empty() ? std::string("scores") : name;
-}
-
-nlohmann::json read_json_file(const fs::path& path) {
-  std::ifstream f(path);
-  if (!f) return nullptr;
-  try {
-    return nlohmann::json::parse(f);
-  } catch (const std::exception&) {
-    return nullptr;
-  }
 }
 
 void write_json_file(const fs::path& path, const nlohmann::json& j) {
@@ -133,7 +124,7 @@ RunResult execute_run(EvalRun& s, Run& run, const fs::path& out) {
   const nlohmann::json fp = run_fingerprint(s, run);
   const fs::path fp_file = run.state_dir / "settings.json";
   RunState state(s.protocols, s.smiyc_bins);
-  if (read_json_file(fp_file) == fp) {
+  if (read_json_or_null(fp_file) == fp) {
     std::string why;
     if (!state.restore(run.state_dir.string(), s.frame_ids, &why)) {
       log(s, fmt::format("{}: saved state unusable ({}); starting over", run.info.id, why));
@@ -203,7 +194,7 @@ void prepare_roi(EvalRun& s, const fs::path& out) {
   nlohmann::json key = {{"root", fs::absolute(s.dataset.root()).lexically_normal().string()},
                         {"split", s.dataset.subset().rfind("test", 0) == 0 ? "test" : "train"},
                         {"band_divisor", kRoiBandDivisor}};
-  if (fs::exists(png) && read_json_file(meta) == key) {
+  if (fs::exists(png) && read_json_or_null(meta) == key) {
     RoiMask roi = read_roi(png.string());
     roi.source = "derived";
     s.dataset.set_roi(std::move(roi));

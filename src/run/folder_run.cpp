@@ -17,6 +17,7 @@
 
 #include "core/check.h"
 #include "io/atomic_file.h"
+#include "io/json_file.h"
 
 namespace pixood::run {
 
@@ -58,16 +59,6 @@ bool is_below(const fs::path& path, const fs::path& dir) {
     if (p == path.end() || *p != *d) return false;
   }
   return true;
-}
-
-nlohmann::json read_json(const fs::path& path) {
-  std::ifstream f(path);
-  if (!f) return nullptr;
-  try {
-    return nlohmann::json::parse(f);
-  } catch (const std::exception&) {
-    return nullptr;
-  }
 }
 
 void write_text_atomic(const fs::path& path, const std::string& text) {
@@ -186,7 +177,7 @@ FolderRunResult run_folder(const FolderListing& listing, const std::string& outp
       r.failed.push_back({p.string(), "not a PNG or JPEG file: pixood decodes PNG and JPEG only; convert it"});
   }
   const fs::path settings_file = out / kSettingsFile, done_file = out / kDoneFile;
-  const nlohmann::json old = read_json(settings_file);
+  const nlohmann::json old = read_json_or_null(settings_file);
   std::set<std::string> done;
   size_t whole = 0;
   if (old == o.settings) {

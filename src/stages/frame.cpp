@@ -10,11 +10,7 @@
 
 namespace pixood {
 
-std::unique_ptr<PreparedModel> prepare_model(std::shared_ptr<Backend> backend, const BackboneWeights& backbone,
-                                             const PixoodModel& m, Precision precision, const std::string& what) {
-  PIXOOD_CHECK(backend->supports(precision), "the {} backend does not compute in {} (it has: {})", backend->name(),
-               name(precision), backend->supports(Precision::BF16) ? "fp32, bf16" : "fp32");
-  const ArchConfig& a = backbone.arch;
+void check_head_fits_backbone(const PixoodModel& m, const ArchConfig& a, const std::string& what) {
   for (int tap : m.backbone.taps) {
     PIXOOD_CHECK(tap >= 0 && tap < a.depth, "{}: backbone tap {} is out of range for a {}-block backbone", what, tap,
                  a.depth);
@@ -27,6 +23,15 @@ std::unique_ptr<PreparedModel> prepare_model(std::shared_ptr<Backend> backend, c
     PIXOOD_CHECK(m.prototypes[c].dim(1) == a.embed_dim, "{}: prototypes.{} have width {}, the backbone {}", what, c,
                  m.prototypes[c].dim(1), a.embed_dim);
   }
+}
+
+std::unique_ptr<PreparedModel> prepare_model(std::shared_ptr<Backend> backend, const BackboneWeights& backbone,
+                                             const PixoodModel& m, Precision precision, const std::string& what) {
+  PIXOOD_CHECK(backend->supports(precision), "the {} backend does not compute in {} (it has: {})", backend->name(),
+               name(precision), backend->supports(Precision::BF16) ? "fp32, bf16" : "fp32");
+  check_head_fits_backbone(m, backbone.arch, what);
+  const ArchConfig& a = backbone.arch;
+  const int64_t L = static_cast<int64_t>(m.backbone.taps.size());
   auto p = std::make_unique<PreparedModel>();
   p->backend = std::move(backend);
   p->precision = precision;

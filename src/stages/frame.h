@@ -24,7 +24,10 @@ struct PreparedModel {
   size_t bytes() const { return backbone->bytes + head.bytes(); }
 };
 
-// Checks the head against the backbone (taps, decoder width, prototype width) and prepares both.
+// Throws naming `what` when the head does not fit the backbone (taps inside its depth, the decoder's input width
+// = taps × D, the prototypes' width = D). Model::open checks it up front; prepare_model again.
+void check_head_fits_backbone(const PixoodModel& model, const ArchConfig& arch, const std::string& what);
+// Checks the head against the backbone (check_head_fits_backbone) and prepares both.
 std::unique_ptr<PreparedModel> prepare_model(std::shared_ptr<Backend> backend, const BackboneWeights& backbone,
                                              const PixoodModel& model, Precision precision, const std::string& what);
 
