@@ -1,5 +1,8 @@
 # Google Benchmark programs: bench_<what>, one per .cpp here.
 file(GLOB BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(NOT PIXOOD_VIDEO)
+  list(FILTER BENCH_SOURCES EXCLUDE REGEX "/bench_video\\.cpp$")
+endif()
 foreach(src ${BENCH_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})

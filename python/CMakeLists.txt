@@ -35,6 +35,12 @@ add_custom_target(pixood_python_files ALL DEPENDS ${copied})
 nanobind_add_stub(pixood_stub MODULE pixood._pixood OUTPUT ${PIXOOD_PY_DIR}/_pixood.pyi
                   PYTHON_PATH ${PROJECT_BINARY_DIR}/python DEPENDS _pixood pixood_python_files)
 add_custom_target(pixood_python ALL DEPENDS _pixood pixood_python_files pixood_stub)
+# Statically linked (pip install .), the extension looks for the CUDA plugin beside itself (src/CMakeLists.txt).
+if(TARGET pixood_cuda AND NOT PIXOOD_SHARED)
+  set_target_properties(pixood_cuda PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PIXOOD_PY_DIR})
+  add_dependencies(pixood_python pixood_cuda)
+  install(TARGETS pixood_cuda LIBRARY DESTINATION pixood COMPONENT python)
+endif()
 
 install(TARGETS _pixood LIBRARY DESTINATION pixood COMPONENT python)
 install(FILES ${PIXOOD_PY_DIR}/_pixood.pyi DESTINATION pixood COMPONENT python)

@@ -20,19 +20,18 @@ else()
 endif()
 
 # The CUDA backend (backend/cuda: .cpp host code and .cu kernels) only where the toolchain is (cmake/Cuda.cmake),
-# as an object library of its own: only its files see the CUDA headers and PIXOOD_HAVE_CUDA is defined for the
-# registry alone, so every other object is the same in CUDA and non-CUDA builds (one ccache entry for both).
+# as a plugin, libpixood_cuda.so, that backend/cuda_plugin.cpp loads only when a cuda backend is made: the CUDA
+# runtime and cuBLASLt (~255 MB RSS once mapped) stay out of every process that runs on the CPU. Only the
+# plugin's files see the CUDA headers and PIXOOD_HAVE_CUDA is defined for the loader alone, so every other object
+# is the same in CUDA and non-CUDA builds (one ccache entry for both).
 list(FILTER PIXOOD_CORE_SOURCES EXCLUDE REGEX "/backend/cuda/")
+# Without PIXOOD_VIDEO only the input classification (video/source.cpp: names, no FFmpeg) stays.
+if(NOT PIXOOD_VIDEO)
+  list(FILTER PIXOOD_TOOLS_SOURCES EXCLUDE REGEX "/video/")
+  list(APPEND PIXOOD_TOOLS_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/video/source.cpp)
+endif()
 if(PIXOOD_HAVE_CUDA)
-  file(GLOB PIXOOD_CUDA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cpp
-       ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cu)
-  add_library(pixood_cuda OBJECT ${PIXOOD_CUDA_SOURCES})
-  target_include_directories(pixood_cuda PRIVATE ${PROJECT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(pixood_cuda PRIVATE fmt::fmt nlohmann_json::nlohmann_json CUDA::cudart_static CUDA::cublasLt)
-  # Kernels in several .cu files call each other only through host launchers: no relocatable device code.
-  target_compile_options(pixood_cuda PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -lineinfo>)
-  pixood_warnings(pixood_cuda)
-  set_source_files_properties(backend/registry.cpp PROPERTIES COMPILE_DEFINITIONS PIXOOD_HAVE_CUDA)
+  set_source_files_properties(backend/cuda_plugin.cpp PROPERTIES COMPILE_DEFINITIONS PIXOOD_HAVE_CUDA)
 endif()
 
 add_library(pixood ${PIXOOD_LIBRARY_TYPE} ${PIXOOD_CORE_SOURCES})
@@ -46,15 +45,39 @@ target_link_libraries(pixood
           DNNL::dnnl hwy::hwy hwy::hwy_contrib OpenSSL::Crypto ${CMAKE_DL_LIBS})
 set_target_properties(pixood PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 if(PIXOOD_HAVE_CUDA)
-  target_sources(pixood PRIVATE $<TARGET_OBJECTS:pixood_cuda>)
-  target_link_libraries(pixood PRIVATE $<LINK_ONLY:CUDA::cudart_static> $<LINK_ONLY:CUDA::cublasLt>)
+  file(GLOB PIXOOD_CUDA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cpp
+       ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cu)
+  add_library(pixood_cuda MODULE ${PIXOOD_CUDA_SOURCES})
+  target_include_directories(pixood_cuda PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  # Linked against the shared libpixood (one copy of the library in the process); in a static build the plugin
+  # carries its own copy of what it uses, hidden (--exclude-libs). Either way it exports one symbol (plugin.map).
+  target_link_libraries(pixood_cuda PRIVATE pixood fmt::fmt nlohmann_json::nlohmann_json CUDA::cudart_static
+                        CUDA::cublasLt)
+  target_link_options(pixood_cuda PRIVATE -Wl,--exclude-libs,ALL
+                      -Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/plugin.map -Wl,-z,defs)
+  # Installed, it still finds cuBLASLt where it was linked (/usr/local/cuda/lib64 is not always on the loader path).
+  set_target_properties(pixood_cuda PROPERTIES PREFIX "lib" INSTALL_RPATH_USE_LINK_PATH TRUE
+                        LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/plugin.map)
+  # Kernels in several .cu files call each other only through host launchers: no relocatable device code.
+  target_compile_options(pixood_cuda PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -lineinfo>)
+  pixood_warnings(pixood_cuda)
+  # The loader looks beside the binary that holds it: libpixood.so in a shared build, the executable in a static
+  # one (the Python extension's copy: python/CMakeLists.txt).
+  if(PIXOOD_SHARED)
+    set_target_properties(pixood_cuda PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  else()
+    set_target_properties(pixood_cuda PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+  endif()
 endif()
 
 add_library(pixood_tools ${PIXOOD_LIBRARY_TYPE} ${PIXOOD_TOOLS_SOURCES})
 target_include_directories(pixood_tools PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(pixood_tools
   PUBLIC pixood nlohmann_json::nlohmann_json fmt::fmt
-  PRIVATE JPEG::JPEG DNNL::dnnl hwy::hwy onnx onnx_proto PkgConfig::FFMPEG ${CMAKE_DL_LIBS})
+  PRIVATE JPEG::JPEG DNNL::dnnl hwy::hwy onnx onnx_proto ${CMAKE_DL_LIBS})
+if(PIXOOD_VIDEO)
+  target_link_libraries(pixood_tools PRIVATE PkgConfig::FFMPEG)
+endif()
 set_target_properties(pixood_tools PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 
 foreach(lib pixood pixood_tools)

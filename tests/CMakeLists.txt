@@ -1,25 +1,43 @@
 # Test programs: one GoogleTest binary per folder; every test is registered with CTest.
 include(GoogleTest)
 file(GLOB SUPPORT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/support/*.cpp)
+# Without PIXOOD_VIDEO: no FFmpeg, so no synthetic-video helper and no video tests.
+if(NOT PIXOOD_VIDEO)
+  list(FILTER SUPPORT_SOURCES EXCLUDE REGEX "/video_support\\.cpp$")
+endif()
 add_library(pixood_test_support STATIC ${SUPPORT_SOURCES})
 target_include_directories(pixood_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pixood_test_support PUBLIC pixood_internal GTest::gtest GTest::gmock PkgConfig::FFMPEG)
+target_link_libraries(pixood_test_support PUBLIC pixood_internal GTest::gtest GTest::gmock)
+if(PIXOOD_VIDEO)
+  target_link_libraries(pixood_test_support PUBLIC PkgConfig::FFMPEG)
+endif()
 target_compile_definitions(pixood_test_support PUBLIC
   PIXOOD_FIXTURES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
   PIXOOD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   PIXOOD_CLI_PATH="$<TARGET_FILE:pixood_cli>")
 
-if(PIXOOD_HAVE_CUDA)  # the one test file that reaches into the CUDA backend (cmake/Cuda.cmake)
-  set_source_files_properties(backend/cuda_backend_test.cpp PROPERTIES COMPILE_DEFINITIONS PIXOOD_HAVE_CUDA)
+# A stand-in libcuda.so.1 (tests/fake_driver/) for the driver probe's and plugin loader's tests without a GPU.
+if(PIXOOD_HAVE_CUDA)
+  add_library(pixood_fake_libcuda SHARED fake_driver/fake_libcuda.c)
+  set_target_properties(pixood_fake_libcuda PROPERTIES OUTPUT_NAME cuda SUFFIX ".so.1" NO_SONAME ON
+                        LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fake_driver)
+  target_compile_definitions(pixood_test_support PUBLIC
+    PIXOOD_FAKE_DRIVER_DIR="${CMAKE_CURRENT_BINARY_DIR}/fake_driver")
 endif()
 foreach(suite unit backend parity cli)
   file(GLOB SUITE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${suite}/*.cpp)
+  if(NOT PIXOOD_VIDEO)
+    list(FILTER SUITE_SOURCES EXCLUDE REGEX "/(video|video_cli|errors_table)_test\\.cpp$")  # errors.md has video rows
+  endif()
   if(SUITE_SOURCES)
     add_executable(${suite}_tests ${SUITE_SOURCES})
     target_link_libraries(${suite}_tests PRIVATE pixood_test_support GTest::gtest_main)
     pixood_warnings(${suite}_tests)
     if(suite STREQUAL "cli")
       add_dependencies(${suite}_tests pixood_cli)
+    endif()
+    if(TARGET pixood_cuda)  # loaded at run time (backend/cuda_plugin.h), so built before the tests run
+      add_dependencies(${suite}_tests pixood_cuda pixood_fake_libcuda)
     endif()
     gtest_discover_tests(${suite}_tests TEST_PREFIX "${suite}." DISCOVERY_TIMEOUT 60
       PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
@@ -29,10 +47,12 @@ endforeach()
 # Every command shown in README.md and docs/ runs (or is excluded with a reason), and every --help matches
 # docs/commands.md: tests/docs/doc_commands.py (Python standard library only).
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
-add_test(NAME docs.commands
-  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/docs/doc_commands.py
-          --pixood $<TARGET_FILE:pixood_cli> --source ${PROJECT_SOURCE_DIR})
-set_tests_properties(docs.commands PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2" TIMEOUT 400)
+if(PIXOOD_VIDEO)  # the docs show video commands; a PIXOOD_VIDEO=OFF build (the GPU device bundle) skips it
+  add_test(NAME docs.commands
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/docs/doc_commands.py
+            --pixood $<TARGET_FILE:pixood_cli> --source ${PROJECT_SOURCE_DIR})
+  set_tests_properties(docs.commands PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2" TIMEOUT 400)
+endif()
 
 # The library split: the CLI includes only public and pixood_tools headers; the core never includes tools.
 add_test(NAME lint.includes COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py)

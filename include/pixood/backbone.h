@@ -12,8 +12,10 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
+#include "pixood/image.h"
 #include "pixood/options.h"
 
 namespace pixood {
@@ -50,6 +52,11 @@ class Backbone {
   std::pair<int, int> grid(int height, int width) const;
   // input [3, H, W] (normalised) → out [L, h, w, D].
   void extract(const float* input, int height, int width, std::span<const int> taps, std::vector<float>& out);
+  // `pixood features`: the image as PixOOD feeds it at resolution label `label` (resized to the label's patch
+  // grid, `rounding` paper | original; ImageNet-normalised) through extract(). Empty taps: the last block of each
+  // quarter. Returns the grid {h, w}; out is [L, h, w, D].
+  std::pair<int, int> features(const Image& image, int label, std::span<const int> taps, std::vector<float>& out,
+                               std::string_view rounding = "paper");
 
  private:
   struct Impl;

@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "pixood/error.h"
 #include "pixood/model.h"
 #include "pixood/session.h"
 
@@ -17,6 +18,16 @@ namespace pixood::py {
 struct ArgumentError : std::invalid_argument {
   explicit ArgumentError(const std::string& what) : std::invalid_argument(what) {}
 };
+
+// Parses the options the way the CLI does; a bad value is an ArgumentError with the library's message.
+template <typename F>
+auto parsed(F&& parse) {
+  try {
+    return parse();
+  } catch (const Error& e) {
+    throw ArgumentError(e.what());
+  }
+}
 
 // A closeable handle: calls after close() raise ArgumentError naming the object.
 template <typename T>

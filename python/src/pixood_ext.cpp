@@ -61,16 +61,6 @@ nb::object result_array(const std::shared_ptr<Detection>& d, T* data, std::initi
   return nb::cast(nb::ndarray<nb::numpy, T>(data, shape, owner));
 }
 
-// Parses the options the way the CLI does; a bad value is an ArgumentError with the library's message.
-template <typename F>
-auto parsed(F&& parse) {
-  try {
-    return parse();
-  } catch (const Error& e) {
-    throw ArgumentError(e.what());
-  }
-}
-
 PySession make_session(PyModel& self, const std::string& backend, const std::string& precision,
                        const std::string& scoring, const std::optional<std::string>& classes, int label, int threads,
                        bool class_scores, bool class_map) {
@@ -171,6 +161,50 @@ nb::object extract(PyBackbone& self, const nb::ndarray<>& x, const std::vector<i
   nb::capsule owner(out.release(), [](void* p) noexcept { delete static_cast<std::vector<float>*>(p); });
   return nb::cast(nb::ndarray<nb::numpy, float>(
       data, {taps.size(), static_cast<size_t>(grid.first), static_cast<size_t>(grid.second), dim}, owner));
+}
+
+// The image as load_rgb() gives it from a file: uint8 [H, W, 3] through to_rgb (value / 255), float32 [H, W, 3] or
+// [3, H, W] ("chw") as given.
+Image to_image(const nb::ndarray<>& image, const std::string& layout) {
+  std::vector<float> planar;
+  const ImageView v = image_view(image, layout, planar);
+  Image img;
+  img.width = v.width, img.height = v.height;
+  const size_t pixels = static_cast<size_t>(v.width) * static_cast<size_t>(v.height);
+  if (v.format == PixelFormat::RGB8) {
+    RawImage raw;
+    raw.width = v.width, raw.height = v.height, raw.channels = 3, raw.bit_depth = 8;
+    raw.samples.resize(3 * pixels);
+    const auto* p = static_cast<const uint8_t*>(v.data);
+    for (int y = 0; y < v.height; ++y)
+      for (size_t x = 0; x < 3 * static_cast<size_t>(v.width); ++x)
+        raw.samples[static_cast<size_t>(y) * 3 * static_cast<size_t>(v.width) + x] = p[y * v.stride() + static_cast<int64_t>(x)];
+    return to_rgb(raw);
+  }
+  const auto* p = static_cast<const float*>(v.data);
+  img.planes.assign(p, p + 3 * pixels);
+  return img;
+}
+
+nb::object features(PyBackbone& self, const nb::ndarray<>& image, int label, const std::vector<int>& taps,
+                    const std::string& rounding, const std::string& layout) {
+  Backbone& b = self.b.get();
+  const Image img = to_image(image, layout);
+  auto out = std::make_unique<std::vector<float>>();
+  std::pair<int, int> grid;
+  try {
+    nb::gil_scoped_release release;
+    std::lock_guard<std::mutex> lock(*self.mutex);
+    grid = b.features(img, label, taps, *out, rounding);
+  } catch (const Error& e) {
+    throw ArgumentError(e.what());
+  }
+  const size_t cells = static_cast<size_t>(grid.first) * static_cast<size_t>(grid.second);
+  const size_t dim = static_cast<size_t>(b.info().embed_dim), layers = out->size() / (cells * dim);
+  float* data = out->data();
+  nb::capsule owner(out.release(), [](void* p) noexcept { delete static_cast<std::vector<float>*>(p); });
+  return nb::cast(nb::ndarray<nb::numpy, float>(
+      data, {layers, static_cast<size_t>(grid.first), static_cast<size_t>(grid.second), dim}, owner));
 }
 
 }  // namespace
@@ -335,6 +369,13 @@ void bind_api(nb::module_& m) {
                    "numpy.typing.NDArray[numpy.float32]"),
            "Patch features of get_intermediate_layers(taps, norm=True): x float32 [3, H, W] ImageNet-normalised,\n"
            "returns float32 [len(taps), h, w, D].")
+      .def("features", &features, "image"_a, "label"_a, "taps"_a = std::vector<int>{}, "rounding"_a = "paper",
+           "layout"_a = "hwc",
+           nb::sig("def features(self, image: numpy.typing.NDArray, label: int, taps: list[int] = [], rounding: str "
+                   "= 'paper', layout: str = 'hwc') -> numpy.typing.NDArray[numpy.float32]"),
+           "`pixood features`: an RGB image (uint8 [H, W, 3], or float32 in [0, 1] [H, W, 3] / [3, H, W] with\n"
+           "layout='chw') resized to resolution label `label` (rounding 'paper' | 'original'), ImageNet-normalised,\n"
+           "through extract(). taps [] = the last block of each quarter. Returns float32 [len(taps), h, w, D].")
       .def("close", [](PyBackbone& s) { s.b.value.reset(); });
 }
 

@@ -10,6 +10,8 @@
 
 #include "bindings.h"
 #include "eval/datasets.h"
+#include "eval/run_eval.h"
+#include "eval/shards.h"
 #include "run/detect_folder.h"
 
 namespace nb = nanobind;
@@ -28,6 +30,21 @@ struct PyFrameWriter {
 struct PyDataset {
   std::unique_ptr<eval::EvalDataset> d;
 };
+
+nb::dict summary_dict(const eval::EvalSummary& r) {
+  nb::dict d;
+  d["shard"] = r.shard, d["frames"] = r.frames, d["runs"] = r.runs, d["subset"] = r.subset;
+  d["report"] = r.report, d["state"] = r.state;
+  nb::list rows;
+  for (const eval::EvalRow& row : r.rows) {
+    nb::dict e;
+    e["run"] = row.run, e["protocol"] = row.protocol, e["compat"] = row.compat, e["ap"] = row.ap;
+    e["fpr95"] = row.fpr95, e["auroc"] = row.auroc, e["constant_ap"] = row.constant_ap;
+    rows.append(e);
+  }
+  d["rows"] = rows;
+  return d;
+}
 
 }  // namespace
 
@@ -65,6 +82,41 @@ void bind_tools(nb::module_& m) {
     return out;
   }, "input"_a, "output"_a, "suffixes"_a,
      "The inputs of `pixood detect --input` (a file or a folder tree) as (image, rel, stem) tuples, in order.");
+
+  m.def("run_eval", [](const std::string& dataset, const std::string& root, const std::vector<std::string>& models,
+                       const std::string& out, const std::string& protocol, const std::string& subset,
+                       const std::string& roi, const std::string& mask_map, const std::string& mask_suffix,
+                       const std::string& laf_root, const std::string& sizes, const std::string& scoring,
+                       const std::string& classes, const std::string& backend, const std::string& precision,
+                       const std::string& compat, bool segments, const std::string& track, int worst, int threads,
+                       int64_t shard_begin, int64_t shard_end) {
+    eval::EvalOptions o;
+    o.dataset = dataset, o.root = root, o.models = models, o.out = out, o.protocol = protocol, o.subset = subset;
+    o.roi = roi, o.mask_map = mask_map, o.mask_suffix = mask_suffix, o.laf_root = laf_root, o.sizes = sizes;
+    o.scoring = scoring, o.compat = compat, o.segments = segments, o.track = track, o.worst = worst;
+    o.threads = threads, o.shard_begin = shard_begin, o.shard_end = shard_end;
+    o.classes = parsed([&] { return ClassSelection::parse(classes); });
+    o.backend = parsed([&] { return parse_backend(backend); });
+    o.precision = parsed([&] { return parse_precision(precision); });
+    eval::EvalSummary r;
+    {
+      nb::gil_scoped_release release;
+      r = eval::run_eval(o);
+    }
+    return summary_dict(r);
+  }, "dataset"_a, "root"_a, "models"_a, "out"_a, "protocol"_a = "", "subset"_a = "", "roi"_a = "",
+     "mask_map"_a = "", "mask_suffix"_a = "", "laf_root"_a = "", "sizes"_a = "", "scoring"_a = "lut",
+     "classes"_a = "", "backend"_a = "cpu", "precision"_a = "fp32", "compat"_a = "exact", "segments"_a = false,
+     "track"_a = "", "worst"_a = 5, "threads"_a = 0, "shard_begin"_a = -1, "shard_end"_a = -1,
+     "`pixood eval` (its options by their CLI names): the report folder `out`, or with shard_begin / shard_end "
+     "one shard's pixel pass (state only). Returns the summary as a dict.");
+
+  m.def("merge_eval_shards", [](const std::string& out, const std::vector<std::string>& shard_outs) {
+    nb::gil_scoped_release release;
+    return eval::merge_shards(out, shard_outs);
+  }, "out"_a, "shard_outs"_a,
+     "Joins the shards' states (in frame order) into out/state/, for run_eval(out=out) to finish; returns the "
+     "chunk files merged.");
 
   nb::class_<PyDataset>(m, "EvalDataset", "A benchmark's frames and ground truth, as `pixood eval` lists them.")
       .def("__init__", [](PyDataset* self, const std::string& kind, const std::string& root, const std::string& subset,

@@ -3,6 +3,7 @@
 // GIL released, and stopping the iterator (break, close, del) stops the run and joins the thread, whose
 // detect_video joins its decoder.
 #include <nanobind/nanobind.h>
+#include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
 
 #include <chrono>
@@ -10,6 +11,7 @@
 #include <deque>
 #include <exception>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "bindings.h"
@@ -72,6 +74,7 @@ struct VideoRun {
 struct VideoFrames {
   nb::object session;  // keeps the PySession alive while the thread uses it
   std::unique_ptr<VideoRun> run;
+  std::optional<video::VideoDetectResult> result;  // once the frames ran out
 
   PySession& py_session() { return nb::cast<PySession&>(session); }
   // Stops the run (if any) and frees the session for other calls.
@@ -114,6 +117,7 @@ struct VideoFrames {
       if (ended) {
         if (run->thread.joinable()) run->thread.join();
         std::exception_ptr error = run->error;
+        if (!error) result = run->result;
         finish();
         if (error) std::rethrow_exception(error);  // pixood.Error, after the good frames
         throw nb::stop_iteration();
@@ -150,7 +154,16 @@ void bind_video(nb::module_& m) {
       .def("__enter__", [](nb::handle self) { return self; }, nb::sig("def __enter__(self) -> VideoFrames"))
       .def("__exit__", [](VideoFrames& f, nb::args) { f.close(); })
       .def_prop_ro("running", [](const VideoFrames& f) { return f.run != nullptr; },
-                   "True until the frames ran out, the run failed or close() was called.");
+                   "True until the frames ran out, the run failed or close() was called.")
+      .def_prop_ro("stats", [](const VideoFrames& f) -> std::optional<nb::dict> {
+        if (!f.result) return std::nullopt;
+        nb::dict d;
+        d["decoded"] = f.result->decoded, d["detected"] = f.result->detected, d["skipped"] = f.result->skipped;
+        d["dropped"] = f.result->dropped, d["seconds"] = f.result->seconds;
+        return d;
+      },
+         "Once the frames ran out: decoded, detected, skipped (every), dropped (live: to keep up with the source's\n"
+         "clock) frames and the run's wall seconds; None before, or after a failed or stopped run.");
 }
 
 }  // namespace pixood::py

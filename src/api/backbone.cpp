@@ -5,7 +5,9 @@
 #include "core/check.h"
 #include "core/threads.h"
 #include "model/backbone_loader.h"
+#include "model/random_model.h"
 #include "stages/backbone.h"
+#include "stages/preprocess.h"
 
 namespace pixood {
 
@@ -46,6 +48,16 @@ void Backbone::extract(const float* input, int height, int width, std::span<cons
   const PatchGrid g = impl_->stage->grid_for(height, width);
   out.resize(taps.size() * static_cast<size_t>(g.patches()) * static_cast<size_t>(impl_->info.embed_dim));
   impl_->stage->forward(input, height, width, taps, out.data());
+}
+
+std::pair<int, int> Backbone::features(const Image& image, int label, std::span<const int> taps,
+                                       std::vector<float>& out, std::string_view rounding) {
+  PIXOOD_CHECK(label > 0, "features: the resolution label must be positive, got {}", label);
+  const std::vector<int> chosen = taps.empty() ? default_taps(impl_->info.depth) : std::vector<int>(taps.begin(), taps.end());
+  const InputSize size = target_size(image.height, image.width, label, impl_->info.patch, parse_rounding(rounding));
+  const Tensor input = preprocess(image, size, kImagenetMean, kImagenetStd);
+  extract(input.data_as<float>(), size.height, size.width, chosen, out);
+  return grid(size.height, size.width);
 }
 
 }  // namespace pixood

@@ -5,14 +5,11 @@
 
 #include "backend/backend.h"
 #include "backend/cpu/cpu_kernels.h"
+#include "backend/cuda_plugin.h"
 #include "backend/ref/ref_kernels.h"
 #include "core/check.h"
 #include "core/threads.h"
 #include "pixood/runtime.h"
-
-#ifdef PIXOOD_HAVE_CUDA
-#include "backend/cuda/cuda_backend.h"
-#endif
 
 namespace pixood {
 
@@ -22,13 +19,20 @@ struct Registry {
   std::mutex mutex;
   std::map<BackendKind, BackendFactory> factories;
   std::map<BackendKind, std::shared_ptr<Backend>> instances;
+  bool cuda_probed = false;
 
   Registry() {
     factories[BackendKind::Ref] = [] { return std::shared_ptr<Backend>(ref::make_backend()); };
     factories[BackendKind::Cpu] = [] { return std::shared_ptr<Backend>(cpu::make_backend()); };
-#ifdef PIXOOD_HAVE_CUDA
-    if (cuda::device_count() > 0) factories[BackendKind::Cuda] = [] { return cuda::make_backend(); };
-#endif
+  }
+
+  // The driver probe runs on the first question about cuda (not for a process that only asks for ref or cpu);
+  // the plugin itself loads only when the cuda backend is made. A factory registered by hand stays.
+  void probe_cuda() {
+    if (cuda_probed) return;
+    cuda_probed = true;
+    if (cuda_plugin::device_count() > 0 && factories.count(BackendKind::Cuda) == 0)
+      factories[BackendKind::Cuda] = [] { return cuda_plugin::make_backend(); };
   }
 };
 
@@ -57,15 +61,13 @@ std::shared_ptr<Backend> get_backend(BackendKind kind) {
   std::lock_guard<std::mutex> lock(r.mutex);
   auto it = r.instances.find(kind);
   if (it != r.instances.end()) return it->second;
+  if (kind == BackendKind::Cuda) r.probe_cuda();
   auto f = r.factories.find(kind);
   if (f == r.factories.end()) {
-#ifdef PIXOOD_HAVE_CUDA
-    const std::string why =
-        kind == BackendKind::Cuda ? " (built with CUDA, but no usable GPU: " + cuda::device_status() + ")" : "";
-#else
-    const std::string why =
-        kind == BackendKind::Cuda ? " (this build has no CUDA: configure with -DPIXOOD_CUDA=ON)" : "";
-#endif
+    std::string why;
+    if (kind == BackendKind::Cuda)
+      why = cuda_plugin::built() ? " (built with CUDA, but no usable GPU: " + cuda_plugin::device_status() + ")"
+                                 : " (this build has no CUDA: configure with -DPIXOOD_CUDA=ON)";
     fail("backend '{}' is not available{}; this build has: {}", name(kind), why, registered_names(r));
   }
   return r.instances.emplace(kind, f->second()).first->second;
@@ -74,6 +76,7 @@ std::shared_ptr<Backend> get_backend(BackendKind kind) {
 std::vector<BackendKind> available_backends() {
   Registry& r = registry();
   std::lock_guard<std::mutex> lock(r.mutex);
+  r.probe_cuda();
   std::vector<BackendKind> out;
   for (const auto& [kind, f] : r.factories) out.push_back(kind);
   return out;
@@ -82,6 +85,7 @@ std::vector<BackendKind> available_backends() {
 bool backend_available(BackendKind kind) {
   Registry& r = registry();
   std::lock_guard<std::mutex> lock(r.mutex);
+  if (kind == BackendKind::Cuda) r.probe_cuda();
   return r.factories.count(kind) > 0;
 }
 

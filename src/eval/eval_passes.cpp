@@ -112,10 +112,10 @@ Detector open_detector(const EvalRun& s, const Run& run) {
 
 void pixel_pass(EvalRun& s, Run& run, RunState& state, Detector* det, bool cache_maps) {
   const std::vector<EvalFrame>& frames = s.dataset.frames();
-  const size_t start = state.frames_done();
-  if (start == frames.size()) return;
+  const size_t start = s.first + state.frames_done(), end = s.first + s.frame_ids.size();
+  if (start == end) return;
   const std::string phase = fmt::format("eval {}{}", run.info.id, start ? fmt::format(" (from frame {})", start) : "");
-  const int64_t total = static_cast<int64_t>(frames.size() - start);
+  const int64_t total = static_cast<int64_t>(end - start);
   auto last = std::chrono::steady_clock::now();
   size_t since = 0;
   const bool model = det != nullptr;
@@ -152,7 +152,7 @@ void pixel_pass(EvalRun& s, Run& run, RunState& state, Detector* det, bool cache
     return keep_going(s);
   };
   try {
-    ordered_pipeline<PixelItem>(start, frames.size(), model ? 1 : s.workers, 2 * static_cast<size_t>(s.workers) + 2,
+    ordered_pipeline<PixelItem>(start, end, model ? 1 : s.workers, 2 * static_cast<size_t>(s.workers) + 2,
                                 produce, consume);
   } catch (...) {
     state.checkpoint(run.state_dir.string());

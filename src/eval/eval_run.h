@@ -35,7 +35,9 @@ struct EvalRun {
   std::string track;
   int workers = 1;
   int64_t frames_left = -1;  // --max-frames budget; -1 = unlimited
-  std::vector<std::string> frame_ids;
+  std::vector<std::string> frame_ids;  // of the frames this process evaluates: first, first + 1, ...
+  size_t first = 0;                    // a shard's first frame (EvalOptions::shard_begin), else 0
+  bool shard = false;
 };
 
 // Thrown when --max-frames is used up: the state is saved, the command ends without a report.

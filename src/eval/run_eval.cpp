@@ -154,6 +154,7 @@ RunResult execute_run(EvalRun& s, Run& run, const fs::path& out) {
   }
   const bool cache_maps = s.args.segments && det.has_value();
   pixel_pass(s, run, state, det ? &*det : nullptr, cache_maps);
+  if (s.shard) return {};  // the rest needs every frame: it runs after merge_shards()
 
   if (s.args.segments) {
     std::vector<SegmentConfig> configs;
@@ -319,6 +320,15 @@ EvalSummary run_eval(const EvalOptions& a) {
   PIXOOD_CHECK(a.worst >= 0, "--worst: {} is negative", a.worst);
   s.workers = a.threads > 0 ? a.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   for (const EvalFrame& f : s.dataset.frames()) s.frame_ids.push_back(f.id);
+  if (a.shard_begin != -1 || a.shard_end != -1) {
+    const auto n = static_cast<int64_t>(s.frame_ids.size());
+    PIXOOD_CHECK(0 <= a.shard_begin && a.shard_begin < a.shard_end && a.shard_end <= n,
+                 "eval: shard [{}, {}) is not a range of frames of the {} in the dataset", a.shard_begin, a.shard_end, n);
+    PIXOOD_CHECK(a.max_frames == -1, "eval: a shard takes no max_frames");
+    s.shard = true;
+    s.first = static_cast<size_t>(a.shard_begin);
+    s.frame_ids = std::vector<std::string>(s.frame_ids.begin() + a.shard_begin, s.frame_ids.begin() + a.shard_end);
+  }
 
   const fs::path out(a.out);
   fs::create_directories(out / "state");
@@ -339,6 +349,11 @@ EvalSummary run_eval(const EvalOptions& a) {
   sum.state = (out / "state").string();
   try {
     for (Run& r : runs) report.runs.push_back(execute_run(s, r, out));
+    if (s.shard) {
+      sum.shard = true;
+      sum.frames = s.frame_ids.size();
+      return sum;
+    }
   } catch (const StopRequested& stop) {
     sum.stopped = true;
     sum.stopped_after = stop.frames;

@@ -26,6 +26,11 @@ struct EvalOptions {
   bool segments = false, keep_maps = false;
   int worst = 5, threads = 0;
   int64_t max_frames = -1;  // stop after this many frames (checkpointed), to test resuming; -1 = all
+  // One shard of a distributed evaluation (python -m pixood.ray eval; eval/shards.h): only the frames
+  // [shard_begin, shard_end) of the dataset's order, their pixel pass (and, with segments, the cached maps) saved
+  // under out/state/, no overlays and no report. merge_shards() joins the shards' states into the state folder of
+  // the whole run, which run_eval then finishes (segment pass, overlays, report) as a resumed run. -1: not a shard.
+  int64_t shard_begin = -1, shard_end = -1;
   EvalProgress progress;                          // progress bars
   std::function<void(const std::string&)> log;    // resume / restart notes
 };
@@ -38,6 +43,7 @@ struct EvalRow {
 
 struct EvalSummary {
   bool stopped = false;       // max_frames used up: state saved, no report
+  bool shard = false;         // a shard's pixel pass done (EvalOptions::shard_begin): state saved, no report
   size_t stopped_after = 0;   // frames done when stopped
   size_t frames = 0, runs = 0;
   std::string subset, report, state;  // report.md and the state folder

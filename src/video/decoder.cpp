@@ -43,6 +43,7 @@ struct Decoder::Impl {
   int64_t start_pts = 0;
   int64_t decoded = 0;
   bool flushing = false, ended = false;
+  std::string read_error;  // set when reading failed: raised once the decoder's frames are out
   int sws_w = 0, sws_h = 0, sws_fmt = -1;
 
   [[noreturn]] void fail_after(const std::string& what) const {
@@ -130,7 +131,14 @@ struct Decoder::Impl {
         avcodec_send_packet(codec.get(), nullptr);
         return;
       }
-      if (rc < 0) fail_after(fmt::format("read error ({})", av_error_text(rc)));
+      if (rc < 0) {
+        // A dropped connection or a failing disk: the frames the decoder holds are good, so they come out first
+        // (the flush), then the error (next()).
+        read_error = fmt::format("read error ({})", av_error_text(rc));
+        flushing = true;
+        avcodec_send_packet(codec.get(), nullptr);
+        return;
+      }
       if (packet->stream_index != stream) {
         av_packet_unref(packet.get());
         continue;
@@ -193,6 +201,7 @@ bool Decoder::next(DecodedFrame& out, bool convert) {
     ++d.decoded;
     return true;
   }
+  if (!d.read_error.empty()) d.fail_after(d.read_error);
   if (d.kind == SourceKind::File && d.info.frames > 0 && d.decoded < d.info.frames && d.format->streams[d.stream]->nb_frames > 0)
     d.fail_after(fmt::format("the file ended early (truncated?): its container declares {} frames", d.info.frames));
   return false;

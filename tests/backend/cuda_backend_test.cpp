@@ -1,5 +1,6 @@
-// The CUDA backend. Without a GPU: the registration rule (cuda registers only where a usable device is) and the
-// errors a machine without one gives, tested for real; every test that needs a GPU is SKIPPED with the reason
+// The CUDA backend. Without a GPU: the registration rule (cuda registers only where a usable device is), the
+// errors a machine without one gives, and the plugin (it loads and resolves every symbol; a process working on the
+// CPU never maps it nor the CUDA libraries), tested for real; every test that needs a GPU is SKIPPED with the reason
 // printed (never counted as passed). On a GPU: whole frames through pixood::Session against the cpu backend in fp32
 // (reference: a cpu fp32 Session on the same model and image; tolerances: anomaly max |diff| <= 1e-3 for cuda fp32,
 // <= 1e-2 for fp16/bf16, the CUDA issue's map bound), and graph replays against the eager first frame.
@@ -7,30 +8,34 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
+#include <sstream>
 #include <string>
 #include <vector>
 
+#include "backend/cuda_plugin.h"
 #include "model/random_model.h"
 #include "pixood/model.h"
 #include "pixood/runtime.h"
 #include "support/backends.h"
 #include "support/test_support.h"
 
-#ifdef PIXOOD_HAVE_CUDA
-#include "backend/cuda/cuda_backend.h"
-#endif
-
 namespace pixood {
 namespace {
 
 // Why the GPU tests cannot run here ("" where they can).
 std::string no_gpu_reason() {
-#ifdef PIXOOD_HAVE_CUDA
-  if (cuda::device_count() == 0) return "no usable GPU (" + cuda::device_status() + ")";
+  if (!cuda_plugin::built()) return "this build has no CUDA backend (PIXOOD_CUDA=OFF, or no nvcc at configure time)";
+  if (cuda_plugin::device_count() == 0) return "no usable GPU (" + cuda_plugin::device_status() + ")";
   return "";
-#else
-  return "this build has no CUDA backend (PIXOOD_CUDA=OFF, or no nvcc at configure time)";
-#endif
+}
+
+// The shared objects this process has mapped (/proc/self/maps), one path per line.
+std::string mapped_files() {
+  std::ifstream f("/proc/self/maps");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
 }
 
 #define PIXOOD_SKIP_WITHOUT_GPU()                                      \
@@ -68,11 +73,10 @@ TEST(CudaRegistration, WithoutAGpuTheErrorSaysWhatAndWhy) {
   const std::string e = test::error_of([] { get_backend(BackendKind::Cuda); });
   EXPECT_NE(e.find("backend 'cuda' is not available"), std::string::npos) << e;
   EXPECT_NE(e.find("this build has: ref, cpu"), std::string::npos) << e;
-#ifdef PIXOOD_HAVE_CUDA
-  EXPECT_NE(e.find("built with CUDA, but no usable GPU: " + cuda::device_status()), std::string::npos) << e;
-#else
-  EXPECT_NE(e.find("this build has no CUDA: configure with -DPIXOOD_CUDA=ON"), std::string::npos) << e;
-#endif
+  if (cuda_plugin::built())
+    EXPECT_NE(e.find("built with CUDA, but no usable GPU: " + cuda_plugin::device_status()), std::string::npos) << e;
+  else
+    EXPECT_NE(e.find("this build has no CUDA: configure with -DPIXOOD_CUDA=ON"), std::string::npos) << e;
   test::expect_error([] { backend_precisions(BackendKind::Cuda); }, "backend 'cuda' is not available");
   // A Session asking for it fails the same way, naming the backend.
   test::TempDir tmp;
@@ -82,29 +86,52 @@ TEST(CudaRegistration, WithoutAGpuTheErrorSaysWhatAndWhy) {
   test::expect_error([&] { (void)model.session(o); }, "backend 'cuda' is not available");
 }
 
-#ifdef PIXOOD_HAVE_CUDA
-TEST(CudaHostSide, MakeBackendWithoutADeviceRefusesWithTheStatus) {
-  if (cuda::device_count() > 0) GTEST_SKIP() << "a GPU is usable here (" << cuda::device_status() << ")";
-  const std::string status = cuda::device_status();
+// Each test runs in a process of its own under CTest (gtest_discover_tests), so what one maps is not seen by another.
+TEST(CudaPlugin, CpuWorkMapsNoCudaLibrary) {
+  test::TempDir tmp;
+  const Model model = Model::open(random_model_file(tmp, "dinov2_vits14"));
+  SessionOptions o;
+  o.backend = BackendKind::Cpu;
+  (void)model.session(o).detect(test::random_image(64, 48, 3));
+  (void)available_backends();  // the driver probe runs; the plugin stays unloaded
+  (void)backend_available(BackendKind::Cuda);
+  const std::string maps = mapped_files();
+  EXPECT_EQ(maps.find("libpixood_cuda"), std::string::npos) << maps;
+  EXPECT_EQ(maps.find("libcublas"), std::string::npos) << maps;
+  EXPECT_EQ(maps.find("libcudart"), std::string::npos) << maps;
+}
+
+TEST(CudaPlugin, LoadsAndResolvesEverySymbolWithoutAGpu) {
+  if (!cuda_plugin::built()) GTEST_SKIP() << no_gpu_reason();
+  // The plugin's own CUDA runtime answers (cudaGetDeviceCount): on a machine without a driver it says so.
+  const std::string status = cuda_plugin::plugin_device_status();
   EXPECT_FALSE(status.empty());
-  EXPECT_EQ(cuda::device_count(), 0);  // asked twice: the probe is cached and stays 0
-  test::expect_error([] { (void)cuda::make_backend(); }, "the cuda backend has no device: " + status);
+  if (cuda_plugin::device_count() == 0)
+    EXPECT_TRUE(status.find("no usable CUDA driver or device") != std::string::npos ||
+                status.find("no CUDA device") != std::string::npos ||
+                status.find("compute capability") != std::string::npos) << status;
+  EXPECT_NE(mapped_files().find("libpixood_cuda.so"), std::string::npos);  // loaded now, from plugin_path()
+  EXPECT_NE(mapped_files().find(cuda_plugin::plugin_path()), std::string::npos) << cuda_plugin::plugin_path();
+}
+
+TEST(CudaHostSide, MakeBackendWithoutADeviceRefusesWithTheStatus) {
+  if (cuda_plugin::device_count() > 0) GTEST_SKIP() << "a GPU is usable here (" << cuda_plugin::device_status() << ")";
+  const std::string status = cuda_plugin::device_status();
+  EXPECT_FALSE(status.empty());
+  if (cuda_plugin::built()) EXPECT_NE(status.find("no NVIDIA driver"), std::string::npos) << status;
+  EXPECT_EQ(cuda_plugin::device_count(), 0);  // asked twice: the probe is cached and stays 0
+  test::expect_error([] { (void)cuda_plugin::make_backend(); }, "the cuda backend has no device: " + status);
 }
 
 TEST(CudaHostSide, GraphSwitch) {
-  const bool before = cuda::graphs_enabled();
-  cuda::set_graphs_enabled(false);
-  EXPECT_FALSE(cuda::graphs_enabled());
-  cuda::set_graphs_enabled(true);
-  EXPECT_TRUE(cuda::graphs_enabled());
-  cuda::set_graphs_enabled(before);
+  if (!cuda_plugin::built()) GTEST_SKIP() << no_gpu_reason();
+  const bool before = cuda_plugin::graphs_enabled();
+  cuda_plugin::set_graphs_enabled(false);
+  EXPECT_FALSE(cuda_plugin::graphs_enabled());
+  cuda_plugin::set_graphs_enabled(true);
+  EXPECT_TRUE(cuda_plugin::graphs_enabled());
+  cuda_plugin::set_graphs_enabled(before);
 }
-#else
-TEST(CudaHostSide, BuiltWithoutCuda) {
-  GTEST_SKIP() << "this build has no CUDA backend (PIXOOD_CUDA=OFF, or no nvcc at configure time): nothing of "
-                  "src/backend/cuda is compiled";
-}
-#endif
 
 // ---- On a GPU -------------------------------------------------------------------------------------------------
 
@@ -154,11 +181,10 @@ TEST(CudaFrame, GraphReplaysEqualTheEagerFrame) {
   o.precision = Precision::FP16;
   o.class_scores = true;
   o.class_map = true;
-#ifdef PIXOOD_HAVE_CUDA
-  cuda::set_graphs_enabled(false);
+  cuda_plugin::set_graphs_enabled(false);
   Session eager = model.session(o);
   const Detection ea = eager.detect(a), eb = eager.detect(b);
-  cuda::set_graphs_enabled(true);
+  cuda_plugin::set_graphs_enabled(true);
   Session s = model.session(o);
   const Detection first = s.detect(a);    // eager, then captured
   const Detection replay = s.detect(b);   // replayed with a new image
@@ -169,7 +195,6 @@ TEST(CudaFrame, GraphReplaysEqualTheEagerFrame) {
   EXPECT_EQ(replay.class_map, eb.class_map);
   EXPECT_EQ(again.anomaly, ea.anomaly);
   EXPECT_NE(ea.anomaly, eb.anomaly);
-#endif
 }
 
 }  // namespace

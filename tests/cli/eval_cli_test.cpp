@@ -13,6 +13,8 @@
 
 #include "core/tensor.h"
 #include "eval/plot.h"
+#include "eval/run_eval.h"
+#include "eval/shards.h"
 #include "io/npy.h"
 #include "model/random_model.h"
 #include "pixood/image.h"
@@ -338,6 +340,62 @@ TEST(EvalCli, ModelRunsResumeAcrossRunsWithCachedSegmentMaps) {
   ASSERT_EQ(last.exit_code, 0) << last.out;
   EXPECT_THAT(last.out, HasSubstr("demo-lut: resuming after"));
   EXPECT_EQ(figures(tmp / "parts/report.json"), figures(tmp / "whole/report.json"));
+}
+
+std::string file_text(const fs::path& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+
+// A distributed evaluation without Ray (what python -m pixood.ray eval does): shards of frames through
+// eval::run_eval, joined by eval::merge_shards, finished by run_eval. Reference: the CLI's one-process run with the
+// same options; report.json (but its wall-clock seconds), report.md and frames.csv must be equal byte for byte.
+TEST(EvalCli, ShardsMergedEqualOneRun) {
+  test::TempDir tmp;
+  const std::string model = make_model(tmp);
+  const fs::path root = make_laf(tmp, {});
+  const auto whole = test::run_cli({"eval", "--dataset", "laf", "--root", root.string(), "--protocol", "road,full",
+                                    "--model", model, "--scoring", "exact,lut", "--segments", "--compat",
+                                    "exact,smiyc", "--worst", "1", "--threads", "1", "--out", (tmp / "whole").string()});
+  ASSERT_EQ(whole.exit_code, 0) << whole.out;
+  eval::EvalOptions o;
+  o.dataset = "laf", o.root = root.string(), o.protocol = "road,full", o.models = {model}, o.scoring = "exact,lut";
+  o.segments = true, o.compat = "exact,smiyc", o.worst = 1, o.threads = 1;
+  std::vector<std::string> shards;
+  for (auto [b, e] : {std::pair{0, 2}, std::pair{2, 3}}) {  // uneven shards
+    eval::EvalOptions so = o;
+    so.out = (tmp / fmt::format("shard{}", b)).string();
+    so.shard_begin = b, so.shard_end = e;
+    shards.push_back(so.out);
+    const eval::EvalSummary r = eval::run_eval(so);
+    EXPECT_TRUE(r.shard);
+    EXPECT_EQ(r.frames, static_cast<size_t>(e - b));
+    EXPECT_FALSE(fs::exists(fs::path(so.out) / "report.json"));
+    EXPECT_TRUE(fs::is_directory(fs::path(so.out) / "state/demo-lut/maps"));  // --segments: the maps stay
+  }
+  EXPECT_EQ(eval::merge_shards((tmp / "parts").string(), shards), 4u);  // 2 runs x 2 shards, one chunk each
+  o.out = (tmp / "parts").string();
+  std::vector<std::string> notes;
+  o.log = [&](const std::string& m) { notes.push_back(m); };
+  const eval::EvalSummary done = eval::run_eval(o);
+  ASSERT_FALSE(done.stopped || done.shard);
+  EXPECT_THAT(notes, ::testing::Contains(HasSubstr("demo-exact: resuming after 3 of 3 frames")));
+  nlohmann::json a = read_json(tmp / "whole/report.json"), b = read_json(tmp / "parts/report.json");
+  a.erase("seconds"), b.erase("seconds");
+  EXPECT_EQ(a.dump(), b.dump());
+  EXPECT_TRUE(a["runs"][0].contains("segments"));
+  for (const char* f : {"report.md", "frames.csv", "pr_road.png", "roc_full.png"})
+    EXPECT_EQ(file_text(tmp / "whole" / f), file_text(tmp / "parts" / f)) << f;
+
+  // A shard of other settings is refused, naming it; a bad range names the dataset's size.
+  eval::EvalOptions other = o;
+  other.out = (tmp / "other").string(), other.scoring = "exact", other.segments = false, other.compat = "exact";
+  other.shard_begin = 2, other.shard_end = 3;
+  eval::run_eval(other);
+  test::expect_error([&] { eval::merge_shards((tmp / "bad").string(), {shards[0], other.out}); },
+                     "was run with other settings");
+  other.shard_begin = 2, other.shard_end = 9;
+  test::expect_error([&] { eval::run_eval(other); }, "shard [2, 9) is not a range of frames of the 3 in the dataset");
 }
 
 TEST(EvalCli, BadInput) {

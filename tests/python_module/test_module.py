@@ -251,3 +251,30 @@ def test_backbone_features(pixood_module, model, work):
         b.extract(x.astype(np.float64), [0])
     with pytest.raises(pixood_module.Error):
         b.grid(5, 5)
+
+
+def test_features_equal_cli(pixood_module, work):
+    """pixood.features == `pixood features` (.npy, bit for bit) for the same backbone, image, label and taps; uint8
+    input read as load_rgb reads the PNG (value / 255)."""
+    bb = work / "bb.safetensors"
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 256, size=(70, 150, 3), dtype=np.uint8)
+    png = work / "feat.png"
+    write_png(png, img)
+    for taps, rounding in (([], "paper"), ([0, 1], "original")):
+        out = work / f"feat_{len(taps)}_{rounding}.npy"
+        extra = ["--taps", ",".join(map(str, taps))] if taps else []
+        cli("features", "--backbone", bb, "--image", png, "--size", "112", "--rounding", rounding, "--threads", "1",
+            "--out", out, *extra)
+        want = np.load(out)
+        b = pixood_module.Backbone.load(str(bb), threads=1)
+        got = pixood_module.features(b, img, 112, taps=taps, rounding=rounding)
+        assert got.dtype == np.float32 and got.shape == want.shape
+        assert np.array_equal(got, want), (taps, rounding)
+        # float32 [0, 1] input gives the same as the uint8 it came from.
+        assert np.array_equal(b.features((img / np.float32(255)).astype(np.float32), 112, taps, rounding), want)
+    with pytest.raises(pixood_module.ArgumentError, match="rounding"):
+        b.features(img, 112, [], "nearest")
+    with pytest.raises(pixood_module.ArgumentError, match="label"):
+        b.features(img, 0)
+

@@ -2,8 +2,9 @@
 one CPU each, stopped at the end (about 20 s of Ray start-up and shut-down).
 
 Reference: the CLI of the same build with the same threads per session (--threads 1: the maps, hence the
-histograms, are bit-identical for equal thread counts): `pixood eval`'s report.json pooled metrics ("metrics" ->
-"exact": AP, AUROC, FPR95, best F1, thresholds, counts) and `pixood detect`'s files, compared exactly.
+histograms, are bit-identical for equal thread counts): `pixood eval`'s whole report folder (report.json but
+its wall-clock "seconds", report.md, frames.csv, the PR / ROC plots, the worst-frame overlays) and `pixood
+detect`'s files, compared byte for byte.
 """
 import json
 import os
@@ -74,28 +75,47 @@ def pixood_ray(*args, cluster, wait=True):
     return r.stdout
 
 
-def cli_metrics(model, root, out):
-    cli("eval", "--dataset", "folder", "--root", root, "--model", model, "--threads", "1", "--out", out)
-    return json.loads((out / "report.json").read_text())["runs"][0]["metrics"]["exact"]
+def report_files(out):
+    """The report folder's files (not the resume state) as {relative path: bytes}; report.json without its
+    wall-clock seconds."""
+    files = {}
+    for p in sorted(out.rglob("*")):
+        rel = p.relative_to(out).as_posix()
+        if p.is_file() and not rel.startswith(("state/", ".pixood-ray/")):
+            files[rel] = p.read_bytes()
+    report = json.loads(files.pop("report.json"))
+    report.pop("seconds")
+    files["report.json"] = json.dumps(report, sort_keys=True).encode()
+    return files
 
 
-def ray_metrics(out):
-    return json.loads((out / "report.json").read_text())["runs"][0]["metrics"]["exact"]
+def cli_report(model, root, out, *extra):
+    cli("eval", "--dataset", "folder", "--root", root, "--model", model, "--threads", "1", "--out", out, *extra)
+    return report_files(out)
+
+
+def assert_same_report(got, want):
+    assert sorted(got) == sorted(want)
+    for name in want:
+        assert got[name] == want[name], name
+    assert any(n.startswith("overlays/") for n in want) and "frames.csv" in want and "pr_labels.png" in want
 
 
 def test_sharded_eval_equals_cli(model, eval_root, work, cluster):
-    want = cli_metrics(model, eval_root, work / "cli_eval")
+    """With --segments: the shards' cached maps are merged and the driver runs the segment pass."""
+    want = cli_report(model, eval_root, work / "cli_eval_seg", "--segments")
+    run = json.loads(want["report.json"])["runs"][0]
+    assert "segments" in run and run["pixels"]["positives"] > 0 and 0 < run["ap"] < 1
     out = work / "ray_eval_out"
-    log = pixood_ray("eval", "--model", model, "--dataset", "folder", "--root", eval_root, "--out", out,
-                     "--workers", "2", "--batch", "3", cluster=cluster)
+    args = ["eval", "--model", model, "--dataset", "folder", "--root", eval_root, "--out", out, "--workers", "2",
+            "--batch", "3", "--segments"]
+    log = pixood_ray(*args, cluster=cluster)
     assert "0 done, 6 to compute" in log
-    assert ray_metrics(out) == want  # exact: every float equal
-    assert want["positives"] > 0 and 0 < want["ap"] < 1
+    assert_same_report(report_files(out), want)
     # A rerun computes nothing and reports the same.
-    log = pixood_ray("eval", "--model", model, "--dataset", "folder", "--root", eval_root, "--out", out,
-                     "--workers", "2", "--batch", "3", cluster=cluster)
+    log = pixood_ray(*args, cluster=cluster)
     assert "6 done, 0 to compute" in log
-    assert ray_metrics(out) == want
+    assert_same_report(report_files(out), want)
 
 
 def worker_pids(name):
@@ -114,14 +134,14 @@ def worker_pids(name):
 def test_worker_killed_mid_run(model, eval_root, work, cluster):
     """SIGKILL of one worker after the first finished shard: Ray restarts the actor and reruns its task; the
     report still equals the CLI's."""
-    want = cli_metrics(model, eval_root, work / "cli_eval")
+    want = cli_report(model, eval_root, work / "cli_eval")
     out = work / "ray_eval_killed"
     state = out / ".pixood-ray"
     proc = pixood_ray("eval", "--model", model, "--dataset", "folder", "--root", eval_root, "--out", out,
                       "--workers", "2", "--batch", "1", cluster=cluster, wait=False)
     deadline, killed = time.time() + TIMEOUT, None
     while time.time() < deadline and proc.poll() is None:
-        shards = list(state.glob("shard_*.pkl")) if state.exists() else []
+        shards = list(state.glob("shard_*.done")) if state.exists() else []
         pids = worker_pids("_EvalWorker")
         if shards and pids:
             killed = (len(shards), pids[0])
@@ -132,8 +152,8 @@ def test_worker_killed_mid_run(model, eval_root, work, cluster):
     assert proc.returncode == 0, log
     assert killed is not None, f"no worker to kill before the run ended:\n{log}"
     assert killed[0] < 16, f"the kill came after the last shard ({killed})"
-    assert len(list(state.glob("shard_*.pkl"))) == 16
-    assert ray_metrics(out) == want
+    assert (state / "merged").exists() and len(list(state.glob("shard_*.done"))) == 16
+    assert_same_report(report_files(out), want)
 
 
 def test_ray_detect_equals_cli(model, eval_root, work, cluster):

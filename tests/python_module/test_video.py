@@ -2,6 +2,8 @@
 the same frames, times (frames.csv, 6 decimals) and maps (the .npy files, bit for bit); an early break stops the
 run and frees the session; a missing or corrupt file raises pixood.Error (a corrupt one after its good frames)."""
 import csv
+import http.server
+import threading
 import time
 
 import numpy as np
@@ -85,3 +87,88 @@ def test_corrupt_file_raises_after_the_good_frames(pixood_module, model, drive, 
             seen.append(t)
     assert 2 <= len(seen) < 30, e.value  # the C++ test corrupts the same way (tests/unit/video_test.cpp)
     assert f"{len(seen)} frame(s) before it" in str(e.value)
+
+
+def test_live_drops_frames_to_keep_up(pixood_module, model, work):
+    """live=True on a source far faster than the detector (40 frames at 1000 frames/s): frames are dropped, the
+    ones detected keep their source times, and stats counts every decoded frame as detected or dropped."""
+    fast = work / "fast.mkv"
+    cli("synth", "--out", work / "fast-world", "--frames", "40", "--width", "224", "--height", "112", "--video", fast,
+        "--fps", "1000")
+    s = pixood_module.Model(str(model)).session(threads=1)
+    frames = s.detect_video(str(fast), live=True)
+    assert frames.stats is None
+    got = [(t, r.anomaly.shape) for t, r in frames]
+    st = frames.stats
+    assert st["decoded"] == 40 and st["detected"] == len(got) and st["detected"] + st["dropped"] == 40
+    assert st["dropped"] > 0 and st["skipped"] == 0
+    times = [t for t, _ in got]
+    assert times == sorted(times) and all(shape == (112, 224) for _, shape in got)
+    assert all(abs(t * 1000 - round(t * 1000)) < 1e-6 for t in times)  # source times on the 1 ms grid
+    # Without live every frame is detected.
+    plain = s.detect_video(str(fast))
+    assert len(list(plain)) == 40 and plain.stats["dropped"] == 0
+
+
+class _Trickle(http.server.BaseHTTPRequestHandler):
+    """Serves one file as a live source would: no length, in small paced pieces, HTTP/1.1 chunked (the end is the
+    last, empty chunk). With `close`, no framing at all: the body ends when the connection drops, which FFmpeg
+    reports as a read error (as from a camera unplugged mid-stream)."""
+    protocol_version = "HTTP/1.1"
+    data, piece, pause, close = b"", 2048, 0.002, False
+
+    def do_GET(self):
+        self.send_response(200)
+        self.send_header("Content-Type", "video/x-matroska")
+        if not self.close:
+            self.send_header("Transfer-Encoding", "chunked")
+        self.end_headers()
+        for i in range(0, len(self.data), self.piece):
+            part = self.data[i:i + self.piece]
+            self.wfile.write(part if self.close else f"{len(part):x}\r\n".encode() + part + b"\r\n")
+            self.wfile.flush()
+            time.sleep(self.pause)
+        if not self.close:
+            self.wfile.write(b"0\r\n\r\n")
+        self.close_connection = True
+
+    def log_message(self, *args):
+        pass
+
+
+def test_http_stream_equals_the_file(pixood_module, model, work):
+    """A network stream (an HTTP URL served here without a length, trickled as a camera would send it): the same
+    frames, times and maps as the file, from Session.detect_video and from `pixood detect --input URL`; with
+    live=True every decoded frame is detected or dropped. A connection dropped mid-stream: every frame received
+    before it is yielded, then pixood.Error."""
+    mkv = work / "stream.mkv"
+    cli("synth", "--out", work / "stream-world", "--frames", "8", "--width", "224", "--height", "112", "--anomalies",
+        "--video", mkv)
+    _Trickle.data = mkv.read_bytes()
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _Trickle)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    url = f"http://127.0.0.1:{server.server_address[1]}/stream.mkv"
+    try:
+        s = pixood_module.Model(str(model)).session(threads=1)
+        want = [(t, r.anomaly.copy()) for t, r in s.detect_video(str(mkv))]
+        got = [(t, r.anomaly.copy()) for t, r in s.detect_video(url)]
+        assert len(want) == 8 and [t for t, _ in got] == [t for t, _ in want]
+        assert all(np.array_equal(a, b) for (_, a), (_, b) in zip(got, want))
+        live = s.detect_video(url, live=True)
+        n = len(list(live))
+        assert live.stats["decoded"] == 8 and n == live.stats["detected"] and n + live.stats["dropped"] == 8
+        out = work / "stream-cli"
+        r = cli("detect", "--model", model, "--input", url, "--output", out, "--save-maps", "--threads", "1")
+        with open(out / "frames.csv") as f:
+            rows = list(csv.DictReader(f))
+        assert [f"{t:.6f}" for t, _ in want] == [row["time_s"] for row in rows], r.stdout
+        # Dropped: every frame received before the drop (those still in the decoder too), then the error.
+        _Trickle.close = True
+        dropped = []
+        with pytest.raises(pixood_module.Error, match="read error .* after 8 good frame"):
+            for t, r in s.detect_video(url):
+                dropped.append(t)
+        assert dropped == [t for t, _ in want]
+    finally:
+        _Trickle.close = False
+        server.shutdown()

@@ -52,9 +52,15 @@ static std::string shell_quote(const std::string& s) {
   return q + "'";
 }
 
-CliResult run_cli(const std::vector<std::string>& args) {
+CliResult run_cli(const std::vector<std::string>& args, const std::vector<std::string>& env) {
   const char* moved = std::getenv("PIXOOD_TEST_CLI");
-  std::string cmd = shell_quote(moved && *moved ? moved : PIXOOD_CLI_PATH);
+  std::string cmd;
+  if (!env.empty()) {
+    cmd = "env";
+    for (const auto& e : env) cmd += " " + shell_quote(e);
+    cmd += " ";
+  }
+  cmd += shell_quote(moved && *moved ? moved : PIXOOD_CLI_PATH);
   for (const auto& a : args) cmd += " " + shell_quote(a);
   cmd += " 2>&1";
   CliResult r;

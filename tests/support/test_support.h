@@ -36,8 +36,9 @@ struct CliResult {
   int exit_code = -1;
   std::string out;  // stdout and stderr, interleaved
 };
-// Runs build/pixood with the given arguments (each passed as one argv entry).
-CliResult run_cli(const std::vector<std::string>& args);
+// Runs build/pixood with the given arguments (each passed as one argv entry), and `env` ("NAME=value") added to
+// its environment.
+CliResult run_cli(const std::vector<std::string>& args, const std::vector<std::string>& env = {});
 // tmp/m.pixood from `pixood random-model`: a 2-block DINOv3-S/16, 3 classes × 8 prototypes, label 128.
 std::string make_cli_model(const TempDir& tmp);
 // tmp/tiny.pixood: the same with 32-wide blocks, 3 classes x 4 prototypes, label 64 (CLI tests of whole runs).

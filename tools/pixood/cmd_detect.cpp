@@ -10,7 +10,9 @@
 #include "pixood/detector.h"
 #include "progress.h"
 #include "run/detect_folder.h"
+#ifdef PIXOOD_HAVE_VIDEO
 #include "video/detect_video.h"
+#endif
 #include "video/source.h"
 
 namespace pixood::cli {
@@ -40,6 +42,9 @@ void check_input_options(const DetectArgs& a, bool video) {
 }
 
 void run_detect_video(const DetectArgs& a) {
+#ifndef PIXOOD_HAVE_VIDEO
+  fail("{}: this build reads no video (configured with -DPIXOOD_VIDEO=OFF: no FFmpeg)", a.input);
+#else
   Detector det = Detector::open(a.model, a.options);
   video::VideoDetectOptions o;
   o.input = a.input;
@@ -79,6 +84,7 @@ void run_detect_video(const DetectArgs& a) {
              r.info.height, r.info.fps);
   if (!a.video_out.empty()) fmt::print("overlay video: {} ({})\n", a.video_out, r.encoder);
   if (!r.times.empty()) fmt::print("{}\n", series.summary());
+#endif
 }
 
 void run_detect(const DetectArgs& a) {

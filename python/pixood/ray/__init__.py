@@ -3,13 +3,15 @@
 Each worker is a Ray actor holding one pixood.Model and one Session; the driver lists the frames with the CLI's own
 code (pixood_tools), hands them out in small batches and records what finished, so that a rerun skips it.
 - detect writes the files `pixood detect` writes (the same FrameWriter), under the same mirrored stems;
-- eval runs shards of frames, each returning one PixelAccumulator per protocol (float16 histograms, picklable);
-  the driver merges them (counts add, so the merge is exact and order-free) into the metrics `pixood eval` reports.
+- eval runs `pixood eval`'s pixel pass over shards of frames, each into a state folder of its own (the float16
+  histograms and per-frame rows `pixood eval` checkpoints); the driver joins them in frame order into one run
+  state and lets `pixood eval` finish it as a resumed run (segment pass, worst-frame overlays, report folder), so
+  the report is the one a single process writes. The shards' states are on the shared output folder.
 Actors are restarted and their tasks retried by Ray when a worker dies (max_restarts / max_task_retries).
 """
 import json
 import os
-import pickle
+import shutil
 
 __all__ = ["run_detect", "run_eval"]
 
@@ -53,33 +55,18 @@ class _DetectWorker:
 
 
 class _EvalWorker:
-    def __init__(self, model, options, dataset, protocols):
-        import pixood
+    def __init__(self, options):
         from pixood._pixood import tools
-        self.pixood = pixood
-        self.model = pixood.Model(model)
-        self.session = self.model.session(**options)
-        self.dataset = tools.EvalDataset(**dataset, protocols=protocols)
-        self.frames = self.dataset.frames
-        self.protocols = protocols
+        self.tools = tools
+        self.options = options
 
     def pid(self):
         return os.getpid()
 
-    def eval(self, shard, indices):
-        accs = [self.pixood.metrics.PixelAccumulator() for _ in self.protocols]
-        for i in indices:
-            f = self.frames[i]
-            if not f["image_path"]:
-                raise self.pixood.Error(f"frame {f['id']}: its image was not found (needed with --model)")
-            gts = self.dataset.ground_truth(i, self.protocols)
-            scores = self.session.detect(self.pixood.load_rgb(f["image_path"]), layout="chw").anomaly
-            if scores.shape != gts[0].shape:
-                raise self.pixood.Error(f"frame {f['id']}: the image {f['image_path']} is {scores.shape[1]}x"
-                                        f"{scores.shape[0]} but its labels are {gts[0].shape[1]}x{gts[0].shape[0]}")
-            for acc, gt in zip(accs, gts):
-                acc.add(scores, gt, f["id"])
-        return shard, accs
+    def eval(self, shard, begin, end, out):
+        # Resumes from the shard's own checkpoints when a retried task finds them.
+        self.tools.run_eval(**self.options, out=out, shard_begin=begin, shard_end=end)
+        return shard
 
 
 def _run(ray, pool, calls, on_done):
@@ -112,7 +99,8 @@ def _state_dir(out, settings):
     text = json.dumps(settings, sort_keys=True)
     if os.path.exists(key) and open(key).read() != text:
         for f in os.listdir(d):
-            os.remove(os.path.join(d, f))
+            p = os.path.join(d, f)
+            shutil.rmtree(p) if os.path.isdir(p) else os.remove(p)
     with open(key, "w") as f:
         f.write(text)
     return d
@@ -153,59 +141,48 @@ def run_detect(args, log=print):
     return len(todo), len(items) - len(todo)
 
 
+def eval_options(args):
+    """`pixood eval`'s options (tools.run_eval keywords) from the command line's."""
+    return dict(dataset=args.dataset, root=args.root, models=[args.model], protocol=args.protocol, subset=args.subset,
+                roi=args.roi, mask_map=args.mask_map, mask_suffix=args.mask_suffix, laf_root=args.laf_root,
+                sizes=str(args.size) if args.size else "", scoring=args.scoring, classes=args.classes or "",
+                backend=args.backend, precision=args.precision, compat=args.compat, segments=args.segments,
+                track=args.track, worst=args.worst, threads=args.threads)
+
+
 def run_eval(args, log=print):
-    """Pooled pixel metrics of a model on a dataset over a Ray cluster; writes OUT/report.json, returns its dict."""
-    import pixood
+    """`pixood eval` of one model over a Ray cluster: writes the report folder args.out (report.json, report.md,
+    frames.csv, plots, overlays) as `pixood eval` does; returns its summary (dict)."""
     from pixood._pixood import tools
-    opts = _session_options(args)
+    options = eval_options(args)
     dataset = dict(kind=args.dataset, root=args.root, subset=args.subset, mask_map=args.mask_map,
                    mask_suffix=args.mask_suffix, laf_root=args.laf_root, roi=args.roi)
-    ds = tools.EvalDataset(**dataset)
-    protocols = args.protocol.split(",") if args.protocol else ds.protocols[:1]
-    ds = tools.EvalDataset(**dataset, protocols=protocols)
-    frames = ds.frames
-    m = pixood.Model(args.model)
-    settings = {"model": _model_identity(args.model), "options": opts, "dataset": dataset, "protocols": protocols,
-                "frames": [f["id"] for f in frames], "shard": args.batch}
+    frames = tools.EvalDataset(**dataset).frames
+    settings = {"model": _model_identity(args.model), "options": options, "frames": [f["id"] for f in frames],
+                "shard": args.batch}
     state = _state_dir(args.out, settings)
-    shards = [list(range(i, min(i + args.batch, len(frames)))) for i in range(0, len(frames), args.batch)]
-    done = {}
-    for k in range(len(shards)):
-        path = os.path.join(state, f"shard_{k:06d}.pkl")
-        if os.path.exists(path):
-            with open(path, "rb") as f:
-                done[k] = pickle.load(f)
-    log(f"{len(frames)} frame(s) in {len(shards)} shard(s): {len(done)} done, {len(shards) - len(done)} to compute "
-        f"on {args.workers} worker(s)")
-    if len(done) < len(shards):
-        ray = _start(args)
-        cls = _actor(ray, _EvalWorker)
-        pool = [cls.remote(args.model, opts, dataset, protocols) for _ in range(args.workers)]
+    merged = os.path.join(state, "merged")
+    shards = [(i, min(i + args.batch, len(frames))) for i in range(0, len(frames), args.batch)]
+    shard_dir = [os.path.join(state, f"shard_{k:06d}") for k in range(len(shards))]
+    finished = [os.path.exists(d + ".done") for d in shard_dir]
+    if os.path.exists(merged):
+        finished = [True] * len(shards)
+    log(f"{len(frames)} frame(s) in {len(shards)} shard(s): {sum(finished)} done, {len(shards) - sum(finished)} to "
+        f"compute on {args.workers} worker(s)")
+    if not os.path.exists(merged):
+        todo = [k for k in range(len(shards)) if not finished[k]]
+        if todo:
+            ray = _start(args)
+            cls = _actor(ray, _EvalWorker)
+            pool = [cls.remote(options) for _ in range(min(args.workers, len(todo)))]
 
-        def record(result):
-            k, accs = result
-            tmp = os.path.join(state, f"shard_{k:06d}.tmp")
-            with open(tmp, "wb") as f:
-                pickle.dump(accs, f)
-            os.replace(tmp, os.path.join(state, f"shard_{k:06d}.pkl"))  # a finished shard, never a partial one
-            done[k] = accs
-        _run(ray, pool, [("eval", (k, s)) for k, s in enumerate(shards) if k not in done], record)
-    stem = os.path.splitext(os.path.basename(args.model))[0]
-    label = args.size or m.info["label"]
-    runs = []
-    for p, protocol in enumerate(protocols):
-        total = pixood.metrics.PixelAccumulator()
-        for k in range(len(shards)):
-            total.merge(done[k][p])
-        metrics = total.metrics("exact")
-        metrics.pop("compat")
-        # As report.json writes undefined metrics (no positives, one class only): null.
-        metrics = {k: None if isinstance(v, float) and v != v else v for k, v in metrics.items()}
-        runs.append({"id": f"{stem}-s{label}-{args.scoring}" if args.size else f"{stem}-{args.scoring}",
-                     "protocol": protocol, "frames": total.frames, "metrics": {"exact": metrics},
-                     **{k: metrics[k] for k in ("ap", "fpr95", "auroc")}})
-    report = {"tool": "pixood.ray eval", "dataset": dataset, "subset": ds.subset, "runs": runs,
-              "settings": {"options": opts, "workers": args.workers, "shard": args.batch}}
-    with open(os.path.join(args.out, "report.json"), "w") as f:
-        json.dump(report, f, indent=1)
-    return report
+            def record(k):
+                open(shard_dir[k] + ".done", "w").close()  # after the shard's state is complete on disk
+            _run(ray, pool, [("eval", (k, *shards[k], shard_dir[k])) for k in todo], record)
+        tools.merge_eval_shards(args.out, shard_dir)
+        open(merged, "w").close()
+        for d in shard_dir:  # merged (hard links or copies): the shards' own folders are no longer needed
+            shutil.rmtree(d, ignore_errors=True)
+    # The whole run's state is complete: pixood eval restores it and writes the report (plus, with --segments,
+    # the segment pass over the cached maps, and the worst frames' overlays: a few detections) here, on the driver.
+    return tools.run_eval(**options, out=args.out)

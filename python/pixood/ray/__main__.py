@@ -29,7 +29,7 @@ def main(argv=None):
     d.add_argument("--threshold", type=float, default=-1, help="Overlay threshold (default: the model's)")
     d.add_argument("--save-heatmap", action="store_true", help="Also write NAME.heatmap.png")
     d.add_argument("--save-classes", action="store_true", help="Also write NAME.classes.png")
-    e = sub.add_parser("eval", help="Pooled AP / FPR95 / AUROC of a model on a dataset (merged shard accumulators)")
+    e = sub.add_parser("eval", help="pixood eval's report folder for a model on a dataset, its frames in shards")
     common(e)
     e.add_argument("--dataset", required=True, help="laf | fs_laf | ra21 | ro21 | osdar_ar | folder")
     e.add_argument("--root", required=True, help="The dataset's root folder")
@@ -39,7 +39,11 @@ def main(argv=None):
     e.add_argument("--mask-suffix", default="")
     e.add_argument("--laf-root", default="")
     e.add_argument("--roi", default="")
-    e.add_argument("--out", default="eval-out", help="Report folder (report.json); a rerun skips finished shards")
+    e.add_argument("--compat", default="exact", help="Comma-separated metric computations (as pixood eval)")
+    e.add_argument("--segments", action="store_true", help="Also the SMIYC segment metrics (on the driver)")
+    e.add_argument("--track", default="", help="Segment size filters: anomaly or obstacle (with --segments)")
+    e.add_argument("--worst", type=int, default=5, help="Overlays of the N worst frames (default 5)")
+    e.add_argument("--out", default="eval-out", help="Report folder (as pixood eval's); a rerun skips finished shards")
     args = ap.parse_args(argv)
     if args.workers < 1 or args.batch < 1:
         ap.error("--workers and --batch must be positive")
@@ -50,10 +54,11 @@ def main(argv=None):
             print(f"{computed + skipped} image(s) -> {args.output} ({computed} computed, {skipped} already done)")
         else:
             r = run_eval(args)
-            for run in r["runs"]:
-                pct = {k: "n/a" if run[k] is None else f"{100 * run[k]:6.2f}" for k in ("ap", "fpr95", "auroc")}
-                print(f"  {run['id']:<28} {run['protocol']:<7} AP {pct['ap']}  FPR95 {pct['fpr95']}  AUROC "
-                      f"{pct['auroc']}  ({run['frames']} frames) -> {args.out}/report.json")
+            print(f"{r['frames']} frame(s) of {args.dataset} ({r['subset']}), {r['runs']} run(s) -> {r['report']}")
+            for row in r["rows"]:
+                pct = {k: f"{100 * row[k]:6.2f}" for k in ("ap", "fpr95", "auroc")}
+                print(f"  {row['run']:<28} {row['protocol']:<7} AP {pct['ap']}  FPR95 {pct['fpr95']}  AUROC "
+                      f"{pct['auroc']}  ({row['compat']}; a constant score: AP {100 * row['constant_ap']:.2f})")
     except pixood.Error as err:
         print(f"Error: {err}", file=sys.stderr)
         return 1

@@ -1,5 +1,5 @@
-// The CUDA backend's entry points for the registry and the tests. No CUDA header here: the rest of the library
-// includes this file only (backend/registry.cpp), and only where the build has the CUDA backend (PIXOOD_HAVE_CUDA).
+// The CUDA backend's entry points, inside the plugin (plugin_entry.cpp hands them to the library through
+// plugin_api.h; the library and the tests call them through backend/cuda_plugin.h). No CUDA header here.
 #pragma once
 #include <memory>
 #include <string>
