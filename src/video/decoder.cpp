@@ -5,6 +5,8 @@ extern "C" {
 #include <libavdevice/avdevice.h>
 }
 
+#include <algorithm>
+#include <cmath>
 #include <mutex>
 
 #include "core/check.h"
@@ -41,10 +43,25 @@ struct Decoder::Impl {
   int stream = -1;
   AVRational time_base{1, 1};
   int64_t start_pts = 0;
+  int64_t origin = AV_NOPTS_VALUE;  // the pts of time 0, fixed by the first frame that carries one
+  double last_time = 0;
   int64_t decoded = 0;
   bool flushing = false, ended = false;
   std::string read_error;  // set when reading failed: raised once the decoder's frames are out
   int sws_w = 0, sws_h = 0, sws_fmt = -1;
+
+  // Seconds since the stream's start. A frame without a timestamp comes one frame period after the one before
+  // (an RTSP stream's first frame has none until the sender's clock is known); frames before the first stamped
+  // one count one period each, so the times match the same stream read from its file.
+  double frame_time(int64_t pts) {
+    const double period = info.fps > 0 ? 1.0 / info.fps : 0.0;
+    if (pts == AV_NOPTS_VALUE) return decoded == 0 ? 0.0 : last_time + period;
+    if (origin == AV_NOPTS_VALUE) {
+      const auto back = static_cast<int64_t>(std::llround(static_cast<double>(decoded) * period / av_q2d(time_base)));
+      origin = std::min(start_pts, pts - back);
+    }
+    return static_cast<double>(pts - origin) * av_q2d(time_base);
+  }
 
   [[noreturn]] void fail_after(const std::string& what) const {
     fail("{}: {} after {} good frame(s)", input, what, decoded);
@@ -96,7 +113,12 @@ struct Decoder::Impl {
     info.height = codec->height;
     info.codec = dec->name;
     info.container = fc->iformat->name;
-    if (st->avg_frame_rate.num > 0 && st->avg_frame_rate.den > 0) info.fps = av_q2d(st->avg_frame_rate);
+    // The average rate, else the rate the timestamps imply (a short RTSP stream's probe finds no average).
+    if (st->avg_frame_rate.num > 0 && st->avg_frame_rate.den > 0) {
+      info.fps = av_q2d(st->avg_frame_rate);
+    } else if (st->r_frame_rate.num > 0 && st->r_frame_rate.den > 0) {
+      info.fps = av_q2d(st->r_frame_rate);
+    }
     if (st->nb_frames > 0) {
       info.frames = st->nb_frames;
     } else if (st->duration != AV_NOPTS_VALUE && st->duration > 0 && info.fps > 0) {
@@ -186,10 +208,9 @@ bool Decoder::next(DecodedFrame& out, bool convert) {
       if (!d.ended) d.feed();
       continue;
     }
-    const int64_t pts = d.frame->best_effort_timestamp;
     out.index = d.decoded;
-    out.time = pts != AV_NOPTS_VALUE ? static_cast<double>(pts - d.start_pts) * av_q2d(d.time_base)
-                                     : (d.info.fps > 0 ? static_cast<double>(d.decoded) / d.info.fps : 0.0);
+    out.time = d.frame_time(d.frame->best_effort_timestamp);
+    d.last_time = out.time;
     out.width = d.frame->width;
     out.height = d.frame->height;
     if (convert) {

@@ -147,7 +147,7 @@ COMMANDS = {
     "pixood random-model --arch dinov2_vits14 --classes 19 --prototypes 1000 --size 640": {"options": "random-model"},
     "pixood synth --width 448 --height 224": {"options": "synth"},
     # docs/video.md
-    "pixood detect --input http://...": {"options": "detect"},
+    "pixood detect --input URL": {"options": "detect"},
     # docs/bench.md
     "pixood bench --model M.pixood [--size S] [--iters 2000] [--warmup 50] [--precision fp32|bf16] "
     "[--scoring lut|exact|baseline] [--classes road|all|LIST] [--threads N] [--image IMG] [--json OUT] "

@@ -1,8 +1,12 @@
 """Session.detect_video against `pixood detect --input FILE --save-maps` on a video `pixood synth --video` wrote:
 the same frames, times (frames.csv, 6 decimals) and maps (the .npy files, bit for bit); an early break stops the
-run and frees the session; a missing or corrupt file raises pixood.Error (a corrupt one after its good frames)."""
+run and frees the session; a missing or corrupt file raises pixood.Error (a corrupt one after its good frames);
+live mode drops frames; HTTP and RTSP streams of the file give its frames."""
 import csv
 import http.server
+import os
+import select
+import subprocess
 import threading
 import time
 
@@ -172,3 +176,35 @@ def test_http_stream_equals_the_file(pixood_module, model, work):
     finally:
         _Trickle.close = False
         server.shutdown()
+
+
+def test_rtsp_stream_equals_the_file(pixood_module, model, work):
+    """A camera's RTSP stream (GStreamer's rtsp-server on loopback, tests/python_module/rtsp_server.py, sending a
+    file's H.264 as RTP without re-encoding it): the same frames, times and maps as the file, from
+    Session.detect_video and from `pixood detect --input rtsp://...`. The stream's first frame carries no
+    timestamp (RTP has none before the sender's clock is known); it is placed one frame period before the next."""
+    mkv = work / "rtsp.mkv"
+    cli("synth", "--out", work / "rtsp-world", "--frames", "6", "--width", "224", "--height", "112", "--anomalies",
+        "--video", mkv)
+    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "rtsp_server.py")
+    # Debian's python3 with python3-gi and gir1.2-gst-rtsp-server-1.0 (./run installs them), not the venv's.
+    server = subprocess.Popen(["/usr/bin/python3", script, str(mkv)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True)
+    try:
+        ready, _, _ = select.select([server.stdout], [], [], 30)
+        url = server.stdout.readline().strip() if ready else ""
+        if not url.startswith("rtsp://"):
+            server.kill()
+            pytest.fail(f"the RTSP test server did not start: {server.stderr.read()}")
+        s = pixood_module.Model(str(model)).session(threads=1)
+        want = [(t, r.anomaly.copy()) for t, r in s.detect_video(str(mkv))]
+        got = [(t, r.anomaly.copy()) for t, r in s.detect_video(url)]
+        assert len(want) == 6 and len(got) == 6
+        assert [t for t, _ in got] == pytest.approx([t for t, _ in want], abs=1e-9)
+        assert all(np.array_equal(a, b) for (_, a), (_, b) in zip(got, want))
+        rows, maps = cli_run(model, url, work / "rtsp-cli")
+        assert [f"{t:.6f}" for t, _ in want] == [row["time_s"] for row in rows]
+        assert all(np.array_equal(a, b) for a, (_, b) in zip(maps, want))
+    finally:
+        server.kill()
+        server.wait()
