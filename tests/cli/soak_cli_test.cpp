@@ -43,9 +43,15 @@ TEST(SoakCli, ThousandFramesKeepMemoryFlat) {
   test::TempDir tmp;
   const std::string model = random_model(tmp, "tiny.pixood", {"--classes", "3", "--prototypes", "4"});
   const auto out = tmp / "soak.json";
+  std::vector<std::string> env;
+#if defined(__SANITIZE_ADDRESS__)
+  // ASan's quarantine keeps up to 256 MB of freed blocks resident: without it the RSS shows what pixood holds.
+  env.push_back("ASAN_OPTIONS=detect_leaks=1:quarantine_size_mb=0");
+#endif
   const auto r = test::run_cli({"bench", "--model", model, "--image", small_frame(tmp), "--soak", "1000",
                                 "--soak-window", "250", "--warmup", "2", "--threads", "1", "--energy", "none",
-                                "--json", out.string()});
+                                "--json", out.string()},
+                               env);
   ASSERT_EQ(r.exit_code, 0) << r.out;
   EXPECT_THAT(r.out, HasSubstr("soak: 1000 frames through one Session"));
   const json j = read_json(out)["soak"];

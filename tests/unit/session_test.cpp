@@ -31,13 +31,22 @@ std::string small_model(const test::TempDir& tmp) {
   return path;
 }
 
-// The process's resident set (VmRSS), in MiB.
+#if defined(__SANITIZE_ADDRESS__)
+extern "C" size_t __sanitizer_get_current_allocated_bytes();  // libasan's (sanitizer/allocator_interface.h)
+#endif
+
+// The memory the process holds, in MiB: its resident set (VmRSS); under AddressSanitizer the allocator's live
+// bytes instead, because ASan's quarantine keeps up to 256 MB of freed blocks resident.
 double rss_mb() {
+#if defined(__SANITIZE_ADDRESS__)
+  return static_cast<double>(__sanitizer_get_current_allocated_bytes()) / 1048576.0;
+#else
   std::ifstream f("/proc/self/status");
   std::string line;
   while (std::getline(f, line))
     if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
   return 0;
+#endif
 }
 
 TEST(Session, SessionsInThreadsMatchASerialRun) {
@@ -124,7 +133,7 @@ TEST(Session, ManySizesStayWithinThePlanCache) {
   // Fifty more sizes after the warm-up: memory stays near the plan cache's bound (three plans of a few MB here),
   // not 60 sizes' worth.
   const double growth = rss_mb() - rss_after_warmup;
-  std::printf("RSS after 10 sizes %.1f MB, after %d sizes %.1f MB (growth %.1f MB; plans now %.1f MB)\n",
+  std::printf("memory after 10 sizes %.1f MB, after %d sizes %.1f MB (growth %.1f MB; plans now %.1f MB)\n",
               rss_after_warmup, kSizes, rss_after_warmup + growth, growth, s.memory_bytes() / 1048576.0);
   EXPECT_LT(growth, 40.0);
   // A size seen before and kept is reused, not rebuilt.
