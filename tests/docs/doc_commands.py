@@ -178,6 +178,7 @@ COMMANDS = {
     "pixood verify --skip-backbone-digest": {"options": "verify"},
     # docs/security.md
     "./run fuzz-campaign HOURS": {"exclude": "the fuzz campaign (hours); ./run test runs each fuzzer for 5 s"},
+    "./run asan --timeout 3000": {"exclude": "the whole suite again under ASan + UBSan (about 50 minutes here)"},
     "scripts/fuzz_campaign.sh build-fuzz 0.7 fuzz_model fuzz_labels fuzz_safetensors fuzz_npy fuzz_pth fuzz_image":
         {"exclude": "the recorded campaign (hours)"},
     "scripts/fuzz_campaign.sh build-fuzz 0.0834 fuzz_cli": {"exclude": "the recorded campaign (minutes)"},
