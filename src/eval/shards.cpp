@@ -10,6 +10,7 @@
 #include <system_error>
 
 #include "core/check.h"
+#include "io/atomic_file.h"
 
 namespace pixood::eval {
 
@@ -80,11 +81,7 @@ size_t merge_shards(const std::string& out, const std::vector<std::string>& shar
           link_or_copy(e.path(), to);
         }
     }
-    {
-      std::ofstream f(merging / "settings.json", std::ios::binary);
-      f << settings;
-      PIXOOD_CHECK(f.good(), "merge_shards: could not write {}", (merging / "settings.json").string());
-    }
+    write_file_atomic((merging / "settings.json").string(), settings);
     fs::remove_all(state / id);
     fs::rename(merging, state / id);
     chunks_total += static_cast<size_t>(chunk);
