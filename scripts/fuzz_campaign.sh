@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# A fuzz campaign: each libFuzzer target in BUILD_DIR/tests/fuzz runs for its share of HOURS (one job at a time),
-# from the committed corpus merged with the campaign's own (kept in BUILD_DIR/campaign/<target>/ across runs),
+# A fuzz campaign: each libFuzzer target in BUILD_DIR/tests/fuzz runs for its share of HOURS (FUZZ_JOBS targets at
+# a time, default 1: one per core is the most that helps), from the committed corpus merged with the campaign's own (kept in BUILD_DIR/campaign/<target>/ across runs),
 # optionally stopping at FUZZ_RUNS executions. Afterwards each corpus is minimised (-merge=1) back into
 # tests/fuzz/corpus/<target>/, and BUILD_DIR/campaign/summary.md records executions, coverage and findings
 # (crash / leak / timeout inputs stay in BUILD_DIR/campaign/<target>/findings/). Exits non-zero on any finding.
@@ -17,21 +17,30 @@ else
   targets=("$build"/tests/fuzz/fuzz_*)
 fi
 [ ${#targets[@]} -gt 0 ] || { echo "[campaign] no fuzz targets in $build/tests/fuzz" >&2; exit 1; }
-seconds=$(awk -v h="$hours" -v n="${#targets[@]}" 'BEGIN { s = int(h * 3600 / n); print (s < 1 ? 1 : s) }')
+jobs=${FUZZ_JOBS:-1}
+[[ "$jobs" =~ ^[1-9][0-9]*$ ]] || { echo "[campaign] FUZZ_JOBS must be a positive integer, got '$jobs'" >&2; exit 2; }
+# Each target's share of the wall time: with J at a time, ceil(n / J) rounds of HOURS / rounds each.
+seconds=$(awk -v h="$hours" -v n="${#targets[@]}" -v j="$jobs" \
+  'BEGIN { r = int((n + j - 1) / j); s = int(h * 3600 / r); print (s < 1 ? 1 : s) }')
 runs=${FUZZ_RUNS:--1}
+# Without the allocation stacks ASan records for every malloc the targets run up to 2.4x faster; a finding is
+# still caught and its input saved, and rerunning that input (BUILD_DIR/tests/fuzz/TARGET INPUT) gives the stacks.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-malloc_context_size=0}
 camp="$build/campaign"
 mkdir -p "$camp"
 summary="$camp/summary.md"
 {
   echo "# Fuzz campaign $(date -u +%Y-%m-%dT%H:%MZ)"
   echo
-  echo "$(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg); ${seconds} s per target, runs cap ${runs}; $(clang --version | head -1)"
+  echo "$(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg); ${seconds} s per target, runs cap ${runs}, ${jobs} at a time;" \
+    "ASAN_OPTIONS=$ASAN_OPTIONS; $(clang --version | head -1)"
   echo
   echo "| target | executions | exec/s | coverage (cov) | features (ft) | corpus files (minimised) | findings |"
   echo "|---|---|---|---|---|---|---|"
 } > "$summary"
-found=0
-for t in "${targets[@]}"; do
+# One target: fuzz, minimise, and write its summary row to $dir/row; returns non-zero on a finding.
+campaign_target() {
+  local t=$1 name dir rc execs rate cov ft findings min nmin status
   name=$(basename "$t")
   dir="$camp/$name"
   mkdir -p "$dir/corpus" "$dir/findings"
@@ -42,10 +51,10 @@ for t in "${targets[@]}"; do
      -close_fd_mask=1 -artifact_prefix="$dir/findings/" corpus > "$dir/log" 2>&1)
   rc=$?
   set -e
-  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$dir/log" | tail -1 | awk '{print $2}')
-  rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$dir/log" | tail -1 | awk '{print $2}')
-  cov=$(grep -o 'cov: [0-9]*' "$dir/log" | tail -1 | awk '{print $2}')
-  ft=$(grep -o 'ft: [0-9]*' "$dir/log" | tail -1 | awk '{print $2}')
+  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$dir/log" | tail -1 | awk '{print $2}' || true)
+  rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$dir/log" | tail -1 | awk '{print $2}' || true)
+  cov=$(grep -o 'cov: [0-9]*' "$dir/log" | tail -1 | awk '{print $2}' || true)
+  ft=$(grep -o 'ft: [0-9]*' "$dir/log" | tail -1 | awk '{print $2}' || true)
   findings=$(ls "$dir/findings" | wc -l)
   # Minimise: the files that keep the edge coverage (hit counts ignored, so the committed corpus stays small),
   # written back to the committed corpus; the campaign's full corpus stays in $dir/corpus for the next run.
@@ -59,8 +68,24 @@ for t in "${targets[@]}"; do
   fi
   nmin=$(ls "$root/tests/fuzz/corpus/$name" 2>/dev/null | wc -l)
   status=$([ "$rc" -eq 0 ] && [ "$findings" -eq 0 ] && echo none || echo "**$findings (exit $rc), see $dir/findings**")
-  echo "| $name | ${execs:-?} | ${rate:-?} | ${cov:-?} | ${ft:-?} | $nmin | $status |" >> "$summary"
-  if [ "$rc" -ne 0 ] || [ "$findings" -ne 0 ]; then found=1; tail -n 40 "$dir/log" >&2; fi
+  echo "| $name | ${execs:-?} | ${rate:-?} | ${cov:-?} | ${ft:-?} | $nmin | $status |" > "$dir/row"
+  echo "[campaign] $name: done, ${execs:-?} executions"
+  if [ "$rc" -ne 0 ] || [ "$findings" -ne 0 ]; then tail -n 40 "$dir/log" >&2; return 1; fi
+  return 0
+}
+
+found=0
+running=0
+for t in "${targets[@]}"; do
+  rm -f "$camp/$(basename "$t")/row"
+  if [ "$running" -ge "$jobs" ]; then wait -n || found=1; running=$((running - 1)); fi
+  campaign_target "$t" &
+  running=$((running + 1))
+done
+while [ "$running" -gt 0 ]; do wait -n || found=1; running=$((running - 1)); done
+for t in "${targets[@]}"; do
+  row="$camp/$(basename "$t")/row"
+  if [ -f "$row" ]; then cat "$row" >> "$summary"; else echo "| $(basename "$t") | ? | | | | | **no result** |" >> "$summary"; found=1; fi
 done
 cat "$summary"
 exit $found

@@ -52,12 +52,9 @@ void Backbone::extract(const float* input, int height, int width, std::span<cons
 
 std::pair<int, int> Backbone::features(const Image& image, int label, std::span<const int> taps,
                                        std::vector<float>& out, std::string_view rounding) {
-  PIXOOD_CHECK(label > 0, "features: the resolution label must be positive, got {}", label);
-  const std::vector<int> chosen = taps.empty() ? default_taps(impl_->info.depth) : std::vector<int>(taps.begin(), taps.end());
-  const InputSize size = target_size(image.height, image.width, label, impl_->info.patch, parse_rounding(rounding));
-  const Tensor input = preprocess(image, size, kImagenetMean, kImagenetStd);
-  extract(input.data_as<float>(), size.height, size.width, chosen, out);
-  return grid(size.height, size.width);
+  const NetworkInput in = network_input(image, label, impl_->info.patch, rounding);
+  extract(in.tensor.data_as<float>(), in.size.height, in.size.width, taps_or_default(taps, impl_->info.depth), out);
+  return grid(in.size.height, in.size.width);
 }
 
 }  // namespace pixood

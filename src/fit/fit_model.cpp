@@ -225,7 +225,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
   auto t = Clock::now();
   const LoadedBackbone loaded = load_backbone(o.backbone);
   const ArchConfig& arch = loaded.weights.arch;
-  const std::vector<int> taps = o.taps.empty() ? default_taps(arch.depth) : o.taps;
+  const std::vector<int> taps = taps_or_default(o.taps, arch.depth);
   PIXOOD_CHECK(!taps.empty(), "--taps: no blocks given");
   for (int tap : taps)
     PIXOOD_CHECK(tap >= 0 && tap < arch.depth, "--taps: block {} is out of range for the {}-block backbone {}", tap,

@@ -19,6 +19,10 @@ std::vector<int> default_taps(int depth) {
   return taps;
 }
 
+std::vector<int> taps_or_default(std::span<const int> taps, int depth) {
+  return taps.empty() ? default_taps(depth) : std::vector<int>(taps.begin(), taps.end());
+}
+
 namespace {
 
 Tensor random_matrix(Rng& rng, int64_t rows, int64_t cols, double sd) {
@@ -70,7 +74,7 @@ PixoodModel make_random_model(const RandomModelSpec& spec) {
   m.backbone.arch = arch.name;
   m.backbone.embedded = make_random_checkpoint(arch, CheckpointLayout::Original, spec.seed);
   m.backbone.heads = arch.heads;
-  m.backbone.taps = spec.taps.empty() ? default_taps(arch.depth) : spec.taps;
+  m.backbone.taps = taps_or_default(spec.taps, arch.depth);
   m.label = spec.label;
   for (int c = 0; c < spec.classes; ++c) m.classes.push_back("class" + std::to_string(c));
   m.eval_classes = {0, 1};

@@ -3,7 +3,9 @@
 // benchmarks and timing runs (`pixood random-model`), where no trained model can be shipped.
 #pragma once
 #include <cstdint>
+#include <span>
 #include <string>
+#include <vector>
 
 #include "model/pixood_model.h"
 
@@ -29,5 +31,7 @@ void check_random_model_spec(const RandomModelSpec& spec);
 
 // The original's default taps for a `depth`-block ViT: the last block of each quarter ([2, 5, 8, 11] for 12).
 std::vector<int> default_taps(int depth);
+// `taps` when given, else default_taps(depth).
+std::vector<int> taps_or_default(std::span<const int> taps, int depth);
 
 }  // namespace pixood

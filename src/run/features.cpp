@@ -13,12 +13,11 @@
 namespace pixood::run {
 
 FeaturesResult write_features(Backbone& bb, const FeaturesRequest& r) {
-  PIXOOD_CHECK(r.label > 0, "features: the resolution label must be positive, got {}", r.label);
   PIXOOD_CHECK(r.repeat >= 0, "features: repeat {} is negative", r.repeat);
-  const std::vector<int> taps = r.taps.empty() ? default_taps(bb.info().depth) : r.taps;
-  const Image img = load_rgb(r.image);
-  const InputSize size = target_size(img.height, img.width, r.label, bb.info().patch, parse_rounding(r.rounding));
-  const Tensor input = preprocess(img, size, kImagenetMean, kImagenetStd);
+  const std::vector<int> taps = taps_or_default(r.taps, bb.info().depth);
+  const NetworkInput in = network_input(load_rgb(r.image), r.label, bb.info().patch, r.rounding);
+  const Tensor& input = in.tensor;
+  const InputSize size = in.size;
   if (!r.dump_input.empty()) write_npy(r.dump_input, input);
   std::vector<float> features;
   bb.extract(input.data_as<float>(), size.height, size.width, taps, features);

@@ -59,4 +59,12 @@ void preprocess_into(const ImageView& image, Resampler* resize, const std::array
 Tensor preprocess(const Image& image, InputSize size, const std::array<float, 3>& mean = kImagenetMean,
                   const std::array<float, 3>& std = kImagenetStd);
 
+// A backbone's ImageNet-normalised input for `image` at resolution `label` (target_size with `rounding`, then
+// preprocess): what `pixood features` and Backbone::features feed the backbone.
+struct NetworkInput {
+  InputSize size;
+  Tensor tensor;  // [3, size.height, size.width] f32
+};
+NetworkInput network_input(const Image& image, int label, int patch, std::string_view rounding);
+
 }  // namespace pixood

@@ -5,6 +5,14 @@
 #include "pixood/error.h"
 #include "pixood/image.h"
 
+// The pixel limit is lowered from 64 Mi to 64 Ki (unless PIXOOD_MAX_IMAGE_PIXELS is set): the refusal path is the
+// same at any limit, and headers that compress a 64 Mi-pixel image into a few bytes otherwise spend the fuzzer's
+// time on instrumented per-pixel loops (a tenth of the executions per second or less) rather than on the parsers.
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  setenv("PIXOOD_MAX_IMAGE_PIXELS", "65536", 0);
+  return 0;
+}
+
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   pixood::RawImage img;
   try {

@@ -103,5 +103,20 @@ TEST(Preprocess, RejectsMalformedImages) {
   EXPECT_THAT([&] { preprocess(img, {0, 2}); }, ThrowsMessage<Error>(HasSubstr("target size 0x2")));
 }
 
+// network_input is target_size then preprocess with the ImageNet statistics (what `features` and
+// Backbone::features feed the backbone); exact equality, the same arithmetic.
+TEST(NetworkInput, IsTargetSizeThenPreprocess) {
+  Image img;
+  img.width = 40;
+  img.height = 20;
+  for (int i = 0; i < 3 * 40 * 20; ++i) img.planes.push_back(static_cast<float>(i % 97) / 96.0f);
+  const NetworkInput in = network_input(img, 28, 14, "paper");
+  EXPECT_EQ(in.size, (InputSize{14, 28}));
+  EXPECT_EQ(in.tensor.shape(), (std::vector<int64_t>{3, 14, 28}));
+  EXPECT_EQ(in.tensor.to_f32_vector(), preprocess(img, {14, 28}).to_f32_vector());
+  EXPECT_THAT([&] { network_input(img, 0, 14, "paper"); }, ThrowsMessage<Error>(HasSubstr("label")));
+  EXPECT_THAT([&] { network_input(img, 28, 14, "nearest"); }, ThrowsMessage<Error>(HasSubstr("nearest")));
+}
+
 }  // namespace
 }  // namespace pixood
