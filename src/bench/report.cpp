@@ -171,7 +171,8 @@ json soak_json(const SoakResult& r) {
   json w = json::array();
   for (const SoakWindow& x : r.windows)
     w.push_back({{"first_frame", x.first_frame}, {"frames", x.stats.count}, {"p50_ms", x.stats.p50_ms},
-                 {"p99_ms", x.stats.p99_ms}, {"mean_ms", x.stats.mean_ms}, {"rss_end_mb", mb(x.rss_end)}});
+                 {"p99_ms", x.stats.p99_ms}, {"mean_ms", x.stats.mean_ms}, {"cpu_p50_ms", x.cpu.p50_ms},
+                 {"cpu_p99_ms", x.cpu.p99_ms}, {"rss_end_mb", mb(x.rss_end)}});
   json sizes = json::array();
   for (const auto& [w_, h_] : r.sizes) sizes.push_back({w_, h_});
   return {{"frames", r.frames}, {"warmup_frames", r.warmup_frames}, {"sizes", sizes},
@@ -184,15 +185,19 @@ std::string soak_text(const SoakResult& r) {
   for (const auto& [w, h] : r.sizes) sizes += fmt::format("{}{}x{}", sizes.empty() ? "" : ", ", w, h);
   std::string t = fmt::format("soak: {} frames through one Session after {} warm-up frames, cycling over {}\n",
                               r.frames, r.warmup_frames, sizes);
-  t += "| frames | p50 ms | p99 ms | mean ms | RSS at end MB |\n|---|---|---|---|---|\n";
+  t += "| frames | p50 ms | p99 ms | mean ms | CPU p50 ms | CPU p99 ms | RSS at end MB |\n"
+       "|---|---|---|---|---|---|---|\n";
   for (const SoakWindow& w : r.windows)
-    t += fmt::format("| {}-{} | {:.2f} | {:.2f} | {:.2f} | {:.2f} |\n", w.first_frame, w.first_frame + w.stats.count - 1,
-                     w.stats.p50_ms, w.stats.p99_ms, w.stats.mean_ms, mb(w.rss_end));
+    t += fmt::format("| {}-{} | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {:.2f} |\n", w.first_frame,
+                     w.first_frame + w.stats.count - 1, w.stats.p50_ms, w.stats.p99_ms, w.stats.mean_ms, w.cpu.p50_ms,
+                     w.cpu.p99_ms, mb(w.rss_end));
   const SoakWindow& a = r.windows.front();
   const SoakWindow& b = r.windows.back();
   t += fmt::format("RSS: {:.2f} MB after the warm-up, {:.2f} MB at the end, growth {:.3f} MB (largest window end "
-                   "minus after warm-up); p99 last window / first: {:.3f}\n",
-                   mb(r.rss_after_warmup), mb(r.rss_end), mb(r.rss_growth()), b.stats.p99_ms / a.stats.p99_ms);
+                   "minus after warm-up); p99 last window / first: {:.3f} wall, {:.3f} CPU (process CPU time per "
+                   "frame, which preemption does not lengthen)\n",
+                   mb(r.rss_after_warmup), mb(r.rss_end), mb(r.rss_growth()), b.stats.p99_ms / a.stats.p99_ms,
+                   a.cpu.p99_ms > 0 ? b.cpu.p99_ms / a.cpu.p99_ms : 0.0);
   return t;
 }
 

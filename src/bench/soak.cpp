@@ -1,5 +1,7 @@
 #include "bench/soak.h"
 
+#include <time.h>
+
 #include <algorithm>
 
 #include "bench/memory.h"
@@ -20,6 +22,12 @@ Image crop(const Image& f, int w, int h) {
       std::copy_n(f.planes.data() + (static_cast<size_t>(ch) * f.height + y) * f.width, w,
                   c.planes.data() + (static_cast<size_t>(ch) * h + y) * w);
   return c;
+}
+
+double process_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
 }
 
 }  // namespace
@@ -46,20 +54,25 @@ SoakResult run_soak(Session& session, const std::vector<Image>& frames, int coun
   r.rss_after_warmup = memory_usage().current_rss_bytes;
   r.rss_max = r.rss_after_warmup;
 
-  std::vector<double> ms;
+  std::vector<double> ms, cpu_ms;
   ms.reserve(static_cast<size_t>(window));
+  cpu_ms.reserve(static_cast<size_t>(window));
   for (int i = 0; i < count; ++i) {
+    const double c0 = process_cpu_ms();
     const auto t0 = Clock::now();
     session.detect(frames[static_cast<size_t>(i) % frames.size()], d);
     ms.push_back(ms_between(t0, Clock::now()));
+    cpu_ms.push_back(std::max(0.0, process_cpu_ms() - c0));
     if (static_cast<int>(ms.size()) == window || i + 1 == count) {
       SoakWindow w;
       w.first_frame = i + 1 - static_cast<int>(ms.size());
       w.stats = latency_stats(ms);
+      w.cpu = latency_stats(cpu_ms);
       w.rss_end = memory_usage().current_rss_bytes;
       r.rss_max = std::max(r.rss_max, w.rss_end);
       r.windows.push_back(w);
       ms.clear();
+      cpu_ms.clear();
     }
     if (progress) progress(i + 1, count);
   }

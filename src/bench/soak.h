@@ -1,6 +1,8 @@
 // `pixood bench --soak N`: N frames through one Session, cycling over a small set of frame sizes, watching the
 // resident memory and the latency over time (docs/security.md "Soak"): a leak or a cache that grows shows as RSS
-// growth after the warm-up, a slowdown as a later window's p99 above the first's.
+// growth after the warm-up, a slowdown as a later window's p99 above the first's. Each frame's process CPU time is
+// recorded beside its wall time: preemption by other processes or the host lengthens the wall time only, so the CPU
+// time's windows tell pixood's own slowdown apart from the machine's noise.
 #pragma once
 #include <cstdint>
 #include <functional>
@@ -15,7 +17,8 @@ namespace pixood::bench {
 
 struct SoakWindow {
   int first_frame = 0;
-  LatencyStats stats;
+  LatencyStats stats;  // wall time per frame
+  LatencyStats cpu;    // process CPU time per frame (all threads)
   int64_t rss_end = 0;  // resident bytes at the window's end
 };
 

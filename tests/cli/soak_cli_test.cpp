@@ -64,6 +64,11 @@ TEST(SoakCli, ThousandFramesKeepMemoryFlat) {
   for (const json& w : j["windows"]) {
     EXPECT_EQ(w["frames"], 250);
     EXPECT_LE(w["p50_ms"].get<double>(), w["p99_ms"].get<double>());
+    // Process CPU time: positive (the frame did work), and with one thread each frame's CPU time is at most its wall
+    // time (plus the two clock reads around it), so the medians are ordered the same way.
+    EXPECT_GT(w["cpu_p50_ms"].get<double>(), 0.0);
+    EXPECT_LE(w["cpu_p50_ms"].get<double>(), w["cpu_p99_ms"].get<double>());
+    EXPECT_LE(w["cpu_p50_ms"].get<double>(), w["p50_ms"].get<double>() * 1.05 + 0.05);
   }
   EXPECT_GT(j["rss_after_warmup_mb"].get<double>(), 0.0);
   EXPECT_LT(j["rss_growth_mb"].get<double>(), 1.0) << r.out;

@@ -58,7 +58,8 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
       ->check(positive())
       ->capture_default_str();
   cmd->add_option("--soak", o->soak, "Instead of the timed loop: this many frames through one Session, cycling over "
-                  "three frame sizes; prints RSS after the warm-up and at the end and p50/p99 per window")
+                  "three frame sizes; prints RSS after the warm-up and at the end and, per window, p50/p99 of the wall and "
+                  "the process CPU time")
       ->check(non_negative());
   cmd->add_option("--soak-window", o->soak_window, "Frames per --soak window")->check(positive())->capture_default_str();
   cmd->add_option("--json", *json, "Also write the results as JSON to this file");
