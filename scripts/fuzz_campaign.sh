@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # A fuzz campaign: each libFuzzer target in BUILD_DIR/tests/fuzz runs for its share of HOURS (FUZZ_JOBS targets at
 # a time, default 1; FUZZ_WORKERS processes per target sharing its corpus, default 1: jobs × workers = cores is the
-# most that helps), from the committed corpus merged with the campaign's own (kept in BUILD_DIR/campaign/<target>/ across runs),
-# optionally stopping at FUZZ_RUNS executions. Afterwards each corpus is minimised (-merge=1) back into
+# most that helps), from the committed corpus merged with the campaign's own (kept in BUILD_DIR/campaign/<target>/
+# across runs), optionally stopping at FUZZ_RUNS executions. Afterwards each corpus is minimised (-merge=1) back into
 # tests/fuzz/corpus/<target>/, and BUILD_DIR/campaign/summary.md records executions, coverage and findings
 # (crash / leak / timeout inputs stay in BUILD_DIR/campaign/<target>/findings/). Exits non-zero on any finding.
 set -euo pipefail
@@ -28,7 +28,7 @@ workers=${FUZZ_WORKERS:-1}
 [[ "$workers" =~ ^[1-9][0-9]*$ ]] || { echo "[campaign] FUZZ_WORKERS must be a positive integer, got '$workers'" >&2; exit 2; }
 # FUZZ_RUNS caps a target's executions in all: each worker runs its share.
 worker_runs=$([ "$runs" -lt 0 ] && echo -1 || echo $(((runs + workers - 1) / workers)))
-# Without the allocation stacks ASan records for every malloc the targets run up to 2.4x faster; a finding is
+# Without the allocation stacks ASan records for every malloc the targets run 1.0-2.4x faster; a finding is
 # still caught and its input saved, and rerunning that input (BUILD_DIR/tests/fuzz/TARGET INPUT) gives the stacks.
 export ASAN_OPTIONS=${ASAN_OPTIONS:-malloc_context_size=0}
 camp="$build/campaign"
