@@ -93,13 +93,18 @@ def test_corrupt_file_raises_after_the_good_frames(pixood_module, model, drive, 
     assert f"{len(seen)} frame(s) before it" in str(e.value)
 
 
-def test_live_drops_frames_to_keep_up(pixood_module, model, work):
+def test_live_drops_frames_to_keep_up(pixood_module, work):
     """live=True on a source far faster than the detector (40 frames at 1000 frames/s): frames are dropped, the
     ones detected keep their source times, and stats counts every decoded frame as detected or dropped."""
     fast = work / "fast.mkv"
     cli("synth", "--out", work / "fast-world", "--frames", "40", "--width", "224", "--height", "112", "--video", fast,
         "--fps", "1000")
-    s = pixood_module.Model(str(model)).session(threads=1)
+    # The fitted fixture model detects a 224x112 frame in 0.4 ms on an AMD EPYC core, faster than the 1 ms source:
+    # a ViT-S-wide random model (12 ms there) keeps the premise on any CPU.
+    slow = work / "live-vits.pixood"
+    cli("random-model", "--arch", "dinov2_vits14", "--depth", "4", "--embed-dim", "384", "--heads", "6", "--mlp",
+        "1536", "--classes", "19", "--prototypes", "100", "--size", "224", "--out", slow)
+    s = pixood_module.Model(str(slow)).session(threads=1)
     frames = s.detect_video(str(fast), live=True)
     assert frames.stats is None
     got = [(t, r.anomaly.shape) for t, r in frames]
