@@ -146,6 +146,7 @@ COMMANDS = {
     "pixood --help": {"run": {}},
     "pixood random-model --arch dinov2_vits14 --classes 19 --prototypes 1000 --size 640": {"options": "random-model"},
     "pixood synth --width 448 --height 224": {"options": "synth"},
+    "pixood synth --out world --frames 1 --width 448 --height 224": {"options": "synth"},
     # docs/video.md
     "pixood detect --input URL": {"options": "detect"},
     # docs/bench.md
