@@ -39,10 +39,14 @@ set(PIXOOD_CUDA AUTO CACHE STRING "CUDA backend: AUTO (where nvcc is found), ON 
 set_property(CACHE PIXOOD_CUDA PROPERTY STRINGS AUTO ON OFF)
 
 # Rebuilds of unchanged sources (other worktrees, the fuzz build, a fresh clone) come from ccache where it exists.
+# Paths under the source tree are hashed relative to it (base_dir; no_hash_dir for -g builds), so every clone of
+# the repository shares one cache whatever its absolute path.
 find_program(PIXOOD_CCACHE ccache)
 if(PIXOOD_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
-  set(CMAKE_C_COMPILER_LAUNCHER ${PIXOOD_CCACHE})
-  set(CMAKE_CXX_COMPILER_LAUNCHER ${PIXOOD_CCACHE})
+  set(PIXOOD_CCACHE_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${PROJECT_SOURCE_DIR} CCACHE_NOHASHDIR=1
+      ${PIXOOD_CCACHE})
+  set(CMAKE_C_COMPILER_LAUNCHER ${PIXOOD_CCACHE_LAUNCHER})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${PIXOOD_CCACHE_LAUNCHER})
 endif()
 
 include(cmake/Dependencies.cmake)

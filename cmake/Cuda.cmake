@@ -42,7 +42,7 @@ endif()
 set(CMAKE_CUDA_STANDARD 17)  # the .cu files include only kernels.h; CMake 3.25 knows no CUDA20 for nvcc 13
 set(CMAKE_CUDA_STANDARD_REQUIRED ON)
 if(PIXOOD_CCACHE AND NOT CMAKE_CUDA_COMPILER_LAUNCHER)
-  set(CMAKE_CUDA_COMPILER_LAUNCHER ${PIXOOD_CCACHE})
+  set(CMAKE_CUDA_COMPILER_LAUNCHER ${PIXOOD_CCACHE_LAUNCHER})
 endif()
 enable_language(CUDA)
 # A dependency's -isystem /usr/include would reorder nvcc's host includes (breaking <cmath>'s #include_next).
