@@ -41,6 +41,10 @@ BENCHMARK_CAPTURE(run, dinov2_vits14_630x308_bf16, "dinov2_vits14", 308, 630, Pr
     ->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
 BENCHMARK_CAPTURE(run, dinov3_vits16_640x320_bf16, "dinov3_vits16", 320, 640, Precision::BF16)
     ->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
+BENCHMARK_CAPTURE(run, dinov2_vits14_630x308_int8, "dinov2_vits14", 308, 630, Precision::INT8)
+    ->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
+BENCHMARK_CAPTURE(run, dinov3_vits16_640x320_int8, "dinov3_vits16", 320, 640, Precision::INT8)
+    ->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
 
 }  // namespace
 }  // namespace pixood

@@ -27,14 +27,14 @@ void linear(benchmark::State& state, Precision precision, Epilogue::Kind kind) {
   state.counters["GFLOP/s"] = benchmark::Counter(2e-9 * static_cast<double>(m * k * n), benchmark::Counter::kIsIterationInvariantRate);
 }
 
-void attention(benchmark::State& state) {
+void attention(benchmark::State& state, Precision precision) {
   const int64_t n = state.range(0);
   const int heads = 6, d = 64;
   auto be = get_backend(BackendKind::Cpu);
   auto ctx = be->create_context();
   const auto qkv = normal_floats(static_cast<size_t>(n * 3 * heads * d), 5);
   std::vector<float> out(static_cast<size_t>(n * heads * d));
-  const AttentionShape s{n, heads, d, nullptr, nullptr, 0};
+  const AttentionShape s{n, heads, d, nullptr, nullptr, 0, precision};
   for (auto _ : state) {
     be->attention(*ctx, qkv.data(), s, out.data());
     benchmark::DoNotOptimize(out.data());
@@ -80,11 +80,16 @@ BENCHMARK_CAPTURE(linear, fp32, Precision::FP32, Epilogue::Kind::None) PIXOOD_LI
 BENCHMARK_CAPTURE(linear, fp32_gelu, Precision::FP32, Epilogue::Kind::Gelu)->Args({991, 384, 1536})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(linear, fp32_residual, Precision::FP32, Epilogue::Kind::ScaledResidual)->Args({991, 1536, 384})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(linear, bf16, Precision::BF16, Epilogue::Kind::None) PIXOOD_LINEAR_SHAPES->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(linear, int8, Precision::INT8, Epilogue::Kind::None) PIXOOD_LINEAR_SHAPES->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(linear, int8_gelu, Precision::INT8, Epilogue::Kind::Gelu)->Args({991, 384, 1536})->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(linear, int8_residual, Precision::INT8, Epilogue::Kind::ScaledResidual)->Args({991, 1536, 384})->UseRealTime()->Unit(benchmark::kMillisecond);
 // The prototype stage's GEMM alone (990 × 384 · 384 × 19 000, oneDNN): the ceiling a fused kernel is judged by.
 BENCHMARK_CAPTURE(linear, fp32_prototype_gemm, Precision::FP32, Epilogue::Kind::None)->Args({990, 384, 19000})->UseRealTime()->Unit(benchmark::kMillisecond);
-BENCHMARK(attention)->Arg(991)->Arg(805)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(attention, fp32, Precision::FP32)->Arg(991)->Arg(805)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(attention, bf16, Precision::BF16)->Arg(991)->Arg(805)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(prototypes, cpu_fp32, BackendKind::Cpu, Precision::FP32)->Arg(990)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(prototypes, cpu_bf16, BackendKind::Cpu, Precision::BF16)->Arg(990)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(prototypes, cpu_int8, BackendKind::Cpu, Precision::INT8)->Arg(990)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(layer_norm)->Arg(991)->UseRealTime()->Unit(benchmark::kMicrosecond);
 
 }  // namespace

@@ -44,6 +44,15 @@ foreach(suite unit backend parity cli)
   endif()
 endforeach()
 
+# The int8 kernels under each oneDNN ISA cap (tests/backend/cpu_int8_test.cpp): the int8 path chosen at run time and
+# its exact int32 products on AVX2 and AVX-512 without VNNI (7-bit weights) and with VNNI (8-bit); a cap above what
+# the CPU has runs the CPU's own ISA (the test names what ran).
+foreach(isa AVX2 AVX2_VNNI AVX512_CORE AVX512_CORE_VNNI)
+  string(TOLOWER ${isa} isa_name)
+  add_test(NAME backend.int8_isa_${isa_name} COMMAND backend_tests "--gtest_filter=*Int8*:*LinearKernel*int8*")
+  set_tests_properties(backend.int8_isa_${isa_name} PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2;ONEDNN_MAX_CPU_ISA=${isa}")
+endforeach()
+
 # Every command shown in README.md and docs/ runs (or is excluded with a reason), and every --help matches
 # docs/commands.md: tests/docs/doc_commands.py (Python standard library only).
 find_package(Python3 REQUIRED COMPONENTS Interpreter)

@@ -23,6 +23,10 @@ enum class Precision {
   FP32,
   BF16,  // bf16 operands, fp32 accumulation; LayerNorm statistics and softmax stay fp32
   FP16,  // fp16 operands, fp32 accumulation (GPU backends)
+  // int8 linear layers (backbone, patch embedding, decoder): weights quantized per output channel once when the
+  // model is prepared, activations per token on the fly, int32 products; LayerNorm, softmax, the residual stream
+  // and the scoring in fp32, attention and prototype distances in bf16 (docs/int8.md). CPU backends.
+  INT8,
 };
 
 // The Neyman–Pearson scoring variants of the paper.

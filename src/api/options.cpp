@@ -20,7 +20,7 @@ E parse_enum(std::string_view text, const std::array<E, N>& values, const char* 
 }
 
 constexpr std::array<BackendKind, 3> kBackends = {BackendKind::Ref, BackendKind::Cpu, BackendKind::Cuda};
-constexpr std::array<Precision, 3> kPrecisions = {Precision::FP32, Precision::BF16, Precision::FP16};
+constexpr std::array<Precision, 4> kPrecisions = {Precision::FP32, Precision::BF16, Precision::FP16, Precision::INT8};
 constexpr std::array<Scoring, 3> kScorings = {Scoring::Baseline, Scoring::Exact, Scoring::Lut};
 
 }  // namespace
@@ -39,6 +39,7 @@ std::string_view name(Precision precision) {
     case Precision::FP32: return "fp32";
     case Precision::BF16: return "bf16";
     case Precision::FP16: return "fp16";
+    case Precision::INT8: return "int8";
   }
   return "?";
 }

@@ -27,8 +27,12 @@ void check_head_fits_backbone(const PixoodModel& m, const ArchConfig& a, const s
 
 std::unique_ptr<PreparedModel> prepare_model(std::shared_ptr<Backend> backend, const BackboneWeights& backbone,
                                              const PixoodModel& m, Precision precision, const std::string& what) {
-  PIXOOD_CHECK(backend->supports(precision), "the {} backend does not compute in {} (it has: {})", backend->name(),
-               name(precision), backend->supports(Precision::BF16) ? "fp32, bf16" : "fp32");
+  if (!backend->supports(precision)) {
+    std::string has;
+    for (Precision p : all_precisions())
+      if (backend->supports(p)) has += (has.empty() ? "" : ", ") + std::string(name(p));
+    fail("the {} backend does not compute in {} (it has: {})", backend->name(), name(precision), has);
+  }
   check_head_fits_backbone(m, backbone.arch, what);
   const ArchConfig& a = backbone.arch;
   const int64_t L = static_cast<int64_t>(m.backbone.taps.size());

@@ -1,6 +1,7 @@
 // The whole backbone forward on every registered backend and precision against the ref backend, for every
 // architecture variant (reference: ref backend in fp32; tolerance 1e-4 × max |ref| in fp32, as the golden tests;
-// 2e-2 × max |ref| in bf16/fp16, the CUDA issue's feature bound).
+// 2e-2 × max |ref| in bf16/fp16, the CUDA issue's feature bound; int8: its kernel tolerance, 4e-2, measured 2.4–2.9 %
+// through these random two-block models).
 #include <gtest/gtest.h>
 
 #include <vector>
@@ -45,7 +46,10 @@ void run_both(const ArchConfig& arch, int height, int width, const std::vector<i
   sr.forward(x.data(), height, width, taps, fr.data());
   sc.forward(x.data(), height, width, taps, fc.data());
   const test::Diff d = test::compare(fc, fr);
-  EXPECT_LE(d.max_abs, (bc.precision == Precision::FP32 ? 1e-4 : 2e-2) * d.ref_max_abs)
+  const double tol = bc.precision == Precision::FP32   ? 1e-4
+                     : bc.precision == Precision::INT8 ? test::kernel_tolerance(bc.precision)
+                                                       : 2e-2;
+  EXPECT_LE(d.max_abs, tol * d.ref_max_abs)
       << arch.name << " " << width << "x" << height;
   EXPECT_GT(d.ref_max_abs, 0.1);
   // A second frame of the same size reuses every buffer and gives the same features.

@@ -1,6 +1,6 @@
 // Every kernel of every registered backend against the reference backend on fresh random inputs (reference: the ref
 // backend, plain loops with double accumulation). Tolerances relative to the reference's largest magnitude, by
-// precision (support/backends.h): fp32 1e-5, bf16 2e-2, fp16 1e-2; exceptions are stated at the test.
+// precision (support/backends.h): fp32 1e-5, bf16 2e-2, fp16 1e-2, int8 4e-2; exceptions are stated at the test.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -252,7 +252,8 @@ TEST_P(LowPrecisionPrototypes, WithinRoundingBound) {
   DeviceArray de(*be, e), dd(*be, dr.size());
   be->min_sq_distance(*ctx, *pc, de.get(), rows, dim, dd.get());
   const std::vector<float> dc = dd.host();
-  const double u = bc.precision == Precision::BF16 ? 1.0 / 512 : 1.0 / 4096;
+  // int8 computes the prototype distances in bf16.
+  const double u = bc.precision == Precision::BF16 || bc.precision == Precision::INT8 ? 1.0 / 512 : 1.0 / 4096;
   const double norm = 2.0 * std::sqrt(static_cast<double>(dim)) * 1.5;  // ‖e‖ + ‖μ‖ for unit normals, with margin
   for (size_t i = 0; i < dr.size(); ++i) ASSERT_NEAR(std::sqrt(dc[i]), std::sqrt(dr[i]), 2 * u * norm) << i;
 }
@@ -273,7 +274,7 @@ TEST(Backends, RegistryHasTheBuiltIns) {
   EXPECT_NE(std::find(b.begin(), b.end(), BackendKind::Ref), b.end());
   EXPECT_NE(std::find(b.begin(), b.end(), BackendKind::Cpu), b.end());
   EXPECT_EQ(get_backend(BackendKind::Cpu).get(), get_backend(BackendKind::Cpu).get());  // one instance per process
-  EXPECT_EQ(backend_precisions(BackendKind::Ref), std::vector<Precision>{Precision::FP32});
+  EXPECT_EQ(backend_precisions(BackendKind::Ref), (std::vector<Precision>{Precision::FP32, Precision::INT8}));
 }
 
 TEST(Backends, UnknownNamesAndMissingBackendsAreErrors) {

@@ -26,6 +26,7 @@ double kernel_tolerance(Precision p) {
     case Precision::FP32: return 1e-5;
     case Precision::BF16: return 2e-2;
     case Precision::FP16: return 1e-2;
+    case Precision::INT8: return 4e-2;
   }
   return 0;
 }

@@ -26,7 +26,10 @@ inline std::string backend_param_name(const ::testing::TestParamInfo<BackendCase
 void PrintTo(const BackendCase& c, std::ostream* os);
 
 // Tolerances relative to the reference's largest magnitude, per precision: fp32 1e-5; bf16 2e-2 (operands rounded to
-// 8 significant bits); fp16 1e-2 (11 bits, fp32 accumulation).
+// 8 significant bits); fp16 1e-2 (11 bits, fp32 accumulation); int8 4e-2 against the fp32 reference (half a step
+// of 127 per token and of 64–127 per weight channel on each operand; for normal inputs the largest error over
+// 10⁵ outputs is measured at 0.5–2 % of the largest output; the int8 arithmetic itself is held exactly to the ref's
+// int8 in cpu_int8_test.cpp).
 double kernel_tolerance(Precision p);
 
 // A host array on a backend: uploaded at construction, read back with host().

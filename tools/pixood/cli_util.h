@@ -27,7 +27,8 @@ std::string join_ints(const std::vector<int>& values);
 inline constexpr const char* kPrecisionHelp =
     "Arithmetic precision (bf16: operands rounded to bf16, fp32 accumulation; native bf16 GEMMs on CPUs with "
     "AVX-512 BF16 or AMX; on AVX2-only CPUs fp32 kernels on the rounded operands, at about fp32 speed; fp16: GPU "
-    "backends)";
+    "backends; int8: CPU backends, int8 linear layers with per-channel weight and per-token activation scales, "
+    "int32 products, attention and prototypes in bf16, docs/int8.md)";
 
 // An enum option by its names (pixood::name of each value): help lists them and the default, a wrong value is
 // an error naming the flag and the valid names.

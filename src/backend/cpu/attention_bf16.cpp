@@ -148,8 +148,7 @@ void attention_bf16(CpuContext& cctx, const float* qkv, const AttentionShape& sh
   const int64_t tiles = (n + kTile - 1) / kTile;
 #pragma omp parallel
   {
-    // One stream per thread: a stream is not shared by concurrent executions.
-    static thread_local dnnl::stream stream(OneDnnContext::get().engine);
+    dnnl::stream& stream = thread_stream();
     float* s = scratch_floats(ScratchSlot::AttentionScores, static_cast<size_t>(kTile * n_pad + kTile * n_pad / 2));
     auto* pb = reinterpret_cast<uint16_t*>(s + kTile * n_pad);
     memory pad = thread_scratchpad(p.scratchpad_bytes);

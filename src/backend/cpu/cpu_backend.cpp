@@ -2,6 +2,7 @@
 // per-shape primitives in each plan's context.
 #include "backend/cpu/cpu_context.h"
 #include "backend/cpu/cpu_kernels.h"
+#include "backend/cpu/int8_path.h"
 #include "backend/host_backend.h"
 #include "core/check.h"
 #include "model/np_model.h"
@@ -22,15 +23,19 @@ CpuContext& cpu_context(ExecContext& ctx) { return static_cast<CpuContext&>(ctx)
 class CpuBackend : public HostBackend {
  public:
   BackendKind kind() const override { return BackendKind::Cpu; }
-  bool supports(Precision p) const override { return p == Precision::FP32 || p == Precision::BF16; }
+  bool supports(Precision p) const override {
+    return p == Precision::FP32 || p == Precision::BF16 || (p == Precision::INT8 && int8_path() != Int8Path::None);
+  }
   std::unique_ptr<ExecContext> create_context() override { return std::make_unique<CpuContext>(); }
 
   std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision p) override {
     check_precision(p);
+    if (p == Precision::INT8) return cpu::prepare_linear_int8(weight, bias);
     return cpu::prepare_linear(weight, bias, p);
   }
   void linear(ExecContext& ctx, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
               const Epilogue& e) override {
+    if (layer.precision == Precision::INT8) return cpu::linear_int8(cpu_context(ctx), layer, x, rows, y, e);
     cpu::linear(cpu_context(ctx), layer, x, rows, y, e);
   }
   void layer_norm(ExecContext&, const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps,
@@ -38,7 +43,9 @@ class CpuBackend : public HostBackend {
     cpu::layer_norm(x, rows, dim, w, b, eps, y, y_stride);
   }
   void attention(ExecContext& ctx, const float* qkv, const AttentionShape& s, float* out) override {
-    if (s.precision == Precision::BF16) return cpu::attention_bf16(cpu_context(ctx), qkv, s, out);
+    // INT8 runs attention's two products in bf16 (docs/int8.md).
+    if (s.precision == Precision::BF16 || s.precision == Precision::INT8)
+      return cpu::attention_bf16(cpu_context(ctx), qkv, s, out);
     cpu::attention(qkv, s, out);
   }
   void swiglu(ExecContext&, const float* x12, int64_t rows, int64_t hidden, float* out) override {
@@ -46,11 +53,18 @@ class CpuBackend : public HostBackend {
   }
   std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision p) override {
     check_precision(p);
+    // INT8 computes the prototype distances in bf16 (docs/int8.md).
+    if (p == Precision::INT8) {
+      auto pp = cpu::prepare_prototypes(classes, Precision::BF16);
+      pp->precision = Precision::INT8;
+      return pp;
+    }
     return cpu::prepare_prototypes(classes, p);
   }
   void min_sq_distance(ExecContext& ctx, const PreparedPrototypes& pp, const float* e, int64_t rows, int64_t e_stride,
                        float* out) override {
-    if (pp.precision == Precision::BF16) return cpu::min_sq_distance_bf16(cpu_context(ctx), pp, e, rows, e_stride, out);
+    if (pp.precision == Precision::BF16 || pp.precision == Precision::INT8)
+      return cpu::min_sq_distance_bf16(cpu_context(ctx), pp, e, rows, e_stride, out);
     cpu::min_sq_distance(pp, e, rows, e_stride, out);
   }
   std::unique_ptr<PreparedScorer> prepare_scorer(const NpModel& model) override {
@@ -74,7 +88,8 @@ class CpuBackend : public HostBackend {
 
  private:
   void check_precision(Precision p) const {
-    PIXOOD_CHECK(supports(p), "the cpu backend computes in fp32 and bf16, not {}", pixood::name(p));
+    PIXOOD_CHECK(supports(p), "the cpu backend computes in fp32, bf16{}, not {}",
+                 int8_path() != Int8Path::None ? " and int8" : "", pixood::name(p));
   }
 };
 

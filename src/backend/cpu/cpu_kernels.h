@@ -19,6 +19,19 @@ std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tenso
 void linear(CpuContext& ctx, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
             const Epilogue& epilogue);
 
+// Precision::INT8 (linear_int8.cpp): int8 weights per output channel, int8 tokens quantized per call, int32 products
+// in oneDNN, the dequantizing epilogue in quantize.cpp. int8_products: the same blocks' integer products, for tests.
+std::unique_ptr<PreparedLinear> prepare_linear_int8(const Tensor& weight, const Tensor& bias);
+void linear_int8(CpuContext& ctx, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
+                 const Epilogue& epilogue);
+void int8_products(CpuContext& ctx, const PreparedLinear& layer, const float* x, int64_t rows, int32_t* acc);
+int int8_weight_max_of(const PreparedLinear& layer);
+// x [rows, K] → q [rows, K], scales [rows] (backend/int8.h; bit-exact with quantize_row_reference).
+void quantize_rows(const float* x, int64_t rows, int64_t k, int8_t* q, float* scales);
+// y [rows, N] = epilogue(acc · row_scales[m] · col_scales[n] + bias[n]); bias may be null.
+void dequantize_rows(const int32_t* acc, int64_t rows, int64_t n, const float* row_scales, const float* col_scales,
+                     const float* bias, const Epilogue& epilogue, float* y);
+
 void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias, float eps,
                 float* y, int64_t y_stride);
 // fp32 attention (Highway); bf16: attention_bf16 (oneDNN, per-shape plans in the context).

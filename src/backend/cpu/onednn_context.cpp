@@ -29,6 +29,11 @@ dnnl::memory thread_scratchpad(size_t bytes) {
                       OneDnnContext::get().engine, p);
 }
 
+dnnl::stream& thread_stream() {
+  static thread_local dnnl::stream stream(OneDnnContext::get().engine);
+  return stream;
+}
+
 namespace {
 
 bool probe_bf16_matmul() {

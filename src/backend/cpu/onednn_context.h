@@ -19,6 +19,9 @@ struct OneDnnContext {
 // concurrent executions. These are the attributes to create them with, and the calling thread's scratchpad.
 dnnl::primitive_attr user_scratchpad_attr();
 dnnl::memory thread_scratchpad(size_t bytes);
+// The calling thread's own stream, for primitives run inside a parallel region (a stream is not shared by concurrent
+// executions).
+dnnl::stream& thread_stream();
 
 // f32 -> bf16, round to nearest even, NaN stays NaN (backend/cpu/convert.cpp).
 void to_bf16(const float* x, uint16_t* out, int64_t n);

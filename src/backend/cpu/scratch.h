@@ -18,6 +18,9 @@ enum class ScratchSlot : int {
   PrototypePackedRows,
   Bf16Staging,
   OneDnnScratchpad,
+  Int8Rows,
+  Int8Products,
+  Int8Scales,
   kCount
 };
 

@@ -64,7 +64,7 @@ ResampleAxis identity_axis(int n) {
 class CudaBackend final : public Backend {
  public:
   BackendKind kind() const override { return BackendKind::Cuda; }
-  bool supports(Precision) const override { return true; }
+  bool supports(Precision p) const override { return p != Precision::INT8; }  // int8: the CPU backends
   bool host_memory() const override { return false; }
 
   Buffer allocate(size_t bytes) override {

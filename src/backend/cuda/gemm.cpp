@@ -128,6 +128,7 @@ DType dtype_of(Precision p) {
     case Precision::FP32: return DType::F32;
     case Precision::FP16: return DType::F16;
     case Precision::BF16: return DType::BF16;
+    case Precision::INT8: break;  // not offered (CudaBackend::supports)
   }
   return DType::F32;
 }

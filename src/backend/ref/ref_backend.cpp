@@ -12,6 +12,7 @@ namespace {
 class RefLinear : public PreparedLinear {
  public:
   Tensor weight, bias;
+  Int8Weights int8;  // Precision::INT8
 };
 
 class RefPrototypes : public PreparedPrototypes {
@@ -27,24 +28,31 @@ class RefScorer : public PreparedScorer {
 class RefBackend : public HostBackend {
  public:
   BackendKind kind() const override { return BackendKind::Ref; }
-  bool supports(Precision p) const override { return p == Precision::FP32; }
+  // INT8: the int8 linear layers (the oracle of the cpu kernels); attention and prototypes stay exact.
+  bool supports(Precision p) const override { return p == Precision::FP32 || p == Precision::INT8; }
 
   std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision p) override {
-    PIXOOD_CHECK(p == Precision::FP32, "the ref backend computes in fp32 only");
+    check_precision(p);
     PIXOOD_CHECK(weight.rank() == 2, "linear weight must be [out, in], got {}", shape_str(weight.shape()));
     auto l = std::make_unique<RefLinear>();
+    l->precision = p;
     l->weight = weight.to_f32();
     if (!bias.empty()) l->bias = bias.to_f32();
     l->out_features = weight.dim(0);
     l->in_features = weight.dim(1);
-    l->bytes = l->weight.nbytes() + l->bias.nbytes();
+    if (p == Precision::INT8) {
+      l->int8 = quantize_weights(l->weight.data_as<float>(), l->out_features, l->in_features, 127);
+      l->weight = Tensor();
+    }
+    l->bytes = l->weight.nbytes() + l->bias.nbytes() + l->int8.q.size() + l->int8.scale.size() * sizeof(float);
     return l;
   }
   void linear(ExecContext&, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
               const Epilogue& e) override {
     const auto& l = static_cast<const RefLinear&>(layer);
-    ref::linear(l.weight.data_as<float>(), l.bias.empty() ? nullptr : l.bias.data_as<float>(), l.out_features,
-                l.in_features, x, rows, y, e);
+    const float* bias = l.bias.empty() ? nullptr : l.bias.data_as<float>();
+    if (l.precision == Precision::INT8) return ref::linear_int8(l.int8, bias, x, rows, y, e);
+    ref::linear(l.weight.data_as<float>(), bias, l.out_features, l.in_features, x, rows, y, e);
   }
   void layer_norm(ExecContext&, const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps,
                   float* y, int64_t y_stride) override {
@@ -57,8 +65,9 @@ class RefBackend : public HostBackend {
     ref::swiglu(x12, rows, hidden, out);
   }
   std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision p) override {
-    PIXOOD_CHECK(p == Precision::FP32, "the ref backend computes in fp32 only");
+    check_precision(p);
     auto r = std::make_unique<RefPrototypes>();
+    r->precision = p;
     for (const Tensor& t : classes) {
       PIXOOD_CHECK(t.rank() == 2 && t.dim(0) >= 1, "prototypes must be [K, D] with K >= 1, got {}", shape_str(t.shape()));
       r->classes.push_back(t.to_f32());
@@ -92,6 +101,11 @@ class RefBackend : public HostBackend {
   void class_map(ExecContext&, const UpsampleTables& t, const float* logits, int num_classes, uint8_t* out,
                  uint8_t*) override {
     ref::class_map(t, logits, num_classes, out);
+  }
+
+ private:
+  void check_precision(Precision p) const {
+    PIXOOD_CHECK(supports(p), "the ref backend computes in fp32 and int8, not {}", pixood::name(p));
   }
 };
 

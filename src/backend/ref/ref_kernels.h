@@ -5,12 +5,17 @@
 #include <vector>
 
 #include "backend/backend.h"
+#include "backend/int8.h"
 
 namespace pixood::ref {
 
 double gelu_erf(double x);
 void linear(const float* weight, const float* bias, int64_t out_features, int64_t in_features, const float* x,
             int64_t rows, float* y, const Epilogue& epilogue);
+// Precision::INT8 (backend/int8.h): each row quantized, int32 products (exact, in int64), dequantized and the
+// epilogue applied in double. `acc` (null = not wanted) receives the integer products [rows, N].
+void linear_int8(const Int8Weights& weights, const float* bias, const float* x, int64_t rows, float* y,
+                 const Epilogue& epilogue, int32_t* acc = nullptr);
 void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias, float eps,
                 float* y, int64_t y_stride);
 void attention(const float* qkv, const AttentionShape& shape, float* out);
