@@ -42,16 +42,17 @@ def median_ms(fn, warmup, iters):
 OPENVINO_PRECISIONS = ("f32", "bf16")
 
 
-def openvino_session(onnx_path, precision, threads):
-    """OpenVINO's CPU plugin on an ONNX file (the same graph as ONNX Runtime's): latency hint, `threads` inference
-    threads, INFERENCE_PRECISION_HINT = precision ("f32" or "bf16"). Returns (run(inputs dict) -> outputs list,
-    the precision the plugin reports after compiling, version). On a CPU without bf16 instructions the plugin
-    may run f32 whatever the hint: the reported precision says which ran."""
+def openvino_session(onnx_path, precision, threads, model=None):
+    """OpenVINO's CPU plugin on an ONNX file (the same graph as ONNX Runtime's), or on `model` (an openvino.Model,
+    e.g. NNCF's int8 one): latency hint, `threads` inference threads, INFERENCE_PRECISION_HINT = precision ("f32"
+    or "bf16"). Returns (run(inputs dict) -> outputs list, the precision the plugin reports after compiling,
+    version). On a CPU without bf16 instructions the plugin may run f32 whatever the hint: the reported precision
+    says which ran."""
     import openvino as ov
     core = ov.Core()
     config = {"PERFORMANCE_HINT": "LATENCY", "INFERENCE_NUM_THREADS": int(threads), "NUM_STREAMS": 1,
               "INFERENCE_PRECISION_HINT": precision}
-    compiled = core.compile_model(core.read_model(onnx_path), "CPU", config)
+    compiled = core.compile_model(model if model is not None else core.read_model(onnx_path), "CPU", config)
     request = compiled.create_infer_request()
     outputs = list(compiled.outputs)
 

@@ -333,7 +333,7 @@ void bind_api(nb::module_& m) {
       .def("session", &make_session, "backend"_a = "cpu", "precision"_a = "fp32", "scoring"_a = "lut",
            "classes"_a = nb::none(), "label"_a = 0, "threads"_a = 0, "class_scores"_a = false, "class_map"_a = false,
            "Makes a Session.\n\n"
-           "backend: 'cpu' | 'ref' | 'cuda'; precision: 'fp32' | 'bf16' | 'fp16'; scoring: 'lut' | 'exact' |\n"
+           "backend: 'cpu' | 'ref' | 'cuda'; precision: 'fp32' | 'bf16' | 'fp16' | 'int8'; scoring: 'lut' | 'exact' |\n"
            "'baseline'; classes: None (the model's), 'all', 'road', or indices / names like '0,1';\n"
            "label: resolution label S (0 = the model's); threads: this session's threads (0 = the default);\n"
            "class_scores / class_map: also fill Detection.class_scores / class_map.\n"

@@ -6,6 +6,7 @@
 #include <cctype>
 
 #include "backend/cpu/bf16_path.h"
+#include "backend/cpu/int8_path.h"
 #include "io/atomic_file.h"
 #include "pixood/version.h"
 
@@ -135,7 +136,14 @@ namespace {
 bool cpu_bf16(const BenchOptions& o) { return o.backend == BackendKind::Cpu && o.precision == Precision::BF16; }
 
 // Which bf16 the CPU backend runs here: native bf16 GEMMs, or fp32 kernels on rounded operands (about fp32 speed).
+bool cpu_int8(const BenchOptions& o) { return o.backend == BackendKind::Cpu && o.precision == Precision::INT8; }
+
+// Which int8 products run here (VNNI / AMX with 8-bit weights, or 16-bit pairs with 7-bit weights), and for int8
+// which bf16 its attention and prototypes use.
 std::string bf16_path_note(const BenchOptions& o) {
+  if (cpu_int8(o))
+    return fmt::format(" ({}; attention and prototypes: {})", cpu::int8_path_name(cpu::int8_path()),
+                       cpu::bf16_path_name(cpu::bf16_path()));
   return cpu_bf16(o) ? fmt::format(" ({})", cpu::bf16_path_name(cpu::bf16_path())) : std::string();
 }
 
@@ -223,7 +231,8 @@ json report_json(const BenchReport& r) {
                    {"warmup", o.warmup}, {"baseline", o.baseline},
                    {"baseline_iters", o.baseline ? (o.baseline_iters > 0 ? o.baseline_iters : o.iters) : 0},
                    {"energy_mode", o.energy.mode}, {"percentiles", kPercentileDefinition}};
-  if (cpu_bf16(o)) j["settings"]["bf16_path"] = cpu::bf16_path_name(cpu::bf16_path());
+  if (cpu_bf16(o) || cpu_int8(o)) j["settings"]["bf16_path"] = cpu::bf16_path_name(cpu::bf16_path());
+  if (cpu_int8(o)) j["settings"]["int8_path"] = cpu::int8_path_name(cpu::int8_path());
   j["flops"] = {{"backbone_gflop", r.work.backbone * 1e-9}, {"decoder_gflop", r.work.decoder * 1e-9},
                 {"prototypes_gflop", r.work.prototypes * 1e-9}, {"total_gflop", r.work.total() * 1e-9},
                 {"counted", "linear layers and attention matmuls (backbones.md section 4); prototypes as 2*P*sum(K)*D"}};
@@ -245,6 +254,17 @@ json report_json(const BenchReport& r) {
       if (d.argmax_agree >= 0) a[d.stage]["argmax_agreement"] = d.argmax_agree;
     }
     j["accuracy_vs_fp32"] = a;
+  }
+  if (r.fidelity) {
+    json rows = json::array();
+    for (const PrecisionFidelity& f : r.fidelity->rows)
+      rows.push_back({{"precision", name(f.precision)}, {"ap", f.ap}, {"fpr95", f.fpr95}, {"auroc", f.auroc},
+                      {"ap_delta_points", f.ap_delta_points}, {"max_abs_anomaly", f.max_abs},
+                      {"mean_abs_anomaly", f.mean_abs}, {"within_bound", f.within_bound}});
+    j["fidelity"] = {{"dataset", r.fidelity->dataset}, {"subset", r.fidelity->subset},
+                     {"protocol", r.fidelity->protocol}, {"frames", r.fidelity->frames},
+                     {"pixels", r.fidelity->pixels}, {"bound_ap_points", kFidelityApPoints},
+                     {"bound_mean_abs", kFidelityMeanAbs}, {"precisions", rows}};
   }
   if (r.sessions) j["sessions"] = sessions_json(*r.sessions);
   if (r.baseline) {
@@ -302,6 +322,7 @@ std::string report_text(const BenchReport& r) {
                                            : "");
     }
   }
+  if (r.fidelity) t += fidelity_text(*r.fidelity);
   if (r.baseline) {
     const PipelineResult& b = *r.baseline;
     t += fmt::format("\nbaseline: the original pipeline's structure, float64 serial scoring, single-threaded upsample ({} frames):\n{}",

@@ -164,6 +164,8 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
   PIXOOD_CHECK(o.soak == 0 || (!o.baseline && !o.accuracy && o.sessions == 1),
                "--soak runs alone: leave out --baseline, --accuracy and --sessions");
   PIXOOD_CHECK(std::filesystem::is_regular_file(o.model), "--model '{}' does not exist or is not a file", o.model);
+  PIXOOD_CHECK(o.dataset.empty() == o.root.empty(), "--dataset and --root go together (the labelled split of --accuracy)");
+  PIXOOD_CHECK(o.dataset.empty() || o.accuracy, "--dataset and --root are the labelled split of --accuracy: add --accuracy");
   PIXOOD_CHECK(o.energy.tegrastats_log.empty() || std::filesystem::is_regular_file(o.energy.tegrastats_log),
                "--tegrastats-log '{}' does not exist or is not a file", o.energy.tegrastats_log);
   BenchReport rep;
@@ -269,6 +271,20 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
     tick(progress, "accuracy vs fp32", 0, 1);
     rep.accuracy = compare_with_fp32(o.model, dopt, to_rgb(decode_image(bytes, image_name)));
     tick(progress, "accuracy vs fp32", 1, 1);
+  }
+  if (o.accuracy && !o.dataset.empty()) {
+    FidelityOptions f;
+    f.model = o.model;
+    f.dataset = o.dataset;
+    f.root = o.root;
+    f.subset = o.subset;
+    f.protocol = o.protocol;
+    f.size = o.size;
+    f.scoring = o.scoring;
+    f.classes = o.classes;
+    f.backend = o.backend;
+    f.threads = o.threads;
+    rep.fidelity = measure_fidelity(f, [&](int64_t done, int64_t total) { tick(progress, "fidelity", done, total); });
   }
   rep.load_after = load_average();
   return rep;

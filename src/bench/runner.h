@@ -9,6 +9,7 @@
 
 #include "bench/accuracy.h"
 #include "bench/energy/sensor.h"
+#include "bench/fidelity.h"
 #include "bench/flops.h"
 #include "bench/machine.h"
 #include "bench/memory.h"
@@ -36,6 +37,8 @@ struct BenchOptions {
   int soak_window = 1000;
   bool baseline = false;
   bool accuracy = false;  // also compare every stage's output with fp32 on one frame
+  // --accuracy with a labelled split (bench/fidelity.h): every other precision vs fp32 on its frames.
+  std::string dataset, root, subset, protocol;
   EnergyOptions energy;
   std::string command;  // the command line, for the report
 };
@@ -83,6 +86,7 @@ struct BenchReport {
   PipelineResult pixood;
   std::optional<PipelineResult> baseline;
   std::vector<StageDeviation> accuracy;  // --accuracy: per stage vs fp32 (empty otherwise)
+  std::optional<FidelityReport> fidelity;  // --accuracy --dataset: per precision on a labelled split
   std::optional<SessionsResult> sessions;  // --sessions N > 1
   std::optional<SoakResult> soak;          // --soak N: then `pixood` is empty (frames 0)
   std::string sensor;  // the energy sensor used, or ""

@@ -20,7 +20,7 @@ def load_u8(path):
     return read_png_rgb(path).astype(np.uint8)  # 0-255 as float32
 
 
-@pytest.mark.parametrize("options", [[], ["--precision", "bf16"], ["--scoring", "exact", "--classes", "all"]])
+@pytest.mark.parametrize("options", [[], ["--precision", "bf16"], ["--precision", "int8"], ["--scoring", "exact", "--classes", "all"]])
 def test_detect_equals_cli_npy(pixood_module, model, dataset, work, options):
     out = work / ("cli_" + "_".join(o.strip("-") for o in options))
     images = dataset / "eval/images"

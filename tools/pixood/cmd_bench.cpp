@@ -67,6 +67,12 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
                                            "single-threaded upsample) in the same run and print the speed-up");
   cmd->add_flag("--accuracy", o->accuracy, "Also run one frame in fp32 and print each stage's largest deviation "
                 "from it (features, logits, similarities, scores, anomaly map)");
+  cmd->add_option("--dataset", o->dataset, "With --accuracy: a labelled split (eval's laf | fs_laf | ra21 | ro21 | "
+                  "osdar_ar | folder) on which every other precision of the backend is compared with fp32: AP, FPR95, "
+                  "the AP difference and max / mean |Δ anomaly|");
+  cmd->add_option("--root", o->root, "With --dataset: its root folder")->check(CLI::ExistingDirectory);
+  cmd->add_option("--subset", o->subset, "With --dataset: the subset (as pixood eval's; default the dataset's)");
+  cmd->add_option("--protocol", o->protocol, "With --dataset: one protocol (as pixood eval's; default the first)");
   cmd->add_option("--energy", o->energy.mode, "Energy sensor: auto, none, nvml, tegrastats, rapl")
       ->check(CLI::IsMember({"auto", "none", "nvml", "tegrastats", "rapl"}))
       ->capture_default_str();

@@ -16,7 +16,7 @@ def common(p):
     p.add_argument("--scoring", default="lut", help="lut | exact | baseline")
     p.add_argument("--classes", default=None, help="Classes of 1 - max (default: the model's)")
     p.add_argument("--backend", default="cpu", help="cpu | ref | cuda")
-    p.add_argument("--precision", default="fp32", help="fp32 | bf16 | fp16")
+    p.add_argument("--precision", default="fp32", help="fp32 | bf16 | fp16 | int8")
 
 
 def main(argv=None):
