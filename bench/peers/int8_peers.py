@@ -72,7 +72,15 @@ def calibration_inputs(pixood, mdir, w, h, count):
     return out
 
 
-def peers_for(onnx_path, int8_path, calib, threads, use_torch, model):
+def nncf_int8(onnx_path, calib):
+    """OpenVINO's int8 model of the ONNX file: NNCF post-training quantization calibrated on `calib`."""
+    import nncf
+    import openvino as ov
+    return nncf.quantize(ov.Core().read_model(onnx_path), nncf.Dataset([{"pixel_values": c} for c in calib]),
+                         model_type=nncf.ModelType.TRANSFORMER, subset_size=len(calib)), nncf.__version__
+
+
+def peers_for(onnx_path, int8_path, calib, threads, use_torch, model, qmodel, nncf_version):
     import onnxruntime as ort
     x = calib[0]
     peers, notes = {}, {}
@@ -85,13 +93,9 @@ def peers_for(onnx_path, int8_path, calib, threads, use_torch, model):
     run, effective, _ = openvino_session(onnx_path, "f32", threads)
     peers["openvino_f32"] = lambda run=run: run({"pixel_values": x})
     notes["openvino_f32"] = effective
-    import nncf
-    import openvino as ov
-    qmodel = nncf.quantize(ov.Core().read_model(onnx_path), nncf.Dataset([{"pixel_values": c} for c in calib]),
-                           model_type=nncf.ModelType.TRANSFORMER, subset_size=len(calib))
-    run8, effective8, _ = openvino_session(None, "f32", threads, model=qmodel)
+    run8, _, _ = openvino_session(None, "f32", threads, model=qmodel)
     peers["openvino_int8"] = lambda run8=run8: run8({"pixel_values": x})
-    notes["openvino_int8"] = f"nncf {nncf.__version__}, {len(calib)} calibration frames"
+    notes["openvino_int8"] = f"nncf {nncf_version}, {len(calib)} calibration frames"
     if use_torch:
         import torch
         xt = torch.from_numpy(x)
@@ -158,7 +162,7 @@ def main():
                           output_names=["last_hidden_state"], opset_version=17, dynamo=False)
         int8_path = os.path.join(mdir, "model_int8.onnx")
         quantize_dynamic(onnx_path, int8_path, weight_type=QuantType.QInt8)
-        models[family] = (model, mdir, w, h, calib, onnx_path, int8_path)
+        models[family] = (model, mdir, w, h, calib, onnx_path, int8_path) + nncf_int8(onnx_path, calib)
     for condition in args.conditions.split(","):
         procs = []
         if condition.startswith("load"):
@@ -167,12 +171,13 @@ def main():
                 p.start()
             time.sleep(2)
         try:
-            for family, (model, mdir, w, h, calib, onnx_path, int8_path) in models.items():
+            for family, (model, mdir, w, h, calib, onnx_path, int8_path, qmodel, nncf_version) in models.items():
                 for threads in threads_list:
                     row = {"model": family, "size": f"{w}x{h}", "threads": threads, "condition": condition,
                            "load_before": load1()}
                     torch.set_num_threads(threads)
-                    peers, notes = peers_for(onnx_path, int8_path, calib, threads, not args.no_torch, model)
+                    peers, notes = peers_for(onnx_path, int8_path, calib, threads, not args.no_torch, model, qmodel,
+                                             nncf_version)
                     row["notes"] = notes
                     times = {k: [] for k in peers}
                     pix = {p: [] for p in PIXOOD_PRECISIONS}

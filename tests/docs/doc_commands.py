@@ -99,8 +99,8 @@ COMMANDS = {
     "--out features.npy --repeat 20": {"run": {"set": {"--size": "112", "--repeat": "2"}, "files": ["features.npy"]}},
     "build/pixood detect --model M.pixood --input IMAGE_OR_FOLDER [--output DIR] [--size S] "
     "[--scoring lut|exact|baseline] [--classes road|all|LIST] [--threshold T] [--save-classes] [--save-heatmap] "
-    "[--keep-going] [--backend cpu|ref] [--precision fp32|bf16] [--threads N]": {"options": "detect"},
-    "pixood bench --model M.pixood [--precision fp32|bf16] [--baseline]": {"options": "bench"},
+    "[--keep-going] [--backend cpu|ref] [--precision fp32|bf16|int8] [--threads N]": {"options": "detect"},
+    "pixood bench --model M.pixood [--precision fp32|bf16|int8] [--baseline]": {"options": "bench"},
     "build/pixood export --model M.pixood --input-size 2048x1024 [--precision fp32|fp16] [--graphs split|single] "
     "[--scoring lut|exact] [--classes road|all|0,1] [--reference-image frame.png] --out DIR":
         {"options": "export"},
@@ -150,10 +150,18 @@ COMMANDS = {
     # docs/video.md
     "pixood detect --input URL": {"options": "detect"},
     # docs/bench.md
-    "pixood bench --model M.pixood [--size S] [--iters 2000] [--warmup 50] [--precision fp32|bf16] "
+    "pixood bench --model M.pixood [--size S] [--iters 2000] [--warmup 50] [--precision fp32|bf16|int8] "
     "[--scoring lut|exact|baseline] [--classes road|all|LIST] [--threads N] [--image IMG] [--json OUT] "
     "[--baseline [--baseline-iters N]] [--energy auto|none|nvml|tegrastats|rapl] [--tegrastats-log FILE] "
-    "[--gpu I] [--backend cpu|ref] [--accuracy]": {"options": "bench"},
+    "[--gpu I] [--backend cpu|ref] [--accuracy] [--dataset KIND --root DIR [--protocol P] [--subset S]]":
+        {"options": "bench"},
+    # docs/int8.md
+    "pixood bench --model M --accuracy --dataset laf --root R --protocol road": {"options": "bench"},
+    "python bench/peers/int8_peers.py --pixood build/pixood --out /tmp/int8peers": {"exclude": NEEDS_TORCH},
+    "python3 -m venv /tmp/peers && /tmp/peers/bin/pip install -r bench/peers/requirements-int8.txt":
+        {"exclude": "installs the peers' PyPI packages (several GB with torch)"},
+    "pixood bench --model demo-out/demo.pixood --iters 1 --warmup 0 --accuracy --dataset laf --root "
+    "demo-out/world/anomalies --protocol road": {"run": {"set": {"--energy": "none", "--size": "112"}}},
     "pixood random-model --arch dinov2_vits14 --out m.pixood": {"run": {"set": TINY_MODEL, "files": ["m.pixood"]}},
     "pixood random-model --arch dinov2_vits14 --out vits14.pixood":
         {"run": {"set": TINY_MODEL, "files": ["vits14.pixood"]}},
