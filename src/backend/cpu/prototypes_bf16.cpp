@@ -122,14 +122,19 @@ void min_sq_distance_bf16(CpuContext& cctx, const PreparedPrototypes& prototypes
     }
     e_norm[r] = s;
   }
-  float* tile = scratch_floats(ScratchSlot::PrototypeRunning, static_cast<size_t>(kChunkRows * kmax));
+  // The primitive of each (class, chunk rows), made here (the context's cache is the calling thread's), then one
+  // task per (row chunk, class), handed out dynamically, each GEMM single-threaded inside its task.
+  using Prim = std::pair<dnnl::matmul, size_t>;
+  const int64_t chunks = (rows + kChunkRows - 1) / kChunkRows;
+  std::vector<Prim*> prims(static_cast<size_t>(2 * C), nullptr);
+  size_t pad_bytes = 0;
   for (int64_t c = 0; c < C; ++c) {
     const auto& cls = pp.classes[static_cast<size_t>(c)];
     const int64_t K = pp.counts[static_cast<size_t>(c)];
-    for (int64_t r0 = 0; r0 < rows; r0 += kChunkRows) {
-      const int64_t n = std::min(kChunkRows, rows - r0);
+    for (const int64_t n : {std::min(kChunkRows, rows), rows % kChunkRows}) {
+      if (n == 0) continue;
       // Per (class, row count): the primitive and its scratchpad size, kept in the plan's context.
-      auto& prim = cctx.cached<std::pair<dnnl::matmul, size_t>>(&cls, n, 0, [&] {
+      Prim& prim = cctx.cached<Prim>(&cls, n, 0, [&] {
         dnnl::primitive_attr attr = user_scratchpad_attr();
         attr.set_output_scales(0, {-2.0f});
         dnnl::post_ops po;
@@ -140,14 +145,29 @@ void min_sq_distance_bf16(CpuContext& cctx, const PreparedPrototypes& prototypes
             dnnl::matmul::primitive_desc(dnnl::matmul::desc(src, cls.weights.get_desc(), dst), attr, ctx.engine);
         return std::make_pair(dnnl::matmul(pd), pd.scratchpad_desc().get_size());
       });
+      prims[static_cast<size_t>(2 * c + (n == kChunkRows || n == rows ? 0 : 1))] = &prim;
+      pad_bytes = std::max(pad_bytes, prim.second);
+    }
+  }
+#pragma omp parallel
+  {
+    float* tile = scratch_floats(ScratchSlot::PrototypeRunning, static_cast<size_t>(kChunkRows * kmax));
+    const memory pad = thread_scratchpad(pad_bytes);
+    dnnl::stream& stream = thread_stream();
+#pragma omp for schedule(dynamic)
+    for (int64_t task = 0; task < chunks * C; ++task) {
+      const int64_t c = task % C, r0 = task / C * kChunkRows, n = std::min(kChunkRows, rows - r0);
+      const auto& cls = pp.classes[static_cast<size_t>(c)];
+      const int64_t K = pp.counts[static_cast<size_t>(c)];
+      const Prim& prim = *prims[static_cast<size_t>(2 * c + (n == kChunkRows || n == rows ? 0 : 1))];
       memory src(memory::desc({n, D}, dt::bf16, tag::ab), ctx.engine, eb + r0 * D);
       memory dst(memory::desc({n, K}, dt::f32, tag::ab), ctx.engine, tile);
-      prim.first.execute(cctx.stream(), {{DNNL_ARG_SRC, src},
-                                            {DNNL_ARG_WEIGHTS, cls.weights},
-                                            {DNNL_ARG_DST, dst},
-                                            {DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1, cls.norms},
-                                            {DNNL_ARG_SCRATCHPAD, thread_scratchpad(prim.second)}});
-      cctx.stream().wait();
+      prim.first.execute(stream, {{DNNL_ARG_SRC, src},
+                                  {DNNL_ARG_WEIGHTS, cls.weights},
+                                  {DNNL_ARG_DST, dst},
+                                  {DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1, cls.norms},
+                                  {DNNL_ARG_SCRATCHPAD, pad}});
+      stream.wait();
       row_min(tile, n, K, K, out + r0 * C + c, C);
       for (int64_t r = 0; r < n; ++r) {
         float& o = out[(r0 + r) * C + c];
