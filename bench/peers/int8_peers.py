@@ -195,6 +195,7 @@ def main():
                         row[f"pixood_{prec}_ms"] = statistics.median(ts)
                     row["load_after"] = load1()
                     res["rows"].append(row)
+                    save(work, res)  # after every cell: a long run that is stopped keeps what it measured
             for threads in threads_list:
                 for prec in ("fp32", "int8"):
                     e2e, whole, cmd = pixood_frame(args.pixood, work, 640, threads, prec, args.frame_iters,
@@ -202,15 +203,20 @@ def main():
                     res["frame"].append({"condition": condition, "threads": threads, "precision": prec,
                                          "end_to_end_p50_ms": e2e, "whole_frame_p50_ms": whole, "command": cmd,
                                          "load": load1()})
+                    save(work, res)
         finally:
             for p in procs:
                 p.terminate()
+    print(save(work, res))
+
+
+def save(work, res):
     with open(os.path.join(work, "int8_peers.json"), "w") as f:
         json.dump(res, f, indent=1)
     md = report(res)
     with open(os.path.join(work, "int8_peers.md"), "w") as f:
         f.write(md)
-    print(md)
+    return md
 
 
 def report(res):
