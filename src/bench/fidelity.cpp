@@ -11,7 +11,6 @@
 #include "eval/pixel_metrics.h"
 #include "pixood/model.h"
 #include "pixood/runtime.h"
-#include "pixood/session.h"
 
 namespace pixood::bench {
 
@@ -26,7 +25,7 @@ FidelityReport measure_fidelity(const FidelityOptions& o, const std::function<vo
   if (ds.needs_derived_roi(protocols)) ds.set_roi(ds.derive_roi());
 
   std::vector<Precision> precisions = {Precision::FP32};
-  for (Precision p : o.precisions.empty() ? backend_precisions(o.backend) : o.precisions) {
+  for (Precision p : o.precisions.empty() ? backend_precisions(o.session.backend) : o.precisions) {
     if (p == Precision::FP32) continue;
     PIXOOD_CHECK(std::find(precisions.begin(), precisions.end(), p) == precisions.end(),
                  "--accuracy: precision {} given twice", name(p));
@@ -35,13 +34,8 @@ FidelityReport measure_fidelity(const FidelityOptions& o, const std::function<vo
   const Model model = Model::open(o.model);
   std::vector<Session> sessions;
   for (Precision p : precisions) {
-    SessionOptions s;
-    s.backend = o.backend;
+    SessionOptions s = o.session;
     s.precision = p;
-    s.scoring = o.scoring;
-    s.classes = o.classes;
-    s.label = o.size;
-    s.threads = o.threads;
     sessions.push_back(model.session(s));
   }
   std::vector<PixelAccumulator> acc(precisions.size());

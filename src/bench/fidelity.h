@@ -11,17 +11,14 @@
 #include <vector>
 
 #include "pixood/options.h"
+#include "pixood/session.h"
 
 namespace pixood::bench {
 
 struct FidelityOptions {
   std::string model;
   std::string dataset, root, subset, protocol;  // eval's names (docs/eval.md); protocol "" = the dataset's first
-  int size = 0;                                  // resolution label; 0 = the model's
-  Scoring scoring = Scoring::Lut;
-  ClassSelection classes;
-  BackendKind backend = BackendKind::Cpu;
-  int threads = 0;
+  SessionOptions session;             // backend, scoring, classes, label, threads; its precision is ignored
   std::vector<Precision> precisions;  // compared with fp32; empty = every other precision the backend offers
 };
 

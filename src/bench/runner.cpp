@@ -273,17 +273,7 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
     tick(progress, "accuracy vs fp32", 1, 1);
   }
   if (o.accuracy && !o.dataset.empty()) {
-    FidelityOptions f;
-    f.model = o.model;
-    f.dataset = o.dataset;
-    f.root = o.root;
-    f.subset = o.subset;
-    f.protocol = o.protocol;
-    f.size = o.size;
-    f.scoring = o.scoring;
-    f.classes = o.classes;
-    f.backend = o.backend;
-    f.threads = o.threads;
+    FidelityOptions f{o.model, o.dataset, o.root, o.subset, o.protocol, dopt, {}};
     rep.fidelity = measure_fidelity(f, [&](int64_t done, int64_t total) { tick(progress, "fidelity", done, total); });
   }
   rep.load_after = load_average();
