@@ -157,7 +157,11 @@ COMMANDS = {
         {"options": "bench"},
     # docs/int8.md
     "pixood bench --model M --accuracy --dataset laf --root R --protocol road": {"options": "bench"},
-    "python bench/peers/int8_peers.py --pixood build/pixood --out /tmp/int8peers": {"exclude": NEEDS_TORCH},
+    "pixood bench --model demo-out/demo.pixood --iters 1 --warmup 0 --threads 2 --accuracy --dataset laf --root "
+    "demo-out/world/anomalies --protocol road [--size 644]": {"options": "bench"},
+    "/tmp/peers/bin/python bench/peers/int8_peers.py --pixood build/pixood --out /tmp/int8peers":
+        {"exclude": NEEDS_TORCH},
+    "pixood features --precision int8 --threads 1 --repeat 8": {"options": "features"},
     "python3 -m venv /tmp/peers && /tmp/peers/bin/pip install -r bench/peers/requirements-int8.txt":
         {"exclude": "installs the peers' PyPI packages (several GB with torch)"},
     "pixood bench --model demo-out/demo.pixood --iters 1 --warmup 0 --accuracy --dataset laf --root "
