@@ -4,6 +4,7 @@
 # without it, OFF never looks. The sanitizer and fuzz builds leave it out (nvcc takes no -fsanitize; compute-sanitizer checks the
 # device code instead). Architectures: sm_80 (A100), sm_86 (RTX 30xx, A10), sm_87 (Jetson Orin), sm_89 (RTX 40xx,
 # L4), sm_90 (H100/H200) as machine code, plus compute_90 PTX for later GPUs.
+include(${CMAKE_CURRENT_LIST_DIR}/CudaEmu.cmake)  # cuda-emu, the same sources on the CPU
 set(PIXOOD_HAVE_CUDA OFF)
 if(PIXOOD_FUZZ OR PIXOOD_SANITIZE OR PIXOOD_SANITIZE_THREAD)
   if(PIXOOD_CUDA STREQUAL "ON")
@@ -55,5 +56,13 @@ if(NOT TARGET CUDA::cublasLt)
   add_library(CUDA::cublasLt SHARED IMPORTED)
   set_target_properties(CUDA::cublasLt PROPERTIES IMPORTED_LOCATION ${PIXOOD_CUBLASLT_LIBRARY})
 endif()
+# cuDNN 9 (the fused attention of SessionOptions::attention = cudnn): the toolkit's, or PIXOOD_CUDNN_ROOT.
+find_library(PIXOOD_CUDNN_LIBRARY NAMES cudnn libcudnn.so.9 HINTS ${PIXOOD_CUDNN_ROOT} ${CUDAToolkit_LIBRARY_DIR}
+             PATH_SUFFIXES lib lib64)
+find_path(PIXOOD_CUDNN_INCLUDE cudnn_graph.h HINTS ${PIXOOD_CUDNN_ROOT}/include ${CUDAToolkit_INCLUDE_DIRS})
+set(PIXOOD_HAVE_CUDNN OFF)
+if(PIXOOD_CUDNN_LIBRARY AND PIXOOD_CUDNN_INCLUDE)
+  set(PIXOOD_HAVE_CUDNN ON)
+endif()
 set(PIXOOD_HAVE_CUDA ON)
-message(STATUS "CUDA backend: on (nvcc ${CMAKE_CUDA_COMPILER_VERSION}, architectures ${CMAKE_CUDA_ARCHITECTURES})")
+message(STATUS "CUDA backend: on (nvcc ${CMAKE_CUDA_COMPILER_VERSION}, architectures ${CMAKE_CUDA_ARCHITECTURES}, cuDNN ${PIXOOD_HAVE_CUDNN})")

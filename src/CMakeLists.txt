@@ -24,15 +24,20 @@ endif()
 # runtime and cuBLASLt (~255 MB RSS once mapped) stay out of every process that runs on the CPU. Only the
 # plugin's files see the CUDA headers and PIXOOD_HAVE_CUDA is defined for the loader alone, so every other object
 # is the same in CUDA and non-CUDA builds (one ccache entry for both).
-list(FILTER PIXOOD_CORE_SOURCES EXCLUDE REGEX "/backend/cuda/")
+list(FILTER PIXOOD_CORE_SOURCES EXCLUDE REGEX "/backend/cuda(_emu)?/")
 # Without PIXOOD_VIDEO only the input classification (video/source.cpp: names, no FFmpeg) stays.
 if(NOT PIXOOD_VIDEO)
   list(FILTER PIXOOD_TOOLS_SOURCES EXCLUDE REGEX "/video/")
   list(APPEND PIXOOD_TOOLS_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/video/source.cpp)
 endif()
+set(PIXOOD_PLUGIN_DEFINITIONS "")
 if(PIXOOD_HAVE_CUDA)
-  set_source_files_properties(backend/cuda_plugin.cpp PROPERTIES COMPILE_DEFINITIONS PIXOOD_HAVE_CUDA)
+  list(APPEND PIXOOD_PLUGIN_DEFINITIONS PIXOOD_HAVE_CUDA)
 endif()
+if(PIXOOD_HAVE_CUDA_EMU)
+  list(APPEND PIXOOD_PLUGIN_DEFINITIONS PIXOOD_HAVE_CUDA_EMU)
+endif()
+set_source_files_properties(backend/cuda_plugin.cpp PROPERTIES COMPILE_DEFINITIONS "${PIXOOD_PLUGIN_DEFINITIONS}")
 
 add_library(pixood ${PIXOOD_LIBRARY_TYPE} ${PIXOOD_CORE_SOURCES})
 add_library(pixood::pixood ALIAS pixood)
@@ -58,6 +63,11 @@ if(PIXOOD_HAVE_CUDA)
   # Installed, it still finds cuBLASLt where it was linked (/usr/local/cuda/lib64 is not always on the loader path).
   set_target_properties(pixood_cuda PROPERTIES PREFIX "lib" INSTALL_RPATH_USE_LINK_PATH TRUE
                         LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/plugin.map)
+  if(PIXOOD_HAVE_CUDNN)  # the fused attention (backend/cuda/cudnn_attention.cpp)
+    target_compile_definitions(pixood_cuda PRIVATE PIXOOD_HAVE_CUDNN)
+    target_include_directories(pixood_cuda SYSTEM PRIVATE ${PIXOOD_CUDNN_INCLUDE})
+    target_link_libraries(pixood_cuda PRIVATE ${PIXOOD_CUDNN_LIBRARY})
+  endif()
   # Kernels in several .cu files call each other only through host launchers: no relocatable device code.
   target_compile_options(pixood_cuda PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -lineinfo>)
   pixood_warnings(pixood_cuda)
@@ -67,6 +77,49 @@ if(PIXOOD_HAVE_CUDA)
     set_target_properties(pixood_cuda PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
   else()
     set_target_properties(pixood_cuda PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+  endif()
+endif()
+
+# cuda-emu (cmake/CudaEmu.cmake): the emulation runtime, and the backend's sources compiled with the host compiler
+# against it into a second plugin, libpixood_cuda_emu.so, beside the first. Each .cu file is compiled through a
+# generated one-line .cpp that includes it (the sources are the GPU's, never copied), with the emulation's device
+# header force-included and its include folder (mma.h) ahead of the toolkit's.
+if(PIXOOD_HAVE_CUDA_EMU)
+  file(GLOB PIXOOD_CUDA_EMU_RT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda_emu/*.cpp)
+  list(FILTER PIXOOD_CUDA_EMU_RT_SOURCES EXCLUDE REGEX "/control\\.cpp$")  # the plugin's own (nothing references it)
+  add_library(pixood_cuda_emu_rt STATIC ${PIXOOD_CUDA_EMU_RT_SOURCES})
+  target_include_directories(pixood_cuda_emu_rt BEFORE PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda_emu/include
+                             PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda_emu)
+  target_include_directories(pixood_cuda_emu_rt SYSTEM PUBLIC ${PIXOOD_CUDA_EMU_HEADERS})
+  target_compile_definitions(pixood_cuda_emu_rt PUBLIC PIXOOD_CUDA_EMU=1)
+  target_compile_options(pixood_cuda_emu_rt PUBLIC -ffp-contract=off -fno-strict-aliasing)
+  target_link_libraries(pixood_cuda_emu_rt PUBLIC Boost::context Threads::Threads)
+  pixood_warnings(pixood_cuda_emu_rt)
+
+  file(GLOB PIXOOD_CUDA_EMU_KERNELS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cu)
+  set(PIXOOD_CUDA_EMU_WRAPPERS "")
+  foreach(cu ${PIXOOD_CUDA_EMU_KERNELS})
+    get_filename_component(stem ${cu} NAME_WE)
+    set(wrapper ${CMAKE_CURRENT_BINARY_DIR}/cuda_emu_kernels/${stem}.cpp)
+    file(CONFIGURE OUTPUT ${wrapper} CONTENT "// Generated (src/CMakeLists.txt): ${stem}.cu for cuda-emu.\n#include \"backend/cuda/${stem}.cu\"\n")
+    list(APPEND PIXOOD_CUDA_EMU_WRAPPERS ${wrapper})
+  endforeach()
+  set_source_files_properties(${PIXOOD_CUDA_EMU_WRAPPERS} PROPERTIES
+    COMPILE_OPTIONS "-include;pixood_cuda_emu.h;-Wno-unknown-pragmas")
+  file(GLOB PIXOOD_CUDA_EMU_HOST CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cpp)
+  add_library(pixood_cuda_emu MODULE ${PIXOOD_CUDA_EMU_HOST} ${PIXOOD_CUDA_EMU_WRAPPERS}
+              ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda_emu/control.cpp)
+  target_include_directories(pixood_cuda_emu PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(pixood_cuda_emu PRIVATE pixood_cuda_emu_rt pixood fmt::fmt nlohmann_json::nlohmann_json)
+  target_link_options(pixood_cuda_emu PRIVATE -Wl,--exclude-libs,ALL
+                      -Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda_emu/plugin.map -Wl,-z,defs)
+  set_target_properties(pixood_cuda_emu PROPERTIES PREFIX "lib"
+                        LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda_emu/plugin.map)
+  pixood_warnings(pixood_cuda_emu)
+  if(PIXOOD_SHARED)
+    set_target_properties(pixood_cuda_emu PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  else()
+    set_target_properties(pixood_cuda_emu PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
   endif()
 endif()
 

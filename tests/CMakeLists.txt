@@ -24,6 +24,13 @@ if(PIXOOD_HAVE_CUDA)
   target_compile_definitions(pixood_test_support PUBLIC
     PIXOOD_FAKE_DRIVER_DIR="${CMAKE_CURRENT_BINARY_DIR}/fake_driver")
 endif()
+# cuda-emu's scheduling seeds: three in a normal build, one under the sanitizers (where a run costs several times as
+# much: the orders are the same, the checks ASan's).
+if(PIXOOD_SANITIZE)
+  set(PIXOOD_CUDA_EMU_SEEDS 1 CACHE STRING "cuda-emu scheduling seeds the suites run under")
+else()
+  set(PIXOOD_CUDA_EMU_SEEDS 1 2 3 CACHE STRING "cuda-emu scheduling seeds the suites run under")
+endif()
 foreach(suite unit backend parity cli)
   file(GLOB SUITE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${suite}/*.cpp)
   if(NOT PIXOOD_VIDEO)
@@ -39,10 +46,41 @@ foreach(suite unit backend parity cli)
     if(TARGET pixood_cuda)  # loaded at run time (backend/cuda_plugin.h), so built before the tests run
       add_dependencies(${suite}_tests pixood_cuda pixood_fake_libcuda)
     endif()
-    gtest_discover_tests(${suite}_tests TEST_PREFIX "${suite}." DISCOVERY_TIMEOUT 60
-      PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+    if(TARGET pixood_cuda_emu AND (suite STREQUAL "backend" OR suite STREQUAL "parity"))
+      # cuda-emu's cases (the CUDA backend's kernels on the CPU, tests/support/backends.h) run apart, once per
+      # scheduling seed (PIXOOD_CUDA_EMU_SEED): label cuda-emu, `ctest -L cuda-emu`.
+      add_dependencies(${suite}_tests pixood_cuda_emu)
+      gtest_discover_tests(${suite}_tests TEST_PREFIX "${suite}." DISCOVERY_TIMEOUT 60
+        TEST_FILTER "-*cuda_emu*:*CudaEmu*" PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+      foreach(seed ${PIXOOD_CUDA_EMU_SEEDS})
+        gtest_discover_tests(${suite}_tests TEST_PREFIX "cuda-emu.seed${seed}.${suite}." DISCOVERY_TIMEOUT 60
+          TEST_FILTER "*cuda_emu*:*CudaEmu*"
+          PROPERTIES ENVIRONMENT "PIXOOD_CUDA_EMU_SEED=${seed}" LABELS cuda-emu)  # one variable: a list breaks
+      endforeach()
+    else()
+      gtest_discover_tests(${suite}_tests TEST_PREFIX "${suite}." DISCOVERY_TIMEOUT 60
+        PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+    endif()
   endif()
 endforeach()
+
+if(TARGET pixood_cuda_emu)
+  add_test(NAME scripts.device_check.emulated
+    COMMAND ${PROJECT_SOURCE_DIR}/tests/cuda_emu/device_check_emulated.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+  set_tests_properties(scripts.device_check.emulated PROPERTIES LABELS cuda-emu TIMEOUT 400
+                       ENVIRONMENT "OMP_NUM_THREADS=2;PYTHON=${Python3_EXECUTABLE}")
+endif()
+
+# The CPU emulation of the CUDA execution model itself (src/backend/cuda_emu): its own kernels, compiled as the
+# backend's .cu files are, against the emulated runtime and cuBLASLt.
+if(TARGET pixood_cuda_emu_rt)
+  add_executable(cuda_emu_tests cuda_emu/emulation_test.cpp)
+  target_compile_options(cuda_emu_tests PRIVATE -include pixood_cuda_emu.h -Wno-unknown-pragmas)
+  target_include_directories(cuda_emu_tests PRIVATE ${PROJECT_SOURCE_DIR}/src/backend/cuda_emu)
+  target_link_libraries(cuda_emu_tests PRIVATE pixood_cuda_emu_rt GTest::gtest_main)
+  pixood_warnings(cuda_emu_tests)
+  gtest_discover_tests(cuda_emu_tests TEST_PREFIX "cuda-emu.emulation." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cuda-emu)
+endif()
 
 # Every command shown in README.md and docs/ runs (or is excluded with a reason), and every --help matches
 # docs/commands.md: tests/docs/doc_commands.py (Python standard library only).
@@ -73,10 +111,11 @@ add_test(NAME python.pytest
 set_tests_properties(python.pytest PROPERTIES TIMEOUT 1500
   ENVIRONMENT "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;OMP_NUM_THREADS=2")
 
-# The GPU device check cannot run here: its shell syntax, its plan (--dry-run), the Python half's argument parsing
-# and its report on an empty run folder (every input reported missing) can.
+# The GPU device check's logic without a GPU: its shell syntax, its plans (--dry-run), the Python half's argument
+# parsing and its report on an empty run folder (every input reported missing); and (label cuda-emu) a whole run
+# against cuda-emu, its GPU-only steps skipped and its times marked as the emulation's.
 add_test(NAME scripts.device_check
-  COMMAND sh -c "bash -n '${PROJECT_SOURCE_DIR}/scripts/device_check.sh' && '${PROJECT_SOURCE_DIR}/scripts/device_check.sh' run --dry-run && '${PROJECT_SOURCE_DIR}/scripts/device_check.sh' pack --dry-run && d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/scripts/gpu_peers.py' report --dir \"$d\" && grep -q 'gtest_backend.json' \"$d/device_check.json\" && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/scripts/gpu_peers.py' frame --out \"$d/f.png\" --width 64 --height 32 && rm -rf \"$d\"")
+  COMMAND sh -c "bash -n '${PROJECT_SOURCE_DIR}/scripts/device_check.sh' && '${PROJECT_SOURCE_DIR}/scripts/device_check.sh' run --dry-run && '${PROJECT_SOURCE_DIR}/scripts/device_check.sh' pack --dry-run && d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/scripts/gpu_peers.py' report --dir \"$d\" && grep -q '\"steps\"' \"$d/device_check.json\" && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/scripts/gpu_peers.py' frame --out \"$d/f.png\" --width 64 --height 32 && rm -rf \"$d\"")
 
 # The Python module (python/, built with PIXOOD_PYTHON_MODULE): pytest under tests/python_module/, importing the
 # build tree's package (build/python/pixood). The 2-thread wall-time test runs alone (RUN_SERIAL): it measures the

@@ -17,12 +17,22 @@ enum class BackendKind {
   Ref,   // plain loops with double accumulation: the oracle every other backend is tested against
   Cpu,   // oneDNN GEMMs + Highway kernels, OpenMP threads
   Cuda,  // NVIDIA GPUs (built with PIXOOD_CUDA)
+  // The cuda backend's own kernels executed on the CPU by an emulation of the GPU (tests and the device check's
+  // dry runs: slow, never a GPU figure). Offered where built (PIXOOD_CUDA_EMU) and PIXOOD_CUDA_EMU=1 is set.
+  CudaEmu,
 };
 
 enum class Precision {
   FP32,
   BF16,  // bf16 operands, fp32 accumulation; LayerNorm statistics and softmax stay fp32
   FP16,  // fp16 operands, fp32 accumulation (GPU backends)
+};
+
+// The attention of the GPU backends in fp16/bf16: pixood's own fused kernel, or cuDNN's fused scaled-dot-product
+// attention (flash attention; a GPU with cuDNN 9, models without RoPE: DINOv2).
+enum class AttentionKernel {
+  Own,
+  Cudnn,
 };
 
 // The Neyman–Pearson scoring variants of the paper.
@@ -35,12 +45,15 @@ enum class Scoring {
 std::string_view name(BackendKind kind);
 std::string_view name(Precision precision);
 std::string_view name(Scoring scoring);
+std::string_view name(AttentionKernel kernel);
 BackendKind parse_backend(std::string_view text);
 Precision parse_precision(std::string_view text);
 Scoring parse_scoring(std::string_view text);
+AttentionKernel parse_attention(std::string_view text);
 // Every value of the enum, in declaration order (for help texts and tests).
 std::vector<Precision> all_precisions();
 std::vector<Scoring> all_scorings();
+std::vector<AttentionKernel> all_attention_kernels();
 
 // How many per-input-size plans a Session keeps (least recently used evicted first).
 struct PlanLimits {

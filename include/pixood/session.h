@@ -35,12 +35,14 @@ struct SessionOptions {
   int threads = 0;            // threads of this Session's calls (CPU backends); 0 = the process default
   bool class_scores = false;  // fill Detection::class_scores
   bool class_map = false;     // fill Detection::class_map
+  AttentionKernel attention = AttentionKernel::Own;  // cudnn: the cuda backend in fp16/bf16, DINOv2 models
   PlanLimits plans;
 };
 
 struct StageTimes {
   double preprocess_ms = 0, backbone_ms = 0, decoder_ms = 0, prototypes_ms = 0, scoring_ms = 0, upsample_ms = 0;
   double total_ms = 0;
+  bool graph_replay = false;  // a GPU backend ran the frame as a replay of its plan's captured graph
 };
 
 struct Detection {
@@ -59,6 +61,12 @@ struct PlanStats {
   uint64_t built = 0;     // plans built so far (a miss each)
   uint64_t reused = 0;    // frames that found their plan
   uint64_t evicted = 0;
+  // GPU backends (CUDA graphs): plans whose frame was captured, frames replayed, captures that failed (those
+  // plans run kernel by kernel) and the first failure's reason. Host backends: all zero.
+  uint64_t graphs_captured = 0;
+  uint64_t graph_replays = 0;
+  uint64_t graph_failures = 0;
+  std::string graph_error;
 };
 
 class Model;

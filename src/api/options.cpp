@@ -19,9 +19,11 @@ E parse_enum(std::string_view text, const std::array<E, N>& values, const char* 
   fail("unknown {} '{}' (expected {})", what, text, valid);
 }
 
-constexpr std::array<BackendKind, 3> kBackends = {BackendKind::Ref, BackendKind::Cpu, BackendKind::Cuda};
+constexpr std::array<BackendKind, 4> kBackends = {BackendKind::Ref, BackendKind::Cpu, BackendKind::Cuda,
+                                                  BackendKind::CudaEmu};
 constexpr std::array<Precision, 3> kPrecisions = {Precision::FP32, Precision::BF16, Precision::FP16};
 constexpr std::array<Scoring, 3> kScorings = {Scoring::Baseline, Scoring::Exact, Scoring::Lut};
+constexpr std::array<AttentionKernel, 2> kAttention = {AttentionKernel::Own, AttentionKernel::Cudnn};
 
 }  // namespace
 
@@ -30,6 +32,7 @@ std::string_view name(BackendKind kind) {
     case BackendKind::Ref: return "ref";
     case BackendKind::Cpu: return "cpu";
     case BackendKind::Cuda: return "cuda";
+    case BackendKind::CudaEmu: return "cuda-emu";
   }
   return "?";
 }
@@ -52,11 +55,21 @@ std::string_view name(Scoring scoring) {
   return "?";
 }
 
+std::string_view name(AttentionKernel kernel) {
+  switch (kernel) {
+    case AttentionKernel::Own: return "own";
+    case AttentionKernel::Cudnn: return "cudnn";
+  }
+  return "?";
+}
+
 BackendKind parse_backend(std::string_view text) { return parse_enum(text, kBackends, "backend"); }
 Precision parse_precision(std::string_view text) { return parse_enum(text, kPrecisions, "precision"); }
 Scoring parse_scoring(std::string_view text) { return parse_enum(text, kScorings, "scoring variant"); }
 std::vector<Precision> all_precisions() { return {kPrecisions.begin(), kPrecisions.end()}; }
 std::vector<Scoring> all_scorings() { return {kScorings.begin(), kScorings.end()}; }
+AttentionKernel parse_attention(std::string_view text) { return parse_enum(text, kAttention, "attention kernel"); }
+std::vector<AttentionKernel> all_attention_kernels() { return {kAttention.begin(), kAttention.end()}; }
 
 ClassSelection ClassSelection::all() {
   ClassSelection s;

@@ -18,6 +18,7 @@ struct Session::Impl {
   FrameSpec spec;
   std::mutex mutex;
   LruCache<std::tuple<int, int, int>, FramePlan> plans;
+  PlanStats graphs;  // the graph counters (the plans' own go with them when evicted)
 
   Impl(std::shared_ptr<const Model::Impl> m, const SessionOptions& o)
       : model(std::move(m)), options(o), plans(o.plans.max_plans, o.plans.max_bytes) {}
@@ -43,7 +44,17 @@ Session Model::session(const SessionOptions& o) const {
   s.scoring = o.scoring;
   s.class_scores = o.class_scores;
   s.class_map = o.class_map;
+  s.attention = o.attention;
+  if (o.attention == AttentionKernel::Cudnn) {
+    PIXOOD_CHECK(o.backend == BackendKind::Cuda,
+                 "attention 'cudnn' runs cuDNN's kernels on the cuda backend only{}",
+                 o.backend == BackendKind::CudaEmu ? " (cuda-emu executes pixood's own kernels, not cuDNN's)" : "");
+    PIXOOD_CHECK(o.precision != Precision::FP32, "attention 'cudnn' computes in fp16 or bf16, not fp32");
+  }
   impl->prepared = impl_->prepare(o.backend, o.precision);
+  PIXOOD_CHECK(o.attention != AttentionKernel::Cudnn || impl->prepared->backbone->arch.family != Family::DINOv3,
+               "attention 'cudnn': {} rotates q and k (RoPE), which cuDNN's fused attention does not: use the own "
+               "kernel", impl->prepared->backbone->arch.name);
   PIXOOD_CHECK(o.scoring != Scoring::Lut || impl->prepared->head.scorer->has_lut,
                "{}: the model has no LUT for scoring 'lut' (use exact or baseline)", impl_->path);
   return Session(std::move(impl));
@@ -71,6 +82,13 @@ void Session::detect(const ImageView& image, Detection& out) {
     return build_frame_plan(*d.prepared, d.spec, image.height, image.width, image.format);
   });
   run_frame(*d.prepared, d.spec, plan, image, out);
+  const ExecContext::GraphStatus g = plan.ctx->graph_status();
+  if (out.times.graph_replay) ++d.graphs.graph_replays;
+  if (!plan.graph_counted && (g.captured || g.failed)) {
+    plan.graph_counted = true;  // counted once per plan, on the frame that captured it (or failed to)
+    ++(g.captured ? d.graphs.graphs_captured : d.graphs.graph_failures);
+    if (g.failed && d.graphs.graph_error.empty()) d.graphs.graph_error = g.error;
+  }
 }
 
 Detection Session::detect(const ImageView& image) {
@@ -82,7 +100,13 @@ Detection Session::detect(const ImageView& image) {
 PlanStats Session::plan_stats() const {
   std::lock_guard<std::mutex> lock(impl_->mutex);
   const auto& p = impl_->plans;
-  return PlanStats{p.size(), p.bytes(), p.built(), p.reused(), p.evicted()};
+  PlanStats s = impl_->graphs;
+  s.plans = p.size();
+  s.bytes = p.bytes();
+  s.built = p.built();
+  s.reused = p.reused();
+  s.evicted = p.evicted();
+  return s;
 }
 
 size_t Session::memory_bytes() const {

@@ -9,6 +9,7 @@
 #include <functional>
 #include <memory>
 #include <span>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -100,6 +101,16 @@ class ExecContext {
   virtual void end_frame();
   double stage_ms(StageId stage) const { return ms_[static_cast<size_t>(stage)]; }
   double total_ms() const { return total_ms_; }
+
+  // How a device backend runs this context's frames as graphs (host backends: nothing captured or replayed).
+  struct GraphStatus {
+    bool captured = false;       // the plan's frame is captured: later frames replay it
+    bool failed = false;         // a capture failed: the frames run kernel by kernel
+    uint64_t replays = 0;        // frames run as replays
+    bool last_replayed = false;  // the last frame was one
+    std::string error;           // why the capture failed
+  };
+  virtual GraphStatus graph_status() const { return {}; }
 
  protected:
   std::array<double, static_cast<size_t>(StageId::kCount)> ms_{};
@@ -223,6 +234,8 @@ using BackendFactory = std::function<std::shared_ptr<Backend>()>;
 // Adds a backend to the registry (later registrations of a kind replace earlier ones). The built-in backends
 // are registered before the first lookup.
 void register_backend(BackendKind kind, BackendFactory factory);
+// With the precisions it computes, known without making it (a plugin: listing the test cases loads nothing).
+void register_backend(BackendKind kind, BackendFactory factory, std::vector<Precision> precisions);
 // The process's instance of a registered backend (made on first use, shared by every Model and test); throws
 // naming the registered backends otherwise.
 std::shared_ptr<Backend> get_backend(BackendKind kind);

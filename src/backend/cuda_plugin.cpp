@@ -10,6 +10,7 @@
 
 #include "backend/backend.h"
 #include "backend/cuda/plugin_api.h"
+#include "backend/cuda_emu/emu_api.h"
 #include "core/check.h"
 
 namespace pixood::cuda_plugin {
@@ -97,37 +98,67 @@ const Probe& probe() {
   return p;
 }
 
-// Loaded once; a failure is remembered and rethrown with the same message.
-const cuda::PluginApi& plugin() {
-  static std::once_flag once;
-  static const cuda::PluginApi* api = nullptr;
-  static std::string error;
-  std::call_once(once, [] {
-    if (!built()) {
-      error = probe().status;
+// A plugin file, loaded once; a failure is remembered and rethrown with the same message.
+struct Plugin {
+  std::once_flag once;
+  void* lib = nullptr;
+  const cuda::PluginApi* api = nullptr;
+  std::string error;
+};
+
+// `what` names it in errors ("CUDA plugin"); `unbuilt` is the error when this build has no such plugin.
+const cuda::PluginApi& load(Plugin& p, const std::string& path, const char* what, bool is_built,
+                            const std::string& unbuilt) {
+  std::call_once(p.once, [&] {
+    if (!is_built) {
+      p.error = unbuilt;
       return;
     }
-    const std::string path = plugin_path();
-    void* lib = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
-    if (lib == nullptr) {
+    p.lib = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
+    if (p.lib == nullptr) {
       const char* why = dlerror();
-      error = "the CUDA plugin " + path + " could not be loaded: " + (why ? why : "?");
+      p.error = std::string("the ") + what + " " + path + " could not be loaded: " + (why ? why : "?");
       return;
     }
-    const auto entry = reinterpret_cast<const cuda::PluginApi* (*)()>(dlsym(lib, cuda::kPluginEntry));
+    const auto entry = reinterpret_cast<const cuda::PluginApi* (*)()>(dlsym(p.lib, cuda::kPluginEntry));
     const cuda::PluginApi* a = entry ? entry() : nullptr;
     if (a == nullptr) {
-      error = "the CUDA plugin " + path + " has no " + cuda::kPluginEntry + " (not a pixood plugin?)";
+      p.error = std::string("the ") + what + " " + path + " has no " + cuda::kPluginEntry + " (not a pixood plugin?)";
     } else if (a->abi != cuda::kPluginAbi || std::string(a->version) != PIXOOD_VERSION) {
-      error = "the CUDA plugin " + path + " is of pixood " + a->version + " (plugin ABI " + std::to_string(a->abi) +
-              "), this library is " + PIXOOD_VERSION + " (ABI " + std::to_string(cuda::kPluginAbi) +
-              "): install the plugin of the same build";
+      p.error = std::string("the ") + what + " " + path + " is of pixood " + a->version + " (plugin ABI " +
+                std::to_string(a->abi) + "), this library is " + PIXOOD_VERSION + " (ABI " +
+                std::to_string(cuda::kPluginAbi) + "): install the plugin of the same build";
     } else {
-      api = a;
+      p.api = a;
     }
   });
-  if (api == nullptr) fail("{}", error);
-  return *api;
+  if (p.api == nullptr) fail("{}", p.error);
+  return *p.api;
+}
+
+const cuda::PluginApi& plugin() {
+  static Plugin p;
+  return load(p, plugin_path(), "CUDA plugin", built(), probe().status);
+}
+
+Plugin& emu_plugin_state() {
+  static Plugin p;
+  return p;
+}
+
+const cuda::PluginApi& emu_plugin() {
+  return load(emu_plugin_state(), emu_plugin_path(), "cuda-emu plugin", emu_built(),
+              "this build has no cuda-emu (configure where the CUDA toolkit's headers and Boost.Context are: "
+              "cmake/CudaEmu.cmake)");
+}
+
+std::string beside_library(const char* file) {
+  Dl_info info{};
+  if (dladdr(reinterpret_cast<void*>(&plugin_path), &info) != 0 && info.dli_fname != nullptr) {
+    const std::filesystem::path self = std::filesystem::absolute(info.dli_fname);
+    return (self.parent_path() / file).string();
+  }
+  return file;
 }
 
 }  // namespace
@@ -145,12 +176,7 @@ std::string device_status() { return probe().status; }
 
 std::string plugin_path() {
   if (const char* env = std::getenv("PIXOOD_CUDA_PLUGIN"); env != nullptr && *env != '\0') return env;
-  Dl_info info{};
-  if (dladdr(reinterpret_cast<void*>(&plugin_path), &info) != 0 && info.dli_fname != nullptr) {
-    const std::filesystem::path self = std::filesystem::absolute(info.dli_fname);
-    return (self.parent_path() / "libpixood_cuda.so").string();
-  }
-  return "libpixood_cuda.so";
+  return beside_library("libpixood_cuda.so");
 }
 
 std::shared_ptr<Backend> make_backend() {
@@ -161,5 +187,48 @@ std::shared_ptr<Backend> make_backend() {
 std::string plugin_device_status() { return plugin().device_status(); }
 bool graphs_enabled() { return plugin().graphs_enabled(); }
 void set_graphs_enabled(bool enabled) { plugin().set_graphs_enabled(enabled); }
+
+bool emu_built() {
+#ifdef PIXOOD_HAVE_CUDA_EMU
+  return true;
+#else
+  return false;
+#endif
+}
+
+std::string emu_plugin_path() {
+  if (const char* env = std::getenv("PIXOOD_CUDA_EMU_PLUGIN"); env != nullptr && *env != '\0') return env;
+  return beside_library("libpixood_cuda_emu.so");
+}
+
+std::string emu_status() {
+  if (!emu_built()) return "this build has no cuda-emu (cmake/CudaEmu.cmake: the CUDA headers and Boost.Context)";
+  const char* env = std::getenv("PIXOOD_CUDA_EMU");
+  if (env == nullptr || std::string(env) != "1") return "cuda-emu is offered only with PIXOOD_CUDA_EMU=1 in the environment";
+  if (!std::filesystem::exists(emu_plugin_path())) return "the cuda-emu plugin " + emu_plugin_path() + " is missing";
+  return "";
+}
+
+bool emu_enabled() { return emu_status().empty(); }
+
+bool emu_present() { return emu_built() && std::filesystem::exists(emu_plugin_path()); }
+
+std::shared_ptr<Backend> make_emu_backend() {
+  PIXOOD_CHECK(emu_present(), "the cuda-emu backend is not available: {}", emu_status());
+  return emu_plugin().make_backend();
+}
+
+const emu::EmuApi& emu_control() {
+  emu_plugin();
+  static const emu::EmuApi* api = [] {
+    const auto entry = reinterpret_cast<const emu::EmuApi* (*)()>(dlsym(emu_plugin_state().lib, emu::kEmuApiEntry));
+    return entry ? entry() : nullptr;
+  }();
+  PIXOOD_CHECK(api != nullptr && api->abi == emu::kEmuApiAbi, "the cuda-emu plugin {} has no control table {} of ABI {}",
+               emu_plugin_path(), emu::kEmuApiEntry, emu::kEmuApiAbi);
+  return *api;
+}
+
+void set_emu_graphs_enabled(bool enabled) { emu_plugin().set_graphs_enabled(enabled); }
 
 }  // namespace pixood::cuda_plugin

@@ -8,6 +8,9 @@
 namespace pixood {
 class Backend;
 }
+namespace pixood::emu {
+struct EmuApi;
+}
 
 namespace pixood::cuda_plugin {
 
@@ -29,5 +32,22 @@ std::string plugin_device_status();
 // Whether plans capture their frames as CUDA graphs (loads the plugin).
 bool graphs_enabled();
 void set_graphs_enabled(bool enabled);
+
+// cuda-emu: the same backend built against the CPU emulation of the GPU (cmake/CudaEmu.cmake), a second plugin,
+// libpixood_cuda_emu.so beside the first (or $PIXOOD_CUDA_EMU_PLUGIN). Registered as the backend `cuda-emu` only
+// where the environment has PIXOOD_CUDA_EMU=1 (the test suites and the device check's dry runs set it) and the
+// plugin file exists; it loads only when the backend is made.
+bool emu_built();
+// Built and its file found (what make_emu_backend needs); enabled: present and PIXOOD_CUDA_EMU=1.
+bool emu_present();
+bool emu_enabled();
+// Why emu_enabled() is false ("" when it is true).
+std::string emu_status();
+std::string emu_plugin_path();
+std::shared_ptr<Backend> make_emu_backend();
+// The emulation's control table (seed, statistics, test switches); loads the plugin.
+const emu::EmuApi& emu_control();
+// The emulated plugin's own graph switch (each plugin has its own).
+void set_emu_graphs_enabled(bool enabled);
 
 }  // namespace pixood::cuda_plugin

@@ -19,6 +19,8 @@ struct Registry {
   std::mutex mutex;
   std::map<BackendKind, BackendFactory> factories;
   std::map<BackendKind, std::shared_ptr<Backend>> instances;
+  // The precisions of a plugin backend, known without loading it (listing the test cases maps no plugin).
+  std::map<BackendKind, std::vector<Precision>> precisions;
   bool cuda_probed = false;
 
   Registry() {
@@ -31,10 +33,19 @@ struct Registry {
   void probe_cuda() {
     if (cuda_probed) return;
     cuda_probed = true;
-    if (cuda_plugin::device_count() > 0 && factories.count(BackendKind::Cuda) == 0)
+    if (cuda_plugin::device_count() > 0 && factories.count(BackendKind::Cuda) == 0) {
       factories[BackendKind::Cuda] = [] { return cuda_plugin::make_backend(); };
+      precisions[BackendKind::Cuda] = all_precisions();
+    }
+    // cuda-emu (cuda_plugin.h): the CUDA backend on the CPU, where built and PIXOOD_CUDA_EMU=1.
+    if (cuda_plugin::emu_enabled() && factories.count(BackendKind::CudaEmu) == 0) {
+      factories[BackendKind::CudaEmu] = [] { return cuda_plugin::make_emu_backend(); };
+      precisions[BackendKind::CudaEmu] = all_precisions();
+    }
   }
 };
+
+bool is_plugin(BackendKind kind) { return kind == BackendKind::Cuda || kind == BackendKind::CudaEmu; }
 
 Registry& registry() {
   static Registry r;
@@ -54,6 +65,14 @@ void register_backend(BackendKind kind, BackendFactory factory) {
   std::lock_guard<std::mutex> lock(r.mutex);
   r.factories[kind] = std::move(factory);
   r.instances.erase(kind);
+  r.precisions.erase(kind);
+}
+
+void register_backend(BackendKind kind, BackendFactory factory, std::vector<Precision> precisions) {
+  register_backend(kind, std::move(factory));
+  Registry& r = registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  r.precisions[kind] = std::move(precisions);
 }
 
 std::shared_ptr<Backend> get_backend(BackendKind kind) {
@@ -61,13 +80,14 @@ std::shared_ptr<Backend> get_backend(BackendKind kind) {
   std::lock_guard<std::mutex> lock(r.mutex);
   auto it = r.instances.find(kind);
   if (it != r.instances.end()) return it->second;
-  if (kind == BackendKind::Cuda) r.probe_cuda();
+  if (is_plugin(kind)) r.probe_cuda();
   auto f = r.factories.find(kind);
   if (f == r.factories.end()) {
     std::string why;
     if (kind == BackendKind::Cuda)
       why = cuda_plugin::built() ? " (built with CUDA, but no usable GPU: " + cuda_plugin::device_status() + ")"
                                  : " (this build has no CUDA: configure with -DPIXOOD_CUDA=ON)";
+    if (kind == BackendKind::CudaEmu) why = " (" + cuda_plugin::emu_status() + ")";
     fail("backend '{}' is not available{}; this build has: {}", name(kind), why, registered_names(r));
   }
   return r.instances.emplace(kind, f->second()).first->second;
@@ -85,11 +105,18 @@ std::vector<BackendKind> available_backends() {
 bool backend_available(BackendKind kind) {
   Registry& r = registry();
   std::lock_guard<std::mutex> lock(r.mutex);
-  if (kind == BackendKind::Cuda) r.probe_cuda();
+  if (is_plugin(kind)) r.probe_cuda();
   return r.factories.count(kind) > 0;
 }
 
 std::vector<Precision> backend_precisions(BackendKind kind) {
+  {
+    Registry& r = registry();
+    std::lock_guard<std::mutex> lock(r.mutex);
+    if (is_plugin(kind)) r.probe_cuda();
+    auto it = r.precisions.find(kind);
+    if (it != r.precisions.end() && r.factories.count(kind) && !r.instances.count(kind)) return it->second;
+  }
   const std::shared_ptr<Backend> b = get_backend(kind);
   std::vector<Precision> out;
   for (Precision p : all_precisions())

@@ -132,6 +132,12 @@ std::string energy_cell(const EnergyResult& e) {
 
 namespace {
 
+bool device_backend(const BenchOptions& o) { return o.backend == BackendKind::Cuda || o.backend == BackendKind::CudaEmu; }
+
+constexpr const char* kEmulatedNote =
+    "cuda-emu runs the CUDA backend's kernels on the CPU under an emulation of the GPU: its times are the "
+    "emulation's, never GPU figures";
+
 bool cpu_bf16(const BenchOptions& o) { return o.backend == BackendKind::Cpu && o.precision == Precision::BF16; }
 
 // Which bf16 the CPU backend runs here: native bf16 GEMMs, or fp32 kernels on rounded operands (about fp32 speed).
@@ -219,7 +225,7 @@ json report_json(const BenchReport& r) {
                    {"input_width", r.input_width}, {"input_height", r.input_height},
                    {"grid", {r.work.grid_h, r.work.grid_w}}, {"head_grid", {r.work.head_h, r.work.head_w}},
                    {"tokens", r.work.tokens}, {"label", r.label}, {"precision", name(o.precision)}, {"scoring", name(o.scoring)},
-                   {"classes", r.classes}, {"backend", name(o.backend)}, {"threads", r.threads}, {"iters", o.iters},
+                   {"classes", r.classes}, {"backend", name(o.backend)}, {"attention", name(o.attention)}, {"threads", r.threads}, {"iters", o.iters},
                    {"warmup", o.warmup}, {"baseline", o.baseline},
                    {"baseline_iters", o.baseline ? (o.baseline_iters > 0 ? o.baseline_iters : o.iters) : 0},
                    {"energy_mode", o.energy.mode}, {"percentiles", kPercentileDefinition}};
@@ -232,6 +238,11 @@ json report_json(const BenchReport& r) {
     return j;
   }
   const json p = pipeline_json(r.pixood, r.work, r.sensors_unavailable);
+  if (o.backend == BackendKind::CudaEmu) j["emulated"] = kEmulatedNote;
+  if (device_backend(o))
+    j["graph"] = {{"plans_captured", r.plans.graphs_captured}, {"frames_replayed", r.plans.graph_replays},
+                  {"frames", o.warmup + r.pixood.frames}, {"capture_failures", r.plans.graph_failures},
+                  {"capture_error", r.plans.graph_error}};
   j["stages"] = p["stages"];
   j["end_to_end"] = p["end_to_end"];
   j["end_to_end_whole_frame"] = p["end_to_end_whole_frame"];
@@ -287,7 +298,16 @@ std::string report_text(const BenchReport& r) {
   }
   t += fmt::format("percentiles: {}\n\n", kPercentileDefinition);
   if (r.soak) return t + soak_text(*r.soak);
+  if (o.backend == BackendKind::CudaEmu) t += fmt::format("NOTE: {}\n\n", kEmulatedNote);
   t += fmt::format("pixood ({} frames):\n{}", r.pixood.frames, pipeline_text(r.pixood, r.work));
+  if (device_backend(o)) {
+    const PlanStats& g = r.plans;
+    t += g.graph_failures > 0
+             ? fmt::format("  CUDA graph: capture FAILED ({}): the frames ran kernel by kernel\n", g.graph_error)
+         : g.graphs_captured > 0 ? fmt::format("  CUDA graph: captured; {} of {} frames (warm-up included) replayed it\n",
+                                               g.graph_replays, o.warmup + r.pixood.frames)
+                                 : std::string("  CUDA graph: none (graphs off: PIXOOD_CUDA_GRAPHS=0)\n");
+  }
   t += fmt::format("  peak memory: {:.1f} MB ({})\n", static_cast<double>(r.memory.peak_rss_bytes) / (1024.0 * 1024.0),
                    r.memory.source);
   t += energy_text(r.pixood.energy);

@@ -199,6 +199,7 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
   dopt.classes = o.classes;
   dopt.backend = o.backend;
   dopt.precision = o.precision;
+  dopt.attention = o.attention;
   dopt.threads = o.threads;
   dopt.label = o.size;
   Detector det = Detector::open(o.model, dopt);
@@ -207,7 +208,7 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
   rep.label = det.session().label();
 
   EnergyOptions eo = o.energy;
-  eo.pipeline_on_gpu = false;  // the backends (cpu, ref) compute on the CPU
+  eo.pipeline_on_gpu = o.backend == BackendKind::Cuda;  // cuda-emu, cpu and ref compute on the CPU
   SensorChoice choice = open_energy_sensor(eo);
   rep.sensors_unavailable = choice.unavailable;
   if (choice.sensor) rep.sensor = choice.sensor->description();
@@ -248,6 +249,7 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
     det.run(img, d);
     return d.times;
   });
+  rep.plans = det.session().plan_stats();
   rep.memory = memory_usage();
 
   if (o.baseline) {

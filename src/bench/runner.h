@@ -30,6 +30,7 @@ struct BenchOptions {
   Scoring scoring = Scoring::Lut;
   ClassSelection classes;
   BackendKind backend = BackendKind::Cpu;
+  AttentionKernel attention = AttentionKernel::Own;
   int threads = 0;    // 0 = the process default
   int sessions = 1;   // > 1: also time N sessions on one model in N threads (throughput, memory)
   int soak = 0;       // > 0: instead of the timed loop, this many frames through one Session (bench/soak.h)
@@ -81,6 +82,7 @@ struct BenchReport {
   StageWork work;
   MemoryUsage memory;  // after the pixood loop (before the baseline is loaded)
   PipelineResult pixood;
+  PlanStats plans;  // after the pixood loop: its plans and (GPU backends) graph captures and replays
   std::optional<PipelineResult> baseline;
   std::vector<StageDeviation> accuracy;  // --accuracy: per stage vs fp32 (empty otherwise)
   std::optional<SessionsResult> sessions;  // --sessions N > 1

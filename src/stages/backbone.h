@@ -52,6 +52,7 @@ struct BackbonePlan {
   Buffer pos_patch;           // [P, D] (DINOv2)
   Buffer rope_cos, rope_sin;  // [P, head_dim] (DINOv3)
   Buffer x, h, qkv, attn, ffn, ffn_gated;
+  AttentionKernel attention = AttentionKernel::Own;  // a GPU backend's choice (SessionOptions::attention)
   size_t bytes() const;
 };
 

@@ -116,6 +116,7 @@ std::unique_ptr<FramePlan> build_frame_plan(const PreparedModel& m, const FrameS
   if (format == PixelFormat::RGB8) p->staging = b.allocate(floats(3 * pixels));
   p->input = b.allocate(floats(3LL * p->size.height * p->size.width));
   p->backbone = plan_backbone(b, *m.backbone, p->size.height, p->size.width);
+  p->backbone.attention = spec.attention;
   const PatchGrid g = p->backbone.grid;
   const int64_t L = static_cast<int64_t>(spec.taps.size());
   p->features = b.allocate(floats(g.patches() * L * a.embed_dim));
@@ -169,6 +170,7 @@ void run_frame(const PreparedModel& m, const FrameSpec& spec, FramePlan& p, cons
   t.scoring_ms = ctx.stage_ms(StageId::Scoring);
   t.upsample_ms = ctx.stage_ms(StageId::Upsample);
   t.total_ms = ctx.total_ms();
+  t.graph_replay = ctx.graph_status().last_replayed;
 }
 
 }  // namespace pixood

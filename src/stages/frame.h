@@ -40,6 +40,7 @@ struct FrameSpec {
   Scoring scoring = Scoring::Lut;
   std::vector<int> classes;
   bool class_scores = false, class_map = false;
+  AttentionKernel attention = AttentionKernel::Own;
 };
 
 struct FramePlan {
@@ -52,6 +53,7 @@ struct FramePlan {
   BackbonePlan backbone;
   HeadPlan head;
   Buffer anomaly, class_scores, class_map;  // device backends: the outputs before download
+  bool graph_counted = false;               // Session's graph statistics have this plan's capture
   size_t bytes() const;
 };
 

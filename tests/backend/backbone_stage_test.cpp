@@ -74,8 +74,9 @@ TEST_P(BackboneOnBackend, Dinov3SwigluMatchesRef) {
 
 // A plan of B = 2 frames (the batched plans of the GPU throughput issue: GEMMs and norms over both frames' rows,
 // attention per frame) gives each frame's features as a plan of one frame does (reference: the same backend and
-// precision with B = 1; tolerance: 1e-6 × max |ref| in fp32, the backend's kernel tolerance otherwise, since a GEMM
-// over more rows may block its sums differently).
+// precision with B = 1; tolerance: 1e-6 × max |ref| in fp32 on the host backends, the backend's kernel tolerance
+// otherwise — a GEMM over more rows may block its sums differently, and cuBLASLt may pick another algorithm for
+// another M on a GPU).
 void batch_equals_singles(BackendKind kind, Precision precision, const ArchConfig& arch, int height, int width,
                           const std::vector<int>& taps) {
   Backend& backend = *get_backend(kind);
@@ -95,7 +96,7 @@ void batch_equals_singles(BackendKind kind, Precision precision, const ArchConfi
   both.insert(both.end(), x2.begin(), x2.end());
   const std::vector<float> batched = run(2, both), f1 = run(1, x1), f2 = run(1, x2);
   ASSERT_EQ(batched.size(), 2 * out);
-  const double tol = precision == Precision::FP32 ? 1e-6 : test::kernel_tolerance(precision);
+  const double tol = precision == Precision::FP32 && backend.host_memory() ? 1e-6 : test::kernel_tolerance(precision);
   const auto half = static_cast<std::ptrdiff_t>(out);
   const test::Diff d1 = test::compare(std::vector<float>(batched.begin(), batched.begin() + half), f1);
   const test::Diff d2 = test::compare(std::vector<float>(batched.begin() + half, batched.end()), f2);

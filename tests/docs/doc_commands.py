@@ -81,6 +81,11 @@ COMMANDS = {
                                                 "scripts.device_check runs its --dry-run"},
     "scripts/device_check.sh run": {"exclude": NEEDS_GPU},
     "scripts/gpu_peers.py torch": {"exclude": NEEDS_GPU},
+    # docs/contributing.md: cuda-emu
+    "ctest --test-dir build -L cuda-emu -j2 ctest --test-dir build -R 'cuda-emu.seed2.backend.Shapes/Att'":
+        {"exclude": "the cuda-emu suites themselves, which this CTest run holds (label cuda-emu)"},
+    "scripts/cuda_emu_mutants.py --build build": {"exclude": "rebuilds the cuda-emu plugin once per mutation (minutes); "
+                                                             "run by hand after a kernel change"},
     # docs/contributing.md
     "./run build cmake --build build -j2 --target unit_tests ctest --test-dir build -R Detector":
         {"exclude": "the developer's build-and-test loop; this suite runs after that build"},

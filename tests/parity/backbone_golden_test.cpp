@@ -3,6 +3,7 @@
 // the original layout). Tolerance: max abs error ≤ 1e-4 × the reference's max abs value (fp32), on every backend.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -12,6 +13,7 @@
 #include "model/backbone_loader.h"
 #include "pixood/backbone.h"
 #include "pixood/runtime.h"
+#include "support/backends.h"
 #include "support/test_support.h"
 
 namespace pixood {
@@ -80,6 +82,7 @@ TEST_P(BackboneGolden, MatchesReference) {
 
 // Every registered backend in fp32.
 std::vector<std::tuple<GoldenCase, BackendKind>> all_cases() {
+  test::register_test_backends();  // cuda-emu too, where built
   std::vector<std::tuple<GoldenCase, BackendKind>> v;
   for (const GoldenCase& c : load_cases()) {
     for (BackendKind k : available_backends()) {
@@ -92,7 +95,9 @@ std::vector<std::tuple<GoldenCase, BackendKind>> all_cases() {
 
 std::string case_name(const ::testing::TestParamInfo<std::tuple<GoldenCase, BackendKind>>& info) {
   const GoldenCase& c = std::get<0>(info.param);
-  return c.family + "_" + c.name + "_" + std::string(name(std::get<1>(info.param)));
+  std::string backend(name(std::get<1>(info.param)));
+  std::replace(backend.begin(), backend.end(), '-', '_');  // cuda-emu → cuda_emu (test names are identifiers)
+  return c.family + "_" + c.name + "_" + backend;
 }
 
 INSTANTIATE_TEST_SUITE_P(Fixtures, BackboneGolden, ::testing::ValuesIn(all_cases()), case_name);

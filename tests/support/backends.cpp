@@ -1,11 +1,22 @@
 // Test backends and device arrays.
 #include "support/backends.h"
 
+#include "backend/cuda_plugin.h"
 #include "pixood/runtime.h"
 
 namespace pixood::test {
 
+void register_test_backends() {
+  static const bool done = [] {
+    if (cuda_plugin::emu_present())
+      register_backend(BackendKind::CudaEmu, [] { return cuda_plugin::make_emu_backend(); }, all_precisions());
+    return true;
+  }();
+  (void)done;
+}
+
 std::vector<BackendCase> backend_cases(bool with_ref, bool fp32_only) {
+  register_test_backends();
   std::vector<BackendCase> out;
   for (BackendKind k : available_backends()) {
     if (k == BackendKind::Ref && !with_ref) continue;
@@ -16,7 +27,10 @@ std::vector<BackendCase> backend_cases(bool with_ref, bool fp32_only) {
 }
 
 std::string backend_case_name(const BackendCase& c) {
-  return std::string(name(c.kind)) + "_" + std::string(name(c.precision));
+  std::string s = std::string(name(c.kind)) + "_" + std::string(name(c.precision));
+  for (char& ch : s)
+    if (ch == '-') ch = '_';  // test names: cuda-emu → cuda_emu
+  return s;
 }
 
 void PrintTo(const BackendCase& c, std::ostream* os) { *os << backend_case_name(c); }

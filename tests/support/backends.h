@@ -16,6 +16,10 @@ struct BackendCase {
   Precision precision = Precision::FP32;
 };
 
+// cuda-emu (the CUDA backend's kernels executed on the CPU) in the test process where its plugin was built: the
+// backend-parameterised suites then run the real kernel bodies. backend_cases() calls it.
+void register_test_backends();
+
 // Registered backends × their precisions; `with_ref` keeps ref itself (for tests against fixtures rather than
 // against ref); `fp32_only` keeps fp32.
 std::vector<BackendCase> backend_cases(bool with_ref, bool fp32_only = false);

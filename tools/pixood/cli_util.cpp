@@ -74,6 +74,12 @@ CLI::Option* add_precision_option(CLI::App* cmd, Precision& target, const std::s
   return add_enum_option(cmd, "--precision", target, all_precisions(), help);
 }
 
+CLI::Option* add_attention_option(CLI::App* cmd, AttentionKernel& target) {
+  return add_enum_option(cmd, "--attention", target, all_attention_kernels(),
+                         "GPU attention in fp16/bf16: pixood's own fused kernel, or cuDNN's fused SDPA (cuda backend, "
+                         "DINOv2 models)");
+}
+
 CLI::Option* add_scoring_option(CLI::App* cmd, Scoring& target) {
   return add_enum_option(cmd, "--scoring", target, all_scorings(), "N-P scoring variant");
 }

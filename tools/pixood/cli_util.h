@@ -59,6 +59,7 @@ CLI::Option* add_enum_option(CLI::App* cmd, const std::string& flag, E& target, 
 CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help = "Compute backend");
 CLI::Option* add_precision_option(CLI::App* cmd, Precision& target, const std::string& help = kPrecisionHelp);
 CLI::Option* add_scoring_option(CLI::App* cmd, Scoring& target);
+CLI::Option* add_attention_option(CLI::App* cmd, AttentionKernel& target);
 CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std::string& flag = "--classes");
 
 // Option validators with plain messages ("--size: 0 is not a positive number"); CLI11's PositiveNumber prints its

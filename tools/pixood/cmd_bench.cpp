@@ -51,6 +51,7 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
   add_scoring_option(cmd, o->scoring);
   add_classes_option(cmd, o->classes);
   add_backend_option(cmd, o->backend);
+  add_attention_option(cmd, o->attention);
   cmd->add_option("--threads", o->threads, "Threads (default: all cores)")->check(non_negative());
   cmd->add_option("--sessions", o->sessions, "Also time N Sessions on one Model at once, each in its own thread with "
                   "--threads threads (default: the cores divided among them), beside one Session with all their "

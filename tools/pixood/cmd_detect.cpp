@@ -170,6 +170,7 @@ void add_detect_command(CLI::App& app) {
                 "Video input: also write each frame's anomaly map as frame_INDEX_TIMEs.anomaly.npy");
   add_backend_option(cmd, a->options.backend);
   add_precision_option(cmd, a->options.precision);
+  add_attention_option(cmd, a->options.attention);
   cmd->add_option("--threads", a->options.threads, "Threads (default: all cores)")->check(non_negative());
   cmd->add_option_function<int64_t>(
          "--max-frame-mib",

@@ -84,7 +84,7 @@ template <class T, int HD>
 __global__ void __launch_bounds__(kThreads) attention_kernel(AttentionArgs a, bool vec) {
   using L = Tile<T, HD>;
   constexpr int BK = L::BK, LDQ = L::LDQ, LDS = L::LDS, LDP = L::LDP, LDO = L::LDO;
-  extern __shared__ __align__(128) unsigned char smem[];
+  PIXOOD_EXTERN_SHARED(128, unsigned char, smem);
   T* qs = reinterpret_cast<T*>(smem + L::q_off);
   T* ks = reinterpret_cast<T*>(smem + L::k_off);
   T* vs = reinterpret_cast<T*>(smem + L::v_off);
@@ -238,7 +238,7 @@ void launch(cudaStream_t s, const AttentionArgs& a) {
   const bool vec = a.head_dim % V == 0 && pitch % V == 0 && reinterpret_cast<uintptr_t>(a.qkv) % 16 == 0;
   const dim3 grid(static_cast<unsigned>((a.tokens + kBQ - 1) / kBQ), static_cast<unsigned>(a.heads),
                   static_cast<unsigned>(a.frames));
-  kernel<<<grid, kThreads, L::bytes, s>>>(a, vec);
+  launch_kernel<attention_kernel<T, HD>>(grid, kThreads, L::bytes, s, a, vec);
   check_launch("attention");
 }
 

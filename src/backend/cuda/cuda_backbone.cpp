@@ -6,6 +6,7 @@
 
 #include <algorithm>
 
+#include "backend/cuda/cudnn_attention.h"
 #include "backend/cuda/gemm.h"
 #include "backend/cuda/kernels.h"
 #include "core/check.h"
@@ -35,9 +36,13 @@ void fused_backbone(CudaContext& c, const BackboneModel& m, BackbonePlan& plan, 
 
   // Patch embedding: im2col in the operand type, one GEMM over every frame's patches into an fp32 staging (h is
   // free until the first block), then the tokens with their positions.
-  im2col(s, input, plan.height, plan.width, a.patch, plan.grid.height, plan.grid.width, F, plan.patches.data(), t);
+  const CudaLinear& embed = lin(m.patch_embed);
+  PIXOOD_CHECK(embed.a_pitch * static_cast<int64_t>(dtype_bytes(t)) <= embed.in_features * 4,
+               "CUDA backbone: patch rows padded to {} elements do not fit the plan's buffer", embed.a_pitch);
+  im2col(s, input, plan.height, plan.width, a.patch, plan.grid.height, plan.grid.width, F, plan.patches.data(), t,
+         embed.a_pitch);
   float* patch_tokens = plan.h.floats();
-  gemm(c, lin(m.patch_embed), plan.patches.data(), F * P, patch_tokens, DType::F32);
+  gemm(c, embed, plan.patches.data(), F * P, patch_tokens, DType::F32);
   embed_tokens(s, x, D, m.cls.floats(), m.pos_cls.floats(), m.registers.floats(), a.registers, plan.pos_patch.floats(),
                P, F, N, patch_tokens);
 
@@ -65,11 +70,14 @@ void fused_backbone(CudaContext& c, const BackboneModel& m, BackbonePlan& plan, 
   const int64_t L = static_cast<int64_t>(taps.size());
   for (int i = 0; i <= last; ++i) {
     const BackboneModel::Block& b = m.blocks[static_cast<size_t>(i)];
+    for (const auto* layer : {&b.qkv, &b.proj, &b.fc1, &b.fc2})  // the plan's activations are unpadded
+      PIXOOD_CHECK(lin(*layer).a_pitch == lin(*layer).in_features,
+                   "CUDA backbone: block {} has a layer of {} inputs, not a multiple of 8", i, lin(*layer).in_features);
     ln.weight = b.norm1_w.floats();
     ln.bias = b.norm1_b.floats();
     layer_norm(s, ln);
     gemm(c, lin(b.qkv), plan.h.data(), rows, plan.qkv.data(), t);
-    attention(s, at);
+    if (plan.attention == AttentionKernel::Cudnn) cudnn_attention(c, at); else attention(s, at);
     gemm(c, lin(b.proj), plan.attn.data(), rows, x, DType::F32, b.ls1.floats());
     ln.weight = b.norm2_w.floats();
     ln.bias = b.norm2_b.floats();

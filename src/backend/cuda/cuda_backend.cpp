@@ -63,7 +63,11 @@ ResampleAxis identity_axis(int n) {
 
 class CudaBackend final : public Backend {
  public:
+#ifdef PIXOOD_CUDA_EMU
+  BackendKind kind() const override { return BackendKind::CudaEmu; }  // these sources, built for cuda-emu
+#else
   BackendKind kind() const override { return BackendKind::Cuda; }
+#endif
   bool supports(Precision) const override { return true; }
   bool host_memory() const override { return false; }
 
@@ -225,9 +229,11 @@ class CudaBackend final : public Backend {
     const auto& l = static_cast<const CudaLinear&>(layer);
     const void* a = x;
     if (l.wt != DType::F32) {  // the GEMM's operands share one type: the activations are rounded once here
-      const int64_t n = rows * l.in_features;
-      void* conv = c.scratch(kConvertIn, static_cast<size_t>(n) * dtype_bytes(l.wt));
-      convert(c.stream(), x, DType::F32, conv, l.wt, n);
+      void* conv = c.scratch(kConvertIn, static_cast<size_t>(rows * l.a_pitch) * dtype_bytes(l.wt));
+      if (l.a_pitch == l.in_features)
+        convert(c.stream(), x, DType::F32, conv, l.wt, rows * l.in_features);
+      else  // rows padded to 16 bytes (gemm.h)
+        convert_rows(c.stream(), x, DType::F32, l.in_features, conv, l.wt, l.a_pitch, rows, l.in_features);
       a = conv;
     }
     switch (e.kind) {

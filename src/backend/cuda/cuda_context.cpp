@@ -7,6 +7,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <mutex>
+#include <set>
+#include <thread>
 
 #include "core/check.h"
 #include "core/stopwatch.h"
@@ -42,7 +44,30 @@ void warn_once(const std::string& message) {
   std::call_once(once, [&] { std::fprintf(stderr, "pixood: %s\n", message.c_str()); });
 }
 
+// The live contexts, for wait_for_this_threads_work.
+struct Live {
+  std::mutex mutex;
+  std::set<CudaContext*> contexts;
+};
+
+Live& live() {
+  static Live* l = new Live;  // never destroyed: contexts may outlive static destruction order
+  return *l;
+}
+
 }  // namespace
+
+void wait_for_this_threads_work() {
+  const std::thread::id me = std::this_thread::get_id();
+  Live& l = live();
+  std::lock_guard<std::mutex> lock(l.mutex);
+  for (CudaContext* c : l.contexts)
+    if (c->user() == me && c->mode() != CudaContext::Mode::Capture) PIXOOD_CUDA_CHECK(cudaStreamSynchronize(c->stream()));
+}
+
+void CudaContext::note_user() { user_.store(std::this_thread::get_id(), std::memory_order_relaxed); }
+
+ExecContext::GraphStatus CudaContext::graph_status() const { return graph_; }
 
 bool graphs_enabled() { return graphs_flag().load() != 0; }
 void set_graphs_enabled(bool enabled) { graphs_flag().store(enabled ? 1 : 0); }
@@ -50,6 +75,7 @@ void set_graphs_enabled(bool enabled) { graphs_flag().store(enabled ? 1 : 0); }
 CudaContext& cuda_context(ExecContext& ctx) {
   auto* c = dynamic_cast<CudaContext*>(&ctx);
   PIXOOD_CHECK(c != nullptr, "the cuda backend was given an execution context of another backend");
+  c->note_user();
   return *c;
 }
 
@@ -58,9 +84,16 @@ CudaContext::CudaContext() {
   PIXOOD_CUBLAS_CHECK(cublasLtCreate(&lt_));
   workspace_ = DeviceMemory(kWorkspaceBytes);
   for (Set& s : sets_) PIXOOD_CUDA_CHECK(cudaEventCreateWithFlags(&s.done, cudaEventDisableTiming));
+  note_user();
+  std::lock_guard<std::mutex> lock(live().mutex);
+  live().contexts.insert(this);
 }
 
 CudaContext::~CudaContext() {
+  {
+    std::lock_guard<std::mutex> lock(live().mutex);
+    live().contexts.erase(this);
+  }
   if (stream_) cudaStreamSynchronize(stream_);
   for (Set& s : sets_) {
     if (s.graph) cudaGraphExecDestroy(s.graph);
@@ -270,7 +303,11 @@ void CudaContext::capture(Set& s, const std::function<void()>& frame) {
   if (!failure.empty()) {
     cudaGetLastError();  // clear a non-sticky error left by the failed capture
     s.graph_failed = true;
+    graph_.failed = true;
+    if (graph_.error.empty()) graph_.error = failure;
     warn_once("CUDA graph capture failed (" + failure + "); this plan runs its kernels one by one");
+  } else {
+    graph_.captured = true;
   }
 }
 
@@ -288,6 +325,7 @@ void CudaContext::launch_on(int set, const std::function<void()>& frame) {
       mode_ = Mode::Eager;
       PIXOOD_CUDA_CHECK(cudaGraphLaunch(s.graph, stream_));
       s.replayed = true;
+      ++graph_.replays;
     } else {
       mode_ = Mode::Eager;
       s.eager_marks.clear();
@@ -297,6 +335,7 @@ void CudaContext::launch_on(int set, const std::function<void()>& frame) {
       if (graphs_enabled() && !s.graph_failed) capture(s, frame);
     }
     PIXOOD_CUDA_CHECK(cudaEventRecord(s.done, stream_));
+    graph_.last_replayed = s.replayed;
   } catch (...) {
     mode_ = Mode::Eager;
     in_frame_ = false;

@@ -14,12 +14,14 @@
 #include <cuda_runtime.h>
 
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <deque>
 #include <functional>
 #include <map>
 #include <memory>
 #include <span>
+#include <thread>
 #include <tuple>
 #include <vector>
 
@@ -73,6 +75,14 @@ class CudaContext : public ExecContext, public KernelCache {
   // and reaches `dst` when the frame is finished; outside one it is done before returning.
   void download(void* dst, const void* src, size_t bytes);
 
+  // Whether this context's frames were captured and replayed (Session and bench report it).
+  GraphStatus graph_status() const override;
+
+  // The thread that last ran work on this context (cuda_context() notes it): the streams copy_to_host and
+  // copy_to_device wait for are that thread's contexts' (wait_for_this_threads_work), never the whole device.
+  void note_user();
+  std::thread::id user() const { return user_.load(std::memory_order_relaxed); }
+
   // Timing: CUDA events at the stage marks (graph nodes in a captured frame); total = host wall time of the frame.
   void begin_frame() override;
   void mark(StageId stage) override;
@@ -115,6 +125,8 @@ class CudaContext : public ExecContext, public KernelCache {
   void set_times(Set& s);
 
   cudaStream_t stream_ = nullptr;
+  std::atomic<std::thread::id> user_{};
+  GraphStatus graph_;
   cublasLtHandle_t lt_ = nullptr;
   DeviceMemory workspace_;
   Mode mode_ = Mode::Eager;
@@ -131,5 +143,8 @@ class CudaContext : public ExecContext, public KernelCache {
 };
 
 CudaContext& cuda_context(ExecContext& ctx);
+
+// Waits for the work the calling thread enqueued on its contexts' streams (those not being captured).
+void wait_for_this_threads_work();
 
 }  // namespace pixood::cuda

@@ -3,6 +3,7 @@
 
 #include <cstring>
 
+#include "backend/cuda/cuda_context.h"
 #include "core/check.h"
 
 namespace pixood::cuda {
@@ -70,7 +71,7 @@ PinnedMemory::~PinnedMemory() {
 
 void copy_to_device(void* dst, const void* src, size_t bytes) {
   if (!bytes) return;
-  PIXOOD_CUDA_CHECK(cudaDeviceSynchronize());
+  wait_for_this_threads_work();  // a kernel of this thread may still read dst
   PIXOOD_CUDA_CHECK(cudaMemcpyAsync(dst, src, bytes, cudaMemcpyHostToDevice, transfer_stream()));
   // A pageable source is staged before the call returns, but the DMA lands only by the stream's end.
   PIXOOD_CUDA_CHECK(cudaStreamSynchronize(transfer_stream()));
@@ -78,7 +79,7 @@ void copy_to_device(void* dst, const void* src, size_t bytes) {
 
 void copy_to_host(void* dst, const void* src, size_t bytes) {
   if (!bytes) return;
-  PIXOOD_CUDA_CHECK(cudaDeviceSynchronize());
+  wait_for_this_threads_work();  // a kernel of this thread may still write src
   PIXOOD_CUDA_CHECK(cudaMemcpyAsync(dst, src, bytes, cudaMemcpyDeviceToHost, transfer_stream()));
   PIXOOD_CUDA_CHECK(cudaStreamSynchronize(transfer_stream()));
 }

@@ -77,9 +77,10 @@ class PinnedMemory {
   size_t bytes_ = 0;
 };
 
-// Synchronous copies that wait for all earlier device work first (the slow, always-correct path: weights at
-// load time, tables, tests). They run on one backend-wide transfer stream, never the legacy default stream, so they
-// add no implicit dependency to the contexts' streams (or to a graph being captured on another thread).
+// Synchronous copies that first wait for the work the calling thread enqueued on its contexts' streams (the
+// slow, always-correct path: weights at load time, tables, tests), not for the whole device: another thread's
+// frames go on, and its graph capture is not broken (cudaDeviceSynchronize would invalidate it). They run on one
+// backend-wide transfer stream, never the legacy default stream, so they add no implicit dependency either.
 cudaStream_t transfer_stream();
 void copy_to_device(void* dst, const void* src, size_t bytes);
 void copy_to_host(void* dst, const void* src, size_t bytes);

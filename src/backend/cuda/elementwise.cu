@@ -14,6 +14,16 @@ __global__ void convert_kernel(const TI* __restrict__ x, TO* __restrict__ y, int
     y[i] = from_f32<TO>(to_f32(x[i]));
 }
 
+template <class TI, class TO>
+__global__ void convert_rows_kernel(const TI* __restrict__ x, int64_t x_pitch, TO* __restrict__ y, int64_t y_pitch,
+                                    int64_t rows, int64_t cols) {
+  const int64_t n = rows * cols;
+  for (int64_t i = blockIdx.x * int64_t{blockDim.x} + threadIdx.x; i < n; i += int64_t{gridDim.x} * blockDim.x) {
+    const int64_t r = i / cols, c = i % cols;
+    y[r * y_pitch + c] = from_f32<TO>(to_f32(x[r * x_pitch + c]));
+  }
+}
+
 template <class T>
 __global__ void gelu_kernel(T* x, int64_t n) {
   for (int64_t i = blockIdx.x * int64_t{blockDim.x} + threadIdx.x; i < n; i += int64_t{gridDim.x} * blockDim.x)
@@ -79,7 +89,7 @@ __global__ void embed_tokens_kernel(float* __restrict__ x, int64_t dim, const fl
 
 template <class T>
 __global__ void im2col_kernel(const float* __restrict__ input, int height, int width, int patch, int grid_h,
-                              int grid_w, int frames, T* __restrict__ patches) {
+                              int grid_w, int frames, T* __restrict__ patches, int64_t pitch) {
   const int64_t row = 3LL * patch * patch, per_frame = int64_t{grid_h} * grid_w * row;
   const int64_t n = per_frame * frames;
   for (int64_t i = blockIdx.x * int64_t{blockDim.x} + threadIdx.x; i < n; i += int64_t{gridDim.x} * blockDim.x) {
@@ -88,7 +98,7 @@ __global__ void im2col_kernel(const float* __restrict__ input, int height, int w
     const int ch = static_cast<int>(e / (patch * patch)), ky = static_cast<int>((e / patch) % patch),
               kx = static_cast<int>(e % patch);
     const float* src = input + (f * 3 + ch) * int64_t{height} * width;
-    patches[i] = from_f32<T>(src[int64_t{py * patch + ky} * width + px * patch + kx]);
+    patches[(f * grid_h * grid_w + t) * pitch + e] = from_f32<T>(src[int64_t{py * patch + ky} * width + px * patch + kx]);
   }
 }
 
@@ -100,17 +110,32 @@ void convert(cudaStream_t s, const void* x, DType xt, void* y, DType yt, int64_t
     dispatch(yt, [&](auto yo) {
       using TI = decltype(xi);
       using TO = decltype(yo);
-      convert_kernel<TI, TO><<<blocks_for(n, kThreads), kThreads, 0, s>>>(static_cast<const TI*>(x), static_cast<TO*>(y), n);
+      launch_kernel<convert_kernel<TI, TO>>(blocks_for(n, kThreads), kThreads, 0, s, static_cast<const TI*>(x), static_cast<TO*>(y), n);
     });
   });
   check_launch("convert");
+}
+
+void convert_rows(cudaStream_t s, const void* x, DType xt, int64_t x_pitch, void* y, DType yt, int64_t y_pitch,
+                  int64_t rows, int64_t cols) {
+  if (rows * cols <= 0) return;
+  dispatch(xt, [&](auto xi) {
+    dispatch(yt, [&](auto yo) {
+      using TI = decltype(xi);
+      using TO = decltype(yo);
+      launch_kernel<convert_rows_kernel<TI, TO>>(blocks_for(rows * cols, kThreads), kThreads, 0, s,
+                                                 static_cast<const TI*>(x), x_pitch, static_cast<TO*>(y), y_pitch,
+                                                 rows, cols);
+    });
+  });
+  check_launch("convert_rows");
 }
 
 void gelu_inplace(cudaStream_t s, void* x, DType t, int64_t n) {
   if (n <= 0) return;
   dispatch(t, [&](auto v) {
     using T = decltype(v);
-    gelu_kernel<T><<<blocks_for(n, kThreads), kThreads, 0, s>>>(static_cast<T*>(x), n);
+    launch_kernel<gelu_kernel<T>>(blocks_for(n, kThreads), kThreads, 0, s, static_cast<T*>(x), n);
   });
   check_launch("gelu");
 }
@@ -119,7 +144,7 @@ void swiglu(cudaStream_t s, const void* x12, DType t, int64_t rows, int64_t hidd
   if (rows * hidden <= 0) return;
   dispatch(t, [&](auto v) {
     using T = decltype(v);
-    swiglu_kernel<T><<<blocks_for(rows * hidden, kThreads), kThreads, 0, s>>>(static_cast<const T*>(x12), rows, hidden,
+    launch_kernel<swiglu_kernel<T>>(blocks_for(rows * hidden, kThreads), kThreads, 0, s, static_cast<const T*>(x12), rows, hidden,
                                                                              static_cast<T*>(out));
   });
   check_launch("swiglu");
@@ -127,13 +152,13 @@ void swiglu(cudaStream_t s, const void* x12, DType t, int64_t rows, int64_t hidd
 
 void similarity(cudaStream_t s, const float* d2, int64_t n, float slope, float* sims) {
   if (n <= 0) return;
-  similarity_kernel<<<blocks_for(n, kThreads), kThreads, 0, s>>>(d2, n, slope, sims);
+  launch_kernel<similarity_kernel>(blocks_for(n, kThreads), kThreads, 0, s, d2, n, slope, sims);
   check_launch("similarity");
 }
 
 void scaled_add(cudaStream_t s, float* y, const float* t, const float* gamma, int64_t rows, int64_t cols) {
   if (rows * cols <= 0) return;
-  scaled_add_kernel<<<blocks_for(rows * cols, kThreads), kThreads, 0, s>>>(y, t, gamma, rows, cols);
+  launch_kernel<scaled_add_kernel>(blocks_for(rows * cols, kThreads), kThreads, 0, s, y, t, gamma, rows, cols);
   check_launch("scaled_add");
 }
 
@@ -142,7 +167,7 @@ void fold_scale(cudaStream_t s, const void* w, DType t, const float* gamma, cons
   if (rows * cols <= 0) return;
   dispatch(t, [&](auto v) {
     using T = decltype(v);
-    fold_scale_kernel<T><<<blocks_for(rows * cols, kThreads), kThreads, 0, s>>>(
+    launch_kernel<fold_scale_kernel<T>>(blocks_for(rows * cols, kThreads), kThreads, 0, s, 
         static_cast<const T*>(w), gamma, b, rows, cols, static_cast<T*>(w_out), b_out);
   });
   check_launch("fold_scale");
@@ -153,19 +178,20 @@ void embed_tokens(cudaStream_t s, float* x, int64_t dim, const float* cls, const
                   const float* patch_tokens) {
   const int64_t n = (1 + num_registers + (pos_patch || patch_tokens ? patches : 0)) * dim * frames;
   if (n <= 0) return;
-  embed_tokens_kernel<<<blocks_for(n, kThreads), kThreads, 0, s>>>(x, dim, cls, pos_cls, registers, num_registers,
+  launch_kernel<embed_tokens_kernel>(blocks_for(n, kThreads), kThreads, 0, s, x, dim, cls, pos_cls, registers, num_registers,
                                                                   pos_patch, patches, frames, frame_rows, patch_tokens);
   check_launch("embed_tokens");
 }
 
 void im2col(cudaStream_t s, const float* input, int height, int width, int patch, int grid_h, int grid_w, int frames,
-            void* patches, DType t) {
+            void* patches, DType t, int64_t pitch) {
   const int64_t n = int64_t{grid_h} * grid_w * 3 * patch * patch * frames;
   if (n <= 0) return;
+  if (pitch <= 0) pitch = 3LL * patch * patch;
   dispatch(t, [&](auto v) {
     using T = decltype(v);
-    im2col_kernel<T><<<blocks_for(n, kThreads), kThreads, 0, s>>>(input, height, width, patch, grid_h, grid_w, frames,
-                                                                 static_cast<T*>(patches));
+    launch_kernel<im2col_kernel<T>>(blocks_for(n, kThreads), kThreads, 0, s, input, height, width, patch, grid_h, grid_w, frames,
+                                                                 static_cast<T*>(patches), pitch);
   });
   check_launch("im2col");
 }

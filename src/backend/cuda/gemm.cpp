@@ -4,6 +4,8 @@
 // the context, so that every later frame (and the captured graph) calls cublasLtMatmul with fixed arguments.
 #include "backend/cuda/gemm.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <tuple>
 #include <vector>
@@ -35,6 +37,31 @@ std::vector<uint16_t> to_half_bits(const float* v, size_t n, DType t) {
   std::vector<uint16_t> out(n);
   for (size_t i = 0; i < n; ++i) out[i] = t == DType::F16 ? f32_to_f16(v[i]) : f32_to_bf16(v[i]);
   return out;
+}
+
+constexpr int kPaddedOutSlot = 40;   // context scratch: an output written at a padded pitch
+constexpr int kUnfusedSlot = 41;     // context scratch: the unfused residual's GEMM output
+
+int64_t round_up(int64_t v, int64_t m) { return (v + m - 1) / m * m; }
+
+// Rows of n elements of type t are 16-byte aligned at this pitch.
+int64_t aligned_pitch(int64_t n, DType t) { return round_up(n, 16 / static_cast<int64_t>(dtype_bytes(t))); }
+
+// Per row r of W (fp16 values, [rows, pitch]): the relative error of fp16(γ_r · w) against γ_r · w. The fold is
+// kept when every row's is within twice fp16's own rounding (2^-10).
+bool fold_keeps_precision(const std::vector<uint16_t>& w, const std::vector<float>& gamma, int64_t cols,
+                          int64_t pitch) {
+  for (size_t r = 0; r < gamma.size(); ++r) {
+    double err = 0, ref = 0;
+    for (int64_t k = 0; k < cols; ++k) {
+      const double exact = static_cast<double>(gamma[r]) * f16_to_f32(w[r * static_cast<size_t>(pitch) + static_cast<size_t>(k)]);
+      const double folded = f16_to_f32(f32_to_f16(static_cast<float>(exact)));
+      err += (folded - exact) * (folded - exact);
+      ref += exact * exact;
+    }
+    if (ref > 0 && err > ref * std::ldexp(1.0, -20)) return false;  // ‖error‖ > 2^-10 ‖γ·w‖
+  }
+  return true;
 }
 
 DeviceMemory upload_as(const std::vector<float>& v, DType t) {
@@ -84,7 +111,8 @@ void set_desc(cublasLtMatmulDesc_t op, cublasLtMatmulDescAttributes_t attr, cons
 std::unique_ptr<GemmPlan> make_plan(CudaContext& ctx, const CudaLinear& l, const GemmKey& k, const void* bias,
                                     DType bias_type) {
   auto p = std::make_unique<GemmPlan>();
-  const int64_t N = l.out_features, K = l.in_features, M = k.rows;
+  const int64_t N = l.out_features, K = l.in_features, M = k.rows, lda = l.a_pitch;
+  const int64_t ldc = aligned_pitch(N, static_cast<DType>(k.dt));
   PIXOOD_CUBLAS_CHECK(cublasLtMatmulDescCreate(&p->op, CUBLAS_COMPUTE_32F, CUDA_R_32F));
   set_desc(p->op, CUBLASLT_MATMUL_DESC_TRANSA, CUBLAS_OP_T);
   set_desc(p->op, CUBLASLT_MATMUL_DESC_TRANSB, CUBLAS_OP_N);
@@ -95,11 +123,11 @@ std::unique_ptr<GemmPlan> make_plan(CudaContext& ctx, const CudaLinear& l, const
   }
   const DType dt = static_cast<DType>(k.dt);
   PIXOOD_CUBLAS_CHECK(cublasLtMatrixLayoutCreate(&p->la, cuda_type(l.wt), static_cast<uint64_t>(K),
-                                                 static_cast<uint64_t>(N), K));
+                                                 static_cast<uint64_t>(N), lda));
   PIXOOD_CUBLAS_CHECK(cublasLtMatrixLayoutCreate(&p->lb, cuda_type(l.wt), static_cast<uint64_t>(K),
-                                                 static_cast<uint64_t>(M), K));
+                                                 static_cast<uint64_t>(M), lda));
   PIXOOD_CUBLAS_CHECK(cublasLtMatrixLayoutCreate(&p->lc, cuda_type(dt), static_cast<uint64_t>(N),
-                                                 static_cast<uint64_t>(M), N));
+                                                 static_cast<uint64_t>(M), ldc));
   cublasLtMatmulPreference_t pref = nullptr;
   PIXOOD_CUBLAS_CHECK(cublasLtMatmulPreferenceCreate(&pref));
   const uint64_t ws = ctx.workspace_bytes();
@@ -141,7 +169,15 @@ std::unique_ptr<CudaLinear> prepare_linear(const Tensor& weight, const Tensor& b
   l->in_features = weight.dim(1);
   l->precision = precision;
   l->wt = dtype_of(precision);
-  l->weight = upload_as(weight.to_f32_vector(), l->wt);
+  l->a_pitch = activation_pitch(l->in_features, l->wt);
+  std::vector<float> w = weight.to_f32_vector();
+  if (l->a_pitch != l->in_features) {  // rows padded with zeros to 16 bytes
+    std::vector<float> padded(static_cast<size_t>(l->out_features * l->a_pitch), 0.0f);
+    for (int64_t r = 0; r < l->out_features; ++r)
+      std::copy_n(w.begin() + r * l->in_features, l->in_features, padded.begin() + r * l->a_pitch);
+    w.swap(padded);
+  }
+  l->weight = upload_as(w, l->wt);
   if (!bias.empty()) {
     const std::vector<float> b = bias.to_f32_vector();
     l->bias32 = upload_table(b.data(), b.size() * sizeof(float));
@@ -157,31 +193,60 @@ const CudaLinear::Folded& CudaLinear::folded(cudaStream_t stream, const float* g
   if (it != folded_.end()) return *it->second;
   PIXOOD_CHECK(may_create, "CUDA GEMM: LayerScale weights were first folded during a graph capture");
   auto f = std::make_unique<Folded>();
-  f->weight = DeviceMemory(weight.bytes());
-  f->bias = DeviceMemory(static_cast<size_t>(out_features) * sizeof(float));
-  fold_scale(stream, weight.get(), wt, gamma, bias32.as<float>(), out_features, in_features, f->weight.get(),
-             f->bias.as<float>());
-  // Other contexts (other streams) read it next.
-  PIXOOD_CUDA_CHECK(cudaStreamSynchronize(stream));
+  PIXOOD_CUDA_CHECK(cudaStreamSynchronize(stream));  // γ is written by the stream's earlier work
+  if (wt == DType::F16) {  // bf16 has fp32's range: its fold cannot underflow
+    std::vector<uint16_t> w(static_cast<size_t>(out_features * a_pitch));
+    std::vector<float> g(static_cast<size_t>(out_features));
+    PIXOOD_CUDA_CHECK(cudaMemcpyAsync(w.data(), weight.get(), w.size() * sizeof(uint16_t), cudaMemcpyDeviceToHost, stream));
+    PIXOOD_CUDA_CHECK(cudaMemcpyAsync(g.data(), gamma, g.size() * sizeof(float), cudaMemcpyDeviceToHost, stream));
+    f->fused = fold_keeps_precision(w, g, in_features, a_pitch);
+  }
+  if (f->fused) {
+    f->weight = DeviceMemory(weight.bytes());
+    f->bias = DeviceMemory(static_cast<size_t>(out_features) * sizeof(float));
+    fold_scale(stream, weight.get(), wt, gamma, bias32.as<float>(), out_features, a_pitch, f->weight.get(),
+               f->bias.as<float>());
+    // Other contexts (other streams) read it next.
+    PIXOOD_CUDA_CHECK(cudaStreamSynchronize(stream));
+  }
   return *folded_.emplace(gamma, std::move(f)).first->second;
 }
+
+int64_t activation_pitch(int64_t in, DType t) { return t == DType::F32 ? in : aligned_pitch(in, t); }
 
 void gemm(CudaContext& ctx, const CudaLinear& l, const void* a, int64_t rows, void* d, DType dt,
           const float* residual_gamma) {
   if (ctx.skip() || rows <= 0) return;
   PIXOOD_CHECK(!residual_gamma || dt == DType::F32, "CUDA GEMM: the LayerScale residual accumulates in fp32");
+  const int64_t N = l.out_features, ldc = aligned_pitch(N, dt);
   const void* w = l.weight.get();
   const void* bias = dt == DType::F32 ? l.bias32.get() : l.bias_t.get();
   DType bias_type = dt;
   if (residual_gamma) {
     const CudaLinear::Folded& f =
         l.folded(ctx.stream(), residual_gamma, ctx.mode() != CudaContext::Mode::Capture);
+    if (!f.fused) {  // y += γ ⊙ (x·Wᵀ + b) in two passes
+      auto* t = static_cast<float*>(ctx.scratch(kUnfusedSlot, static_cast<size_t>(rows * N) * sizeof(float)));
+      gemm(ctx, l, a, rows, t, DType::F32);
+      scaled_add(ctx.stream(), static_cast<float*>(d), t, residual_gamma, rows, N);
+      return;
+    }
     w = f.weight.get();
     bias = f.bias.get();
     bias_type = DType::F32;
   }
+  // An output row pitch that is not 16-byte aligned: written padded into scratch (the residual's C copied there
+  // first), compacted after.
+  void* out = d;
+  const size_t row_bytes = static_cast<size_t>(N) * dtype_bytes(dt), pitch_bytes = static_cast<size_t>(ldc) * dtype_bytes(dt);
+  if (ldc != N) {
+    out = ctx.scratch(kPaddedOutSlot, static_cast<size_t>(rows) * pitch_bytes);
+    if (residual_gamma)
+      PIXOOD_CUDA_CHECK(cudaMemcpy2DAsync(out, pitch_bytes, d, row_bytes, row_bytes, static_cast<size_t>(rows),
+                                          cudaMemcpyDeviceToDevice, ctx.stream()));
+  }
   GemmCache& cache = ctx.cached<GemmCache>(&kGemmTag, 0, 0, [] { return GemmCache{}; });
-  const GemmKey key{&l, rows, static_cast<int>(dt), residual_gamma, alignment(a), alignment(d)};
+  const GemmKey key{&l, rows, static_cast<int>(dt), residual_gamma, alignment(a), alignment(out)};
   auto it = cache.plans.find(key);
   if (it == cache.plans.end()) {
     PIXOOD_CHECK(ctx.mode() != CudaContext::Mode::Capture, "CUDA GEMM: a plan was first asked for during a capture");
@@ -189,8 +254,11 @@ void gemm(CudaContext& ctx, const CudaLinear& l, const void* a, int64_t rows, vo
   }
   const GemmPlan& p = *it->second;
   const float alpha = 1.0f, beta = residual_gamma ? 1.0f : 0.0f;
-  PIXOOD_CUBLAS_CHECK(cublasLtMatmul(ctx.lt(), p.op, &alpha, w, p.la, a, p.lb, &beta, d, p.lc, d, p.lc, &p.algo,
+  PIXOOD_CUBLAS_CHECK(cublasLtMatmul(ctx.lt(), p.op, &alpha, w, p.la, a, p.lb, &beta, out, p.lc, out, p.lc, &p.algo,
                                      ctx.workspace(), ctx.workspace_bytes(), ctx.stream()));
+  if (out != d)
+    PIXOOD_CUDA_CHECK(cudaMemcpy2DAsync(d, row_bytes, out, pitch_bytes, row_bytes, static_cast<size_t>(rows),
+                                        cudaMemcpyDeviceToDevice, ctx.stream()));
 }
 
 }  // namespace pixood::cuda

@@ -4,6 +4,16 @@
 //
 // cuBLASLt's GELU epilogue is the tanh approximation; the backbones use the exact erf GELU, so GELU runs as a
 // separate in-place pass (kernels.h gelu_inplace) after the bias-fused GEMM.
+//
+// Alignment: cuBLASLt's fast kernels read 16-byte aligned rows. A 16-bit layer whose K is not a multiple of 8
+// (ViT-S/14's patch embedding: K = 588) keeps its weights, and reads its activations, in rows padded to
+// `a_pitch`; an output whose N is not a multiple of 16 bytes (a decoder's 19 classes) is written padded into
+// scratch and compacted after. cuda-emu counts the GEMMs left on unaligned rows (EmuStats::low_alignment_gemms).
+//
+// fp16 LayerScale fold: γ·W rounded to fp16 falls into fp16's subnormals for small γ (real checkpoints have
+// γ ~ 1e-5). When the fold is made (the first eager frame, before any capture) its rounding error is measured per
+// row; where it exceeds twice fp16's own (2^-10 relative), the layer runs unfused: the GEMM with its bias into
+// scratch, then y += γ ⊙ t (kernels.h scaled_add).
 #pragma once
 #include <map>
 #include <memory>
@@ -21,11 +31,13 @@ DType dtype_of(Precision p);
 class CudaLinear : public PreparedLinear {
  public:
   DType wt = DType::F32;
-  DeviceMemory weight;  // [out, in] of type wt
+  int64_t a_pitch = 0;  // elements per row of the weights and of the activations the GEMM reads (≥ in_features)
+  DeviceMemory weight;  // [out, a_pitch] of type wt, zero-padded
   DeviceMemory bias32;  // [out] fp32 (empty: no bias)
   DeviceMemory bias_t;  // [out] of type wt (16-bit types only), for GEMMs whose output has that type
 
   struct Folded {
+    bool fused = true;    // false: the fold would underflow (fp16), so the residual runs as GEMM + scaled_add
     DeviceMemory weight;  // diag(γ)·W, type wt
     DeviceMemory bias;    // γ ⊙ b, fp32
   };
@@ -41,8 +53,11 @@ class CudaLinear : public PreparedLinear {
 // weight [N, K] f32, bias [N] f32 or empty.
 std::unique_ptr<CudaLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision precision);
 
-// d [rows, N] (type dt) = a [rows, K] (type layer.wt) · Wᵀ + b. With `residual_gamma` (dt must be F32):
-// d += γ ⊙ (a · Wᵀ + b).
+// The activation row pitch for a layer of `in` features in type t: in, or padded to 16 bytes for 16-bit types.
+int64_t activation_pitch(int64_t in, DType t);
+
+// d [rows, N] (type dt, contiguous) = a [rows, K] (type layer.wt, rows layer.a_pitch apart) · Wᵀ + b. With
+// `residual_gamma` (dt must be F32): d += γ ⊙ (a · Wᵀ + b).
 void gemm(CudaContext& ctx, const CudaLinear& layer, const void* a, int64_t rows, void* d, DType dt,
           const float* residual_gamma = nullptr);
 

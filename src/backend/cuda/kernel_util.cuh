@@ -1,5 +1,6 @@
 // Device-side helpers the .cu files share: element types and conversions, warp reductions, launch checks,
-// dispatch on the activation type.
+// dispatch on the activation type, and the two spellings that differ between nvcc and the CPU emulation
+// (cuda-emu, src/backend/cuda_emu): the kernel launch and the dynamic shared memory declaration.
 #pragma once
 #include <cuda_bf16.h>
 #include <cuda_fp16.h>
@@ -9,7 +10,24 @@
 
 #include "backend/cuda/kernels.h"
 
+// extern __shared__ __align__(align) T name[]; under the emulation, the block's buffer of the launch's size.
+#ifdef PIXOOD_CUDA_EMU
+#define PIXOOD_EXTERN_SHARED(align, T, name) PIXOOD_EMU_EXTERN_SHARED(align, T, name)
+#else
+#define PIXOOD_EXTERN_SHARED(align, T, name) extern __shared__ __align__(align) T name[]
+#endif
+
 namespace pixood::cuda {
+
+// K<<<grid, block, shared_bytes, stream>>>(args...); under the emulation the same kernel enqueued on its stream.
+template <auto K, class... Args>
+void launch_kernel(dim3 grid, dim3 block, size_t shared_bytes, cudaStream_t stream, Args... args) {
+#ifdef PIXOOD_CUDA_EMU
+  ::pixood::emu::launch<K>(grid, block, shared_bytes, stream, args...);
+#else
+  K<<<grid, block, shared_bytes, stream>>>(args...);
+#endif
+}
 
 template <class T>
 __device__ __forceinline__ float to_f32(T v);

@@ -21,6 +21,9 @@ inline size_t dtype_bytes(DType t) { return t == DType::F32 ? 4 : 2; }
 
 // y = x converted, n elements.
 void convert(cudaStream_t s, const void* x, DType xt, void* y, DType yt, int64_t n);
+// Rows of `cols` elements, x_pitch and y_pitch elements apart: y = x converted (the padding of y is left alone).
+void convert_rows(cudaStream_t s, const void* x, DType xt, int64_t x_pitch, void* y, DType yt, int64_t y_pitch,
+                  int64_t rows, int64_t cols);
 // x = gelu_erf(x) in place (exact erf GELU, as torch.nn.GELU()).
 void gelu_inplace(cudaStream_t s, void* x, DType t, int64_t n);
 // x12 [rows, 2·hidden] → out [rows, hidden] = silu(x12[:, :hidden]) ⊙ x12[:, hidden:], both of type t.
@@ -40,10 +43,10 @@ void fold_scale(cudaStream_t s, const void* w, DType t, const float* gamma, cons
 void embed_tokens(cudaStream_t s, float* x, int64_t dim, const float* cls, const float* pos_cls, const float* registers,
                   int64_t num_registers, const float* pos_patch, int64_t patches, int frames, int64_t frame_rows,
                   const float* patch_tokens = nullptr);
-// input [frames, 3, H, W] f32 → patches [frames · gh · gw, 3·p·p] of type t (conv weight order: channel, ky, kx);
-// a remainder at the bottom/right is skipped.
+// input [frames, 3, H, W] f32 → patches [frames · gh · gw, 3·p·p] of type t (conv weight order: channel, ky, kx),
+// rows `pitch` elements apart (0: 3·p·p; the padding is left alone); a remainder at the bottom/right is skipped.
 void im2col(cudaStream_t s, const float* input, int height, int width, int patch, int grid_h, int grid_w, int frames,
-            void* patches, DType t);
+            void* patches, DType t, int64_t pitch = 0);
 
 // Row LayerNorm (biased variance, two passes in fp32) of x [rows, dim] f32 → y of type yt. Rows come in groups of
 // `group_rows`: row j of group g is read at x + (g·x_group_rows + j)·dim and written at

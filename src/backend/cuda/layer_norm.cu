@@ -44,7 +44,7 @@ void layer_norm(cudaStream_t s, const LayerNormArgs& args) {
   const unsigned blocks = static_cast<unsigned>((a.rows + kWarps - 1) / kWarps);
   dispatch(a.yt, [&](auto v) {
     using T = decltype(v);
-    layer_norm_kernel<T><<<blocks, kWarps * 32, 0, s>>>(a);
+    launch_kernel<layer_norm_kernel<T>>(blocks, kWarps * 32, 0, s, a);
   });
   check_launch("layer_norm");
 }

@@ -36,7 +36,7 @@ template <class T>
 __global__ void min_sq_distance_kernel(PrototypeArgs a, ProtoLayout<T> lay) {
   using L = ProtoLayout<T>;
   constexpr int LDM = L::LDM, LDA = L::LDA;
-  extern __shared__ __align__(128) unsigned char smem[];
+  PIXOOD_EXTERN_SHARED(128, unsigned char, smem);
   T* es = reinterpret_cast<T*>(smem + lay.e_off);
   T* ms = reinterpret_cast<T*>(smem + lay.m_off);
   const int bm = lay.bm, lde = lay.lde;
@@ -138,7 +138,7 @@ void launch(cudaStream_t s, const PrototypeArgs& a) {
     const ProtoLayout<T> lay(bm, a.dim_pad);
     if (static_cast<int>(lay.bytes) > max_dynamic_smem()) continue;
     const dim3 grid(static_cast<unsigned>((a.rows + bm - 1) / bm), static_cast<unsigned>(a.classes));
-    kernel<<<grid, 2 * bm, lay.bytes, s>>>(a, lay);
+    launch_kernel<min_sq_distance_kernel<T>>(grid, 2 * bm, lay.bytes, s, a, lay);
     check_launch("min_sq_distance");
     return;
   }

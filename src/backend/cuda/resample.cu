@@ -111,9 +111,9 @@ __global__ void class_map_kernel(const int* __restrict__ nearest_rows, const int
 void preprocess(cudaStream_t s, const PreprocessArgs& a) {
   const int64_t nh = 3LL * a.rows.in * a.cols.out, nv = 3LL * a.rows.out * a.cols.out;
   if (nh <= 0 || nv <= 0) return;
-  preprocess_horizontal<<<blocks_for(nh, kThreads), kThreads, 0, s>>>(a);
+  launch_kernel<preprocess_horizontal>(blocks_for(nh, kThreads), kThreads, 0, s, a);
   check_launch("preprocess (horizontal)");
-  preprocess_vertical<<<blocks_for(nv, kThreads), kThreads, 0, s>>>(a);
+  launch_kernel<preprocess_vertical>(blocks_for(nv, kThreads), kThreads, 0, s, a);
   check_launch("preprocess (vertical)");
 }
 
@@ -121,7 +121,7 @@ void resample_rows(cudaStream_t s, Axis rows, Axis cols, const float* in, int64_
                    float* out) {
   const int64_t n = int64_t{rows.out} * cols.out * channels;
   if (n <= 0) return;
-  resample_rows_kernel<<<blocks_for(n, kThreads), kThreads, 0, s>>>(rows, cols, in, in_stride, channels, out);
+  launch_kernel<resample_rows_kernel>(blocks_for(n, kThreads), kThreads, 0, s, rows, cols, in, in_stride, channels, out);
   check_launch("resample_rows");
 }
 
@@ -129,7 +129,7 @@ void upsample_anomaly(cudaStream_t s, Axis rows, Axis cols, const float* scores,
                       int n_chosen, float* anomaly, float* per_class) {
   const int64_t n = int64_t{rows.out} * cols.out;
   if (n <= 0 || n_chosen <= 0) return;
-  upsample_anomaly_kernel<<<blocks_for(n, kThreads), kThreads, 0, s>>>(rows, cols, scores, num_classes, chosen,
+  launch_kernel<upsample_anomaly_kernel>(blocks_for(n, kThreads), kThreads, 0, s, rows, cols, scores, num_classes, chosen,
                                                                       n_chosen, anomaly, per_class);
   check_launch("upsample_anomaly");
 }
@@ -138,7 +138,7 @@ void class_map(cudaStream_t s, const int* nearest_rows, const int* nearest_cols,
                const float* logits, int num_classes, uint8_t* out) {
   const int64_t n = int64_t{out_h} * out_w;
   if (n <= 0) return;
-  class_map_kernel<<<blocks_for(n, kThreads), kThreads, 0, s>>>(nearest_rows, nearest_cols, out_h, out_w, grid_w,
+  launch_kernel<class_map_kernel>(blocks_for(n, kThreads), kThreads, 0, s, nearest_rows, nearest_cols, out_h, out_w, grid_w,
                                                                logits, num_classes, out);
   check_launch("class_map");
 }

@@ -110,7 +110,7 @@ void np_score(cudaStream_t s, const ScorerArgs& a, ScoreVariant v, const float* 
               int64_t patches, float* scores) {
   const int64_t n = patches * a.classes;
   if (n <= 0) return;
-  np_score_kernel<<<blocks_for(n, kThreads), kThreads, 0, s>>>(a, v, logits, sims, n, scores);
+  launch_kernel<np_score_kernel>(blocks_for(n, kThreads), kThreads, 0, s, a, v, logits, sims, n, scores);
   check_launch("np_score");
 }
 
