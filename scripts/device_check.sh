@@ -182,8 +182,9 @@ run_device() {
     filter='Backends/HostKernels.*cuda_emu*:Devices/DeviceFrame.GraphReplays*cuda_emu_fp16'
   fi
 
-  # The CUDA tests, one process per suite.
-  local tests="$bin/tests/backend_tests"
+  # The CUDA tests, one process per suite (the bundle has the test binary beside the CLI, a build tree in tests/).
+  local tests="$bin/backend_tests"
+  [ $EMU = 1 ] && tests="$bin/tests/backend_tests"
   step tests 60 "$PY" "$ROOT/scripts/gpu_peers.py" tests --binary "$tests" --filter "$filter" --out "$WORK/gtest" --ld-path "$PIXLD"
   if [ $EMU = 0 ]; then
     local small='Shapes/AttentionKernel.MatchesReference/n100_h2_d64_rope_cuda_fp16:Shapes/AttentionKernel.MatchesReference/n201_h3_d64_cuda_fp32:Backends/LowPrecisionPrototypes.*/cuda_fp16:Backends/HostKernels.PrototypesMatchReference/cuda_fp32'
