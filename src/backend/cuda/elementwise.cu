@@ -98,7 +98,8 @@ __global__ void im2col_kernel(const float* __restrict__ input, int height, int w
     const int ch = static_cast<int>(e / (patch * patch)), ky = static_cast<int>((e / patch) % patch),
               kx = static_cast<int>(e % patch);
     const float* src = input + (f * 3 + ch) * int64_t{height} * width;
-    patches[(f * grid_h * grid_w + t) * pitch + e] = from_f32<T>(src[int64_t{py * patch + ky} * width + px * patch + kx]);
+    const float v = src[int64_t{py * patch + ky} * width + px * patch + kx];
+    patches[(f * grid_h * grid_w + t) * pitch + e] = from_f32<T>(v);
   }
 }
 
@@ -110,7 +111,8 @@ void convert(cudaStream_t s, const void* x, DType xt, void* y, DType yt, int64_t
     dispatch(yt, [&](auto yo) {
       using TI = decltype(xi);
       using TO = decltype(yo);
-      launch_kernel<convert_kernel<TI, TO>>(blocks_for(n, kThreads), kThreads, 0, s, static_cast<const TI*>(x), static_cast<TO*>(y), n);
+      launch_kernel<convert_kernel<TI, TO>>(blocks_for(n, kThreads), kThreads, 0, s, static_cast<const TI*>(x),
+                                            static_cast<TO*>(y), n);
     });
   });
   check_launch("convert");
@@ -144,8 +146,8 @@ void swiglu(cudaStream_t s, const void* x12, DType t, int64_t rows, int64_t hidd
   if (rows * hidden <= 0) return;
   dispatch(t, [&](auto v) {
     using T = decltype(v);
-    launch_kernel<swiglu_kernel<T>>(blocks_for(rows * hidden, kThreads), kThreads, 0, s, static_cast<const T*>(x12), rows, hidden,
-                                                                             static_cast<T*>(out));
+    launch_kernel<swiglu_kernel<T>>(blocks_for(rows * hidden, kThreads), kThreads, 0, s, static_cast<const T*>(x12),
+                                    rows, hidden, static_cast<T*>(out));
   });
   check_launch("swiglu");
 }
@@ -167,8 +169,8 @@ void fold_scale(cudaStream_t s, const void* w, DType t, const float* gamma, cons
   if (rows * cols <= 0) return;
   dispatch(t, [&](auto v) {
     using T = decltype(v);
-    launch_kernel<fold_scale_kernel<T>>(blocks_for(rows * cols, kThreads), kThreads, 0, s, 
-        static_cast<const T*>(w), gamma, b, rows, cols, static_cast<T*>(w_out), b_out);
+    launch_kernel<fold_scale_kernel<T>>(blocks_for(rows * cols, kThreads), kThreads, 0, s,
+                                        static_cast<const T*>(w), gamma, b, rows, cols, static_cast<T*>(w_out), b_out);
   });
   check_launch("fold_scale");
 }
@@ -178,8 +180,8 @@ void embed_tokens(cudaStream_t s, float* x, int64_t dim, const float* cls, const
                   const float* patch_tokens) {
   const int64_t n = (1 + num_registers + (pos_patch || patch_tokens ? patches : 0)) * dim * frames;
   if (n <= 0) return;
-  launch_kernel<embed_tokens_kernel>(blocks_for(n, kThreads), kThreads, 0, s, x, dim, cls, pos_cls, registers, num_registers,
-                                                                  pos_patch, patches, frames, frame_rows, patch_tokens);
+  launch_kernel<embed_tokens_kernel>(blocks_for(n, kThreads), kThreads, 0, s, x, dim, cls, pos_cls, registers,
+                                     num_registers, pos_patch, patches, frames, frame_rows, patch_tokens);
   check_launch("embed_tokens");
 }
 
@@ -190,8 +192,8 @@ void im2col(cudaStream_t s, const float* input, int height, int width, int patch
   if (pitch <= 0) pitch = 3LL * patch * patch;
   dispatch(t, [&](auto v) {
     using T = decltype(v);
-    launch_kernel<im2col_kernel<T>>(blocks_for(n, kThreads), kThreads, 0, s, input, height, width, patch, grid_h, grid_w, frames,
-                                                                 static_cast<T*>(patches), pitch);
+    launch_kernel<im2col_kernel<T>>(blocks_for(n, kThreads), kThreads, 0, s, input, height, width, patch, grid_h,
+                                    grid_w, frames, static_cast<T*>(patches), pitch);
   });
   check_launch("im2col");
 }

@@ -121,7 +121,8 @@ void resample_rows(cudaStream_t s, Axis rows, Axis cols, const float* in, int64_
                    float* out) {
   const int64_t n = int64_t{rows.out} * cols.out * channels;
   if (n <= 0) return;
-  launch_kernel<resample_rows_kernel>(blocks_for(n, kThreads), kThreads, 0, s, rows, cols, in, in_stride, channels, out);
+  launch_kernel<resample_rows_kernel>(blocks_for(n, kThreads), kThreads, 0, s, rows, cols, in, in_stride, channels,
+                                      out);
   check_launch("resample_rows");
 }
 
@@ -129,8 +130,8 @@ void upsample_anomaly(cudaStream_t s, Axis rows, Axis cols, const float* scores,
                       int n_chosen, float* anomaly, float* per_class) {
   const int64_t n = int64_t{rows.out} * cols.out;
   if (n <= 0 || n_chosen <= 0) return;
-  launch_kernel<upsample_anomaly_kernel>(blocks_for(n, kThreads), kThreads, 0, s, rows, cols, scores, num_classes, chosen,
-                                                                      n_chosen, anomaly, per_class);
+  launch_kernel<upsample_anomaly_kernel>(blocks_for(n, kThreads), kThreads, 0, s, rows, cols, scores, num_classes,
+                                         chosen, n_chosen, anomaly, per_class);
   check_launch("upsample_anomaly");
 }
 
@@ -138,8 +139,8 @@ void class_map(cudaStream_t s, const int* nearest_rows, const int* nearest_cols,
                const float* logits, int num_classes, uint8_t* out) {
   const int64_t n = int64_t{out_h} * out_w;
   if (n <= 0) return;
-  launch_kernel<class_map_kernel>(blocks_for(n, kThreads), kThreads, 0, s, nearest_rows, nearest_cols, out_h, out_w, grid_w,
-                                                               logits, num_classes, out);
+  launch_kernel<class_map_kernel>(blocks_for(n, kThreads), kThreads, 0, s, nearest_rows, nearest_cols, out_h, out_w,
+                                  grid_w, logits, num_classes, out);
   check_launch("class_map");
 }
 

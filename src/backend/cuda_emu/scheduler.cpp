@@ -542,23 +542,6 @@ Block& current(const char* what) {
 
 }  // namespace
 
-const char* collective_name(Collective c) {
-  switch (c) {
-    case Collective::ShflIdx: return "__shfl_sync";
-    case Collective::ShflUp: return "__shfl_up_sync";
-    case Collective::ShflDown: return "__shfl_down_sync";
-    case Collective::ShflXor: return "__shfl_xor_sync";
-    case Collective::Ballot: return "__ballot_sync";
-    case Collective::Any: return "__any_sync";
-    case Collective::All: return "__all_sync";
-    case Collective::SyncWarp: return "__syncwarp";
-    case Collective::WmmaLoad: return "wmma::load_matrix_sync";
-    case Collective::WmmaStore: return "wmma::store_matrix_sync";
-    case Collective::WmmaMma: return "wmma::mma_sync";
-  }
-  return "a warp collective";
-}
-
 void syncthreads(std::source_location where) { current("__syncthreads").barrier(where); }
 
 void warp_collective(Collective kind, unsigned mask, void* payload, const void* key, size_t key_bytes,
@@ -583,74 +566,6 @@ void check_span(const void* p, size_t bytes, const char* what, std::source_locat
 }
 
 int lane_id() { return current("lane_id").lane_id(); }
-
-namespace {
-
-struct ShuffleSlot {
-  uint64_t in = 0, out = 0;
-  int arg = 0;
-};
-
-struct ShuffleKey {
-  Collective kind;
-  int width;
-};
-
-void shuffle_complete(void* const* payloads, unsigned mask, void* context) {
-  const auto& key = *static_cast<const ShuffleKey*>(context);
-  const int width = key.width;
-  for (int lane = 0; lane < 32; ++lane) {
-    if (!(mask & (1u << lane))) continue;
-    auto& me = *static_cast<ShuffleSlot*>(payloads[lane]);
-    const int base = lane / width * width, pos = lane % width;
-    int src = lane;
-    switch (key.kind) {
-      case Collective::ShflIdx: src = base + ((me.arg % width) + width) % width; break;
-      case Collective::ShflUp: src = pos >= me.arg ? lane - me.arg : lane; break;
-      case Collective::ShflDown: src = pos + me.arg < width ? lane + me.arg : lane; break;
-      default: {
-        const int x = lane ^ me.arg;
-        src = (x >= 0 && x < base + width && x < 32) ? x : lane;
-      }
-    }
-    if (!(mask & (1u << src)))
-      fault(std::string(collective_name(key.kind)) + ": lane " + std::to_string(lane) + " reads lane " +
-            std::to_string(src) + ", which is not in the mask (its value is undefined on the device)");
-    me.out = static_cast<ShuffleSlot*>(payloads[src])->in;
-  }
-}
-
-struct VoteSlot {
-  int predicate = 0;
-  unsigned out = 0;
-};
-
-void vote_complete(void* const* payloads, unsigned mask, void* context) {
-  const Collective kind = *static_cast<const Collective*>(context);
-  unsigned ballot = 0;
-  for (int lane = 0; lane < 32; ++lane)
-    if ((mask & (1u << lane)) && static_cast<VoteSlot*>(payloads[lane])->predicate) ballot |= 1u << lane;
-  const unsigned v = kind == Collective::Ballot ? ballot : kind == Collective::Any ? (ballot != 0) : (ballot == mask);
-  for (int lane = 0; lane < 32; ++lane)
-    if (mask & (1u << lane)) static_cast<VoteSlot*>(payloads[lane])->out = v;
-}
-
-}  // namespace
-
-uint64_t shuffle(Collective kind, unsigned mask, uint64_t bits, int arg, int width, std::source_location where) {
-  if (width < 1 || width > 32 || (width & (width - 1)) != 0)
-    fault(std::string(collective_name(kind)) + ": width " + std::to_string(width) + " is not a power of two up to 32");
-  ShuffleSlot slot{bits, 0, arg};
-  ShuffleKey key{kind, width};
-  warp_collective(kind, mask, &slot, &key, sizeof key, &shuffle_complete, &key, where);
-  return slot.out;
-}
-
-unsigned vote(Collective kind, unsigned mask, int predicate, std::source_location where) {
-  VoteSlot slot{predicate, 0};
-  warp_collective(kind, mask, &slot, nullptr, 0, &vote_complete, &kind, where);
-  return slot.out;
-}
 
 std::string run_grid(const GridLaunch& launch) {
   thread_local StackPool pool;
