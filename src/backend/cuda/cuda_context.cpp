@@ -62,7 +62,8 @@ void wait_for_this_threads_work() {
   Live& l = live();
   std::lock_guard<std::mutex> lock(l.mutex);
   for (CudaContext* c : l.contexts)
-    if (c->user() == me && c->mode() != CudaContext::Mode::Capture) PIXOOD_CUDA_CHECK(cudaStreamSynchronize(c->stream()));
+    if (c->user() == me && c->mode() != CudaContext::Mode::Capture)
+      PIXOOD_CUDA_CHECK(cudaStreamSynchronize(c->stream()));
 }
 
 void CudaContext::note_user() { user_.store(std::this_thread::get_id(), std::memory_order_relaxed); }

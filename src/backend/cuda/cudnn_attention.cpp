@@ -28,13 +28,16 @@ namespace pixood::cuda {
 namespace {
 
 void check(cudnnStatus_t s, const char* what) {
-  if (s != CUDNN_STATUS_SUCCESS) fail("cuDNN attention: {} failed: {} ({})", what, cudnnGetErrorString(s), static_cast<int>(s));
+  if (s != CUDNN_STATUS_SUCCESS)
+    fail("cuDNN attention: {} failed: {} ({})", what, cudnnGetErrorString(s), static_cast<int>(s));
 }
 
 // An owned backend descriptor.
 class Desc {
  public:
-  explicit Desc(cudnnBackendDescriptorType_t type) { check(cudnnBackendCreateDescriptor(type, &d_), "create descriptor"); }
+  explicit Desc(cudnnBackendDescriptorType_t type) {
+    check(cudnnBackendCreateDescriptor(type, &d_), "create descriptor");
+  }
   Desc(const Desc&) = delete;
   Desc& operator=(const Desc&) = delete;
   ~Desc() {
@@ -190,7 +193,8 @@ Plan build(CudaContext& ctx, const AttentionArgs& a) {
   std::string tried;
   for (int64_t i = 0; i < found && !p.plan; ++i) {
     auto plan = std::make_unique<Desc>(CUDNN_BACKEND_EXECUTION_PLAN_DESCRIPTOR);
-    plan->set(CUDNN_ATTR_EXECUTION_PLAN_HANDLE, CUDNN_TYPE_HANDLE, &p.handle).desc(CUDNN_ATTR_EXECUTION_PLAN_ENGINE_CONFIG, *configs[static_cast<size_t>(i)]);
+    plan->set(CUDNN_ATTR_EXECUTION_PLAN_HANDLE, CUDNN_TYPE_HANDLE, &p.handle)
+        .desc(CUDNN_ATTR_EXECUTION_PLAN_ENGINE_CONFIG, *configs[static_cast<size_t>(i)]);
     const cudnnStatus_t st = cudnnBackendFinalize(plan->get());
     if (st == CUDNN_STATUS_SUCCESS) {
       p.plan = std::move(plan);
@@ -222,7 +226,8 @@ void cudnn_attention(CudaContext& ctx, const AttentionArgs& a) {
   PIXOOD_CHECK(a.rope_cos == nullptr, "cuDNN attention: no RoPE (DINOv3 models use the own kernel)");
   const int64_t shape = ((a.tokens * 1024 + a.heads) * 1024 + a.head_dim) * 64 + a.frames;
   Plan& p = ctx.cached<Plan>(&kCudnnTag, shape, static_cast<int64_t>(a.t), [&] {
-    PIXOOD_CHECK(ctx.mode() != CudaContext::Mode::Capture, "cuDNN attention: a plan was first asked for during a capture");
+    PIXOOD_CHECK(ctx.mode() != CudaContext::Mode::Capture,
+                 "cuDNN attention: a plan was first asked for during a capture");
     return build(ctx, a);
   });
   const int64_t uids[] = {kQ, kK, kV, kO, kScale};

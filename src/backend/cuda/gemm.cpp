@@ -54,7 +54,8 @@ bool fold_keeps_precision(const std::vector<uint16_t>& w, const std::vector<floa
   for (size_t r = 0; r < gamma.size(); ++r) {
     double err = 0, ref = 0;
     for (int64_t k = 0; k < cols; ++k) {
-      const double exact = static_cast<double>(gamma[r]) * f16_to_f32(w[r * static_cast<size_t>(pitch) + static_cast<size_t>(k)]);
+      const uint16_t bits = w[r * static_cast<size_t>(pitch) + static_cast<size_t>(k)];
+      const double exact = static_cast<double>(gamma[r]) * f16_to_f32(bits);
       const double folded = f16_to_f32(f32_to_f16(static_cast<float>(exact)));
       err += (folded - exact) * (folded - exact);
       ref += exact * exact;
@@ -197,7 +198,8 @@ const CudaLinear::Folded& CudaLinear::folded(cudaStream_t stream, const float* g
   if (wt == DType::F16) {  // bf16 has fp32's range: its fold cannot underflow
     std::vector<uint16_t> w(static_cast<size_t>(out_features * a_pitch));
     std::vector<float> g(static_cast<size_t>(out_features));
-    PIXOOD_CUDA_CHECK(cudaMemcpyAsync(w.data(), weight.get(), w.size() * sizeof(uint16_t), cudaMemcpyDeviceToHost, stream));
+    PIXOOD_CUDA_CHECK(
+        cudaMemcpyAsync(w.data(), weight.get(), w.size() * sizeof(uint16_t), cudaMemcpyDeviceToHost, stream));
     PIXOOD_CUDA_CHECK(cudaMemcpyAsync(g.data(), gamma, g.size() * sizeof(float), cudaMemcpyDeviceToHost, stream));
     f->fused = fold_keeps_precision(w, g, in_features, a_pitch);
   }
@@ -238,7 +240,8 @@ void gemm(CudaContext& ctx, const CudaLinear& l, const void* a, int64_t rows, vo
   // An output row pitch that is not 16-byte aligned: written padded into scratch (the residual's C copied there
   // first), compacted after.
   void* out = d;
-  const size_t row_bytes = static_cast<size_t>(N) * dtype_bytes(dt), pitch_bytes = static_cast<size_t>(ldc) * dtype_bytes(dt);
+  const size_t row_bytes = static_cast<size_t>(N) * dtype_bytes(dt);
+  const size_t pitch_bytes = static_cast<size_t>(ldc) * dtype_bytes(dt);
   if (ldc != N) {
     out = ctx.scratch(kPaddedOutSlot, static_cast<size_t>(rows) * pitch_bytes);
     if (residual_gamma)

@@ -40,6 +40,7 @@ void set_fail(bool fail) {
 
 extern "C" __attribute__((visibility("default"))) const pixood::emu::EmuApi* pixood_cuda_emu_api() {
   using namespace pixood::emu;
-  static const EmuApi api{kEmuApiAbi, &set_seed, &seed, &launched_kernels, &set_none, &stats_now, &reset, &set_fail, &set_capture_hook};
+  static const EmuApi api{kEmuApiAbi, &set_seed, &seed,     &launched_kernels, &set_none,
+                          &stats_now, &reset,   &set_fail, &set_capture_hook};
   return &api;
 }

@@ -113,8 +113,8 @@ bool check_layout(const Layout& l, const char* name) {
 // The alignment (bytes, up to 16) every row or column start of an operand has: its pointer's, its leading
 // dimension's and its batch stride's.
 uint32_t row_alignment(const void* p, const Layout& l) {
-  uint64_t a = 16;
-  a = std::gcd(a, static_cast<uint64_t>(reinterpret_cast<uintptr_t>(p) % 16 == 0 ? 16 : reinterpret_cast<uintptr_t>(p) % 16));
+  const uint64_t address = reinterpret_cast<uintptr_t>(p) % 16;
+  uint64_t a = std::gcd(uint64_t{16}, address == 0 ? uint64_t{16} : address);
   a = std::gcd(a, static_cast<uint64_t>(l.ld) * type_bytes(l.type));
   if (l.batch > 1) a = std::gcd(a, static_cast<uint64_t>(l.stride) * type_bytes(l.type));
   return static_cast<uint32_t>(a == 0 ? 16 : a);
