@@ -107,14 +107,14 @@ pack() {
   else
     [ -f "$build/build.ninja" ] || cmake -S "$ROOT" -B "$build" -G Ninja -DPIXOOD_CUDA=ON -DPIXOOD_VIDEO=OFF \
       -DPIXOOD_PYTHON_MODULE=OFF -DPIXOOD_BUILD_BENCHMARKS=OFF -DPIXOOD_CUDA_EMU=OFF || exit 1
-    cmake --build "$build" -j "$(nproc)" --target pixood_cli backend_tests pixood_cuda || exit 1
-    for f in pixood tests/backend_tests src/libpixood_cuda.so; do
+    cmake --build "$build" -j "$(nproc)" --target pixood_cli backend_tests parity_tests pixood_cuda || exit 1
+    for f in pixood tests/backend_tests tests/parity_tests src/libpixood_cuda.so; do
       [ -e "$build/$f" ] || { echo "device_check.sh pack: $build/$f is missing (a CUDA build? -DPIXOOD_CUDA=ON)" >&2; exit 1; }
     done
   fi
   step clean 10 rm -rf "$stage"
   step layout 10 mkdir -p "$stage/bin" "$stage/lib" "$BUNDLE_DIR"
-  step copy 60 cp -L "$build/pixood" "$build/tests/backend_tests" "$stage/bin/"
+  step copy 60 cp -L "$build/pixood" "$build/tests/backend_tests" "$build/tests/parity_tests" "$stage/bin/"
   # The CUDA plugin goes beside libpixood.so, where the library looks for it (src/backend/cuda_plugin.h).
   step libpixood 60 sh -c "cp -L '$build'/src/libpixood*.so.* '$build'/src/libpixood_cuda.so '$stage/lib/' 2>/dev/null || true"
   # Every shared library the binaries and the plugin load, except the C runtime, the driver and the CUDA libraries
@@ -139,8 +139,10 @@ missing_libs() {
 run_device() {
   OUT=${OUT:-$ROOT/device-out}
   local dest=/tmp/pixood-device
+  # An emulated run has a folder of its own (several may run at once on a build machine).
+  [ $EMU = 1 ] && [ $DRY = 0 ] && dest=$(mktemp -d /tmp/pixood-device-emu.XXXXXX)
   WORK=$dest/work
-  local bin lib backend=cuda filter precisions="fp32 fp16 bf16" attentions="own cudnn"
+  local bin lib backend=cuda filter pfilter precisions="fp32 fp16 bf16" attentions="own cudnn"
   local depth=12 label=640 classes=19 protos=1000 big_w=2048 big_h=1024 bench_w=1280 bench_h=640 iters=300 warmup=20
   if [ $EMU = 1 ]; then
     local build
@@ -169,23 +171,29 @@ run_device() {
   # Only pixood's binaries see the bundled libraries (its libstdc++ among them): PyTorch keeps the machine's.
   local px="env LD_LIBRARY_PATH=$PIXLD"
   export OMP_NUM_THREADS=${OMP_NUM_THREADS:-8}
+  # The test binaries were built elsewhere: their fixtures and CLI are this checkout's and the bundle's.
+  export PIXOOD_TEST_FIXTURES=$ROOT/tests/fixtures PIXOOD_TEST_CLI=$bin/pixood
 
   if [ $EMU = 0 ]; then
     step bundle 30 sh -c "tar -C '$dest' -xJf '$TARBALL' && ls -la '$TARBALL' > '$WORK/bundle.txt' &&
         [ \$(stat -c %s '$TARBALL') -le $MAX_BUNDLE_BYTES ] &&
         { env LD_LIBRARY_PATH='$PIXLD' ldd '$bin'/* '$lib'/libpixood_cuda.so > '$WORK/ldd.txt' 2>&1; ! grep 'not found' '$WORK/ldd.txt' >> '$WORK/bundle.txt'; }"
     step gpu 15 bash -o pipefail -c "nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv | tee '$WORK/gpu.csv'"
-    filter='*/cuda_fp32:*/cuda_fp16:*/cuda_bf16:Cuda*-CudaEmu*'
+    filter='*cuda_fp32:*cuda_fp16:*cuda_bf16:Cuda*-CudaEmu*' pfilter='*_cuda:*cuda_fp32'
   else
     step bundle 15 sh -c "env LD_LIBRARY_PATH='$PIXLD' ldd '$bin/pixood' '$lib/libpixood_cuda_emu.so' > '$WORK/ldd.txt' 2>&1; ! grep 'not found' '$WORK/ldd.txt' > '$WORK/bundle.txt'"
     skip gpu "cuda-emu run: no GPU"
     filter='Backends/HostKernels.*cuda_emu*:Devices/DeviceFrame.GraphReplays*cuda_emu_fp16'
+    pfilter='*dinov2_hf_rand_98x70_cuda_emu'
   fi
 
-  # The CUDA tests, one process per suite (the bundle has the test binary beside the CLI, a build tree in tests/).
-  local tests="$bin/backend_tests"
-  [ $EMU = 1 ] && tests="$bin/tests/backend_tests"
+  # The CUDA tests, one process per suite (the bundle has the test binaries beside the CLI, a build tree in tests/):
+  # the kernels and frames (backend_tests), the backbone against the PyTorch fixtures (parity_tests).
+  local tests="$bin/backend_tests" parity="$bin/parity_tests"
+  [ $EMU = 1 ] && tests="$bin/tests/backend_tests" parity="$bin/tests/parity_tests"
   step tests 60 "$PY" "$ROOT/scripts/gpu_peers.py" tests --binary "$tests" --filter "$filter" --out "$WORK/gtest" --ld-path "$PIXLD"
+  step tests_parity 30 "$PY" "$ROOT/scripts/gpu_peers.py" tests --binary "$parity" --filter "$pfilter" \
+      --out "$WORK/gtest" --ld-path "$PIXLD"
   if [ $EMU = 0 ]; then
     local small='Shapes/AttentionKernel.MatchesReference/n100_h2_d64_rope_cuda_fp16:Shapes/AttentionKernel.MatchesReference/n201_h3_d64_cuda_fp32:Backends/LowPrecisionPrototypes.*/cuda_fp16:Backends/HostKernels.PrototypesMatchReference/cuda_fp32'
     step memcheck 45 sh -c "$px compute-sanitizer --tool memcheck --error-exitcode 3 '$tests' --gtest_filter='$small' > '$WORK/memcheck.log' 2>&1"
@@ -248,6 +256,7 @@ EOF
   write_steps
   timeout 60 "$PY" "$ROOT/scripts/gpu_peers.py" report --dir "$WORK" --out "$OUT" "${REPORT_ARGS[@]}"
   timeout 60 tar -C "$WORK" -czf "$OUT/logs.tar.gz" --exclude='*.pixood' --exclude='*.npy' --exclude='*.png' . || true
+  [ $EMU = 1 ] && rm -rf "$dest"
   echo "device_check.sh: $OUT/device_check.md (after ${SECONDS}s)"
   return 0
 }
