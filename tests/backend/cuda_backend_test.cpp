@@ -315,6 +315,12 @@ class CudaEmu : public ::testing::Test {
     emu_->set_fail_captures(false);
     emu_->set_capture_hook(nullptr, nullptr);
   }
+  static SessionOptions options(Precision p = Precision::FP16) {
+    SessionOptions o;
+    o.backend = BackendKind::CudaEmu;
+    o.precision = p;
+    return o;
+  }
   const emu::EmuApi* emu_ = nullptr;
   uint64_t seed_ = std::getenv("PIXOOD_CUDA_EMU_SEED") ? std::strtoull(std::getenv("PIXOOD_CUDA_EMU_SEED"), nullptr, 10) : 1;
 };
@@ -324,10 +330,7 @@ TEST_F(CudaEmu, FramesRunOnAlignedGemmsOnly) {
   test::TempDir tmp;
   const Model model = Model::open(random_model_file(tmp, "dinov2_vits14", 19));
   for (Precision p : {Precision::FP16, Precision::FP32}) {
-    SessionOptions o;
-    o.backend = BackendKind::CudaEmu;
-    o.precision = p;
-    Session s = model.session(o);
+    Session s = model.session(options(p));
     emu_->reset_stats();
     (void)s.detect(test::random_image(120, 90, 1));
     const emu::EmuStats st = emu_->stats();
@@ -339,9 +342,7 @@ TEST_F(CudaEmu, FramesRunOnAlignedGemmsOnly) {
 TEST_F(CudaEmu, NoCublasLtAlgorithmIsAClearError) {
   test::TempDir tmp;
   const Model model = Model::open(random_model_file(tmp, "dinov2_vits14"));
-  SessionOptions o;
-  o.backend = BackendKind::CudaEmu;
-  o.precision = Precision::FP16;
+  const SessionOptions o = options();
   Session s = model.session(o);
   emu_->set_heuristic_returns_none(true);
   test::expect_error([&] { (void)s.detect(test::random_image(120, 90, 1)); }, "cuBLASLt has no algorithm");
@@ -351,9 +352,7 @@ TEST_F(CudaEmu, NoCublasLtAlgorithmIsAClearError) {
 TEST_F(CudaEmu, AFailedCaptureIsReportedAndTheFramesStayRight) {
   test::TempDir tmp;
   const Model model = Model::open(random_model_file(tmp, "dinov2_vits14"));
-  SessionOptions o;
-  o.backend = BackendKind::CudaEmu;
-  o.precision = Precision::FP16;
+  const SessionOptions o = options();
   const Image a = test::random_image(200, 100, 6), b = test::random_image(200, 100, 7);
   cuda_plugin::set_emu_graphs_enabled(false);
   const Detection eb = model.session(o).detect(b);
@@ -376,9 +375,7 @@ TEST_F(CudaEmu, AFailedCaptureIsReportedAndTheFramesStayRight) {
 TEST_F(CudaEmu, ACopyFromAnotherThreadDoesNotBreakACapture) {
   test::TempDir tmp;
   const Model model = Model::open(random_model_file(tmp, "dinov2_vits14"));
-  SessionOptions o;
-  o.backend = BackendKind::CudaEmu;
-  o.precision = Precision::FP16;
+  const SessionOptions o = options();
   auto be = get_backend(BackendKind::CudaEmu);
   test::DeviceArray d(*be, std::vector<float>(4096, 1.0f));
   struct Copy {
@@ -440,9 +437,7 @@ TEST_F(CudaEmu, SeedsAgreeBitForBit) {
   };
   test::TempDir tmp;
   const Model model = Model::open(random_model_file(tmp, "dinov3_vits16"));
-  SessionOptions o;
-  o.backend = BackendKind::CudaEmu;
-  o.precision = Precision::FP16;
+  const SessionOptions o = options();
   std::vector<std::vector<std::vector<float>>> runs;
   for (uint64_t seed : {1, 2, 3}) {
     emu_->set_seed(seed);
