@@ -8,6 +8,7 @@
 #include <new>
 
 #include "core/check.h"
+#include "core/thread_pool.h"
 #include "stages/preprocess.h"
 #include "stages/resample.h"
 
@@ -52,17 +53,18 @@ void HostBackend::patch_embed(ExecContext& ctx, const PreparedLinear& proj, cons
   const int p = patch, gw = grid.width;
   const int64_t P = grid.patches(), row = 3LL * p * p;
   // im2col in the conv weight's (channel, ky, kx) order.
-#pragma omp parallel for schedule(static)
-  for (int64_t t = 0; t < P; ++t) {
-    const int py = static_cast<int>(t / gw), px = static_cast<int>(t % gw);
-    float* dst = patches + t * row;
-    for (int ch = 0; ch < 3; ++ch) {
-      for (int ky = 0; ky < p; ++ky) {
-        const float* src = input + (static_cast<int64_t>(ch) * height + py * p + ky) * width + px * p;
-        std::memcpy(dst + (ch * p + ky) * p, src, sizeof(float) * static_cast<size_t>(p));
+  parallel_blocks(P, block_size_for(P, 16), [&](int64_t lo, int64_t hi) {
+    for (int64_t t = lo; t < hi; ++t) {
+      const int py = static_cast<int>(t / gw), px = static_cast<int>(t % gw);
+      float* dst = patches + t * row;
+      for (int ch = 0; ch < 3; ++ch) {
+        for (int ky = 0; ky < p; ++ky) {
+          const float* src = input + (static_cast<int64_t>(ch) * height + py * p + ky) * width + px * p;
+          std::memcpy(dst + (ch * p + ky) * p, src, sizeof(float) * static_cast<size_t>(p));
+        }
       }
     }
-  }
+  });
   linear(ctx, proj, patches, P, tokens, Epilogue{});
 }
 

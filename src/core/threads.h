@@ -1,5 +1,6 @@
-// OpenMP thread control, usable where OpenMP is off (the clang fuzz build: clang 14 crashes compiling
-// Highway kernels inside OpenMP regions, so that build runs everything on one thread).
+// Thread counts: pixood's own pool (core/thread_pool.h, the per-frame path) and OpenMP (the offline fit and synth
+// loops), usable where OpenMP is off (the clang fuzz and TSan builds: clang 14 crashes compiling Highway kernels
+// inside OpenMP regions, so there the OpenMP loops run on one thread; the pool still runs its threads).
 #pragma once
 
 #ifdef _OPENMP
@@ -58,26 +59,34 @@ inline std::atomic<int>& process_default_threads() {
   return n;
 }
 
-// Runs the calls in its scope with `threads` OpenMP threads (0 = the process default) and restores the calling
-// thread's previous setting afterwards: OpenMP's thread count is a per-thread setting, so this touches no other
-// thread.
+// The calling thread's pool thread count set by a ThreadScope (0 = none in force).
+inline int& scoped_pool_threads() {
+  static thread_local int n = 0;
+  return n;
+}
+
+// Runs the calls in its scope with `threads` threads (0 = the process default) in pixood's pool and in OpenMP, and
+// restores the calling thread's previous settings afterwards: both are per-thread settings, so this touches no
+// other thread.
 class ThreadScope {
  public:
-  explicit ThreadScope(int threads) {
+  explicit ThreadScope(int threads) : saved_pool_(scoped_pool_threads()) {
     const int n = threads > 0 ? threads : process_default_threads().load();
+    if (n > 0) scoped_pool_threads() = n;
     if (n > 0 && n != max_thread_count()) {
-      saved_ = max_thread_count();
+      saved_omp_ = max_thread_count();
       set_thread_count(n);
     }
   }
   ~ThreadScope() {
-    if (saved_ > 0) set_thread_count(saved_);
+    if (saved_omp_ > 0) set_thread_count(saved_omp_);
+    scoped_pool_threads() = saved_pool_;
   }
   ThreadScope(const ThreadScope&) = delete;
   ThreadScope& operator=(const ThreadScope&) = delete;
 
  private:
-  int saved_ = 0;
+  int saved_pool_ = 0, saved_omp_ = 0;
 };
 
 }  // namespace pixood

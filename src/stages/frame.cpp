@@ -2,9 +2,11 @@
 #include "stages/frame.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 
 #include "core/check.h"
+#include "core/thread_pool.h"
 #include "model/pixood_model.h"
 #include "stages/resample.h"
 
@@ -58,10 +60,20 @@ void check_image(const ImageView& image) {
     // A NaN or Inf pixel would spread through the resize and the backbone into a silently wrong map.
     const auto* p = static_cast<const float*>(image.data);
     const int64_t n = 3 * static_cast<int64_t>(image.width) * image.height;
-    int64_t bad = n;
-#pragma omp parallel for schedule(static) reduction(min : bad) if (n > 262144)
-    for (int64_t i = 0; i < n; ++i)
-      if (!std::isfinite(p[i]) && i < bad) bad = i;
+    // The first non-finite value: each block's first, then the least of them (order-free).
+    constexpr int64_t kBlock = 1 << 16;
+    std::atomic<int64_t> first_bad{n};
+    parallel_blocks(n, kBlock, [&](int64_t lo, int64_t hi) {
+      for (int64_t i = lo; i < hi; ++i) {
+        if (!std::isfinite(p[i])) {
+          int64_t seen = first_bad.load(std::memory_order_relaxed);
+          while (i < seen && !first_bad.compare_exchange_weak(seen, i, std::memory_order_relaxed)) {
+          }
+          return;
+        }
+      }
+    });
+    const int64_t bad = first_bad.load();
     PIXOOD_CHECK(bad == n, "image: value {} at channel {}, pixel ({}, {}) is not finite (NaN or Inf)", p[bad],
                  bad / (static_cast<int64_t>(image.width) * image.height), bad % image.width,
                  bad / image.width % image.height);

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "core/check.h"
+#include "core/thread_pool.h"
 #include "stages/resample.h"
 
 namespace pixood {
@@ -56,13 +57,16 @@ void preprocess_into(const ImageView& image, Resampler* resize, const std::array
     // Division, not a reciprocal multiply: torchvision's to_tensor divides by 255 (and so does to_rgb).
     const auto* rgb = static_cast<const uint8_t*>(image.data);
     const int64_t stride = image.stride();
-#pragma omp parallel for schedule(static) if (pixels > 65536)
-    for (int y = 0; y < image.height; ++y) {
-      const uint8_t* row = rgb + y * stride;
-      float* dst = staging + static_cast<size_t>(y) * static_cast<size_t>(image.width);
-      for (int x = 0; x < image.width; ++x)
-        for (size_t c = 0; c < 3; ++c) dst[c * pixels + static_cast<size_t>(x)] = static_cast<float>(row[3 * x + static_cast<int>(c)]) / 255.0f;
-    }
+    // Blocks of rows of about 64 K pixels (one block, inline, for small images).
+    const int64_t block = std::max<int64_t>(1, 65536 / image.width);
+    parallel_blocks(image.height, block, [&](int64_t y0, int64_t y1) {
+      for (int64_t y = y0; y < y1; ++y) {
+        const uint8_t* row = rgb + y * stride;
+        float* dst = staging + static_cast<size_t>(y) * static_cast<size_t>(image.width);
+        for (int x = 0; x < image.width; ++x)
+          for (size_t c = 0; c < 3; ++c) dst[c * pixels + static_cast<size_t>(x)] = static_cast<float>(row[3 * x + static_cast<int>(c)]) / 255.0f;
+      }
+    });
     planes = staging;
   }
   const PlanarDims o = resize ? resize->output() : PlanarDims{3, image.height, image.width};

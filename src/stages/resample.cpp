@@ -6,6 +6,7 @@
 #include <cstdint>
 
 #include "core/check.h"
+#include "core/thread_pool.h"
 
 namespace pixood {
 namespace {
@@ -240,28 +241,32 @@ void Resampler::run(std::span<const float> src, std::span<float> dst) {
     constexpr int64_t kBlock = 8;
     const auto rows = static_cast<int64_t>(channels * in_h);
     const int64_t blocks = (rows + kBlock - 1) / kBlock;
-#pragma omp parallel for schedule(static) if (rows * static_cast<int64_t>(out_w) > 16384)
-    for (int64_t b = 0; b < blocks; ++b) {
-      const auto r = static_cast<size_t>(b * kBlock);
-      const float* in = src.data() + r * in_w;
-      float* out = tmp + r * out_w;
-      if (b * kBlock + kBlock <= rows) {
-        horizontal_rows<kBlock>(cols_, in, in_w, out, out_w);
-      } else {
-        for (int64_t k = b * kBlock; k < rows; ++k, in += in_w, out += out_w)
-          horizontal_rows<1>(cols_, in, in_w, out, out_w);
+    // Tasks of at least 16 K output values (one, inline, for small images).
+    const int64_t per_task = std::max<int64_t>(1, 16384 / (kBlock * std::max<int64_t>(1, static_cast<int64_t>(out_w))));
+    parallel_blocks(blocks, per_task, [&](int64_t b0, int64_t b1) {
+      for (int64_t b = b0; b < b1; ++b) {
+        const auto r = static_cast<size_t>(b * kBlock);
+        const float* in = src.data() + r * in_w;
+        float* out = tmp + r * out_w;
+        if (b * kBlock + kBlock <= rows) {
+          horizontal_rows<kBlock>(cols_, in, in_w, out, out_w);
+        } else {
+          for (int64_t k = b * kBlock; k < rows; ++k, in += in_w, out += out_w)
+            horizontal_rows<1>(cols_, in, in_w, out, out_w);
+        }
       }
-    }
+    });
     mid = tmp;
   }
   if (!rows_.identity) {
     const auto rows = static_cast<int64_t>(channels * out_h);
-#pragma omp parallel for schedule(static) if (rows * static_cast<int64_t>(out_w) > 16384)
-    for (int64_t r = 0; r < rows; ++r) {
-      const size_t c = static_cast<size_t>(r) / out_h, o = static_cast<size_t>(r) % out_h;
-      vertical_row(rows_, static_cast<int>(o), mid + c * in_h * out_w, out_w,
-                   dst.data() + static_cast<size_t>(r) * out_w);
-    }
+    parallel_blocks(rows, std::max<int64_t>(1, 16384 / std::max<int64_t>(1, static_cast<int64_t>(out_w))), [&](int64_t r0, int64_t r1) {
+      for (int64_t r = r0; r < r1; ++r) {
+        const size_t c = static_cast<size_t>(r) / out_h, o = static_cast<size_t>(r) % out_h;
+        vertical_row(rows_, static_cast<int>(o), mid + c * in_h * out_w, out_w,
+                     dst.data() + static_cast<size_t>(r) * out_w);
+      }
+    });
   } else if (cols_.identity) {
     std::copy(src.begin(), src.end(), dst.begin());
   }

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "core/check.h"
+#include "core/thread_pool.h"
 #include "model/np_density.h"
 
 namespace pixood {
@@ -201,18 +202,16 @@ LutGrid build_lut(const NpModel& model, double logit_min, double logit_max, int 
   g.n_logit = g.n_sim = n;
   g.values.resize(static_cast<size_t>(classes) * static_cast<size_t>(n) * static_cast<size_t>(n));
   const double dl = (logit_max - logit_min) / (n - 1), ds = 1.0 / (n - 1);
-#pragma omp parallel for schedule(static) collapse(2)
-  for (int c = 0; c < classes; ++c) {
-    for (int i = 0; i < n; ++i) {
-      const double s = i == n - 1 ? 1.0 : i * ds;
-      float* row = g.values.data() + (static_cast<size_t>(c) * n + i) * n;
-      for (int j = 0; j < n; ++j) {
-        const double l = j == n - 1 ? logit_max : logit_min + j * dl;
-        row[j] = static_cast<float>(
-            baseline_ref_value(gc[static_cast<size_t>(c)], go, model.tables[static_cast<size_t>(c)], l, s));
-      }
+  parallel_for(static_cast<int64_t>(classes) * n, [&](int64_t ci) {
+    const int c = static_cast<int>(ci / n), i = static_cast<int>(ci % n);
+    const double s = i == n - 1 ? 1.0 : i * ds;
+    float* row = g.values.data() + (static_cast<size_t>(c) * n + i) * n;
+    for (int j = 0; j < n; ++j) {
+      const double l = j == n - 1 ? logit_max : logit_min + j * dl;
+      row[j] = static_cast<float>(
+          baseline_ref_value(gc[static_cast<size_t>(c)], go, model.tables[static_cast<size_t>(c)], l, s));
     }
-  }
+  });
   return g;
 }
 
@@ -366,8 +365,7 @@ void NpScorer::score_baseline(const float* logits, const float* sims, int64_t pa
   const int classes = classes_;
   const Class64 o = ood64_;
   const int64_t blocks = (patches + kPatchBlock - 1) / kPatchBlock;
-#pragma omp parallel for schedule(static) if (patches * classes >= kParallelMinScores)
-  for (int64_t b = 0; b < blocks; ++b) {
+  parallel_for(blocks, [&](int64_t b) {
     const int64_t p0 = b * kPatchBlock, p1 = std::min(patches, p0 + kPatchBlock);
     const size_t count = static_cast<size_t>(p1 - p0);
     double r[kPatchBlock];
@@ -389,14 +387,13 @@ void NpScorer::score_baseline(const float* logits, const float* sims, int64_t pa
       for (size_t q = 0; q < count; ++q)
         scores[(p0 + static_cast<int64_t>(q)) * classes + c] = interp_at(t.x.data(), t.y.data(), t.n, k[q], r[q]);
     }
-  }
+  }, patches * classes >= kParallelMinScores ? 0 : 1);
 }
 
 void NpScorer::score_exact(const float* logits, const float* sims, int64_t patches, float* scores) const {
   const int classes = classes_;
   const int64_t blocks = (patches + kPatchBlock - 1) / kPatchBlock;
-#pragma omp parallel for schedule(static) if (patches * classes >= kParallelMinScores)
-  for (int64_t b = 0; b < blocks; ++b) {
+  parallel_for(blocks, [&](int64_t b) {
     const int64_t p0 = b * kPatchBlock, p1 = std::min(patches, p0 + kPatchBlock);
     const size_t count = static_cast<size_t>(p1 - p0);
     float lr[kPatchBlock];
@@ -415,7 +412,7 @@ void NpScorer::score_exact(const float* logits, const float* sims, int64_t patch
         scores[(p0 + static_cast<int64_t>(q)) * classes + c] =
             exact_at(t.log_x.data(), t.y.data(), t.inv_seg.data(), t.n, k[q], lr[q]);
     }
-  }
+  }, patches * classes >= kParallelMinScores ? 0 : 1);
 }
 
 void NpScorer::score_lut(const float* logits, const float* sims, int64_t patches, float* scores) const {
@@ -427,25 +424,26 @@ void NpScorer::score_lut(const float* logits, const float* sims, int64_t patches
   const float lmax = static_cast<float>(nl - 1), smax = static_cast<float>(ns - 1);
   const size_t plane = static_cast<size_t>(nl) * static_cast<size_t>(ns);
   const float* lut = lut_.data();
-#pragma omp parallel for schedule(static) if (patches * classes >= kParallelMinScoresLut)
-  for (int64_t p = 0; p < patches; ++p) {
-    for (int c = 0; c < classes; ++c) {
-      const int64_t i = p * classes + c;
-      const float l = logits[i], s = sims[i];
-      if (!std::isfinite(l) || !std::isfinite(s)) {
-        scores[i] = std::numeric_limits<float>::quiet_NaN();
-        continue;
+  parallel_blocks(patches, 4096, [&](int64_t p0, int64_t p1) {
+    for (int64_t p = p0; p < p1; ++p) {
+      for (int c = 0; c < classes; ++c) {
+        const int64_t i = p * classes + c;
+        const float l = logits[i], s = sims[i];
+        if (!std::isfinite(l) || !std::isfinite(s)) {
+          scores[i] = std::numeric_limits<float>::quiet_NaN();
+          continue;
+        }
+        const float u = std::min(std::max((l - l0) * lscale, 0.0f), lmax);
+        const float v = std::min(std::max((s - s0) * sscale, 0.0f), smax);
+        const int j0 = std::min(static_cast<int>(u), nl - 2), i0 = std::min(static_cast<int>(v), ns - 2);
+        const float fu = u - static_cast<float>(j0), fv = v - static_cast<float>(i0);
+        const float* r0 = lut + static_cast<size_t>(c) * plane + static_cast<size_t>(i0) * nl + j0;
+        const float* r1 = r0 + nl;
+        const float a = r0[0] + fu * (r0[1] - r0[0]), b = r1[0] + fu * (r1[1] - r1[0]);
+        scores[i] = a + fv * (b - a);
       }
-      const float u = std::min(std::max((l - l0) * lscale, 0.0f), lmax);
-      const float v = std::min(std::max((s - s0) * sscale, 0.0f), smax);
-      const int j0 = std::min(static_cast<int>(u), nl - 2), i0 = std::min(static_cast<int>(v), ns - 2);
-      const float fu = u - static_cast<float>(j0), fv = v - static_cast<float>(i0);
-      const float* r0 = lut + static_cast<size_t>(c) * plane + static_cast<size_t>(i0) * nl + j0;
-      const float* r1 = r0 + nl;
-      const float a = r0[0] + fu * (r0[1] - r0[0]), b = r1[0] + fu * (r1[1] - r1[0]);
-      scores[i] = a + fv * (b - a);
     }
-  }
+  }, patches * classes >= kParallelMinScoresLut ? 0 : 1);
 }
 
 void NpScorer::score(Scoring variant, const float* logits, const float* sims, int64_t patches,

@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "backend/cpu/cpu_kernels.h"
+#include "core/thread_pool.h"
 
 HWY_BEFORE_NAMESPACE();
 namespace pixood::cpu {
@@ -17,20 +18,21 @@ namespace hn = hwy::HWY_NAMESPACE;
 void SwigluRows(const float* x12, int64_t rows, int64_t hidden, float* out) {
   const hn::ScalableTag<float> d;
   const int64_t nl = static_cast<int64_t>(hn::Lanes(d));
-#pragma omp parallel for schedule(static)
-  for (int64_t m = 0; m < rows; ++m) {
-    const float* gate = x12 + m * 2 * hidden;
-    const float* up = gate + hidden;
-    float* o = out + m * hidden;
-    int64_t i = 0;
-    const auto one = hn::Set(d, 1.0f);
-    for (; i + nl <= hidden; i += nl) {
-      const auto g = hn::LoadU(d, gate + i);
-      const auto sig = hn::Div(one, hn::Add(one, hn::Exp(d, hn::Neg(g))));
-      hn::StoreU(hn::Mul(hn::Mul(g, sig), hn::LoadU(d, up + i)), d, o + i);
+  parallel_blocks(rows, block_size_for(rows, 8), [&](int64_t lo, int64_t hi) HWY_ATTR {
+    for (int64_t m = lo; m < hi; ++m) {
+      const float* gate = x12 + m * 2 * hidden;
+      const float* up = gate + hidden;
+      float* o = out + m * hidden;
+      int64_t i = 0;
+      const auto one = hn::Set(d, 1.0f);
+      for (; i + nl <= hidden; i += nl) {
+        const auto g = hn::LoadU(d, gate + i);
+        const auto sig = hn::Div(one, hn::Add(one, hn::Exp(d, hn::Neg(g))));
+        hn::StoreU(hn::Mul(hn::Mul(g, sig), hn::LoadU(d, up + i)), d, o + i);
+      }
+      for (; i < hidden; ++i) o[i] = gate[i] / (1.0f + std::exp(-gate[i])) * up[i];
     }
-    for (; i < hidden; ++i) o[i] = gate[i] / (1.0f + std::exp(-gate[i])) * up[i];
-  }
+  });
 }
 
 }  // namespace HWY_NAMESPACE

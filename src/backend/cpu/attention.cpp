@@ -21,6 +21,7 @@
 #include "backend/cpu/cpu_kernels.h"
 #include "backend/cpu/scratch.h"
 #include "core/check.h"
+#include "core/thread_pool.h"
 #include "core/half.h"
 
 HWY_BEFORE_NAMESPACE();
@@ -201,12 +202,8 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, bool bf16, flo
   // bf16 operands: rounded after scaling and rotation, as the native path converts them.
   const auto op = [bf16](float x) { return bf16 ? bf16_to_f32(f32_to_bf16(x)) : x; };
   const int64_t tiles = (n + kTileRows - 1) / kTileRows;
-  // One parallel region for the packing and the tiles (the loop's implicit barrier between them): one team
-  // start and one join per call instead of two.
-#pragma omp parallel
-  {
-#pragma omp for schedule(static)
-    for (int64_t t = 0; t < n_pad; ++t) {
+  parallel_blocks(n_pad, block_size_for(n_pad, 16), [&](int64_t t0, int64_t t1) HWY_ATTR {
+    for (int64_t t = t0; t < t1; ++t) {
       for (int h = 0; h < heads; ++h) {
         float* vh = v + (h * n_pad + t) * d;
         float* kh = kt + static_cast<int64_t>(h) * d * n_pad;
@@ -238,15 +235,14 @@ void AttentionImpl(const float* qkv, const AttentionShape& shape, bool bf16, flo
         }
       }
     }
+  });
+  parallel_for(heads * tiles, [&](int64_t task) HWY_ATTR {
     float* scores = scratch_floats(ScratchSlot::AttentionScores, static_cast<size_t>(kTileRows * n_pad + kTileRows));
-#pragma omp for schedule(dynamic)
-    for (int64_t task = 0; task < heads * tiles; ++task) {
-      const int h = static_cast<int>(task / tiles);
-      const int64_t row0 = (task % tiles) * kTileRows;
-      const int rows = static_cast<int>(std::min<int64_t>(kTileRows, n - row0));
-      AttentionTile(pk, h, row0, rows, bf16, scores, scores + kTileRows * n_pad, out, dim);
-    }
-  }
+    const int h = static_cast<int>(task / tiles);
+    const int64_t row0 = (task % tiles) * kTileRows;
+    const int rows = static_cast<int>(std::min<int64_t>(kTileRows, n - row0));
+    AttentionTile(pk, h, row0, rows, bf16, scores, scores + kTileRows * n_pad, out, dim);
+  });
 }
 
 void ExpNonPositiveImpl(const float* x, float* out, int64_t n) {

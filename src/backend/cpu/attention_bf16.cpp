@@ -1,8 +1,8 @@
 // Multi-head attention in bf16 (AMX / AVX-512 BF16 through oneDNN matmul, fp32 accumulation), fp32 softmax.
 // Per head: Q (scaled, RoPE-rotated), K and V are converted to bf16 once, K and V reordered into the GEMM
 // kernel's packed layout; each (head, query tile) task then computes S = Q·Kᵀ into an L2-resident tile, the
-// softmax in fp32, P in bf16 and O = P·V straight into the output rows. Tasks run in parallel; each GEMM runs
-// single-threaded inside its task (oneDNN does not nest OpenMP regions).
+// softmax in fp32, P in bf16 and O = P·V straight into the output rows. Tasks run in parallel in the pool
+// (core/thread_pool.h); each GEMM runs single-threaded inside its task.
 #include <dnnl.hpp>
 
 #include <algorithm>
@@ -12,6 +12,7 @@
 #include "backend/cpu/onednn_context.h"
 #include "backend/cpu/scratch.h"
 #include "core/check.h"
+#include "core/thread_pool.h"
 
 namespace pixood::cpu {
 
@@ -26,7 +27,7 @@ constexpr int64_t kKeyPad = 32;
 // The matmul primitives of one (tokens, head dim) shape, built once and reused by every later frame.
 struct Plan {
   int64_t n = 0, n_pad = 0, d = 0, dim = 0;
-  size_t scratchpad_bytes = 0;       // the largest user scratchpad of the four GEMMs
+  size_t scratchpad_bytes = 0;       // the largest user scratchpad of the four GEMMs and the two reorders
   memory::desc k_packed, v_packed;   // weights layouts chosen by the full-tile primitives
   dnnl::matmul qk_full, pv_full;     // kTile rows
   dnnl::matmul qk_last, pv_last;     // the last, shorter tile (if any)
@@ -71,8 +72,11 @@ Plan make_plan(int64_t n, int64_t d, int64_t dim) {
   }
   // K [n_pad, d] row-major is the [d, n_pad] weights matrix in "ba" order; V [n_pad, d] is "ab".
   const memory::desc k_plain({d, p.n_pad}, dt::bf16, tag::ba), v_plain({p.n_pad, d}, dt::bf16, tag::ab);
-  p.k_reorder = dnnl::reorder(dnnl::reorder::primitive_desc(ctx.engine, k_plain, ctx.engine, p.k_packed));
-  p.v_reorder = dnnl::reorder(dnnl::reorder::primitive_desc(ctx.engine, v_plain, ctx.engine, p.v_packed));
+  const dnnl::reorder::primitive_desc k_pd(ctx.engine, k_plain, ctx.engine, p.k_packed, attr);
+  const dnnl::reorder::primitive_desc v_pd(ctx.engine, v_plain, ctx.engine, p.v_packed, attr);
+  p.k_reorder = dnnl::reorder(k_pd);
+  p.v_reorder = dnnl::reorder(v_pd);
+  p.scratchpad_bytes = std::max({p.scratchpad_bytes, k_pd.scratchpad_desc().get_size(), v_pd.scratchpad_desc().get_size()});
   return p;
 }
 
@@ -98,11 +102,9 @@ void attention_bf16(CpuContext& cctx, const float* qkv, const AttentionShape& sh
   auto kp_of = [&](int64_t h) { return v_of(h) + n_pad * d; };
   auto vp_of = [&](int64_t h) { return kp_of(h) + packed_k; };
   const float scale = 1.0f / std::sqrt(static_cast<float>(d));
-#pragma omp parallel
-  {
+  parallel_blocks(n_pad, block_size_for(n_pad, 16), [&](int64_t t0, int64_t t1) {
     float* row_q = scratch_floats(ScratchSlot::AttentionRow, static_cast<size_t>(2 * d));
-#pragma omp for schedule(static)
-    for (int64_t t = 0; t < n_pad; ++t) {
+    for (int64_t t = t0; t < t1; ++t) {
       for (int64_t h = 0; h < heads; ++h) {
         uint16_t* kh = k_of(h) + t * d;
         uint16_t* vh = v_of(h) + t * d;
@@ -135,25 +137,30 @@ void attention_bf16(CpuContext& cctx, const float* qkv, const AttentionShape& sh
         to_bf16(src_q + 2 * dim, vh, d);
       }
     }
-  }
-  for (int64_t h = 0; h < heads; ++h) {
-    memory kplain(memory::desc({d, n_pad}, dt::bf16, tag::ba), ctx.engine, k_of(h));
-    memory kpack(p.k_packed, ctx.engine, kp_of(h));
-    memory vplain(memory::desc({n_pad, d}, dt::bf16, tag::ab), ctx.engine, v_of(h));
-    memory vpack(p.v_packed, ctx.engine, vp_of(h));
-    p.k_reorder.execute(cctx.stream(), kplain, kpack);
-    p.v_reorder.execute(cctx.stream(), vplain, vpack);
-  }
-  cctx.stream().wait();
+  });
+  // K and V of each head into the GEMMs' packed layouts: one task per (head, K or V), each reorder single-threaded.
+  parallel_for(2 * heads, [&](int64_t task) {
+    const int64_t h = task / 2;
+    dnnl::stream& stream = thread_stream();
+    const memory pad = thread_scratchpad(p.scratchpad_bytes);
+    if (task % 2 == 0) {
+      memory kplain(memory::desc({d, n_pad}, dt::bf16, tag::ba), ctx.engine, k_of(h));
+      memory kpack(p.k_packed, ctx.engine, kp_of(h));
+      p.k_reorder.execute(stream, {{DNNL_ARG_FROM, kplain}, {DNNL_ARG_TO, kpack}, {DNNL_ARG_SCRATCHPAD, pad}});
+    } else {
+      memory vplain(memory::desc({n_pad, d}, dt::bf16, tag::ab), ctx.engine, v_of(h));
+      memory vpack(p.v_packed, ctx.engine, vp_of(h));
+      p.v_reorder.execute(stream, {{DNNL_ARG_FROM, vplain}, {DNNL_ARG_TO, vpack}, {DNNL_ARG_SCRATCHPAD, pad}});
+    }
+    stream.wait();
+  });
   const int64_t tiles = (n + kTile - 1) / kTile;
-#pragma omp parallel
-  {
+  parallel_for(heads * tiles, [&](int64_t task) {
     dnnl::stream& stream = thread_stream();
     float* s = scratch_floats(ScratchSlot::AttentionScores, static_cast<size_t>(kTile * n_pad + kTile * n_pad / 2));
     auto* pb = reinterpret_cast<uint16_t*>(s + kTile * n_pad);
-    memory pad = thread_scratchpad(p.scratchpad_bytes);
-#pragma omp for schedule(dynamic)
-    for (int64_t task = 0; task < heads * tiles; ++task) {
+    const memory pad = thread_scratchpad(p.scratchpad_bytes);
+    {
       const int64_t h = task / tiles, row0 = (task % tiles) * kTile, rows = std::min(kTile, n - row0);
       const bool full = rows == kTile;
       memory qm(memory::desc({rows, d}, dt::bf16, tag::ab), ctx.engine, q_of(h) + row0 * d);
@@ -170,7 +177,7 @@ void attention_bf16(CpuContext& cctx, const float* qkv, const AttentionShape& sh
           .execute(stream, {{DNNL_ARG_SRC, pm}, {DNNL_ARG_WEIGHTS, vpack}, {DNNL_ARG_DST, om}, {DNNL_ARG_SCRATCHPAD, pad}});
       stream.wait();
     }
-  }
+  });
 }
 
 }  // namespace pixood::cpu

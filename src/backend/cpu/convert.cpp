@@ -11,7 +11,7 @@
 #include <algorithm>
 
 #include "backend/cpu/onednn_context.h"
-#include "core/threads.h"
+#include "core/thread_pool.h"
 #include "core/half.h"
 
 HWY_BEFORE_NAMESPACE();
@@ -46,19 +46,13 @@ HWY_EXPORT(RoundBf16Range);
 
 namespace {
 
-// Runs range(x + i, out + i, len) over n values: serially for small arrays and from inside a parallel region (the
-// attention kernel's per-row and per-tile conversions: even an inactive OpenMP region costs a team set-up,
-// allocations included), else in chunks over the team.
+// Runs range(x + i, out + i, len) over n values: serially for small arrays and inside a pool task (the attention
+// kernel's per-row and per-tile conversions), else in chunks over the pool.
 template <class Out, class Range>
 void over_chunks(const float* x, Out* out, int64_t n, Range range) {
   constexpr int64_t kChunk = 1 << 15;
-  if (n <= 2 * kChunk || in_parallel_region()) return range(x, out, n);
-  const int64_t chunks = (n + kChunk - 1) / kChunk;
-#pragma omp parallel for schedule(static)
-  for (int64_t c = 0; c < chunks; ++c) {
-    const int64_t i0 = c * kChunk;
-    range(x + i0, out + i0, std::min(kChunk, n - i0));
-  }
+  if (n <= 2 * kChunk || in_pool_task()) return range(x, out, n);
+  parallel_blocks(n, kChunk, [&](int64_t lo, int64_t hi) { range(x + lo, out + lo, hi - lo); });
 }
 
 }  // namespace

@@ -1,5 +1,5 @@
 // Int8 linear layers (Precision::INT8, backend/int8.h): weights quantized per output channel once and packed for
-// oneDNN's s8 × s8 → s32 matmul; per call, blocks of rows run in parallel (dynamic schedule), each in one thread:
+// oneDNN's s8 × s8 → s32 matmul; per call, blocks of rows run in parallel (the pool), each in one thread:
 // quantize its tokens (quantize.cpp), the integer GEMM (oneDNN, single-threaded inside the block, L2-sized
 // operands), then the dequantizing epilogue straight into y. oneDNN 2.6 has no per-row source scale, and its
 // fused output scales leave the fast brgemm kernel, so the scales are applied by the epilogue.
@@ -15,6 +15,7 @@
 #include "backend/cpu/scratch.h"
 #include "backend/int8.h"
 #include "core/check.h"
+#include "core/thread_pool.h"
 
 namespace pixood::cpu {
 
@@ -68,26 +69,21 @@ void for_each_block(CpuContext& cctx, const Int8Linear& l, const float* x, int64
     return q;
   });
   const auto& engine = OneDnnContext::get().engine;
-#pragma omp parallel if (blocks > 1)
-  {
+  parallel_for(blocks, [&](int64_t b) {
     auto* xq = reinterpret_cast<int8_t*>(scratch_floats(ScratchSlot::Int8Rows, static_cast<size_t>(block * k + 3) / 4));
     auto* acc = reinterpret_cast<int32_t*>(scratch_floats(ScratchSlot::Int8Products, static_cast<size_t>(block * n)));
     float* sx = scratch_floats(ScratchSlot::Int8Scales, static_cast<size_t>(block));
-    const memory pad = thread_scratchpad(p.scratchpad);
     dnnl::stream& stream = thread_stream();
-#pragma omp for schedule(dynamic)
-    for (int64_t b = 0; b < blocks; ++b) {
-      const int64_t r0 = b * block, rb = std::min(block, rows - r0);
-      quantize_rows(x + r0 * k, rb, k, xq, sx);
-      memory src(memory::desc({rb, k}, dt::s8, tag::ab), engine, xq);
-      memory dst(memory::desc({rb, n}, dt::s32, tag::ab), engine, acc);
-      (rb == block ? p.full : p.last)
-          .execute(stream, {{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, l.weights}, {DNNL_ARG_DST, dst},
-                            {DNNL_ARG_SCRATCHPAD, pad}});
-      stream.wait();
-      fn(r0, rb, acc, sx);
-    }
-  }
+    const int64_t r0 = b * block, rb = std::min(block, rows - r0);
+    quantize_rows(x + r0 * k, rb, k, xq, sx);
+    memory src(memory::desc({rb, k}, dt::s8, tag::ab), engine, xq);
+    memory dst(memory::desc({rb, n}, dt::s32, tag::ab), engine, acc);
+    (rb == block ? p.full : p.last)
+        .execute(stream, {{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, l.weights}, {DNNL_ARG_DST, dst},
+                          {DNNL_ARG_SCRATCHPAD, thread_scratchpad(p.scratchpad)}});
+    stream.wait();
+    fn(r0, rb, acc, sx);
+  });
 }
 
 }  // namespace

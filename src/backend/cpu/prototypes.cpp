@@ -18,7 +18,7 @@
 #include "backend/cpu/cpu_prototypes.h"
 #include "backend/cpu/scratch.h"
 #include "core/check.h"
-#include "core/threads.h"
+#include "core/thread_pool.h"
 
 HWY_BEFORE_NAMESPACE();
 namespace pixood::cpu {
@@ -29,6 +29,7 @@ using DF = hn::ScalableTag<float>;
 constexpr int kRegs = HWY_MAX_BYTES >= 64 ? 24 : 8;
 constexpr int kRows = kRegs / 2;  // MR: rows of a register tile (two vectors of columns each)
 constexpr int64_t kKc = 128;      // dimension slice: a block's kc × 32 slice (16 KB) stays in L1 for every row tile
+constexpr int64_t kChunkRows = 256;  // rows per task
 
 // One row tile × one 32-wide block × one dimension slice [s0, s0 + kc). `ep` is the tile's packed embeddings
 // ([D][MR], this slice's rows), `b` the block's slice ([kc][32]). Dot products accumulate in `partial` across
@@ -76,16 +77,16 @@ void MinSqDistanceImpl(const CpuPrototypes& pp, const float* e, int64_t rows, in
   constexpr int64_t W = CpuPrototypes::kBlock;
   constexpr int MR = kRows;
   const int64_t dim = pp.dim, classes = static_cast<int64_t>(pp.counts.size());
-#pragma omp parallel
-  {
-    const int threads = team_size(), tid = team_rank();
-    const int64_t r0 = rows * tid / threads, r1 = rows * (tid + 1) / threads, n = r1 - r0;
-    const int64_t tiles = (n + MR - 1) / MR;  // 0 for a thread without rows: it computes nothing
+  // One task per (row chunk, class), handed out dynamically; a row's distances do not depend on its chunk.
+  const int64_t chunks = (rows + kChunkRows - 1) / kChunkRows;
+  parallel_for(chunks * classes, [&](int64_t task) HWY_ATTR {
+    const int64_t c = task % classes, r0 = task / classes * kChunkRows, n = std::min(kChunkRows, rows - r0);
+    const int64_t tiles = (n + MR - 1) / MR;
     const auto tile_floats = static_cast<size_t>(tiles * MR * W);
     float* running = scratch_floats(ScratchSlot::PrototypeRunning, std::max<size_t>(tile_floats, 1));
     float* partial = scratch_floats(ScratchSlot::PrototypePartial, std::max<size_t>(tile_floats, 1));
     float* e_norm = scratch_floats(ScratchSlot::PrototypeNorms, static_cast<size_t>(std::max<int64_t>(n, 1)));
-    // This thread's rows packed per tile as [D][MR] (padding rows zero): broadcasts read one contiguous stream.
+    // The task's rows packed per tile as [D][MR] (padding rows zero): broadcasts read one contiguous stream.
     float* ep =
         scratch_floats(ScratchSlot::PrototypePackedRows, static_cast<size_t>(std::max<int64_t>(tiles * MR * dim, 1)));
     for (int64_t t = 0; t < tiles; ++t) {
@@ -102,7 +103,7 @@ void MinSqDistanceImpl(const CpuPrototypes& pp, const float* e, int64_t rows, in
       for (int64_t i = 0; i < dim; ++i) s += er[i] * er[i];
       e_norm[r] = s;
     }
-    for (int64_t c = 0; c < classes; ++c) {
+    {
       std::fill(running, running + tile_floats, std::numeric_limits<float>::infinity());
       const int64_t first = pp.first_block[static_cast<size_t>(c)], blocks = pp.blocks[static_cast<size_t>(c)];
       for (int64_t b = first; b < first + blocks; ++b) {
@@ -124,22 +125,23 @@ void MinSqDistanceImpl(const CpuPrototypes& pp, const float* e, int64_t rows, in
         out[(r0 + r) * classes + c] = std::max(0.0f, e_norm[r] + best);
       }
     }
-  }
+  });
 }
 
 void RowMinImpl(const float* x, int64_t rows, int64_t cols, int64_t stride, float* out, int64_t out_stride) {
   const DF df;
   const int64_t nl = static_cast<int64_t>(hn::Lanes(df));
-#pragma omp parallel for schedule(static)
-  for (int64_t r = 0; r < rows; ++r) {
-    const float* row = x + r * stride;
-    auto m = hn::Set(df, std::numeric_limits<float>::infinity());
-    int64_t i = 0;
-    for (; i + nl <= cols; i += nl) m = hn::Min(m, hn::LoadU(df, row + i));
-    float best = hn::GetLane(hn::MinOfLanes(df, m));
-    for (; i < cols; ++i) best = std::min(best, row[i]);
-    out[r * out_stride] = best;
-  }
+  parallel_blocks(rows, block_size_for(rows, 64), [&](int64_t lo, int64_t hi) HWY_ATTR {
+    for (int64_t r = lo; r < hi; ++r) {
+      const float* row = x + r * stride;
+      auto m = hn::Set(df, std::numeric_limits<float>::infinity());
+      int64_t i = 0;
+      for (; i + nl <= cols; i += nl) m = hn::Min(m, hn::LoadU(df, row + i));
+      float best = hn::GetLane(hn::MinOfLanes(df, m));
+      for (; i < cols; ++i) best = std::min(best, row[i]);
+      out[r * out_stride] = best;
+    }
+  });
 }
 
 }  // namespace HWY_NAMESPACE

@@ -15,6 +15,7 @@
 #include "backend/cpu/scratch.h"
 #include "core/check.h"
 #include "core/half.h"
+#include "core/thread_pool.h"
 
 namespace pixood::cpu {
 
@@ -52,8 +53,9 @@ std::unique_ptr<PreparedPrototypes> prepare_rounded(const std::vector<Tensor>& c
 void min_sq_distance_rounded(const CpuPrototypes& pp, const float* e, int64_t rows, int64_t e_stride, float* out) {
   const int64_t D = pp.dim;
   float* er = scratch_floats(ScratchSlot::Bf16Staging, static_cast<size_t>(rows * D));
-#pragma omp parallel for schedule(static)
-  for (int64_t r = 0; r < rows; ++r) round_to_bf16(e + r * e_stride, er + r * D, D);
+  parallel_blocks(rows, block_size_for(rows, 64), [&](int64_t lo, int64_t hi) {
+    for (int64_t r = lo; r < hi; ++r) round_to_bf16(e + r * e_stride, er + r * D, D);
+  });
   min_sq_distance_packed(pp, er, rows, D, out);
 }
 
@@ -112,16 +114,17 @@ void min_sq_distance_bf16(CpuContext& cctx, const PreparedPrototypes& prototypes
   // ê [rows, D] bf16 and ‖ê‖².
   auto* eb = reinterpret_cast<uint16_t*>(scratch_floats(ScratchSlot::Bf16Staging, static_cast<size_t>(rows * D + 1) / 2));
   float* e_norm = scratch_floats(ScratchSlot::PrototypeNorms, static_cast<size_t>(rows));
-#pragma omp parallel for schedule(static)
-  for (int64_t r = 0; r < rows; ++r) {
-    to_bf16(e + r * e_stride, eb + r * D, D);
-    float s = 0;
-    for (int64_t i = 0; i < D; ++i) {
-      const float v = bf16_to_f32(eb[r * D + i]);
-      s += v * v;
+  parallel_blocks(rows, block_size_for(rows, 64), [&](int64_t lo, int64_t hi) {
+    for (int64_t r = lo; r < hi; ++r) {
+      to_bf16(e + r * e_stride, eb + r * D, D);
+      float s = 0;
+      for (int64_t i = 0; i < D; ++i) {
+        const float v = bf16_to_f32(eb[r * D + i]);
+        s += v * v;
+      }
+      e_norm[r] = s;
     }
-    e_norm[r] = s;
-  }
+  });
   // The primitive of each (class, chunk rows), made here (the context's cache is the calling thread's), then one
   // task per (row chunk, class), handed out dynamically, each GEMM single-threaded inside its task.
   using Prim = std::pair<dnnl::matmul, size_t>;
@@ -149,13 +152,11 @@ void min_sq_distance_bf16(CpuContext& cctx, const PreparedPrototypes& prototypes
       pad_bytes = std::max(pad_bytes, prim.second);
     }
   }
-#pragma omp parallel
-  {
+  parallel_for(chunks * C, [&](int64_t task) {
     float* tile = scratch_floats(ScratchSlot::PrototypeRunning, static_cast<size_t>(kChunkRows * kmax));
     const memory pad = thread_scratchpad(pad_bytes);
     dnnl::stream& stream = thread_stream();
-#pragma omp for schedule(dynamic)
-    for (int64_t task = 0; task < chunks * C; ++task) {
+    {
       const int64_t c = task % C, r0 = task / C * kChunkRows, n = std::min(kChunkRows, rows - r0);
       const auto& cls = pp.classes[static_cast<size_t>(c)];
       const int64_t K = pp.counts[static_cast<size_t>(c)];
@@ -174,7 +175,7 @@ void min_sq_distance_bf16(CpuContext& cctx, const PreparedPrototypes& prototypes
         o = std::max(0.0f, o + e_norm[r0 + r]);
       }
     }
-  }
+  });
 }
 
 }  // namespace pixood::cpu

@@ -21,6 +21,7 @@ enum class ScratchSlot : int {
   Int8Rows,
   Int8Products,
   Int8Scales,
+  LinearPartial,
   kCount
 };
 
