@@ -1,10 +1,11 @@
-// Nearest label resize and majority-vote patch labels.
+// Nearest label resize and majority-vote patch labels (rows in parallel in the pool, core/thread_pool.h).
 #include "data/patch_labels.h"
 
 #include <array>
 #include <cmath>
 
 #include "core/check.h"
+#include "core/thread_pool.h"
 
 namespace pixood {
 namespace {
@@ -32,12 +33,13 @@ std::vector<uint8_t> resize_labels_nearest(std::span<const uint8_t> labels, int 
   PIXOOD_CHECK(out_height > 0 && out_width > 0, "resize_labels_nearest: bad output size {}x{}", out_width, out_height);
   const std::vector<int> rows = nearest_index(height, out_height), cols = nearest_index(width, out_width);
   std::vector<uint8_t> out(static_cast<size_t>(out_height) * static_cast<size_t>(out_width));
-#pragma omp parallel for schedule(static)
-  for (int y = 0; y < out_height; ++y) {
-    const uint8_t* src = labels.data() + static_cast<size_t>(rows[static_cast<size_t>(y)]) * static_cast<size_t>(width);
-    uint8_t* dst = out.data() + static_cast<size_t>(y) * static_cast<size_t>(out_width);
-    for (int x = 0; x < out_width; ++x) dst[x] = src[cols[static_cast<size_t>(x)]];
-  }
+  parallel_blocks(out_height, block_size_for(out_height, 16), [&](int64_t y0, int64_t y1) {
+    for (int64_t y = y0; y < y1; ++y) {
+      const uint8_t* src = labels.data() + static_cast<size_t>(rows[static_cast<size_t>(y)]) * static_cast<size_t>(width);
+      uint8_t* dst = out.data() + static_cast<size_t>(y) * static_cast<size_t>(out_width);
+      for (int x = 0; x < out_width; ++x) dst[x] = src[cols[static_cast<size_t>(x)]];
+    }
+  });
   return out;
 }
 
@@ -48,8 +50,8 @@ std::vector<uint8_t> patch_labels(std::span<const uint8_t> labels, int height, i
   PIXOOD_CHECK(gh > 0 && gw > 0, "patch_labels: a {}x{} map holds no {}x{} patch", width, height, patch, patch);
   const float area = static_cast<float>(patch) * static_cast<float>(patch);
   std::vector<uint8_t> out(static_cast<size_t>(gh) * static_cast<size_t>(gw));
-#pragma omp parallel for schedule(static)
-  for (int py = 0; py < gh; ++py) {
+  parallel_for(gh, [&](int64_t r) {
+    const int py = static_cast<int>(r);
     std::array<int, 256> count{};
     for (int px = 0; px < gw; ++px) {
       count.fill(0);
@@ -66,7 +68,7 @@ std::vector<uint8_t> patch_labels(std::span<const uint8_t> labels, int height, i
       out[static_cast<size_t>(py) * static_cast<size_t>(gw) + static_cast<size_t>(px)] =
           fraction < threshold ? uint8_t{255} : static_cast<uint8_t>(best);
     }
-  }
+  });
   return out;
 }
 
