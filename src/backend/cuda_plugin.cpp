@@ -163,6 +163,8 @@ std::string beside_library(const char* file) {
 
 }  // namespace
 
+std::vector<Precision> precisions() { return {Precision::FP32, Precision::BF16, Precision::FP16}; }
+
 bool built() {
 #ifdef PIXOOD_HAVE_CUDA
   return true;

@@ -4,6 +4,9 @@
 #pragma once
 #include <memory>
 #include <string>
+#include <vector>
+
+#include "pixood/options.h"
 
 namespace pixood {
 class Backend;
@@ -13,6 +16,9 @@ struct EmuApi;
 }
 
 namespace pixood::cuda_plugin {
+
+// The precisions the cuda and cuda-emu backends offer: the floating ones (int8 runs on the CPU backends).
+std::vector<Precision> precisions();
 
 // Whether this build has the CUDA backend (configured with nvcc; cmake/Cuda.cmake).
 bool built();

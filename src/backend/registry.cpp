@@ -35,12 +35,12 @@ struct Registry {
     cuda_probed = true;
     if (cuda_plugin::device_count() > 0 && factories.count(BackendKind::Cuda) == 0) {
       factories[BackendKind::Cuda] = [] { return cuda_plugin::make_backend(); };
-      precisions[BackendKind::Cuda] = all_precisions();
+      precisions[BackendKind::Cuda] = cuda_plugin::precisions();
     }
     // cuda-emu (cuda_plugin.h): the CUDA backend on the CPU, where built and PIXOOD_CUDA_EMU=1.
     if (cuda_plugin::emu_enabled() && factories.count(BackendKind::CudaEmu) == 0) {
       factories[BackendKind::CudaEmu] = [] { return cuda_plugin::make_emu_backend(); };
-      precisions[BackendKind::CudaEmu] = all_precisions();
+      precisions[BackendKind::CudaEmu] = cuda_plugin::precisions();
     }
   }
 };

@@ -196,7 +196,7 @@ std::string device_case_name(const ::testing::TestParamInfo<DeviceCase>& i) {
 std::vector<DeviceCase> device_cases() {
   std::vector<DeviceCase> out;
   for (BackendKind k : {BackendKind::Cuda, BackendKind::CudaEmu})
-    for (Precision p : all_precisions()) out.push_back({k, p});
+    for (Precision p : cuda_plugin::precisions()) out.push_back({k, p});
   return out;
 }
 

@@ -9,7 +9,7 @@ namespace pixood::test {
 void register_test_backends() {
   static const bool done = [] {
     if (cuda_plugin::emu_present())
-      register_backend(BackendKind::CudaEmu, [] { return cuda_plugin::make_emu_backend(); }, all_precisions());
+      register_backend(BackendKind::CudaEmu, [] { return cuda_plugin::make_emu_backend(); }, cuda_plugin::precisions());
     return true;
   }();
   (void)done;
