@@ -43,7 +43,10 @@ target_link_libraries(pixood
   PUBLIC Threads::Threads
   PRIVATE PNG::PNG JPEG::JPEG ZLIB::ZLIB PkgConfig::LIBZIP nlohmann_json::nlohmann_json fmt::fmt
           DNNL::dnnl hwy::hwy hwy::hwy_contrib OpenSSL::Crypto ${CMAKE_DL_LIBS})
-set_target_properties(pixood PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+# Versioned file names, except in a wheel (pip install .), which cannot hold the symlinks between them.
+if(NOT SKBUILD)
+  set_target_properties(pixood PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+endif()
 if(PIXOOD_HAVE_CUDA)
   file(GLOB PIXOOD_CUDA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cpp
        ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cu)
@@ -78,7 +81,9 @@ target_link_libraries(pixood_tools
 if(PIXOOD_VIDEO)
   target_link_libraries(pixood_tools PRIVATE PkgConfig::FFMPEG)
 endif()
-set_target_properties(pixood_tools PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+if(NOT SKBUILD)
+  set_target_properties(pixood_tools PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+endif()
 
 foreach(lib pixood pixood_tools)
   target_compile_definitions(${lib} PUBLIC PIXOOD_VERSION="${PROJECT_VERSION}")

@@ -73,6 +73,16 @@ add_test(NAME python.pytest
 set_tests_properties(python.pytest PROPERTIES TIMEOUT 1500
   ENVIRONMENT "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;OMP_NUM_THREADS=2")
 
+# `pip install .` into a fresh venv with build isolation, offline from .venv/wheelhouse/ (./run venv), bounded in
+# time; the wheel's objects come from ccache after the main build (tests/packaging/pip_install_check.py).
+if(TARGET _pixood)
+  add_test(NAME python.pip_install
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/packaging/pip_install_check.py
+            --source ${PROJECT_SOURCE_DIR} --wheelhouse ${PROJECT_SOURCE_DIR}/.venv/wheelhouse
+            --cli $<TARGET_FILE:pixood_cli> --timeout 1200)
+  set_tests_properties(python.pip_install PROPERTIES TIMEOUT 1500 RUN_SERIAL TRUE)
+endif()
+
 # The GPU device check cannot run here: its shell syntax, its plan (--dry-run), the Python half's argument parsing
 # and its report on an empty run folder (every input reported missing) can.
 add_test(NAME scripts.device_check

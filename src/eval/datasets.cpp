@@ -10,6 +10,8 @@
 
 #include "core/check.h"
 #include "eval/datasets_internal.h"
+#include "io/regular_file.h"
+#include "io/sha256.h"
 
 namespace pixood::eval {
 
@@ -396,6 +398,27 @@ std::vector<GroundTruth> EvalDataset::ground_truth(size_t i, std::span<const std
   else binary_gt(values, out[0].labels);
   for (size_t k = 1; k < out.size(); ++k) out[k].labels = out[0].labels;
   return out;
+}
+
+std::set<uint32_t> EvalDataset::raw_label_values(size_t first, size_t count) const {
+  std::set<uint32_t> seen;
+  for (size_t i = first; i < frames_.size() && i < first + count; ++i) {
+    try {
+      for (uint16_t v : label_values(read_image(frames_[i].label_path))) seen.insert(v);
+    } catch (const Error&) {
+      // unreadable: the pass names it
+    }
+  }
+  return seen;
+}
+
+std::string EvalDataset::split_labels_stamp() const {
+  std::string all;
+  for (const std::string& p : split_labels_) {
+    const std::optional<FileStamp> st = file_stamp(p);
+    all += st ? fmt::format("{}:{}:{}:{}\n", p, st->bytes, st->mtime_ns, st->ctime_ns) : p + ":missing\n";
+  }
+  return sha256_hex(std::as_bytes(std::span(all)));
 }
 
 nlohmann::json EvalDataset::describe() const {

@@ -6,6 +6,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <set>
 #include <span>
 #include <string>
 #include <string_view>
@@ -95,6 +96,12 @@ class EvalDataset {
 
   // GT of frame i under each protocol, from one decode of its label file. Errors name the file.
   std::vector<GroundTruth> ground_truth(size_t i, std::span<const std::string> protocols) const;
+
+  // The distinct raw values (before conversion) of the label files of frames [first, first + count): the hint of
+  // an evaluation without positives (0 / 255 masks). Unreadable files are left out.
+  std::set<uint32_t> raw_label_values(size_t first, size_t count) const;
+  // A digest of the sizes and times of every label file of the split (what the derived ROI comes from).
+  std::string split_labels_stamp() const;
 
   // Layout, subset, protocols, mapping and ROI, for the report.
   nlohmann::json describe() const;

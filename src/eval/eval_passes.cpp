@@ -55,11 +55,12 @@ void stop_if_requested(const EvalRun& s, size_t frames) {
 std::vector<float> frame_scores(const EvalRun& s, const Run& run, Detector* det, size_t i, const GroundTruth& gt,
                                 const Image* image) {
   const EvalFrame& f = s.dataset.frames()[i];
-  if (run.maps) return run.maps->read(f, gt.width, gt.height);
+  if (run.maps) return read_map(run, f, gt.width, gt.height);
   PIXOOD_CHECK(det && image, "frame {}: no detector", f.id);
   Detection d = det->run(*image);
   PIXOOD_CHECK(d.width == gt.width && d.height == gt.height, "frame {}: the image {} is {}x{} but its labels are {}x{}",
                f.id, f.image_path, d.width, d.height, gt.width, gt.height);
+  apply_rescale(run, d.anomaly);
   return std::move(d.anomaly);
 }
 
@@ -77,6 +78,18 @@ struct PixelItem {
 };
 
 }  // namespace
+
+void apply_rescale(const Run& run, std::vector<float>& scores) {
+  if (!run.rescale) return;
+  const auto [lo, hi] = *run.rescale;
+  for (float& x : scores) x = static_cast<float>((static_cast<double>(x) - lo) / (hi - lo));
+}
+
+std::vector<float> read_map(const Run& run, const EvalFrame& frame, int width, int height) {
+  std::vector<float> v = run.maps->read(frame, width, height);
+  if (run.model.empty()) apply_rescale(run, v);  // a model run's cached maps hold the rescaled scores already
+  return v;
+}
 
 SignalGuard::SignalGuard() {
   g_interrupted.store(false);
@@ -141,7 +154,7 @@ void pixel_pass(EvalRun& s, Run& run, RunState& state, Detector* det, bool cache
                                     it.gt[0].height, scores);
       it.pixels = pixels_of(i, it.gt, scores);
     }
-    state.add_frame(frames[i].id, std::move(it.pixels));
+    state.add_frame(frames[i].id, run.stamps.at(i - s.first), std::move(it.pixels));
     if (s.args.progress) s.args.progress(phase, static_cast<int64_t>(i + 1 - start), total, frames[i].name);
     const auto now = std::chrono::steady_clock::now();
     if (++since >= kCheckpointFrames || std::chrono::duration<double>(now - last).count() >= kCheckpointSeconds) {
@@ -162,7 +175,7 @@ void pixel_pass(EvalRun& s, Run& run, RunState& state, Detector* det, bool cache
   stop_if_requested(s, state.frames_done());
 }
 
-void segment_pass(EvalRun& s, Run& run, RunState& state, const ScoreMaps& maps) {
+void segment_pass(EvalRun& s, Run& run, RunState& state) {
   const std::vector<EvalFrame>& frames = s.dataset.frames();
   const size_t start = state.segment_frames_done();
   if (start == frames.size()) return;
@@ -171,7 +184,7 @@ void segment_pass(EvalRun& s, Run& run, RunState& state, const ScoreMaps& maps) 
   size_t since = 0;
   std::function<std::vector<FrameSegments>(size_t)> produce = [&](size_t i) {
     const std::vector<GroundTruth> gt = s.dataset.ground_truth(i, s.protocols);
-    const std::vector<float> scores = maps.read(frames[i], gt[0].width, gt[0].height);
+    const std::vector<float> scores = read_map(run, frames[i], gt[0].width, gt[0].height);
     std::vector<FrameSegments> out;
     for (size_t k = 0; k < gt.size(); ++k)
       out.push_back(evaluate_segments(scores, gt[k].labels, gt[k].height, gt[k].width, state.segments(k).config(),

@@ -23,6 +23,10 @@ struct Run {
   std::string model;              // model runs
   std::optional<ScoreMaps> maps;  // score runs: the folder; model runs with segments: the cached maps
   std::filesystem::path state_dir;
+  // Runs whose scores the float16 histograms cannot tell apart (run_eval.cpp, needs_rescale): every score v is
+  // evaluated as (v - lo) / (hi - lo), which keeps the order and puts the valid pixels in [0, 1].
+  std::optional<std::pair<double, double>> rescale;
+  std::vector<std::string> stamps;  // per frame of EvalRun::frame_ids: what its numbers come from (frame_stamp)
 };
 
 // Everything shared by the runs of one evaluation.
@@ -56,13 +60,17 @@ class SignalGuard {
   void (*old_term_)(int) = nullptr;
 };
 
+// Scores as the run evaluates them: with the run's rescale applied (in place).
+void apply_rescale(const Run& run, std::vector<float>& scores);
+// A saved map (score runs, or a model run's cached maps, which hold rescaled scores) as the run evaluates it.
+std::vector<float> read_map(const Run& run, const EvalFrame& frame, int width, int height);
 // A file-name safe form of a run or frame id ("/" becomes "__").
 std::string safe_name(const std::string& s);
 Detector open_detector(const EvalRun& s, const Run& run);
 // The pixel pass over the frames not in `state` yet; with `cache_maps` it also stores float16 maps for the
 // segment pass. Checkpoints as it goes; throws StopRequested or an Error (interrupted) when asked to stop.
 void pixel_pass(EvalRun& s, Run& run, RunState& state, Detector* det, bool cache_maps);
-void segment_pass(EvalRun& s, Run& run, RunState& state, const ScoreMaps& maps);
+void segment_pass(EvalRun& s, Run& run, RunState& state);
 // Overlays of the worst frames of each protocol (skipping files already there), recorded in `result`.
 void overlays(EvalRun& s, Run& run, RunResult& result, Detector* det, const std::filesystem::path& out);
 

@@ -8,10 +8,12 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include "core/check.h"
 #include "core/half.h"
 #include "io/atomic_file.h"
+#include "io/regular_file.h"
 
 namespace pixood::eval {
 
@@ -19,7 +21,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr char kMagic[8] = {'P', 'X', 'E', 'V', 'S', 'T', 'A', '1'};
+// Version 2: frames carry their stamps and score ranges (version 1 chunks are not replayed: their frames redo).
+constexpr char kMagic[8] = {'P', 'X', 'E', 'V', 'S', 'T', 'A', '2'};
 constexpr uint8_t kPixelChunk = 1, kSegmentChunk = 2;
 constexpr size_t kBins = PixelAccumulator::kBins;
 constexpr size_t kReplayPixels = size_t{1} << 22;
@@ -210,19 +213,38 @@ void replay(PixelAccumulator& acc, const std::vector<uint64_t>& flat, size_t per
 
 }  // namespace
 
+std::string frame_stamp(std::initializer_list<std::string> paths) {
+  std::string s;
+  for (const std::string& p : paths) {
+    if (!s.empty()) s += ';';
+    if (p.empty()) {
+      s += '-';
+      continue;
+    }
+    const std::optional<FileStamp> st = file_stamp(p);
+    s += st ? fmt::format("{}:{}:{}", st->bytes, st->mtime_ns, st->ctime_ns) : std::string("missing");
+  }
+  return s;
+}
+
 FramePixels evaluate_frame_pixels(std::span<const float> scores, const GroundTruth& gt, const std::string& frame,
                                   bool smiyc_bins) {
   PIXOOD_CHECK(scores.size() == gt.labels.size(), "{}: {} scores for {} labelled pixels", frame, scores.size(),
                gt.labels.size());
   FramePixels f;
   f.pixels = std::make_unique<PixelAccumulator>(smiyc_bins);
-  f.pixels->add_frame(scores, gt.labels, frame);
+  f.pixels->add_frame(scores, gt.labels, frame);  // refuses NaN on valid pixels
   const PixelMetrics m = f.pixels->metrics(Compat::Exact);
   f.row.frame = frame;
   f.row.counts = count_pixels(gt.labels);
   f.row.ap = m.ap;
   f.row.fpr95 = m.fpr95;
   f.row.auroc = m.auroc;
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+  for (size_t i = 0; i < scores.size(); ++i)
+    if (gt.labels[i] < 2) lo = std::min(lo, scores[i]), hi = std::max(hi, scores[i]);
+  f.row.lo = lo <= hi ? lo : std::nan("");
+  f.row.hi = lo <= hi ? hi : std::nan("");
   return f;
 }
 
@@ -234,6 +256,7 @@ RunState::RunState(std::vector<std::string> protocols, bool smiyc_bins)
 void RunState::reset() {
   const size_t n = protocols_.size();
   frame_ids_.clear();
+  stamps_.clear();
   pixels_.clear();
   for (size_t k = 0; k < n; ++k) pixels_.push_back(std::make_unique<PixelAccumulator>(smiyc_));
   rows_.assign(n, {});
@@ -243,7 +266,7 @@ void RunState::reset() {
   pending_frames_.assign(n, {});
 }
 
-void RunState::add_frame(const std::string& frame_id, std::vector<FramePixels> per_protocol) {
+void RunState::add_frame(const std::string& frame_id, const std::string& stamp, std::vector<FramePixels> per_protocol) {
   PIXOOD_CHECK(per_protocol.size() == protocols_.size(), "{}: results for {} protocols, expected {}", frame_id,
                per_protocol.size(), protocols_.size());
   for (size_t k = 0; k < protocols_.size(); ++k) {
@@ -262,6 +285,7 @@ void RunState::add_frame(const std::string& frame_id, std::vector<FramePixels> p
     rows_[k].push_back(std::move(per_protocol[k].row));
   }
   frame_ids_.push_back(frame_id);
+  stamps_.push_back(stamp);
 }
 
 void RunState::start_segments(std::vector<SegmentConfig> per_protocol) {
@@ -295,6 +319,7 @@ void RunState::checkpoint(const std::string& dir) {
     w.u32(static_cast<uint32_t>(frame_ids_.size() - pending_from_));
     for (size_t i = pending_from_; i < frame_ids_.size(); ++i) {
       w.str(frame_ids_[i]);
+      w.str(stamps_[i]);
       for (size_t k = 0; k < nproto; ++k) {
         const FrameRow& r = rows_[k][i];
         w.u64(r.counts.negatives);
@@ -303,6 +328,8 @@ void RunState::checkpoint(const std::string& dir) {
         w.f64(r.ap);
         w.f64(r.fpr95);
         w.f64(r.auroc);
+        w.f64(r.lo);
+        w.f64(r.hi);
         if (smiyc_) write_hist(w, pending_frames_[k][i - pending_from_]);
       }
     }
@@ -350,25 +377,35 @@ void RunState::replay_pooled(size_t protocol, const std::vector<uint64_t>& count
   replay(*pixels_[protocol], flat, kReplayPixels);
 }
 
-bool RunState::restore(const std::string& dir, std::span<const std::string> expected_ids, std::string* why) {
+bool RunState::restore(const std::string& dir, std::span<const std::string> expected_ids,
+                       std::span<const std::string> expected_stamps, std::string* why) {
   reset();
   const size_t nproto = protocols_.size();
   std::vector<std::vector<uint64_t>> pooled(nproto, std::vector<uint64_t>(smiyc_ ? 0 : 2 * kBins, 0));
+  const std::vector<fs::path> chunks = chunk_files(dir, "pixels_");
   try {
-    for (const fs::path& path : chunk_files(dir, "pixels_")) {
-      const std::string file = path.string();
-      const std::vector<uint8_t> bytes = read_chunk(path, kPixelChunk);
+    for (size_t c = 0; c < chunks.size(); ++c) {
+      const std::string file = chunks[c].string();
+      const std::vector<uint8_t> bytes = read_chunk(chunks[c], kPixelChunk);
       Reader r(bytes, file);
       for (size_t i = 0; i < sizeof(kMagic) + 1; ++i) r.u8();
       PIXOOD_CHECK(r.u8() == (smiyc_ ? 1 : 0), "{}: written with other SMIYC settings", file);
       PIXOOD_CHECK(r.u32() == nproto, "{}: written for other protocols", file);
+      // The whole chunk is read before any of it is kept: a frame changed since ends the replay before it.
       const uint32_t frames = r.u32();
+      std::vector<std::string> ids, stamps;
+      std::vector<std::vector<FrameRow>> rows(nproto);
+      std::vector<std::vector<std::vector<uint64_t>>> hists(nproto);
+      std::string changed;
       for (uint32_t i = 0; i < frames; ++i) {
-        const std::string id = r.str();
-        const size_t at = frame_ids_.size();
+        const std::string id = r.str(), stamp = r.str();
+        const size_t at = frame_ids_.size() + ids.size();
         PIXOOD_CHECK(at < expected_ids.size() && expected_ids[at] == id,
                      "{}: frame '{}' is not frame #{} of the dataset", file, id, at);
-        frame_ids_.push_back(id);
+        if (changed.empty() && at < expected_stamps.size() && expected_stamps[at] != stamp)
+          changed = fmt::format("frame '{}' (#{}): its files changed since it was evaluated", id, at);
+        ids.push_back(id);
+        stamps.push_back(stamp);
         for (size_t k = 0; k < nproto; ++k) {
           FrameRow row;
           row.frame = id;
@@ -378,20 +415,38 @@ bool RunState::restore(const std::string& dir, std::span<const std::string> expe
           row.ap = r.f64();
           row.fpr95 = r.f64();
           row.auroc = r.f64();
-          rows_[k].push_back(std::move(row));
-          if (smiyc_) replay(*pixels_[k], read_hist(r, file), SIZE_MAX);
+          row.lo = r.f64();
+          row.hi = r.f64();
+          rows[k].push_back(std::move(row));
+          if (smiyc_) hists[k].push_back(read_hist(r, file));
         }
       }
-      if (!smiyc_) {
-        for (size_t k = 0; k < nproto; ++k) {
-          const std::vector<uint64_t> flat = read_hist(r, file);
-          for (size_t i = 0; i < flat.size(); i += 3) {
-            pooled[k][flat[i]] += flat[i + 1];
-            pooled[k][kBins + flat[i]] += flat[i + 2];
-          }
-        }
-      }
+      std::vector<std::vector<uint64_t>> chunk_pooled(nproto);
+      if (!smiyc_)
+        for (size_t k = 0; k < nproto; ++k) chunk_pooled[k] = read_hist(r, file);
       PIXOOD_CHECK(r.pos() == bytes.size(), "{}: trailing bytes", file);
+      if (!changed.empty()) {
+        // This chunk and the later ones are redone; the segment pass depends on the whole pixel pass.
+        for (size_t d = c; d < chunks.size(); ++d) fs::remove(chunks[d]);
+        for (const fs::path& p : chunk_files(dir, "segments_")) fs::remove(p);
+        if (why) *why = fmt::format("{}; redoing from frame #{}", changed, frame_ids_.size());
+        break;
+      }
+      for (size_t i = 0; i < ids.size(); ++i) {
+        frame_ids_.push_back(ids[i]);
+        stamps_.push_back(stamps[i]);
+      }
+      for (size_t k = 0; k < nproto; ++k) {
+        for (size_t i = 0; i < ids.size(); ++i) {
+          rows_[k].push_back(std::move(rows[k][i]));
+          if (smiyc_) replay(*pixels_[k], hists[k][i], SIZE_MAX);
+        }
+        const std::vector<uint64_t>& flat = chunk_pooled[k];
+        for (size_t i = 0; i < flat.size(); i += 3) {
+          pooled[k][flat[i]] += flat[i + 1];
+          pooled[k][kBins + flat[i]] += flat[i + 2];
+        }
+      }
       ++chunks_written_;
     }
     if (!smiyc_)

@@ -9,12 +9,15 @@
 #include <fstream>
 #include <limits>
 #include <optional>
+#include <set>
+#include <cmath>
 #include <thread>
 
 #include "core/check.h"
 #include "eval/eval_run.h"
 #include "io/atomic_file.h"
 #include "io/json_file.h"
+#include "io/regular_file.h"
 #include "pixood/version.h"
 
 namespace pixood::eval {
@@ -60,6 +63,13 @@ std::vector<int> parse_ints(const std::string& text, const std::string& option) 
   return out;
 }
 
+// The absolute, normal form of a folder path: "maps/" and "maps" are one folder.
+std::string normal_dir(const std::string& path) {
+  fs::path p = fs::absolute(path).lexically_normal();
+  if (p.filename().empty() && p.has_parent_path()) p = p.parent_path();
+  return p.string();
+}
+
 std::string folder_name(const std::string& path) {
   fs::path p = fs::path(path).lexically_normal();
   if (p.filename().empty()) p = p.parent_path();
@@ -76,26 +86,12 @@ SegmentConfig segment_config(const std::string& track, double threshold) {
   return track == "anomaly" ? SegmentConfig::anomaly_track(threshold) : SegmentConfig::obstacle_track(threshold);
 }
 
-// Count, total size and newest modification time of the maps below a score folder: rewritten maps start over.
-nlohmann::json scores_digest(const std::string& dir) {
-  uint64_t count = 0, bytes = 0;
-  int64_t newest = std::numeric_limits<int64_t>::min();  // file_clock counts can be negative
-  for (const auto& e : fs::recursive_directory_iterator(dir)) {
-    const std::string name = e.path().filename().string();
-    if (!e.is_regular_file() || name.size() < 12 || name.substr(name.size() - 12) != ".anomaly.npy") continue;
-    ++count;
-    bytes += e.file_size();
-    newest = std::max<int64_t>(newest, e.last_write_time().time_since_epoch().count());
-  }
-  return {{"maps", count}, {"bytes", bytes}, {"newest", newest}};
-}
-
 // The run's identity for resuming: what its numbers depend on.
 nlohmann::json run_fingerprint(const EvalRun& s, const Run& run) {
   nlohmann::json j;
-  j["version"] = 1;
   j["dataset"] = dataset_kind_name(s.dataset.kind());
-  j["root"] = fs::absolute(s.dataset.root()).lexically_normal().string();
+  j["version"] = 2;  // 2: frames carry the stamps of their files (RunState), maps may be rescaled
+  j["root"] = normal_dir(s.dataset.root());
   j["subset"] = s.dataset.subset();
   j["frames"] = s.dataset.frames().size();
   j["protocols"] = s.protocols;
@@ -104,39 +100,114 @@ nlohmann::json run_fingerprint(const EvalRun& s, const Run& run) {
   j["mask_map"] = s.dataset.mask_map() ? s.dataset.mask_map()->text() : "";
   j["smiyc_bins"] = s.smiyc_bins;
   j["source"] = run.info.source;
-  j["path"] = fs::absolute(run.info.path).lexically_normal().string();
+  j["path"] = normal_dir(run.info.path);
   if (run.info.source == "model") {
     j["size"] = run.info.size;
     j["scoring"] = run.info.scoring;
     j["classes"] = s.args.classes.text();
     j["backend"] = name(s.args.backend);
     j["precision"] = name(s.args.precision);
-    j["model_bytes"] = fs::file_size(run.model);
-    j["model_mtime"] = fs::last_write_time(run.model).time_since_epoch().count();
-  } else {
-    j["scores"] = scores_digest(run.info.path);
+    const std::optional<FileStamp> m = file_stamp(run.model);
+    PIXOOD_CHECK(m.has_value(), "--model '{}' is not a regular file", run.model);
+    j["model_bytes"] = m->bytes;
+    j["model_mtime_ns"] = m->mtime_ns;  // since 1970; each frame's own files are in its stamp
   }
   return j;
 }
 
+// What each frame's numbers come from: its labels, its image (model runs) or its map (score runs).
+std::vector<std::string> frame_stamps(const EvalRun& s, const Run& run) {
+  std::vector<std::string> out;
+  for (size_t i = 0; i < s.frame_ids.size(); ++i) {
+    const EvalFrame& f = s.dataset.frames()[s.first + i];
+    std::string map;
+    if (run.model.empty()) {
+      try {
+        map = run.maps->locate(f);
+      } catch (const Error&) {
+        map = (fs::path(run.info.path) / (f.id + ".anomaly.npy")).string();  // missing: the pass says so
+      }
+    }
+    out.push_back(frame_stamp({f.label_path, run.model.empty() ? std::string() : f.image_path, map}));
+  }
+  return out;
+}
+
+// The float16 histograms keep the order of scores when the scores use the float16 grid: they lie within its
+// range (|v| <= 65504) and span at least kMinLevels of its steps (maps in [0, 1] span 1024 to 2048 and more). A
+// range off the grid (logits + 1000, maps x 1e-9 or x 1e5) would merge scores that differ: such score maps are
+// rescaled to [0, 1] (order-preserving) and evaluated again, saved maps and a model's maps alike, so that a model
+// run and an evaluation of the same model's saved maps agree.
+constexpr double kMinLevels = 256;
+
+std::optional<std::pair<double, double>> needs_rescale(const RunState& state) {
+  double lo = INFINITY, hi = -INFINITY;
+  for (size_t k = 0; k < state.protocols().size(); ++k)
+    for (const FrameRow& r : state.rows(k))
+      if (!std::isnan(r.lo)) lo = std::min(lo, r.lo), hi = std::max(hi, r.hi);
+  if (!(lo < hi) || !std::isfinite(lo) || !std::isfinite(hi)) return std::nullopt;  // constant, or no pixels
+  constexpr double kHalfMax = 65504;
+  const double top = std::max(std::abs(lo), std::abs(hi));
+  const double step = top < 0x1p-14 ? 0x1p-24 : std::exp2(std::floor(std::log2(top)) - 10);  // float16 spacing
+  if (top <= kHalfMax && (hi - lo) / step >= kMinLevels) return std::nullopt;
+  return std::make_pair(lo, hi);
+}
+
+// A protocol without positive (or negative) pixels has no AP / FPR95: an error that says why, with the mask map
+// that 0 / 255 masks need.
+void check_classes_present(const EvalRun& s, const Run& run, const RunState& state) {
+  for (size_t k = 0; k < state.protocols().size(); ++k) {
+    const uint64_t pos = state.pixels(k).positives(), neg = state.pixels(k).negatives();
+    if (pos > 0 && neg > 0) continue;
+    std::string hint;
+    const std::set<uint32_t> seen = s.dataset.raw_label_values(0, 8);
+    if (s.dataset.mask_map() && seen == std::set<uint32_t>{0, 255})
+      hint = fmt::format("; the masks hold the values 0 and 255 only, which the mask map {} makes {}: if 255 marks "
+                         "the anomaly, pass --mask-map 0:0,255:1",
+                         s.dataset.mask_map()->text(), pos == 0 ? "void (not counted)" : "positives");
+    else if (!seen.empty()) {
+      std::string values;
+      for (uint32_t v : seen) values += (values.empty() ? "" : ", ") + std::to_string(v);
+      hint = fmt::format("; the first label files hold the values {{{}}}{}", values,
+                         s.dataset.mask_map() ? " (map them with --mask-map)" : "");
+    }
+    fail("{}, protocol {}: no {} pixel in {} frame(s) ({} positive, {} negative, after the dataset's label "
+         "conversion), so AP, FPR95 and AUROC are undefined{}",
+         run.info.id, state.protocols()[k], pos == 0 ? "positive (anomaly)" : "negative (in-distribution)",
+         state.frames_done(), pos, neg, hint);
+  }
+}
+
 RunResult execute_run(EvalRun& s, Run& run, const fs::path& out) {
   fs::create_directories(run.state_dir);
-  const nlohmann::json fp = run_fingerprint(s, run);
+  nlohmann::json fp = run_fingerprint(s, run);
   const fs::path fp_file = run.state_dir / "settings.json";
+  run.stamps = frame_stamps(s, run);
   RunState state(s.protocols, s.smiyc_bins);
-  if (read_json_or_null(fp_file) == fp) {
+  nlohmann::json old = read_json_or_null(fp_file);
+  if (old.is_object() && old.contains("rescale") && old["rescale"].is_array() && old["rescale"].size() == 2) {
+    run.rescale = std::make_pair(old["rescale"][0].get<double>(), old["rescale"][1].get<double>());
+    old.erase("rescale");
+  }
+  if (old == fp) {
     std::string why;
-    if (!state.restore(run.state_dir.string(), s.frame_ids, &why)) {
+    if (!state.restore(run.state_dir.string(), s.frame_ids, run.stamps, &why)) {
       log(s, fmt::format("{}: saved state unusable ({}); starting over", run.info.id, why));
       fs::remove_all(run.state_dir);
-    } else if (state.frames_done() > 0) {
-      log(s, fmt::format("{}: resuming after {} of {} frames", run.info.id, state.frames_done(), s.frame_ids.size()));
+      run.rescale.reset();
+    } else {
+      if (!why.empty()) log(s, fmt::format("{}: {}", run.info.id, why));
+      if (state.frames_done() > 0)
+        log(s, fmt::format("{}: resuming after {} of {} frames", run.info.id, state.frames_done(),
+                           s.frame_ids.size()));
     }
-  } else if (fs::exists(fp_file)) {
-    log(s, fmt::format("{}: saved state has other settings; starting over", run.info.id));
+  } else {
+    if (fs::exists(fp_file)) log(s, fmt::format("{}: saved state has other settings; starting over", run.info.id));
     fs::remove_all(run.state_dir);
+    run.rescale.reset();
   }
   fs::create_directories(run.state_dir);
+  if (run.rescale) fp["rescale"] = {run.rescale->first, run.rescale->second};
   write_json_file(fp_file, fp);
 
   std::optional<Detector> det;
@@ -155,6 +226,24 @@ RunResult execute_run(EvalRun& s, Run& run, const fs::path& out) {
   const bool cache_maps = s.args.segments && det.has_value();
   pixel_pass(s, run, state, det ? &*det : nullptr, cache_maps);
   if (s.shard) return {};  // the rest needs every frame: it runs after merge_shards()
+  if (const auto range = needs_rescale(state)) {
+    const std::string what = fmt::format("{}: its scores span [{:g}, {:g}], which the float16 histograms cannot tell "
+                                         "apart (off the float16 range or too few of its steps)",
+                                         run.info.id, range->first, range->second);
+    PIXOOD_CHECK(!run.rescale, "{} even after rescaling", what);
+    log(s, fmt::format("warning: {}; evaluating {} again rescaled to [0, 1] (order-preserving)", what,
+                       run.model.empty() ? "the maps" : "every frame"));
+    run.rescale = range;
+    fs::remove_all(run.state_dir);
+    fs::create_directories(run.state_dir);
+    fp["rescale"] = {range->first, range->second};
+    write_json_file(fp_file, fp);
+    state = RunState(s.protocols, s.smiyc_bins);
+    pixel_pass(s, run, state, det ? &*det : nullptr, cache_maps);
+  }
+  check_classes_present(s, run, state);
+  run.info.details["rescaled_from"] =
+      run.rescale ? nlohmann::json::array({run.rescale->first, run.rescale->second}) : nlohmann::json(nullptr);
 
   if (s.args.segments) {
     std::vector<SegmentConfig> configs;
@@ -173,7 +262,7 @@ RunResult execute_run(EvalRun& s, Run& run, const fs::path& out) {
                    run.info.id, (run.state_dir / "maps").string(), run.state_dir.string());
     if (det && fs::is_directory(run.state_dir / "maps"))
       run.maps.emplace((run.state_dir / "maps").string(), s.dataset.frames());
-    if (state.segment_frames_done() < s.frame_ids.size()) segment_pass(s, run, state, *run.maps);
+    if (state.segment_frames_done() < s.frame_ids.size()) segment_pass(s, run, state);
   }
   RunResult result;
   result.run = run.info;
@@ -192,9 +281,10 @@ RunResult execute_run(EvalRun& s, Run& run, const fs::path& out) {
 void prepare_roi(EvalRun& s, const fs::path& out) {
   if (!s.dataset.needs_derived_roi(s.protocols)) return;
   const fs::path png = out / "roi_derived.png", meta = out / "state" / "roi_derived.json";
-  nlohmann::json key = {{"root", fs::absolute(s.dataset.root()).lexically_normal().string()},
+  nlohmann::json key = {{"root", normal_dir(s.dataset.root())},
                         {"split", s.dataset.subset().rfind("test", 0) == 0 ? "test" : "train"},
-                        {"band_divisor", kRoiBandDivisor}};
+                        {"band_divisor", kRoiBandDivisor},
+                        {"labels", s.dataset.split_labels_stamp()}};  // replaced labels derive it again
   if (fs::exists(png) && read_json_or_null(meta) == key) {
     RoiMask roi = read_roi(png.string());
     roi.source = "derived";
@@ -285,7 +375,8 @@ nlohmann::json settings_json(const EvalOptions& a, const EvalRun& s) {
           {"track", a.segments ? s.track : ""},
           {"worst", a.worst},
           {"threads", a.threads},
-          {"score_quantisation", "float16 histograms (exact for float16 scores)"}};
+          {"score_quantisation", "float16 histograms (exact for float16 scores; score maps off the float16 grid are "
+                                 "rescaled to [0, 1] first: runs[].details.rescaled_from)"}};
 }
 
 }  // namespace

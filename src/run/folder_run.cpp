@@ -1,32 +1,26 @@
 // Folder runs: input listing, mirrored output paths, the resume journal, keep-going.
 #include "run/folder_run.h"
 
-#include <fcntl.h>
-#include <unistd.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
 #include <cstring>
-#include <fstream>
 #include <map>
+#include <optional>
 #include <set>
-#include <sstream>
 
 #include <fmt/format.h>
 
 #include "core/check.h"
-#include "io/atomic_file.h"
-#include "io/json_file.h"
+#include "io/regular_file.h"
 
 namespace pixood::run {
 
 namespace fs = std::filesystem;
 
 namespace {
-
-constexpr const char* kSettingsFile = ".pixood-run.json";
-constexpr const char* kDoneFile = ".pixood-run.done";
 
 std::string lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -61,79 +55,100 @@ bool is_below(const fs::path& path, const fs::path& dir) {
   return true;
 }
 
-void write_text_atomic(const fs::path& path, const std::string& text) {
-  AtomicFile f(path.string());
-  f.write(text.data(), text.size());
-  f.commit();
+// What a non-regular directory entry is, for the listing's message.
+std::string entry_kind(const fs::file_status& st) {
+  switch (st.type()) {
+    case fs::file_type::fifo: return "a FIFO (named pipe), not a regular file";
+    case fs::file_type::character: return "a character device, not a regular file";
+    case fs::file_type::block: return "a block device, not a regular file";
+    case fs::file_type::socket: return "a socket, not a regular file";
+    case fs::file_type::not_found: return "a broken symbolic link (its target does not exist)";
+    default: return "not a regular file";
+  }
 }
 
-// Only whole lines count: a line cut short by a crash is ignored (`whole`: the bytes of the whole lines).
-std::set<std::string> read_done(const fs::path& path, size_t& whole) {
-  std::set<std::string> done;
-  whole = 0;
-  std::ifstream f(path, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  const std::string text = ss.str();
-  size_t pos = 0;
-  for (size_t nl; (nl = text.find('\n', pos)) != std::string::npos; pos = nl + 1) done.insert(text.substr(pos, nl - pos));
-  whole = pos;
-  return done;
-}
-
-class Journal {
- public:
-  explicit Journal(const fs::path& path) : path_(path.string()) {
-    fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
-    PIXOOD_CHECK(fd_ >= 0, "cannot write '{}': {}", path_, std::strerror(errno));
-  }
-  // Cuts a line left short by a crash, so that it never joins the next one into another name.
-  void truncate(size_t whole_lines_bytes) {
-    PIXOOD_CHECK(::ftruncate(fd_, static_cast<off_t>(whole_lines_bytes)) == 0, "cannot write '{}': {}", path_,
-                 std::strerror(errno));
-  }
-  ~Journal() { ::close(fd_); }
-  Journal(const Journal&) = delete;
-  Journal& operator=(const Journal&) = delete;
-  void add(const std::string& rel) {
-    const std::string line = rel + "\n";  // one write: appended whole or, after a crash, cut and ignored
-    const ssize_t n = ::write(fd_, line.data(), line.size());
-    PIXOOD_CHECK(n == static_cast<ssize_t>(line.size()), "cannot write '{}': {}", path_, std::strerror(errno));
-  }
-
- private:
-  std::string path_;
-  int fd_ = -1;
+struct DirId {
+  dev_t dev;
+  ino_t ino;
+  bool operator==(const DirId&) const = default;
 };
+
+std::optional<DirId> dir_id(const fs::path& p) {
+  struct stat st {};
+  if (::stat(p.c_str(), &st) != 0) return std::nullopt;
+  return DirId{st.st_dev, st.st_ino};
+}
 
 }  // namespace
 
 FolderListing list_inputs(const std::string& input, const std::string& output,
                           const std::vector<std::string>& suffixes) {
   std::error_code ec;
-  PIXOOD_CHECK(fs::exists(input, ec), "input '{}' does not exist", input);
+  const fs::file_status st = fs::status(input, ec);
+  if (st.type() == fs::file_type::not_found || (ec && st.type() == fs::file_type::none))
+    fail("input '{}' does not exist", input);
   FolderListing l;
   const fs::path out(output);
   const auto add = [&](const fs::path& file, const fs::path& rel_no_ext) {
     l.items.push_back({file, rel_no_ext.generic_string(), out / rel_no_ext});
   };
-  if (!fs::is_directory(input, ec)) {
+  if (!fs::is_directory(st)) {
+    require_regular_file(input, "--input");  // a FIFO or a device would block the reader
     add(fs::path(input), fs::path(input).stem());
     return l;
   }
-  // Outputs written beside the inputs (--output = --input) are told apart by their names alone.
+  // Outputs written beside the inputs (--out = --input) are told apart by their names alone.
   const fs::path out_abs = resolved(output), in_abs = resolved(input);
   const bool separate = out_abs != in_abs;
   std::vector<fs::path> files;
-  for (auto it = fs::recursive_directory_iterator(input, fs::directory_options::follow_directory_symlink);
-       it != fs::recursive_directory_iterator(); ++it) {
-    if (separate && it->is_directory() && is_below(resolved(it->path()), out_abs)) {
-      it.disable_recursion_pending();  // the run's own outputs are never inputs
-      ++l.excluded;
-      continue;
+  // Depth first with the folders on the way (their device and inode): a symlink back to one of them is a loop.
+  std::vector<DirId> path_ids;
+  const std::function<void(const fs::path&)> walk = [&](const fs::path& dir) {
+    std::error_code e;
+    fs::directory_iterator it(dir, e), end;
+    if (e) {
+      l.unreadable.push_back({dir.string(), "cannot list this folder: " + e.message()});
+      return;
     }
-    if (it->is_regular_file()) files.push_back(it->path());
-  }
+    std::vector<fs::path> subdirs;
+    for (; it != end; it.increment(e)) {
+      const fs::path p = it->path();
+      std::error_code se;
+      const fs::file_status s = fs::status(p, se);
+      if (fs::is_directory(s)) {
+        subdirs.push_back(p);
+      } else if (fs::is_regular_file(s)) {
+        files.push_back(p);
+      } else {
+        const std::string ext = lower(p.extension().string());
+        if (se.value() == ELOOP)
+          l.unreadable.push_back({p.string(), "a symlink loop (too many levels of symbolic links): not followed"});
+        else if (supported(ext) || other_image_format(ext))
+          l.unreadable.push_back({p.string(), "is " + entry_kind(s) + ": pixood reads regular files only"});
+      }
+    }
+    if (e) l.unreadable.push_back({dir.string(), "cannot list this folder: " + e.message()});
+    std::sort(subdirs.begin(), subdirs.end());
+    for (const fs::path& d : subdirs) {
+      if (separate && is_below(resolved(d), out_abs)) {
+        ++l.excluded;  // the run's own outputs are never inputs
+        continue;
+      }
+      const std::optional<DirId> id = dir_id(d);
+      if (!id) continue;
+      if (std::find(path_ids.begin(), path_ids.end(), *id) != path_ids.end()) {
+        l.unreadable.push_back({d.string(), fmt::format("a symlink loop: it leads back to '{}', which holds it; "
+                                                        "not followed",
+                                                        resolved(d).string())});
+        continue;
+      }
+      path_ids.push_back(*id);
+      walk(d);
+      path_ids.pop_back();
+    }
+  };
+  if (const std::optional<DirId> root = dir_id(input)) path_ids.push_back(*root);
+  walk(fs::path(input));
   std::sort(files.begin(), files.end());
   for (const fs::path& f : files) {
     const std::string ext = lower(f.extension().string());
@@ -146,7 +161,8 @@ FolderListing list_inputs(const std::string& input, const std::string& output,
     if (!supported(ext)) continue;
     add(f, f.lexically_relative(input).replace_extension());
   }
-  PIXOOD_CHECK(!l.items.empty() || !l.unsupported.empty(), "folder '{}' holds no .png / .jpg / .jpeg images", input);
+  PIXOOD_CHECK(!l.items.empty() || !l.unsupported.empty() || !l.unreadable.empty(),
+               "folder '{}' holds no .png / .jpg / .jpeg images", input);
   std::map<std::string, const FolderItem*> seen;
   for (const FolderItem& it : l.items) {
     const auto [prev, fresh] = seen.emplace(it.rel, &it);
@@ -156,68 +172,92 @@ FolderListing list_inputs(const std::string& input, const std::string& output,
   return l;
 }
 
+std::vector<std::string> output_suffixes(const std::vector<OutputSpec>& outputs) {
+  std::vector<std::string> s;
+  for (const OutputSpec& o : outputs) s.push_back(o.suffix);
+  return s;
+}
+
+namespace {
+
+// Listed files that cannot be run: an error naming them, or (keep_going) failures of the run.
+void report_bad_files(const FolderListing& listing, const FolderRunOptions& o, FolderRunResult& r) {
+  std::vector<FailedFrame> bad;
+  for (const fs::path& p : listing.unsupported)
+    bad.push_back({p.string(), "not a PNG or JPEG file: pixood decodes PNG and JPEG only; convert it"});
+  bad.insert(bad.end(), listing.unreadable.begin(), listing.unreadable.end());
+  if (bad.empty()) return;
+  if (!o.keep_going) {
+    std::string names;
+    for (size_t i = 0; i < bad.size() && i < 5; ++i) names += (i ? "; " : "") + bad[i].path + ": " + bad[i].message;
+    if (bad.size() > 5) names += fmt::format("; and {} more", bad.size() - 5);
+    if (listing.unreadable.empty())
+      fail("{} image file(s) in a format pixood cannot decode (it reads PNG and JPEG): {}; convert them, or pass "
+           "--keep-going to skip them (they are listed at the end)",
+           bad.size(), names);
+    fail("{} input(s) cannot be read: {}; fix or remove them, or pass --keep-going to skip them (they are listed "
+         "at the end)",
+         bad.size(), names);
+  }
+  r.failed = std::move(bad);
+}
+
+// An input that is also one of the run's outputs (same file, by device and inode) would be overwritten.
+void check_outputs_are_not_inputs(const FolderListing& listing, const std::vector<OutputSpec>& outputs) {
+  for (const FolderItem& it : listing.items) {
+    const std::optional<DirId> in = dir_id(it.input);
+    for (const OutputSpec& o : outputs) {
+      const fs::path p = output_path(it.stem, o);
+      const std::optional<DirId> out = dir_id(p);
+      PIXOOD_CHECK(!(in && out && *in == *out), "output '{}' is the input '{}': it would be overwritten; choose "
+                   "another --out", p.string(), it.input.string());
+    }
+  }
+}
+
+}  // namespace
+
 FolderRunResult run_folder(const FolderListing& listing, const std::string& output, const FolderRunOptions& o,
-                           const std::function<void(const FolderItem&)>& work) {
-  PIXOOD_CHECK(!o.suffixes.empty(), "folder run: no outputs");
+                           const std::function<void(const FolderItem&)>& work,
+                           const std::function<void(const FolderItem&)>& redraw) {
+  PIXOOD_CHECK(!o.outputs.empty(), "folder run: no outputs");
   const fs::path out(output);
   std::error_code ec;
   fs::create_directories(out, ec);
-  PIXOOD_CHECK(fs::is_directory(out, ec), "--output '{}' is not a folder{}", output, ec ? ": " + ec.message() : "");
+  PIXOOD_CHECK(fs::is_directory(out, ec), "--out '{}' is not a folder{}", output, ec ? ": " + ec.message() : "");
   FolderRunResult r;
-  if (!listing.unsupported.empty()) {
-    std::string names;
-    for (size_t i = 0; i < listing.unsupported.size() && i < 5; ++i)
-      names += (i ? ", " : "") + listing.unsupported[i].string();
-    if (listing.unsupported.size() > 5) names += fmt::format(" and {} more", listing.unsupported.size() - 5);
-    PIXOOD_CHECK(o.keep_going,
-                 "{} image file(s) in a format pixood cannot decode (it reads PNG and JPEG): {}; convert them, or pass "
-                 "--keep-going to skip them (they are listed at the end)",
-                 listing.unsupported.size(), names);
-    for (const fs::path& p : listing.unsupported)
-      r.failed.push_back({p.string(), "not a PNG or JPEG file: pixood decodes PNG and JPEG only; convert it"});
-  }
-  const fs::path settings_file = out / kSettingsFile, done_file = out / kDoneFile;
-  const nlohmann::json old = read_json_or_null(settings_file);
-  std::set<std::string> done;
-  size_t whole = 0;
-  if (old == o.settings) {
-    done = read_done(done_file, whole);
-  } else {
-    r.settings_changed = !old.is_null();
-    fs::remove(done_file, ec);  // first: a crash before the new settings are written reuses nothing either
-    write_text_atomic(settings_file, o.settings.dump(2) + "\n");
-  }
-  Journal journal(done_file);
-  journal.truncate(whole);
+  report_bad_files(listing, o, r);
+  check_outputs_are_not_inputs(listing, o.outputs);
+  RunJournal journal(out, o.settings);
+  r.settings_changed = journal.settings_changed();
   // Temporary files of a killed run (AtomicFile's NAME<suffix>.tmp.XXXXXX): never outputs, removed.
+  const std::vector<std::string> suffixes = output_suffixes(o.outputs);
   for (auto it = fs::recursive_directory_iterator(out, ec); !ec && it != fs::recursive_directory_iterator();
        it.increment(ec)) {
     const std::string name = it->path().filename().string();
     const size_t tmp = name.rfind(".tmp.");
     if (tmp == std::string::npos || name.size() != tmp + 11 || !it->is_regular_file(ec)) continue;
     const std::string target = name.substr(0, tmp);
-    if (std::any_of(o.suffixes.begin(), o.suffixes.end(), [&](const std::string& x) { return ends_with(target, x); }))
+    if (std::any_of(suffixes.begin(), suffixes.end(), [&](const std::string& x) { return ends_with(target, x); }))
       fs::remove(it->path(), ec);
   }
   ec.clear();
-  const auto complete = [&](const FolderItem& it) {
-    if (!done.count(it.rel)) return false;
-    for (const std::string& s : o.suffixes)
-      if (!fs::is_regular_file(it.stem.string() + s, ec)) return false;
-    return true;
-  };
   const auto total = static_cast<int64_t>(listing.items.size());
   int64_t k = 0;
   for (const FolderItem& it : listing.items) {
     ++k;
-    if (complete(it)) {
+    bool input_changed = false;
+    RunJournal::State state = journal.state(it.rel, it.input, it.stem, o.outputs, o.redraw_key, &input_changed);
+    if (state == RunJournal::State::Redraw && !redraw) state = RunJournal::State::Todo;
+    if (state == RunJournal::State::Done) {
       ++r.reused;
       if (o.progress) o.progress(k, total, it.rel);
       continue;
     }
+    const nlohmann::json input_stamp = file_stamp_json(it.input);  // before the work: a change during it counts
     fs::create_directories(it.stem.parent_path(), ec);
     try {
-      work(it);
+      (state == RunJournal::State::Redraw ? redraw : work)(it);
     } catch (const std::bad_alloc&) {
       throw;
     } catch (const std::exception& e) {
@@ -229,8 +269,13 @@ FolderRunResult run_folder(const FolderListing& listing, const std::string& outp
       if (o.progress) o.progress(k, total, it.rel);
       continue;
     }
-    journal.add(it.rel);
-    ++r.processed;
+    journal.record(it.rel, input_stamp, it.stem, o.outputs, o.redraw_key);
+    if (state == RunJournal::State::Redraw) {
+      ++r.redrawn;
+    } else {
+      ++r.processed;
+      if (input_changed) ++r.changed;
+    }
     if (o.progress) o.progress(k, total, it.rel);
   }
   return r;

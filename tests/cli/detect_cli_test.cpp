@@ -158,10 +158,10 @@ TEST(DetectCli, UnsupportedAndCorruptFilesWithKeepGoing) {
   // Rerun: the finished frames are skipped; another threshold redoes every frame.
   const auto again = test::run_cli(keep);
   EXPECT_THAT(again.out, HasSubstr("0 computed, 2 already done"));
+  // Another threshold redraws the overlays from the saved maps; it detects nothing again.
   keep.insert(keep.end(), {"--threshold", "0.3"});
   const auto other = test::run_cli(keep);
-  EXPECT_THAT(other.out, HasSubstr("other settings"));
-  EXPECT_THAT(other.out, HasSubstr("2 computed, 0 already done"));
+  EXPECT_THAT(other.out, HasSubstr("0 computed, 0 already done, 2 redrawn for the threshold"));
 }
 
 TEST(DetectCli, KilledRunsResumeToTheSameOutputs) {
@@ -197,7 +197,7 @@ TEST(DetectCli, KilledRunsResumeToTheSameOutputs) {
       for (const auto& e : fs::recursive_directory_iterator(out)) {
         if (!e.is_regular_file() || e.path().string().find(".tmp.") != std::string::npos) continue;
         const auto rel = e.path().lexically_relative(out).string();
-        if (rel[0] != '.') {
+        if (e.path().filename().string()[0] != '.') {
           EXPECT_EQ(test::read_file(e.path()), ref.at(rel)) << "half-written under its name: " << rel;
         }
       }

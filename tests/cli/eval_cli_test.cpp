@@ -307,13 +307,13 @@ TEST(EvalCli, ResumesWhereItStopped) {
                                       (tmp / "s").string(), "--out", (tmp / "parts").string()});
   ASSERT_EQ(changed.exit_code, 0) << changed.out;
   EXPECT_THAT(changed.out, HasSubstr("other settings; starting over"));
-  // So do rewritten score maps.
+  // A rewritten score map redoes its frame's chunk and the later ones (here the only chunk).
   save_map(tmp / "s/04_Maurener_Weg_8_000001_000030_leftImg8bit.anomaly.npy", kW, kH,
            std::vector<float>(static_cast<size_t>(kW * kH), 0.5f));
   const auto rewritten = test::run_cli({"eval", "--dataset", "laf", "--root", root.string(), "--scores",
                                         (tmp / "s").string(), "--out", (tmp / "parts").string()});
   ASSERT_EQ(rewritten.exit_code, 0) << rewritten.out;
-  EXPECT_THAT(rewritten.out, HasSubstr("other settings; starting over"));
+  EXPECT_THAT(rewritten.out, HasSubstr("(#2): its files changed since it was evaluated; redoing from frame #0"));
 }
 
 TEST(EvalCli, ModelRunsResumeAcrossRunsWithCachedSegmentMaps) {

@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.join(ROOT, "python"))
+# pixood/onnx_runtime.py imports only NumPy and ONNX Runtime: it is put on the path as a module of its own, as a
+# deploy target without pixood uses it (docs/deploy.md).
+sys.path.insert(0, os.path.join(ROOT, "python", "pixood"))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from pngio import scene, write_png  # noqa: E402

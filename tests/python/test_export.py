@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import load_reference, pixood
-from pixood_onnx import Export, preprocess
+from onnx_runtime import Export, preprocess
 from pngio import read_png_rgb
 
 FP32 = dict(features=1e-4, anomaly=1e-4)

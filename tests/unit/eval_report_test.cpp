@@ -33,8 +33,8 @@ RunState hand_state() {
   std::vector<FramePixels> a, b;
   a.push_back(evaluate_frame_pixels(F{0.875f, 0.8125f, 0.75f, 0.125f, 0.5f}, gt_of(5, 1, {1, 0, 1, 0, 255}), "a", true));
   b.push_back(evaluate_frame_pixels(F{0.625f, 0.25f, 0.0625f}, gt_of(3, 1, {0, 1, 0}), "b", true));
-  s.add_frame("a", std::move(a));
-  s.add_frame("b", std::move(b));
+  s.add_frame("a", "stamp-a", std::move(a));
+  s.add_frame("b", "stamp-b", std::move(b));
   return s;
 }
 
@@ -193,12 +193,13 @@ TEST(EvalReport, CheckpointReplayIsBitIdentical) {
     test::TempDir tmp;
     std::mt19937 rng(7);
     RunState live({"road", "full"}, smiyc);
-    std::vector<std::string> ids;
+    std::vector<std::string> ids, stamps;
     const int w = 40, h = 30;
     std::vector<std::vector<float>> scores;
     std::vector<std::vector<uint8_t>> labels;
     for (int f = 0; f < 5; ++f) {
       ids.push_back("frame" + std::to_string(f));
+      stamps.push_back("files of frame " + std::to_string(f));
       scores.push_back(random_scores(rng, w * h));
       std::vector<uint8_t> l(w * h);
       for (size_t i = 0; i < l.size(); ++i) l[i] = static_cast<uint8_t>(rng() % 5 == 0 ? 1 : rng() % 7 == 0 ? 255 : 0);
@@ -208,12 +209,12 @@ TEST(EvalReport, CheckpointReplayIsBitIdentical) {
       std::vector<FramePixels> per;
       for (int k = 0; k < 2; ++k)
         per.push_back(evaluate_frame_pixels(scores[f], gt_of(w, h, labels[f]), ids[f], smiyc));
-      live.add_frame(ids[f], std::move(per));
+      live.add_frame(ids[f], stamps[f], std::move(per));
       if (f == 1 || f == 4) live.checkpoint(tmp.path().string());
     }
     RunState back({"road", "full"}, smiyc);
     std::string why;
-    ASSERT_TRUE(back.restore(tmp.path().string(), ids, &why)) << why;
+    ASSERT_TRUE(back.restore(tmp.path().string(), ids, stamps, &why)) << why;
     ASSERT_EQ(back.frames_done(), 5u);
     for (size_t k = 0; k < 2; ++k) {
       for (Compat c : smiyc ? std::vector<Compat>{Compat::Exact, Compat::Smiyc, Compat::OodMetrics}
@@ -249,19 +250,45 @@ TEST(EvalReport, CheckpointReplayIsBitIdentical) {
     std::vector<std::string> other = ids;
     other[3] = "elsewhere";
     RunState r2({"road", "full"}, smiyc);
-    EXPECT_FALSE(r2.restore(tmp.path().string(), other, &why));
+    EXPECT_FALSE(r2.restore(tmp.path().string(), other, stamps, &why));
     EXPECT_THAT(why, HasSubstr("is not frame #3"));
     EXPECT_EQ(r2.frames_done(), 0u);
     RunState r3({"road", "full"}, !smiyc);
-    EXPECT_FALSE(r3.restore(tmp.path().string(), ids, &why));
+    EXPECT_FALSE(r3.restore(tmp.path().string(), ids, stamps, &why));
     EXPECT_THAT(why, HasSubstr("other SMIYC settings"));
     {
       std::fstream f(tmp / "pixels_000002.bin", std::ios::in | std::ios::out | std::ios::binary);
       f.seekp(40);
       f.put('\x5a');
     }
-    EXPECT_FALSE(r2.restore(tmp.path().string(), ids, &why));
+    EXPECT_FALSE(r2.restore(tmp.path().string(), ids, stamps, &why));
     EXPECT_THAT(why, HasSubstr("checksum"));
+    // A frame whose files changed (its stamp differs): the chunks before it are kept, its chunk and every later
+    // one (and the segment chunks) are deleted, and the replay says which frame.
+    test::TempDir tmp2;
+    RunState fresh({"road", "full"}, smiyc);
+    for (int f = 0; f < 5; ++f) {
+      std::vector<FramePixels> per;
+      for (int k = 0; k < 2; ++k)
+        per.push_back(evaluate_frame_pixels(scores[f], gt_of(w, h, labels[f]), ids[f], smiyc));
+      fresh.add_frame(ids[f], stamps[f], std::move(per));
+      if (f == 1 || f == 4) fresh.checkpoint(tmp2.path().string());
+    }
+    fresh.start_segments({SegmentConfig::obstacle_track(thr), SegmentConfig::anomaly_track(thr)});
+    fresh.add_segments(ids[0], {evaluate_segments(scores[0], labels[0], h, w, fresh.segments(0).config(), ids[0]),
+                                evaluate_segments(scores[0], labels[0], h, w, fresh.segments(1).config(), ids[0])});
+    fresh.checkpoint(tmp2.path().string());
+    ASSERT_TRUE(fs::exists(tmp2 / "segments_000001.bin"));
+    std::vector<std::string> changed = stamps;
+    changed[3] = "a replaced mask";
+    RunState r4({"road", "full"}, smiyc);
+    why.clear();
+    ASSERT_TRUE(r4.restore(tmp2.path().string(), ids, changed, &why));
+    EXPECT_THAT(why, HasSubstr("frame 'frame3' (#3): its files changed since it was evaluated; redoing from frame #2"));
+    EXPECT_EQ(r4.frames_done(), 2u);
+    EXPECT_TRUE(fs::exists(tmp2 / "pixels_000001.bin"));
+    EXPECT_FALSE(fs::exists(tmp2 / "pixels_000002.bin"));
+    EXPECT_FALSE(fs::exists(tmp2 / "segments_000001.bin"));
   }
 }
 

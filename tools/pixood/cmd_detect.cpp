@@ -114,9 +114,12 @@ void run_detect(const DetectArgs& a) {
   StageSeries series;
   for (const StageTimes& t : r.times) series.add(t);
   if (r.run.settings_changed) fmt::print("{}: an earlier run had other settings; every frame was redone\n", a.output);
-  fmt::print("{} image(s) -> {} ({} computed, {} already done; threshold {:.3f}, scoring {}, classes {})\n",
-             r.listing.items.size(), a.output, r.run.processed, r.run.reused, r.threshold, name(opt.scoring),
-             join_ints(det.classes()));
+  if (r.run.changed > 0)
+    fmt::print("{} frame(s) done by an earlier run were redone: their input file changed since\n", r.run.changed);
+  fmt::print("{} image(s) -> {} ({} computed, {} already done{}; threshold {:.3f}, scoring {}, classes {})\n",
+             r.listing.items.size(), a.output, r.run.processed, r.run.reused,
+             r.run.redrawn ? fmt::format(", {} redrawn for the threshold", r.run.redrawn) : std::string(),
+             r.threshold, name(opt.scoring), join_ints(det.classes()));
   if (r.listing.excluded > 0)
     fmt::print("{} path(s) below the output folder or named like outputs were not read as inputs\n", r.listing.excluded);
   if (!r.times.empty()) fmt::print("{}\n", series.summary());
@@ -124,7 +127,7 @@ void run_detect(const DetectArgs& a) {
     fmt::print(stderr, "{} file(s) failed and were skipped (--keep-going):\n", r.run.failed.size());
     for (const run::FailedFrame& f : r.run.failed) fmt::print(stderr, "  {}: {}\n", f.path, f.message);
     fail("{} of {} file(s) failed; rerun after fixing them (finished frames are kept and skipped)",
-         r.run.failed.size(), r.listing.items.size() + r.listing.unsupported.size());
+         r.run.failed.size(), r.listing.items.size() + r.listing.unsupported.size() + r.listing.unreadable.size());
   }
 }
 

@@ -1,6 +1,6 @@
 """Run a `pixood export` folder with ONNX Runtime: the manifest's preprocessing in NumPy, the graph(s), the map.
 
-    from pixood_onnx import Export
+    from pixood.onnx_runtime import Export  # pip install .[onnx]; or this file alone: from onnx_runtime import Export
     ex = Export("out/")                       # reads pixood-export.json, opens the graphs
     x = ex.preprocess(rgb)                    # rgb: [H, W, 3] float32 in [0, 1] at the export's image size
     outputs = ex.run(x)                       # {"anomaly": [H, W], and with split graphs "logits", "distances"}
