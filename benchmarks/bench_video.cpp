@@ -19,6 +19,7 @@
 #include "model/random_model.h"
 #include "pixood/model.h"
 #include "video/decoder.h"
+#include "run/detect_folder.h"
 #include "video/detect_video.h"
 #include "video/encoder.h"
 #include "video/synth_video.h"
@@ -91,13 +92,15 @@ int main(int argc, char** argv) {
   SessionOptions so;
   so.threads = threads;
   so.label = label;
+  so.class_map = true;  // the overlay video's scoring region, as pixood detect --video-out
   Session session = model.session(so);
   Detection det;
   session.detect(ImageView::rgb8(decoded[0].rgb.data(), width, height), det);  // the plan, outside the timings
   video::VideoDetectOptions vo;
   vo.input = input;
   vo.video_out = (dir / "overlay.mp4").string();
-  vo.threshold = model.info().threshold;
+  vo.caption = run::overlay_caption(model.info(), session.classes(), -1);
+  vo.num_classes = static_cast<int>(model.info().classes.size());
   int64_t detected = 0;
   for (int r = 0; r < rounds; ++r) {
     const auto t0 = Clock::now();

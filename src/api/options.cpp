@@ -1,6 +1,8 @@
 // Names and parsing of the public option types, and class selections.
 #include "pixood/options.h"
 
+#include <algorithm>
+
 #include <array>
 
 #include "core/check.h"
@@ -110,18 +112,38 @@ std::vector<int> ClassSelection::resolve(const std::vector<std::string>& names, 
   const int C = static_cast<int>(names.size());
   std::vector<int> all_ids(static_cast<size_t>(C));
   for (int c = 0; c < C; ++c) all_ids[static_cast<size_t>(c)] = c;
+  // "road": the road surface, the classes named road and sidewalk (Cityscapes and RailSem19 train ids 0 and 1);
+  // for a model without a class named road, train ids 0 and 1.
+  const auto road_ids = [&] {
+    std::vector<int> ids;
+    for (int c = 0; c < C; ++c)
+      if (names[static_cast<size_t>(c)] == "road" || names[static_cast<size_t>(c)] == "sidewalk") ids.push_back(c);
+    if (std::find(names.begin(), names.end(), "road") != names.end()) return ids;
+    PIXOOD_CHECK(C >= 2, "classes '{}': 'road' needs train ids 0 and 1, but the model has {} class(es)", text(), C);
+    return std::vector<int>{0, 1};
+  };
   switch (kind_) {
     case Kind::ModelDefault: return defaults.empty() ? all_ids : defaults;
     case Kind::All: return all_ids;
-    case Kind::Road:
-      PIXOOD_CHECK(C >= 2, "classes 'road' needs train ids 0 and 1, but the model has {} class(es)", C);
-      return {0, 1};
+    case Kind::Road: return road_ids();
     case Kind::List: break;
   }
   std::string known;
   for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
   std::vector<int> out;
+  const auto add = [&](int id) {
+    if (std::find(out.begin(), out.end(), id) == out.end()) out.push_back(id);
+  };
   for (const std::string& item : items_) {
+    // The aliases mean the same in a list as alone: "road,car" is road + sidewalk + car, "all,..." every class.
+    if (item == "road") {
+      for (int c : road_ids()) add(c);
+      continue;
+    }
+    if (item == "all") {
+      for (int c : all_ids) add(c);
+      continue;
+    }
     int id = -1;
     for (int c = 0; c < C; ++c)
       if (names[static_cast<size_t>(c)] == item) id = c;
@@ -132,14 +154,13 @@ std::vector<int> ClassSelection::resolve(const std::vector<std::string>& names, 
       } catch (const std::exception&) {
         used = 0;
       }
-      // Names the item, the model's classes, and that the "road" / "all" aliases only work alone.
       PIXOOD_CHECK(used == item.size(),
-                   "classes '{}': '{}' is neither a class name of this model nor an index (classes: {}; 'road' and "
-                   "'all' are aliases only on their own)",
+                   "classes '{}': '{}' is neither a class name of this model nor an index (classes: {}; or 'road' = "
+                   "road and sidewalk, 'all' = every class)",
                    text(), item, known);
       PIXOOD_CHECK(id >= 0 && id < C, "classes '{}': class {} is out of range 0..{}", text(), id, C - 1);
     }
-    out.push_back(id);
+    add(id);
   }
   return out;
 }

@@ -154,12 +154,15 @@ std::vector<uint8_t> scoring_region(int width, int height, std::span<const uint8
   return region;
 }
 
-RawImage anomaly_overlay(const Image& image, std::span<const float> anomaly, std::span<const uint8_t> region,
-                         const OverlayCaption& cap) {
-  const int w = image.width, h = image.height;
+namespace {
+
+// The overlay of image pixels given as `value(i, c)` in [0, 1] (channel c of pixel i), shared by float images
+// (pixood detect) and 8-bit video frames (--video-out), so that both are the same picture.
+template <class Value>
+RawImage overlay_of(int w, int h, const Value& value, std::span<const float> anomaly, std::span<const uint8_t> region,
+                    const OverlayCaption& cap) {
   const size_t n = static_cast<size_t>(w) * static_cast<size_t>(h);
-  PIXOOD_CHECK(anomaly.size() == n && image.planes.size() == 3 * n,
-               "overlay: the anomaly map is {} values for a {}x{} image", anomaly.size(), w, h);
+  PIXOOD_CHECK(anomaly.size() == n, "overlay: the anomaly map is {} values for a {}x{} image", anomaly.size(), w, h);
   PIXOOD_CHECK(region.empty() || region.size() == n, "overlay: the region is {} values for a {}x{} image",
                region.size(), w, h);
   RawImage r = rgb8(w, h);
@@ -169,7 +172,7 @@ RawImage anomaly_overlay(const Image& image, std::span<const float> anomaly, std
     const float dim = inside ? 0.5f : 0.3f, alpha = inside ? 0.75f : 0.25f;
     Rgb base;
     for (size_t c = 0; c < 3; ++c)
-      base[c] = static_cast<uint8_t>(std::lround(std::clamp(image.planes[c * n + i], 0.0f, 1.0f) * dim * 255.0f));
+      base[c] = static_cast<uint8_t>(std::lround(std::clamp(value(i, c), 0.0f, 1.0f) * dim * 255.0f));
     put(r, i, anomaly[i] > cap.threshold ? mix(base, hot_color(anomaly[i], cap.threshold), alpha) : base);
   }
   if (!region.empty()) {
@@ -202,6 +205,27 @@ RawImage anomaly_overlay(const Image& image, std::span<const float> anomaly, std
                        "is high by construction: those pixels are simply not {}.",
                        over, over));
   return f.below(r);
+}
+
+}  // namespace
+
+RawImage anomaly_overlay(const Image& image, std::span<const float> anomaly, std::span<const uint8_t> region,
+                         const OverlayCaption& cap) {
+  const size_t n = static_cast<size_t>(image.width) * static_cast<size_t>(image.height);
+  PIXOOD_CHECK(image.planes.size() == 3 * n, "overlay: {} plane values for a {}x{} image", image.planes.size(),
+               image.width, image.height);
+  return overlay_of(
+      image.width, image.height, [&](size_t i, size_t c) { return image.planes[c * n + i]; }, anomaly, region, cap);
+}
+
+RawImage anomaly_overlay_rgb8(std::span<const uint8_t> rgb, int width, int height, std::span<const float> anomaly,
+                              std::span<const uint8_t> region, const OverlayCaption& cap) {
+  PIXOOD_CHECK(rgb.size() == 3 * static_cast<size_t>(width) * static_cast<size_t>(height),
+               "overlay: {} RGB bytes for a {}x{} frame", rgb.size(), width, height);
+  // As load_rgb converts (a division by 255), so that a frame and the same image give the same picture.
+  return overlay_of(
+      width, height, [&](size_t i, size_t c) { return static_cast<float>(rgb[3 * i + c]) / 255.0f; }, anomaly,
+      region, cap);
 }
 
 RawImage anomaly_heatmap(int width, int height, std::span<const float> anomaly, float threshold) {

@@ -41,6 +41,10 @@ struct OverlayCaption {
 // (and at least 480 px wide).
 RawImage anomaly_overlay(const Image& image, std::span<const float> anomaly, std::span<const uint8_t> region,
                          const OverlayCaption& caption);
+// The same picture from an 8-bit RGB frame [height, width, 3] (pixood detect --video-out): equal to
+// anomaly_overlay of the frame as load_rgb reads it.
+RawImage anomaly_overlay_rgb8(std::span<const uint8_t> rgb, int width, int height, std::span<const float> anomaly,
+                              std::span<const uint8_t> region, const OverlayCaption& caption);
 // The anomaly map in score_color with a colour bar (threshold marked when ≥ 0) below.
 RawImage anomaly_heatmap(int width, int height, std::span<const float> anomaly, float threshold);
 // Class ids → class_color of names[id], with a legend of the classes present (by share of the pixels) below.

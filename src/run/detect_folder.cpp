@@ -32,12 +32,17 @@ nlohmann::json file_identity(const std::string& path) {
   return {{"path", abs.string()}, {"bytes", st->bytes}, {"mtime_ns", st->mtime_ns}};
 }
 
-FrameWriter::FrameWriter(const ModelInfo& info, const std::vector<int>& classes, const DetectFolderOptions& o)
-    : info_(info), save_heatmap_(o.save_heatmap), save_classes_(o.save_classes), outputs_(detect_outputs(o)) {
-  caption_.threshold = o.threshold >= 0 ? o.threshold : info.threshold;
-  for (int c : classes) caption_.scoring_classes.push_back(info.classes.at(static_cast<size_t>(c)));
-  caption_.all_classes = caption_.scoring_classes.size() >= info.classes.size();
+OverlayCaption overlay_caption(const ModelInfo& info, const std::vector<int>& classes, float threshold) {
+  OverlayCaption c;
+  c.threshold = threshold >= 0 ? threshold : info.threshold;
+  for (int k : classes) c.scoring_classes.push_back(info.classes.at(static_cast<size_t>(k)));
+  c.all_classes = c.scoring_classes.size() >= info.classes.size();
+  return c;
 }
+
+FrameWriter::FrameWriter(const ModelInfo& info, const std::vector<int>& classes, const DetectFolderOptions& o)
+    : info_(info), save_heatmap_(o.save_heatmap), save_classes_(o.save_classes), outputs_(detect_outputs(o)),
+      caption_(overlay_caption(info, classes, o.threshold)) {}
 
 namespace {
 

@@ -13,9 +13,12 @@ extern "C" {
 
 namespace pixood::video {
 
-// FFmpeg's own log down to its errors (pixood's messages say what failed; codec statistics are noise); once per
-// process, PIXOOD_FFMPEG_LOG=info|verbose|debug for more.
+// FFmpeg's own log is not printed (pixood's messages say what failed, and its lines would come before them);
+// its error lines are kept instead, for ffmpeg_detail(). Once per process; PIXOOD_FFMPEG_LOG=error|info|verbose|
+// debug prints FFmpeg's log as it comes, down to that level.
 void quiet_ffmpeg_log();
+// "; FFmpeg: <its last error lines>" (cleared by the call), or "" when FFmpeg said nothing since.
+std::string ffmpeg_detail();
 
 inline std::string av_error_text(int code) {
   char buf[AV_ERROR_MAX_STRING_SIZE] = {};

@@ -11,6 +11,7 @@ extern "C" {
 
 #include "core/check.h"
 #include "core/limits.h"
+#include "io/regular_file.h"
 #include "video/av_util.h"
 
 namespace pixood::video {
@@ -64,7 +65,7 @@ struct Decoder::Impl {
   }
 
   [[noreturn]] void fail_after(const std::string& what) const {
-    fail("{}: {} after {} good frame(s)", input, what, decoded);
+    fail("{}: {} after {} good frame(s){}", input, what, decoded, ffmpeg_detail());
   }
 
   void open() {
@@ -76,6 +77,7 @@ struct Decoder::Impl {
       fmt = av_find_input_format("video4linux2");
       PIXOOD_CHECK(fmt != nullptr, "{}: this FFmpeg build has no video4linux2 input for cameras", input);
     }
+    if (kind == SourceKind::File) require_regular_file(input, "--input");  // a FIFO would block the demuxer
     if (kind == SourceKind::Url) {
       // A stream that stops answering ends with an error instead of a hang (microseconds).
       av_dict_set(&opts, "rw_timeout", "10000000", 0);
@@ -86,12 +88,12 @@ struct Decoder::Impl {
     av_dict_free(&opts);
     if (rc < 0) {
       if (kind == SourceKind::File && rc == AVERROR_INVALIDDATA)
-        fail("{}: not a video this build can read ({})", input, av_error_text(rc));
-      fail("{}: cannot open the {}: {}", input, what_of(kind), av_error_text(rc));
+        fail("{}: not a video this build can read ({}){}", input, av_error_text(rc), ffmpeg_detail());
+      fail("{}: cannot open the {}: {}{}", input, what_of(kind), av_error_text(rc), ffmpeg_detail());
     }
     format.reset(fc);
     if (const int r = avformat_find_stream_info(fc, nullptr); r < 0)
-      fail("{}: cannot read the {}'s streams: {}", input, what_of(kind), av_error_text(r));
+      fail("{}: cannot read the {}'s streams: {}{}", input, what_of(kind), av_error_text(r), ffmpeg_detail());
     const AVCodec* dec = nullptr;
     stream = av_find_best_stream(fc, AVMEDIA_TYPE_VIDEO, -1, -1, &dec, 0);
     if (stream == AVERROR_DECODER_NOT_FOUND) fail("{}: no decoder in this FFmpeg build for its video codec", input);
@@ -102,7 +104,7 @@ struct Decoder::Impl {
     codec->thread_count = 1;                   // the decode thread is one of the pipeline's; inference takes the cores
     codec->err_recognition |= AV_EF_EXPLODE;    // fail on corrupt data rather than conceal it
     if (const int r = avcodec_open2(codec.get(), dec, nullptr); r < 0)
-      fail("{}: cannot open the {} decoder: {}", input, dec->name, av_error_text(r));
+      fail("{}: cannot open the {} decoder: {}{}", input, dec->name, av_error_text(r), ffmpeg_detail());
     PIXOOD_CHECK(codec->width > 0 && codec->height > 0, "{}: the video stream declares no frame size", input);
     const uint64_t pixels = static_cast<uint64_t>(codec->width) * static_cast<uint64_t>(codec->height);
     PIXOOD_CHECK(within_limit(Limit::ImagePixels, pixels), "{}: video frames too large ({}x{} = {} pixels; {})", input,

@@ -76,7 +76,9 @@ VideoDetectResult detect_video(Session& session, const VideoDetectOptions& o,
   }
   std::unique_ptr<Encoder> encoder;
   if (!o.video_out.empty()) {
-    encoder = std::make_unique<Encoder>(o.video_out, r.info.width, r.info.height, o.encoder);
+    int w = 0, h = 0;
+    overlay_size(r.info.width, r.info.height, o.caption, &w, &h);
+    encoder = std::make_unique<Encoder>(o.video_out, w, h, o.encoder);
     r.encoder = encoder->codec_name();
   }
 
@@ -162,8 +164,8 @@ VideoDetectResult detect_video(Session& session, const VideoDetectOptions& o,
       write_npy((out / frame_map_name(f.index, f.time)).string(), Tensor::from_f32({d.height, d.width}, d.anomaly));
     if (encoder) {
       Picture p;
-      overlay_frame(f.rgb, d.anomaly, o.threshold, p.rgb);
-      p.width = f.width, p.height = f.height, p.time = f.time;
+      overlay_frame(f.rgb, f.width, f.height, d, o.num_classes, o.caption, p.rgb, &p.width, &p.height);
+      p.time = f.time;
       if (!pictures.push(std::move(p))) break;  // the writer failed: encode_error says why
     }
     if (on_frame) on_frame({f.index, f.time, f.width, f.height, f.rgb, &d});

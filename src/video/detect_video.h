@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "io/visualize.h"
 #include "pixood/session.h"
 #include "video/decoder.h"
 #include "video/encoder.h"
@@ -30,7 +31,10 @@ struct VideoDetectOptions {
   int every = 1;               // detect every N-th decoded frame
   bool live = false;           // keep up with the source's clock by dropping frames
   bool save_maps = false;      // per-frame anomaly maps (.npy) under output
-  float threshold = 0.5f;      // overlay paint threshold
+  // The overlay video's picture (video/overlay.h): the threshold and what the score is over. The session should
+  // make class maps (DetectorOptions::class_map) for the scoring region's line and dimming.
+  OverlayCaption caption;
+  int num_classes = 0;         // the model's class count (the scoring region)
   size_t queue = 8;            // decoded frames kept ahead of the detector (live: 1, the newest)
   EncoderOptions encoder;
   // After each detected frame: (source frames seen so far, the source's frame count or -1).

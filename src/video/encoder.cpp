@@ -92,7 +92,7 @@ Encoder::Encoder(const std::string& path, int width, int height, const EncoderOp
   }
   if (std::string(enc->name) == "libx264") av_opt_set(c->priv_data, "preset", "veryfast", 0);
   if (const int r = avcodec_open2(c, enc, nullptr); r < 0)
-    fail("{}: cannot open the {} encoder: {}", path, enc->name, av_error_text(r));
+    fail("{}: cannot open the {} encoder: {}{}", path, enc->name, av_error_text(r), ffmpeg_detail());
   e.stream = avformat_new_stream(fc, nullptr);
   PIXOOD_CHECK(e.stream != nullptr, "{}: cannot add a video stream", path);
   e.stream->time_base = kClock;

@@ -4,6 +4,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -16,6 +18,8 @@
 #include "support/video_support.h"
 #include "video/decoder.h"
 #include "video/detect_video.h"
+#include "video/overlay.h"
+#include "io/visualize.h"
 #include "video/source.h"
 
 namespace pixood {
@@ -161,7 +165,62 @@ TEST(VideoDetect, EveryNthFrameAndOverlayVideo) {
   const auto overlay = test::reference_decode(tmp / "overlay.mp4");
   ASSERT_EQ(overlay.size(), 4u);  // one overlay frame per detected frame, at the source's times
   EXPECT_NEAR(overlay[3].time, 0.9, 1e-3);
-  EXPECT_EQ(overlay[0].width, 64);
+  EXPECT_EQ(overlay[0].width, 480);   // the image overlay's picture: at least 480 px wide ...
+  EXPECT_GT(overlay[0].height, 48);   // ... with its footer below the frame
+}
+
+// The overlay video's frames are the image overlays of the same frames (one routine, io/visualize.h): exactly,
+// before encoding (overlay_frame vs anomaly_overlay of the frame as load_rgb reads it); after encoding, within
+// the codec's loss, and the part outside the scoring region is dimmed, not painted solid.
+TEST(VideoDetect, OverlayVideoIsTheImageOverlay) {
+  test::TempDir tmp;
+  test::write_synthetic_video(tmp / "v.mp4", {.frames = 3, .codec = "libx264"});
+  SessionOptions so;
+  so.threads = 1;
+  so.class_map = true;
+  so.classes = ClassSelection::list({"0"});  // a scoring region smaller than the frame
+  Session s = tiny_model().session(so);
+  video::VideoDetectOptions o;
+  o.input = (tmp / "v.mp4").string();
+  o.video_out = (tmp / "overlay.mkv").string();
+  o.caption.threshold = 0.2f;
+  o.caption.scoring_classes = {"class0"};
+  o.num_classes = static_cast<int>(tiny_model().info().classes.size());
+  std::vector<std::vector<uint8_t>> expected;
+  int ow = 0, oh = 0;
+  video::detect_video(s, o, [&](const video::VideoFrameResult& f) {
+    std::vector<uint8_t> bytes;
+    video::overlay_frame(f.rgb, f.width, f.height, *f.detection, o.num_classes, o.caption, bytes, &ow, &oh);
+    // The image path: the frame as a PNG read back by load_rgb, the region as detect writes it.
+    RawImage raw;
+    raw.width = f.width, raw.height = f.height, raw.channels = 3;
+    raw.samples.assign(f.rgb.begin(), f.rgb.end());
+    const Image img = to_rgb(raw);
+    const std::vector<uint8_t> region = scoring_region(f.width, f.height, f.detection->class_map,
+                                                       f.detection->classes, o.num_classes);
+    const RawImage pic = anomaly_overlay(img, f.detection->anomaly, region, o.caption);
+    ASSERT_EQ(pic.width, ow);
+    ASSERT_EQ(pic.height, oh);
+    ASSERT_EQ(pic.samples.size(), bytes.size());
+    EXPECT_TRUE(std::equal(bytes.begin(), bytes.end(), pic.samples.begin())) << "frame " << f.index;
+    expected.push_back(bytes);
+  });
+  const auto video = test::reference_decode(tmp / "overlay.mkv");
+  ASSERT_EQ(video.size(), expected.size());
+  for (size_t k = 0; k < video.size(); ++k) {
+    ASSERT_EQ(video[k].width, ow);
+    ASSERT_EQ(video[k].height, oh);
+    double diff = 0;
+    for (size_t i = 0; i < expected[k].size(); ++i) diff += std::abs(int(video[k].rgb[i]) - int(expected[k][i]));
+    EXPECT_LT(diff / static_cast<double>(expected[k].size()), 4.0) << "frame " << k;  // lossy H.264 / MPEG-4
+  }
+  // No pixel of the frame part is a solid paint colour (yellow / red at full strength) outside the region: dimmed.
+  size_t solid = 0;
+  for (size_t i = 0; i < static_cast<size_t>(64 * 48); ++i) {
+    const uint8_t* p = &expected[0][3 * i];
+    solid += p[0] > 240 && p[1] > 200 && p[2] < 60;
+  }
+  EXPECT_EQ(solid, 0u);
 }
 
 // The index at the front, the tail cut off: the first frames decode, then the file ends before its declared count.
@@ -242,7 +301,11 @@ TEST(VideoDetect, BadInputs) {
   Session s = tiny_session();
   video::VideoDetectOptions o;
   o.input = (tmp / "none.mp4").string();
-  test::expect_error([&] { video::detect_video(s, o); }, "none.mp4: cannot open the video file: No such file");
+  test::expect_error([&] { video::detect_video(s, o); }, "none.mp4' does not exist");
+  // A FIFO named like a video would block FFmpeg's open forever: refused before it is opened.
+  ASSERT_EQ(::mkfifo((tmp / "pipe.mp4").c_str(), 0600), 0);
+  o.input = (tmp / "pipe.mp4").string();
+  test::expect_error([&] { video::detect_video(s, o); }, "pipe.mp4' is a FIFO (named pipe), not a regular file");
   std::ofstream(tmp / "notes.mp4") << "not a video\n";
   o.input = (tmp / "notes.mp4").string();
   test::expect_error([&] { video::detect_video(s, o); }, "notes.mp4: not a video this build can read");

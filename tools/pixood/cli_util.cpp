@@ -89,7 +89,8 @@ CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std
               throw CLI::ValidationError(flag, e.what());
             }
           },
-          "Classes of 1 - max: road (train ids 0,1), all, or a comma-separated list of ids/names (default: the model's)");
+          "Classes of 1 - max: road (the classes road and sidewalk: train ids 0,1), all, or a comma-separated list of "
+          "ids / names, where road and all mean the same (default: the model's)");
 }
 
 namespace {
@@ -152,6 +153,13 @@ void check_output_folder(const std::string& path, const std::string& option) {
   }
   while (!p.empty() && !fs::exists(p, ec) && p != p.root_path()) p = p.parent_path();
   check_writable_folder(p, path, option);
+}
+
+void check_not_an_input(const std::string& output, const std::string& input, const std::string& option) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::exists(output, ec) && fs::exists(input, ec) && fs::equivalent(output, input, ec) && !ec)
+    fail("{} '{}' is the input '{}': it would be overwritten; write it elsewhere", option, output, input);
 }
 
 bool& checks_only() {

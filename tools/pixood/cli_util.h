@@ -72,6 +72,8 @@ CLI::Validator between(double lo, double hi);
 void check_output_file(const std::string& path, const std::string& option);
 // A folder to write into (created if missing): not a file; it, or its nearest existing ancestor, is a writable folder.
 void check_output_folder(const std::string& path, const std::string& option);
+// An output file that is the input (the same file by device and inode, whatever the names) would overwrite it.
+void check_not_an_input(const std::string& output, const std::string& input, const std::string& option);
 // Set by the option-parsing fuzz target: commands check their options, then return without doing any work.
 bool& checks_only();
 

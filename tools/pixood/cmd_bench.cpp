@@ -40,8 +40,8 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
   auto json = std::make_shared<std::string>();
   auto* cmd = app.add_subcommand("bench", "Latency (mean/p50/p90/p99/max), FPS, GFLOP/s, peak memory and energy per stage "
                                           "on a fixed frame; --baseline adds the original pipeline's structure");
-  cmd->add_option("--model", o->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--image", o->image, "Frame to decode and run each iteration (PNG/JPEG; default: a generated "
+  cmd->add_option("-m,--model", o->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("-i,--image,--input", o->image, "Frame to decode and run each iteration (PNG/JPEG; default: a generated "
                                        "2048x1024 street-like frame, PNG-encoded in memory)");
   cmd->add_option("--size", o->size, "Resolution label S (default: the model's)")->check(non_negative());
   cmd->add_option("--iters", o->iters, "Timed iterations")->capture_default_str();

@@ -45,7 +45,9 @@ void run_detect_video(const DetectArgs& a) {
 #ifndef PIXOOD_HAVE_VIDEO
   fail("{}: this build reads no video (configured with -DPIXOOD_VIDEO=OFF: no FFmpeg)", a.input);
 #else
-  Detector det = Detector::open(a.model, a.options);
+  DetectorOptions opt = a.options;
+  opt.class_map = !a.video_out.empty();  // the overlay video's scoring region, as on the image overlays
+  Detector det = Detector::open(a.model, opt);
   video::VideoDetectOptions o;
   o.input = a.input;
   o.output = a.output;
@@ -53,7 +55,8 @@ void run_detect_video(const DetectArgs& a) {
   o.every = a.every;
   o.live = a.live;
   o.save_maps = a.save_maps;
-  o.threshold = a.threshold >= 0 ? a.threshold : det.info().threshold;
+  o.caption = run::overlay_caption(det.info(), det.classes(), a.threshold);
+  o.num_classes = static_cast<int>(det.info().classes.size());
   std::unique_ptr<Progress> progress;
   const auto start = std::chrono::steady_clock::now();
   auto last_line = start;
@@ -72,7 +75,7 @@ void run_detect_video(const DetectArgs& a) {
   };
   const video::VideoDetectResult r = video::detect_video(det.session(), o);
   const double rate = r.seconds > 0 ? static_cast<double>(r.detected) / r.seconds : 0.0;
-  if (progress) {  // the bar's end, also when --every left out the last frames
+  if (progress) {  // the bar's end, also when --every left out the last frames (a line already drawn is not repeated)
     progress->tick(std::min(r.decoded, r.info.frames), fmt::format("{:.1f} frames/s", rate));
     progress->finish();
   }
@@ -138,8 +141,8 @@ void add_detect_command(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "detect", "Anomaly maps (NAME.anomaly.npy) and overlays (NAME.overlay.png) for an image or a folder tree; "
                "per-frame results and an overlay video for a video file, stream or camera");
-  cmd->add_option("--model", a->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--input", a->input,
+  cmd->add_option("-m,--model", a->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("-i,--input", a->input,
                   "An image (PNG/JPEG) or a folder, searched recursively (outputs mirror its subfolders); or a video "
                   "file (.mp4, .mkv, .avi, ...), a stream URL (rtsp://...) or a camera (/dev/video0): docs/video.md")
       ->required()
@@ -148,7 +151,7 @@ void add_detect_command(CLI::App& app) {
             return video::source_kind(path) == video::SourceKind::Url ? std::string() : CLI::ExistingPath(path);
           },
           "PATH|URL"));
-  cmd->add_option("--output", a->output,
+  cmd->add_option("-o,--out,--output", a->output,
                   "Output folder (default detect-out, created if missing); a rerun over images skips the frames "
                   "it finished (a video run starts over)");
   cmd->add_option("--size", a->options.label, "Resolution label S (default: the model's)")->check(positive());
@@ -163,7 +166,8 @@ void add_detect_command(CLI::App& app) {
   cmd->add_flag("--keep-going", a->keep_going,
                 "Skip files that fail (unreadable, unsupported format), list them at the end and exit 1");
   cmd->add_option("--video-out", a->video_out,
-                  "Video input: also write the overlay video (pixels at or above the threshold painted) to this file "
+                  "Video input: also write the overlay video (each frame as NAME.overlay.png draws an image: dimmed, "
+                  "the scoring region's line, scores above the threshold painted, the legend below) to this file "
                   "(.mp4, .mkv or .avi; H.264 where FFmpeg has libx264, else MPEG-4)");
   cmd->add_option("--every", a->every, "Video input: detect every N-th frame (default 1)")->check(positive());
   cmd->add_flag("--live", a->live,
@@ -181,8 +185,11 @@ void add_detect_command(CLI::App& app) {
          "limit)")
       ->check(non_negative());
   cmd->callback([a] {
-    check_output_folder(a->output, "--output");
-    if (!a->video_out.empty()) check_output_file(a->video_out, "--video-out");
+    check_output_folder(a->output, "--out");
+    if (!a->video_out.empty()) {
+      check_output_file(a->video_out, "--video-out");
+      check_not_an_input(a->video_out, a->input, "--video-out");
+    }
     if (checks_only()) return;
     run_detect(*a);
   });

@@ -51,14 +51,14 @@ void add_eval_command(CLI::App& app) {
       ->check(CLI::ExistingDirectory);
   cmd->add_option("--protocol", a->protocol,
                   "Comma-separated protocols: laf road,full; osdar_ar full; the others labels (default: the first)");
-  cmd->add_option("--subset", a->subset,
+  cmd->add_option("--subset,--split", a->subset,
                   "laf: test (default), testValid, testNoKnown, train, trainValid; fs_laf: the labels/ subfolder (val); "
                   "ro21: all, test, validation, noNight, night, snowstorm");
-  cmd->add_option("--model", a->models, "A .pixood model (repeat for several models)")->check(CLI::ExistingFile);
+  cmd->add_option("-m,--model", a->models, "A .pixood model (repeat for several models)")->check(CLI::ExistingFile);
   cmd->add_option("--scores", a->scores, "A folder of NAME.anomaly.npy maps (repeat for several methods)")
       ->check(CLI::ExistingDirectory);
   cmd->add_option("--name", a->names, "Row names of the sources, in order (default: file / folder names)");
-  cmd->add_option("--sizes", a->sizes, "Comma-separated resolution labels S to sweep (default: the model's)");
+  cmd->add_option("--sizes,--size", a->sizes, "Comma-separated resolution labels S to sweep (default: the model's)");
   cmd->add_option("--scoring", a->scoring, "Comma-separated scoring variants to sweep: lut, exact, baseline");
   add_classes_option(cmd, a->classes);
   add_backend_option(cmd, a->backend);
@@ -78,7 +78,7 @@ void add_eval_command(CLI::App& app) {
       ->check(CLI::ExistingDirectory);
   cmd->add_option("--worst", a->worst, "Overlays of the N worst frames per run and protocol (default 5)");
   cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(non_negative());
-  cmd->add_option("--out", a->out, "Report folder (default eval-out); state/ inside it makes reruns resume");
+  cmd->add_option("-o,--out,--output", a->out, "Report folder (default eval-out); state/ inside it makes reruns resume");
   cmd->add_flag("--keep-maps", a->keep_maps, "With --model --segments: keep the cached maps under state/");
   cmd->add_option("--max-frames", a->max_frames, "Stop after N frames (state saved)")->group("");
   cmd->callback([a, cmd, model_only] {

@@ -35,7 +35,7 @@ void add_export_command(CLI::App& app) {
   auto no_resize = std::make_shared<bool>(false);
   auto* cmd = app.add_subcommand(
       "export", "Export a model as ONNX graphs for one image size (TensorRT, ONNX Runtime; see docs/deploy.md)");
-  cmd->add_option("--model", o->model_path, "The .pixood model")->required();
+  cmd->add_option("-m,--model", o->model_path, "The .pixood model")->required();
   cmd->add_option("--format", o->format, "Output format")->check(CLI::IsMember({"onnx"}));
   cmd->add_option("--input-size", *size, "Camera image size WIDTHxHEIGHT: the anomaly map's size; the network input "
                                          "follows from the model's resize rule")->required();
@@ -50,7 +50,7 @@ void add_export_command(CLI::App& app) {
   add_classes_option(cmd, o->classes);
   cmd->add_option("--reference-image", o->reference_image,
                   "Also write reference/{input,logits,distances,anomaly}.npy for this image (pixood CPU fp32)");
-  cmd->add_option("--out", o->out_dir, "Output folder")->required();
+  cmd->add_option("-o,--out,--output", o->out_dir, "Output folder")->required();
   cmd->callback([o, size, no_resize] {
     std::tie(o->image_width, o->image_height) = parse_size(*size);
     o->resize = !*no_resize;

@@ -51,12 +51,12 @@ void add_features_command(CLI::App& app) {
   cmd->add_option("--backbone", a->backbone, "Backbone checkpoint: original .pth or Hugging Face .safetensors")
       ->required()->check(CLI::ExistingFile);
   cmd->add_option("--arch", a->arch, "Named architecture (dinov2_vits14, dinov2_vits14_reg, dinov3_vits16, ...); default: from the file");
-  cmd->add_option("--image", a->image, "Input image (PNG or JPEG)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("-i,--image,--input", a->image, "Input image (PNG or JPEG)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--size", a->size, "Resolution label S: the longest side after resizing")->required()->check(positive());
   cmd->add_option("--rounding", a->rounding, "Side rounding: paper (each side down to a multiple of the patch) or original (S must be a multiple)")
       ->check(CLI::IsMember({"paper", "original"}));
   cmd->add_option("--taps", a->taps, "Comma-separated 0-based block indices (default: last block of each quarter, 2,5,8,11 for ViT-S)");
-  cmd->add_option("--out", a->out, "Output .npy, float32 [L, h, w, D]")->required();
+  cmd->add_option("-o,--out,--output", a->out, "Output .npy, float32 [L, h, w, D]")->required();
   cmd->add_option("--repeat", a->repeat, "Time N more forward passes after a warm-up; prints backbone_ms (median)")->check(non_negative());
   cmd->add_option("--dump-input", a->dump_input, "Also write the preprocessed [3, H, W] input tensor (.npy)");
   add_backend_option(cmd, a->backend);

@@ -94,7 +94,7 @@ void add_fit_command(CLI::App& app) {
   cmd->add_option("--backbone", a->backbone, "Backbone checkpoint (.pth or .safetensors)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--dataset", a->dataset, "Dataset layout")->required()->check(CLI::IsMember({"cityscapes", "railsem19", "folder"}));
   cmd->add_option("--root", a->root, "Dataset root folder")->required()->check(CLI::ExistingDirectory);
-  cmd->add_option("--out", a->out, "Model file to write (.pixood); the report goes beside it")->required();
+  cmd->add_option("-o,--out,--output", a->out, "Model file to write (.pixood); the report goes beside it")->required();
   cmd->add_option("--size", a->size, "Resolution label S of training, stored in the model (the original: 1792)")->check(positive());
   cmd->add_option("--taps", a->taps, "0-based tapped blocks, e.g. 2,5,8,11 (default: the last block of each quarter)");
   cmd->add_option("--rounding", a->rounding, "Side rounding to the patch size")->check(CLI::IsMember({"paper", "original"}));

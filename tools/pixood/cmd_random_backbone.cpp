@@ -34,7 +34,7 @@ void add_random_backbone_command(CLI::App& app) {
       ->check(non_negative());
   cmd->add_option("--layout", a->layout, "Key layout")->check(CLI::IsMember({"original", "hf"}));
   cmd->add_option("--seed", a->seed, "Random seed");
-  cmd->add_option("--out", *out, "Output .safetensors")->required();
+  cmd->add_option("-o,--out,--output", *out, "Output .safetensors")->required();
   cmd->callback([a, out] {
     check_output_file(*out, "--out");
     run::check_random_backbone_spec(*a);

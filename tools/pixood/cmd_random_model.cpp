@@ -19,12 +19,12 @@ void add_random_model_command(CLI::App& app) {
       ->check(positive());
   cmd->add_option("--heads", spec->heads, "Attention heads (default: the architecture's)")->check(positive());
   cmd->add_option("--mlp", spec->mlp, "MLP hidden width (default: the architecture's)")->check(positive());
-  cmd->add_option("--classes", spec->classes, "Number of classes")->check(CLI::Range(2, 255));
+  cmd->add_option("--num-classes,--classes", spec->classes, "Number of classes (--classes: the old spelling)")->check(CLI::Range(2, 255));
   cmd->add_option("--prototypes", spec->prototypes_per_class, "Prototypes per class")->check(positive());
   cmd->add_option("--taps", *taps, "Comma-separated tapped blocks (default: the last block of each quarter)");
   cmd->add_option("--size", spec->label, "Resolution label S stored in the model")->check(positive());
   cmd->add_option("--seed", spec->seed, "Random seed");
-  cmd->add_option("--out", *out, "Output .pixood file")->required();
+  cmd->add_option("-o,--out,--output", *out, "Output .pixood file")->required();
   cmd->callback([spec, out, taps] {
     check_output_file(*out, "--out");
     if (!taps->empty()) spec->taps = parse_int_list(*taps, "--taps");

@@ -22,7 +22,7 @@ void add_synth_command(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "synth", "Generate a synthetic world (city streets or railway lines) in the real dataset layouts, optionally "
                "with an anomaly split of unknown objects on the road / track (docs/synthetic-world.md)");
-  cmd->add_option("--out", o->out, "Output folder (new, empty, or an earlier synth output, which is replaced)")->required();
+  cmd->add_option("-o,--out,--output", o->out, "Output folder (new, empty, or an earlier synth output, which is replaced)")->required();
   cmd->add_option("--kind", *kind, "city (Cityscapes + LostAndFound layouts) or rail (RailSem19 + OSDaR-AR-style masks)");
   cmd->add_option("--frames", o->frames, "Training frames (default 60)");
   cmd->add_option("--val-frames", o->val_frames, "Validation frames (default: frames / 5, at least 1)");

@@ -27,8 +27,10 @@ void Progress::tick(int64_t done, const std::string& note) {
   const auto now = std::chrono::steady_clock::now();
   const double elapsed = std::chrono::duration<double>(now - start_).count();
   const bool last = done >= total_;
+  if (last && printed_ >= total_) return;  // the end is drawn once (a caller may tick it again when it finishes)
   if (!tty_ && !last && std::chrono::duration<double>(now - last_print_).count() < 5.0) return;
   last_print_ = now;
+  printed_ = done;
   const double frac = static_cast<double>(done) / static_cast<double>(total_);
   const double eta = done > 0 ? elapsed * (1.0 - frac) / frac : 0.0;
   constexpr int kWidth = 30;
