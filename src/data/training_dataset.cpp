@@ -329,11 +329,20 @@ ClassesFile read_classes_file(const std::string& path) {
   return out;
 }
 
+// The label folder of a folder dataset: masks/ (as pixood eval's folder dataset), or labels/ (the older name).
+fs::path folder_labels(const fs::path& root) {
+  std::error_code ec;
+  const bool masks = fs::is_directory(root / "masks", ec), labels = fs::is_directory(root / "labels", ec);
+  PIXOOD_CHECK(!(masks && labels), "folder: '{}' has both masks/ and labels/; keep one (masks/ is the name, labels/ "
+               "the older one)", root.string());
+  return root / (labels ? "labels" : "masks");
+}
+
 std::unique_ptr<TrainingDataset> open_folder(const fs::path& root, const TrainingDatasetOptions& options) {
   fs::path images = root / "images";
-  fs::path labels = root / "labels";
+  fs::path labels = folder_labels(root);
   require_folder(images, "folder", "image folder");
-  require_folder(labels, "folder", "label folder");
+  require_folder(labels, "folder", "label folder (masks/, or labels/)");
   std::error_code ec;
   if (fs::is_directory(images / options.split, ec)) {  // ROOT/images/<split>/ + ROOT/labels/<split>/
     images /= options.split;

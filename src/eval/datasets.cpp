@@ -294,19 +294,26 @@ void DatasetBuilder::folder(EvalDataset& d, const EvalDatasetOptions& o) {
   const bool osdar = d.kind_ == DatasetKind::OsdarAr;
   const std::string what = osdar ? "osdar_ar (images/<seq>/<frame> + masks/<seq>/<frame>.png)"
                                  : "folder (images/ + masks/)";
+  // masks/, or labels/ (the name fit's folder dataset used): one folder dataset layout for both commands.
+  std::error_code ec;
+  const bool has_masks = fs::is_directory(root / "masks", ec), has_labels = fs::is_directory(root / "labels", ec);
+  PIXOOD_CHECK(!(has_masks && has_labels), "{}: '{}' has both masks/ and labels/; keep one (masks/ is the name, "
+               "labels/ the older one)", dataset_kind_name(d.kind_), root.string());
+  const std::string masks_dir = has_labels ? "labels" : "masks";
   require_dir(root / "images", what);
-  require_dir(root / "masks", what);
+  require_dir(root / masks_dir, what);
   PIXOOD_CHECK(o.subset.empty() || o.subset == "all", "{}: no subsets (got --subset {})",
                dataset_kind_name(d.kind_), o.subset);
   d.subset_ = "all";
   d.protocols_ = {osdar ? "full" : "labels"};
   d.mask_map_ = MaskMap::parse(o.mask_map.empty() ? (osdar ? "0:0,*:1" : "0:0,1:1,*:255") : o.mask_map);
   const std::string suffix = osdar ? "" : o.mask_suffix;
-  d.layout_ = fmt::format("images/<rel>.<png|jpg> + masks/<rel>{}.png, mask map {}", suffix, d.mask_map_->text());
+  d.layout_ = fmt::format("images/<rel>.<png|jpg> + {}/<rel>{}.png, mask map {}", masks_dir, suffix,
+                          d.mask_map_->text());
   for (const fs::path& rel : list_files(root / "images", {".png", ".jpg", ".jpeg"}, true)) {
     fs::path stem = rel;
     stem.replace_extension();
-    fs::path mask = root / "masks" / stem;
+    fs::path mask = root / masks_dir / stem;
     mask += suffix + ".png";
     PIXOOD_CHECK(fs::is_regular_file(mask), "{}: image '{}' has no mask '{}'", dataset_kind_name(d.kind_),
                  (root / "images" / rel).string(), mask.string());

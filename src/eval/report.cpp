@@ -113,7 +113,8 @@ std::vector<std::string> protocols_of(const Report& report) {
   return out;
 }
 
-// Bolds the best value of each column (max for AP, min for FPR95) when more than one row has a value.
+// Bolds the best value of each column (max for AP, min for FPR95) when more than one row has a value: every cell
+// that reads the same as the best (two runs that differ beyond the printed digits tie, both bold).
 void bold_best(std::vector<std::vector<double>>& values, std::vector<std::vector<std::string>>& cells,
                const std::vector<bool>& higher_is_better) {
   for (size_t c = 0; c < higher_is_better.size(); ++c) {
@@ -125,8 +126,9 @@ void bold_best(std::vector<std::vector<double>>& values, std::vector<std::vector
       ++count;
     }
     if (count < 2) continue;
+    const std::string shown = cells[best][c];
     for (size_t r = 0; r < values.size(); ++r)
-      if (values[r][c] == values[best][c]) cells[r][c] = "**" + cells[r][c] + "**";
+      if (std::isfinite(values[r][c]) && cells[r][c] == shown) cells[r][c] = "**" + cells[r][c] + "**";
   }
 }
 

@@ -97,7 +97,7 @@ void write_png(const std::string& path, const RawImage& image) {
 }
 
 void write_png_rgb8(const std::string& path, int width, int height, std::span<const uint8_t> rgb) {
-  io::check_image_size(width, height, path);
+  PIXOOD_CHECK(width > 0 && height > 0, "write_png_rgb8 {}: zero-size image ({}x{})", path, width, height);
   PIXOOD_CHECK(rgb.size() == static_cast<size_t>(width) * static_cast<size_t>(height) * 3,
                "write_png_rgb8 {}: {} bytes for a {}x{} RGB image", path, rgb.size(), width, height);
   RawImage raw;

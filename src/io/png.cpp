@@ -191,7 +191,10 @@ std::vector<uint8_t> encode_png(const RawImage& image) {
                image.channels);
   PIXOOD_CHECK(image.bit_depth == 8 || image.bit_depth == 16, "encode_png: bit depth {} (8 or 16 supported)",
                image.bit_depth);
-  io::check_image_size(image.width, image.height, "encode_png");
+  // Not the decoders' pixel limit: that bounds what an untrusted file makes pixood allocate, while a picture
+  // pixood writes (an input's overlay with its footer below) exists already and may exceed it.
+  PIXOOD_CHECK(image.width > 0 && image.height > 0, "encode_png: zero-size image ({}x{})", image.width,
+               image.height);
   const size_t row_samples = static_cast<size_t>(image.width) * static_cast<size_t>(image.channels);
   PIXOOD_CHECK(image.samples.size() == row_samples * static_cast<size_t>(image.height),
                "encode_png: {} samples for a {}x{}x{} image", image.samples.size(), image.width, image.height,
@@ -224,6 +227,7 @@ std::vector<uint8_t> encode_png(const RawImage& image) {
                                         PNG_COLOR_TYPE_RGB_ALPHA};
   const bool ok = io::png_try(png, [&] {
     png_set_write_fn(png, &ctx, io::write_bytes, io::flush_bytes);
+    png_set_user_limits(png, 0x7fffffff, 0x7fffffff);  // libpng's default 1e6 px per side would refuse wide pictures
     png_set_IHDR(png, info, static_cast<png_uint_32>(image.width), static_cast<png_uint_32>(image.height),
                  image.bit_depth, kColorTypes[image.channels - 1], PNG_INTERLACE_NONE,
                  PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);

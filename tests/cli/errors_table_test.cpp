@@ -1,7 +1,9 @@
 // docs/errors.md is tested, not just written: every row of its table (command line → exit code and a piece of
 // the output) is run here against files made on the spot, so the table cannot drift from what pixood does.
+#include <fmt/format.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 
 #include <array>
@@ -15,6 +17,8 @@
 #include <regex>
 #include <sstream>
 
+#include "core/tensor.h"
+#include "io/npy.h"
 #include "io/safetensors.h"
 #include "model/model_integrity.h"
 #include "pixood/image.h"
@@ -63,14 +67,16 @@ std::string quote(const std::string& s) {
 // Runs "VAR=v ... pixood args" (split on spaces: the table's arguments hold none) through env.
 test::CliResult run(const std::string& command) {
   std::istringstream in(command);
-  std::string word, cmd = "env";
+  // A hang (a FIFO waited on) fails the row instead of the suite.
+  std::string word, cmd = "timeout -s KILL 300 env";
   bool cli = false;
   while (in >> word) {
+    cmd += ' ';
     if (!cli && word == "pixood") {
-      cmd += " " + quote(PIXOOD_CLI_PATH);
+      cmd += quote(PIXOOD_CLI_PATH);
       cli = true;
     } else {
-      cmd += " " + quote(word);
+      cmd += quote(word);
     }
   }
   cmd += " 2>&1";
@@ -88,6 +94,13 @@ void png(const fs::path& p, int w, int h, bool flat) {
   std::vector<uint8_t> rgb(static_cast<size_t>(w) * static_cast<size_t>(h) * 3);
   for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = flat ? 128 : static_cast<uint8_t>((i * 37) % 256);
   write_png_rgb8(p.string(), w, h, rgb);
+}
+
+void gray(const fs::path& p, int w, int h, const std::vector<uint16_t>& v) {
+  fs::create_directories(p.parent_path());
+  RawImage r;
+  r.width = w, r.height = h, r.channels = 1, r.samples = v;
+  write_png(p.string(), r);
 }
 
 // A copy of `model` with one edit to its tensors, digests recomputed (a well-formed file whose values are bad).
@@ -156,6 +169,40 @@ class ErrorsTable : public ::testing::Test {
     std::ofstream(d / "notes.mp4") << "not a video\n";
     fs::create_directories(d / "ds/images");
     fs::create_directories(d / "ds/masks");
+    // Odd files: a FIFO named like an image; a folder with an image and a symlink back to itself.
+    EXPECT_EQ(::mkfifo((d / "pipe.png").c_str(), 0600), 0);
+    fs::create_directories(d / "loop/d");
+    png(d / "loop/a.png", 32, 24, false);
+    fs::create_directory_symlink(d / "loop", d / "loop/d/up");
+    // An MP4 with its index (moov) at the end, cut in half.
+    test::write_synthetic_video(d / "moov_full.mp4", {.frames = 4});
+    std::vector<unsigned char> moov = test::read_file(d / "moov_full.mp4");
+    moov.resize(moov.size() / 2);
+    test::write_file(d / "moov.mp4", moov);
+    // Folder datasets of two 5x4 frames: masks 0/1 (ds01), the same as 0/255 (ds255), both masks/ and labels/
+    // (both); maps of 20 levels in [0, 1] and the same x 1e5.
+    for (int i = 0; i < 2; ++i) {
+      const std::string name = fmt::format("f{}", i);
+      std::vector<uint16_t> m01(20), m255(20);
+      std::vector<float> map(20), big(20);
+      for (size_t p = 0; p < 20; ++p) {
+        const bool pos = (p + static_cast<size_t>(i)) % 4 == 0;
+        m01[p] = pos ? 1 : 0;
+        m255[p] = pos ? 255 : 0;
+        map[p] = static_cast<float>((p * 7 + static_cast<size_t>(i) * 3) % 20) / 19.0f;
+        big[p] = map[p] * 1e5f;
+      }
+      for (const char* ds : {"ds01", "ds255", "both"}) {
+        fs::create_directories(d / ds / "images");
+        png(d / ds / "images" / (name + ".png"), 5, 4, false);
+        gray(d / ds / "masks" / (name + ".png"), 5, 4, std::string(ds) == "ds255" ? m255 : m01);
+      }
+      gray(d / "both/labels" / (name + ".png"), 5, 4, m01);
+      fs::create_directories(d / "maps");
+      fs::create_directories(d / "maps1e5");
+      write_npy((d / "maps" / (name + ".anomaly.npy")).string(), Tensor::from_f32({4, 5}, map));
+      write_npy((d / "maps1e5" / (name + ".anomaly.npy")).string(), Tensor::from_f32({4, 5}, big));
+    }
   }
 
   test::TempDir tmp_;

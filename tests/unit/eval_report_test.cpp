@@ -125,6 +125,13 @@ TEST(EvalReport, PaperLayoutColumnsAndBold) {
   const std::string md2 = report_markdown(r);
   EXPECT_THAT(md2, HasSubstr("| m (lut) | **90.00** | **10.00** |"));
   EXPECT_THAT(md2, HasSubstr("| n (lut) | 50.00 | **10.00** |"));  // a tie is bold in both rows
+  // Numbers that differ beyond the printed digits read the same: both bold, or neither (not one of two equal).
+  other.protocols[0].metrics[0].ap = 0.9000004;
+  other.protocols[0].metrics[0].fpr95 = 0.1000003;
+  r.runs = {second, other};
+  const std::string md3 = report_markdown(r);
+  EXPECT_THAT(md3, HasSubstr("| m (lut) | **90.00** | **10.00** |"));
+  EXPECT_THAT(md3, HasSubstr("| n (lut) | **90.00** | **10.00** |"));
 }
 
 size_t count_color(const RawImage& img, std::array<uint8_t, 3> c) {
