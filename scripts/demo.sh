@@ -37,7 +37,7 @@ else
 fi
 
 step "4. detect on the anomaly split (pixood detect)"
-"$pixood" detect --model "$out/demo.pixood" --input "$out/world/anomalies/leftImg8bit/test" --output "$out/detect" \
+"$pixood" detect --model "$out/demo.pixood" --input "$out/world/anomalies/leftImg8bit/test" --out "$out/detect" \
   --save-classes
 
 step "5. evaluate the maps (pixood eval, LostAndFound protocols)"

@@ -5,6 +5,7 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
+#include <filesystem>
 #include <memory>
 #include <mutex>
 
@@ -46,6 +47,9 @@ nb::dict summary_dict(const eval::EvalSummary& r) {
   return d;
 }
 
+// What the writer's redrawable pictures depend on, as detect_folder keys them.
+std::string redraw_key(const PyFrameWriter& w) { return run::detect_redraw_key(w.writer->threshold()); }
+
 }  // namespace
 
 void bind_tools(nb::module_& m) {
@@ -70,6 +74,36 @@ void bind_tools(nb::module_& m) {
         std::lock_guard<std::mutex> lock(*w.mutex);
         return w.writer->run(s, input, stem).total_ms;
       }, "session"_a, "input"_a, "stem"_a, "Detects `input` and writes STEM.<suffix> files; returns total ms.");
+
+  nb::class_<run::RunJournal>(m, "RunJournal",
+                               "The resume record of a detect output folder (run/run_journal.h), as pixood detect keeps "
+                               "it: a frame is done while the settings, its input and its output files are unchanged.")
+      .def("__init__", [](run::RunJournal* self, const std::string& output, const std::string& settings_json) {
+        nlohmann::json settings;
+        try {
+          settings = nlohmann::json::parse(settings_json);
+        } catch (const std::exception& e) {
+          throw ArgumentError(std::string("RunJournal: settings are not JSON: ") + e.what());
+        }
+        std::filesystem::create_directories(output);
+        new (self) run::RunJournal(output, settings);
+      }, "output"_a, "settings_json"_a)
+      .def_prop_ro("settings_changed", &run::RunJournal::settings_changed)
+      .def("state", [](const run::RunJournal& j, const PyFrameWriter& w, const std::string& rel, const std::string& input,
+                       const std::string& stem) {
+        switch (j.state(rel, input, stem, w.writer->outputs(), redraw_key(w))) {
+          case run::RunJournal::State::Done: return "done";
+          case run::RunJournal::State::Redraw: return "redraw";
+          case run::RunJournal::State::Todo: break;
+        }
+        return "todo";
+      }, "writer"_a, "rel"_a, "input"_a, "stem"_a, "'done', 'redraw' (only the threshold's pictures are stale) or 'todo'.")
+      .def_static("stamp", [](const std::string& path) { return run::file_stamp_json(path).dump(); }, "path"_a,
+                  "The input's stamp, to take before its work starts and pass to record().")
+      .def("record", [](run::RunJournal& j, const PyFrameWriter& w, const std::string& rel, const std::string& stamp,
+                        const std::string& stem) {
+        j.record(rel, nlohmann::json::parse(stamp), stem, w.writer->outputs(), redraw_key(w));
+      }, "writer"_a, "rel"_a, "stamp"_a, "stem"_a, "Records a frame whose outputs the writer wrote.");
 
   m.def("list_inputs", [](const std::string& input, const std::string& output, const std::vector<std::string>& suffixes) {
     run::FolderListing l;

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "core/check.h"
+#include "io/regular_file.h"
 #include "io/text_util.h"
 
 namespace pixood {
@@ -60,11 +61,8 @@ std::vector<fs::path> list_dirs(const fs::path& dir) {
 }
 
 std::string read_text(const std::string& path, const char* what) {
-  std::ifstream in(path, std::ios::binary);
-  PIXOOD_CHECK(in.good(), "cannot read {} '{}'", what, path);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  const std::vector<uint8_t> bytes = read_regular_file(path, what);  // a FIFO would block an ifstream
+  return std::string(bytes.begin(), bytes.end());
 }
 
 // A split-file entry cut to its frame name: "a/b/aachen_000000_000019_leftImg8bit.png" → "aachen_000000_000019".

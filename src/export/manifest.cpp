@@ -5,6 +5,7 @@
 #include <fstream>
 
 #include "core/check.h"
+#include "io/regular_file.h"
 #include "export/reference_outputs.h"
 #include "pixood/version.h"
 
@@ -101,11 +102,10 @@ json manifest_json(const PixoodModel& model, const LoadedBackbone& lb, const Exp
 }
 
 ExportPreprocess read_export_preprocess(const std::string& path) {
-  std::ifstream in(path);
-  PIXOOD_CHECK(in.good(), "cannot open export manifest {}", path);
+  const std::vector<uint8_t> bytes = read_regular_file(path, "export manifest");
   json j;
   try {
-    j = json::parse(in);
+    j = json::parse(bytes.begin(), bytes.end());
   } catch (const std::exception& e) {
     fail("{}: not valid JSON: {}", path, e.what());
   }

@@ -61,8 +61,14 @@ RawImage decode_image(std::span<const uint8_t> bytes, const std::string& name_fo
 }
 
 RawImage read_image(const std::string& path) {
-  // A FIFO or a device would block the read forever; a folder is no image.
-  return decode_image(read_regular_file(path, "image"), path);
+  // A FIFO or a device would block the read forever; a folder is no image. The file is bounded by what the pixel
+  // limit can need (16-bit RGBA, stored uncompressed, plus room for metadata), so that a huge file (an 8 GB sparse
+  // file named .png) is refused before it is read into memory.
+  const uint64_t max_bytes = std::min<uint64_t>(limit_value(Limit::ImagePixels), uint64_t{1} << 40) * 8 + (64u << 20);
+  if (const std::optional<FileStamp> st = file_stamp(path); st && st->bytes > max_bytes)
+    fail("image '{}' is {} bytes, more than an image within the pixel limit can need ({} bytes; {})", path,
+         st->bytes, max_bytes, limit_note(Limit::ImagePixels));
+  return decode_image(read_regular_file(path, "image", max_bytes), path);
 }
 
 Image to_rgb(const RawImage& raw) {

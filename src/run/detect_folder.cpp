@@ -32,6 +32,8 @@ nlohmann::json file_identity(const std::string& path) {
   return {{"path", abs.string()}, {"bytes", st->bytes}, {"mtime_ns", st->mtime_ns}};
 }
 
+std::string detect_redraw_key(float threshold) { return fmt::format("threshold {}", threshold); }
+
 OverlayCaption overlay_caption(const ModelInfo& info, const std::vector<int>& classes, float threshold) {
   OverlayCaption c;
   c.threshold = threshold >= 0 ? threshold : info.threshold;
@@ -104,7 +106,7 @@ DetectFolderResult detect_folder(Detector& det, const DetectFolderOptions& o) {
   fo.outputs = writer.outputs();
   fo.settings = o.settings;
   fo.settings["classes"] = det.classes();
-  fo.redraw_key = fmt::format("threshold {}", r.threshold);
+  fo.redraw_key = detect_redraw_key(r.threshold);
   fo.keep_going = o.keep_going;
   fo.progress = o.progress;
   r.run = run_folder(

@@ -61,6 +61,8 @@ class FrameWriter {
 
 // The overlay's caption for a model and its selected classes; threshold < 0: the model's.
 OverlayCaption overlay_caption(const ModelInfo& info, const std::vector<int>& classes, float threshold);
+// What the redrawable pictures (overlay, heatmap) depend on besides the settings, as the journal's key.
+std::string detect_redraw_key(float threshold);
 // The outputs a run writes with these options (".anomaly.npy", ".overlay.png", ..., the hidden ".region.png").
 std::vector<OutputSpec> detect_outputs(const DetectFolderOptions& options);
 std::vector<std::string> detect_output_suffixes(const DetectFolderOptions& options);

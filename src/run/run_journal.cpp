@@ -62,6 +62,14 @@ fs::path output_path(const fs::path& stem, const OutputSpec& spec) {
 RunJournal::RunJournal(const fs::path& output, const nlohmann::json& settings)
     : path_((output / kDoneFile).string()) {
   const fs::path settings_file = output / kSettingsFile;
+  // pixood's own record files: anything but a regular file there (a FIFO would take the journal's lines and block
+  // once its buffer is full) is refused rather than written into.
+  for (const fs::path& p : {settings_file, fs::path(path_)}) {
+    std::error_code ec;
+    const fs::file_status st = fs::symlink_status(p, ec);
+    PIXOOD_CHECK(!fs::exists(st) || fs::is_regular_file(st),
+                 "'{}' is not a regular file: pixood keeps its run record there; remove it", p.string());
+  }
   const nlohmann::json old = read_json_or_null(settings_file);
   size_t whole = 0, lines = 0;
   std::error_code ec;

@@ -6,6 +6,7 @@
 #include <filesystem>
 
 #include "core/check.h"
+#include "io/regular_file.h"
 #include "model/model_integrity.h"
 #include "model/pixood_model.h"
 #include "pixood/detector.h"
@@ -38,7 +39,7 @@ auto step(const std::function<void(const VerifyStep&)>& report, const char* name
 bool verify_model(const VerifyOptions& a, const std::function<void(const VerifyStep&)>& report) {
   if (a.skip_backbone_digest) ::setenv("PIXOOD_BACKBONE_DIGEST", "skip", 1);
   const BackboneDigest mode = backbone_digest_from_env();
-  PIXOOD_CHECK(std::filesystem::is_regular_file(a.model), "{}: no such model file", a.model);
+  require_regular_file(a.model, "model");  // missing, a folder, a FIFO: said as such
   report({"model", "", fmt::format("{} ({} bytes)", a.model, std::filesystem::file_size(a.model))});
   const SafetensorsFile f = step(report, "format", [&] {
     SafetensorsFile file = read_safetensors(a.model);

@@ -131,7 +131,7 @@ TEST(TrainingDataset, CityscapesErrors) {
   TrainingDatasetOptions o;
   o.split_file = (tmp / "split.txt").string();
   EXPECT_THAT(error_of([&] { TrainingDataset::open(DatasetKind::Cityscapes, root, o); }),
-              HasSubstr("cannot read split file '" + o.split_file + "'"));
+              HasSubstr("split file '" + o.split_file + "' does not exist"));
   write_text(tmp / "split.txt", "aachen_000000_000019\nbonn_000009_000019\n");
   EXPECT_THAT(error_of([&] { TrainingDataset::open(DatasetKind::Cityscapes, root, o); }),
               HasSubstr("split file '" + o.split_file + "' line 2: unknown frame 'bonn_000009_000019'"));
@@ -274,7 +274,7 @@ TEST(TrainingDataset, FolderErrors) {
                 missing.classes_file = root + "/none.json";
                 TrainingDataset::open(DatasetKind::Folder, root, missing);
               }),
-              HasSubstr("cannot read classes file '" + root + "/none.json'"));
+              HasSubstr("classes file '" + root + "/none.json' does not exist"));
   write_text(tmp / "c.json", R"({"classes": ["a", "b"], "map": {"7": 0}})");
   auto ds = TrainingDataset::open(DatasetKind::Folder, root, o);
   EXPECT_THAT(error_of([&] { ds->load(0); }), HasSubstr("holds raw id 8 at x=1 y=0, which is neither a class (0..1)"));

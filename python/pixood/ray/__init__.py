@@ -108,7 +108,7 @@ def _state_dir(out, settings):
 
 def _model_identity(path):
     st = os.stat(path)
-    return {"path": os.path.abspath(path), "bytes": st.st_size, "mtime": st.st_mtime_ns}
+    return {"path": os.path.realpath(path), "bytes": st.st_size, "mtime_ns": st.st_mtime_ns}
 
 
 def run_detect(args, log=print):
@@ -120,12 +120,13 @@ def run_detect(args, log=print):
     probe = tools.FrameWriter(m, m.session(class_map=True, **opts), args.threshold, args.save_heatmap,
                               args.save_classes)
     items = tools.list_inputs(args.input, args.output, probe.suffixes)
-    settings = {"model": _model_identity(args.model), "options": opts, "threshold": probe.threshold,
-                "outputs": probe.suffixes, "input": os.path.abspath(args.input)}
-    state = _state_dir(args.output, settings)
-    journal = os.path.join(state, "done.txt")
-    done = set(open(journal).read().split("\n")) if os.path.exists(journal) else set()
-    todo = [it for it in items if not (it[1] in done and all(os.path.exists(it[2] + s) for s in probe.suffixes))]
+    # The resume record pixood detect keeps (run/run_journal.h): a frame is done while the settings, its input
+    # file and its output files are as recorded; its input is stamped before the work starts.
+    settings = {"model": _model_identity(args.model), "options": opts}
+    journal = tools.RunJournal(args.output, json.dumps(settings, sort_keys=True))
+    todo = [it for it in items if journal.state(probe, it[1], it[0], it[2]) != "done"]
+    stamps = {rel: tools.RunJournal.stamp(image) for image, rel, _ in todo}
+    stems = {rel: stem for _, rel, stem in todo}
     log(f"{len(items)} image(s): {len(items) - len(todo)} already done, {len(todo)} to compute on "
         f"{args.workers} worker(s)")
     ray = _start(args)
@@ -133,11 +134,11 @@ def run_detect(args, log=print):
     pool = [cls.remote(args.model, opts, args.threshold, args.save_heatmap, args.save_classes)
             for _ in range(args.workers)]
     batches = [todo[i:i + args.batch] for i in range(0, len(todo), args.batch)]
-    with open(journal, "a") as j:
-        def record(rels):
-            j.write("".join(r + "\n" for r in rels))
-            j.flush()
-        _run(ray, pool, [("detect", (b,)) for b in batches], record)
+
+    def record(rels):
+        for rel in rels:
+            journal.record(probe, rel, stamps[rel], stems[rel])
+    _run(ray, pool, [("detect", (b,)) for b in batches], record)
     return len(todo), len(items) - len(todo)
 
 

@@ -6,7 +6,7 @@ from . import run_detect, run_eval
 
 
 def common(p):
-    p.add_argument("--model", required=True, help="Model file (.pixood)")
+    p.add_argument("-m", "--model", required=True, help="Model file (.pixood)")
     p.add_argument("--workers", type=int, default=2, help="Actors, one Model and one Session each (default 2)")
     p.add_argument("--threads", type=int, default=1, help="Threads of each worker's Session (default 1)")
     p.add_argument("--batch", type=int, default=4, help="Frames per task (eval: per shard; default 4)")
@@ -24,8 +24,10 @@ def main(argv=None):
     sub = ap.add_subparsers(dest="command", required=True)
     d = sub.add_parser("detect", help="pixood detect's outputs for an image or a folder tree")
     common(d)
-    d.add_argument("--input", required=True, help="An image or a folder, searched recursively")
-    d.add_argument("--output", default="detect-out", help="Output folder; a rerun skips finished frames")
+    d.add_argument("-i", "--input", required=True, help="An image or a folder, searched recursively")
+    d.add_argument("-o", "--out", "--output", dest="output", default="detect-out",
+                   help="Output folder (--output: the same); a rerun skips the frames whose input and outputs are "
+                        "unchanged")
     d.add_argument("--threshold", type=float, default=-1, help="Overlay threshold (default: the model's)")
     d.add_argument("--save-heatmap", action="store_true", help="Also write NAME.heatmap.png")
     d.add_argument("--save-classes", action="store_true", help="Also write NAME.classes.png")
@@ -43,7 +45,8 @@ def main(argv=None):
     e.add_argument("--segments", action="store_true", help="Also the SMIYC segment metrics (on the driver)")
     e.add_argument("--track", default="", help="Segment size filters: anomaly or obstacle (with --segments)")
     e.add_argument("--worst", type=int, default=5, help="Overlays of the N worst frames (default 5)")
-    e.add_argument("--out", default="eval-out", help="Report folder (as pixood eval's); a rerun skips finished shards")
+    e.add_argument("-o", "--out", "--output", dest="out", default="eval-out",
+                   help="Report folder (as pixood eval's); a rerun skips finished shards")
     args = ap.parse_args(argv)
     if args.workers < 1 or args.batch < 1:
         ap.error("--workers and --batch must be positive")
