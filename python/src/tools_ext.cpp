@@ -110,12 +110,14 @@ void bind_tools(nb::module_& m) {
     {
       nb::gil_scoped_release release;
       l = run::list_inputs(input, output, suffixes);
+      run::refuse_bad_files(l);  // nothing skipped silently: the CLI refuses them too (without --keep-going)
     }
     nb::list out;
     for (const run::FolderItem& it : l.items) out.append(nb::make_tuple(it.input.string(), it.rel, it.stem.string()));
     return out;
   }, "input"_a, "output"_a, "suffixes"_a,
-     "The inputs of `pixood detect --input` (a file or a folder tree) as (image, rel, stem) tuples, in order.");
+     "The inputs of `pixood detect --input` (a file or a folder tree) as (image, rel, stem) tuples, in order; an "
+     "Error naming unsupported or unreadable entries (other formats, FIFOs, symlink loops), as pixood detect.");
 
   m.def("run_eval", [](const std::string& dataset, const std::string& root, const std::vector<std::string>& models,
                        const std::string& out, const std::string& protocol, const std::string& subset,

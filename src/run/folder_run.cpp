@@ -181,13 +181,13 @@ std::vector<std::string> output_suffixes(const std::vector<OutputSpec>& outputs)
 namespace {
 
 // Listed files that cannot be run: an error naming them, or (keep_going) failures of the run.
-void report_bad_files(const FolderListing& listing, const FolderRunOptions& o, FolderRunResult& r) {
+void report_bad_files(const FolderListing& listing, bool keep_going, FolderRunResult& r) {
   std::vector<FailedFrame> bad;
   for (const fs::path& p : listing.unsupported)
     bad.push_back({p.string(), "not a PNG or JPEG file: pixood decodes PNG and JPEG only; convert it"});
   bad.insert(bad.end(), listing.unreadable.begin(), listing.unreadable.end());
   if (bad.empty()) return;
-  if (!o.keep_going) {
+  if (!keep_going) {
     std::string names;
     for (size_t i = 0; i < bad.size() && i < 5; ++i) names += (i ? "; " : "") + bad[i].path + ": " + bad[i].message;
     if (bad.size() > 5) names += fmt::format("; and {} more", bad.size() - 5);
@@ -217,6 +217,11 @@ void check_outputs_are_not_inputs(const FolderListing& listing, const std::vecto
 
 }  // namespace
 
+void refuse_bad_files(const FolderListing& listing) {
+  FolderRunResult unused;
+  report_bad_files(listing, false, unused);
+}
+
 FolderRunResult run_folder(const FolderListing& listing, const std::string& output, const FolderRunOptions& o,
                            const std::function<void(const FolderItem&)>& work,
                            const std::function<void(const FolderItem&)>& redraw) {
@@ -226,7 +231,7 @@ FolderRunResult run_folder(const FolderListing& listing, const std::string& outp
   fs::create_directories(out, ec);
   PIXOOD_CHECK(fs::is_directory(out, ec), "--out '{}' is not a folder{}", output, ec ? ": " + ec.message() : "");
   FolderRunResult r;
-  report_bad_files(listing, o, r);
+  report_bad_files(listing, o.keep_going, r);
   check_outputs_are_not_inputs(listing, o.outputs);
   RunJournal journal(out, o.settings);
   r.settings_changed = journal.settings_changed();

@@ -70,6 +70,10 @@ struct FolderRunResult {
   std::vector<FailedFrame> failed;
 };
 
+// An Error naming the listing's unsupported and unreadable entries, if any (what run_folder refuses without
+// keep_going), for callers that run the items themselves (the Ray runner).
+void refuse_bad_files(const FolderListing& listing);
+
 // Suffixes of the outputs (for list_inputs' exclusion of files named like outputs).
 std::vector<std::string> output_suffixes(const std::vector<OutputSpec>& outputs);
 

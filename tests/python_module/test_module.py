@@ -131,6 +131,25 @@ def test_bad_input_raises(pixood_module, model):
     assert m2.closed
 
 
+def test_odd_files_are_refused_not_waited_for(pixood_module, model, tmp_path):
+    """A FIFO given to load_rgb is refused without opening it for a blocking read (it used to hang); the Ray
+    runner's listing names a FIFO or a symlink loop in a folder instead of skipping it."""
+    from pixood._pixood import tools
+    pixood = pixood_module
+    fifo = tmp_path / "pipe.png"
+    os.mkfifo(fifo)
+    with pytest.raises(pixood.Error, match="is a FIFO"):
+        pixood.load_rgb(str(fifo))
+    folder = tmp_path / "in"
+    (folder / "d").mkdir(parents=True)
+    img, _, _ = frame(1, 40, 30)
+    write_png(folder / "a.png", img)
+    os.mkfifo(folder / "b.png")
+    os.symlink(folder, folder / "d" / "up")
+    with pytest.raises(pixood.Error, match=r"2 input\(s\) cannot be read: .*b.png: is a FIFO.*a symlink loop"):
+        tools.list_inputs(str(folder), str(tmp_path / "out"), [".anomaly.npy"])
+
+
 def test_truncated_model_is_error(pixood_module, model, work):
     bad = work / "truncated.pixood"
     bad.write_bytes(model.read_bytes()[:5000])
