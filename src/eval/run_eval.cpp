@@ -5,12 +5,12 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <optional>
 #include <set>
-#include <cmath>
 #include <thread>
 
 #include "core/check.h"
@@ -89,8 +89,8 @@ SegmentConfig segment_config(const std::string& track, double threshold) {
 // The run's identity for resuming: what its numbers depend on.
 nlohmann::json run_fingerprint(const EvalRun& s, const Run& run) {
   nlohmann::json j;
-  j["dataset"] = dataset_kind_name(s.dataset.kind());
   j["version"] = 2;  // 2: frames carry the stamps of their files (RunState), maps may be rescaled
+  j["dataset"] = dataset_kind_name(s.dataset.kind());
   j["root"] = normal_dir(s.dataset.root());
   j["subset"] = s.dataset.subset();
   j["frames"] = s.dataset.frames().size();

@@ -67,16 +67,16 @@ std::string entry_kind(const fs::file_status& st) {
   }
 }
 
-struct DirId {
+struct FileId {
   dev_t dev;
   ino_t ino;
-  bool operator==(const DirId&) const = default;
+  bool operator==(const FileId&) const = default;
 };
 
-std::optional<DirId> dir_id(const fs::path& p) {
+std::optional<FileId> file_id(const fs::path& p) {
   struct stat st {};
   if (::stat(p.c_str(), &st) != 0) return std::nullopt;
-  return DirId{st.st_dev, st.st_ino};
+  return FileId{st.st_dev, st.st_ino};
 }
 
 }  // namespace
@@ -101,8 +101,8 @@ FolderListing list_inputs(const std::string& input, const std::string& output,
   const fs::path out_abs = resolved(output), in_abs = resolved(input);
   const bool separate = out_abs != in_abs;
   std::vector<fs::path> files;
-  // Depth first with the folders on the way (their device and inode): a symlink back to one of them is a loop.
-  std::vector<DirId> path_ids;
+  // Depth first, with the folders on the way (device and inode): a symlink back to one of them is a loop.
+  std::vector<FileId> path_ids;
   const std::function<void(const fs::path&)> walk = [&](const fs::path& dir) {
     std::error_code e;
     fs::directory_iterator it(dir, e), end;
@@ -134,7 +134,7 @@ FolderListing list_inputs(const std::string& input, const std::string& output,
         ++l.excluded;  // the run's own outputs are never inputs
         continue;
       }
-      const std::optional<DirId> id = dir_id(d);
+      const std::optional<FileId> id = file_id(d);
       if (!id) continue;
       if (std::find(path_ids.begin(), path_ids.end(), *id) != path_ids.end()) {
         l.unreadable.push_back({d.string(), fmt::format("a symlink loop: it leads back to '{}', which holds it; "
@@ -147,7 +147,7 @@ FolderListing list_inputs(const std::string& input, const std::string& output,
       path_ids.pop_back();
     }
   };
-  if (const std::optional<DirId> root = dir_id(input)) path_ids.push_back(*root);
+  if (const std::optional<FileId> root = file_id(input)) path_ids.push_back(*root);
   walk(fs::path(input));
   std::sort(files.begin(), files.end());
   for (const fs::path& f : files) {
@@ -205,10 +205,10 @@ void report_bad_files(const FolderListing& listing, bool keep_going, FolderRunRe
 // An input that is also one of the run's outputs (same file, by device and inode) would be overwritten.
 void check_outputs_are_not_inputs(const FolderListing& listing, const std::vector<OutputSpec>& outputs) {
   for (const FolderItem& it : listing.items) {
-    const std::optional<DirId> in = dir_id(it.input);
+    const std::optional<FileId> in = file_id(it.input);
     for (const OutputSpec& o : outputs) {
       const fs::path p = output_path(it.stem, o);
-      const std::optional<DirId> out = dir_id(p);
+      const std::optional<FileId> out = file_id(p);
       PIXOOD_CHECK(!(in && out && *in == *out), "output '{}' is the input '{}': it would be overwritten; choose "
                    "another --out", p.string(), it.input.string());
     }

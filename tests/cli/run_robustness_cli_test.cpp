@@ -7,9 +7,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include <array>
 #include <chrono>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -29,30 +27,9 @@ using ::testing::HasSubstr;
 using ::testing::Not;
 using ::testing::StartsWith;
 
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
-// The CLI under a time limit (a hang is a failure, not a stuck suite), stdout and stderr together, or stderr only.
 test::CliResult run_bounded(const std::vector<std::string>& args, const std::vector<std::string>& env = {},
                             int seconds = 120, bool stderr_only = false) {
-  const char* moved = std::getenv("PIXOOD_TEST_CLI");
-  std::string cmd = "env";
-  for (const std::string& e : env) cmd += " " + quote(e);
-  cmd += " timeout -s KILL " + std::to_string(seconds) + " " + quote(moved && *moved ? moved : PIXOOD_CLI_PATH);
-  for (const std::string& a : args) cmd += " " + quote(a);
-  cmd += stderr_only ? " 2>&1 >/dev/null" : " 2>&1";
-  test::CliResult r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) throw std::runtime_error("popen failed");
-  std::array<char, 4096> buf{};
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int status = pclose(p);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
-  return r;
+  return test::run_cli_bounded(args, env, seconds, stderr_only);
 }
 
 void image(const fs::path& path, int w, int h, int seed) {

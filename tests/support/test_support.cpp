@@ -52,17 +52,21 @@ static std::string shell_quote(const std::string& s) {
   return q + "'";
 }
 
-CliResult run_cli(const std::vector<std::string>& args, const std::vector<std::string>& env) {
+namespace {
+
+CliResult run_cli_as(const std::vector<std::string>& args, const std::vector<std::string>& env, int seconds,
+                     bool stderr_only) {
   const char* moved = std::getenv("PIXOOD_TEST_CLI");
   std::string cmd;
+  if (seconds > 0) cmd = "timeout -s KILL " + std::to_string(seconds) + " ";
   if (!env.empty()) {
-    cmd = "env";
+    cmd += "env";
     for (const auto& e : env) cmd += " " + shell_quote(e);
     cmd += " ";
   }
   cmd += shell_quote(moved && *moved ? moved : PIXOOD_CLI_PATH);
   for (const auto& a : args) cmd += " " + shell_quote(a);
-  cmd += " 2>&1";
+  cmd += stderr_only ? " 2>&1 >/dev/null" : " 2>&1";
   CliResult r;
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) throw std::runtime_error("popen failed");
@@ -72,6 +76,17 @@ CliResult run_cli(const std::vector<std::string>& args, const std::vector<std::s
   const int status = pclose(p);
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
   return r;
+}
+
+}  // namespace
+
+CliResult run_cli(const std::vector<std::string>& args, const std::vector<std::string>& env) {
+  return run_cli_as(args, env, 0, false);
+}
+
+CliResult run_cli_bounded(const std::vector<std::string>& args, const std::vector<std::string>& env, int seconds,
+                          bool stderr_only) {
+  return run_cli_as(args, env, seconds, stderr_only);
 }
 
 void write_file(const std::filesystem::path& path, std::span<const unsigned char> bytes) {

@@ -39,6 +39,10 @@ struct CliResult {
 // Runs build/pixood with the given arguments (each passed as one argv entry), and `env` ("NAME=value") added to
 // its environment.
 CliResult run_cli(const std::vector<std::string>& args, const std::vector<std::string>& env = {});
+// The same, killed after `seconds` (exit 137: a hang fails the test, not the suite); with `stderr_only` the output
+// is stderr alone (what comes before pixood's own "error:" line).
+CliResult run_cli_bounded(const std::vector<std::string>& args, const std::vector<std::string>& env, int seconds,
+                          bool stderr_only = false);
 // tmp/m.pixood from `pixood random-model`: a 2-block DINOv3-S/16, 3 classes × 8 prototypes, label 128.
 std::string make_cli_model(const TempDir& tmp);
 // tmp/tiny.pixood: the same with 32-wide blocks, 3 classes x 4 prototypes, label 64 (CLI tests of whole runs).
