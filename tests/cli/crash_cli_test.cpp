@@ -15,6 +15,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <set>
 #include <thread>
 
 #include "pixood/image.h"
@@ -100,6 +101,17 @@ void write_frames(const fs::path& images, const fs::path& masks, int n) {
   }
 }
 
+// The frames a folder run's journal records (one JSON line each; a later line of a frame replaces an earlier one).
+std::set<std::string> journal_frames(const std::vector<unsigned char>& bytes) {
+  std::set<std::string> frames;
+  const std::string text(bytes.begin(), bytes.end());
+  for (size_t pos = 0, nl; (nl = text.find('\n', pos)) != std::string::npos; pos = nl + 1) {
+    const nlohmann::json line = nlohmann::json::parse(text.substr(pos, nl - pos), nullptr, false);
+    if (line.is_object() && line.contains("f")) frames.insert(line["f"].get<std::string>());
+  }
+  return frames;
+}
+
 bool is_journal(const std::string& rel) { return rel.size() >= 16 && rel.compare(rel.size() - 16, 16, ".pixood-run.done") == 0; }
 
 // Kills `args` at `kills` random points within one uninterrupted run's duration, checking after each kill that
@@ -140,10 +152,16 @@ void kill_and_resume(const std::vector<std::string>& args, const fs::path& out, 
       const auto it = reference.find(rel);
       ASSERT_NE(it, reference.end()) << "after kill " << k << ": unexpected output " << rel;
       if (is_journal(rel)) {
-        // The folder run's journal grows a line per finished frame: its whole lines are the reference's first.
+        // The folder run's journal grows a line per finished frame (a JSON record with its files' stamps, which
+        // differ from the reference's): every whole line records a frame the reference has.
         const std::string got(bytes.begin(), bytes.end()), want(it->second.begin(), it->second.end());
         const std::string whole = got.substr(0, got.rfind('\n') == std::string::npos ? 0 : got.rfind('\n') + 1);
-        ASSERT_EQ(want.compare(0, whole.size(), whole), 0) << "after kill " << k << ": journal " << rel << ": " << got;
+        for (size_t pos = 0, nl; (nl = whole.find('\n', pos)) != std::string::npos; pos = nl + 1) {
+          const nlohmann::json line = nlohmann::json::parse(whole.substr(pos, nl - pos), nullptr, false);
+          ASSERT_TRUE(line.is_object() && line.contains("f")) << "after kill " << k << ": journal line " << got;
+          ASSERT_NE(want.find("\"f\":" + line["f"].dump() + ","), std::string::npos)
+              << "after kill " << k << ": journal " << rel << " records a frame the reference has not: " << got;
+        }
         continue;
       }
       ASSERT_EQ(bytes, it->second) << "after kill " << k << ": " << rel << " differs (half-written?)";
@@ -156,6 +174,10 @@ void kill_and_resume(const std::vector<std::string>& args, const fs::path& out, 
   for (const auto& [rel, bytes] : reference) {
     const auto it = final_state.find(rel);
     ASSERT_NE(it, final_state.end()) << rel << " missing after the resumed run";
+    if (is_journal(rel)) {  // its records hold the outputs' times: the same frames, each finished
+      EXPECT_EQ(journal_frames(it->second), journal_frames(bytes)) << rel;
+      continue;
+    }
     EXPECT_EQ(it->second, bytes) << rel << " differs from the uninterrupted run";
   }
 }

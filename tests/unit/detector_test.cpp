@@ -112,7 +112,14 @@ TEST(Detector, ClassSelection) {
   EXPECT_EQ(sel("", {}), (std::vector<int>{0, 1, 2}));
   EXPECT_EQ(sel("all", {1}), (std::vector<int>{0, 1, 2}));
   EXPECT_EQ(sel("road", {}), (std::vector<int>{0, 1}));
-  EXPECT_EQ(sel("2,building,0", {}), (std::vector<int>{2, 2, 0}));
+  // In order, a class listed twice counted once; the aliases mean the same in a list as alone.
+  EXPECT_EQ(sel("2,building,0", {}), (std::vector<int>{2, 0}));
+  EXPECT_EQ(sel("building,road", {}), (std::vector<int>{2, 0, 1}));
+  EXPECT_EQ(sel("road,0", {}), (std::vector<int>{0, 1}));
+  EXPECT_EQ(sel("1,all", {}), (std::vector<int>{1, 0, 2}));
+  // "road" is the classes named road and sidewalk; a model without a class named road: train ids 0 and 1.
+  EXPECT_EQ(ClassSelection::road().resolve({"sky", "road", "grass"}, {}), (std::vector<int>{1}));
+  EXPECT_EQ(ClassSelection::road().resolve({"a", "b", "c"}, {}), (std::vector<int>{0, 1}));
   EXPECT_THROW(sel("3", {}), Error);
   EXPECT_THROW(sel("sky", {}), Error);
   EXPECT_THROW(ClassSelection::road().resolve({"only"}, {}), Error);

@@ -90,7 +90,7 @@ CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std
             }
           },
           "Classes of 1 - max: road (the classes road and sidewalk: train ids 0,1), all, or a comma-separated list of "
-          "ids / names, where road and all mean the same (default: the model's)");
+          "ids / names, in which road and all may appear too (default: the model's)");
 }
 
 namespace {

@@ -152,8 +152,9 @@ void add_detect_command(CLI::App& app) {
           },
           "PATH|URL"));
   cmd->add_option("-o,--out,--output", a->output,
-                  "Output folder (default detect-out, created if missing); a rerun over images skips the frames "
-                  "it finished (a video run starts over)");
+                  "Output folder (default detect-out, created if missing; --output: the same); a rerun over images "
+                  "skips the frames whose input and outputs are unchanged, and another --threshold only redraws the "
+                  "pictures (a video run starts over)");
   cmd->add_option("--size", a->options.label, "Resolution label S (default: the model's)")->check(positive());
   add_scoring_option(cmd, a->options.scoring);
   add_classes_option(cmd, a->options.classes);
