@@ -57,6 +57,8 @@ COMMANDS = {
     "pip install .": {"exclude": "run by CTest python.pip_install (tests/packaging/pip_install_check.py: a fresh "
                                  "venv, build isolation, the build requirements from an offline wheelhouse)"},
     "python -m pytest tests/python_module": {"exclude": "the CTest python.module test itself"},
+    "python3 tests/packaging/pip_install_check.py --source . --wheelhouse .venv/wheelhouse --cli build/pixood": {
+        "exclude": "the CTest python.pip_install test itself"},
     "pixood detect --help": {"run": {}},
     "pixood eval --scores out/": {"options": "eval"},
     "python -m pixood.ray detect": {"exclude": RAY_TESTED},
