@@ -15,8 +15,12 @@ namespace pixood::run {
 
 namespace fs = std::filesystem;
 
+namespace {
+const OutputSpec kRegion{".region.png", true};  // 255 = inside the scoring region (the overlay's dimming)
+}  // namespace
+
 std::vector<OutputSpec> detect_outputs(const DetectFolderOptions& o) {
-  std::vector<OutputSpec> s = {{".anomaly.npy"}, {".region.png", true}, {".overlay.png", false, true}};
+  std::vector<OutputSpec> s = {{".anomaly.npy"}, kRegion, {".overlay.png", false, true}};
   if (o.save_heatmap) s.push_back({".heatmap.png", false, true});
   if (o.save_classes) s.push_back({".classes.png"});
   return s;
@@ -47,8 +51,6 @@ FrameWriter::FrameWriter(const ModelInfo& info, const std::vector<int>& classes,
       caption_(overlay_caption(info, classes, o.threshold)) {}
 
 namespace {
-
-const OutputSpec kRegion{".region.png", true};  // 255 = inside the scoring region (the overlay's dimming)
 
 std::string out(const std::string& stem, const OutputSpec& spec) { return output_path(stem, spec).string(); }
 
