@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "core/check.h"
+#include "io/regular_file.h"
 #include "io/text_util.h"
 
 namespace pixood {
@@ -60,11 +61,8 @@ std::vector<fs::path> list_dirs(const fs::path& dir) {
 }
 
 std::string read_text(const std::string& path, const char* what) {
-  std::ifstream in(path, std::ios::binary);
-  PIXOOD_CHECK(in.good(), "cannot read {} '{}'", what, path);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  const std::vector<uint8_t> bytes = read_regular_file(path, what);  // a FIFO would block an ifstream
+  return std::string(bytes.begin(), bytes.end());
 }
 
 // A split-file entry cut to its frame name: "a/b/aachen_000000_000019_leftImg8bit.png" → "aachen_000000_000019".
@@ -329,11 +327,20 @@ ClassesFile read_classes_file(const std::string& path) {
   return out;
 }
 
+// The label folder of a folder dataset: masks/ (as pixood eval's folder dataset), or labels/ (the older name).
+fs::path folder_labels(const fs::path& root) {
+  std::error_code ec;
+  const bool masks = fs::is_directory(root / "masks", ec), labels = fs::is_directory(root / "labels", ec);
+  PIXOOD_CHECK(!(masks && labels), "folder: '{}' has both masks/ and labels/; keep one (masks/ is the name, labels/ "
+               "the older one)", root.string());
+  return root / (labels ? "labels" : "masks");
+}
+
 std::unique_ptr<TrainingDataset> open_folder(const fs::path& root, const TrainingDatasetOptions& options) {
   fs::path images = root / "images";
-  fs::path labels = root / "labels";
+  fs::path labels = folder_labels(root);
   require_folder(images, "folder", "image folder");
-  require_folder(labels, "folder", "label folder");
+  require_folder(labels, "folder", "label folder (masks/, or labels/)");
   std::error_code ec;
   if (fs::is_directory(images / options.split, ec)) {  // ROOT/images/<split>/ + ROOT/labels/<split>/
     images /= options.split;

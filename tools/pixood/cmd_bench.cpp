@@ -40,8 +40,8 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
   auto json = std::make_shared<std::string>();
   auto* cmd = app.add_subcommand("bench", "Latency (mean/p50/p90/p99/max), FPS, GFLOP/s, peak memory and energy per stage "
                                           "on a fixed frame; --baseline adds the original pipeline's structure");
-  cmd->add_option("--model", o->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--image", o->image, "Frame to decode and run each iteration (PNG/JPEG; default: a generated "
+  cmd->add_option("-m,--model", o->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("-i,--image,--input", o->image, "Frame to decode and run each iteration (PNG/JPEG; default: a generated "
                                        "2048x1024 street-like frame, PNG-encoded in memory)");
   cmd->add_option("--size", o->size, "Resolution label S (default: the model's)")->check(non_negative());
   cmd->add_option("--iters", o->iters, "Timed iterations")->capture_default_str();
@@ -72,7 +72,7 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
                   "osdar_ar | folder) on which every other precision of the backend is compared with fp32: AP, FPR95, "
                   "the AP difference and max / mean |Δ anomaly|");
   cmd->add_option("--root", o->root, "With --dataset: its root folder")->check(CLI::ExistingDirectory);
-  cmd->add_option("--subset", o->subset, "With --dataset: the subset (as pixood eval's; default the dataset's)");
+  cmd->add_option("--subset,--split", o->subset, "With --dataset: the subset (as pixood eval's; default the dataset's)");
   cmd->add_option("--protocol", o->protocol, "With --dataset: one protocol (as pixood eval's; default the first)");
   cmd->add_option("--energy", o->energy.mode, "Energy sensor: auto, none, nvml, tegrastats, rapl")
       ->check(CLI::IsMember({"auto", "none", "nvml", "tegrastats", "rapl"}))
