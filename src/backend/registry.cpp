@@ -8,6 +8,7 @@
 #include "backend/cuda_plugin.h"
 #include "backend/ref/ref_kernels.h"
 #include "core/check.h"
+#include "core/thread_pool.h"
 #include "core/threads.h"
 #include "pixood/runtime.h"
 
@@ -131,7 +132,7 @@ void set_default_threads(int threads) {
 
 int default_threads() {
   const int n = process_default_threads().load();
-  return n > 0 ? n : max_thread_count();
+  return n > 0 ? n : unset_thread_count();
 }
 
 }  // namespace pixood

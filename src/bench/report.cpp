@@ -312,9 +312,7 @@ std::string report_text(const BenchReport& r) {
   if (r.load_before >= 0) {
     const bool busy = r.load_before > 0.5 * m.logical_cpus;
     t += fmt::format("load average (1 min): {:.2f} before, {:.2f} after{}\n", r.load_before, r.load_after,
-                     busy ? " -- other processes share these cores: the figures are inflated and noisy (with "
-                            "GNU OpenMP, OMP_WAIT_POLICY=PASSIVE stops idle threads spinning against them)"
-                          : "");
+                     busy ? " -- other processes share these cores: the figures are inflated and noisy" : "");
   }
   t += fmt::format("percentiles: {}\n\n", kPercentileDefinition);
   if (r.soak) return t + soak_text(*r.soak);

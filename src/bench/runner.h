@@ -72,7 +72,7 @@ struct BenchReport {
   BenchOptions options;
   MachineInfo machine;
   std::string date;  // ISO 8601, local time
-  int threads = 0;   // OpenMP threads in effect
+  int threads = 0;   // threads in effect (pixood's pool)
   // 1-minute load average before the first and after the last timed loop (-1: unknown): other processes on the
   // same cores inflate every figure.
   double load_before = -1, load_after = -1;

@@ -193,6 +193,10 @@ class Pool {
 int pool_thread_count() {
   if (const int n = scoped_pool_threads(); n > 0) return n;
   if (const int n = process_default_threads().load(); n > 0) return n;
+  return unset_thread_count();
+}
+
+int unset_thread_count() {
 #ifdef _OPENMP
   return omp_get_max_threads();
 #else

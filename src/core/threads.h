@@ -27,31 +27,6 @@ inline int max_thread_count() {
 #endif
 }
 
-// Inside a parallel region: how many threads share it, and which one this is.
-inline int team_size() {
-#ifdef _OPENMP
-  return omp_get_num_threads();
-#else
-  return 1;
-#endif
-}
-
-inline int team_rank() {
-#ifdef _OPENMP
-  return omp_get_thread_num();
-#else
-  return 0;
-#endif
-}
-
-inline bool in_parallel_region() {
-#ifdef _OPENMP
-  return omp_in_parallel() != 0;
-#else
-  return false;
-#endif
-}
-
 // The process's default thread count for pixood's calls (0 = OpenMP's own default); set only by
 // pixood::set_default_threads.
 inline std::atomic<int>& process_default_threads() {

@@ -47,7 +47,7 @@ void score_baseline_reference(const NpModel& model, const float* logits, const f
                               double* scores);
 
 // Fast implementations: per-class constants precomputed at construction (which validates the model), threaded
-// over patches (OpenMP, static schedule) and all classes per patch.
+// over blocks of patches (the pool, core/thread_pool.h) and all classes per patch.
 // NpScorer's precomputed constants as flat arrays (what a device backend uploads): per class, its exact-variant
 // float32 constants (m0, m1, k, w0, w1, ko, wo0, wo1, g0, g1, c0) and log-space table, its baseline float64
 // constants (m0, m1, k, w0, w1, log_norm) and table; tables concatenated, class c's at offsets[c] .. offsets[c + 1].

@@ -14,8 +14,6 @@ OneDnnContext& OneDnnContext::get() {
   return ctx;
 }
 
-CpuContext::CpuContext() : stream_(OneDnnContext::get().engine) {}
-
 dnnl::primitive_attr user_scratchpad_attr() {
   dnnl::primitive_attr attr;
   attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
