@@ -101,6 +101,11 @@ if(PIXOOD_VIDEO)  # the docs show video commands; a PIXOOD_VIDEO=OFF build (the 
   set_tests_properties(docs.commands PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2" TIMEOUT 400)
 endif()
 
+# bench/thread_scaling.py runs (a tiny model, one short round, idle and one busy process; its times mean nothing).
+add_test(NAME bench.thread_scaling_smoke
+  COMMAND sh -c "d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/bench/thread_scaling.py' --pixood '$<TARGET_FILE:pixood_cli>' --smoke --conditions idle,load1 --policies cli --out \"$d\" >/dev/null && grep -q 'speed-up 2 vs 1' \"$d/thread_scaling.md\" && rm -rf \"$d\"")
+set_tests_properties(bench.thread_scaling_smoke PROPERTIES TIMEOUT 300)
+
 # The library split: the CLI includes only public and pixood_tools headers; the core never includes tools.
 add_test(NAME lint.includes COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py)
 

@@ -171,6 +171,12 @@ COMMANDS = {
     "/tmp/peers/bin/python bench/peers/int8_peers.py --pixood build/pixood --out /tmp/int8peers":
         {"exclude": NEEDS_TORCH},
     "pixood features --precision int8 --threads 1 --repeat 8": {"options": "features"},
+    "python3 bench/thread_scaling.py --pixood build/pixood --out /tmp/threads --policies cli,active":
+        {"exclude": "times about 100 whole frames at label 640 (20-40 minutes); CTest bench.thread_scaling_smoke "
+                    "runs the script on a tiny model"},
+    "python3 bench/thread_scaling.py --pixood new=build/pixood --pixood old=/tmp/pixood-main/build/pixood --out "
+    "/tmp/threads-ab --rounds 2 --iters 6 --warmup 2":
+        {"exclude": "needs a second, older build of pixood and times whole frames (minutes)"},
     "python3 -m venv /tmp/peers && /tmp/peers/bin/pip install -r bench/peers/requirements-int8.txt":
         {"exclude": "installs the peers' PyPI packages (several GB with torch)"},
     "pixood bench --model demo-out/demo.pixood --iters 1 --warmup 0 --accuracy --dataset laf --root "
