@@ -24,7 +24,6 @@ Writes OUT/thread_scaling.md (the tables) and OUT/thread_scaling.json (every cel
 """
 import argparse
 import json
-import multiprocessing
 import os
 import platform
 import shlex
@@ -33,14 +32,8 @@ import subprocess
 import sys
 import time
 
-
-def busy():
-    while True:
-        pass
-
-
-def load1():
-    return os.getloadavg()[0]
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "peers"))
+from background_load import background_load, check_condition, load1  # noqa: E402
 
 
 def make_model(pixood, path, args):
@@ -109,16 +102,9 @@ def main():
     res = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "started": time.strftime(
         "%Y-%m-%d %H:%M:%S UTC", time.gmtime())}, "args": vars(args), "cells": [], "conditions": []}
     for condition in args.conditions.split(","):
-        if condition != "idle" and not (condition.startswith("load") and condition[4:].isdigit()):
-            sys.exit(f"thread_scaling.py: unknown condition '{condition}' (idle or loadN)")
-        procs = []
-        if condition.startswith("load"):
-            procs = [multiprocessing.Process(target=busy, daemon=True) for _ in range(int(condition[4:]))]
-            for p in procs:
-                p.start()
-            time.sleep(2)
-        cond = {"condition": condition, "load_before": load1()}
-        try:
+        check_condition(condition, "thread_scaling.py")
+        with background_load(condition):
+            cond = {"condition": condition, "load_before": load1()}
             for rnd in range(args.rounds):
                 for policy in policies:
                     for precision in precisions:
@@ -132,11 +118,7 @@ def main():
                                                      "load": load1(), "command": cmd})
                                 print(f"{tag}: inference {inf:.1f} ms, whole frame {whole:.1f} ms, "
                                       f"load {load1():.1f}", flush=True)
-        finally:
-            for p in procs:
-                p.terminate()
-                p.join()
-        cond["load_after"] = load1()
+            cond["load_after"] = load1()
         res["conditions"].append(cond)
     with open(os.path.join(args.out, "thread_scaling.json"), "w") as f:
         json.dump(res, f, indent=1)

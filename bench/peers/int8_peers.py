@@ -24,7 +24,6 @@ nncf, numpy. Usage:
 """
 import argparse
 import json
-import multiprocessing
 import os
 import platform
 import shlex
@@ -36,19 +35,11 @@ import time
 
 import numpy as np
 
+from background_load import background_load, check_condition, load1
 from backbone_peers import build_model, run_pixood, write_png
 from peer_common import openvino_session, timings_ms
 
 PIXOOD_PRECISIONS = ("fp32", "bf16", "int8")
-
-
-def busy():
-    while True:
-        pass
-
-
-def load1():
-    return os.getloadavg()[0]
 
 
 def calibration_inputs(pixood, mdir, w, h, count):
@@ -164,13 +155,8 @@ def main():
         quantize_dynamic(onnx_path, int8_path, weight_type=QuantType.QInt8)
         models[family] = (model, mdir, w, h, calib, onnx_path, int8_path) + nncf_int8(onnx_path, calib)
     for condition in args.conditions.split(","):
-        procs = []
-        if condition.startswith("load"):
-            procs = [multiprocessing.Process(target=busy, daemon=True) for _ in range(int(condition[4:]))]
-            for p in procs:
-                p.start()
-            time.sleep(2)
-        try:
+        check_condition(condition, "int8_peers.py")
+        with background_load(condition):
             for family, (model, mdir, w, h, calib, onnx_path, int8_path, qmodel, nncf_version) in models.items():
                 for threads in threads_list:
                     row = {"model": family, "size": f"{w}x{h}", "threads": threads, "condition": condition,
@@ -204,9 +190,6 @@ def main():
                                          "end_to_end_p50_ms": e2e, "whole_frame_p50_ms": whole, "command": cmd,
                                          "load": load1()})
                     save(work, res)
-        finally:
-            for p in procs:
-                p.terminate()
     print(save(work, res))
 
 
