@@ -24,9 +24,10 @@ void run_parallel(int64_t chunks, int threads, ChunkBody body);
 }  // namespace detail
 
 // The threads a parallel region started by this thread uses now: ThreadScope's count, else set_default_threads',
-// else OpenMP's default for this thread (OMP_NUM_THREADS or the core count; the hardware's without OpenMP).
+// else unset_thread_count().
 int pool_thread_count();
-// The count when neither is set: OpenMP's default for this thread, or without OpenMP OMP_NUM_THREADS or the cores.
+// The count when neither is set: OpenMP's default for this thread (OMP_NUM_THREADS, else the cores); without OpenMP
+// OMP_NUM_THREADS, else the cores.
 int unset_thread_count();
 // True inside a chunk (on any thread): a region started there runs inline.
 bool in_pool_task();
