@@ -20,6 +20,9 @@ find_package(hwy REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(ONNX REQUIRED)
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+# Robot logs (src/robotlog): MCAP chunk compression.
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
 # Video files and streams (src/video): FFmpeg's libraries through their pkg-config files.
 if(PIXOOD_VIDEO)
   pkg_check_modules(FFMPEG REQUIRED IMPORTED_TARGET libavformat libavcodec libswscale libavdevice libavutil)

@@ -7,7 +7,7 @@ import sys
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 CORE = {"core", "io", "model", "stages", "backend", "api"}
-TOOLS = {"bench", "data", "eval", "export", "fit", "run", "synth", "video"}
+TOOLS = {"bench", "data", "eval", "export", "fit", "robotlog", "run", "synth", "video"}
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
 
 

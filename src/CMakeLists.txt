@@ -1,10 +1,10 @@
 # Two libraries (docs/architecture.md):
 #   pixood        core, io, model, stages, backend, api — what an application that embeds detection links; its
 #                 public API is include/pixood/ (find_package(pixood) → pixood::pixood);
-#   pixood_tools  fit, eval, export, synth, bench, data, run, video — the CLI's workflows on top of it.
+#   pixood_tools  fit, eval, export, synth, bench, data, run, video, robotlog — the CLI's workflows on top of it.
 # Sources are globbed per folder (one concept per file).
 set(PIXOOD_CORE_FOLDERS core io model stages backend api)
-set(PIXOOD_TOOLS_FOLDERS bench data eval export fit run synth video)
+set(PIXOOD_TOOLS_FOLDERS bench data eval export fit run synth video robotlog)
 foreach(kind CORE TOOLS)
   set(PIXOOD_${kind}_SOURCES "")
   foreach(folder ${PIXOOD_${kind}_FOLDERS})
@@ -74,7 +74,7 @@ add_library(pixood_tools ${PIXOOD_LIBRARY_TYPE} ${PIXOOD_TOOLS_SOURCES})
 target_include_directories(pixood_tools PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(pixood_tools
   PUBLIC pixood nlohmann_json::nlohmann_json fmt::fmt
-  PRIVATE JPEG::JPEG DNNL::dnnl hwy::hwy onnx onnx_proto ${CMAKE_DL_LIBS})
+  PRIVATE JPEG::JPEG ZLIB::ZLIB PkgConfig::ZSTD PkgConfig::LZ4 DNNL::dnnl hwy::hwy onnx onnx_proto ${CMAKE_DL_LIBS})
 if(PIXOOD_VIDEO)
   target_link_libraries(pixood_tools PRIVATE PkgConfig::FFMPEG)
 endif()

@@ -27,20 +27,28 @@ nlohmann::json file_identity(const std::string& path) {
           {"mtime", fs::last_write_time(path, ec).time_since_epoch().count()}};
 }
 
-FrameWriter::FrameWriter(const ModelInfo& info, const std::vector<int>& classes, const DetectFolderOptions& o)
-    : info_(info), save_heatmap_(o.save_heatmap), save_classes_(o.save_classes) {
-  caption_.threshold = o.threshold >= 0 ? o.threshold : info.threshold;
-  for (int c : classes) caption_.scoring_classes.push_back(info.classes.at(static_cast<size_t>(c)));
-  caption_.all_classes = caption_.scoring_classes.size() >= info.classes.size();
+OverlayCaption overlay_caption(const ModelInfo& info, const std::vector<int>& classes, float threshold) {
+  OverlayCaption caption;
+  caption.threshold = threshold >= 0 ? threshold : info.threshold;
+  for (int c : classes) caption.scoring_classes.push_back(info.classes.at(static_cast<size_t>(c)));
+  caption.all_classes = caption.scoring_classes.size() >= info.classes.size();
+  return caption;
 }
+
+RawImage overlay_picture(const Image& image, const Detection& d, const OverlayCaption& caption, int num_classes) {
+  PIXOOD_CHECK(d.class_map.size() == d.anomaly.size(), "detect: the session was made without class maps");
+  const std::vector<uint8_t> region = scoring_region(d.width, d.height, d.class_map, d.classes, num_classes);
+  return anomaly_overlay(image, d.anomaly, region, caption);
+}
+
+FrameWriter::FrameWriter(const ModelInfo& info, const std::vector<int>& classes, const DetectFolderOptions& o)
+    : info_(info), save_heatmap_(o.save_heatmap), save_classes_(o.save_classes),
+      caption_(overlay_caption(info, classes, o.threshold)) {}
 
 StageTimes FrameWriter::run(Session& session, const std::string& input, const std::string& stem) {
   const Image img = load_rgb(input);
   session.detect(img, d_);
-  PIXOOD_CHECK(d_.class_map.size() == d_.anomaly.size(), "detect: the session was made without class maps");
-  const std::vector<uint8_t> region =
-      scoring_region(d_.width, d_.height, d_.class_map, d_.classes, static_cast<int>(info_.classes.size()));
-  write_png(stem + ".overlay.png", anomaly_overlay(img, d_.anomaly, region, caption_));
+  write_png(stem + ".overlay.png", overlay_picture(img, d_, caption_, static_cast<int>(info_.classes.size())));
   if (save_heatmap_) write_png(stem + ".heatmap.png", anomaly_heatmap(d_.width, d_.height, d_.anomaly, threshold()));
   if (save_classes_) write_png(stem + ".classes.png", class_colors(d_.width, d_.height, d_.class_map, info_.classes));
   write_npy(stem + ".anomaly.npy", Tensor::from_f32({d_.height, d_.width}, d_.anomaly));

@@ -30,6 +30,12 @@ struct DetectFolderResult {
   float threshold = 0;
 };
 
+// The overlay caption for a model's selected classes and a threshold (< 0 = the model's).
+OverlayCaption overlay_caption(const ModelInfo& info, const std::vector<int>& classes, float threshold);
+// NAME.overlay.png's picture of a detection (made with class maps: the scoring region comes from them); shared by
+// folder runs and robot logs (robotlog/detect_mcap.h).
+RawImage overlay_picture(const Image& image, const Detection& d, const OverlayCaption& caption, int num_classes);
+
 // One frame's outputs as detect_folder writes them (STEM.anomaly.npy, STEM.overlay.png, and the heatmap and class
 // pictures when asked), each file written atomically; shared by the folder run and the Python module's Ray runner.
 class FrameWriter {

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "pixood/image.h"
 #include "video/source.h"
 
 namespace pixood::video {
@@ -26,6 +27,7 @@ struct DecodedFrame {
   double time = 0;  // seconds from the stream's start
   int width = 0, height = 0;
   std::vector<uint8_t> rgb;  // [height, width, 3]; empty when the frame was not converted
+  ImageView view() const { return ImageView::rgb8(rgb.data(), width, height); }
 };
 
 class Decoder {

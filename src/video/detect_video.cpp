@@ -1,5 +1,5 @@
-// The three-stage video pipeline: a reader thread (Decoder), the caller's thread (Session::detect and the
-// per-frame files), a writer thread (Encoder), joined by bounded queues.
+// The three-stage video pipeline: the decoder as the frame source of run/frame_stream.h (its reader thread), the
+// caller's thread (Session::detect and the per-frame files), a writer thread (Encoder) behind a bounded queue.
 #include "video/detect_video.h"
 
 #include <fmt/format.h>
@@ -17,7 +17,7 @@
 #include "core/tensor.h"
 #include "io/atomic_file.h"
 #include "io/npy.h"
-#include "video/bounded_queue.h"
+#include "run/frame_stream.h"
 #include "video/overlay.h"
 
 namespace pixood::video {
@@ -27,9 +27,24 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-struct Item {
-  DecodedFrame frame;
-  std::optional<std::string> error;  // the reader failed here: every frame before it is in the queue
+// The decoder as a frame source: every `every`-th frame converted to RGB, the others only counted.
+class DecoderSource : public run::FrameSource<DecodedFrame> {
+ public:
+  DecoderSource(Decoder& decoder, int every) : decoder_(decoder), every_(every) {}
+  bool next(DecodedFrame& f) override {
+    for (;;) {
+      const bool wanted = decoded % every_ == 0;
+      if (!decoder_.next(f, wanted)) return false;
+      ++decoded;
+      if (wanted) return true;
+      ++skipped;
+    }
+  }
+  std::atomic<int64_t> decoded{0}, skipped{0};
+
+ private:
+  Decoder& decoder_;
+  int every_;
 };
 
 struct Picture {
@@ -80,37 +95,8 @@ VideoDetectResult detect_video(Session& session, const VideoDetectOptions& o,
     r.encoder = encoder->codec_name();
   }
 
-  BoundedQueue<Item> frames(o.live ? 1 : o.queue);
-  BoundedQueue<Picture> pictures(4);
-  std::atomic<int64_t> decoded{0}, skipped{0};
+  run::BoundedQueue<Picture> pictures(4);
   std::string encode_error;
-  std::thread reader([&] {
-    try {
-      std::optional<double> first;
-      const auto wall0 = Clock::now();
-      for (;;) {
-        DecodedFrame f;
-        const bool wanted = decoded.load() % o.every == 0;
-        if (!decoder.next(f, wanted)) break;
-        ++decoded;
-        if (!wanted) {
-          ++skipped;
-          continue;
-        }
-        if (o.live) {  // a file plays at its own rate; a live source waits here no longer than its clock
-          if (!first) first = f.time;
-          std::this_thread::sleep_until(wall0 + std::chrono::duration_cast<Clock::duration>(
-                                                    std::chrono::duration<double>(f.time - *first)));
-          if (!frames.push_latest({std::move(f), {}})) return;
-        } else if (!frames.push({std::move(f), {}})) {
-          return;
-        }
-      }
-    } catch (const std::exception& e) {
-      frames.push({{}, std::string(e.what())});
-    }
-    frames.close();
-  });
   std::thread writer;
   if (encoder) {
     writer = std::thread([&] {
@@ -122,53 +108,47 @@ VideoDetectResult detect_video(Session& session, const VideoDetectOptions& o,
       }
     });
   }
-  // Whatever ends the loop (an error included), both threads are stopped and joined before the queues go.
+  // Whatever ends the stream (an error included), the writer is stopped and joined before its queue goes.
   struct Join {
-    BoundedQueue<Item>& frames;
-    BoundedQueue<Picture>& pictures;
-    std::thread &reader, &writer;
+    run::BoundedQueue<Picture>& pictures;
+    std::thread& writer;
     void now() {
       pictures.close();
       if (writer.joinable()) writer.join();
-      frames.close();
-      if (reader.joinable()) reader.join();
     }
     ~Join() { now(); }
-  } join{frames, pictures, reader, writer};
+  } join{pictures, writer};
 
-  std::string read_error;
-  Detection d;
-  while (std::optional<Item> item = frames.pop()) {
-    if (item->error) {
-      read_error = *item->error;
-      break;
-    }
-    const DecodedFrame& f = item->frame;
-    session.detect(ImageView::rgb8(f.rgb.data(), f.width, f.height), d);
-    r.times.push_back(d.times);
-    ++r.detected;
-    if (csv.is_open()) {
-      double sum = 0;
-      float mx = 0;
-      for (float v : d.anomaly) {
-        sum += v;
-        mx = std::max(mx, v);
-      }
-      csv << fmt::format("{},{:.6f},{:.6f},{:.6f},{:.3f}\n", f.index, f.time, mx,
-                         sum / static_cast<double>(std::max<size_t>(d.anomaly.size(), 1)), d.times.total_ms);
-      csv.flush();
-    }
-    if (o.save_maps)
-      write_npy((out / frame_map_name(f.index, f.time)).string(), Tensor::from_f32({d.height, d.width}, d.anomaly));
-    if (encoder) {
-      Picture p;
-      overlay_frame(f.rgb, d.anomaly, o.threshold, p.rgb);
-      p.width = f.width, p.height = f.height, p.time = f.time;
-      if (!pictures.push(std::move(p))) break;  // the writer failed: encode_error says why
-    }
-    if (on_frame) on_frame({f.index, f.time, f.width, f.height, f.rgb, &d});
-    if (o.progress) o.progress(f.index + 1, r.info.frames);
-  }
+  DecoderSource source(decoder, o.every);
+  const run::StreamResult sr = run::detect_stream<DecodedFrame>(
+      session, source, {o.live, o.queue}, [&](DecodedFrame& f, const Detection& d) {
+        r.times.push_back(d.times);
+        ++r.detected;
+        if (csv.is_open()) {
+          double sum = 0;
+          float mx = 0;
+          for (float v : d.anomaly) {
+            sum += v;
+            mx = std::max(mx, v);
+          }
+          csv << fmt::format("{},{:.6f},{:.6f},{:.6f},{:.3f}\n", f.index, f.time, mx,
+                             sum / static_cast<double>(std::max<size_t>(d.anomaly.size(), 1)), d.times.total_ms);
+          csv.flush();
+        }
+        if (o.save_maps)
+          write_npy((out / frame_map_name(f.index, f.time)).string(),
+                    Tensor::from_f32({d.height, d.width}, d.anomaly));
+        if (encoder) {
+          Picture p;
+          overlay_frame(f.rgb, d.anomaly, o.threshold, p.rgb);
+          p.width = f.width, p.height = f.height, p.time = f.time;
+          if (!pictures.push(std::move(p))) return false;  // the writer failed: encode_error says why
+        }
+        if (on_frame) on_frame({f.index, f.time, f.width, f.height, f.rgb, &d});
+        if (o.progress) o.progress(f.index + 1, r.info.frames);
+        return true;
+      });
+  const std::string& read_error = sr.read_error;
   join.now();
   if (encoder && encode_error.empty()) {
     try {
@@ -177,9 +157,9 @@ VideoDetectResult detect_video(Session& session, const VideoDetectOptions& o,
       encode_error = e.what();
     }
   }
-  r.decoded = decoded.load();
-  r.skipped = skipped.load();
-  r.dropped = frames.dropped();
+  r.decoded = source.decoded.load();
+  r.skipped = source.skipped.load();
+  r.dropped = sr.dropped;
   r.seconds = std::chrono::duration<double>(Clock::now() - start).count();
   const std::string error = !read_error.empty() ? read_error : encode_error;
   if (!o.output.empty()) write_summary(out / "video.json", o, r, error);

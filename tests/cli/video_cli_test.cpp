@@ -96,9 +96,9 @@ TEST(VideoCli, OptionsOfTheOtherInputKindAreRefused) {
   std::vector<uint8_t> rgb(64 * 48 * 3, 100);
   write_png_rgb8((tmp / "x.png").string(), 64, 48, rgb);
   test::expect_error(test::run_cli({"detect", "--model", model, "--input", (tmp / "x.png").string(), "--every", "2"}),
-                     "--every applies to video inputs only");
+                     "--every applies to video and MCAP log inputs only");
   test::expect_error(test::run_cli({"detect", "--model", model, "--input", (tmp / "v.mp4").string(), "--keep-going"}),
-                     "--keep-going applies to image and folder inputs only");
+                     "--keep-going applies to image, folder and MCAP log inputs only");
   // The image path still works next to the video one.
   const auto ok = test::run_cli({"detect", "--model", model, "--input", (tmp / "x.png").string(), "--output",
                                  (tmp / "o").string()});

@@ -1,14 +1,17 @@
-// `pixood detect`: anomaly maps, overlays and class maps for one image or a folder tree (run/detect_folder.h), or
-// a video file, stream or camera (video/detect_video.h).
+// `pixood detect`: anomaly maps, overlays and class maps for one image or a folder tree (run/detect_folder.h), a
+// video file, stream or camera (video/detect_video.h), or the image topics of a ROS 2 log (robotlog/detect_mcap.h).
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <memory>
 
 #include "cli_util.h"
 #include "commands.h"
 #include "pixood/detector.h"
 #include "progress.h"
+#include "robotlog/detect_mcap.h"
 #include "run/detect_folder.h"
 #ifdef PIXOOD_HAVE_VIDEO
 #include "video/detect_video.h"
@@ -27,18 +30,102 @@ struct DetectArgs {
   std::string video_out;
   int every = 1;
   bool live = false, save_maps = false;
+  std::vector<std::string> topics;
+  std::string start, end, output_mcap;
+  bool copy_topics = false, output_given = false;
 };
 
-// Options of one kind of input only, refused for the other (rather than silently ignored).
-void check_input_options(const DetectArgs& a, bool video) {
-  const std::vector<std::pair<const char*, bool>> video_only = {
-      {"--video-out", !a.video_out.empty()}, {"--every", a.every != 1}, {"--live", a.live}, {"--save-maps", a.save_maps}};
-  const std::vector<std::pair<const char*, bool>> images_only = {
-      {"--save-classes", a.save_classes}, {"--save-heatmap", a.save_heatmap}, {"--keep-going", a.keep_going}};
-  for (const auto& [flag, set] : video ? images_only : video_only)
-    if (set)
-      fail("{} applies to {} inputs only; '{}' is {}", flag, video ? "image and folder" : "video", a.input,
-           video ? "a video" : "an image or a folder (video files end in " + video::video_extensions_text() + ")");
+enum class InputKind { Images, Video, Log };
+
+// Options of some kinds of input only, refused for the others (rather than silently ignored).
+void check_input_options(const DetectArgs& a, InputKind kind) {
+  using K = InputKind;
+  struct Rule {
+    const char* flag;
+    bool set;
+    std::vector<K> kinds;
+  };
+  const std::vector<Rule> rules = {
+      {"--video-out", !a.video_out.empty(), {K::Video}},       {"--save-maps", a.save_maps, {K::Video}},
+      {"--every", a.every != 1, {K::Video, K::Log}},          {"--live", a.live, {K::Video, K::Log}},
+      {"--save-classes", a.save_classes, {K::Images}},         {"--save-heatmap", a.save_heatmap, {K::Images}},
+      {"--keep-going", a.keep_going, {K::Images, K::Log}},     {"--topic", !a.topics.empty(), {K::Log}},
+      {"--start", !a.start.empty(), {K::Log}},                 {"--end", !a.end.empty(), {K::Log}},
+      {"--output-mcap", !a.output_mcap.empty(), {K::Log}},     {"--copy-topics", a.copy_topics, {K::Log}}};
+  const auto names = [](const std::vector<K>& kinds) {  // "image, folder and MCAP log"
+    std::vector<std::string> words;
+    for (K k : kinds) {
+      if (k == K::Images) words.insert(words.end(), {"image", "folder"});
+      if (k == K::Video) words.emplace_back("video");
+      if (k == K::Log) words.emplace_back("MCAP log");
+    }
+    std::string s;
+    for (size_t i = 0; i < words.size(); ++i) s += (i == 0 ? "" : i + 1 == words.size() ? " and " : ", ") + words[i];
+    return s;
+  };
+  const std::string what = kind == K::Video ? "a video"
+                           : kind == K::Log ? "an MCAP log"
+                                            : "an image or a folder (video files end in " +
+                                                  video::video_extensions_text() + ", robot logs in .mcap)";
+  for (const Rule& r : rules)
+    if (r.set && std::find(r.kinds.begin(), r.kinds.end(), kind) == r.kinds.end())
+      fail("{} applies to {} inputs only; '{}' is {}", r.flag, names(r.kinds), a.input, what);
+}
+
+void run_detect_mcap(const DetectArgs& a) {
+  if (a.topics.empty()) {
+    const std::vector<robotlog::ImageTopic> topics = robotlog::list_image_topics(a.input);
+    throw CLI::ValidationError("--topic", fmt::format("name the image topic(s) of {} to detect (--topic T, several "
+                                                      "allowed); its image topics are:\n{}",
+                                                      a.input, robotlog::topic_listing(topics)));
+  }
+  std::error_code ec;
+  if (!a.output_mcap.empty() && std::filesystem::equivalent(a.input, a.output_mcap, ec))
+    fail("--output-mcap '{}' is the input log; name another file", a.output_mcap);
+  const bool folder = a.output_given || a.output_mcap.empty();
+  DetectorOptions opt = a.options;
+  opt.class_map = true;  // the overlay's scoring region
+  Detector det = Detector::open(a.model, opt);
+  robotlog::McapDetectOptions o;
+  o.input = a.input;
+  o.topics = a.topics;
+  o.start = a.start, o.end = a.end;
+  o.every = a.every;
+  o.live = a.live;
+  o.keep_going = a.keep_going;
+  o.output = folder ? a.output : "";
+  o.output_mcap = a.output_mcap;
+  o.copy_topics = a.copy_topics;
+  o.caption = run::overlay_caption(det.info(), det.classes(), a.threshold);
+  o.num_classes = static_cast<int>(det.info().classes.size());
+  std::unique_ptr<Progress> progress;
+  o.progress = [&](int64_t done, int64_t total, uint64_t log_time) {
+    if (!progress) progress = std::make_unique<Progress>("detect", total);
+    progress->tick(done, "log time " + robotlog::format_log_time(log_time).substr(0, 14));
+  };
+  const robotlog::McapDetectResult r = robotlog::detect_mcap(det.session(), o);
+  if (progress) progress->finish();
+  std::string outputs = o.output;
+  if (!o.output_mcap.empty()) outputs += (outputs.empty() ? "" : " and ") + o.output_mcap;
+  const double rate = r.seconds > 0 ? static_cast<double>(r.detected) / r.seconds : 0.0;
+  fmt::print("{} message(s) of {} -> {} ({} selected between log times {} and {}, {} dropped to keep up; {:.1f} "
+             "frames/s; {})\n",
+             r.detected, a.input, outputs, r.selected, robotlog::format_log_time(r.start),
+             robotlog::format_log_time(r.end), r.dropped, rate,
+             r.indexed ? "read through its index" : "scanned from the start");
+  for (const robotlog::McapTopicResult& t : r.topics)
+    fmt::print("  {} ({}): {} detected\n", t.topic, robotlog::ros_type_name(t.kind), t.detected);
+  if (!o.output_mcap.empty())
+    fmt::print("output log: {} ({} message(s) written, {} copied)\n", o.output_mcap, r.written, r.copied);
+  StageSeries series;
+  for (const StageTimes& t : r.times) series.add(t);
+  if (!r.times.empty()) fmt::print("{}\n", series.summary());
+  if (!r.skipped.empty()) {
+    fmt::print(stderr, "{} damaged chunk(s) or message(s) were skipped (--keep-going):\n", r.skipped.size());
+    for (const robotlog::McapDamage& d : r.skipped) fmt::print(stderr, "  {}\n", d.message);
+    fail("{}: {} damaged chunk(s) or message(s) skipped; the outputs hold every other message", a.input,
+         r.skipped.size());
+  }
 }
 
 void run_detect_video(const DetectArgs& a) {
@@ -88,9 +175,12 @@ void run_detect_video(const DetectArgs& a) {
 }
 
 void run_detect(const DetectArgs& a) {
-  const bool video = video::is_video_input(a.input);
-  check_input_options(a, video);
-  if (video) return run_detect_video(a);
+  const InputKind kind = robotlog::is_mcap_input(a.input) ? InputKind::Log
+                         : video::is_video_input(a.input) ? InputKind::Video
+                                                          : InputKind::Images;
+  check_input_options(a, kind);
+  if (kind == InputKind::Log) return run_detect_mcap(a);
+  if (kind == InputKind::Video) return run_detect_video(a);
   DetectorOptions opt = a.options;
   opt.class_map = true;  // the overlay's scoring region
   Detector det = Detector::open(a.model, opt);
@@ -134,20 +224,23 @@ void add_detect_command(CLI::App& app) {
   auto a = std::make_shared<DetectArgs>();
   auto* cmd = app.add_subcommand(
       "detect", "Anomaly maps (NAME.anomaly.npy) and overlays (NAME.overlay.png) for an image or a folder tree; "
-               "per-frame results and an overlay video for a video file, stream or camera");
+               "per-frame results and an overlay video for a video file, stream or camera; anomaly and overlay "
+               "topics for the camera topics of a ROS 2 log (.mcap)");
   cmd->add_option("--model", a->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--input", a->input,
                   "An image (PNG/JPEG) or a folder, searched recursively (outputs mirror its subfolders); or a video "
-                  "file (.mp4, .mkv, .avi, ...), a stream URL (rtsp://...) or a camera (/dev/video0): docs/video.md")
+                  "file (.mp4, .mkv, .avi, ...), a stream URL (rtsp://...) or a camera (/dev/video0): docs/video.md; or "
+                  "a ROS 2 log (.mcap): docs/robot-logs.md")
       ->required()
       ->check(CLI::Validator(
           [](std::string& path) {
             return video::source_kind(path) == video::SourceKind::Url ? std::string() : CLI::ExistingPath(path);
           },
           "PATH|URL"));
-  cmd->add_option("--output", a->output,
-                  "Output folder (default detect-out, created if missing); a rerun over images skips the frames "
-                  "it finished (a video run starts over)");
+  CLI::Option* output = cmd->add_option(
+      "--output", a->output,
+      "Output folder (default detect-out, created if missing; for a log given --output-mcap, only when named); a "
+      "rerun over images skips the frames it finished (a video or log run starts over)");
   cmd->add_option("--size", a->options.label, "Resolution label S (default: the model's)")->check(positive());
   add_scoring_option(cmd, a->options.scoring);
   add_classes_option(cmd, a->options.classes);
@@ -162,12 +255,26 @@ void add_detect_command(CLI::App& app) {
   cmd->add_option("--video-out", a->video_out,
                   "Video input: also write the overlay video (pixels at or above the threshold painted) to this file "
                   "(.mp4, .mkv or .avi; H.264 where FFmpeg has libx264, else MPEG-4)");
-  cmd->add_option("--every", a->every, "Video input: detect every N-th frame (default 1)")->check(positive());
+  cmd->add_option("--every", a->every,
+                  "Video input: detect every N-th frame; log: every N-th message of each topic (default 1)")
+      ->check(positive());
   cmd->add_flag("--live", a->live,
-                "Video input: keep up with the source's clock (a file plays at its frame rate) by dropping the "
-                "frames the detector has no time for; the count is reported");
+                "Video or log input: keep up with the source's clock (a file plays at its frame rate, a log at its "
+                "log times) by dropping the frames the detector has no time for; the count is reported");
   cmd->add_flag("--save-maps", a->save_maps,
                 "Video input: also write each frame's anomaly map as frame_INDEX_TIMEs.anomaly.npy");
+  cmd->add_option("--topic", a->topics,
+                  "Log input: an image topic to detect (sensor_msgs/msg/Image or CompressedImage; repeat for "
+                  "several); without it the image topics are listed (exit 2)");
+  cmd->add_option("--start", a->start,
+                  "Log input: first log time, in seconds from the log's first message (12.5) or a ROS time "
+                  "(1700000000.25)");
+  cmd->add_option("--end", a->end, "Log input: last log time (as --start)");
+  cmd->add_option("--output-mcap", a->output_mcap,
+                  "Log input: write an MCAP log with TOPIC/anomaly (32FC1 Image) and TOPIC/overlay (PNG "
+                  "CompressedImage) for each topic, stamped as its messages");
+  cmd->add_flag("--copy-topics", a->copy_topics,
+                "Log input: also copy every message of the input (within --start/--end) into --output-mcap");
   add_backend_option(cmd, a->options.backend);
   add_precision_option(cmd, a->options.precision);
   cmd->add_option("--threads", a->options.threads, "Threads (default: all cores)")->check(non_negative());
@@ -177,9 +284,11 @@ void add_detect_command(CLI::App& app) {
          "Refuse a frame whose working memory would exceed this many MiB, before allocating (default 4096; 0 = no "
          "limit)")
       ->check(non_negative());
-  cmd->callback([a] {
+  cmd->callback([a, output] {
+    a->output_given = output->count() > 0;
     check_output_folder(a->output, "--output");
     if (!a->video_out.empty()) check_output_file(a->video_out, "--video-out");
+    if (!a->output_mcap.empty()) check_output_file(a->output_mcap, "--output-mcap");
     if (checks_only()) return;
     run_detect(*a);
   });

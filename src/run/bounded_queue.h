@@ -7,7 +7,7 @@
 #include <mutex>
 #include <optional>
 
-namespace pixood::video {
+namespace pixood::run {
 
 template <class T>
 class BoundedQueue {
@@ -65,4 +65,4 @@ class BoundedQueue {
   int64_t dropped_ = 0;
 };
 
-}  // namespace pixood::video
+}  // namespace pixood::run
