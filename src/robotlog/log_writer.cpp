@@ -101,8 +101,8 @@ struct LogWriter::Impl {
       const auto& meta = input.channels().at(t.channels.front()).metadata;
       const auto qos = meta.find("offered_qos_profiles");
       const std::map<std::string, std::string> m = {{"offered_qos_profiles", qos == meta.end() ? "" : qos->second}};
-      out_channels.emplace_back(mcap->add_channel(t.topic + "/anomaly", image_schema, "cdr", m),
-                                mcap->add_channel(t.topic + "/overlay", compressed_schema, "cdr", m));
+      const uint16_t anomaly = mcap->add_channel(t.topic + "/anomaly", image_schema, "cdr", m);
+      out_channels.emplace_back(anomaly, mcap->add_channel(t.topic + "/overlay", compressed_schema, "cdr", m));
     }
     if (!o.copy_topics) return;
     copy = std::make_unique<McapReader>(o.input, McapReadOptions{o.keep_going});

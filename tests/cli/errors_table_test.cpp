@@ -154,6 +154,7 @@ class ErrorsTable : public ::testing::Test {
     clip.resize(clip.size() * 9 / 10);
     test::write_file(d / "cut.mp4", clip);
     std::ofstream(d / "notes.mp4") << "not a video\n";
+    std::ofstream(d / "notes.mcap") << "not a log\n";
     fs::create_directories(d / "ds/images");
     fs::create_directories(d / "ds/masks");
   }

@@ -266,10 +266,23 @@ void add_detect_command(CLI::App& app) {
   cmd->add_option("--topic", a->topics,
                   "Log input: an image topic to detect (sensor_msgs/msg/Image or CompressedImage; repeat for "
                   "several); without it the image topics are listed (exit 2)");
+  const auto log_time = [](const std::string& flag) {  // the form here, the value against the log later
+    return CLI::Validator(
+        [flag](std::string& text) {
+          try {
+            robotlog::parse_time_bound(text, 0, 0, flag);
+            return std::string();
+          } catch (const Error& e) {
+            return std::string(e.what()).substr(flag.size() + 2);
+          }
+        },
+        "TIME");
+  };
   cmd->add_option("--start", a->start,
                   "Log input: first log time, in seconds from the log's first message (12.5) or a ROS time "
-                  "(1700000000.25)");
-  cmd->add_option("--end", a->end, "Log input: last log time (as --start)");
+                  "(1700000000.25)")
+      ->check(log_time("--start"));
+  cmd->add_option("--end", a->end, "Log input: last log time (as --start)")->check(log_time("--end"));
   cmd->add_option("--output-mcap", a->output_mcap,
                   "Log input: write an MCAP log with TOPIC/anomaly (32FC1 Image) and TOPIC/overlay (PNG "
                   "CompressedImage) for each topic, stamped as its messages");
