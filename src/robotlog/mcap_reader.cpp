@@ -55,7 +55,7 @@ uint64_t load_u64(std::span<const std::byte> b, size_t at) {
 struct McapReader::Impl {
   std::string path;
   McapReadOptions options;
-  std::shared_ptr<const MappedFile> file;
+  std::shared_ptr<const void> file;  // keeps `bytes` alive
   std::span<const std::byte> bytes;
   std::string profile;
   bool indexed = false;
@@ -116,8 +116,6 @@ struct McapReader::Impl {
   }
 
   void open() {
-    file = MappedFile::open(path);
-    bytes = file->bytes();
     PIXOOD_CHECK(bytes.size() >= kMcapMagic.size() &&
                      std::memcmp(bytes.data(), kMcapMagic.data(), kMcapMagic.size()) == 0,
                  "{}: not an MCAP file (it does not start with the MCAP magic bytes 89 4D 43 41 50 30 0D 0A)", path);
@@ -500,6 +498,19 @@ struct McapReader::Impl {
 McapReader::McapReader(const std::string& path, const McapReadOptions& options) : impl_(std::make_unique<Impl>()) {
   impl_->path = path;
   impl_->options = options;
+  const std::shared_ptr<const MappedFile> file = MappedFile::open(path);
+  impl_->bytes = file->bytes();
+  impl_->file = file;
+  impl_->open();
+}
+
+McapReader::McapReader(std::span<const std::byte> bytes, std::shared_ptr<const void> keep_alive,
+                       const std::string& name, const McapReadOptions& options)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->path = name;
+  impl_->options = options;
+  impl_->bytes = bytes;
+  impl_->file = std::move(keep_alive);
   impl_->open();
 }
 McapReader::~McapReader() = default;

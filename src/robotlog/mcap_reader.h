@@ -59,6 +59,9 @@ struct McapSelection {
 class McapReader {
  public:
   explicit McapReader(const std::string& path, const McapReadOptions& options = {});
+  // A log in memory (`keep_alive` holds `bytes`; may be null when they outlive the reader), named `name` in errors.
+  McapReader(std::span<const std::byte> bytes, std::shared_ptr<const void> keep_alive, const std::string& name,
+             const McapReadOptions& options = {});
   ~McapReader();
   McapReader(const McapReader&) = delete;
   McapReader& operator=(const McapReader&) = delete;

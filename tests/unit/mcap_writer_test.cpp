@@ -4,10 +4,13 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <fmt/format.h>
+
 #include <cstring>
 
 #include "core/warn.h"
 #include "robotlog/cdr.h"
+#include "robotlog/chunk_codec.h"
 #include "robotlog/mcap_reader.h"
 #include "robotlog/mcap_writer.h"
 #include "robotlog/ros_image.h"
@@ -107,6 +110,27 @@ TEST(McapWriter, UnfinishedLogLeavesNoFile) {
     w.write(w.add_channel("/x", 0, "cdr"), 0, 1, 1, payload(8, 0));
   }
   EXPECT_FALSE(std::filesystem::exists(tmp / "w.mcap"));
+}
+
+TEST(ChunkCodec, SizesOtherThanDeclaredCorruptAndTruncatedDataAreRefused) {
+  const std::vector<std::byte> data = payload(300000, 3);  // several zstd/lz4 blocks, more than the first buffer
+  for (const std::string c : {"zstd", "lz4"}) {
+    const std::vector<std::byte> packed = compress_chunk(c, data);
+    EXPECT_TRUE(decompress_chunk(c, packed, data.size(), "w") == data) << c;
+    test::expect_error([&] { decompress_chunk(c, packed, data.size() + 1, "w"); },
+                       fmt::format("w: {} data decompresses to 300000 bytes; the chunk declares 300001", c));
+    test::expect_error([&] { decompress_chunk(c, packed, data.size() - 1, "w"); },
+                       fmt::format("w: {} data decompresses to more than the 299999 bytes the chunk declares", c));
+    // A chunk that claims far more than its data holds costs only what the data decompresses to.
+    test::expect_error([&] { decompress_chunk(c, packed, uint64_t{1} << 40, "w"); }, "decompresses to 300000 bytes");
+    const std::span<const std::byte> cut(packed.data(), packed.size() / 2);
+    test::expect_error([&] { decompress_chunk(c, cut, data.size(), "w"); }, fmt::format("w: {} data", c));
+    std::vector<std::byte> bad = packed;
+    for (size_t i = 0; i < 8; ++i) bad[i] = std::byte{0x5a};
+    test::expect_error([&] { decompress_chunk(c, bad, data.size(), "w"); }, fmt::format("w: corrupt {} data", c));
+  }
+  test::expect_error([&] { decompress_chunk("brotli", data, data.size(), "w"); },
+                     "w: compression 'brotli' is not one MCAP defines (none, zstd, lz4)");
 }
 
 TEST(Cdr, AlignmentCountsFromTheEndOfTheHeaderInBothByteOrders) {
