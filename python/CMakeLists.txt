@@ -11,7 +11,8 @@ endif()
 find_package(nanobind CONFIG REQUIRED)
 
 set(PIXOOD_PY_DIR ${PROJECT_BINARY_DIR}/python/pixood)
-nanobind_add_module(_pixood NB_STATIC src/pixood_ext.cpp src/metrics_ext.cpp src/tools_ext.cpp src/video_ext.cpp)
+nanobind_add_module(_pixood NB_STATIC src/pixood_ext.cpp src/metrics_ext.cpp src/tools_ext.cpp src/video_ext.cpp
+                    src/mcap_ext.cpp)
 target_link_libraries(_pixood PRIVATE pixood pixood_tools)
 set_target_properties(_pixood PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PIXOOD_PY_DIR})
 if(SKBUILD)

@@ -10,11 +10,11 @@ Errors are pixood.Error (the library's failures) and pixood.ArgumentError (a Val
 library's message. docs/python.md has the whole API.
 """
 from . import metrics
-from ._pixood import (ArgumentError, Backbone, Detection, Error, Model, Session, available_backends,
+from ._pixood import (ArgumentError, Backbone, Detection, Error, McapWriter, Model, Session, available_backends,
                       backend_precisions, default_threads, load_rgb, set_default_threads, version)
 
 __version__ = version()
-__all__ = ["ArgumentError", "Backbone", "Detection", "Error", "Model", "Session", "available_backends",
+__all__ = ["ArgumentError", "Backbone", "Detection", "Error", "McapWriter", "Model", "Session", "available_backends",
            "backend_precisions", "default_threads", "features", "load_rgb", "metrics", "set_default_threads",
            "version"]
 

@@ -42,14 +42,17 @@ struct Handle {
 
 struct PySession {
   Handle<Session> s{std::nullopt, "session"};
-  std::function<void()> stop_video;  // set while a detect_video iteration uses the session (video_ext.cpp)
-  // The session for a call from Python: not while a video iteration runs it in its thread.
+  // Set while a detect_video / detect_mcap iteration uses the session in its thread (stream_run.h).
+  std::function<void()> stop_stream;
+  std::string stream_name;
+  // The session for a call from Python: not while an iteration runs it in its thread.
   Session& get() {
-    if (stop_video) throw ArgumentError("this session is running detect_video; finish or break that loop first");
+    if (stop_stream)
+      throw ArgumentError("this session is running " + stream_name + "; finish or break that loop first");
     return s.get();
   }
   void close() {
-    if (stop_video) stop_video();
+    if (stop_stream) stop_stream();
     s.value.reset();
   }
 };
@@ -66,6 +69,12 @@ void bind_metrics(nanobind::module_& m);
 void bind_video(nanobind::module_& m);
 // Session.detect_video(path, every, live): a VideoFrames iterator of (time in seconds, Detection).
 nanobind::object detect_video(nanobind::handle session, const std::string& path, int every, bool live);
+void bind_mcap(nanobind::module_& m);
+// Session.detect_mcap(path, topic, start, end, every, live, keep_going): a McapFrames iterator of (log time in ns,
+// topic, Detection).
+nanobind::object detect_mcap(nanobind::handle session, const std::string& path, const nanobind::object& topic,
+                             const nanobind::object& start, const nanobind::object& end, int every, bool live,
+                             bool keep_going);
 void bind_tools(nanobind::module_& m);
 
 }  // namespace pixood::py

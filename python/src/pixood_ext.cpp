@@ -300,6 +300,17 @@ void bind_api(nb::module_& m) {
            "live=True the source's clock is kept and frames waiting when a newer one arrives are dropped.\n"
            "Raises pixood.Error for a bad input before any frame, and for corrupt or truncated data after the\n"
            "good frames before it; leaving the loop early stops the decoder. The session is busy meanwhile.")
+      .def("detect_mcap", &detect_mcap, "path"_a, "topic"_a, "start"_a = nb::none(), "end"_a = nb::none(),
+           "every"_a = 1, "live"_a = false, "keep_going"_a = false,
+           nb::sig("def detect_mcap(self, path: str, topic: str | list[str], start: str | float | None = None, "
+                   "end: str | float | None = None, every: int = 1, live: bool = False, keep_going: bool = False) "
+                   "-> McapFrames"),
+           "Detects the image topics of a ROS 2 log (MCAP) as `pixood detect --input LOG.mcap --topic T` does,\n"
+           "decoding ahead in a thread: iterate it for (log time in ns, topic, Detection), in log time order.\n"
+           "start / end: seconds from the log's first message or a ROS time (a str keeps every digit), every: the\n"
+           "N-th message of each topic, live: keep the log's clock (dropping), keep_going: skip damaged chunks.\n"
+           "Raises pixood.Error for a bad log or topic before any message, and for damage after the good messages\n"
+           "before it. The session is busy meanwhile.")
       .def("close", [](PySession& s) { s.close(); }, "Releases the session's buffers; later calls raise.")
       .def("__enter__", [](nb::handle self) { return self; })
       .def("__exit__", [](PySession& s, nb::args) { s.close(); })
@@ -385,6 +396,7 @@ NB_MODULE(_pixood, m) {
   m.doc() = "pixood's C++ library (include/pixood/) for Python; import pixood, not this module.";
   pixood::py::translate_errors(m);
   pixood::py::bind_video(m);
+  pixood::py::bind_mcap(m);
   pixood::py::bind_api(m);
   nb::module_ metrics = m.def_submodule("metrics", "Pixel-level anomaly metrics (AP, FPR95, AUROC).");
   pixood::py::bind_metrics(metrics);
