@@ -5,8 +5,9 @@ Commands are the lines of fenced blocks without a language or marked sh/bash/she
 output or JSON are fenced as ```text, ```json, ...), joined across trailing backslashes, and inline code spans
 that start with a program (pixood, build/pixood, ./run, python, bench/, scripts/). Each command must be in
 COMMANDS below, as one of:
-  run       run on generated data (a small synthetic world, a random backbone) after the substitutions given,
-            in doc order in one scratch folder; exit 0 and the files listed must appear;
+  run       run on generated data (a small synthetic world, a random backbone, the test log drive.mcap) after the
+            substitutions given, in doc order in one scratch folder; exit 0 (or the "exit" given) and the files
+            listed must appear;
   options   a synopsis or a fragment (`pixood detect --size S`): every --option in it must be an option of
             that subcommand's --help;
   exclude   not run, with the reason (real datasets, PyTorch, hours of work).
@@ -51,6 +52,8 @@ NEEDS_TENSORRT = "needs TensorRT and an NVIDIA GPU (none on these machines; docs
 NEEDS_GPU = "needs an NVIDIA GPU (none on these machines: scripts/device_check.sh is the prepared check for a lent one)"
 RAY_TESTED = "run on a local Ray cluster by tests/python_module/test_ray.py (CTest python.module)"
 NEEDS_TORCH = "needs PyTorch / ONNX Runtime / SciPy (scripts/requirements-reference.txt), which CI does not install"
+NEEDS_ROS2 = ("needs ROS 2 (not installable from these machines' package sources); tests/python_module/test_mcap.py "
+              "reads pixood's logs with Foxglove's mcap library and mcap-ros2-support instead")
 
 COMMANDS = {
     # docs/python.md and docs/scale.md: the Python module and its Ray runner, run by their own tests
@@ -243,6 +246,18 @@ COMMANDS = {
         {"exclude": "needs an RTSP camera (none on these machines; cli.ErrorsTable opens an rtsp:// URL nobody serves)"},
     "pixood detect --model city.pixood --input /dev/video0 --output cam-out/ --live --video-out cam.mkv":
         {"exclude": "needs a camera (none on these machines; cli.ErrorsTable opens /dev/null as one and fails cleanly)"},
+    # docs/robot-logs.md (drive.mcap: tests/fixtures/mcap/drive.mcap, copied by setup())
+    "ros2 bag record -s mcap -o drive /camera/front/image_raw /camera/front/image_raw/compressed /tf /odom":
+        {"exclude": NEEDS_ROS2},
+    "ros2 bag info drive-anomaly.mcap ros2 bag play drive-anomaly.mcap": {"exclude": NEEDS_ROS2},
+    "pixood detect --model city.pixood --input drive.mcap": {"run": {"exit": 2, "stderr_has": "its image topics are:"}},
+    "pixood detect --model city.pixood --input drive.mcap --topic /camera/front/image_raw --topic "
+    "/camera/front/image_raw/compressed --output-mcap drive-anomaly.mcap --copy-topics":
+        {"run": {"files": ["drive-anomaly.mcap"]}},
+    "pixood detect --model city.pixood --input drive.mcap --topic /camera/front/image_raw --start 0.2 --end 0.4 "
+    "--output drive-maps/": {"run": {"files": ["drive-maps/frames.csv", "drive-maps/mcap.json",
+                                               "drive-maps/camera/front/image_raw/1700000000.200000000.anomaly.npy",
+                                               "drive-maps/camera/front/image_raw/1700000000.400000000.overlay.png"]}},
     # docs/example-eval/README.md
     "build/pixood eval --dataset laf --root demo-out/world/anomalies --protocol road,full --model "
     "demo-out/demo.pixood --name demo --sizes 448,644 --scoring lut,exact,baseline --worst 1 --out "
@@ -380,6 +395,8 @@ def setup(work, pixood, env):
             raise SystemExit(f"FAIL: setup {' '.join(s)}:\n{r.stdout}\n{r.stderr}")
     shutil.copy(glob.glob(os.path.join(work, "world/anomalies/leftImg8bit/test/*/*.png"))[0],
                 os.path.join(work, "frame.png"))
+    shutil.copy(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "fixtures", "mcap",
+                             "drive.mcap"), os.path.join(work, "drive.mcap"))
 
 
 def check_reference(source, pixood, subcommands, failures):
@@ -462,9 +479,11 @@ def main():
                         f.write(f"raise ImportError('{m} is blocked by doc_commands.py')\n")
                 cmd_env = dict(env, PYTHONPATH=blocked + os.pathsep + env.get("PYTHONPATH", ""))
             r = run(full, source if s.get("cwd") == "source" else work, cmd_env, log)
-            if r.returncode != 0:
+            if r.returncode != s.get("exit", 0):
                 failures.append(f"{rel}:{line}: exit {r.returncode}: {full}\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}")
                 continue
+            if s.get("stderr_has") and s["stderr_has"] not in r.stderr:
+                failures.append(f"{rel}:{line}: stderr lacks '{s['stderr_has']}': {full}\n{r.stderr[-2000:]}")
             for f in s.get("files", []):
                 if not glob.glob(os.path.join(work, f)):
                     failures.append(f"{rel}:{line}: '{f}' was not written by: {full}")

@@ -1,0 +1,137 @@
+// Robot-log throughput: `pixood detect --input LOG.mcap` (robotlog::detect_mcap) against `pixood detect --input
+// FOLDER` (run::detect_folder) on the same frames — the folder holds them as PNG files, the log as sensor_msgs/Image
+// rgb8 messages in zstd chunks — with the same outputs (each frame's .anomaly.npy and .overlay.png), and the log
+// path writing an output log (--output-mcap) instead. Rounds run the three one after the other (interleaved, so the
+// machine's load changes touch all three alike); medians, and each round's log / folder frame-rate ratio.
+//
+// usage: bench_mcap [--model M.pixood] [--width 640] [--height 320] [--frames 20] [--rounds 3] [--threads 2]
+// Without --model: a random DINOv3 ViT-S/16 (12 blocks, 19 classes x 100 prototypes, label 320), as bench_video.
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "model/random_model.h"
+#include "pixood/detector.h"
+#include "robotlog/detect_mcap.h"
+#include "robotlog/mcap_writer.h"
+#include "robotlog/ros_image.h"
+#include "run/detect_folder.h"
+#include "synth/synth.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[v.size() / 2];
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace pixood;
+  std::string model_path;
+  int width = 640, height = 320, frames = 20, rounds = 3, threads = 2;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string k = argv[i], v = argv[i + 1];
+    if (k == "--model") model_path = v;
+    else if (k == "--width") width = std::stoi(v);
+    else if (k == "--height") height = std::stoi(v);
+    else if (k == "--frames") frames = std::stoi(v);
+    else if (k == "--rounds") rounds = std::stoi(v);
+    else if (k == "--threads") threads = std::stoi(v);
+    else {
+      fmt::print(stderr, "bench_mcap: unknown option {}\n", k);
+      return 2;
+    }
+  }
+  const fs::path dir = fs::temp_directory_path() / fmt::format("pixood-bench-mcap-{}", getpid());
+  fs::create_directories(dir / "frames");
+  if (model_path.empty()) {
+    RandomModelSpec s;
+    s.arch = "dinov3_vits16";
+    s.classes = 19;
+    s.prototypes_per_class = 100;
+    s.label = 320;
+    model_path = (dir / "random.pixood").string();
+    write_model(model_path, make_random_model(s));
+  }
+  // The same frames as PNG files and as the messages of one topic, 100 ms apart.
+  const std::string log = (dir / "drive.mcap").string(), topic = "/camera/front/image_raw";
+  {
+    robotlog::McapWriter w(log);
+    const auto schema = robotlog::ros_schema_text(robotlog::RosImageKind::Image);
+    const uint16_t channel = w.add_channel(
+        topic, w.add_schema(std::string(robotlog::kImageType), "ros2msg", std::as_bytes(std::span(schema))), "cdr");
+    for (int i = 0; i < frames; ++i) {
+      const SynthFrame f = render_synth_frame(SynthKind::City, width, height, static_cast<uint64_t>(i), true);
+      write_png_rgb8((dir / "frames" / fmt::format("f{:04d}.png", i)).string(), width, height, f.rgb);
+      const uint64_t t = 1'700'000'000'000'000'000 + static_cast<uint64_t>(i) * 100'000'000;
+      const robotlog::RosHeader h{static_cast<int32_t>(t / 1'000'000'000), static_cast<uint32_t>(t % 1'000'000'000),
+                                  "front"};
+      w.write(channel, static_cast<uint32_t>(i), t, t,
+              robotlog::encode_ros_image(h, "rgb8", width, height, static_cast<uint32_t>(3 * width), false,
+                                         std::as_bytes(std::span(f.rgb))));
+    }
+    w.finish();
+  }
+  DetectorOptions o;
+  o.threads = threads;
+  o.class_map = true;  // the overlays' scoring region, in both paths
+  Detector det = Detector::open(model_path, o);
+  det.session().detect(load_rgb((dir / "frames" / "f0000.png").string()));  // the plan, outside the timings
+  run::DetectFolderOptions fo;
+  fo.input = (dir / "frames").string();
+  fo.output = (dir / "out-folder").string();
+  robotlog::McapDetectOptions mo;
+  mo.input = log;
+  mo.topics = {topic};
+  mo.caption = run::overlay_caption(det.info(), det.classes(), -1);
+  mo.num_classes = static_cast<int>(det.info().classes.size());
+  std::vector<double> t_folder, t_log, t_out_log;
+  for (int r = 0; r < rounds; ++r) {
+    for (const char* d : {"out-folder", "out-log"}) fs::remove_all(dir / d);
+    fs::remove(dir / "out.mcap");
+    auto t0 = Clock::now();
+    const int64_t n_folder = run::detect_folder(det, fo).run.processed;
+    t_folder.push_back(seconds_since(t0));
+    mo.output = (dir / "out-log").string(), mo.output_mcap.clear();
+    t0 = Clock::now();
+    const int64_t n_log = robotlog::detect_mcap(det.session(), mo).detected;
+    t_log.push_back(seconds_since(t0));
+    mo.output.clear(), mo.output_mcap = (dir / "out.mcap").string();
+    t0 = Clock::now();
+    const int64_t n_out = robotlog::detect_mcap(det.session(), mo).detected;
+    t_out_log.push_back(seconds_since(t0));
+    if (n_folder != frames || n_log != frames || n_out != frames) {
+      fmt::print(stderr, "bench_mcap: {} / {} / {} frames detected of {}\n", n_folder, n_log, n_out, frames);
+      return 1;
+    }
+  }
+  const double n = frames;
+  fmt::print("{} frames {}x{}, model {} label {}, {} thread(s), {} round(s), medians:\n", frames, width, height,
+             model_path, det.session().label(), threads, rounds);
+  const auto row = [&](const char* what, const std::vector<double>& t) {
+    std::string each;
+    std::vector<double> ratios;
+    for (size_t r = 0; r < t.size(); ++r) {
+      ratios.push_back(t_folder[r] / t[r]);
+      each += fmt::format("{}{:.3f}", r ? " " : "", ratios.back());
+    }
+    fmt::print("  {:<44} {:7.3f} frames/s  ({:.3f} x the folder; per round {}, median {:.3f})\n", what,
+               n / median(t), median(t_folder) / median(t), each, median(ratios));
+  };
+  row("folder of PNGs -> .npy + .overlay.png", t_folder);
+  row("MCAP log -> .npy + .overlay.png (--output)", t_log);
+  row("MCAP log -> output log (--output-mcap)", t_out_log);
+  fs::remove_all(dir);
+  return 0;
+}
