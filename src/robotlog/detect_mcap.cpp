@@ -32,6 +32,7 @@ class LogSource : public run::FrameSource<LogFrame> {
   bool next(LogFrame& f) override {
     McapMessage m;
     while (reader_.next(m)) {
+      ++read_;
       const size_t t = topic_of_.at(m.channel_id);
       const std::string what = fmt::format("{}: {} message {} (log time {})", reader_.path(), topics_[t].topic,
                                            m.index, format_log_time(m.log_time));
@@ -47,7 +48,7 @@ class LogSource : public run::FrameSource<LogFrame> {
       }
       f.time = static_cast<double>(m.log_time - std::min(m.log_time, start_)) * 1e-9;
       f.log_time = m.log_time, f.publish_time = m.publish_time, f.sequence = m.sequence;
-      f.topic = t, f.index = m.index;
+      f.topic = t, f.index = m.index, f.read = read_;
       return true;
     }
     return false;
@@ -63,6 +64,7 @@ class LogSource : public run::FrameSource<LogFrame> {
   uint64_t start_;
   bool keep_going_;
   std::map<uint16_t, size_t> topic_of_;
+  int64_t read_ = 0;
   std::mutex mutex_;
   std::vector<McapDamage> skipped_;  // offset 0: the message names its log time
 };
@@ -131,7 +133,7 @@ McapDetectResult detect_mcap(Session& session, const McapDetectOptions& o,
       ++r.detected;
       ++r.topics[f.topic].detected;
       if (on_frame) on_frame({f.log_time, topics[f.topic].topic, f.index, &f.header, &f.image, &d});
-      if (o.progress) o.progress(r.detected, r.selected, f.log_time);
+      if (o.progress) o.progress(f.read, r.selected, f.log_time);
       return !writer || writer->put(std::move(f), d);
     });
   } catch (...) {

@@ -44,7 +44,7 @@ struct McapDetectOptions {
   int num_classes = 0;
   size_t queue = 4;  // decoded frames kept ahead of the detector
   McapWriterOptions writer;
-  // After each detected message: (messages done, messages selected, its log time).
+  // After each detected message: (messages read so far — dropped and skipped ones too —, selected, its log time).
   std::function<void(int64_t done, int64_t total, uint64_t log_time)> progress;
 };
 

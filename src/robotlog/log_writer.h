@@ -19,6 +19,7 @@ struct LogFrame {
   uint32_t sequence = 0;
   size_t topic = 0;  // into the resolved topics
   int64_t index = 0;
+  int64_t read = 0;  // messages the source had read when it delivered this one (skipped ones included)
   RosHeader header;
   Image image;
   ImageView view() const { return image; }

@@ -99,12 +99,16 @@ void run_detect_mcap(const DetectArgs& a) {
   o.caption = run::overlay_caption(det.info(), det.classes(), a.threshold);
   o.num_classes = static_cast<int>(det.info().classes.size());
   std::unique_ptr<Progress> progress;
+  int64_t shown = 0;
   o.progress = [&](int64_t done, int64_t total, uint64_t log_time) {
     if (!progress) progress = std::make_unique<Progress>("detect", total);
-    progress->tick(done, "log time " + robotlog::format_log_time(log_time).substr(0, 14));
+    progress->tick(shown = done, "log time " + robotlog::format_log_time(log_time).substr(0, 14));
   };
   const robotlog::McapDetectResult r = robotlog::detect_mcap(det.session(), o);
-  if (progress) progress->finish();
+  if (progress) {
+    if (shown < r.selected) progress->tick(r.selected);  // the bar's end when --live dropped the last messages
+    progress->finish();
+  }
   std::string outputs = o.output;
   if (!o.output_mcap.empty()) outputs += (outputs.empty() ? "" : " and ") + o.output_mcap;
   const double rate = r.seconds > 0 ? static_cast<double>(r.detected) / r.seconds : 0.0;
