@@ -13,9 +13,11 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
+#include "benchmarks/program_util.h"
 #include "model/random_model.h"
 #include "pixood/model.h"
 #include "video/decoder.h"
@@ -23,37 +25,21 @@
 #include "video/encoder.h"
 #include "video/synth_video.h"
 
-namespace {
-
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
-
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0 : v[v.size() / 2];
-}
-
-}  // namespace
+using pixood::bench_program::Clock;
+using pixood::bench_program::median;
+using pixood::bench_program::seconds_since;
 
 int main(int argc, char** argv) {
   using namespace pixood;
-  std::string model_path;
-  int width = 640, height = 320, frames = 30, rounds = 3, threads = 2, label = 0;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string k = argv[i], v = argv[i + 1];
-    if (k == "--model") model_path = v;
-    else if (k == "--width") width = std::stoi(v);
-    else if (k == "--height") height = std::stoi(v);
-    else if (k == "--frames") frames = std::stoi(v);
-    else if (k == "--rounds") rounds = std::stoi(v);
-    else if (k == "--threads") threads = std::stoi(v);
-    else if (k == "--label") label = std::stoi(v);
-    else {
-      fmt::print(stderr, "bench_video: unknown option {}\n", k);
-      return 2;
-    }
-  }
+  std::map<std::string, std::string> opt = {{"--model", ""},    {"--width", "640"},  {"--height", "320"},
+                                             {"--frames", "30"}, {"--rounds", "3"},   {"--threads", "2"},
+                                             {"--label", "0"}};
+  if (!bench_program::parse_options(argc, argv, "bench_video", opt)) return 2;
+  std::string model_path = opt["--model"];
+  const int width = std::stoi(opt["--width"]), height = std::stoi(opt["--height"]),
+            frames = std::stoi(opt["--frames"]), rounds = std::stoi(opt["--rounds"]),
+            threads = std::stoi(opt["--threads"]), label = std::stoi(opt["--label"]);
   const fs::path dir = fs::temp_directory_path() / fmt::format("pixood-bench-video-{}", getpid());
   fs::create_directories(dir);
   if (model_path.empty()) {

@@ -38,12 +38,13 @@ std::vector<ImageTopic> image_topics(const McapReader& reader) {
 }
 
 std::string topic_listing(const std::vector<ImageTopic>& topics) {
-  if (topics.empty()) return "  (none)\n";
+  if (topics.empty()) return "  (none)";
   size_t width = 0;
   for (const ImageTopic& t : topics) width = std::max(width, t.topic.size());
   std::string s;
   for (const ImageTopic& t : topics)
-    s += fmt::format("  {:<{}}  {:<31}  {} message(s)\n", t.topic, width, ros_type_name(t.kind), t.messages);
+    s += fmt::format("{}  {:<{}}  {:<31}  {} message(s)", s.empty() ? "" : "\n", t.topic, width, ros_type_name(t.kind),
+                     t.messages);
   return s;
 }
 

@@ -20,7 +20,7 @@ struct ImageTopic {
 
 // The topics of ROS 2 image messages (schema sensor_msgs/msg/Image or CompressedImage, encoding cdr), by name.
 std::vector<ImageTopic> image_topics(const McapReader& reader);
-// "  /camera/image_raw  sensor_msgs/msg/Image  120 messages" lines, or "  (none)".
+// "  /camera/image_raw  sensor_msgs/msg/Image  120 message(s)" lines (no newline after the last), or "  (none)".
 std::string topic_listing(const std::vector<ImageTopic>& topics);
 // The image topics named; an Error naming the log for a topic that does not exist (listing those that do), one that
 // is not ROS 2 CDR (its schema and message encodings), or one that holds no images (its type).

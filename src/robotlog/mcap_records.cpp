@@ -268,6 +268,34 @@ void write_message(ByteWriter& w, const MessageRecord& m) {
   w.end_record(at);
 }
 
+void write_chunk_index(ByteWriter& w, const ChunkIndexRecord& c) {
+  const size_t at = w.begin_record(Op::ChunkIndex);
+  w.u64(c.message_start_time);
+  w.u64(c.message_end_time);
+  w.u64(c.chunk_start_offset);
+  w.u64(c.chunk_length);
+  w.id_map(c.message_index_offsets);
+  w.u64(c.message_index_length);
+  w.string(c.compression);
+  w.u64(c.compressed_size);
+  w.u64(c.uncompressed_size);
+  w.end_record(at);
+}
+
+void write_statistics(ByteWriter& w, const StatisticsRecord& s) {
+  const size_t at = w.begin_record(Op::Statistics);
+  w.u64(s.message_count);
+  w.u16(s.schema_count);
+  w.u32(s.channel_count);
+  w.u32(s.attachment_count);
+  w.u32(s.metadata_count);
+  w.u32(s.chunk_count);
+  w.u64(s.message_start_time);
+  w.u64(s.message_end_time);
+  w.id_map(s.channel_message_counts);
+  w.end_record(at);
+}
+
 uint32_t crc32_of(std::span<const std::byte> bytes, uint32_t crc) {
   // zlib takes uInt lengths: feed large spans in pieces.
   const auto* p = reinterpret_cast<const Bytef*>(bytes.data());

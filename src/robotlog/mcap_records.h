@@ -146,6 +146,8 @@ FooterRecord parse_footer(ByteReader& r);
 void write_schema(ByteWriter& w, const SchemaRecord& s);
 void write_channel(ByteWriter& w, const ChannelRecord& c);
 void write_message(ByteWriter& w, const MessageRecord& m);
+void write_chunk_index(ByteWriter& w, const ChunkIndexRecord& c);
+void write_statistics(ByteWriter& w, const StatisticsRecord& s);
 
 // CRC-32 (zlib's, the one MCAP uses), continued from `crc`.
 uint32_t crc32_of(std::span<const std::byte> bytes, uint32_t crc = 0);

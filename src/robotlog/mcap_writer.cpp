@@ -100,33 +100,17 @@ struct McapWriter::Impl {
     group(Op::Schema, [&] { for (const SchemaRecord& r : schemas) write_schema(s, r); });
     group(Op::Channel, [&] { for (const ChannelRecord& r : channels) write_channel(s, r); });
     group(Op::Statistics, [&] {
-      const size_t at = s.begin_record(Op::Statistics);
-      s.u64(message_count);
-      s.u16(static_cast<uint16_t>(schemas.size()));
-      s.u32(static_cast<uint32_t>(channels.size()));
-      s.u32(0);
-      s.u32(0);
-      s.u32(static_cast<uint32_t>(chunk_indexes.size()));
-      s.u64(message_count > 0 ? start_time : 0);
-      s.u64(message_count > 0 ? end_time : 0);
-      s.id_map(counts);
-      s.end_record(at);
+      StatisticsRecord st;
+      st.message_count = message_count;
+      st.schema_count = static_cast<uint16_t>(schemas.size());
+      st.channel_count = static_cast<uint32_t>(channels.size());
+      st.chunk_count = static_cast<uint32_t>(chunk_indexes.size());
+      st.message_start_time = message_count > 0 ? start_time : 0;
+      st.message_end_time = message_count > 0 ? end_time : 0;
+      st.channel_message_counts = counts;
+      write_statistics(s, st);
     });
-    group(Op::ChunkIndex, [&] {
-      for (const ChunkIndexRecord& c : chunk_indexes) {
-        const size_t at = s.begin_record(Op::ChunkIndex);
-        s.u64(c.message_start_time);
-        s.u64(c.message_end_time);
-        s.u64(c.chunk_start_offset);
-        s.u64(c.chunk_length);
-        s.id_map(c.message_index_offsets);
-        s.u64(c.message_index_length);
-        s.string(c.compression);
-        s.u64(c.compressed_size);
-        s.u64(c.uncompressed_size);
-        s.end_record(at);
-      }
-    });
+    group(Op::ChunkIndex, [&] { for (const ChunkIndexRecord& c : chunk_indexes) write_chunk_index(s, c); });
     const uint64_t offsets_start = summary_start + s.size();
     for (const auto& [op, range] : groups) {
       const size_t at = s.begin_record(Op::SummaryOffset);

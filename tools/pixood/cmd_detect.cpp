@@ -72,6 +72,13 @@ void check_input_options(const DetectArgs& a, InputKind kind) {
       fail("{} applies to {} inputs only; '{}' is {}", r.flag, names(r.kinds), a.input, what);
 }
 
+// The detector of runs that draw overlays: class maps give the overlay's scoring region.
+Detector open_with_class_maps(const DetectArgs& a) {
+  DetectorOptions opt = a.options;
+  opt.class_map = true;
+  return Detector::open(a.model, opt);
+}
+
 void run_detect_mcap(const DetectArgs& a) {
   if (a.topics.empty()) {
     const std::vector<robotlog::ImageTopic> topics = robotlog::list_image_topics(a.input);
@@ -83,9 +90,7 @@ void run_detect_mcap(const DetectArgs& a) {
   if (!a.output_mcap.empty() && std::filesystem::equivalent(a.input, a.output_mcap, ec))
     fail("--output-mcap '{}' is the input log; name another file", a.output_mcap);
   const bool folder = a.output_given || a.output_mcap.empty();
-  DetectorOptions opt = a.options;
-  opt.class_map = true;  // the overlay's scoring region
-  Detector det = Detector::open(a.model, opt);
+  Detector det = open_with_class_maps(a);
   robotlog::McapDetectOptions o;
   o.input = a.input;
   o.topics = a.topics;
@@ -185,9 +190,8 @@ void run_detect(const DetectArgs& a) {
   check_input_options(a, kind);
   if (kind == InputKind::Log) return run_detect_mcap(a);
   if (kind == InputKind::Video) return run_detect_video(a);
-  DetectorOptions opt = a.options;
-  opt.class_map = true;  // the overlay's scoring region
-  Detector det = Detector::open(a.model, opt);
+  Detector det = open_with_class_maps(a);
+  const DetectorOptions& opt = a.options;
   run::DetectFolderOptions o;
   o.input = a.input;
   o.output = a.output;
