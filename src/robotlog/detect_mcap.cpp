@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <mutex>
@@ -91,10 +92,27 @@ bool is_mcap_input(const std::string& path) {
   return path.size() > 5 && path.compare(path.size() - 5, 5, ".mcap") == 0;
 }
 
+std::string bag_folder_log(const std::string& path) {
+  std::error_code ec;
+  if (!fs::is_directory(path, ec) || !fs::exists(fs::path(path) / "metadata.yaml", ec)) return "";
+  std::vector<std::string> logs;
+  for (const auto& e : fs::directory_iterator(path, ec))
+    if (e.is_regular_file(ec) && is_mcap_input(e.path().string())) logs.push_back(e.path().string());
+  std::sort(logs.begin(), logs.end());
+  if (logs.empty()) return "";
+  std::string list;
+  for (const std::string& l : logs) list += "\n  " + l;
+  PIXOOD_CHECK(logs.size() == 1, "{} is a rosbag2 bag split into {} MCAP files; detect each with --input FILE:{}", path,
+               logs.size(), list);
+  return logs.front();
+}
+
 std::vector<ImageTopic> list_image_topics(const std::string& path) { return image_topics(McapReader(path)); }
 
-McapDetectResult detect_mcap(Session& session, const McapDetectOptions& o,
+McapDetectResult detect_mcap(Session& session, const McapDetectOptions& options,
                              const std::function<void(const McapFrameResult&)>& on_frame) {
+  McapDetectOptions o = options;
+  if (const std::string log = bag_folder_log(o.input); !log.empty()) o.input = log;
   PIXOOD_CHECK(o.every >= 1, "--every: {} is not a positive number", o.every);
   PIXOOD_CHECK(!o.topics.empty(), "{}: no topic to detect (--topic)", o.input);
   const auto t0 = std::chrono::steady_clock::now();

@@ -28,9 +28,12 @@ namespace pixood::robotlog {
 
 // By name: a path ending in .mcap.
 bool is_mcap_input(const std::string& path);
+// A rosbag2 bag folder (metadata.yaml beside .mcap files): its one .mcap file; "" for any other path. A bag split
+// into several files is an Error listing them (each is a log of its own: --input one of them).
+std::string bag_folder_log(const std::string& path);
 
 struct McapDetectOptions {
-  std::string input;
+  std::string input;                // an .mcap file, or a rosbag2 bag folder holding one
   std::vector<std::string> topics;  // image topics to detect (at least one)
   std::string start, end;           // parse_time_bound's forms; "" = the log's ends
   int every = 1;                    // every N-th message of each topic

@@ -120,8 +120,9 @@ struct McapReader::Impl {
                      std::memcmp(bytes.data(), kMcapMagic.data(), kMcapMagic.size()) == 0,
                  "{}: not an MCAP file (it does not start with the MCAP magic bytes 89 4D 43 41 50 30 0D 0A)", path);
     read_header();
-    if (!read_summary()) {
+    if (!read_summary()) {  // what a summary that was not trusted left is forgotten
       schemas.clear(), channels.clear(), chunks.clear();
+      start_time = end_time = 0, any_message = false;
       scan();
     }
     for (auto& [id, ch] : channels) {

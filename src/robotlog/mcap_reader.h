@@ -11,6 +11,9 @@
 // record and its byte offset. next() delivers every message before the damage, then throws. With keep_going a
 // damaged chunk (CRC mismatch, corrupt compressed data, a record inside it that does not parse) is skipped and
 // listed in damage() instead; a file cut short still ends in an error once its messages are delivered.
+//
+// Memory: the selected messages' places (40 bytes each), all messages' when the file is scanned, and the last few
+// decompressed chunks.
 #pragma once
 #include <cstdint>
 #include <map>

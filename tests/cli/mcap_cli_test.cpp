@@ -149,6 +149,23 @@ TEST(McapCli, WithoutTopicTheImageTopicsAreListed) {
   EXPECT_THAT(r.out, ::testing::Not(HasSubstr("/imu")));
 }
 
+TEST(McapCli, BagFolderIsReadAsItsLogFile) {
+  test::TempDir tmp;
+  const std::string model = test::make_tiny_cli_model(tmp);
+  fs::create_directories(tmp / "bag");
+  std::ofstream(tmp / "bag" / "metadata.yaml") << "rosbag2_bagfile_information:\n";
+  fs::copy_file(log_path("drive.mcap"), tmp / "bag" / "bag_0.mcap");
+  const auto r = test::run_cli({"detect", "--model", model, "--input", (tmp / "bag").string(), "--topic",
+                                "/camera/rear/image_raw", "--output", (tmp / "o").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("3 message(s) of " + (tmp / "bag" / "bag_0.mcap").string()));
+  fs::copy_file(log_path("drive.mcap"), tmp / "bag" / "bag_1.mcap");
+  test::expect_error(test::run_cli({"detect", "--model", model, "--input", (tmp / "bag").string(), "--topic",
+                                    "/camera/rear/image_raw"}),
+                     (tmp / "bag").string() + " is a rosbag2 bag split into 2 MCAP files; detect each with --input "
+                     "FILE:\n  " + (tmp / "bag" / "bag_0.mcap").string());
+}
+
 TEST(McapCli, EveryWindowAndCopiedTopics) {
   test::TempDir tmp;
   const std::string model = test::make_tiny_cli_model(tmp);

@@ -183,7 +183,9 @@ void run_detect_video(const DetectArgs& a) {
 #endif
 }
 
-void run_detect(const DetectArgs& a) {
+void run_detect(DetectArgs a) {
+  // A rosbag2 bag folder is read as its log file.
+  if (const std::string log = robotlog::bag_folder_log(a.input); !log.empty()) a.input = log;
   const InputKind kind = robotlog::is_mcap_input(a.input) ? InputKind::Log
                          : video::is_video_input(a.input) ? InputKind::Video
                                                           : InputKind::Images;
