@@ -1,7 +1,7 @@
 // Robot-log throughput: `pixood detect --input LOG.mcap` (robotlog::detect_mcap) against `pixood detect --input
 // FOLDER` (run::detect_folder) on the same frames — the folder holds them as PNG files, the log as sensor_msgs/Image
 // rgb8 messages in zstd chunks — with the same outputs (each frame's .anomaly.npy and .overlay.png), and the log
-// path writing an output log (--output-mcap) instead. Rounds run the three one after the other (interleaved, so the
+// path writing an output log (--out-mcap) instead. Rounds run the three one after the other (interleaved, so the
 // machine's load changes touch all three alike); medians, and each round's log / folder frame-rate ratio.
 //
 // usage: bench_mcap [--model M.pixood] [--width 640] [--height 320] [--frames 20] [--rounds 3] [--threads 2]
@@ -117,7 +117,7 @@ int main(int argc, char** argv) {
   };
   row("folder of PNGs -> .npy + .overlay.png", t_folder);
   row("MCAP log -> .npy + .overlay.png (--output)", t_log);
-  row("MCAP log -> output log (--output-mcap)", t_out_log);
+  row("MCAP log -> output log (--out-mcap)", t_out_log);
   fs::remove_all(dir);
   return 0;
 }

@@ -86,7 +86,7 @@ TEST(McapCli, MapsAndOverlaysEqualDetectOnTheSamePictureAsAnImage) {
   const fs::path out = tmp / "out", log = tmp / "out.mcap";
   const auto r = test::run_cli({"detect", "--model", model, "--input", log_path("drive.mcap"), "--topic",
                                 "/camera/front/image_raw", "--topic", "/camera/rear/image_raw", "--topic",
-                                "/camera/front/image_raw/compressed", "--output", out.string(), "--output-mcap",
+                                "/camera/front/image_raw/compressed", "--output", out.string(), "--out-mcap",
                                 log.string()});
   ASSERT_EQ(r.exit_code, 0) << r.out;
   EXPECT_THAT(r.out, HasSubstr("12 message(s) of"));
@@ -173,11 +173,11 @@ TEST(McapCli, EveryWindowAndCopiedTopics) {
   // 0.1 s .. ROS time t0 + 0.45 s: front at 100..400 ms (every 2nd: 100, 300).
   const auto r = test::run_cli({"detect", "--model", model, "--input", log_path("drive.mcap"), "--topic",
                                 "/camera/front/image_raw", "--start", "0.1", "--end", "1700000000.45", "--every", "2",
-                                "--output-mcap", log.string(), "--copy-topics"});
+                                "--out-mcap", log.string(), "--copy-topics"});
   ASSERT_EQ(r.exit_code, 0) << r.out;
   EXPECT_THAT(r.out, HasSubstr("2 message(s) of"));
   EXPECT_THAT(r.out, HasSubstr("between log times 1700000000.100000000 and 1700000000.450000000"));
-  EXPECT_FALSE(fs::exists(tmp / "detect-out")) << "--output-mcap alone writes no folder";
+  EXPECT_FALSE(fs::exists(tmp / "detect-out")) << "--out-mcap alone writes no folder";
   const uint64_t t0 = expected()["t0"];
   std::vector<uint64_t> ms;
   for (const Msg& m : messages(log.string(), "/camera/front/image_raw/anomaly")) ms.push_back((m.log_time - t0) / 1000000);
@@ -193,7 +193,7 @@ TEST(McapCli, EveryWindowAndCopiedTopics) {
   EXPECT_EQ(out.channels().at(1).schema->name, "sensor_msgs/msg/Image");
   // Copying a log that already holds pixood's outputs would write them twice: refused.
   const auto again = test::run_cli({"detect", "--model", model, "--input", log.string(), "--topic",
-                                    "/camera/front/image_raw", "--output-mcap", (tmp / "o2.mcap").string(),
+                                    "/camera/front/image_raw", "--out-mcap", (tmp / "o2.mcap").string(),
                                     "--copy-topics"});
   test::expect_error(again, "--copy-topics: " + log.string() + " already has a topic /camera/front/image_raw/anomaly");
   // A window without messages.
@@ -221,7 +221,7 @@ TEST(McapCli, DamageEndsAfterTheGoodMessagesOrIsSkippedWithKeepGoing) {
   const std::string model = test::make_tiny_cli_model(tmp);
   const fs::path log = tmp / "t.mcap";
   const auto cut = test::run_cli({"detect", "--model", model, "--input", log_path("bad/truncated.mcap"), "--topic",
-                                  "/cam", "--output-mcap", log.string()});
+                                  "/cam", "--out-mcap", log.string()});
   test::expect_error(cut, "truncated.mcap: Chunk record at offset 1265: declares 384 content bytes, but only 31 remain "
                           "in the file (truncated, or a corrupt length); the 2 message(s) before it were detected "
                           "and written into " + log.string());

@@ -250,9 +250,10 @@ COMMANDS = {
     "ros2 bag record -s mcap -o drive /camera/front/image_raw /camera/front/image_raw/compressed /tf /odom":
         {"exclude": NEEDS_ROS2},
     "ros2 bag info drive-anomaly.mcap ros2 bag play drive-anomaly.mcap": {"exclude": NEEDS_ROS2},
+    "pixood detect --input LOG.mcap --topic T": {"options": "detect"},
     "pixood detect --model city.pixood --input drive.mcap": {"run": {"exit": 2, "stderr_has": "its image topics are:"}},
     "pixood detect --model city.pixood --input drive.mcap --topic /camera/front/image_raw --topic "
-    "/camera/front/image_raw/compressed --output-mcap drive-anomaly.mcap --copy-topics":
+    "/camera/front/image_raw/compressed --out-mcap drive-anomaly.mcap --copy-topics":
         {"run": {"files": ["drive-anomaly.mcap"]}},
     "pixood detect --model city.pixood --input drive.mcap --topic /camera/front/image_raw --start 0.2 --end 0.4 "
     "--output drive-maps/": {"run": {"files": ["drive-maps/frames.csv", "drive-maps/mcap.json",

@@ -1,5 +1,5 @@
 """ROS 2 logs (docs/robot-logs.md) against an implementation independent of pixood: the output log of
-`pixood detect --input LOG.mcap --output-mcap` read back by PyPI `mcap` (chunk CRCs checked) and
+`pixood detect --input LOG.mcap --out-mcap` read back by PyPI `mcap` (chunk CRCs checked) and
 `mcap-ros2-support` (CDR decoding): topics, schemas, message counts, header stamps and log times equal to the
 input's, the decoded 32FC1 maps equal to the .npy maps the same run wrote; Session.detect_mcap yielding the same
 maps; pixood.McapWriter's logs read back by both readers. The input logs are tests/fixtures/mcap (written by the same
@@ -37,7 +37,7 @@ def decoded(path, topics=None):
 def log_run(model, work):
     out, log = work / "mcap-out", work / "mcap-out.mcap"
     cli("detect", "--model", model, "--input", DRIVE, *sum((["--topic", t] for t in TOPICS), []), "--output", out,
-        "--output-mcap", log, "--copy-topics", "--threads", "1")
+        "--out-mcap", log, "--copy-topics", "--threads", "1")
     return out, log
 
 

@@ -51,7 +51,7 @@ void check_input_options(const DetectArgs& a, InputKind kind) {
       {"--save-classes", a.save_classes, {K::Images}},         {"--save-heatmap", a.save_heatmap, {K::Images}},
       {"--keep-going", a.keep_going, {K::Images, K::Log}},     {"--topic", !a.topics.empty(), {K::Log}},
       {"--start", !a.start.empty(), {K::Log}},                 {"--end", !a.end.empty(), {K::Log}},
-      {"--output-mcap", !a.output_mcap.empty(), {K::Log}},     {"--copy-topics", a.copy_topics, {K::Log}}};
+      {"--out-mcap", !a.output_mcap.empty(), {K::Log}},     {"--copy-topics", a.copy_topics, {K::Log}}};
   const auto names = [](const std::vector<K>& kinds) {  // "image, folder and MCAP log"
     std::vector<std::string> words;
     for (K k : kinds) {
@@ -88,7 +88,7 @@ void run_detect_mcap(const DetectArgs& a) {
   }
   std::error_code ec;
   if (!a.output_mcap.empty() && std::filesystem::equivalent(a.input, a.output_mcap, ec))
-    fail("--output-mcap '{}' is the input log; name another file", a.output_mcap);
+    fail("--out-mcap '{}' is the input log; name another file", a.output_mcap);
   const bool folder = a.output_given || a.output_mcap.empty();
   Detector det = open_with_class_maps(a);
   robotlog::McapDetectOptions o;
@@ -249,7 +249,7 @@ void add_detect_command(CLI::App& app) {
           "PATH|URL"));
   CLI::Option* output = cmd->add_option(
       "--output", a->output,
-      "Output folder (default detect-out, created if missing; for a log given --output-mcap, only when named); a "
+      "Output folder (default detect-out, created if missing; for a log given --out-mcap, only when named); a "
       "rerun over images skips the frames it finished (a video or log run starts over)");
   cmd->add_option("--size", a->options.label, "Resolution label S (default: the model's)")->check(positive());
   add_scoring_option(cmd, a->options.scoring);
@@ -293,11 +293,11 @@ void add_detect_command(CLI::App& app) {
                   "(1700000000.25)")
       ->check(log_time("--start"));
   cmd->add_option("--end", a->end, "Log input: last log time (as --start)")->check(log_time("--end"));
-  cmd->add_option("--output-mcap", a->output_mcap,
+  cmd->add_option("--out-mcap,--output-mcap", a->output_mcap,
                   "Log input: write an MCAP log with TOPIC/anomaly (32FC1 Image) and TOPIC/overlay (PNG "
                   "CompressedImage) for each topic, stamped as its messages");
   cmd->add_flag("--copy-topics", a->copy_topics,
-                "Log input: also copy every message of the input (within --start/--end) into --output-mcap");
+                "Log input: also copy every message of the input (within --start/--end) into --out-mcap");
   add_backend_option(cmd, a->options.backend);
   add_precision_option(cmd, a->options.precision);
   cmd->add_option("--threads", a->options.threads, "Threads (default: all cores)")->check(non_negative());
@@ -311,7 +311,7 @@ void add_detect_command(CLI::App& app) {
     a->output_given = output->count() > 0;
     check_output_folder(a->output, "--output");
     if (!a->video_out.empty()) check_output_file(a->video_out, "--video-out");
-    if (!a->output_mcap.empty()) check_output_file(a->output_mcap, "--output-mcap");
+    if (!a->output_mcap.empty()) check_output_file(a->output_mcap, "--out-mcap");
     if (checks_only()) return;
     run_detect(*a);
   });
