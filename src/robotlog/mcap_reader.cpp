@@ -136,7 +136,7 @@ struct McapReader::Impl {
     const auto [op, content] = frame(bytes, pos, [&](uint8_t o) { return at(o, pos); }, "file");
     PIXOOD_CHECK(op == static_cast<uint8_t>(Op::Header),
                  "{}: the first record is a {} record; an MCAP file starts with a Header", path, op_name(op));
-    ByteReader r(content, [&] { return at(op, pos); });
+    ByteReader r(content, [&, op = op] { return at(op, pos); });
     profile = r.string("profile");
   }
 
@@ -224,10 +224,10 @@ struct McapReader::Impl {
     if (op != static_cast<uint8_t>(Op::MessageIndex))
       fail("{}: the chunk index of the chunk at offset {} points to offset {} for channel {}, which holds a {} "
            "record, not a Message Index", path, c.offset, pos, channel, op_name(op));
-    ByteReader r(content, [&] { return at(op, pos); });
+    ByteReader r(content, [&, op = op] { return at(op, pos); });
     const uint16_t id = r.u16("channel_id");
     PIXOOD_CHECK(id == channel, "{}: is for channel {}; the chunk index says channel {}", at(op, pos), id, channel);
-    ByteReader list(r.bytes32("records"), [&] { return at(op, pos); });
+    ByteReader list(r.bytes32("records"), [&, op = op] { return at(op, pos); });
     std::vector<std::pair<uint64_t, uint64_t>> out;
     while (list.remaining() > 0) {
       const uint64_t t = list.u64("log_time");
