@@ -186,6 +186,8 @@ COMMANDS = {
     "scripts/fuzz_campaign.sh build-fuzz 0.7 fuzz_model fuzz_labels fuzz_safetensors fuzz_npy fuzz_pth fuzz_image":
         {"exclude": "the recorded campaign (hours)"},
     "scripts/fuzz_campaign.sh build-fuzz 0.0834 fuzz_cli": {"exclude": "the recorded campaign (minutes)"},
+    "scripts/fuzz_campaign.sh build-fuzz 0.34 fuzz_mcap fuzz_cdr": {"exclude": "the recorded campaign (20 minutes)"},
+    "./run fuzz-campaign HOURS fuzz_mcap": {"exclude": "the fuzz campaign (hours); ./run test runs each fuzzer for 5 s"},
     "python scripts/convert_pixood_checkpoint.py --help":
         {"run": {"cwd": "source", "block_imports": ["numpy", "scipy", "torch", "safetensors", "yaml"]}},
     # docs/eval.md
