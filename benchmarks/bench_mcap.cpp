@@ -2,7 +2,8 @@
 // FOLDER` (run::detect_folder) on the same frames — the folder holds them as PNG files, the log as sensor_msgs/Image
 // rgb8 messages in zstd chunks — with the same outputs (each frame's .anomaly.npy and .overlay.png), and the log
 // path writing an output log (--out-mcap) instead. Rounds run the three one after the other (interleaved, so the
-// machine's load changes touch all three alike); medians, and each round's log / folder frame-rate ratio.
+// machine's load changes touch all three alike; every other round in reverse order); medians, and each round's
+// log / folder frame-rate ratio.
 //
 // usage: bench_mcap [--model M.pixood] [--width 640] [--height 320] [--frames 20] [--rounds 3] [--threads 2]
 // Without --model: a random DINOv3 ViT-S/16 (12 blocks, 19 classes x 100 prototypes, label 320), as bench_video.
@@ -83,22 +84,32 @@ int main(int argc, char** argv) {
   mo.caption = run::overlay_caption(det.info(), det.classes(), -1);
   mo.num_classes = static_cast<int>(det.info().classes.size());
   std::vector<double> t_folder, t_log, t_out_log;
-  for (int r = 0; r < rounds; ++r) {
-    for (const char* d : {"out-folder", "out-log"}) fs::remove_all(dir / d);
-    fs::remove(dir / "out.mcap");
-    auto t0 = Clock::now();
-    const int64_t n_folder = run::detect_folder(det, fo).run.processed;
+  const auto run_folder = [&] {
+    fs::remove_all(dir / "out-folder");
+    const auto t0 = Clock::now();
+    const int64_t n = run::detect_folder(det, fo).run.processed;
     t_folder.push_back(seconds_since(t0));
-    mo.output = (dir / "out-log").string(), mo.output_mcap.clear();
-    t0 = Clock::now();
-    const int64_t n_log = robotlog::detect_mcap(det.session(), mo).detected;
-    t_log.push_back(seconds_since(t0));
-    mo.output.clear(), mo.output_mcap = (dir / "out.mcap").string();
-    t0 = Clock::now();
-    const int64_t n_out = robotlog::detect_mcap(det.session(), mo).detected;
-    t_out_log.push_back(seconds_since(t0));
-    if (n_folder != frames || n_log != frames || n_out != frames) {
-      fmt::print(stderr, "bench_mcap: {} / {} / {} frames detected of {}\n", n_folder, n_log, n_out, frames);
+    return n;
+  };
+  const auto run_log = [&](bool to_log) {
+    fs::remove_all(dir / "out-log");
+    fs::remove(dir / "out.mcap");
+    mo.output = to_log ? "" : (dir / "out-log").string();
+    mo.output_mcap = to_log ? (dir / "out.mcap").string() : "";
+    const auto t0 = Clock::now();
+    const int64_t n = robotlog::detect_mcap(det.session(), mo).detected;
+    (to_log ? t_out_log : t_log).push_back(seconds_since(t0));
+    return n;
+  };
+  for (int r = 0; r < rounds; ++r) {
+    // Odd rounds run the three in the other order: what one run leaves behind (page cache, writeback) touches
+    // each path alike.
+    const bool forward = r % 2 == 0;
+    const int64_t a = forward ? run_folder() : run_log(true);
+    const int64_t b = run_log(false);
+    const int64_t c = forward ? run_log(true) : run_folder();
+    if (a != frames || b != frames || c != frames) {
+      fmt::print(stderr, "bench_mcap: {} / {} / {} frames detected of {}\n", a, b, c, frames);
       return 1;
     }
   }
