@@ -253,6 +253,7 @@ COMMANDS = {
         {"exclude": NEEDS_ROS2},
     "ros2 bag info drive-anomaly.mcap ros2 bag play drive-anomaly.mcap": {"exclude": NEEDS_ROS2},
     "pixood detect --input LOG.mcap --topic T": {"options": "detect"},
+    "pixood detect --input FOLDER": {"options": "detect"},
     "pixood detect --model city.pixood --input drive.mcap": {"run": {"exit": 2, "stderr_has": "its image topics are:"}},
     "pixood detect --model city.pixood --input drive.mcap --topic /camera/front/image_raw --topic "
     "/camera/front/image_raw/compressed --out-mcap drive-anomaly.mcap --copy-topics":
