@@ -94,6 +94,7 @@ uint64_t parse_time_bound(const std::string& text, uint64_t log_start, uint64_t 
   const auto digits = [](const std::string& s) { return std::all_of(s.begin(), s.end(), ::isdigit); };
   if (!digits(whole) || !digits(frac) || whole.size() > 11 || frac.size() > 9) bad();
   const uint64_t sec = whole.empty() ? 0 : std::stoull(whole);
+  PIXOOD_CHECK(sec < UINT64_MAX / kNs, "{}: '{}' lies past the largest log time (about 18446744073 s)", option, text);
   uint64_t ns = 0;
   for (size_t i = 0; i < 9; ++i) ns = ns * 10 + (i < frac.size() ? static_cast<uint64_t>(frac[i] - '0') : 0);
   const uint64_t t = sec * kNs + ns;

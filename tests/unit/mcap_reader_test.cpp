@@ -276,6 +276,8 @@ TEST(McapReader, TimeBoundsAreOffsetsOrRosTimes) {
   for (const char* bad : {"-1", "1e3", "abc", ".", "1.2.3", "1.0000000001", " 1"})
     test::expect_error([&] { parse_time_bound(bad, start, 0, "--start"); },
                        fmt::format("--start: '{}' is not a time (seconds from the log's first message", bad));
+  test::expect_error([&] { parse_time_bound("99999999999", start, 0, "--end"); },
+                     "--end: '99999999999' lies past the largest log time");
   EXPECT_EQ(format_log_time(1'700'000'000'000'000'042), "1700000000.000000042");
 }
 
