@@ -68,7 +68,7 @@ class CudaBackend final : public Backend {
 #else
   BackendKind kind() const override { return BackendKind::Cuda; }
 #endif
-  bool supports(Precision) const override { return true; }
+  bool supports(Precision p) const override { return p != Precision::INT8; }  // int8: the CPU backends
   bool host_memory() const override { return false; }
 
   Buffer allocate(size_t bytes) override {
