@@ -127,7 +127,7 @@ int main(int argc, char** argv) {
                n / median(t), median(t_folder) / median(t), each, median(ratios));
   };
   row("folder of PNGs -> .npy + .overlay.png", t_folder);
-  row("MCAP log -> .npy + .overlay.png (--output)", t_log);
+  row("MCAP log -> .npy + .overlay.png (--out)", t_log);
   row("MCAP log -> output log (--out-mcap)", t_out_log);
   fs::remove_all(dir);
   return 0;

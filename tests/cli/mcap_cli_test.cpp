@@ -86,7 +86,7 @@ TEST(McapCli, MapsAndOverlaysEqualDetectOnTheSamePictureAsAnImage) {
   const fs::path out = tmp / "out", log = tmp / "out.mcap";
   const auto r = test::run_cli({"detect", "--model", model, "--input", log_path("drive.mcap"), "--topic",
                                 "/camera/front/image_raw", "--topic", "/camera/rear/image_raw", "--topic",
-                                "/camera/front/image_raw/compressed", "--output", out.string(), "--out-mcap",
+                                "/camera/front/image_raw/compressed", "--out", out.string(), "--out-mcap",
                                 log.string()});
   ASSERT_EQ(r.exit_code, 0) << r.out;
   EXPECT_THAT(r.out, HasSubstr("12 message(s) of"));
@@ -156,7 +156,7 @@ TEST(McapCli, BagFolderIsReadAsItsLogFile) {
   std::ofstream(tmp / "bag" / "metadata.yaml") << "rosbag2_bagfile_information:\n";
   fs::copy_file(log_path("drive.mcap"), tmp / "bag" / "bag_0.mcap");
   const auto r = test::run_cli({"detect", "--model", model, "--input", (tmp / "bag").string(), "--topic",
-                                "/camera/rear/image_raw", "--output", (tmp / "o").string()});
+                                "/camera/rear/image_raw", "--out", (tmp / "o").string()});
   ASSERT_EQ(r.exit_code, 0) << r.out;
   EXPECT_THAT(r.out, HasSubstr("3 message(s) of " + (tmp / "bag" / "bag_0.mcap").string()));
   fs::copy_file(log_path("drive.mcap"), tmp / "bag" / "bag_1.mcap");
@@ -198,7 +198,7 @@ TEST(McapCli, EveryWindowAndCopiedTopics) {
   test::expect_error(again, "--copy-topics: " + log.string() + " already has a topic /camera/front/image_raw/anomaly");
   // A window without messages.
   test::expect_error(test::run_cli({"detect", "--model", model, "--input", log_path("drive.mcap"), "--topic",
-                                    "/camera/rear/image_raw", "--start", "0.6", "--output", (tmp / "x").string()}),
+                                    "/camera/rear/image_raw", "--start", "0.6", "--out", (tmp / "x").string()}),
                      "no message of /camera/rear/image_raw between log times 1700000000.600000000 and "
                      "1700000000.600000000 (the log spans 1700000000.000000000 .. 1700000000.600000000)");
 }
@@ -208,7 +208,7 @@ TEST(McapCli, LiveKeepsTheLogsClock) {
   const std::string model = test::make_tiny_cli_model(tmp);
   const auto t = std::chrono::steady_clock::now();
   const auto r = test::run_cli({"detect", "--model", model, "--input", log_path("drive.mcap"), "--topic",
-                                "/camera/front/image_raw", "--live", "--output", (tmp / "o").string()});
+                                "/camera/front/image_raw", "--live", "--out", (tmp / "o").string()});
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const nlohmann::json j = nlohmann::json::parse(std::ifstream(tmp / "o" / "mcap.json"));
@@ -227,7 +227,7 @@ TEST(McapCli, DamageEndsAfterTheGoodMessagesOrIsSkippedWithKeepGoing) {
                           "and written into " + log.string());
   EXPECT_EQ(messages(log.string(), "/cam/anomaly").size(), 2u) << "the output log is finished with the good messages";
   const auto kept = test::run_cli({"detect", "--model", model, "--input", log_path("bad/crc.mcap"), "--topic", "/cam",
-                                   "--keep-going", "--output", (tmp / "k").string()});
+                                   "--keep-going", "--out", (tmp / "k").string()});
   test::expect_error(kept, "1 damaged chunk(s) or message(s) skipped; the outputs hold every other message");
   EXPECT_THAT(kept.out, HasSubstr("crc.mcap: Chunk record at offset 1383: CRC mismatch"));
   EXPECT_THAT(kept.out, HasSubstr("2 message(s) of"));

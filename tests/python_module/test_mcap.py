@@ -36,7 +36,7 @@ def decoded(path, topics=None):
 @pytest.fixture(scope="module")
 def log_run(model, work):
     out, log = work / "mcap-out", work / "mcap-out.mcap"
-    cli("detect", "--model", model, "--input", DRIVE, *sum((["--topic", t] for t in TOPICS), []), "--output", out,
+    cli("detect", "--model", model, "--input", DRIVE, *sum((["--topic", t] for t in TOPICS), []), "--out", out,
         "--out-mcap", log, "--copy-topics", "--threads", "1")
     return out, log
 
