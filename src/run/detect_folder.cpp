@@ -72,6 +72,12 @@ void FrameWriter::write_pictures(const Image& img, std::span<const float> anomal
   if (save_heatmap_) write_png(stem + ".heatmap.png", anomaly_heatmap(img.width, img.height, anomaly, threshold()));
 }
 
+RawImage overlay_picture(const Image& image, const Detection& d, const OverlayCaption& caption, int num_classes) {
+  PIXOOD_CHECK(d.class_map.size() == d.anomaly.size(), "detect: the session was made without class maps");
+  const std::vector<uint8_t> region = scoring_region(d.width, d.height, d.class_map, d.classes, num_classes);
+  return anomaly_overlay(image, d.anomaly, region, caption);
+}
+
 StageTimes FrameWriter::run(Session& session, const std::string& input, const std::string& stem) {
   const Image img = load_rgb(input);
   session.detect(img, d_);
