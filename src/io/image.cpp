@@ -9,6 +9,7 @@
 #include "core/limits.h"
 #include "io/atomic_file.h"
 #include "io/image_codecs.h"
+#include "io/regular_file.h"
 
 namespace pixood::io {
 
@@ -60,14 +61,8 @@ RawImage decode_image(std::span<const uint8_t> bytes, const std::string& name_fo
 }
 
 RawImage read_image(const std::string& path) {
-  std::ifstream f(path, std::ios::binary | std::ios::ate);
-  if (!f) fail("cannot open image {}: {}", path, std::strerror(errno));
-  const std::streamoff size = f.tellg();
-  if (size < 0) fail("cannot read image {}", path);
-  std::vector<uint8_t> bytes(static_cast<size_t>(size));
-  f.seekg(0);
-  if (!f.read(reinterpret_cast<char*>(bytes.data()), size)) fail("cannot read image {}", path);
-  return decode_image(bytes, path);
+  // A FIFO or a device would block the read forever; a folder is no image.
+  return decode_image(read_regular_file(path, "image"), path);
 }
 
 Image to_rgb(const RawImage& raw) {

@@ -109,7 +109,7 @@ TEST(ImageDecode, BadFilesNameTheFileAndTheProblem) {
   ::unsetenv("PIXOOD_MAX_IMAGE_PIXELS");
   expect_error(image_fixture("not_an_image.gif"), {"unsupported image format GIF"});
   expect_error(image_fixture("random.bin"), {"unsupported image format (not PNG or JPEG)"});
-  expect_error(image_fixture("no_such_file.png"), {"cannot open image"});
+  expect_error(image_fixture("no_such_file.png"), {"does not exist"});
   test::TempDir dir;
   test::write_file(dir / "empty.png", {});
   expect_error((dir / "empty.png").string(), {"empty file"});
