@@ -16,5 +16,8 @@ std::vector<Precision> backend_precisions(BackendKind kind);
 // setter pixood has: opening models and sessions never changes it.
 void set_default_threads(int threads);
 int default_threads();
+// The most threads any call takes (threads options, set_default_threads): 4 per hardware thread, at least 64.
+// More is refused with an Error naming the bound.
+int max_threads();
 
 }  // namespace pixood

@@ -3,6 +3,7 @@
 
 #include "backend/backend.h"
 #include "core/check.h"
+#include "core/limits.h"
 #include "core/threads.h"
 #include "model/backbone_loader.h"
 #include "model/random_model.h"
@@ -23,7 +24,7 @@ Backbone& Backbone::operator=(Backbone&&) noexcept = default;
 Backbone::~Backbone() = default;
 
 Backbone Backbone::load(const std::string& path, const BackboneOptions& options) {
-  PIXOOD_CHECK(options.threads >= 0, "BackboneOptions::threads: {} is negative", options.threads);
+  check_thread_count(options.threads, "BackboneOptions::threads");
   auto impl = std::make_unique<Impl>();
   std::shared_ptr<Backend> backend = get_backend(options.backend);
   PIXOOD_CHECK(backend->supports(options.precision), "the {} backend does not compute in {}", backend->name(),

@@ -11,6 +11,7 @@ namespace {
 LoadedBackbone load_model_backbone(const std::string& path, const PixoodModel& m) {
   BackboneLoadOptions bo;
   bo.heads = m.backbone.heads;
+  bo.heads_source = "the model's backbone.heads";
   bo.pos_interp = m.backbone.pos_interp;
   if (m.backbone.path.empty()) {
     bo.sibling_config = false;

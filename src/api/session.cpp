@@ -6,6 +6,7 @@
 
 #include "api/model_impl.h"
 #include "core/check.h"
+#include "core/limits.h"
 #include "core/lru.h"
 #include "core/threads.h"
 
@@ -30,7 +31,7 @@ Session::~Session() = default;
 
 Session Model::session(const SessionOptions& o) const {
   PIXOOD_CHECK(o.label >= 0, "SessionOptions::label: {} is negative (0 = the model's label)", o.label);
-  PIXOOD_CHECK(o.threads >= 0, "SessionOptions::threads: {} is negative (0 = the process default)", o.threads);
+  check_thread_count(o.threads, "SessionOptions::threads");
   PIXOOD_CHECK(o.plans.max_plans >= 1, "SessionOptions::plans.max_plans must be at least 1");
   const PixoodModel& m = impl_->head;
   auto impl = std::make_unique<Session::Impl>(impl_, o);

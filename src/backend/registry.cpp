@@ -8,6 +8,7 @@
 #include "backend/cuda_plugin.h"
 #include "backend/ref/ref_kernels.h"
 #include "core/check.h"
+#include "core/limits.h"
 #include "core/threads.h"
 #include "pixood/runtime.h"
 
@@ -98,9 +99,11 @@ std::vector<Precision> backend_precisions(BackendKind kind) {
 }
 
 void set_default_threads(int threads) {
-  PIXOOD_CHECK(threads >= 0, "set_default_threads: {} is negative", threads);
+  check_thread_count(threads, "set_default_threads");
   process_default_threads().store(threads);
 }
+
+int max_threads() { return thread_limit(); }
 
 int default_threads() {
   const int n = process_default_threads().load();

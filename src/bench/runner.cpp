@@ -12,11 +12,13 @@
 
 #include "bench/baseline.h"
 #include "core/check.h"
+#include "core/limits.h"
 #include "core/stopwatch.h"
 #include "core/threads.h"
 #include "model/pixood_model.h"
 #include "pixood/detector.h"
 #include "pixood/model.h"
+#include "pixood/numbers.h"
 #include "pixood/runtime.h"
 #include "stages/preprocess.h"
 
@@ -154,13 +156,15 @@ std::vector<uint8_t> generated_frame_png(int width, int height) {
 }
 
 BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
-  PIXOOD_CHECK(o.iters >= 1, "--iters must be at least 1, got {}", o.iters);
-  PIXOOD_CHECK(o.warmup >= 0, "--warmup must be 0 or more, got {}", o.warmup);
-  PIXOOD_CHECK(o.baseline_iters >= 0, "--baseline-iters must be 0 or more, got {}", o.baseline_iters);
-  PIXOOD_CHECK(o.threads >= 0, "--threads must be 0 or more, got {}", o.threads);
-  PIXOOD_CHECK(o.size >= 0, "--size must be positive, got {}", o.size);
-  PIXOOD_CHECK(o.sessions >= 1, "--sessions must be at least 1, got {}", o.sessions);
-  PIXOOD_CHECK(o.soak >= 0, "--soak must be 0 or more frames, got {}", o.soak);
+  check_in_range(o.iters, "--iters", 1, kMaxBenchIters);
+  check_in_range(o.warmup, "--warmup", 0, kMaxBenchIters);
+  check_in_range(o.baseline_iters, "--baseline-iters", 0, kMaxBenchIters);
+  check_thread_count(o.threads, "--threads");
+  check_in_range(o.size, "--size", 0, kMaxModelLabel);
+  check_in_range(o.sessions, "--sessions", 1, kMaxBenchSessions);
+  check_thread_count(static_cast<int64_t>(o.threads) * o.sessions, "--threads x --sessions");
+  check_in_range(o.soak, "--soak", 0, kMaxSoakFrames);
+  check_in_range(o.soak_window, "--soak-window", std::max(1, o.soak / 100'000), kMaxSoakFrames);
   PIXOOD_CHECK(o.soak == 0 || (!o.baseline && !o.accuracy && o.sessions == 1),
                "--soak runs alone: leave out --baseline, --accuracy and --sessions");
   PIXOOD_CHECK(std::filesystem::is_regular_file(o.model), "--model '{}' does not exist or is not a file", o.model);

@@ -19,6 +19,11 @@
 
 namespace pixood::bench {
 
+// Bounds of the counts (beyond them a run takes days or its timings no longer fit in memory).
+inline constexpr int kMaxBenchIters = 1'000'000;
+inline constexpr int kMaxBenchSessions = 64;
+inline constexpr int kMaxSoakFrames = 100'000'000;
+
 struct BenchOptions {
   std::string model;
   std::string image;  // PNG/JPEG decoded every iteration; "" = a generated frame encoded as PNG

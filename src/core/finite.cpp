@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "core/check.h"
+#include "core/half.h"
 
 namespace pixood {
 
@@ -23,7 +24,64 @@ std::optional<int64_t> scan(const Tensor& t, U exponent_mask) {
   return std::nullopt;
 }
 
+// |v| > bound (or NaN/Inf) on the bits: for IEEE formats, the magnitude bits order as the magnitudes do.
+template <class U, class F>
+std::optional<int64_t> scan_above(const Tensor& t, U magnitude_mask, F bound) {
+  U limit;
+  std::memcpy(&limit, &bound, sizeof(U));
+  const auto* p = static_cast<const unsigned char*>(t.data());
+  const int64_t n = t.numel();
+  for (int64_t i = 0; i < n; ++i) {
+    U v;
+    std::memcpy(&v, p + static_cast<size_t>(i) * sizeof(U), sizeof(U));
+    if ((v & magnitude_mask) > limit) return i;
+  }
+  return std::nullopt;
+}
+
+template <class F>
+std::optional<int64_t> scan_half(const Tensor& t, F to_float, double bound) {
+  const auto* p = static_cast<const uint16_t*>(t.data());
+  for (int64_t i = 0; i < t.numel(); ++i) {
+    const float v = to_float(p[i]);
+    if (!(std::fabs(v) <= bound)) return i;
+  }
+  return std::nullopt;
+}
+
 }  // namespace
+
+std::optional<int64_t> first_outside(const Tensor& t, double bound) {
+  if (t.numel() == 0 || t.data() == nullptr) return std::nullopt;
+  switch (t.dtype()) {
+    case DType::F64: return scan_above<uint64_t>(t, 0x7fffffffffffffffULL, bound);
+    case DType::F32: return scan_above<uint32_t>(t, 0x7fffffffU, static_cast<float>(bound));
+    case DType::F16: return scan_half(t, f16_to_f32, bound);
+    case DType::BF16: return scan_half(t, bf16_to_f32, bound);
+    default: return std::nullopt;
+  }
+}
+
+double element_value(const Tensor& t, int64_t i) {
+  const auto* p = static_cast<const unsigned char*>(t.data());
+  switch (t.dtype()) {
+    case DType::F64: { double v; std::memcpy(&v, p + 8 * i, 8); return v; }
+    case DType::F32: { float v; std::memcpy(&v, p + 4 * i, 4); return v; }
+    case DType::F16: { uint16_t v; std::memcpy(&v, p + 2 * i, 2); return f16_to_f32(v); }
+    case DType::BF16: { uint16_t v; std::memcpy(&v, p + 2 * i, 2); return bf16_to_f32(v); }
+    default: return 0;
+  }
+}
+
+void check_weight_values(const Tensor& t, const std::string& name, const std::string& file) {
+  check_finite(t, name, file);
+  const std::optional<int64_t> i = first_outside(t, kMaxWeightMagnitude);
+  PIXOOD_CHECK(!i.has_value(),
+               "{}: tensor '{}' holds {:g} (element {} of {} {}): beyond ±{:g}, a weight this large overflows float32 "
+               "in the forward pass (a corrupt or mis-scaled file)",
+               file, name, i ? element_value(t, *i) : 0.0, i.value_or(0), dtype_name(t.dtype()), shape_str(t.shape()),
+               kMaxWeightMagnitude);
+}
 
 std::optional<int64_t> first_non_finite(const Tensor& t) {
   if (t.numel() == 0 || t.data() == nullptr) return std::nullopt;

@@ -75,6 +75,12 @@ int64_t shape_numel(const Shape& shape) {
   return n;
 }
 
+int64_t Tensor::dim(int i) const {
+  const int k = i < 0 ? i + rank() : i;
+  PIXOOD_CHECK(k >= 0 && k < rank(), "a tensor of shape {} has no dimension {}", shape_str(shape_), i);
+  return shape_[static_cast<size_t>(k)];
+}
+
 Tensor Tensor::zeros(DType dtype, Shape shape) {
   Tensor t;
   t.dtype_ = dtype;

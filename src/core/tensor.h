@@ -40,7 +40,8 @@ class Tensor {
   DType dtype() const { return dtype_; }
   const Shape& shape() const { return shape_; }
   int rank() const { return static_cast<int>(shape_.size()); }
-  int64_t dim(int i) const { return shape_.at(static_cast<size_t>(i < 0 ? i + rank() : i)); }
+  // Dimension i (negative: from the end); a pixood::Error naming the shape when there is no such dimension.
+  int64_t dim(int i) const;
   int64_t numel() const { return numel_; }
   size_t nbytes() const { return static_cast<size_t>(numel_) * dtype_size(dtype_); }
   bool empty() const { return data_ == nullptr; }

@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "core/check.h"
+#include "core/limits.h"
 #include "eval/eval_run.h"
 #include "io/atomic_file.h"
 #include "io/json_file.h"
@@ -318,6 +319,7 @@ EvalSummary run_eval(const EvalOptions& a) {
   PIXOOD_CHECK(s.track == "anomaly" || s.track == "obstacle", "--track: '{}' is not anomaly or obstacle", s.track);
   PIXOOD_CHECK(a.track.empty() || a.segments, "--track needs --segments");
   PIXOOD_CHECK(a.worst >= 0, "--worst: {} is negative", a.worst);
+  check_thread_count(a.threads, "--threads");
   s.workers = a.threads > 0 ? a.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   for (const EvalFrame& f : s.dataset.frames()) s.frame_ids.push_back(f.id);
   if (a.shard_begin != -1 || a.shard_end != -1) {

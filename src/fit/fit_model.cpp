@@ -11,6 +11,7 @@
 #include <system_error>
 
 #include "core/check.h"
+#include "core/limits.h"
 #include "core/threads.h"
 #include "fit/feature_cache.h"
 #include "fit/fit_eval.h"
@@ -171,7 +172,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
     return [&o, name](int64_t d, int64_t t, const std::string& n) { o.progress(name, d, t, n); };
   };
   PIXOOD_CHECK(!o.out.empty(), "fit: no output model path (--out)");
-  PIXOOD_CHECK(o.threads >= 0, "FitOptions::threads: {} is negative", o.threads);
+  check_thread_count(o.threads, "FitOptions::threads");
   PIXOOD_CHECK(o.label > 0, "FitOptions::label: the resolution label must be positive, got {}", o.label);
   PIXOOD_CHECK(o.np_grid >= 2, "N-P grid must be >= 2, got {}", o.np_grid);
   PIXOOD_CHECK(o.decoder.batch > 0, "--batch must be positive, got {}", o.decoder.batch);

@@ -5,12 +5,13 @@
 #include <cstring>
 #include <limits>
 #include <nlohmann/json.hpp>
-#include <set>
 #include <vector>
 
 #include "core/check.h"
 #include "core/limits.h"
 #include "io/atomic_file.h"
+#include "io/file_format.h"
+#include "io/json_file.h"
 #include "io/mapped_file.h"
 
 namespace pixood {
@@ -33,30 +34,6 @@ uint64_t read_u64_le(const std::byte* p) {
   uint64_t v = 0;
   for (int i = 7; i >= 0; --i) v = (v << 8) | static_cast<uint8_t>(p[i]);
   return v;
-}
-
-// nlohmann keeps the last of duplicate keys silently; a file whose meaning depends on the reader is refused.
-json parse_header_json(std::string_view text, const std::string& file) {
-  std::vector<std::set<std::string>> open_objects;
-  auto check_event = [&](int depth, json::parse_event_t event, json& parsed) {
-    PIXOOD_CHECK(depth <= kMaxJsonDepth, "safetensors file '{}': header JSON nests deeper than {}", file,
-                 kMaxJsonDepth);
-    if (event == json::parse_event_t::object_start) {
-      open_objects.emplace_back();
-    } else if (event == json::parse_event_t::object_end) {
-      open_objects.pop_back();
-    } else if (event == json::parse_event_t::key) {
-      const auto& key = parsed.get_ref<const std::string&>();
-      PIXOOD_CHECK(open_objects.back().insert(key).second, "safetensors file '{}': duplicate key '{}' in the header",
-                   file, key);
-    }
-    return true;
-  };
-  try {
-    return json::parse(text.begin(), text.end(), check_event);
-  } catch (const json::exception& e) {
-    fail("safetensors file '{}': header is not valid JSON: {}", file, e.what());
-  }
 }
 
 uint64_t json_uint(const json& v, const std::string& file, const std::string& key, const char* what) {
@@ -151,6 +128,10 @@ SafetensorsFile parse_safetensors(std::span<const std::byte> bytes, std::shared_
                                   const std::string& name) {
   PIXOOD_CHECK(bytes.size() >= 8, "safetensors file '{}': {} bytes is too short for the 8-byte header length", name,
                bytes.size());
+  // Another format's magic reads as a huge header length: name the format instead.
+  const FileFormat format = detect_format(bytes);
+  PIXOOD_CHECK(format == FileFormat::Unknown || format == FileFormat::Safetensors,
+               "'{}' is a {} file, not a safetensors file", name, format_name(format));
   const uint64_t n = read_u64_le(bytes.data());
   PIXOOD_CHECK(within_limit(Limit::HeaderBytes, n), "safetensors file '{}': header length {} is too large ({})", name,
                n, limit_note(Limit::HeaderBytes));
@@ -159,7 +140,8 @@ SafetensorsFile parse_safetensors(std::span<const std::byte> bytes, std::shared_
                name, n, bytes.size() - 8);
   const std::string_view text(reinterpret_cast<const char*>(bytes.data()) + 8, static_cast<size_t>(n));
   PIXOOD_CHECK(!text.empty() && text.front() == '{', "safetensors file '{}': header does not start with '{{'", name);
-  const json header = parse_header_json(text, name);
+  // Duplicate keys are refused: a file whose meaning depends on the reader is no file.
+  const json header = parse_json(text, fmt::format("safetensors file '{}': header", name), kMaxJsonDepth);
   PIXOOD_CHECK(header.is_object(), "safetensors file '{}': header is not a JSON object", name);
 
   SafetensorsFile out;

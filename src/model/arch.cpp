@@ -108,6 +108,38 @@ std::optional<ArchConfig> find_arch_by_shape(Family family, int embed_dim, FfnKi
   return std::nullopt;
 }
 
+void validate_arch(const ArchConfig& a, const std::string& what) {
+  const auto in = [&](int64_t v, const char* name, int64_t lo, int64_t hi) {
+    PIXOOD_CHECK(v >= lo && v <= hi, "{}: {} {} is outside {}..{}", what, name, v, lo, hi);
+  };
+  in(a.patch, "patch size", 1, kMaxPatch);
+  in(a.embed_dim, "width D", 1, kMaxEmbedDim);
+  in(a.depth, "depth (blocks)", 1, kMaxDepth);
+  in(a.heads, "heads", 1, a.embed_dim);
+  PIXOOD_CHECK(a.embed_dim % a.heads == 0, "{}: width {} is not divisible into {} heads", what, a.embed_dim, a.heads);
+  in(a.ffn_hidden, "MLP hidden width", 1, kMaxFfnHidden);
+  in(a.registers, "register tokens", 0, kMaxRegisters);
+  PIXOOD_CHECK(std::isfinite(a.ln_eps) && a.ln_eps > 0 && a.ln_eps <= 0.1f,
+               "{}: LayerNorm eps {} is outside (0, 0.1]", what, a.ln_eps);
+  if (a.family == Family::DINOv2) {
+    in(a.pos_grid, "position grid side", 1, kMaxPosGrid);
+    return;
+  }
+  PIXOOD_CHECK(a.head_dim() % 4 == 0,
+               "{}: DINOv3 RoPE needs a head width (D / heads = {} / {}) divisible by 4, got {}", what, a.embed_dim,
+               a.heads, a.head_dim());
+  PIXOOD_CHECK(std::isfinite(a.rope_base) && a.rope_base > 0 && a.rope_base <= 1e9,
+               "{}: RoPE base {} is outside (0, 1e9]", what, a.rope_base);
+  PIXOOD_CHECK(a.rope_periods.size() == static_cast<size_t>(a.head_dim() / 4),
+               "{}: {} RoPE periods for a head width of {} (need head width / 4 = {})", what, a.rope_periods.size(),
+               a.head_dim(), a.head_dim() / 4);
+  for (size_t j = 0; j < a.rope_periods.size(); ++j) {
+    const float p = a.rope_periods[j];
+    PIXOOD_CHECK(std::isfinite(p) && p > 0 && p <= 1e30f, "{}: RoPE period {} is {}, not a finite positive number",
+                 what, j, p);
+  }
+}
+
 std::vector<float> default_rope_periods(double base, int head_dim) {
   std::vector<float> periods(static_cast<size_t>(head_dim / 4));
   for (size_t j = 0; j < periods.size(); ++j) {

@@ -43,6 +43,20 @@ struct ArchConfig {
   int prefix_tokens() const { return 1 + registers; }
 };
 
+// Bounds of what pixood runs, far beyond the published models (ViT-7B: D 4096, 40 blocks, 32 heads, FFN 8192,
+// patch 16, 4 registers); a file or option outside them is refused by validate_arch.
+inline constexpr int kMaxPatch = 64;
+inline constexpr int kMaxEmbedDim = 16384;
+inline constexpr int kMaxDepth = 128;
+inline constexpr int kMaxFfnHidden = 65536;
+inline constexpr int kMaxRegisters = 64;
+inline constexpr int kMaxPosGrid = 512;
+
+// Every size and setting of `arch` in range and consistent (heads divide the width; DINOv3: the head width a multiple
+// of 4, as its 2-D RoPE rotates pairs per axis; periods finite, positive, head_dim / 4 of them; LayerNorm eps and
+// RoPE base finite and positive). Errors begin with `what` and name the value and its range.
+void validate_arch(const ArchConfig& arch, const std::string& what);
+
 // The torch-hub names: dinov2_vit{s,b,l,g}14[_reg], dinov3_vit{s16,s16plus,b16,l16,h16plus,7b16}.
 const std::vector<ArchConfig>& named_archs();
 // Throws pixood::Error listing the known names when `name` is unknown.

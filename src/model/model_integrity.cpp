@@ -12,6 +12,7 @@
 #include <tuple>
 
 #include "core/check.h"
+#include "io/json_file.h"
 #include "io/sha256.h"
 #include "model/pixood_model.h"
 
@@ -62,7 +63,7 @@ IntegrityCheck check_integrity(const SafetensorsFile& f, const std::string& path
   if (it == f.metadata.end()) return out;
   json j;
   try {
-    j = json::parse(it->second);
+    j = parse_json(it->second, fmt::format("{}: the '{}' metadata", path, kIntegrityKey));
   } catch (const json::exception& e) {
     fail("{}: the '{}' metadata is not valid JSON ({})", path, kIntegrityKey, e.what());
   }
@@ -100,6 +101,15 @@ IntegrityCheck check_integrity(const SafetensorsFile& f, const std::string& path
   }
   out.has_digest = true;
   return out;
+}
+
+void check_backbone_recorded(bool has_digest, const BackboneRef& ref, const std::string& model_path) {
+  if (!has_digest || ref.path.empty()) return;
+  PIXOOD_CHECK(ref.file_size >= 0 && !ref.file_sha256.empty(),
+               "{}: the model has digests but records no size and SHA-256 of its backbone file '{}' (every pixood "
+               "version that writes digests records them): they were removed and the digests recomputed, so any file "
+               "would pass as its backbone. Refit the model or use an unaltered copy",
+               model_path, ref.path);
 }
 
 BackboneDigest backbone_digest_from_env() {

@@ -30,6 +30,11 @@ struct IntegrityCheck {
 // what differs (the settings, a tensor by name, a tensor added or missing).
 IntegrityCheck check_integrity(const SafetensorsFile& file, const std::string& path);
 
+// Every writer of digests records a referenced backbone's size and SHA-256 too, so a model with digests but without
+// them had them removed and its digests recomputed: any file would then pass as its backbone. Refused (an Error
+// naming the model); a model without digests at all opens with the warning read_model gives.
+void check_backbone_recorded(bool has_digest, const BackboneRef& ref, const std::string& model_path);
+
 // How much of a referenced backbone file to check: its size and SHA-256, or its size only (for very large files;
 // environment variable PIXOOD_BACKBONE_DIGEST=skip, `pixood verify --skip-backbone-digest`).
 enum class BackboneDigest { Check, Skip };

@@ -12,7 +12,9 @@
 #include "core/finite.h"
 #include "core/warn.h"
 #include "io/file_format.h"
+#include "io/json_file.h"
 #include "io/mapped_file.h"
+#include "io/regular_file.h"
 #include "io/safetensors.h"
 #include "io/sha256.h"
 #include "model/model_integrity.h"
@@ -50,14 +52,18 @@ const Tensor& expect(const TensorMap& m, const std::string& name, DType dtype, c
   return it->second;
 }
 
+// The settings key `section.key` as T, checked (json_as: no silent truncation or wrap), else an error naming it.
 template <class T>
 T get(const json& j, const char* key, const std::string& file, const char* section) {
   PIXOOD_CHECK(j.is_object() && j.contains(key), "{}: metadata section '{}' has no key '{}'", file, section, key);
-  try {
-    return j.at(key).get<T>();
-  } catch (const json::exception&) {
-    fail("{}: metadata key '{}.{}' has the wrong type", file, section, key);
-  }
+  return json_as<T>(j.at(key), fmt::format("{}: settings key '{}.{}'", file, section, key));
+}
+
+// The same for an optional key.
+template <class T>
+T get_or(const json& j, const char* key, T fallback, const std::string& file, const char* section) {
+  if (!j.is_object() || !j.contains(key) || j.at(key).is_null()) return fallback;
+  return get<T>(j, key, file, section);
 }
 
 // An 8-byte length then '{': a safetensors header, whether or not the file holds all of it.
@@ -86,8 +92,11 @@ void validate_values(const PixoodModel& m, const std::string& what) {
     PIXOOD_CHECK(!n.empty(), "{}: a class name is empty", what);
     PIXOOD_CHECK(names.insert(n).second, "{}: class name '{}' appears twice", what, n);
   }
-  for (int t : m.backbone.taps) PIXOOD_CHECK(t >= 0, "{}: backbone tap {} is negative", what, t);
-  PIXOOD_CHECK(m.backbone.heads >= 0, "{}: backbone.heads {} is negative", what, m.backbone.heads);
+  for (int t : m.backbone.taps)
+    PIXOOD_CHECK(t >= 0 && t < kMaxDepth, "{}: backbone tap {} is outside 0..{}", what, t, kMaxDepth - 1);
+  PIXOOD_CHECK(m.backbone.heads >= 0 && m.backbone.heads <= kMaxEmbedDim, "{}: backbone.heads {} is outside 0..{}",
+               what, m.backbone.heads, kMaxEmbedDim);
+  PIXOOD_CHECK(m.backbone.file_size >= -1, "{}: backbone.file_size {} is negative", what, m.backbone.file_size);
   PIXOOD_CHECK(m.backbone.pos_interp.empty() || pos_interp_from_name(m.backbone.pos_interp).has_value(),
                "{}: backbone.pos_interp '{}' is not scale_offset, size or size_antialias", what, m.backbone.pos_interp);
   if (!m.backbone.embedded.empty()) {
@@ -99,9 +108,13 @@ void validate_values(const PixoodModel& m, const std::string& what) {
   PIXOOD_CHECK(m.label <= kMaxModelLabel, "{}: resolution label {} is out of range 1..{}", what, m.label,
                kMaxModelLabel);
   for (int i = 0; i < 3; ++i) {
-    PIXOOD_CHECK(std::isfinite(m.mean[i]) && std::isfinite(m.std[i]) && m.std[i] > 0,
-                 "{}: preprocess mean/std channel {} ({}, {}) must be finite with std > 0", what, i, m.mean[i],
-                 m.std[i]);
+    PIXOOD_CHECK(std::isfinite(m.mean[i]) && std::fabs(m.mean[i]) <= kMaxPreprocessMean,
+                 "{}: preprocess.mean[{}] = {:g} is outside [-{:g}, {:g}] (images are normalised from [0, 1])", what, i,
+                 m.mean[i], kMaxPreprocessMean, kMaxPreprocessMean);
+    PIXOOD_CHECK(std::isfinite(m.std[i]) && m.std[i] >= kMinPreprocessStd && m.std[i] <= kMaxPreprocessStd,
+                 "{}: preprocess.std[{}] = {:g} is outside [{:g}, {:g}] (dividing by it would overflow or erase the "
+                 "image)",
+                 what, i, m.std[i], kMinPreprocessStd, kMaxPreprocessStd);
   }
   int64_t width = -1;
   for (size_t i = 0; i < m.decoder.size(); ++i) {
@@ -112,11 +125,11 @@ void validate_values(const PixoodModel& m, const std::string& what) {
     PIXOOD_CHECK(width < 0 || l.weight.dim(1) == width, "{}: {} takes {} inputs, but the layer before gives {}", what,
                  w, l.weight.dim(1), width);
     width = l.weight.dim(0);
-    check_finite(l.weight, w, what);
+    check_weight_values(l.weight, w, what);
     if (!l.bias.empty()) {
       PIXOOD_CHECK(l.bias.shape() == Shape{l.weight.dim(0)}, "{}: {} has shape {}, expected [{}]", what, b,
                    shape_str(l.bias.shape()), l.weight.dim(0));
-      check_finite(l.bias, b, what);
+      check_weight_values(l.bias, b, what);
     }
   }
   int64_t D = -1;
@@ -127,13 +140,14 @@ void validate_values(const PixoodModel& m, const std::string& what) {
                  name, shape_str(p.shape()));
     PIXOOD_CHECK(D < 0 || p.dim(1) == D, "{}: {} has width {}, prototypes.0 {}", what, name, p.dim(1), D);
     D = p.dim(1);
-    check_finite(p, name, what);
+    check_weight_values(p, name, what);
   }
   const int64_t L = static_cast<int64_t>(m.backbone.taps.size());
   PIXOOD_CHECK(m.decoder.front().weight.dim(1) == L * D,
                "{}: the decoder takes {} inputs, but {} taps of width-{} features (the prototypes' width) give {}",
                what, m.decoder.front().weight.dim(1), L, D, L * D);
-  PIXOOD_CHECK(std::isfinite(m.sim_slope), "{}: similarity slope {} is not finite", what, m.sim_slope);
+  PIXOOD_CHECK(std::isfinite(m.sim_slope) && m.sim_slope <= kMaxSimSlope,
+               "{}: similarity.slope {:g} is outside (0, {:g}]", what, m.sim_slope, kMaxSimSlope);
   PIXOOD_CHECK(m.eval_scale_factor <= kMaxEvalScaleFactor, "{}: eval_scale_factor {} is out of range 1..{}", what,
                m.eval_scale_factor, kMaxEvalScaleFactor);
   PIXOOD_CHECK(std::isfinite(m.threshold) && m.threshold >= 0 && m.threshold <= 1,
@@ -144,8 +158,10 @@ void validate_values(const PixoodModel& m, const std::string& what) {
   PIXOOD_CHECK(g.n_logit >= 2 && g.n_sim >= 2 && g.n_logit <= kMaxLutNodes && g.n_sim <= kMaxLutNodes,
                "{}: the LUT grid {}x{} needs 2..{} nodes per axis", what, g.n_sim, g.n_logit, kMaxLutNodes);
   PIXOOD_CHECK(finite_all({g.logit_min, g.logit_max, g.sim_min, g.sim_max}) && g.logit_min < g.logit_max &&
-                   g.sim_min < g.sim_max,
-               "{}: the LUT range logit [{}, {}], sim [{}, {}] is empty or not finite", what, g.logit_min, g.logit_max,
+                   g.sim_min < g.sim_max && std::fabs(g.logit_min) <= kMaxLutCoordinate &&
+                   std::fabs(g.logit_max) <= kMaxLutCoordinate && std::fabs(g.sim_min) <= kMaxLutCoordinate &&
+                   std::fabs(g.sim_max) <= kMaxLutCoordinate,
+               "{}: the LUT range logit [{}, {}], sim [{}, {}] is empty, not finite or beyond ±1e9", what, g.logit_min, g.logit_max,
                g.sim_min, g.sim_max);
   // The LUT samples F_c, a probability: a value outside [0, 1] (up to float rounding) is a corrupt table.
   for (size_t i = 0; i < g.values.size(); ++i) {
@@ -162,7 +178,7 @@ void validate_values(const PixoodModel& m, const std::string& what) {
 
 void validate_model(const PixoodModel& m, const std::string& what) {
   const int C = static_cast<int>(m.classes.size());
-  PIXOOD_CHECK(C > 0 && C <= 255, "{}: {} classes (need 1..255)", what, C);
+  PIXOOD_CHECK(C > 0 && C <= kMaxClasses, "{}: {} classes (need 1..{})", what, C, kMaxClasses);
   PIXOOD_CHECK(!m.backbone.taps.empty(), "{}: no backbone taps", what);
   PIXOOD_CHECK(m.backbone.path.empty() != m.backbone.embedded.empty(),
                "{}: the backbone must be either embedded or referenced by path", what);
@@ -196,6 +212,7 @@ PixoodModel read_model(const std::string& path) {
                "{}: not a pixood model (no 'pixood' entry in the safetensors metadata)", path);
   const IntegrityCheck integrity = check_integrity(f, path);
   PixoodModel m = model_from_safetensors(f, path);
+  check_backbone_recorded(integrity.has_digest, m.backbone, path);
   if (!integrity.has_digest) {
     warn(fmt::format("{}: written before pixood recorded digests: its settings, tensors and backbone cannot be "
                      "checked for corruption (re-save it with `pixood verify --rewrite OUT` to add them)",
@@ -212,22 +229,22 @@ PixoodModel parse_settings(const SafetensorsFile& f, const std::string& path) {
                path);
   json j;
   try {
-    j = json::parse(meta->second);
+    j = parse_json(meta->second, fmt::format("{}: the 'pixood' metadata", path));
   } catch (const json::exception& e) {
     fail("{}: the 'pixood' metadata is not valid JSON ({})", path, e.what());
   }
   PIXOOD_CHECK(j.is_object(), "{}: the 'pixood' metadata must be a JSON object", path);
-  const int version = get<int>(j, "schema_version", path, "pixood");
+  const int64_t version = get<int64_t>(j, "schema_version", path, "pixood");
   PIXOOD_CHECK(version == kModelSchemaVersion, "{}: unknown schema version {} (this pixood reads version {})", path,
                version, kModelSchemaVersion);
   PixoodModel m;
   const json& bb = section(j, "backbone", path);
   m.backbone.arch = get<std::string>(bb, "arch", path, "backbone");
   m.backbone.taps = get<std::vector<int>>(bb, "taps", path, "backbone");
-  m.backbone.heads = bb.value("heads", 0);
-  m.backbone.pos_interp = bb.value("pos_interp", std::string());
-  m.backbone.file_size = bb.value("file_size", int64_t{-1});
-  m.backbone.file_sha256 = bb.value("sha256", std::string());
+  m.backbone.heads = get_or<int>(bb, "heads", 0, path, "backbone");
+  m.backbone.pos_interp = get_or<std::string>(bb, "pos_interp", "", path, "backbone");
+  m.backbone.file_size = get_or<int64_t>(bb, "file_size", -1, path, "backbone");
+  m.backbone.file_sha256 = get_or<std::string>(bb, "sha256", "", path, "backbone");
   const std::string source = get<std::string>(bb, "source", path, "backbone");
   if (source == "file") {
     m.backbone.path = get<std::string>(bb, "path", path, "backbone");
@@ -250,7 +267,9 @@ PixoodModel parse_settings(const SafetensorsFile& f, const std::string& path) {
   m.classes = get<std::vector<std::string>>(j, "classes", path, "pixood");
   m.eval_classes = get<std::vector<int>>(j, "eval_classes", path, "pixood");
   const int64_t C = static_cast<int64_t>(m.classes.size());
-  PIXOOD_CHECK(C > 0, "{}: no classes", path);
+  // Before any per-class tensor is looked for: 256 names would otherwise be reported as a missing tensor.
+  PIXOOD_CHECK(C >= 1 && C <= kMaxClasses, "{}: {} classes (a model has 1..{}: class maps are 8-bit)", path, C,
+               kMaxClasses);
 
   PIXOOD_CHECK(j.contains("decoder") && j["decoder"].is_array() && !j["decoder"].empty(),
                "{}: 'decoder' must be a non-empty list of layers", path);
@@ -274,12 +293,12 @@ PixoodModel parse_settings(const SafetensorsFile& f, const std::string& path) {
                  shape_str(p.shape()));
     m.prototypes.push_back(p);
   }
-  m.sim_slope = section(j, "similarity", path).value("slope", 0.5);
-  m.eval_scale_factor = j.value("eval_scale_factor", 1);
-  m.threshold = j.value("threshold", 0.5f);
-  m.provenance = j.value("provenance", json::object());
+  m.sim_slope = get_or<double>(section(j, "similarity", path), "slope", 0.5, path, "similarity");
+  m.eval_scale_factor = get_or<int>(j, "eval_scale_factor", 1, path, "pixood");
+  m.threshold = get_or<float>(j, "threshold", 0.5f, path, "pixood");
+  if (j.contains("provenance")) m.provenance = j.at("provenance");
   const json& npj = section(j, "neyman_pearson", path);
-  m.table_max_error = npj.value("table_max_error", 0.0);
+  m.table_max_error = get_or<double>(npj, "table_max_error", 0.0, path, "neyman_pearson");
   const auto means = f64_values(expect(f.tensors, "np.class_mean", DType::F64, {C, 2}, path));
   const auto covs = f64_values(expect(f.tensors, "np.class_cov", DType::F64, {C, 2, 2}, path));
   const auto om = f64_values(expect(f.tensors, "np.ood_mean", DType::F64, {2}, path));
@@ -408,10 +427,18 @@ std::string backbone_path_of(const std::string& model_path, const PixoodModel& m
   return std::filesystem::absolute(p).lexically_normal().string();
 }
 
-std::string resolve_backbone_path(const std::string& model_path, const PixoodModel& m) {
+std::string resolve_backbone_file(const std::string& model_path, const PixoodModel& m) {
   const std::string p = backbone_path_of(model_path, m);
-  PIXOOD_CHECK(std::filesystem::is_regular_file(p), "{}: backbone file '{}' (resolved to '{}') does not exist",
-               model_path, m.backbone.path, p);
+  try {
+    require_regular_file(p, "backbone file");
+  } catch (const Error& e) {
+    fail("{}: {} (the model's backbone.path '{}')", model_path, e.what(), m.backbone.path);
+  }
+  return p;
+}
+
+std::string resolve_backbone_path(const std::string& model_path, const PixoodModel& m) {
+  const std::string p = resolve_backbone_file(model_path, m);
   const BackboneDigest mode = backbone_digest_from_env();
   const BackboneFileCheck c = check_backbone_file(p, m.backbone, model_path, mode);
   if (c.recorded && !c.digest_checked) {

@@ -61,13 +61,24 @@ void write_model(const std::string& path, const PixoodModel& model);
 // The backbone checkpoint a referenced model points to, as an absolute path, checked against the size and digest
 // the model recorded (throws if it does not exist or differs; PIXOOD_BACKBONE_DIGEST=skip checks the size only).
 std::string resolve_backbone_path(const std::string& model_path, const PixoodModel& model);
+// The resolved path, refused unless it is a regular file (missing, a folder, a FIFO: each said so); no digest check.
+std::string resolve_backbone_file(const std::string& model_path, const PixoodModel& model);
 // The same path without opening it.
 std::string backbone_path_of(const std::string& model_path, const PixoodModel& model);
 // Structural and value checks shared by the reader and the writer.
 void validate_model(const PixoodModel& model, const std::string& what);
 
 // Bounds of the settings a model may carry (beyond them a file is refused as corrupt).
+inline constexpr int kMaxClasses = 255;  // class maps are 8-bit
 inline constexpr int kMaxModelLabel = 32768;
+// The image is normalised as (x - mean) / std with x in [0, 1]: within these bounds |normalised| <= 1e6, the bound
+// weights have too (core/finite.h kMaxWeightMagnitude); outside them a std of 1e-44 or a mean of 3e38 turns every
+// map into NaN.
+inline constexpr double kMaxPreprocessMean = 100;
+inline constexpr double kMinPreprocessStd = 1e-4;
+inline constexpr double kMaxPreprocessStd = 1e4;
+inline constexpr double kMaxSimSlope = 1e6;
+inline constexpr double kMaxLutCoordinate = 1e9;
 inline constexpr int kMaxEvalScaleFactor = 16;
 inline constexpr int kMaxLutNodes = 100000;  // per axis
 

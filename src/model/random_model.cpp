@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/check.h"
+#include "pixood/numbers.h"
 #include "model/np_synthetic.h"
 #include "model/random_weights.h"
 #include "stages/scoring.h"
@@ -49,22 +50,37 @@ ArchConfig random_arch(const RandomModelSpec& spec) {
 }  // namespace
 
 void check_random_model_spec(const RandomModelSpec& spec) {
-  PIXOOD_CHECK(spec.classes >= 2 && spec.classes <= 255, "random model: --classes {} (need 2..255)", spec.classes);
-  PIXOOD_CHECK(spec.prototypes_per_class >= 1, "random model: --prototypes: need at least one prototype per class");
-  PIXOOD_CHECK(spec.label >= 1 && spec.label <= kMaxModelLabel, "random model: --size {} is outside 1..{}", spec.label,
-               kMaxModelLabel);
-  PIXOOD_CHECK(spec.depth >= 0 && spec.embed_dim >= 0 && spec.heads >= 0 && spec.mlp >= 0,
-               "random model: --depth, --embed-dim, --heads and --mlp must be >= 0");
+  check_in_range(spec.classes, "random model: --classes", 2, kMaxClasses);
+  check_in_range(spec.prototypes_per_class, "random model: --prototypes", 1, kMaxRandomPrototypes);
+  check_in_range(spec.label, "random model: --size", 1, kMaxModelLabel);
+  check_in_range(spec.depth, "random model: --depth", 0, kMaxDepth);
+  check_in_range(spec.embed_dim, "random model: --embed-dim", 0, kMaxEmbedDim);
+  check_in_range(spec.heads, "random model: --heads", 0, kMaxEmbedDim);
+  check_in_range(spec.mlp, "random model: --mlp", 0, kMaxFfnHidden);
+  check_in_range(spec.np_grid, "random model: N-P grid", 2, 4000);
+  PIXOOD_CHECK(spec.taps.size() <= static_cast<size_t>(kMaxDepth), "random model: --taps: {} taps (at most {})",
+               spec.taps.size(), kMaxDepth);
   const ArchConfig arch = random_arch(spec);
   PIXOOD_CHECK(arch.heads > 0 && arch.embed_dim % arch.heads == 0, "random model: --embed-dim {} is not divisible into {} heads",
                arch.embed_dim, arch.heads);
   PIXOOD_CHECK(arch.family != Family::DINOv3 || arch.head_dim() % 4 == 0,
                "random model: DINOv3 RoPE needs a head dim (--embed-dim / --heads) divisible by 4, got {}",
                arch.head_dim());
+  validate_arch(arch, "random model");
   for (int t : spec.taps) {
     PIXOOD_CHECK(t >= 0 && t < arch.depth, "random model: --taps: block {} is out of range for a {}-block backbone "
                  "(0..{})", t, arch.depth, arch.depth - 1);
   }
+  check_random_checkpoint_size(arch, "random model");
+  // The head: decoder (L·D)² + L·D·C, prototypes C·K·D, all float32.
+  const uint64_t LD = taps_or_default(spec.taps, arch.depth).size() * static_cast<uint64_t>(arch.embed_dim);
+  const uint64_t head = 4 * (LD * LD + LD * static_cast<uint64_t>(spec.classes) +
+                             static_cast<uint64_t>(spec.classes) * static_cast<uint64_t>(spec.prototypes_per_class) *
+                                 static_cast<uint64_t>(arch.embed_dim));
+  PIXOOD_CHECK(head <= kMaxRandomCheckpointBytes,
+               "random model: its decoder and prototypes would be {:.1f} GiB of float32, more than the {} GiB a random "
+               "model may take",
+               static_cast<double>(head) / (1 << 30), kMaxRandomCheckpointBytes >> 30);
 }
 
 PixoodModel make_random_model(const RandomModelSpec& spec) {

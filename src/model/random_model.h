@@ -11,6 +11,8 @@
 
 namespace pixood {
 
+inline constexpr int kMaxRandomPrototypes = 100000;  // per class
+
 struct RandomModelSpec {
   std::string arch = "dinov2_vits14";  // named architecture of the random backbone
   int depth = 0;                       // 0 = the architecture's depth

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <numbers>
 
+#include "core/check.h"
+
 namespace pixood {
 
 uint64_t Rng::next() {
@@ -37,7 +39,25 @@ bool contains(const std::string& s, const std::string& part) { return s.find(par
 
 }  // namespace
 
+uint64_t random_checkpoint_bytes(const ArchConfig& arch) {
+  uint64_t n = 0;
+  for (const WeightSpecEntry& e : weight_spec(arch, CheckpointLayout::Original))
+    n += static_cast<uint64_t>(shape_numel(e.shape)) * sizeof(float);
+  return n;
+}
+
+void check_random_checkpoint_size(const ArchConfig& arch, const std::string& what) {
+  const uint64_t bytes = random_checkpoint_bytes(arch);
+  PIXOOD_CHECK(bytes <= kMaxRandomCheckpointBytes,
+               "{}: D={}, depth {}, MLP {} would be {:.1f} GiB of float32 weights, more than the {} GiB a random "
+               "checkpoint may take",
+               what, arch.embed_dim, arch.depth, arch.ffn_hidden, static_cast<double>(bytes) / (1 << 30),
+               kMaxRandomCheckpointBytes >> 30);
+}
+
 TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout, uint64_t seed, float layer_scale) {
+  validate_arch(arch, "random checkpoint");
+  check_random_checkpoint_size(arch, "random checkpoint");
   TensorMap out;
   Rng rng(seed);
   for (const WeightSpecEntry& e : weight_spec(arch, layout)) {

@@ -2,6 +2,7 @@
 // since no pretrained weights can be shipped.
 #pragma once
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "core/tensor.h"
@@ -12,8 +13,16 @@ namespace pixood {
 // A full checkpoint of `arch` in `layout` (every key of weight_spec, optional ones included), values scaled so
 // activations stay O(1): Linear weights N(0, 1/fan_in), biases N(0, 0.1²), LayerNorm weights 1 + N(0, 0.1²),
 // LayerScale U(0.5, 1.5) (or exactly `layer_scale` when > 0), tokens and position embeddings N(0, 0.5²).
+// Refuses an architecture validate_arch refuses or one over kMaxRandomCheckpointBytes.
 TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout, uint64_t seed,
                                  float layer_scale = 0.0f);
+
+// What a random checkpoint may take: ViT-g (4.5 GB of float32) fits, ViT-7B does not; `--depth 100000` is refused
+// before anything is allocated.
+inline constexpr uint64_t kMaxRandomCheckpointBytes = uint64_t{8} << 30;
+uint64_t random_checkpoint_bytes(const ArchConfig& arch);
+// "<what>: D=.., depth .., MLP .. would be N GiB of float32 weights, more than ..." beyond the bound.
+void check_random_checkpoint_size(const ArchConfig& arch, const std::string& what);
 
 // splitmix64-based generator; normal() by Box–Muller in double.
 class Rng {

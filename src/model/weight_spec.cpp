@@ -25,7 +25,7 @@ std::string hf_block_prefix(const ArchConfig& arch, int i) {
 
 // Older Hugging Face releases (the files on the hub) used other names; transformers 5 renames them on load
 // (conversion_mapping.py). We do the same, so one spec covers both generations.
-TensorMap normalize_hf_names(const TensorMap& in) {
+TensorMap normalize_hf_names(const TensorMap& in, const std::string& file) {
   TensorMap out;
   auto replace = [](std::string s, const std::string& from, const std::string& to) {
     const size_t pos = s.find(from);
@@ -44,6 +44,8 @@ TensorMap normalize_hf_names(const TensorMap& in) {
     if (w_in != std::string::npos) {  // fused SwiGLU input: first half gate, second half up
       const std::string base = n.substr(0, w_in) + "mlp.";
       const std::string suffix = n.substr(w_in + std::strlen("mlp.weights_in."));
+      PIXOOD_CHECK(t.rank() >= 1 && t.dim(0) % 2 == 0, "{}: '{}' has shape {}: the fused SwiGLU input needs an even "
+                   "number of rows (gate | up)", file, name, shape_str(t.shape()));
       const int64_t rows = t.dim(0) / 2;
       out[base + "gate_proj." + suffix] = t.slice_rows(0, rows);
       out[base + "up_proj." + suffix] = t.slice_rows(rows, t.dim(0));
@@ -56,9 +58,30 @@ TensorMap normalize_hf_names(const TensorMap& in) {
 
 int count_blocks(const TensorMap& t, const std::string& prefix, const std::string& file) {
   int depth = 0;
-  while (has(t, fmt::format("{}{}.norm1.weight", prefix, depth))) ++depth;
+  while (depth <= kMaxDepth && has(t, fmt::format("{}{}.norm1.weight", prefix, depth))) ++depth;
   PIXOOD_CHECK(depth > 0, "{}: no transformer blocks found (expected '{}0.norm1.weight')", file, prefix);
+  PIXOOD_CHECK(depth <= kMaxDepth, "{}: more than {} transformer blocks ('{}{}.norm1.weight')", file, kMaxDepth, prefix,
+               kMaxDepth);
   return depth;
+}
+
+// The tensor `key` with `rank` dimensions (what a shape is read from), else an error naming the key and the shape
+// found: a rank-0 tensor has no width to read.
+const Tensor& ranked(const TensorMap& m, const std::string& key, int rank, const char* layout, const std::string& file) {
+  const auto it = m.find(key);
+  PIXOOD_CHECK(it != m.end(), "{}: missing key '{}'", file, key);
+  PIXOOD_CHECK(it->second.rank() == rank, "{}: '{}' has shape {}, expected {}", file, key,
+               shape_str(it->second.shape()), layout);
+  return it->second;
+}
+
+// Dimension i of `t` as an int, refused outside 0..max (a dimension of 2^40 with another of 0 holds no bytes, so
+// the file's size does not bound it).
+int dim_within(const Tensor& t, int i, int64_t max, const std::string& key, const char* what, const std::string& file) {
+  const int64_t v = t.dim(i);
+  PIXOOD_CHECK(v >= 0 && v <= max, "{}: '{}' has shape {}: its {} {} is outside 0..{}", file, key, shape_str(t.shape()),
+               what, v, max);
+  return static_cast<int>(v);
 }
 
 }  // namespace
@@ -72,7 +95,7 @@ DetectedShape detect_shape(const TensorMap& in, const std::string& file) {
                "nor 'embeddings.cls_token' (Hugging Face layout) is present",
                file);
   s.layout = original ? CheckpointLayout::Original : CheckpointLayout::HuggingFace;
-  const TensorMap t = original ? TensorMap{} : normalize_hf_names(in);
+  const TensorMap t = original ? TensorMap{} : normalize_hf_names(in, file);
   const TensorMap& m = original ? in : t;
   std::string block, fc1, patch, cls, regs;
   if (original) {
@@ -91,13 +114,18 @@ DetectedShape detect_shape(const TensorMap& in, const std::string& file) {
     regs = "embeddings.register_tokens";
   }
   s.depth = count_blocks(m, block, file);
-  s.embed_dim = static_cast<int>(m.at(cls).dim(-1));
-  PIXOOD_CHECK(has(m, patch), "{}: missing key '{}'", file, patch);
-  const Tensor& pw = m.at(patch);
-  PIXOOD_CHECK(pw.rank() == 4 && pw.dim(2) == pw.dim(3), "{}: '{}' has shape {}, expected [D, 3, p, p]", file, patch,
+  s.embed_dim = dim_within(ranked(m, cls, 3, "[1, 1, D]", file), 2, kMaxEmbedDim, cls, "width D", file);
+  const Tensor& pw = ranked(m, patch, 4, "[D, 3, p, p]", file);
+  PIXOOD_CHECK(pw.dim(2) == pw.dim(3), "{}: '{}' has shape {}, expected [D, 3, p, p]", file, patch,
                shape_str(pw.shape()));
-  s.patch = static_cast<int>(pw.dim(2));
-  s.registers = has(m, regs) ? static_cast<int>(m.at(regs).dim(-2)) : 0;
+  s.patch = dim_within(pw, 2, kMaxPatch, patch, "patch size", file);
+  s.registers = has(m, regs) ? dim_within(ranked(m, regs, 3, "[1, R, D]", file), 1, kMaxRegisters, regs,
+                                          "register count", file)
+                             : 0;
+  if (s.has_rope_periods) {
+    const Tensor& p = ranked(m, "rope_embed.periods", 1, "[head width / 4]", file);
+    s.rope_periods = dim_within(p, 0, kMaxEmbedDim / 4, "rope_embed.periods", "length", file);
+  }
   const std::string b0 = block + "0.";
   const std::vector<std::pair<std::string, FfnKind>> ffn_keys = {
       {"mlp.fc1.weight", FfnKind::Mlp},  {"mlp.up_proj.weight", FfnKind::Mlp},
@@ -108,16 +136,20 @@ DetectedShape detect_shape(const TensorMap& in, const std::string& file) {
     // HF DINOv3's plain MLP is named up/down; a gate marks SwiGLU.
     if (key == "mlp.up_proj.weight" && has(m, b0 + "mlp.gate_proj.weight")) continue;
     s.ffn = kind;
-    const int64_t rows = m.at(b0 + key).dim(0);
-    s.ffn_hidden = static_cast<int>(key == "mlp.w12.weight" ? rows / 2 : rows);
+    const bool fused = key == "mlp.w12.weight";
+    const int rows = dim_within(ranked(m, b0 + key, 2, "[hidden, D]", file), 0, (fused ? 2 : 1) * int64_t{kMaxFfnHidden},
+                                b0 + key, "hidden width", file);
+    s.ffn_hidden = fused ? rows / 2 : rows;
     found = true;
     break;
   }
   PIXOOD_CHECK(found, "{}: block 0 has no MLP weights (looked for {}fc1 / up_proj / w12 / w1 / gate_proj)", file, b0);
   if (s.family == Family::DINOv2) {
     const std::string pos = original ? "pos_embed" : "embeddings.position_embeddings";
-    const int64_t n = m.at(pos).dim(-2) - 1;
-    const int64_t g = static_cast<int64_t>(std::llround(std::sqrt(static_cast<double>(n))));
+    const int64_t n =
+        dim_within(ranked(m, pos, 3, "[1, 1 + G*G, D]", file), 1, int64_t{kMaxPosGrid} * kMaxPosGrid + 1, pos,
+                   "position count", file) - int64_t{1};
+    const int64_t g = static_cast<int64_t>(std::llround(std::sqrt(static_cast<double>(std::max<int64_t>(n, 0)))));
     PIXOOD_CHECK(g * g == n && g > 0, "{}: '{}' holds {} grid positions, not a square grid", file, pos, n);
     s.pos_grid = static_cast<int>(g);
   }
@@ -268,7 +300,7 @@ Tensor concat_rows(const std::vector<Tensor>& parts) {
 
 BackboneWeights map_weights(const TensorMap& in, const ArchConfig& arch, CheckpointLayout layout,
                             const std::string& file) {
-  const TensorMap normalized = layout == CheckpointLayout::HuggingFace ? normalize_hf_names(in) : TensorMap{};
+  const TensorMap normalized = layout == CheckpointLayout::HuggingFace ? normalize_hf_names(in, file) : TensorMap{};
   const TensorMap& m = layout == CheckpointLayout::HuggingFace ? normalized : in;
   check_against_spec(m, weight_spec(arch, layout), arch, layout, file);
   const int64_t D = arch.embed_dim, R = arch.registers;

@@ -42,6 +42,7 @@ struct DetectedShape {
   FfnKind ffn = FfnKind::Mlp;
   int pos_grid = 0;
   bool has_rope_periods = false;
+  int rope_periods = 0;  // DINOv3 original layout: the length of rope_embed.periods (head width / 4)
 };
 // Throws pixood::Error naming what is missing when the keys fit no known layout.
 DetectedShape detect_shape(const TensorMap& tensors, const std::string& file);

@@ -1,6 +1,7 @@
 #include "run/verify_model.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -16,11 +17,7 @@ namespace {
 
 std::string mib(uint64_t bytes) { return fmt::format("{:.1f} MiB", static_cast<double>(bytes) / (1 << 20)); }
 
-std::string join(const std::vector<int>& v) {
-  std::string s;
-  for (size_t i = 0; i < v.size(); ++i) s += (i ? "," : "") + std::to_string(v[i]);
-  return s;
-}
+std::string join(const std::vector<int>& v) { return fmt::format("{}", fmt::join(v, ",")); }
 
 // Runs one step; on an Error reports it FAILED and rethrows, so the command ends with the error.
 template <class F>
@@ -66,10 +63,8 @@ bool verify_model(const VerifyOptions& a, const std::function<void(const VerifyS
                                           m.backbone.embedded.size())});
   } else {
     const BackboneFileCheck c = step(report, "backbone", [&] {
-      const std::string p = backbone_path_of(a.model, m);
-      PIXOOD_CHECK(std::filesystem::is_regular_file(p), "{}: backbone file '{}' (resolved to '{}') does not exist",
-                   a.model, m.backbone.path, p);
-      return check_backbone_file(p, m.backbone, a.model, mode);
+      check_backbone_recorded(ic.has_digest, m.backbone, a.model);
+      return check_backbone_file(resolve_backbone_file(a.model, m), m.backbone, a.model, mode);
     });
     if (!c.recorded) {
       report({"backbone", "NONE", fmt::format("'{}' ({}): the model records no size or digest for it", c.path,
