@@ -11,12 +11,12 @@ library's message. docs/python.md has the whole API.
 """
 from . import metrics
 from ._pixood import (ArgumentError, Backbone, Detection, Error, Model, Session, available_backends,
-                      backend_precisions, default_threads, load_rgb, set_default_threads, version)
+                      backend_precisions, default_threads, load_rgb, max_threads, set_default_threads, version)
 
 __version__ = version()
 __all__ = ["ArgumentError", "Backbone", "Detection", "Error", "Model", "Session", "available_backends",
-           "backend_precisions", "default_threads", "features", "load_rgb", "metrics", "set_default_threads",
-           "version"]
+           "backend_precisions", "default_threads", "features", "load_rgb", "max_threads", "metrics",
+           "set_default_threads", "version"]
 
 
 def features(backbone, image, label, taps=(), rounding="paper", layout="hwc"):

@@ -22,7 +22,7 @@ using eval::Compat;
 using eval::PixelAccumulator;
 
 template <typename T>
-std::span<const T> flat(const nb::ndarray<>& a, const char* what) {
+std::span<const T> flat(const nb::ndarray<nb::ro>& a, const char* what) {
   if (a.dtype() != nb::dtype<T>())
     throw ArgumentError(std::string(what) + ": wrong dtype (scores float32, labels uint8: 0, 1, other = void)");
   if (a.device_type() != nb::device::cpu::value) throw ArgumentError(std::string(what) + ": not in CPU memory");
@@ -51,7 +51,7 @@ nb::dict metrics_dict(const eval::PixelMetrics& m) {
   return d;
 }
 
-void add(PixelAccumulator& acc, const nb::ndarray<>& scores, const nb::ndarray<>& labels, const std::string& frame) {
+void add(PixelAccumulator& acc, const nb::ndarray<nb::ro>& scores, const nb::ndarray<nb::ro>& labels, const std::string& frame) {
   const auto s = flat<float>(scores, "scores");
   const auto l = flat<uint8_t>(labels, "labels");
   if (s.size() != l.size())
@@ -123,7 +123,7 @@ void bind_metrics(nb::module_& m) {
         a.add_counts(counts, frames);
       });
 
-  m.def("_metric", [](const nb::ndarray<>& scores, const nb::ndarray<>& labels, const std::string& compat) {
+  m.def("_metric", [](const nb::ndarray<nb::ro>& scores, const nb::ndarray<nb::ro>& labels, const std::string& compat) {
     const Compat c = compat_of(compat);
     PixelAccumulator acc(c == Compat::Smiyc);
     add(acc, scores, labels, "");

@@ -86,7 +86,7 @@ PySession make_session(PyModel& self, const std::string& backend, const std::str
 
 // The image as the API's view: uint8 [H, W, 3] (rows may be strided) or float32 [H, W, 3] (copied to planar into
 // `planar`) or float32 [3, H, W] with layout "chw" (contiguous: no copy).
-ImageView image_view(const nb::ndarray<>& a, const std::string& layout, std::vector<float>& planar) {
+ImageView image_view(const nb::ndarray<nb::ro>& a, const std::string& layout, std::vector<float>& planar) {
   if (layout != "hwc" && layout != "chw") throw ArgumentError("layout: '" + layout + "' is neither 'hwc' nor 'chw'");
   const bool u8 = a.dtype() == nb::dtype<uint8_t>(), f32 = a.dtype() == nb::dtype<float>();
   if (!u8 && !f32) throw ArgumentError("image: dtype must be uint8 (RGB 0-255) or float32 (RGB in [0, 1])");
@@ -123,7 +123,7 @@ ImageView image_view(const nb::ndarray<>& a, const std::string& layout, std::vec
   return ImageView::planar(planar.data(), W, H);
 }
 
-PyDetection detect(PySession& self, const nb::ndarray<>& image, const std::string& layout) {
+PyDetection detect(PySession& self, const nb::ndarray<nb::ro>& image, const std::string& layout) {
   Session& s = self.get();
   std::vector<float> planar;
   const ImageView view = image_view(image, layout, planar);
@@ -140,7 +140,7 @@ struct PyBackbone {
   std::shared_ptr<std::mutex> mutex = std::make_shared<std::mutex>();  // a Backbone runs one call at a time
 };
 
-nb::object extract(PyBackbone& self, const nb::ndarray<>& x, const std::vector<int>& taps) {
+nb::object extract(PyBackbone& self, const nb::ndarray<nb::ro>& x, const std::vector<int>& taps) {
   Backbone& b = self.b.get();
   if (x.dtype() != nb::dtype<float>() || x.ndim() != 3 || x.shape(0) != 3)
     throw ArgumentError("input: expected float32 [3, H, W] (ImageNet-normalised RGB)");
@@ -165,7 +165,7 @@ nb::object extract(PyBackbone& self, const nb::ndarray<>& x, const std::vector<i
 
 // The image as load_rgb() gives it from a file: uint8 [H, W, 3] through to_rgb (value / 255), float32 [H, W, 3] or
 // [3, H, W] ("chw") as given.
-Image to_image(const nb::ndarray<>& image, const std::string& layout) {
+Image to_image(const nb::ndarray<nb::ro>& image, const std::string& layout) {
   std::vector<float> planar;
   const ImageView v = image_view(image, layout, planar);
   Image img;
@@ -186,7 +186,7 @@ Image to_image(const nb::ndarray<>& image, const std::string& layout) {
   return img;
 }
 
-nb::object features(PyBackbone& self, const nb::ndarray<>& image, int label, const std::vector<int>& taps,
+nb::object features(PyBackbone& self, const nb::ndarray<nb::ro>& image, int label, const std::vector<int>& taps,
                     const std::string& rounding, const std::string& layout) {
   Backbone& b = self.b.get();
   const Image img = to_image(image, layout);
@@ -256,6 +256,8 @@ void bind_api(nb::module_& m) {
   m.def("set_default_threads", &set_default_threads, "threads"_a,
         "Sets the process's default thread count (what sessions with threads=0 use).");
   m.def("default_threads", &default_threads, "The process's default thread count.");
+  m.def("max_threads", &max_threads,
+        "The most threads any call takes (4 per hardware thread, at least 64); more is refused.");
 
   nb::class_<PyDetection>(m, "Detection", "The result of Session.detect: maps at the input image's size.")
       .def_prop_ro("width", [](const PyDetection& r) { return r.d->width; })

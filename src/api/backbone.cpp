@@ -1,6 +1,8 @@
 // pixood::Backbone: the public face of the loader + backbone stage.
 #include "pixood/backbone.h"
 
+#include <cmath>
+
 #include "backend/backend.h"
 #include "core/check.h"
 #include "core/limits.h"
@@ -8,6 +10,7 @@
 #include "model/backbone_loader.h"
 #include "model/random_model.h"
 #include "stages/backbone.h"
+#include "stages/frame.h"
 #include "stages/preprocess.h"
 
 namespace pixood {
@@ -29,7 +32,11 @@ Backbone Backbone::load(const std::string& path, const BackboneOptions& options)
   std::shared_ptr<Backend> backend = get_backend(options.backend);
   PIXOOD_CHECK(backend->supports(options.precision), "the {} backend does not compute in {}", backend->name(),
                name(options.precision));
-  LoadedBackbone loaded = load_backbone(path, {options.arch, options.heads, options.pos_interp});
+  BackboneLoadOptions lo;
+  lo.arch = options.arch;
+  lo.heads = options.heads;
+  lo.pos_interp = options.pos_interp;
+  LoadedBackbone loaded = load_backbone(path, lo);
   impl->stage = std::make_unique<BackboneStage>(loaded.weights, std::move(backend), options.precision);
   impl->info = backbone_info(loaded);
   impl->threads = options.threads;
@@ -49,10 +56,16 @@ void Backbone::extract(const float* input, int height, int width, std::span<cons
   const PatchGrid g = impl_->stage->grid_for(height, width);
   out.resize(taps.size() * static_cast<size_t>(g.patches()) * static_cast<size_t>(impl_->info.embed_dim));
   impl_->stage->forward(input, height, width, taps, out.data());
+  // Features of NaN are no features: refused, as a detection's maps are (stages/frame.h check_frame_finite).
+  size_t bad = 0;
+  for (float v : out) bad += std::isfinite(v) ? 0 : 1;
+  PIXOOD_CHECK(bad == 0, "backbone: {} of the {} feature values of this {}x{} input are NaN or Inf: the checkpoint's "
+               "weights overflow float32 on it; no features are given", bad, out.size(), width, height);
 }
 
 std::pair<int, int> Backbone::features(const Image& image, int label, std::span<const int> taps,
                                        std::vector<float>& out, std::string_view rounding) {
+  check_image(ImageView(image));  // finite and in [0, 1], as Session::detect requires
   const NetworkInput in = network_input(image, label, impl_->info.patch, rounding);
   extract(in.tensor.data_as<float>(), in.size.height, in.size.width, taps_or_default(taps, impl_->info.depth), out);
   return grid(in.size.height, in.size.width);

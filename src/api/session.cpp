@@ -72,6 +72,7 @@ void Session::detect(const ImageView& image, Detection& out) {
     return build_frame_plan(*d.prepared, d.spec, image.height, image.width, image.format);
   });
   run_frame(*d.prepared, d.spec, plan, image, out);
+  check_frame_finite(*d.prepared, plan, out);
 }
 
 Detection Session::detect(const ImageView& image) {

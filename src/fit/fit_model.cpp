@@ -24,6 +24,7 @@
 #include "model/pixood_model.h"
 #include "model/random_model.h"
 #include "pixood/detector.h"
+#include "pixood/numbers.h"
 #include "pixood/version.h"
 
 namespace pixood {
@@ -161,6 +162,24 @@ void write_text(const std::string& path, const std::string& text) {
 
 }  // namespace
 
+void check_fit_options(const FitOptions& o) {
+  check_thread_count(o.threads, "FitOptions::threads");
+  check_in_range(o.label, "fit: --size", 1, kMaxModelLabel);
+  check_in_range(o.np_grid, "fit: --np-grid", 2, 4000);
+  check_in_range(o.decoder.epochs, "fit: --epochs", 0, kMaxFitEpochs);
+  check_in_range(o.decoder.batch, "fit: --batch", 1, kMaxFitBatch);
+  check_in_range(o.decoder.lr, "fit: --lr", 1e-12, 1e3);
+  check_in_range(o.decoder.weight_decay, "fit: --weight-decay", 0, 1e3);
+  check_in_range(o.prototypes.prototypes, "fit: --prototypes", 1, 1000);
+  check_in_range(o.prototypes.epochs, "fit: --knn-epochs", 0, kMaxFitEpochs);
+  check_in_range(o.prototypes.lr, "fit: --knn-lr", 1e-12, 1e3);
+  check_in_range(o.min_class_patches, "fit: --min-class-patches", 3, 1'000'000'000);
+  check_in_range(o.table_max_error, "fit: table_max_error", 0, 1);
+  PIXOOD_CHECK(o.taps.size() <= static_cast<size_t>(kMaxDepth), "fit: --taps: {} taps (at most {})", o.taps.size(),
+               kMaxDepth);
+  for (int t : o.taps) check_in_range(t, "fit: --taps", 0, kMaxDepth - 1);
+}
+
 FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, const FitOptions& o) {
   const auto t_start = Clock::now();
   nlohmann::json timings = nlohmann::json::object();
@@ -172,10 +191,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
     return [&o, name](int64_t d, int64_t t, const std::string& n) { o.progress(name, d, t, n); };
   };
   PIXOOD_CHECK(!o.out.empty(), "fit: no output model path (--out)");
-  check_thread_count(o.threads, "FitOptions::threads");
-  PIXOOD_CHECK(o.label > 0, "FitOptions::label: the resolution label must be positive, got {}", o.label);
-  PIXOOD_CHECK(o.np_grid >= 2, "N-P grid must be >= 2, got {}", o.np_grid);
-  PIXOOD_CHECK(o.decoder.batch > 0, "--batch must be positive, got {}", o.decoder.batch);
+  check_fit_options(o);
   PIXOOD_CHECK(o.threshold_quantile >= 0 && o.threshold_quantile <= 1, "threshold quantile {} outside [0, 1]",
                o.threshold_quantile);
   const ThreadScope threads(o.threads);

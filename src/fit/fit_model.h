@@ -44,6 +44,13 @@ struct FitOptions {
   std::function<void(const std::string& message)> log;
 };
 
+// Bounds of the counts (beyond them a fit takes years; the original's are 30 and 100 epochs, batch 4).
+inline constexpr int kMaxFitEpochs = 100000;
+inline constexpr int kMaxFitBatch = 1024;
+// Every count, size and rate of `options` within its bounds (the messages name the CLI option); fit_model
+// checks first, the CLI before any work.
+void check_fit_options(const FitOptions& options);
+
 struct FitSummary {
   std::string model_path, report_json, report_md;
   nlohmann::json report;

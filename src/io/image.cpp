@@ -35,9 +35,13 @@ void check_image_size(int64_t width, int64_t height, const std::string& what) {
   if (width <= 0 || height <= 0) fail("{}: zero-size image ({}x{})", what, width, height);
   // Each side fits an int (the decoders' and RawImage's type) whatever the limit is raised to.
   const uint64_t max = std::min<uint64_t>(limit_value(Limit::ImagePixels), uint64_t{1} << 40);
-  if (static_cast<uint64_t>(width) > max || static_cast<uint64_t>(height) > max || width > INT32_MAX ||
-      height > INT32_MAX || static_cast<uint64_t>(width) * static_cast<uint64_t>(height) > max)
-    fail("{}: image too large ({}x{} = {} pixels; {})", what, width, height, width * height,
+  const auto w = static_cast<uint64_t>(width), h = static_cast<uint64_t>(height);
+  // Sides below 2^32 (all a PNG or JPEG header can state) multiply within uint64; in int64 4294967295² wrapped
+  // (reported as -8589934591 pixels).
+  const bool small = w < (uint64_t{1} << 32) && h < (uint64_t{1} << 32);
+  if (w > max || h > max || width > INT32_MAX || height > INT32_MAX || !small || w * h > max)
+    fail("{}: image too large ({}x{} = {} pixels; {})", what, width, height,
+         small ? std::to_string(w * h) : fmt::format("{:.4g}", static_cast<double>(w) * static_cast<double>(h)),
          limit_note(Limit::ImagePixels));
 }
 

@@ -429,11 +429,7 @@ std::string backbone_path_of(const std::string& model_path, const PixoodModel& m
 
 std::string resolve_backbone_file(const std::string& model_path, const PixoodModel& m) {
   const std::string p = backbone_path_of(model_path, m);
-  try {
-    require_regular_file(p, "backbone file");
-  } catch (const Error& e) {
-    fail("{}: {} (the model's backbone.path '{}')", model_path, e.what(), m.backbone.path);
-  }
+  require_regular_file(p, fmt::format("{}: backbone file '{}', resolved to", model_path, m.backbone.path));
   return p;
 }
 

@@ -5,6 +5,8 @@
 #include <numbers>
 
 #include "core/check.h"
+#include "io/safetensors.h"
+#include "model/backbone_loader.h"
 
 namespace pixood {
 
@@ -86,6 +88,17 @@ TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout
     out.emplace(k, std::move(t));
   }
   return out;
+}
+
+}  // namespace pixood
+
+namespace pixood {
+
+void write_random_checkpoint(const std::string& path, const ArchConfig& arch, CheckpointLayout layout, uint64_t seed,
+                             float layer_scale, const std::map<std::string, std::string>& extra) {
+  std::map<std::string, std::string> metadata = extra;
+  metadata[kBackboneMetadataKey] = backbone_metadata(arch);
+  write_safetensors(path, make_random_checkpoint(arch, layout, seed, layer_scale), metadata);
 }
 
 }  // namespace pixood

@@ -2,6 +2,7 @@
 // since no pretrained weights can be shipped.
 #pragma once
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,11 @@ namespace pixood {
 // Refuses an architecture validate_arch refuses or one over kMaxRandomCheckpointBytes.
 TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout, uint64_t seed,
                                  float layer_scale = 0.0f);
+
+// make_random_checkpoint written as safetensors, with pixood's backbone metadata (the head count: a reader cannot
+// tell it from the tensors of a custom width) and `extra` metadata entries.
+void write_random_checkpoint(const std::string& path, const ArchConfig& arch, CheckpointLayout layout, uint64_t seed,
+                             float layer_scale = 0.0f, const std::map<std::string, std::string>& extra = {});
 
 // What a random checkpoint may take: ViT-g (4.5 GB of float32) fits, ViT-7B does not; `--depth 100000` is refused
 // before anything is allocated.

@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
+#include <vector>
 
 #include "core/check.h"
 #include "model/pixood_model.h"
@@ -51,17 +53,84 @@ void check_image(const ImageView& image) {
   PIXOOD_CHECK(image.format != PixelFormat::RGB8 || image.stride() >= 3 * static_cast<int64_t>(image.width),
                "image: RGB8 row stride {} is below 3 x width = {}", image.stride(), 3 * static_cast<int64_t>(image.width));
   if (image.format == PixelFormat::PlanarF32) {
-    // A NaN or Inf pixel would spread through the resize and the backbone into a silently wrong map.
+    // A NaN or Inf pixel would spread through the resize and the backbone into a silently wrong map; a value
+    // outside [0, 1] (an 8-bit image passed as float, 0-255) gives a different map without a word.
     const auto* p = static_cast<const float*>(image.data);
     const int64_t n = 3 * static_cast<int64_t>(image.width) * image.height;
     int64_t bad = n;
-#pragma omp parallel for schedule(static) reduction(min : bad) if (n > 262144)
-    for (int64_t i = 0; i < n; ++i)
-      if (!std::isfinite(p[i]) && i < bad) bad = i;
-    PIXOOD_CHECK(bad == n, "image: value {} at channel {}, pixel ({}, {}) is not finite (NaN or Inf)", p[bad],
-                 bad / (static_cast<int64_t>(image.width) * image.height), bad % image.width,
-                 bad / image.width % image.height);
+    float lo = 0, hi = 1;
+#pragma omp parallel for schedule(static) reduction(min : bad, lo) reduction(max : hi) if (n > 262144)
+    for (int64_t i = 0; i < n; ++i) {
+      const float v = p[i];
+      if (!(v >= 0.0f && v <= 1.0f) && i < bad) bad = i;
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+    if (bad < n) {
+      const int64_t plane = static_cast<int64_t>(image.width) * image.height;
+      PIXOOD_CHECK(std::isfinite(p[bad]), "image: value {} at channel {}, pixel ({}, {}) is not finite (NaN or Inf)",
+                   p[bad], bad / plane, bad % image.width, bad / image.width % image.height);
+      fail("image: float values must lie in [0, 1] (RGB / 255), but they span [{:g}, {:g}] (first outside: {:g} at "
+           "channel {}, pixel ({}, {})){}",
+           lo, hi, p[bad], bad / plane, bad % image.width, bad / image.width % image.height,
+           hi > 1.5f && hi <= 255.0f ? ": an 8-bit image? divide it by 255, or pass it as uint8" : "");
+    }
   }
+}
+
+namespace {
+
+// The index of the first non-finite value of v[0, n), or n.
+int64_t first_non_finite(const float* v, int64_t n) {
+  int64_t bad = n;
+#pragma omp parallel for schedule(static) reduction(min : bad) if (n > 262144)
+  for (int64_t i = 0; i < n; ++i)
+    if (!std::isfinite(v[i]) && i < bad) bad = i;
+  return bad;
+}
+
+// Whether a backend buffer holds a non-finite float (downloaded first where it is device memory).
+bool buffer_non_finite(Backend& b, const Buffer& buf) {
+  const size_t n = buf.bytes() / sizeof(float);
+  if (n == 0) return false;
+  if (b.host_memory()) return first_non_finite(buf.floats(), static_cast<int64_t>(n)) < static_cast<int64_t>(n);
+  std::vector<float> host(n);
+  b.download(host.data(), buf, 0, n * sizeof(float));
+  return first_non_finite(host.data(), static_cast<int64_t>(n)) < static_cast<int64_t>(n);
+}
+
+}  // namespace
+
+void check_frame_finite(const PreparedModel& m, FramePlan& p, const Detection& out) {
+  const auto n = static_cast<int64_t>(out.anomaly.size());
+  int64_t bad = first_non_finite(out.anomaly.data(), n);
+  const char* map = "anomaly map";
+  if (bad == n && !out.class_scores.empty()) {
+    const auto k = static_cast<int64_t>(out.class_scores.size());
+    if (first_non_finite(out.class_scores.data(), k) < k) bad = 0, map = "class scores";
+  }
+  if (bad == n) return;
+  int64_t count = 0;
+  for (float v : out.anomaly) count += std::isfinite(v) ? 0 : 1;
+  // The first stage whose output holds a non-finite value: inspected only now, on the way to the error.
+  Backend& b = *m.backend;
+  const std::pair<const char*, const Buffer*> stages[] = {
+      {"preprocess (the normalised image)", &p.input},
+      {"backbone (the tapped features)", &p.features},
+      {"decoder (the class logits)", &p.head.logits},
+      {"prototypes (the similarities)", &p.head.prototypes.sims},
+      {"scoring (the class scores F_c)", &p.head.scores},
+  };
+  std::string stage = "upsample (the full-resolution map)";
+  for (const auto& [name, buf] : stages) {
+    if (buffer_non_finite(b, *buf)) {
+      stage = name;
+      break;
+    }
+  }
+  fail("the {} of this {}x{} frame holds NaN or Inf ({} of {} anomaly-map pixels); the first stage whose output "
+       "does: {}. The model's weights or settings overflow float32 on this input; no map is given",
+       map, out.width, out.height, count, n, stage);
 }
 
 size_t FramePlan::bytes() const {

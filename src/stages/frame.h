@@ -68,5 +68,8 @@ void run_frame(const PreparedModel& model, const FrameSpec& spec, FramePlan& pla
                Detection& out);
 // Throws naming what is wrong with the view (empty, null, a row stride below 3·width).
 void check_image(const ImageView& image);
+// After run_frame: an Error when the maps hold NaN or Inf, naming the first stage whose output does (its buffers
+// are inspected only then), so a non-finite map never leaves pixood as a result.
+void check_frame_finite(const PreparedModel& model, FramePlan& plan, const Detection& out);
 
 }  // namespace pixood

@@ -1,6 +1,7 @@
 #include "video/synth_video.h"
 
 #include "core/check.h"
+#include "pixood/numbers.h"
 #include "synth/noise.h"
 #include "video/encoder.h"
 
@@ -10,8 +11,10 @@ std::string write_synth_video(const std::string& path, const SynthVideoOptions& 
                               const std::function<void(int, int)>& progress) {
   const int w = o.width > 0 ? o.width : synth_default_width(o.kind);
   const int h = o.height > 0 ? o.height : synth_default_height(o.kind);
-  PIXOOD_CHECK(o.frames >= 1, "synth --video: --frames {} is not positive", o.frames);
-  PIXOOD_CHECK(o.fps > 0, "synth --video: --fps {} is not positive", o.fps);
+  check_in_range(o.frames, "synth --video: --frames", 1, kMaxSynthVideoFrames);
+  check_in_range(o.fps, "synth --video: --fps", 0.001, 1000);
+  check_in_range(w, "synth --video: --width", 32, 8192);
+  check_in_range(h, "synth --video: --height", 32, 8192);
   Encoder enc(path, w, h);
   for (int i = 0; i < o.frames; ++i) {
     // The video's own seeds (0x766964 = "vid"), apart from the dataset's frames.

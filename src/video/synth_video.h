@@ -10,6 +10,8 @@
 
 namespace pixood::video {
 
+inline constexpr int kMaxSynthVideoFrames = 1'000'000;  // a day at 10 fps
+
 struct SynthVideoOptions {
   SynthKind kind = SynthKind::City;
   int width = 0, height = 0;  // 0: the kind's default

@@ -4,6 +4,7 @@
 // largest output, against the fp32 reference on the unrounded inputs); the rounded-operand path also to fp32
 // tolerances against the reference on the same rounded operands (the same math). Also: the softmax's fast exp
 // against double exp, and the attention kernel on every Highway target this CPU runs.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <hwy/targets.h>
 
@@ -163,8 +164,8 @@ INSTANTIATE_TEST_SUITE_P(Shapes, Bf16Linear,
                                            LinearCase{13, 96, 40, Epilogue::Kind::Gelu}),
                          [](const auto& info) {
                            const LinearCase& c = info.param;
-                           return "m" + std::to_string(c.rows) + "_k" + std::to_string(c.in) + "_n" +
-                                  std::to_string(c.out) + "_e" + std::to_string(static_cast<int>(c.kind));
+                           // fmt, not "m" + std::string&&: GCC 12's -Wrestrict false positive (PR 105329).
+                           return fmt::format("m{}_k{}_n{}_e{}", c.rows, c.in, c.out, static_cast<int>(c.kind));
                          });
 
 struct AttentionCase {
@@ -227,8 +228,7 @@ INSTANTIATE_TEST_SUITE_P(Shapes, Bf16Attention,
                                            AttentionCase{64, 1, 32, false, 0}),
                          [](const auto& info) {
                            const AttentionCase& c = info.param;
-                           return "n" + std::to_string(c.tokens) + "_h" + std::to_string(c.heads) + "_d" +
-                                  std::to_string(c.head_dim) + (c.rope ? "_rope" : "");
+                           return fmt::format("n{}_h{}_d{}{}", c.tokens, c.heads, c.head_dim, c.rope ? "_rope" : "");
                          });
 
 // bf16 prototype distances on every path within the rounding bound (kernels_test.cpp: 2^-8 (‖e‖ + ‖μ‖) on d); the

@@ -222,8 +222,11 @@ TEST(BenchCli, BadOptions) {
     EXPECT_NE(r.exit_code, 0) << r.out;
     EXPECT_THAT(r.out, HasSubstr(needle));
   };
-  expect_error(test::run_cli({"bench", "--model", model, "--iters", "0"}), "--iters must be at least 1, got 0");
-  expect_error(test::run_cli({"bench", "--model", model, "--iters", "2", "--warmup", "-1"}), "--warmup must be 0 or more");
+  expect_error(test::run_cli({"bench", "--model", model, "--iters", "0"}), "--iters: 0 is below 1");
+  expect_error(test::run_cli({"bench", "--model", model, "--iters", "2", "--warmup", "-1"}), "--warmup: -1 is below 0");
+  // Counts beyond the library's bounds (the CLI parses the number, the library bounds it; exit 1).
+  expect_error(test::run_cli({"bench", "--model", model, "--iters", "10000000"}), "--iters: 10000000 is outside 1..1000000");
+  expect_error(test::run_cli({"bench", "--model", model, "--sessions", "100000"}), "--sessions: 100000 is outside 1..64");
   expect_error(test::run_cli({"bench", "--model", model, "--image", (tmp / "missing.png").string()}),
                "--image '" + (tmp / "missing.png").string() + "' does not exist");
   expect_error(test::run_cli({"bench", "--model", (tmp / "none.pixood").string()}), "does not exist");
@@ -242,7 +245,7 @@ TEST(BenchCli, BadOptions) {
                "--tegrastats-log");
   expect_error(test::run_cli({"bench", "--model", model, "--classes", "9", "--iters", "1"}), "out of range");
   const auto r = test::run_cli({"bench", "--model", model, "--iters", "0"});
-  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.exit_code, 2);  // a usage error: the option's parse refuses it
 }
 
 }  // namespace

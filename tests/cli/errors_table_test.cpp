@@ -10,6 +10,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <regex>
@@ -17,6 +18,8 @@
 
 #include "io/safetensors.h"
 #include "model/model_integrity.h"
+#include "model/pixood_model.h"
+#include "model/random_weights.h"
 #include "pixood/image.h"
 #include "support/test_support.h"
 #include "support/video_support.h"
@@ -66,11 +69,13 @@ test::CliResult run(const std::string& command) {
   std::string word, cmd = "env";
   bool cli = false;
   while (in >> word) {
+    // Appended piecewise: `" " + std::string&&` trips GCC 12's -Wrestrict false positive (PR 105329).
+    cmd += ' ';
     if (!cli && word == "pixood") {
-      cmd += " " + quote(PIXOOD_CLI_PATH);
+      cmd += quote(PIXOOD_CLI_PATH);
       cli = true;
     } else {
-      cmd += " " + quote(word);
+      cmd += quote(word);
     }
   }
   cmd += " 2>&1";
@@ -103,6 +108,47 @@ void edited_model(const std::string& model, const fs::path& out, const std::func
   auto meta = f.metadata;
   meta[kIntegrityKey] = integrity_metadata(meta.at("pixood"), t);
   write_safetensors(out.string(), t, meta);
+}
+
+// A copy of `model` with its settings JSON edited, digests recomputed (well-formed, digests match, values bad).
+void edited_settings(const std::string& model, const fs::path& out, const std::function<void(nlohmann::json&)>& edit) {
+  SafetensorsFile f = read_safetensors(model);
+  nlohmann::json j = nlohmann::json::parse(f.metadata.at("pixood"));
+  edit(j);
+  f.metadata["pixood"] = j.dump();
+  f.metadata[kIntegrityKey] = integrity_metadata(f.metadata.at("pixood"), f.tensors);
+  write_safetensors(out.string(), f.tensors, f.metadata);
+}
+
+// The settings text with `inner` spliced in as the value of provenance (nlohmann cannot build 200 000 levels).
+void deep_settings(const std::string& model, const fs::path& out, int depth) {
+  SafetensorsFile f = read_safetensors(model);
+  std::string text = f.metadata.at("pixood");
+  const std::string key = "\"provenance\":";
+  const size_t at = text.find(key);
+  ASSERT_NE(at, std::string::npos);
+  text.insert(at + key.size(), "{\"deep\":" + std::string(static_cast<size_t>(depth), '[') +
+                                   std::string(static_cast<size_t>(depth), ']') + "},\"was\":");
+  f.metadata["pixood"] = text;
+  f.metadata[kIntegrityKey] = integrity_metadata(text, f.tensors);
+  write_safetensors(out.string(), f.tensors, f.metadata);
+}
+
+// A PNG whose IHDR states width x height (CRC recomputed), the rest of `base` unchanged.
+void png_with_size(const fs::path& base, const fs::path& out, uint32_t width, uint32_t height) {
+  std::vector<unsigned char> b = test::read_file(base);
+  for (int i = 0; i < 4; ++i) {
+    b[16 + i] = static_cast<unsigned char>(width >> (24 - 8 * i));
+    b[20 + i] = static_cast<unsigned char>(height >> (24 - 8 * i));
+  }
+  uint32_t crc = 0xffffffffu;  // CRC-32 of the chunk type and data (bytes 12..28)
+  for (size_t i = 12; i < 29; ++i) {
+    crc ^= b[i];
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+  }
+  crc ^= 0xffffffffu;
+  for (int i = 0; i < 4; ++i) b[29 + i] = static_cast<unsigned char>(crc >> (24 - 8 * i));
+  test::write_file(out, b);
 }
 
 class ErrorsTable : public ::testing::Test {
@@ -156,6 +202,54 @@ class ErrorsTable : public ::testing::Test {
     std::ofstream(d / "notes.mp4") << "not a video\n";
     fs::create_directories(d / "ds/images");
     fs::create_directories(d / "ds/masks");
+    // Issue 24's inputs: settings nested deep or out of range (digests recomputed), bad architectures, a removed
+    // backbone digest, a folder where the backbone file was, numbers that used to wrap.
+    deep_settings(model, d / "deep.pixood", 200000);
+    edited_settings(model, d / "std.pixood", [](nlohmann::json& j) { j["preprocess"]["std"] = {1e-44, 0.224, 0.225}; });
+    edited_settings(model, d / "mean.pixood", [](nlohmann::json& j) { j["preprocess"]["mean"] = {3e38, 0.456, 0.406}; });
+    edited_settings(model, d / "sv40.pixood", [](nlohmann::json& j) { j["schema_version"] = uint64_t{1} << 40; });
+    edited_settings(model, d / "sv15.pixood", [](nlohmann::json& j) { j["schema_version"] = 1.5; });
+    edited_settings(model, d / "c256.pixood", [](nlohmann::json& j) {
+      j["classes"] = nlohmann::json::array();
+      for (int c = 0; c < 256; ++c) j["classes"].push_back(std::string("c").append(std::to_string(c)));
+    });
+    edited_model(model, d / "big.pixood", [](TensorMap& t) { t.at("decoder.0.weight").mutable_data_as<float>()[0] = 3e38f; });
+    edited_model(model, d / "patch0.pixood", [](TensorMap& t) {
+      t["backbone.patch_embed.proj.weight"] = Tensor::zeros(DType::F32, {32, 3, 0, 0});
+    });
+    {
+      TensorMap bb = read_safetensors(vars_["backbone"]).tensors;
+      TensorMap p0 = bb, c0 = bb;
+      p0["patch_embed.proj.weight"] = Tensor::zeros(DType::F32, {32, 3, 0, 0});
+      write_safetensors((d / "patch0.safetensors").string(), p0);
+      c0["cls_token"] = Tensor::zeros(DType::F32, {});
+      write_safetensors((d / "cls0.safetensors").string(), c0);
+    }
+    {
+      // DINOv2 of a width no named architecture has, written without pixood's metadata: its head count is unknown.
+      ArchConfig a = find_arch("dinov2_vits14");
+      a.embed_dim = 96, a.heads = 2, a.depth = 1, a.ffn_hidden = 64;
+      write_safetensors((d / "nometa.safetensors").string(), make_random_checkpoint(a, CheckpointLayout::Original, 3));
+    }
+    {
+      // A model referencing its backbone by path; one with that record removed; one whose backbone is a folder.
+      PixoodModel m = read_model(model);
+      write_safetensors((d / "refbb.safetensors").string(), m.backbone.embedded);
+      fs::create_directories(d / "refdir");
+      write_safetensors((d / "refdir/bb.safetensors").string(), m.backbone.embedded);
+      m.backbone.embedded.clear();
+      m.backbone.path = "refbb.safetensors";
+      write_model((d / "ref.pixood").string(), m);
+      m.backbone.path = "refdir/bb.safetensors";
+      write_model((d / "dirbb.pixood").string(), m);
+      fs::remove(d / "refdir/bb.safetensors");
+      fs::create_directories(d / "refdir/bb.safetensors");
+      edited_settings((d / "ref.pixood").string(), d / "nodigest.pixood", [](nlohmann::json& j) {
+        j["backbone"].erase("file_size");
+        j["backbone"].erase("sha256");
+      });
+    }
+    png_with_size(d / "image.png", d / "huge32.png", 4294967295u, 4294967295u);
   }
 
   test::TempDir tmp_;

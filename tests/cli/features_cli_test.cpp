@@ -145,7 +145,8 @@ TEST(FeaturesCli, WrongKeysShapesAndDtypes) {
   auto run_with = [&](TensorMap m, const std::string& name) {
     const std::string path = (tmp / name).string();
     write_safetensors(path, m);
-    return features({"--backbone", path, "--image", img, "--size", "56", "--out", out});
+    // A width no named architecture has, and no metadata: the head count must be given.
+    return features({"--backbone", path, "--image", img, "--size", "56", "--out", out, "--heads", "1"});
   };
   ASSERT_EQ(run_with(good, "good.safetensors").exit_code, 0);
 

@@ -67,7 +67,7 @@ class FitCliTest : public ::testing::Test {
     a.depth = 2;
     a.ffn_hidden = 128;
     backbone_ = (tmp_ / "backbone.safetensors").string();
-    write_safetensors(backbone_, make_random_checkpoint(a, CheckpointLayout::Original, 4));
+    write_random_checkpoint(backbone_, a, CheckpointLayout::Original, 4);  // records the head count
     root_ = tmp_ / "data";
     fs::create_directories(root_ / "images");
     fs::create_directories(root_ / "labels");

@@ -57,7 +57,11 @@ TEST(SynthCli, RailDefaults) {
 TEST(SynthCli, BadInput) {
   test::TempDir tmp;
   const std::string out = (tmp / "o").string();
-  expect_error(test::run_cli({"synth", "--out", out, "--frames", "0"}), "--frames must be at least 1");
+  {
+    const test::CliResult r = test::run_cli({"synth", "--out", out, "--frames", "0"});
+    EXPECT_EQ(r.exit_code, 2) << r.out;  // refused by the option's parse, with its range
+    EXPECT_THAT(r.out, ::testing::HasSubstr("--frames: 0 is outside 1..99999"));
+  }
   expect_error(test::run_cli({"synth", "--out", out, "--kind", "boat"}), "unknown synth kind 'boat'");
   expect_error(test::run_cli({"synth", "--out", out, "--width", "8"}), "outside 32..8192");
   test::write_file(tmp / "plain", std::vector<unsigned char>{'x'});

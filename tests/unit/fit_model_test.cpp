@@ -99,7 +99,7 @@ class FitModelTest : public ::testing::Test {
     a.depth = 2;
     a.ffn_hidden = 128;
     backbone_ = (tmp_ / "backbone.safetensors").string();
-    write_safetensors(backbone_, make_random_checkpoint(a, CheckpointLayout::Original, 11));
+    write_random_checkpoint(backbone_, a, CheckpointLayout::Original, 11);  // records the head count
   }
 
   FitOptions options(const std::string& name) const {

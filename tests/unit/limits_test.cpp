@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "core/limits.h"
 #include "io/npy.h"
@@ -34,11 +37,19 @@ TEST(Limits, DefaultsEnvironmentOverridesAndBadValues) {
     Env e("PIXOOD_MAX_TENSOR_BYTES", "1000");
     EXPECT_EQ(limit_value(Limit::TensorBytes), 1000u);
   }
-  for (const char* bad : {"lots", "0", "-5", "12k"}) {
-    Env e("PIXOOD_MAX_TENSOR_BYTES", bad);
-    test::expect_error([] { limit_value(Limit::TensorBytes); }, "PIXOOD_MAX_TENSOR_BYTES='" + std::string(bad) +
-                                                                     "' is not a positive integer");
+  // One parse for every number a user types (pixood/numbers.h): no wrap, no suffix, no hex, the range said.
+  for (const auto& [bad, why] : std::vector<std::pair<std::string, std::string>>{
+           {"lots", "'lots' is not an integer"},
+           {"0", "0 is below 1"},
+           {"-5", "-5 is below 1"},
+           {"12k", "'12k' is not an integer"},
+           {"0x10", "'0x10' is not an integer"},
+           {" 7", "' 7' is not an integer"},
+           {"18446744073709551616", "18446744073709551616 is too large (at most 18446744073709551615)"}}) {
+    Env e("PIXOOD_MAX_TENSOR_BYTES", bad.c_str());
+    test::expect_error([] { limit_value(Limit::TensorBytes); }, "PIXOOD_MAX_TENSOR_BYTES: " + why);
   }
+  EXPECT_EQ(limit_value(Limit::JsonDepth), 64u);
 }
 
 TEST(Limits, ImagesAreRefusedFromTheirHeader) {

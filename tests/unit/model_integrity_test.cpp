@@ -203,7 +203,19 @@ TEST(ModelValues, OutOfRangeValuesAreRefused) {
           "tensor 'prototypes.1' holds NaN or Inf");
   refused([](PixoodModel& m) { m.threshold = 1.5f; }, "threshold 1.5 is outside [0, 1]");
   refused([](PixoodModel& m) { m.label = 1000000; }, "resolution label 1000000 is out of range");
-  refused([](PixoodModel& m) { m.std[1] = 0; }, "std > 0");
+  refused([](PixoodModel& m) { m.std[1] = 0; }, "preprocess.std[1] = 0 is outside [0.0001, 10000]");
+  // Finite values that pass a NaN check but turn every map into NaN (issue 24): refused with the key and the range.
+  refused([](PixoodModel& m) { m.std[0] = 1e-44f; }, "preprocess.std[0] = 9.80909e-45 is outside [0.0001, 10000]");
+  refused([](PixoodModel& m) { m.mean[2] = 3e38f; }, "preprocess.mean[2] = 3e+38 is outside [-100, 100]");
+  refused([](PixoodModel& m) { m.decoder[0].weight.mutable_data_as<float>()[2] = 3e38f; },
+          "tensor 'decoder.0.weight' holds 3e+38 (element 2 of F32");
+  refused([](PixoodModel& m) { m.decoder[0].bias.mutable_data_as<float>()[1] = 1e7f; },
+          "tensor 'decoder.0.bias' holds 1e+07 (element 1");
+  refused([](PixoodModel& m) { m.prototypes[0].mutable_data_as<float>()[1] = -2e6f; },
+          "tensor 'prototypes.0' holds -2e+06 (element 1");
+  refused([](PixoodModel& m) { m.sim_slope = 1e300; }, "similarity.slope 1e+300 is outside (0, 1e+06]");
+  refused([](PixoodModel& m) { m.np.lut.logit_max = 1e300; }, "beyond ±1e9");
+  refused([](PixoodModel& m) { m.backbone.taps = {0, 100000}; }, "backbone tap 100000 is outside 0..127");
   refused([](PixoodModel& m) { m.sim_slope = NAN; }, "similarity slope");
   refused([](PixoodModel& m) { m.classes[1] = "road"; }, "class name 'road' appears twice");
   refused([](PixoodModel& m) { m.prototypes[1] = Tensor::zeros(DType::F32, {1, 5}); }, "prototypes.1 has width 5");

@@ -22,15 +22,11 @@ std::vector<int> parse_int_list(const std::string& text, const std::string& opti
   while (pos <= text.size()) {
     const size_t comma = text.find(',', pos);
     const std::string item = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
-    size_t used = 0;
-    int v = 0;
     try {
-      v = std::stoi(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
+      out.push_back(parse_number<int>(item, option));
+    } catch (const Error& e) {
+      fail("{} (in the comma-separated list '{}')", e.what(), text);
     }
-    if (item.empty() || used != item.size()) fail("{}: '{}' is not a comma-separated list of integers", option, text);
-    out.push_back(v);
     if (comma == std::string::npos) break;
     pos = comma + 1;
   }
@@ -94,17 +90,6 @@ CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std
 
 namespace {
 
-// The value as a finite number, or an explanation.
-std::string number_check(const std::string& text, double lo, double hi, const char* what) {
-  char* end = nullptr;
-  errno = 0;
-  const double v = std::strtod(text.c_str(), &end);
-  if (text.empty() || end != text.c_str() + text.size()) return fmt::format("'{}' is not a number", text);
-  if (!std::isfinite(v) || errno == ERANGE) return fmt::format("{} is not a finite number", text);
-  if (v < lo || v > hi) return fmt::format("{} is not {}", text, what);
-  return {};
-}
-
 void check_writable_folder(const std::filesystem::path& dir, const std::string& path, const std::string& option) {
   namespace fs = std::filesystem;
   std::error_code ec;
@@ -115,18 +100,8 @@ void check_writable_folder(const std::filesystem::path& dir, const std::string& 
 
 }  // namespace
 
-CLI::Validator positive() {
-  return CLI::Validator([](std::string& s) { return number_check(s, 1e-300, HUGE_VAL, "positive"); }, "> 0",
-                        "positive");
-}
-
-CLI::Validator non_negative() {
-  return CLI::Validator([](std::string& s) { return number_check(s, 0, HUGE_VAL, ">= 0"); }, ">= 0", "non_negative");
-}
-
-CLI::Validator between(double lo, double hi) {
-  const std::string range = fmt::format("in {}..{}", lo, hi);
-  return CLI::Validator([=](std::string& s) { return number_check(s, lo, hi, range.c_str()); }, range, "between");
+CLI::Option* add_threads_option(CLI::App* cmd, int& target, const std::string& help) {
+  return add_number_option(cmd, "--threads", target, help, 0, max_threads());
 }
 
 void check_output_file(const std::string& path, const std::string& option) {

@@ -1,6 +1,8 @@
 // Small helpers shared by the CLI's subcommands: list parsing, medians, enum options.
 #pragma once
+#include <limits>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <fmt/format.h>
@@ -9,6 +11,7 @@
 
 #include "pixood/detector.h"
 #include "pixood/error.h"
+#include "pixood/numbers.h"
 #include "pixood/options.h"
 
 namespace pixood::cli {
@@ -61,11 +64,33 @@ CLI::Option* add_precision_option(CLI::App* cmd, Precision& target, const std::s
 CLI::Option* add_scoring_option(CLI::App* cmd, Scoring& target);
 CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std::string& flag = "--classes");
 
-// Option validators with plain messages ("--size: 0 is not a positive number"); CLI11's PositiveNumber prints its
-// bounds with 300 digits and lets NaN through. All refuse NaN and infinities.
-CLI::Validator positive();
-CLI::Validator non_negative();
-CLI::Validator between(double lo, double hi);
+// A number option, parsed by pixood::parse_number within [lo, hi] (default: the target type's whole range): decimal
+// only, nothing wrapped, truncated or reinterpreted ("0x10", " 4", "1e3" or 2^40 for an int are refused; CLI11's own
+// conversion takes the first two and reads "010" as 8). A bad value is a usage error naming the flag and the range
+// (exit 2). The library checks the bounds it owns again, naming the option. The help shows the type and range.
+template <class T>
+CLI::Option* add_number_option(CLI::App* cmd, const std::string& flag, T& target, const std::string& help,
+                               std::type_identity_t<T> lo = std::numeric_limits<T>::lowest(),
+                               std::type_identity_t<T> hi = std::numeric_limits<T>::max()) {
+  const char* kind = std::is_floating_point_v<T> ? "FLOAT" : std::is_unsigned_v<T> ? "UINT" : "INT";
+  std::string range;
+  if (hi != std::numeric_limits<T>::max()) range = fmt::format(" {}..{}", lo, hi);
+  else if (lo != std::numeric_limits<T>::lowest()) range = fmt::format(" >= {}", lo);
+  return cmd
+      ->add_option_function<std::string>(
+          flag,
+          [&target, flag, lo, hi](const std::string& text) {
+            try {
+              target = parse_number<T>(text, flag, lo, hi);
+            } catch (const Error& e) {
+              throw CLI::ValidationError(e.what());
+            }
+          },
+          help)
+      ->type_name(kind + range);
+}
+// A thread count: 0 (the default) .. max_threads().
+CLI::Option* add_threads_option(CLI::App* cmd, int& target, const std::string& help = "Threads (default: all cores)");
 
 // Checks made before any work starts, so that a bad path fails in a second rather than after an hour.
 // A file to write: not a folder, its folder exists and is writable.

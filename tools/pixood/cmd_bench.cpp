@@ -43,25 +43,27 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
   cmd->add_option("--model", o->model, "Model file (.pixood)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--image", o->image, "Frame to decode and run each iteration (PNG/JPEG; default: a generated "
                                        "2048x1024 street-like frame, PNG-encoded in memory)");
-  cmd->add_option("--size", o->size, "Resolution label S (default: the model's)")->check(non_negative());
-  cmd->add_option("--iters", o->iters, "Timed iterations")->capture_default_str();
-  cmd->add_option("--warmup", o->warmup, "Untimed warm-up iterations")->capture_default_str();
-  cmd->add_option("--baseline-iters", o->baseline_iters, "Timed iterations of the baseline (default: --iters)");
+  add_number_option(cmd, "--size", o->size, "Resolution label S (default: the model's)", 0);
+  add_number_option(cmd, "--iters", o->iters, fmt::format("Timed iterations (default {})", o->iters), 1);
+  add_number_option(cmd, "--warmup", o->warmup, fmt::format("Untimed warm-up iterations (default {})", o->warmup), 0);
+  add_number_option(cmd, "--baseline-iters", o->baseline_iters, "Timed iterations of the baseline (default: --iters)", 0);
   add_precision_option(cmd, o->precision);
   add_scoring_option(cmd, o->scoring);
   add_classes_option(cmd, o->classes);
   add_backend_option(cmd, o->backend);
-  cmd->add_option("--threads", o->threads, "Threads (default: all cores)")->check(non_negative());
-  cmd->add_option("--sessions", o->sessions, "Also time N Sessions on one Model at once, each in its own thread with "
-                  "--threads threads (default: the cores divided among them), beside one Session with all their "
-                  "threads: frames/s and memory per extra Session")
-      ->check(positive())
-      ->capture_default_str();
-  cmd->add_option("--soak", o->soak, "Instead of the timed loop: this many frames through one Session, cycling over "
-                  "three frame sizes; prints RSS after the warm-up and at the end and, per window, p50/p99 of the wall and "
-                  "the process CPU time")
-      ->check(non_negative());
-  cmd->add_option("--soak-window", o->soak_window, "Frames per --soak window")->check(positive())->capture_default_str();
+  add_threads_option(cmd, o->threads);
+  add_number_option(cmd, "--sessions", o->sessions,
+                    "Also time N Sessions on one Model at once, each in its own thread with --threads threads (default: "
+                    "the cores divided among them), beside one Session with all their threads: frames/s and memory per "
+                    "extra Session (default 1)",
+                    1);
+  add_number_option(cmd, "--soak", o->soak,
+                    "Instead of the timed loop: this many frames through one Session, cycling over three frame sizes; "
+                    "prints RSS after the warm-up and at the end and, per window, p50/p99 of the wall and the process "
+                    "CPU time",
+                    0);
+  add_number_option(cmd, "--soak-window", o->soak_window,
+                    fmt::format("Frames per --soak window (default {})", o->soak_window), 1);
   cmd->add_option("--json", *json, "Also write the results as JSON to this file");
   cmd->add_flag("--baseline", o->baseline, "Also time the original pipeline's structure (float64 serial scoring, "
                                            "single-threaded upsample) in the same run and print the speed-up");
@@ -72,7 +74,7 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
       ->capture_default_str();
   cmd->add_option("--tegrastats-log", o->energy.tegrastats_log,
                   "Read Jetson power from the lines appended to this tegrastats log during the run");
-  cmd->add_option("--gpu", o->energy.gpu_index, "NVML: GPU index")->capture_default_str();
+  add_number_option(cmd, "--gpu", o->energy.gpu_index, "NVML: GPU index (default 0)", 0, 1023);
   cmd->callback([o, json, argc, argv] {
     if (!json->empty()) check_output_file(*json, "--json");
     if (checks_only()) return;

@@ -19,6 +19,8 @@ namespace pixood::cli {
 
 namespace {
 
+constexpr uint64_t kMaxFrameMib = uint64_t{1} << 24;  // 16 TiB
+
 struct DetectArgs {
   std::string model, input, output = "detect-out";
   DetectorOptions options;
@@ -26,6 +28,7 @@ struct DetectArgs {
   bool save_classes = false, save_heatmap = false, keep_going = false;
   std::string video_out;
   int every = 1;
+  uint64_t max_frame_mib = 4096;
   bool live = false, save_maps = false;
 };
 
@@ -148,11 +151,11 @@ void add_detect_command(CLI::App& app) {
   cmd->add_option("--output", a->output,
                   "Output folder (default detect-out, created if missing); a rerun over images skips the frames "
                   "it finished (a video run starts over)");
-  cmd->add_option("--size", a->options.label, "Resolution label S (default: the model's)")->check(positive());
+  add_number_option(cmd, "--size", a->options.label, "Resolution label S (default: the model's)", 1);
   add_scoring_option(cmd, a->options.scoring);
   add_classes_option(cmd, a->options.classes);
-  cmd->add_option("--threshold", a->threshold, "Overlay threshold on the anomaly score (default: the model's)")
-      ->check(between(0, 1));
+  add_number_option(cmd, "--threshold", a->threshold, "Overlay threshold on the anomaly score (default: the model's)",
+                    0.0f, 1.0f);
   cmd->add_flag("--save-classes", a->save_classes,
                 "Also write NAME.classes.png (arg-max class, Cityscapes/RailSem19 colours by name, with a legend)");
   cmd->add_flag("--save-heatmap", a->save_heatmap,
@@ -162,7 +165,7 @@ void add_detect_command(CLI::App& app) {
   cmd->add_option("--video-out", a->video_out,
                   "Video input: also write the overlay video (pixels at or above the threshold painted) to this file "
                   "(.mp4, .mkv or .avi; H.264 where FFmpeg has libx264, else MPEG-4)");
-  cmd->add_option("--every", a->every, "Video input: detect every N-th frame (default 1)")->check(positive());
+  add_number_option(cmd, "--every", a->every, "Video input: detect every N-th frame (default 1)", 1);
   cmd->add_flag("--live", a->live,
                 "Video input: keep up with the source's clock (a file plays at its frame rate) by dropping the "
                 "frames the detector has no time for; the count is reported");
@@ -170,14 +173,14 @@ void add_detect_command(CLI::App& app) {
                 "Video input: also write each frame's anomaly map as frame_INDEX_TIMEs.anomaly.npy");
   add_backend_option(cmd, a->options.backend);
   add_precision_option(cmd, a->options.precision);
-  cmd->add_option("--threads", a->options.threads, "Threads (default: all cores)")->check(non_negative());
-  cmd->add_option_function<int64_t>(
-         "--max-frame-mib",
-         [a](int64_t mib) { a->options.plans.max_frame_bytes = static_cast<size_t>(mib) << 20; },
-         "Refuse a frame whose working memory would exceed this many MiB, before allocating (default 4096; 0 = no "
-         "limit)")
-      ->check(non_negative());
+  add_threads_option(cmd, a->options.threads);
+  // Bounded so that the conversion to bytes cannot wrap (2^44 MiB would be 0 bytes: no limit).
+  add_number_option(cmd, "--max-frame-mib", a->max_frame_mib,
+                    "Refuse a frame whose working memory would exceed this many MiB, before allocating (default 4096; "
+                    "0 = no limit)",
+                    0, kMaxFrameMib);
   cmd->callback([a] {
+    a->options.plans.max_frame_bytes = static_cast<size_t>(a->max_frame_mib) << 20;
     check_output_folder(a->output, "--output");
     if (!a->video_out.empty()) check_output_file(a->video_out, "--video-out");
     if (checks_only()) return;

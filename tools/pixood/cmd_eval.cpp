@@ -76,11 +76,12 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--mask-suffix", a->mask_suffix, "folder: masks/<rel>/<stem><suffix>.png");
   cmd->add_option("--laf-root", a->laf_root, "fs_laf: a LostAndFound root holding the images")
       ->check(CLI::ExistingDirectory);
-  cmd->add_option("--worst", a->worst, "Overlays of the N worst frames per run and protocol (default 5)");
-  cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(non_negative());
+  add_number_option(cmd, "--worst", a->worst, "Overlays of the N worst frames per run and protocol (default 5)", 0,
+                    1000);
+  add_threads_option(cmd, a->threads);
   cmd->add_option("--out", a->out, "Report folder (default eval-out); state/ inside it makes reruns resume");
   cmd->add_flag("--keep-maps", a->keep_maps, "With --model --segments: keep the cached maps under state/");
-  cmd->add_option("--max-frames", a->max_frames, "Stop after N frames (state saved)")->group("");
+  add_number_option(cmd, "--max-frames", a->max_frames, "Stop after N frames (state saved)", 0)->group("");
   cmd->callback([a, cmd, model_only] {
     for (const char* o : {"--sizes", "--scoring", "--classes", "--backend", "--precision"})
       if (cmd->count(o) > 0) model_only->push_back(o);

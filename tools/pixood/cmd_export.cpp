@@ -12,19 +12,13 @@ namespace {
 // "2048x1024" → width, height.
 std::pair<int, int> parse_size(const std::string& text) {
   const size_t x = text.find('x');
-  int w = 0, h = 0;
-  size_t used_w = 0, used_h = 0;
+  if (x == std::string::npos) fail("--input-size '{}': expected WIDTHxHEIGHT, e.g. 2048x1024", text);
   try {
-    if (x != std::string::npos) {
-      w = std::stoi(text.substr(0, x), &used_w);
-      h = std::stoi(text.substr(x + 1), &used_h);
-    }
-  } catch (const std::exception&) {
-    used_w = used_h = 0;
+    return {parse_number<int>(text.substr(0, x), "--input-size: the width", 1, 1 << 16),
+            parse_number<int>(text.substr(x + 1), "--input-size: the height", 1, 1 << 16)};
+  } catch (const Error& e) {
+    fail("{} (expected WIDTHxHEIGHT, e.g. 2048x1024)", e.what());
   }
-  if (x == std::string::npos || used_w != x || used_h != text.size() - x - 1 || w <= 0 || h <= 0)
-    fail("--input-size '{}': expected WIDTHxHEIGHT, e.g. 2048x1024", text);
-  return {w, h};
 }
 
 }  // namespace
@@ -39,7 +33,7 @@ void add_export_command(CLI::App& app) {
   cmd->add_option("--format", o->format, "Output format")->check(CLI::IsMember({"onnx"}));
   cmd->add_option("--input-size", *size, "Camera image size WIDTHxHEIGHT: the anomaly map's size; the network input "
                                          "follows from the model's resize rule")->required();
-  cmd->add_option("--label", o->label, "Resolution label S (default: the model's)")->check(positive());
+  add_number_option(cmd, "--label", o->label, "Resolution label S (default: the model's)", 1);
   cmd->add_flag("--no-resize", *no_resize, "The network input is the image itself (both sides multiples of the patch)");
   add_enum_option(cmd, "--precision", o->precision, {Precision::FP32, Precision::FP16},
                   "fp32, or fp16 GEMMs with fp32 LayerNorm/softmax/residuals");

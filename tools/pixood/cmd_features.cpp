@@ -52,17 +52,21 @@ void add_features_command(CLI::App& app) {
       ->required()->check(CLI::ExistingFile);
   cmd->add_option("--arch", a->arch, "Named architecture (dinov2_vits14, dinov2_vits14_reg, dinov3_vits16, ...); default: from the file");
   cmd->add_option("--image", a->image, "Input image (PNG or JPEG)")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--size", a->size, "Resolution label S: the longest side after resizing")->required()->check(positive());
+  add_number_option(cmd, "--size", a->size, "Resolution label S: the longest side after resizing", 1)->required();
   cmd->add_option("--rounding", a->rounding, "Side rounding: paper (each side down to a multiple of the patch) or original (S must be a multiple)")
       ->check(CLI::IsMember({"paper", "original"}));
   cmd->add_option("--taps", a->taps, "Comma-separated 0-based block indices (default: last block of each quarter, 2,5,8,11 for ViT-S)");
   cmd->add_option("--out", a->out, "Output .npy, float32 [L, h, w, D]")->required();
-  cmd->add_option("--repeat", a->repeat, "Time N more forward passes after a warm-up; prints backbone_ms (median)")->check(non_negative());
+  add_number_option(cmd, "--repeat", a->repeat, "Time N more forward passes after a warm-up; prints backbone_ms (median)",
+                    0, 1'000'000);
   cmd->add_option("--dump-input", a->dump_input, "Also write the preprocessed [3, H, W] input tensor (.npy)");
   add_backend_option(cmd, a->backend);
   add_precision_option(cmd, a->precision);
-  cmd->add_option("--threads", a->threads, "Threads (default: all cores)")->check(non_negative());
-  cmd->add_option("--heads", a->heads, "Attention heads (default: config.json beside the file, else the named architecture)")->check(non_negative());
+  add_threads_option(cmd, a->threads);
+  add_number_option(cmd, "--heads", a->heads,
+                    "Attention heads (default: what the file states: config.json beside it, pixood's metadata in it, "
+                    "DINOv3's RoPE periods; else a named architecture of its width, with a warning)",
+                    0);
   cmd->add_option("--pos-interp", a->pos_interp, "DINOv2 position-grid resampling override")
       ->check(CLI::IsMember({"scale_offset", "size", "size_antialias"}));
   cmd->callback([a] {

@@ -24,16 +24,16 @@ void add_random_backbone_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("random-backbone",
                                  "Write a backbone checkpoint (safetensors) with deterministic random weights (the demo's backbone)");
   cmd->add_option("--arch", a->arch, "Base architecture (its family, patch size and registers)");
-  cmd->add_option("--embed-dim", a->embed_dim, "Width D (default: the architecture's)")->check(positive());
-  cmd->add_option("--depth", a->depth, "Blocks")->check(positive());
-  cmd->add_option("--heads", a->heads, "Attention heads")->check(positive());
-  cmd->add_option("--mlp", a->mlp, "MLP hidden width")->check(positive());
-  cmd->add_option("--layer-scale", a->layer_scale, "LayerScale value for every block (default: random in [0.5, 1.5])")
-      ->check(positive());
-  cmd->add_option("--pos-scale", a->pos_scale, "Scale of the DINOv2 position embeddings (0 = none)")
-      ->check(non_negative());
+  add_number_option(cmd, "--embed-dim", a->embed_dim, "Width D (default: the architecture's)", 1);
+  add_number_option(cmd, "--depth", a->depth, "Blocks", 1);
+  add_number_option(cmd, "--heads", a->heads, "Attention heads", 1);
+  add_number_option(cmd, "--mlp", a->mlp, "MLP hidden width", 1);
+  add_number_option(cmd, "--layer-scale", a->layer_scale,
+                    "LayerScale value for every block (default: random in [0.5, 1.5])", 1e-6f, 1000.0f);
+  add_number_option(cmd, "--pos-scale", a->pos_scale, "Scale of the DINOv2 position embeddings (0 = none)", 0.0f,
+                    1000.0f);
   cmd->add_option("--layout", a->layout, "Key layout")->check(CLI::IsMember({"original", "hf"}));
-  cmd->add_option("--seed", a->seed, "Random seed");
+  add_number_option(cmd, "--seed", a->seed, "Random seed");
   cmd->add_option("--out", *out, "Output .safetensors")->required();
   cmd->callback([a, out] {
     check_output_file(*out, "--out");

@@ -14,16 +14,16 @@ void add_random_model_command(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "random-model", "Write a .pixood model with deterministic random weights (timing and smoke tests: it detects nothing)");
   cmd->add_option("--arch", spec->arch, "Backbone architecture (dinov2_vits14, dinov3_vits16, ...)");
-  cmd->add_option("--depth", spec->depth, "Blocks (default: the architecture's)")->check(non_negative());
-  cmd->add_option("--embed-dim", spec->embed_dim, "Width D (default: the architecture's; small values make tiny test models)")
-      ->check(positive());
-  cmd->add_option("--heads", spec->heads, "Attention heads (default: the architecture's)")->check(positive());
-  cmd->add_option("--mlp", spec->mlp, "MLP hidden width (default: the architecture's)")->check(positive());
-  cmd->add_option("--classes", spec->classes, "Number of classes")->check(CLI::Range(2, 255));
-  cmd->add_option("--prototypes", spec->prototypes_per_class, "Prototypes per class")->check(positive());
+  add_number_option(cmd, "--depth", spec->depth, "Blocks (default: the architecture's)", 0);
+  add_number_option(cmd, "--embed-dim", spec->embed_dim,
+                    "Width D (default: the architecture's; small values make tiny test models)", 1);
+  add_number_option(cmd, "--heads", spec->heads, "Attention heads (default: the architecture's)", 1);
+  add_number_option(cmd, "--mlp", spec->mlp, "MLP hidden width (default: the architecture's)", 1);
+  add_number_option(cmd, "--classes", spec->classes, "Number of classes", 2, 255);
+  add_number_option(cmd, "--prototypes", spec->prototypes_per_class, "Prototypes per class", 1);
   cmd->add_option("--taps", *taps, "Comma-separated tapped blocks (default: the last block of each quarter)");
-  cmd->add_option("--size", spec->label, "Resolution label S stored in the model")->check(positive());
-  cmd->add_option("--seed", spec->seed, "Random seed");
+  add_number_option(cmd, "--size", spec->label, "Resolution label S stored in the model", 1);
+  add_number_option(cmd, "--seed", spec->seed, "Random seed");
   cmd->add_option("--out", *out, "Output .pixood file")->required();
   cmd->callback([spec, out, taps] {
     check_output_file(*out, "--out");

@@ -24,20 +24,21 @@ void add_synth_command(CLI::App& app) {
                "with an anomaly split of unknown objects on the road / track (docs/synthetic-world.md)");
   cmd->add_option("--out", o->out, "Output folder (new, empty, or an earlier synth output, which is replaced)")->required();
   cmd->add_option("--kind", *kind, "city (Cityscapes + LostAndFound layouts) or rail (RailSem19 + OSDaR-AR-style masks)");
-  cmd->add_option("--frames", o->frames, "Training frames (default 60)");
-  cmd->add_option("--val-frames", o->val_frames, "Validation frames (default: frames / 5, at least 1)");
+  add_number_option(cmd, "--frames", o->frames, "Training frames (default 60)", 1, 99999);
+  add_number_option(cmd, "--val-frames", o->val_frames, "Validation frames (default: frames / 5, at least 1)", 0, 99999);
   cmd->add_flag("--anomalies", o->anomalies, "Also write the anomaly split under <out>/anomalies");
-  cmd->add_option("--anomaly-frames", o->anomaly_frames, "Anomaly frames (default: frames / 3, at least 1)");
-  cmd->add_option("--seed", o->seed, "Random seed (same seed, same bytes)");
-  cmd->add_option("--width", o->width, "Frame width (default 640)");
-  cmd->add_option("--height", o->height, "Frame height (default: city 320, rail 360)");
+  add_number_option(cmd, "--anomaly-frames", o->anomaly_frames, "Anomaly frames (default: frames / 3, at least 1)", 1,
+                    99000);
+  add_number_option(cmd, "--seed", o->seed, "Random seed (same seed, same bytes)");
+  // Sizes are checked by the library (32..8192), which names the value as given.
+  add_number_option(cmd, "--width", o->width, "Frame width (default 640)");
+  add_number_option(cmd, "--height", o->height, "Frame height (default: city 320, rail 360)");
   cmd->add_option("--video", *video,
                   "Also write a stand-in drive for `pixood detect --input`: --frames synthetic frames (independent "
                   "scenes; objects on the road with --anomalies) as a video at --fps frames/s (.mp4, .mkv, .avi)");
-  cmd->add_option("--fps", *fps, "Frames per second of the --video (default 10; up to 1000)");
+  add_number_option(cmd, "--fps", *fps, "Frames per second of the --video (default 10)", 0.001, 1000.0);
   cmd->callback([o, kind, video, fps, cmd] {
     o->kind = parse_synth_kind(*kind);
-    if (!(*fps > 0 && *fps <= 1000)) fail("--fps: {} is not in (0, 1000]", *fps);
     if (cmd->count("--fps") > 0 && video->empty()) fail("--fps applies to --video only");
     check_output_folder(o->out, "--out");
     if (!video->empty()) check_output_file(*video, "--video");
