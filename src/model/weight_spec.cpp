@@ -146,11 +146,11 @@ DetectedShape detect_shape(const TensorMap& in, const std::string& file) {
   PIXOOD_CHECK(found, "{}: block 0 has no MLP weights (looked for {}fc1 / up_proj / w12 / w1 / gate_proj)", file, b0);
   if (s.family == Family::DINOv2) {
     const std::string pos = original ? "pos_embed" : "embeddings.position_embeddings";
-    const int64_t n =
-        dim_within(ranked(m, pos, 3, "[1, 1 + G*G, D]", file), 1, int64_t{kMaxPosGrid} * kMaxPosGrid + 1, pos,
-                   "position count", file) - int64_t{1};
+    const Tensor& pt = ranked(m, pos, 3, "[1, 1 + G*G, D]", file);
+    const int64_t n = dim_within(pt, 1, int64_t{kMaxPosGrid} * kMaxPosGrid + 1, pos, "position count", file) - 1;
     const int64_t g = static_cast<int64_t>(std::llround(std::sqrt(static_cast<double>(std::max<int64_t>(n, 0)))));
-    PIXOOD_CHECK(g * g == n && g > 0, "{}: '{}' holds {} grid positions, not a square grid", file, pos, n);
+    PIXOOD_CHECK(g * g == n && g > 0, "{}: '{}' has shape {}: {} grid positions after the cls token, not a square grid",
+                 file, pos, shape_str(pt.shape()), n);
     s.pos_grid = static_cast<int>(g);
   }
   return s;

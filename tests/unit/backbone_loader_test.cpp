@@ -5,7 +5,13 @@
 
 #include <fmt/format.h>
 
+#include <fstream>
+#include <functional>
+#include <string>
+#include <vector>
+
 #include "core/half.h"
+#include "core/warn.h"
 #include "io/safetensors.h"
 #include "model/backbone_loader.h"
 #include "model/random_weights.h"
@@ -170,6 +176,113 @@ TEST(BackboneLoader, NamedArchitecturesResolve) {
   } catch (const Error& e) {
     EXPECT_THAT(e.what(), HasSubstr("dinov2_vits14"));  // the message lists the known names
   }
+}
+
+// Custom widths in the torch-hub layout (issue 24): the head count comes from what the file states, never a silent
+// guess. pixood's writer records it; DINOv3's RoPE periods give the head width; otherwise --heads or an error.
+ArchConfig custom(const char* base, int width, int heads) {
+  ArchConfig a = find_arch(base);
+  a.embed_dim = width, a.heads = heads, a.depth = 1, a.ffn_hidden = 64;
+  if (a.family == Family::DINOv3) a.rope_periods = default_rope_periods(a.rope_base, a.head_dim());
+  return a;
+}
+
+TEST(BackboneHeads, PixoodsWriterRecordsWhatItsReaderNeeds) {
+  test::TempDir tmp;
+  for (const char* base : {"dinov2_vits14", "dinov3_vits16"}) {
+    const std::string path = (tmp / (std::string(base) + ".safetensors")).string();
+    write_random_checkpoint(path, custom(base, 96, 2), CheckpointLayout::Original, 5);
+    EXPECT_EQ(load_backbone(path).weights.arch.heads, 2) << base;  // was 1 (D % 64 != 0) for DINOv2, refused for v3
+  }
+}
+
+TEST(BackboneHeads, Dinov3PeriodsGiveTheHeadWidth) {
+  test::TempDir tmp;
+  const std::string path = (tmp / "v3.safetensors").string();
+  write_safetensors(path, make_random_checkpoint(custom("dinov3_vits16", 96, 2), CheckpointLayout::Original, 5));
+  EXPECT_EQ(load_backbone(path).weights.arch.heads, 2);  // 12 periods: head width 48
+  BackboneLoadOptions o;
+  o.heads = 4;
+  test::expect_error([&] { load_backbone(path, o); },
+                     "4 heads (from --heads) give a head width of 24, but rope_embed.periods has 12 values, a head "
+                     "width of 48 (2 heads)");
+}
+
+TEST(BackboneHeads, AnUnstatedHeadCountIsRefusedOrSaidAloud) {
+  test::TempDir tmp;
+  const std::string path = (tmp / "v2.safetensors").string();
+  write_safetensors(path, make_random_checkpoint(custom("dinov2_vits14", 96, 2), CheckpointLayout::Original, 5));
+  test::expect_error([&] { load_backbone(path); },
+                     "cannot tell the attention heads of this width-96 dinov2 checkpoint (no named architecture has "
+                     "that width, and no config.json beside it or metadata in it says): pass --heads N");
+  BackboneLoadOptions o;
+  o.heads = 2;
+  EXPECT_EQ(load_backbone(path, o).weights.arch.heads, 2);
+  // A named width at a custom depth: the named architecture's heads, with a warning.
+  std::vector<std::string> warnings;
+  const WarningSink previous = set_warning_sink([&](const std::string& m) { warnings.push_back(m); });
+  const std::string s = (tmp / "s.safetensors").string();
+  ArchConfig a = find_arch("dinov2_vits14");
+  a.depth = 1;
+  write_safetensors(s, make_random_checkpoint(a, CheckpointLayout::Original, 5));
+  EXPECT_EQ(load_backbone(s).weights.arch.heads, 6);
+  set_warning_sink(previous);
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_THAT(warnings[0], HasSubstr("the file does not say how many attention heads it has; using 6, as dinov2_vits14"));
+  // config.json states it: no warning, and its value wins.
+  std::ofstream(tmp / "config.json") << R"({"num_attention_heads": 2})";
+  EXPECT_EQ(load_backbone(path).weights.arch.heads, 2);
+  std::ofstream(tmp / "config.json") << R"({"num_attention_heads": 2.5})";
+  test::expect_error([&] { load_backbone(path); }, "key 'num_attention_heads' holds 2.5, not an integer");
+}
+
+// Architecture checks at load, for every backend: a 0x0 patch kernel reached oneDNN (SIGFPE); a rank-0 cls_token
+// gave a raw vector::_M_range_check; a dimension of 2^40 with another of 0 holds no bytes.
+TEST(BackboneArch, ImpossibleShapesAreRefusedAtLoad) {
+  const ArchConfig a = custom("dinov2_vits14", 32, 2);
+  const TensorMap good = make_random_checkpoint(a, CheckpointLayout::Original, 5);
+  const auto refused = [&](const std::function<void(TensorMap&)>& edit, const std::string& needle) {
+    TensorMap t = good;
+    edit(t);
+    BackboneLoadOptions o;
+    o.heads = 2;
+    test::expect_error([&] { load_backbone_tensors(t, "bb", "safetensors", o); }, needle);
+  };
+  refused([](TensorMap& t) { t["patch_embed.proj.weight"] = Tensor::zeros(DType::F32, {32, 3, 0, 0}); },
+          "bb: patch size 0 is outside 1..64");
+  refused([](TensorMap& t) { t["cls_token"] = Tensor::zeros(DType::F32, {}); },
+          "bb: 'cls_token' has shape [], expected [1, 1, D]");
+  refused([](TensorMap& t) { t["cls_token"] = Tensor::zeros(DType::F32, {0, 1, int64_t{1} << 40}); },
+          "bb: 'cls_token' has shape [0, 1, 1099511627776]: its width D 1099511627776 is outside 0..16384");
+  refused([](TensorMap& t) { t["patch_embed.proj.weight"] = Tensor::zeros(DType::F32, {32, 3, 14}); },
+          "'patch_embed.proj.weight' has shape [32, 3, 14], expected [D, 3, p, p]");
+  refused([](TensorMap& t) { t["pos_embed"] = Tensor::zeros(DType::F32, {1, 0, 32}); }, "'pos_embed' has shape [1, 0, 32]");
+  refused([](TensorMap& t) { t["blocks.0.mlp.fc1.weight"] = Tensor::zeros(DType::F32, {}); },
+          "'blocks.0.mlp.fc1.weight' has shape [], expected [hidden, D]");
+  refused([](TensorMap& t) { t["norm.weight"].mutable_data_as<float>()[0] = 3e38f; },
+          "tensor 'norm.weight' holds 3e+38 (element 0 of F32 [32]): beyond ±1e+06");
+  BackboneLoadOptions three;
+  three.heads = 3;
+  test::expect_error([&] { load_backbone_tensors(good, "bb", "safetensors", three); },
+                     "bb: width 32 is not divisible into 3 heads (from --heads)");
+}
+
+TEST(BackboneArch, ValidateArchBoundsEverySize) {
+  ArchConfig ok = find_arch("dinov3_vits16");
+  EXPECT_NO_THROW(validate_arch(ok, "a"));
+  const auto refused = [&](const std::function<void(ArchConfig&)>& edit, const std::string& needle) {
+    ArchConfig a = ok;
+    edit(a);
+    test::expect_error([&] { validate_arch(a, "a"); }, needle);
+  };
+  refused([](ArchConfig& a) { a.patch = 0; }, "a: patch size 0 is outside 1..64");
+  refused([](ArchConfig& a) { a.depth = 100000; }, "a: depth (blocks) 100000 is outside 1..128");
+  refused([](ArchConfig& a) { a.heads = 5; }, "a: width 384 is not divisible into 5 heads");
+  refused([](ArchConfig& a) { a.heads = 128; }, "head width (D / heads = 384 / 128) divisible by 4, got 3");
+  refused([](ArchConfig& a) { a.rope_periods.pop_back(); }, "15 RoPE periods for a head width of 64");
+  refused([](ArchConfig& a) { a.rope_periods[3] = -1; }, "RoPE period 3 is -1");
+  refused([](ArchConfig& a) { a.ln_eps = -1; }, "LayerNorm eps -1 is outside (0, 0.1]");
+  refused([](ArchConfig& a) { a.rope_base = -5; }, "RoPE base -5 is outside (0, 1e9]");
 }
 
 }  // namespace
