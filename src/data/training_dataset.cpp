@@ -11,6 +11,10 @@
 #include <sstream>
 
 #include "core/check.h"
+#include "core/limits.h"
+#include "io/json_file.h"
+#include "io/regular_file.h"
+#include "pixood/numbers.h"
 #include "io/text_util.h"
 
 namespace pixood {
@@ -59,12 +63,10 @@ std::vector<fs::path> list_dirs(const fs::path& dir) {
   return dirs;
 }
 
+// A regular file (a FIFO would block the read), at most Limit::HeaderBytes bytes.
 std::string read_text(const std::string& path, const char* what) {
-  std::ifstream in(path, std::ios::binary);
-  PIXOOD_CHECK(in.good(), "cannot read {} '{}'", what, path);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  const std::vector<uint8_t> bytes = read_regular_file(path, what, limit_value(Limit::HeaderBytes));
+  return std::string(bytes.begin(), bytes.end());
 }
 
 // A split-file entry cut to its frame name: "a/b/aachen_000000_000019_leftImg8bit.png" → "aachen_000000_000019".
@@ -198,12 +200,7 @@ std::unique_ptr<TrainingDataset> open_cityscapes(const fs::path& root, const Tra
 
 std::vector<std::string> railsem19_names_from_config(const fs::path& config) {
   const std::string path = config.string();
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(read_text(path, "RailSem19 config"));
-  } catch (const nlohmann::json::exception& e) {
-    fail("railsem19: bad config '{}': {}", path, e.what());
-  }
+  const nlohmann::json j = parse_json(read_text(path, "RailSem19 config"), fmt::format("railsem19: config '{}'", path));
   PIXOOD_CHECK(j.is_object() && j.contains("labels") && j["labels"].is_array() && !j["labels"].empty(),
                "railsem19: config '{}' has no \"labels\" array", path);
   PIXOOD_CHECK(j["labels"].size() < 256, "railsem19: config '{}' lists {} labels (at most 255)", path,
@@ -268,12 +265,7 @@ struct ClassesFile {
 
 ClassesFile read_classes_file(const std::string& path) {
   PIXOOD_CHECK(!path.empty(), "folder: a classes file is required (JSON {{\"classes\": [...]}})");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(read_text(path, "classes file"));
-  } catch (const nlohmann::json::exception& e) {
-    fail("folder: bad classes file '{}': {}", path, e.what());
-  }
+  const nlohmann::json j = parse_json(read_text(path, "classes file"), fmt::format("folder: classes file '{}'", path));
   PIXOOD_CHECK(j.is_object(), "folder: classes file '{}' is not a JSON object", path);
   for (const auto& [key, value] : j.items()) {
     PIXOOD_CHECK(key == "classes" || key == "ignore" || key == "map", "folder: classes file '{}': unknown key '{}'",
@@ -307,15 +299,7 @@ ClassesFile read_classes_file(const std::string& path) {
   out.lut = identity_lut(0, ignore);
   std::set<int> mapped;
   for (const auto& [key, value] : j["map"].items()) {
-    size_t used = 0;
-    int raw = -1;
-    try {
-      raw = std::stoi(key, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    PIXOOD_CHECK(used == key.size() && raw >= 0 && raw <= 65535,
-                 "folder: classes file '{}': map key '{}' is not a raw value 0..65535", path, printable(key));
+    const int raw = parse_number<int>(key, fmt::format("folder: classes file '{}': map key", path), 0, 65535);
     PIXOOD_CHECK(value.is_number_integer(), "folder: classes file '{}': map[\"{}\"] is not an integer", path, key);
     const int64_t id = value.get<int64_t>();
     PIXOOD_CHECK((id >= 0 && static_cast<size_t>(id) < out.names.size()) || id == kIgnoreLabel,

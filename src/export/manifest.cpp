@@ -5,6 +5,7 @@
 #include <fstream>
 
 #include "core/check.h"
+#include "io/json_file.h"
 #include "export/reference_outputs.h"
 #include "pixood/version.h"
 
@@ -101,14 +102,7 @@ json manifest_json(const PixoodModel& model, const LoadedBackbone& lb, const Exp
 }
 
 ExportPreprocess read_export_preprocess(const std::string& path) {
-  std::ifstream in(path);
-  PIXOOD_CHECK(in.good(), "cannot open export manifest {}", path);
-  json j;
-  try {
-    j = json::parse(in);
-  } catch (const std::exception& e) {
-    fail("{}: not valid JSON: {}", path, e.what());
-  }
+  const json j = read_json_file(path, "export manifest");
   PIXOOD_CHECK(j.is_object() && j.value("format", "") == "pixood-onnx-export",
                "{}: not a pixood export manifest (key 'format')", path);
   PIXOOD_CHECK(j.contains("preprocess") && j["preprocess"].is_object(), "{}: key 'preprocess' is missing", path);

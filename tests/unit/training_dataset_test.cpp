@@ -131,7 +131,7 @@ TEST(TrainingDataset, CityscapesErrors) {
   TrainingDatasetOptions o;
   o.split_file = (tmp / "split.txt").string();
   EXPECT_THAT(error_of([&] { TrainingDataset::open(DatasetKind::Cityscapes, root, o); }),
-              HasSubstr("cannot read split file '" + o.split_file + "'"));
+              HasSubstr("split file '" + o.split_file + "' does not exist"));
   write_text(tmp / "split.txt", "aachen_000000_000019\nbonn_000009_000019\n");
   EXPECT_THAT(error_of([&] { TrainingDataset::open(DatasetKind::Cityscapes, root, o); }),
               HasSubstr("split file '" + o.split_file + "' line 2: unknown frame 'bonn_000009_000019'"));
@@ -177,7 +177,7 @@ TEST(TrainingDataset, RailSem19ByHand) {
               HasSubstr("rs19-config.json': label 0 has no \"name\" string"));
   write_text(tmp / "rs19-config.json", "{");
   EXPECT_THAT(error_of([&] { TrainingDataset::open(DatasetKind::RailSem19, tmp.path().string()); }),
-              HasSubstr("bad config '" + (tmp / "rs19-config.json").string() + "'"));
+              HasSubstr("railsem19: config '" + (tmp / "rs19-config.json").string() + "': not valid JSON"));
   fs::remove(tmp / "rs19-config.json");
 
   // A splits/ folder selects frames by split name.
@@ -255,7 +255,9 @@ TEST(TrainingDataset, FolderErrors) {
                 AllOf(HasSubstr(o.classes_file), HasSubstr(needle)))
         << json;
   };
-  bad("[1, 2", "bad classes file");
+  bad("[1, 2", "not valid JSON");
+  bad(R"({"classes": ["a"], "classes": ["b"]})", "duplicate key 'classes'");
+  bad("{\"classes\": " + std::string(100, '[') + std::string(100, ']') + "}", "JSON nests deeper than 64 levels");
   bad("[]", "is not a JSON object");
   bad(R"({"names": ["a"]})", "unknown key 'names'");
   bad(R"({"classes": []})", "needs a non-empty \"classes\" array");
@@ -264,7 +266,8 @@ TEST(TrainingDataset, FolderErrors) {
   bad(R"({"classes": ["a"], "ignore": [70000]})", "ignore value 70000 is outside 0..65535");
   bad(R"({"classes": ["a", "b"], "ignore": [1]})", "ignore value 1 is also class 1 ('b')");
   bad(R"({"classes": ["a"], "map": [1]})", "\"map\" is not an object");
-  bad(R"({"classes": ["a"], "map": {"x7": 0}})", "map key 'x7' is not a raw value");
+  bad(R"({"classes": ["a"], "map": {"x7": 0}})", "map key: 'x7' is not an integer");
+  bad(R"({"classes": ["a"], "map": {"70000": 0}})", "map key: 70000 is outside 0..65535");
   bad(R"({"classes": ["a"], "map": {"7": 4}})", "map[\"7\"] = 4 is neither a class (0..0) nor 255");
   bad(R"({"classes": ["a"], "map": {"7": "road"}})", "map[\"7\"] is not an integer");
   bad(R"({"classes": ["a"], "map": {"255": 0}})", "raw value 255 is both mapped and ignored");
@@ -274,7 +277,7 @@ TEST(TrainingDataset, FolderErrors) {
                 missing.classes_file = root + "/none.json";
                 TrainingDataset::open(DatasetKind::Folder, root, missing);
               }),
-              HasSubstr("cannot read classes file '" + root + "/none.json'"));
+              HasSubstr("classes file '" + root + "/none.json' does not exist"));
   write_text(tmp / "c.json", R"({"classes": ["a", "b"], "map": {"7": 0}})");
   auto ds = TrainingDataset::open(DatasetKind::Folder, root, o);
   EXPECT_THAT(error_of([&] { ds->load(0); }), HasSubstr("holds raw id 8 at x=1 y=0, which is neither a class (0..1)"));
