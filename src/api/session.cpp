@@ -30,7 +30,8 @@ Session& Session::operator=(Session&&) noexcept = default;
 Session::~Session() = default;
 
 Session Model::session(const SessionOptions& o) const {
-  PIXOOD_CHECK(o.label >= 0, "SessionOptions::label: {} is negative (0 = the model's label)", o.label);
+  PIXOOD_CHECK(o.label >= 0 && o.label <= kMaxResolutionLabel,
+               "SessionOptions::label: {} is outside 0..{} (0 = the model's label)", o.label, kMaxResolutionLabel);
   check_thread_count(o.threads, "SessionOptions::threads");
   PIXOOD_CHECK(o.plans.max_plans >= 1, "SessionOptions::plans.max_plans must be at least 1");
   const PixoodModel& m = impl_->head;

@@ -70,7 +70,7 @@ void validate_model(const PixoodModel& model, const std::string& what);
 
 // Bounds of the settings a model may carry (beyond them a file is refused as corrupt).
 inline constexpr int kMaxClasses = 255;  // class maps are 8-bit
-inline constexpr int kMaxModelLabel = 32768;
+inline constexpr int kMaxModelLabel = kMaxResolutionLabel;
 // The image is normalised as (x - mean) / std with x in [0, 1]: within these bounds |normalised| <= 1e6, the bound
 // weights have too (core/finite.h kMaxWeightMagnitude); outside them a std of 1e-44 or a mean of 3e38 turns every
 // map into NaN.

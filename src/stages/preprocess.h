@@ -26,6 +26,9 @@ struct InputSize {
 
 // Long side → label; short side = p·floor((short / (long / label)) / p), in double as Python computes it.
 // Throws for a label or patch <= 0, for Original with label % patch != 0, and when a side ends below one patch.
+// Refuses a label over kMaxResolutionLabel and a network input of more pixels than the image limit
+// (Limit::ImagePixels, PIXOOD_MAX_IMAGE_PIXELS): a label is a size option like any other.
+inline constexpr int kMaxResolutionLabel = 32768;
 InputSize target_size(int height, int width, int label, int patch, Rounding rounding);
 
 inline constexpr std::array<float, 3> kImagenetMean = {0.485f, 0.456f, 0.406f};

@@ -131,6 +131,71 @@ def test_bad_input_raises(pixood_module, model):
     assert m2.closed
 
 
+def test_float_images_in_0_255_are_refused(pixood_module, model):
+    """Issue 24: float32 0-255 images (the docs say [0, 1]) ran and gave a different map; now refused with the range."""
+    s = pixood_module.Model(str(model)).session(threads=1)
+    img, _, _ = frame(5, 224, 112)
+    ok = s.detect(img.astype(np.float32) / 255).anomaly
+    assert np.array_equal(ok, s.detect(img).anomaly)
+    with pytest.raises(pixood_module.Error, match=r"float values must lie in \[0, 1\] \(RGB / 255\), but they span "
+                                                  r"\[[0-9.]+, 2[0-9][0-9]\].*an 8-bit image\? divide it by 255"):
+        s.detect(img.astype(np.float32))
+    chw = np.ascontiguousarray((img.astype(np.float32) / 255).transpose(2, 0, 1))
+    chw[1, 3, 4] = -0.5
+    with pytest.raises(pixood_module.Error, match=r"first outside: -0.5 at channel 1, pixel \(4, 3\)"):
+        s.detect(chw, layout="chw")
+    chw[1, 3, 4] = np.nan
+    with pytest.raises(pixood_module.Error, match="is not finite"):
+        s.detect(chw, layout="chw")
+
+
+def test_read_only_arrays_are_accepted(pixood_module, model):
+    """np.asarray(PIL image) and np.frombuffer give read-only arrays; detect only reads, so they are taken as they are
+    (they were refused with a generic TypeError)."""
+    s = pixood_module.Model(str(model)).session(threads=1)
+    img, _, _ = frame(6, 224, 112)
+    ro = np.frombuffer(img.tobytes(), dtype=np.uint8).reshape(img.shape)
+    assert not ro.flags.writeable
+    assert np.array_equal(s.detect(ro).anomaly, s.detect(img).anomaly)
+    f = (img.astype(np.float32) / 255)
+    f.flags.writeable = False
+    assert np.array_equal(s.detect(f).anomaly, s.detect(img).anomaly)
+    p = np.ascontiguousarray(f.transpose(2, 0, 1))
+    p.flags.writeable = False
+    assert np.array_equal(s.detect(p, layout="chw").anomaly, s.detect(img).anomaly)
+    scores, labels = np.zeros(4, np.float32), np.array([0, 1, 0, 1], np.uint8)
+    scores.flags.writeable = labels.flags.writeable = False
+    acc = pixood_module.metrics.PixelAccumulator()
+    acc.add(scores, labels)
+
+
+def test_thread_counts_are_bounded(pixood_module, model):
+    """Issue 24: session(threads=100000) crashed in libgomp; 20 000 took 27 s. Bounded, the bound in the message."""
+    m = pixood_module.Model(str(model))
+    limit = pixood_module.max_threads()
+    assert limit >= 64
+    m.session(threads=limit).close()
+    with pytest.raises(pixood_module.ArgumentError, match=rf"SessionOptions::threads: 100000 is outside 0..{limit}"):
+        m.session(threads=100000)
+    with pytest.raises(pixood_module.Error, match=rf"set_default_threads: {limit + 1} is outside 0..{limit}"):
+        pixood_module.set_default_threads(limit + 1)
+    with pytest.raises(TypeError):  # beyond a C int: nanobind refuses the conversion, nothing wraps
+        m.session(threads=2 ** 40)
+
+
+def test_folders_and_fifos_are_not_images(pixood_module, work):
+    """A folder read as an image said "out of memory" / MemoryError; a FIFO blocked forever."""
+    folder = work / "not_an_image.png"
+    folder.mkdir(exist_ok=True)
+    with pytest.raises(pixood_module.Error, match="is a folder, not a file"):
+        pixood_module.load_rgb(str(folder))
+    fifo = work / "pipe.png"
+    if not fifo.exists():
+        os.mkfifo(fifo)
+    with pytest.raises(pixood_module.Error, match=r"is a FIFO \(named pipe\), not a regular file"):
+        pixood_module.load_rgb(str(fifo))
+
+
 def test_truncated_model_is_error(pixood_module, model, work):
     bad = work / "truncated.pixood"
     bad.write_bytes(model.read_bytes()[:5000])
