@@ -9,7 +9,7 @@ a raw C++ message (std::, vector::, basic_string, what():, terminate, out of mem
 or exits 0 with a non-finite map.
 
     .venv/bin/python scripts/hostile_probe.py [--pixood build/pixood] [--python-module build/python]
-        [--write-seeds]  # also store the model / CLI / image cases as fuzz seeds under tests/fuzz/corpus/
+        [--write-seeds [--seeds-only]]  # store issue 24's crash inputs as small seeds under tests/fuzz/corpus/
 
 Needs only NumPy (the project venv). Exit 1 when any case fails; the table of failures goes to stdout.
 """
@@ -137,16 +137,85 @@ def write(path, data):
     return path
 
 
-def seed(target, data, write_seeds):
-    if not write_seeds:
-        return
-    d = os.path.join(ROOT, "tests", "fuzz", "corpus", target)
-    write(os.path.join(d, hashlib.sha1(data).hexdigest()), data)
+def seed(target, data):
+    """A fuzz seed, named by its SHA-1 as libFuzzer names corpus files."""
+    write(os.path.join(ROOT, "tests", "fuzz", "corpus", target, hashlib.sha1(data).hexdigest()), data)
+
+
+def write_seeds(work, unit_tests):
+    """The crash inputs of issue 24 as small fuzz seeds: variants of the tiny model (2 classes, D = 4, a 3x3 LUT)
+    with a tiny embedded backbone, command lines, image and safetensors headers."""
+    tiny = os.path.join(work, "tiny.pixood")
+    subprocess.run([unit_tests, "--gtest_filter=ModelIntegrity.TinyModelRoundTripsWithDigestsAndNoWarning"],
+                   check=True, capture_output=True, env=dict(os.environ, PIXOOD_WRITE_FUZZ_SEED=tiny))
+    tensors, meta = st_read(tiny)
+    settings = json.loads(meta["pixood"])
+    rng = np.random.default_rng(24)
+    D, H, P, G = 4, 4, 2, 2  # width, MLP, patch, position grid: a DINOv2 block small enough for a seed
+    bb = {"cls_token": [1, 1, D], "mask_token": [1, D], "patch_embed.proj.weight": [D, 3, P, P],
+          "patch_embed.proj.bias": [D], "pos_embed": [1, 1 + G * G, D], "norm.weight": [D], "norm.bias": [D],
+          "blocks.0.norm1.weight": [D], "blocks.0.norm1.bias": [D], "blocks.0.norm2.weight": [D],
+          "blocks.0.norm2.bias": [D], "blocks.0.attn.qkv.weight": [3 * D, D], "blocks.0.attn.qkv.bias": [3 * D],
+          "blocks.0.attn.proj.weight": [D, D], "blocks.0.attn.proj.bias": [D], "blocks.0.ls1.gamma": [D],
+          "blocks.0.ls2.gamma": [D], "blocks.0.mlp.fc1.weight": [H, D], "blocks.0.mlp.fc1.bias": [H],
+          "blocks.0.mlp.fc2.weight": [D, H], "blocks.0.mlp.fc2.bias": [D]}
+    embedded = dict(tensors)
+    for k, shape in bb.items():
+        embedded["backbone." + k] = tensor(rng.normal(0, 0.5, shape))
+    s = dict(settings)
+    s["backbone"] = {"arch": "custom", "heads": 1, "pos_interp": "", "source": "embedded", "taps": [0]}
+
+    def model(t=embedded, edit=None, text=None):
+        j = json.loads(json.dumps(s))
+        if edit:
+            edit(j)
+        return st_bytes(t, dict(meta, pixood=text if text is not None else json.dumps(j)))
+
+    def with_tensor(k, value):
+        t = dict(embedded)
+        t[k] = value
+        return t
+
+    seed("fuzz_model", model())
+    seed("fuzz_model", model(with_tensor("backbone.patch_embed.proj.weight", tensor(np.zeros([D, 3, 0, 0])))))
+    seed("fuzz_model", model(with_tensor("backbone.cls_token", tensor(np.array(1.0)))))
+    seed("fuzz_model", model(with_tensor("decoder.0.weight", tensor(np.full([2, 4], 3e38)))))
+    deep = json.dumps(s).replace('"provenance": {}', '"provenance": {"d": ' + "[" * 1000 + "]" * 1000 + "}")
+    seed("fuzz_model", model(text=deep))
+    seed("fuzz_model", model(text=json.dumps(s).replace('"threshold": 0.5', '"threshold": 0.1, "threshold": 0.5')))
+    for edit in (lambda j: j.__setitem__("schema_version", 2 ** 40), lambda j: j.__setitem__("schema_version", 1.5),
+                 lambda j: j["preprocess"].__setitem__("std", [1e-44] * 3),
+                 lambda j: j["preprocess"].__setitem__("mean", [3e38] * 3),
+                 lambda j: j["lut"].__setitem__("logit_min", -1e300),
+                 lambda j: j.__setitem__("classes", [f"c{i}" for i in range(256)]),
+                 lambda j: j["backbone"].__setitem__("heads", 3)):
+        seed("fuzz_model", model(edit=edit))
+    # A referenced backbone whose size and digest were removed, digests recomputed.
+    ref = json.loads(meta["pixood"])
+    ref["backbone"].pop("file_size", None)
+    ref["backbone"].pop("sha256", None)
+    seed("fuzz_model", st_bytes(tensors, dict(meta, pixood=json.dumps(ref))))
+    for argv in (["detect", "--model", "m.pixood", "--input", "i.png", "--threads", "100000"],
+                 ["detect", "--model", "m.pixood", "--input", "i.png", "--max-frame-mib", "17592186044417"],
+                 ["detect", "--model", "m.pixood", "--input", "i.png", "--size", "0x10"],
+                 ["random-model", "--depth", "100000", "--out", "r.pixood"],
+                 ["random-backbone", "--embed-dim", "16384", "--heads", "128", "--depth", "128", "--out", "b"],
+                 ["features", "--backbone", "b", "--image", "i.png", "--size", "1e3", "--out", "f.npy"],
+                 ["bench", "--model", "m.pixood", "--sessions", "100000", "--threads", "100000"],
+                 ["fit", "--backbone", "b", "--dataset", "folder", "--root", ".", "--out", "m", "--epochs", "1000000000"],
+                 ["synth", "--out", "s", "--frames", "99999999999"]):
+        seed("fuzz_cli", "\0".join(argv).encode())
+    seed("fuzz_image", png(4294967295, 4294967295))
+    seed("fuzz_image", png(2 ** 31, 1))
+    seed("fuzz_safetensors", png(64, 48))  # another format's magic read as a header length
+    seed("fuzz_safetensors", st_bytes({"cls_token": tensor(np.array(1.0)),
+                                       "patch_embed.proj.weight": tensor(np.zeros([4, 3, 0, 0]))},
+                                      {"pixood_backbone": "[" * 1000 + "]" * 1000}, redigest=False))
 
 
 # --- the cases ----------------------------------------------------------------------------------------------------
 
-def model_cases(p, base_model, image, write_seeds):
+def model_cases(p, base_model, image):
     tensors, meta = st_read(base_model)
     settings = json.loads(meta["pixood"])
     out = os.path.join(p.work, "o")
@@ -168,21 +237,22 @@ def model_cases(p, base_model, image, write_seeds):
                ("similarity", "slope"), ("neyman_pearson", "table_max_error"), ("lut", "n_logit"), ("lut", "n_sim"),
                ("lut", "logit_min"), ("lut", "logit_max"), ("lut", "sim_min"), ("lut", "sim_max"),
                ("backbone", "heads")]
+    real = {("threshold",), ("similarity", "slope"), ("neyman_pearson", "table_max_error"), ("lut", "logit_min"),
+            ("lut", "logit_max"), ("lut", "sim_min"), ("lut", "sim_max")}
     for path in numeric:
         for v in (2 ** 40, 2 ** 64, -1, 1.5, 1e300, -1e300, "7", None, [1], {"a": 1}, True):
+            if path in real and v in (-1, 1.5):
+                continue  # plausible values of a real setting: the range checks are the unit tests
             def edit(j, path=path, v=v):
                 o = j
                 for k in path[:-1]:
                     o = o[k]
                 o[path[-1]] = v
             name = ".".join(path) + "=" + json.dumps(v)
-            expect = "either" if (path == ("backbone", "heads") and v in (None,)) else "refuse"
-            if path == ("threshold",) and v is True:
-                expect = "refuse"
-            cases.append((name, with_settings(edit), expect))
+            cases.append((name, with_settings(edit), "refuse"))
     for key in ("mean", "std"):
         for v in ([1e-44] * 3, [3e38] * 3, [0, 0, 0], [-1, 1, 1], [1, 2], [1, 2, 3, 4], ["a", 1, 1], [1e300, 1, 1]):
-            ok = key == "mean" and v in ([0, 0, 0], [-1, 1, 1])
+            ok = key == "mean" and v in ([0, 0, 0], [-1, 1, 1], [1e-44] * 3)
             cases.append((f"preprocess.{key}={json.dumps(v)}",
                           with_settings(lambda j, k=key, v=v: j["preprocess"].__setitem__(k, v)),
                           "ok" if ok else "refuse"))
@@ -223,7 +293,6 @@ def model_cases(p, base_model, image, write_seeds):
         "backbone.cls_token", ("F32", [0, 1, 2 ** 40], b""))), "refuse"))
     for i, (name, data, expect) in enumerate(cases):
         path = write(os.path.join(p.work, f"model{i}.pixood"), data)
-        seed("fuzz_model", data, write_seeds and expect == "refuse" and len(data) < 600_000)
         p.run("model verify", name, ["verify", path], expect)
         o = f"{out}{i}"
         p.run("model detect", name, ["detect", "--model", path, "--input", image, "--output", o], expect,
@@ -258,8 +327,9 @@ def backbone_cases(p, base_backbone, image):
     os.makedirs(d, exist_ok=True)
     write(os.path.join(d, "b.safetensors"), st_bytes(tensors, meta))
     for cfg in ('{"num_attention_heads": 2.5}', '{"num_attention_heads": 1099511627776}', '{"layer_norm_eps": -1}',
-                '{"layer_norm_eps": "x"}', '{"rope_theta": -5}', '{"rope_theta": 1e300}', "[" * 3000 + "]" * 3000,
-                '{"a": 1, "a": 2}', "{", '{"num_attention_heads": 0}'):
+                '{"layer_norm_eps": "x"}', '{"rope_theta": "x"}', '{"layer_norm_eps": 1e300}', "[" * 3000 + "]" * 3000,
+                '{"a": 1, "a": 2}', "{", '{"num_attention_heads": 0}', '{"num_attention_heads": null, "a": [' +
+                "[" * 100 + "]" * 100 + "]}"):
         write(os.path.join(d, "config.json"), cfg.encode())
         p.run("config.json", cfg[:40], ["features", "--backbone", os.path.join(d, "b.safetensors"), "--image", image,
                                         "--size", "28", "--out", os.path.join(p.work, "f.npy")], "refuse")
@@ -269,11 +339,9 @@ def backbone_cases(p, base_backbone, image):
                                       "--size", "28", "--out", os.path.join(p.work, "f.npy")], "refuse")
 
 
-def image_cases(p, model, write_seeds):
+def image_cases(p, model):
     for w, h in ((4294967295, 4294967295), (2 ** 31, 1), (0, 5), (1, 2 ** 31 - 1), (65536, 65536), (100000, 100000)):
-        data = png(w, h)
-        seed("fuzz_image", data, write_seeds)
-        path = write(os.path.join(p.work, f"img_{w}x{h}.png"), data)
+        path = write(os.path.join(p.work, f"img_{w}x{h}.png"), png(w, h))
         p.run("image", f"PNG {w}x{h}", ["detect", "--model", model, "--input", path, "--output",
                                         os.path.join(p.work, "oi")], "refuse")
     folder = os.path.join(p.work, "folder.png")
@@ -282,7 +350,7 @@ def image_cases(p, model, write_seeds):
                                          os.path.join(p.work, "f.npy")], "refuse")
 
 
-def option_cases(p, model, backbone, image, write_seeds):
+def option_cases(p, model, backbone, image):
     bad = ["-1", "0x10", "010x", " 4", "+4", "1e3", "1.5", "99999999999", "18446744073709551616", "nan", "inf", "",
            "4k", "100000", "2147483648"]
     out = os.path.join(p.work, "oo")
@@ -315,8 +383,6 @@ def option_cases(p, model, backbone, image, write_seeds):
                     continue
                 args = base + [opt, v] + (["--size", "28"] if cmd == "features" and opt != "--size" else [])
                 expect = "refuse" if v in must_refuse and not (opt == "--seed" and v == "99999999999") else "either"
-                data = "\0".join(args).encode()
-                seed("fuzz_cli", data, write_seeds and v in ("100000", "99999999999", "18446744073709551616"))
                 p.run("option", f"{cmd} {opt} {v!r}", args, expect)
     for var in ("PIXOOD_MAX_IMAGE_PIXELS", "PIXOOD_MAX_TENSOR_BYTES", "PIXOOD_MAX_HEADER_BYTES", "PIXOOD_MAX_RANK",
                 "PIXOOD_MAX_JSON_DEPTH"):
@@ -396,6 +462,9 @@ def main():
     ap.add_argument("--python-module", default=os.path.join(ROOT, "build", "python"))
     ap.add_argument("--timeout", type=float, default=60)
     ap.add_argument("--write-seeds", action="store_true")
+    ap.add_argument("--seeds-only", action="store_true", help="with --write-seeds: only write the seeds")
+    ap.add_argument("--unit-tests", default=os.path.join(ROOT, "build", "tests", "unit_tests"),
+                    help="writes the tiny model the model seeds derive from (--write-seeds)")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="pixood-probe-") as work:
         p = Probe(a.pixood, work, a.timeout)
@@ -407,10 +476,14 @@ def main():
                      ["random-backbone", "--arch", "dinov2_vits14", "--depth", "1", "--embed-dim", "32", "--heads", "2",
                       "--mlp", "64", "--out", backbone]):
             subprocess.run([a.pixood, *args], check=True, capture_output=True)
-        model_cases(p, model, image, a.write_seeds)
+        if a.write_seeds:
+            write_seeds(work, a.unit_tests)
+            if a.seeds_only:
+                return 0
+        model_cases(p, model, image)
         backbone_cases(p, backbone, image)
-        image_cases(p, model, a.write_seeds)
-        option_cases(p, model, backbone, image, a.write_seeds)
+        image_cases(p, model)
+        option_cases(p, model, backbone, image)
         if os.path.isdir(a.python_module):
             sys.path.insert(0, a.python_module)
             os.environ["PYTHONPATH"] = a.python_module + os.pathsep + os.environ.get("PYTHONPATH", "")

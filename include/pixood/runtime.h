@@ -20,4 +20,9 @@ int default_threads();
 // More is refused with an Error naming the bound.
 int max_threads();
 
+// Parses every PIXOOD_* environment override now (the size limits, PIXOOD_BACKBONE_DIGEST); they are otherwise read
+// where used, so a bad value would pass unnoticed by a run that never needs it. Throws pixood::Error naming the
+// variable and the valid values.
+void check_environment();
+
 }  // namespace pixood

@@ -1,6 +1,9 @@
 // pixood::Model: open, prepare per (backend, precision), make sessions.
 #include "api/model_impl.h"
 #include "core/check.h"
+#include "core/limits.h"
+#include "model/model_integrity.h"
+#include "pixood/runtime.h"
 #include "model/backbone_loader.h"
 
 namespace pixood {
@@ -69,6 +72,12 @@ Model Model::open(const std::string& path) {
 }
 
 const ModelInfo& Model::info() const { return impl_->info; }
+
+void check_environment() {
+  for (Limit l : {Limit::ImagePixels, Limit::TensorBytes, Limit::HeaderBytes, Limit::Rank, Limit::JsonDepth})
+    (void)limit_value(l);
+  (void)backbone_digest_from_env();
+}
 
 size_t Model::prepared_bytes() const {
   std::lock_guard<std::mutex> lock(impl_->mutex);

@@ -4,6 +4,7 @@
 #include <array>
 
 #include "core/check.h"
+#include "pixood/numbers.h"
 
 namespace pixood {
 
@@ -126,18 +127,17 @@ std::vector<int> ClassSelection::resolve(const std::vector<std::string>& names, 
     for (int c = 0; c < C; ++c)
       if (names[static_cast<size_t>(c)] == item) id = c;
     if (id < 0) {
-      size_t used = 0;
+      int64_t index = -1;
       try {
-        id = std::stoi(item, &used);
-      } catch (const std::exception&) {
-        used = 0;
+        index = parse_number<int64_t>(item, "classes");  // decimal only: " 1", "+1", "0x1" are no index
+      } catch (const Error&) {
+        // Names the item, the model's classes, and that the "road" / "all" aliases only work alone.
+        fail("classes '{}': '{}' is neither a class name of this model nor an index (classes: {}; 'road' and 'all' "
+             "are aliases only on their own)",
+             text(), item, known);
       }
-      // Names the item, the model's classes, and that the "road" / "all" aliases only work alone.
-      PIXOOD_CHECK(used == item.size(),
-                   "classes '{}': '{}' is neither a class name of this model nor an index (classes: {}; 'road' and "
-                   "'all' are aliases only on their own)",
-                   text(), item, known);
-      PIXOOD_CHECK(id >= 0 && id < C, "classes '{}': class {} is out of range 0..{}", text(), id, C - 1);
+      PIXOOD_CHECK(index >= 0 && index < C, "classes '{}': class {} is out of range 0..{}", text(), index, C - 1);
+      id = static_cast<int>(index);
     }
     out.push_back(id);
   }

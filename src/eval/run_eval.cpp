@@ -13,6 +13,7 @@
 
 #include "core/check.h"
 #include "core/limits.h"
+#include "pixood/numbers.h"
 #include "eval/eval_run.h"
 #include "io/atomic_file.h"
 #include "io/json_file.h"
@@ -48,15 +49,11 @@ void log(const EvalRun& s, const std::string& message) {
 std::vector<int> parse_ints(const std::string& text, const std::string& option) {
   std::vector<int> out;
   for (const std::string& item : split_list(text, option)) {
-    size_t used = 0;
-    int v = 0;
     try {
-      v = std::stoi(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
+      out.push_back(parse_number<int>(item, option));
+    } catch (const Error& e) {
+      fail("{} (in the comma-separated list '{}')", e.what(), text);
     }
-    PIXOOD_CHECK(used == item.size(), "{}: '{}' is not a comma-separated list of integers", option, text);
-    out.push_back(v);
   }
   return out;
 }

@@ -71,11 +71,11 @@ T json_as(const nlohmann::json& v, const std::string& what) {
   }
 }
 
-// j[key] as T (json_as), or `fallback` when the key is absent (or null). `what` names the object ("m.pixood:
-// backbone"); messages say "<what>.<key> holds ...".
+// j[key] as T (json_as), or `fallback` when the key is absent (a null is no value of T: refused). `what` names the
+// object ("m.pixood: backbone"); messages say "<what>.<key> holds ...".
 template <class T>
 T json_get_or(const nlohmann::json& j, const std::string& key, T fallback, const std::string& what) {
-  if (!j.is_object() || !j.contains(key) || j.at(key).is_null()) return fallback;
+  if (!j.is_object() || !j.contains(key)) return fallback;
   return json_as<T>(j.at(key), what + "." + key);
 }
 

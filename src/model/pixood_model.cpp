@@ -62,7 +62,7 @@ T get(const json& j, const char* key, const std::string& file, const char* secti
 // The same for an optional key.
 template <class T>
 T get_or(const json& j, const char* key, T fallback, const std::string& file, const char* section) {
-  if (!j.is_object() || !j.contains(key) || j.at(key).is_null()) return fallback;
+  if (!j.is_object() || !j.contains(key)) return fallback;  // a null is refused by get, as any other wrong type
   return get<T>(j, key, file, section);
 }
 

@@ -11,7 +11,7 @@
 
 namespace pixood {
 
-inline constexpr int kMaxRandomPrototypes = 100000;  // per class
+inline constexpr int kMaxRandomPrototypes = 10000;  // per class (a fit keeps at most 1000)
 
 struct RandomModelSpec {
   std::string arch = "dinov2_vits14";  // named architecture of the random backbone

@@ -130,7 +130,8 @@ inline float exact_at(const float* lx, const float* y, const float* inv_seg, siz
 
 inline double lut_axis(double v, double lo, double hi, int n, int& i0) {
   double u = (v - lo) / (hi - lo) * (n - 1);
-  u = std::min(std::max(u, 0.0), static_cast<double>(n - 1));
+  // Written so that a NaN position clamps too (std::max(NaN, 0) is NaN, and casting it to int is undefined).
+  u = u > 0 ? std::min(u, static_cast<double>(n - 1)) : 0.0;
   i0 = std::min(static_cast<int>(u), n - 2);
   return u - i0;
 }
@@ -436,8 +437,10 @@ void NpScorer::score_lut(const float* logits, const float* sims, int64_t patches
         scores[i] = std::numeric_limits<float>::quiet_NaN();
         continue;
       }
-      const float u = std::min(std::max((l - l0) * lscale, 0.0f), lmax);
-      const float v = std::min(std::max((s - s0) * sscale, 0.0f), smax);
+      // NaN-safe clamps: a NaN position (inf * 0) must not reach the int cast below.
+      const float lu = (l - l0) * lscale, sv = (s - s0) * sscale;
+      const float u = lu > 0.0f ? std::min(lu, lmax) : 0.0f;
+      const float v = sv > 0.0f ? std::min(sv, smax) : 0.0f;
       const int j0 = std::min(static_cast<int>(u), nl - 2), i0 = std::min(static_cast<int>(v), ns - 2);
       const float fu = u - static_cast<float>(j0), fv = v - static_cast<float>(i0);
       const float* r0 = lut + static_cast<size_t>(c) * plane + static_cast<size_t>(i0) * nl + j0;

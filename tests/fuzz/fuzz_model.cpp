@@ -1,11 +1,12 @@
 // libFuzzer target: the .pixood loader on arbitrary bytes — the safetensors container, the digests and the
-// settings/value checks, each run even when the one before refuses (so mutated settings reach the value checks
+// settings/value checks and the embedded backbone's architecture, each run even when the one before refuses (so mutated settings reach the value checks
 // although they break the digest). Only pixood::Error may escape.
 #include <cstddef>
 #include <cstdint>
 #include <span>
 
 #include "io/safetensors.h"
+#include "model/backbone_loader.h"
 #include "model/model_integrity.h"
 #include "model/pixood_model.h"
 #include "pixood/error.h"
@@ -25,6 +26,14 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {
     const pixood::PixoodModel m = pixood::model_from_safetensors(f, "fuzz.pixood");
     pixood::validate_model(m, "fuzz.pixood");  // what write_model checks must hold for what was read
+    if (!m.backbone.embedded.empty()) {
+      // What Model::open does next: the embedded backbone's architecture and weights (a 0x0 patch kernel passed
+      // the model's checks and reached oneDNN).
+      pixood::BackboneLoadOptions o;
+      o.heads = m.backbone.heads;
+      o.sibling_config = false;
+      (void)pixood::load_backbone_tensors(m.backbone.embedded, "fuzz.pixood (embedded backbone)", "embedded", o);
+    }
   } catch (const pixood::Error&) {
   }
   return 0;

@@ -10,6 +10,7 @@
 
 #include "commands.h"
 #include "pixood/error.h"
+#include "pixood/runtime.h"
 #include "pixood/version.h"
 
 namespace pixood::cli {
@@ -55,6 +56,7 @@ int run_app(int argc, char** argv) {
     return 2;
   }
   try {
+    check_environment();  // a bad PIXOOD_* value fails every command, not only those that read it
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
     return app.exit(e);
