@@ -6,9 +6,11 @@
 #include <chrono>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <system_error>
 
 #include "core/check.h"
+#include "core/finite.h"
 #include "data/patch_labels.h"
 #include "io/atomic_file.h"
 #include "io/mapped_file.h"
@@ -90,8 +92,14 @@ std::optional<TrainFrame> FeatureCache::load(size_t index, const LabeledFrame& f
     if (fi == f.tensors.end() || li == f.tensors.end()) return std::nullopt;
     TrainFrame t{fi->second, li->second};
     if (t.features.dtype() != DType::F32 || t.features.rank() != 3 || t.labels.dtype() != DType::U8 ||
-        t.labels.rank() != 2 || t.features.dim(0) <= 0 || t.labels.dim(0) % t.features.dim(0) != 0 ||
-        t.labels.dim(1) % t.features.dim(1) != 0)
+        t.labels.rank() != 2)
+      return std::nullopt;
+    // Every dimension positive and an int (a 0 would divide by zero below, 2^40 wrap where the fit takes ints).
+    for (const Tensor* x : {&t.features, &t.labels})
+      for (int64_t d : x->shape())
+        if (d <= 0 || d > std::numeric_limits<int32_t>::max()) return std::nullopt;
+    if (t.labels.dim(0) % t.features.dim(0) != 0 || t.labels.dim(1) % t.features.dim(1) != 0 ||
+        first_non_finite(t.features).has_value())
       return std::nullopt;
     return t;
   } catch (const Error&) {
