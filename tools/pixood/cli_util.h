@@ -76,12 +76,13 @@ CLI::Option* add_number_option(CLI::App* cmd, const std::string& flag, T& target
   std::string range;
   if (hi != std::numeric_limits<T>::max()) range = fmt::format(" {}..{}", lo, hi);
   else if (lo != std::numeric_limits<T>::lowest()) range = fmt::format(" >= {}", lo);
+  const std::string name = flag.substr(0, flag.find(','));  // "--num-classes,--classes": messages use the first
   return cmd
       ->add_option_function<std::string>(
           flag,
-          [&target, flag, lo, hi](const std::string& text) {
+          [&target, name, lo, hi](const std::string& text) {
             try {
-              target = parse_number<T>(text, flag, lo, hi);
+              target = parse_number<T>(text, name, lo, hi);
             } catch (const Error& e) {
               throw CLI::ValidationError(e.what());
             }
