@@ -51,7 +51,8 @@ nb::dict metrics_dict(const eval::PixelMetrics& m) {
   return d;
 }
 
-void add(PixelAccumulator& acc, const nb::ndarray<nb::ro>& scores, const nb::ndarray<nb::ro>& labels, const std::string& frame) {
+void add(PixelAccumulator& acc, const nb::ndarray<nb::ro>& scores, const nb::ndarray<nb::ro>& labels,
+         const std::string& frame) {
   const auto s = flat<float>(scores, "scores");
   const auto l = flat<uint8_t>(labels, "labels");
   if (s.size() != l.size())

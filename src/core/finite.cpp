@@ -63,24 +63,29 @@ std::optional<int64_t> first_outside(const Tensor& t, double bound) {
 }
 
 double element_value(const Tensor& t, int64_t i) {
-  const auto* p = static_cast<const unsigned char*>(t.data());
+  const auto* p = static_cast<const unsigned char*>(t.data()) + static_cast<size_t>(i) * dtype_size(t.dtype());
+  double d = 0;
+  float f = 0;
+  uint16_t h = 0;
   switch (t.dtype()) {
-    case DType::F64: { double v; std::memcpy(&v, p + 8 * i, 8); return v; }
-    case DType::F32: { float v; std::memcpy(&v, p + 4 * i, 4); return v; }
-    case DType::F16: { uint16_t v; std::memcpy(&v, p + 2 * i, 2); return f16_to_f32(v); }
-    case DType::BF16: { uint16_t v; std::memcpy(&v, p + 2 * i, 2); return bf16_to_f32(v); }
+    case DType::F64: std::memcpy(&d, p, sizeof d); return d;
+    case DType::F32: std::memcpy(&f, p, sizeof f); return f;
+    case DType::F16: std::memcpy(&h, p, sizeof h); return f16_to_f32(h);
+    case DType::BF16: std::memcpy(&h, p, sizeof h); return bf16_to_f32(h);
     default: return 0;
   }
 }
 
 void check_weight_values(const Tensor& t, const std::string& name, const std::string& file) {
-  check_finite(t, name, file);
+  // One pass: the first element that is NaN, Inf or too large (a NaN before it would have been found first).
   const std::optional<int64_t> i = first_outside(t, kMaxWeightMagnitude);
-  PIXOOD_CHECK(!i.has_value(),
-               "{}: tensor '{}' holds {:g} (element {} of {} {}): beyond ±{:g}, a weight this large overflows float32 "
-               "in the forward pass (a corrupt or mis-scaled file)",
-               file, name, i ? element_value(t, *i) : 0.0, i.value_or(0), dtype_name(t.dtype()), shape_str(t.shape()),
-               kMaxWeightMagnitude);
+  if (!i) return;
+  const double v = element_value(t, *i);
+  PIXOOD_CHECK(std::isfinite(v), "{}: tensor '{}' holds NaN or Inf (element {} of {} {}); weights must be finite", file,
+               name, *i, dtype_name(t.dtype()), shape_str(t.shape()));
+  fail("{}: tensor '{}' holds {:g} (element {} of {} {}): beyond ±{:g}, a weight this large overflows float32 in the "
+       "forward pass (a corrupt or mis-scaled file)",
+       file, name, v, *i, dtype_name(t.dtype()), shape_str(t.shape()), kMaxWeightMagnitude);
 }
 
 std::optional<int64_t> first_non_finite(const Tensor& t) {

@@ -20,8 +20,8 @@ void check_finite(const Tensor& t, const std::string& name, const std::string& f
 inline constexpr double kMaxWeightMagnitude = 1e6;
 // The index of the first element that is NaN, ±Inf or beyond ±bound (floating dtypes; nullopt otherwise).
 std::optional<int64_t> first_outside(const Tensor& t, double bound);
-// check_finite, then "<file>: tensor '<name>' holds <v> (element i of ...): beyond ±1e6, ..." for a value over
-// kMaxWeightMagnitude.
+// Finite and within ±kMaxWeightMagnitude, else "<file>: tensor '<name>' holds NaN or Inf (element i ...)" or
+// "... holds <v> (element i of ...): beyond ±1e6, ...".
 void check_weight_values(const Tensor& t, const std::string& name, const std::string& file);
 // Element i of a floating tensor as a double (for messages).
 double element_value(const Tensor& t, int64_t i);

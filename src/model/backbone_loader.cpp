@@ -11,8 +11,8 @@
 #include "core/finite.h"
 #include "core/warn.h"
 #include "io/file_format.h"
-#include "io/pth.h"
 #include "io/json_file.h"
+#include "io/pth.h"
 #include "io/safetensors.h"
 
 namespace pixood {
@@ -29,7 +29,7 @@ nlohmann::json sibling_config(const std::string& path) {
   return j;
 }
 
-// The architecture pixood's own writer records in the safetensors metadata (write_backbone_metadata), if any.
+// The architecture pixood's own writers record in the safetensors metadata (backbone_metadata), if any.
 nlohmann::json recorded_arch(const std::map<std::string, std::string>* metadata, const std::string& path) {
   if (metadata == nullptr) return nlohmann::json::object();
   const auto it = metadata->find(kBackboneMetadataKey);
@@ -65,7 +65,8 @@ HeadsFrom resolve_heads(const DetectedShape& s, const ArchConfig& named_or_defau
     h = {options.heads, options.heads_source.empty() ? std::string("--heads") : options.heads_source};
   } else if (read_config(cfg, "num_attention_heads", v, "config.json beside " + path)) {
     h = {v, "num_attention_heads in config.json beside it"};
-  } else if (read_config(recorded, "num_attention_heads", v, fmt::format("{}: metadata '{}'", path, kBackboneMetadataKey))) {
+  } else if (read_config(recorded, "num_attention_heads", v,
+                         fmt::format("{}: metadata '{}'", path, kBackboneMetadataKey))) {
     h = {v, fmt::format("the file's '{}' metadata", kBackboneMetadataKey)};
   } else if (s.rope_periods > 0) {
     const int head_dim = 4 * s.rope_periods;

@@ -161,7 +161,8 @@ void validate_values(const PixoodModel& m, const std::string& what) {
                    g.sim_min < g.sim_max && std::fabs(g.logit_min) <= kMaxLutCoordinate &&
                    std::fabs(g.logit_max) <= kMaxLutCoordinate && std::fabs(g.sim_min) <= kMaxLutCoordinate &&
                    std::fabs(g.sim_max) <= kMaxLutCoordinate,
-               "{}: the LUT range logit [{}, {}], sim [{}, {}] is empty, not finite or beyond ±1e9", what, g.logit_min, g.logit_max,
+               "{}: the LUT range logit [{}, {}], sim [{}, {}] is empty, not finite or beyond ±1e9", what, g.logit_min,
+               g.logit_max,
                g.sim_min, g.sim_max);
   // The LUT samples F_c, a probability: a value outside [0, 1] (up to float rounding) is a corrupt table.
   for (size_t i = 0; i < g.values.size(); ++i) {

@@ -61,8 +61,8 @@ void check_random_model_spec(const RandomModelSpec& spec) {
   PIXOOD_CHECK(spec.taps.size() <= static_cast<size_t>(kMaxDepth), "random model: --taps: {} taps (at most {})",
                spec.taps.size(), kMaxDepth);
   const ArchConfig arch = random_arch(spec);
-  PIXOOD_CHECK(arch.heads > 0 && arch.embed_dim % arch.heads == 0, "random model: --embed-dim {} is not divisible into {} heads",
-               arch.embed_dim, arch.heads);
+  PIXOOD_CHECK(arch.heads > 0 && arch.embed_dim % arch.heads == 0,
+               "random model: --embed-dim {} is not divisible into {} heads", arch.embed_dim, arch.heads);
   PIXOOD_CHECK(arch.family != Family::DINOv3 || arch.head_dim() % 4 == 0,
                "random model: DINOv3 RoPE needs a head dim (--embed-dim / --heads) divisible by 4, got {}",
                arch.head_dim());

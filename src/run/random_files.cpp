@@ -27,8 +27,8 @@ ArchConfig spec_arch(const RandomBackboneSpec& a) {
   check_in_range(a.mlp, "random backbone: --mlp", 0, kMaxFfnHidden);
   check_in_range(static_cast<double>(a.layer_scale), "random backbone: --layer-scale", 0, 1000);
   check_in_range(static_cast<double>(a.pos_scale), "random backbone: --pos-scale", 0, 1000);
-  PIXOOD_CHECK(arch.heads > 0 && arch.embed_dim % arch.heads == 0, "random backbone: --embed-dim {} is not divisible into {} heads",
-               arch.embed_dim, arch.heads);
+  PIXOOD_CHECK(arch.heads > 0 && arch.embed_dim % arch.heads == 0,
+               "random backbone: --embed-dim {} is not divisible into {} heads", arch.embed_dim, arch.heads);
   if (arch.family == Family::DINOv3) arch.rope_periods = default_rope_periods(arch.rope_base, arch.head_dim());
   validate_arch(arch, "random backbone");
   check_random_checkpoint_size(arch, "random backbone");

@@ -1,6 +1,6 @@
-// libFuzzer target: the .pixood loader on arbitrary bytes — the safetensors container, the digests and the
-// settings/value checks and the embedded backbone's architecture, each run even when the one before refuses (so mutated settings reach the value checks
-// although they break the digest). Only pixood::Error may escape.
+// libFuzzer target: the .pixood loader on arbitrary bytes — the safetensors container, the digests, the
+// settings/value checks and the embedded backbone's architecture, each run even when the one before refuses (so
+// mutated settings reach the value checks although they break the digest). Only pixood::Error may escape.
 #include <cstddef>
 #include <cstdint>
 #include <span>

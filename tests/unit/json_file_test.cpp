@@ -18,7 +18,9 @@ namespace {
 
 using nlohmann::json;
 
-std::string nested(int depth) { return std::string(static_cast<size_t>(depth), '[') + std::string(static_cast<size_t>(depth), ']'); }
+std::string nested(int depth) {
+  return std::string(static_cast<size_t>(depth), '[') + std::string(static_cast<size_t>(depth), ']');
+}
 
 TEST(JsonFile, NestingIsBoundedBeforeAnythingRecursive) {
   EXPECT_NO_THROW(parse_json(nested(64), "x"));

@@ -28,7 +28,8 @@ TEST(Numbers, NothingWrapsOrTruncates) {
   // 2^44 MiB shifted to bytes was 0 (no limit); 2^44 + 1 was 1 MiB: now each is refused by the bound it passes.
   test::expect_error([] { parse_number<uint64_t>("17592186044417", "--max-frame-mib", 0, 1 << 24); },
                      "--max-frame-mib: 17592186044417 is outside 0..16777216");
-  test::expect_error([] { parse_number<int>("99999999999", "--size", 1); }, "--size: 99999999999 is too large (at most 2147483647)");
+  test::expect_error([] { parse_number<int>("99999999999", "--size", 1); },
+                     "--size: 99999999999 is too large (at most 2147483647)");
   test::expect_error([] { parse_number<int>("-99999999999", "--size", 1); }, "--size: -99999999999 is below 1");
   test::expect_error([] { parse_number<uint32_t>("-1", "--seed"); }, "--seed: -1 is below 0");
   test::expect_error([] { parse_number<uint64_t>("18446744073709551616", "--seed"); },
