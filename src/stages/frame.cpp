@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <utility>
 #include <vector>
 
@@ -57,9 +58,19 @@ void check_image(const ImageView& image) {
     // outside [0, 1] (an 8-bit image passed as float, 0-255) gives a different map without a word.
     const auto* p = static_cast<const float*>(image.data);
     const int64_t n = 3 * static_cast<int64_t>(image.width) * image.height;
+    // Fast pass on the bits (an integer max that vectorises): [+0, 1] are the patterns 0..0x3f800000; negatives
+    // (sign bit), values above 1, Inf and NaN all compare above. The exact pass below runs only then (and lets -0
+    // through).
+    uint32_t top = 0;
+    for (int64_t i = 0; i < n; ++i) {
+      uint32_t bits;
+      std::memcpy(&bits, p + i, sizeof bits);
+      top = std::max(top, bits);
+    }
+    if (top <= 0x3f800000u) return;
+    // Where, and the range found.
     int64_t bad = n;
     float lo = 0, hi = 1;
-#pragma omp parallel for schedule(static) reduction(min : bad, lo) reduction(max : hi) if (n > 262144)
     for (int64_t i = 0; i < n; ++i) {
       const float v = p[i];
       if (!(v >= 0.0f && v <= 1.0f) && i < bad) bad = i;
@@ -80,36 +91,38 @@ void check_image(const ImageView& image) {
 
 namespace {
 
-// The index of the first non-finite value of v[0, n), or n.
-int64_t first_non_finite(const float* v, int64_t n) {
-  int64_t bad = n;
-#pragma omp parallel for schedule(static) reduction(min : bad) if (n > 262144)
-  for (int64_t i = 0; i < n; ++i)
-    if (!std::isfinite(v[i]) && i < bad) bad = i;
-  return bad;
+// Whether v[0, n) holds a NaN or Inf: the largest magnitude bits, an integer max that vectorises (0.3 ms for a
+// 2048x1024 map on one core), where a float test with an early exit would not. One thread: an OpenMP team costs
+// more than the scan on a loaded machine.
+bool any_non_finite(const float* v, size_t n) {
+  uint32_t m = 0;
+  for (size_t i = 0; i < n; ++i) {
+    uint32_t bits;
+    std::memcpy(&bits, v + i, sizeof bits);
+    m = std::max(m, bits & 0x7fffffffu);
+  }
+  return m >= 0x7f800000u;
 }
 
-// Whether a backend buffer holds a non-finite float (downloaded first where it is device memory).
+// The same for a backend buffer (downloaded first where it is device memory; only on the way to an error).
 bool buffer_non_finite(Backend& b, const Buffer& buf) {
   const size_t n = buf.bytes() / sizeof(float);
   if (n == 0) return false;
-  if (b.host_memory()) return first_non_finite(buf.floats(), static_cast<int64_t>(n)) < static_cast<int64_t>(n);
+  if (b.host_memory()) return any_non_finite(buf.floats(), n);
   std::vector<float> host(n);
   b.download(host.data(), buf, 0, n * sizeof(float));
-  return first_non_finite(host.data(), static_cast<int64_t>(n)) < static_cast<int64_t>(n);
+  return any_non_finite(host.data(), n);
 }
 
 }  // namespace
 
 void check_frame_finite(const PreparedModel& m, FramePlan& p, const Detection& out) {
-  const auto n = static_cast<int64_t>(out.anomaly.size());
-  int64_t bad = first_non_finite(out.anomaly.data(), n);
+  const size_t n = out.anomaly.size();
   const char* map = "anomaly map";
-  if (bad == n && !out.class_scores.empty()) {
-    const auto k = static_cast<int64_t>(out.class_scores.size());
-    if (first_non_finite(out.class_scores.data(), k) < k) bad = 0, map = "class scores";
+  if (!any_non_finite(out.anomaly.data(), n)) {
+    if (out.class_scores.empty() || !any_non_finite(out.class_scores.data(), out.class_scores.size())) return;
+    map = "class scores";
   }
-  if (bad == n) return;
   int64_t count = 0;
   for (float v : out.anomaly) count += std::isfinite(v) ? 0 : 1;
   // The first stage whose output holds a non-finite value: inspected only now, on the way to the error.
