@@ -57,6 +57,7 @@ TEST(FrameFinite, NonFiniteMapsAreRefusedNamingTheFirstStage) {
 
 TEST(FrameFinite, FloatImagesMustBeInTheUnitRange) {
   Image img = test::random_image(8, 4, 1);
+  img.planes[3] = -0.0f, img.planes[4] = 1.0f, img.planes[5] = 0.0f;  // the ends of the range, -0 included
   EXPECT_NO_THROW(check_image(ImageView(img)));
   for (float& v : img.planes) v *= 255.0f;  // an 8-bit image passed as float without / 255: a different map before
   try {
