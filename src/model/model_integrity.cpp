@@ -61,12 +61,7 @@ IntegrityCheck check_integrity(const SafetensorsFile& f, const std::string& path
   }
   const auto it = f.metadata.find(kIntegrityKey);
   if (it == f.metadata.end()) return out;
-  json j;
-  try {
-    j = parse_json(it->second, fmt::format("{}: the '{}' metadata", path, kIntegrityKey));
-  } catch (const json::exception& e) {
-    fail("{}: the '{}' metadata is not valid JSON ({})", path, kIntegrityKey, e.what());
-  }
+  const json j = parse_json(it->second, fmt::format("{}: the '{}' metadata", path, kIntegrityKey));
   PIXOOD_CHECK(j.is_object() && j.value("algorithm", "") == kAlgorithm && j.contains("settings") &&
                    j["settings"].is_string() && j.contains("tensors") && j["tensors"].is_object(),
                "{}: the '{}' metadata is malformed (expected {{\"algorithm\": \"sha256\", \"settings\": hex, "

@@ -162,8 +162,7 @@ void validate_values(const PixoodModel& m, const std::string& what) {
                    std::fabs(g.logit_max) <= kMaxLutCoordinate && std::fabs(g.sim_min) <= kMaxLutCoordinate &&
                    std::fabs(g.sim_max) <= kMaxLutCoordinate,
                "{}: the LUT range logit [{}, {}], sim [{}, {}] is empty, not finite or beyond ±1e9", what, g.logit_min,
-               g.logit_max,
-               g.sim_min, g.sim_max);
+               g.logit_max, g.sim_min, g.sim_max);
   // The LUT samples F_c, a probability: a value outside [0, 1] (up to float rounding) is a corrupt table.
   for (size_t i = 0; i < g.values.size(); ++i) {
     const float v = g.values[i];
@@ -228,12 +227,7 @@ PixoodModel parse_settings(const SafetensorsFile& f, const std::string& path) {
   auto meta = f.metadata.find("pixood");
   PIXOOD_CHECK(meta != f.metadata.end(), "{}: not a pixood model (no 'pixood' entry in the safetensors metadata)",
                path);
-  json j;
-  try {
-    j = parse_json(meta->second, fmt::format("{}: the 'pixood' metadata", path));
-  } catch (const json::exception& e) {
-    fail("{}: the 'pixood' metadata is not valid JSON ({})", path, e.what());
-  }
+  const json j = parse_json(meta->second, fmt::format("{}: the 'pixood' metadata", path));
   PIXOOD_CHECK(j.is_object(), "{}: the 'pixood' metadata must be a JSON object", path);
   const int64_t version = get<int64_t>(j, "schema_version", path, "pixood");
   PIXOOD_CHECK(version == kModelSchemaVersion, "{}: unknown schema version {} (this pixood reads version {})", path,
