@@ -9,6 +9,7 @@
 
 #include "bench/accuracy.h"
 #include "bench/energy/sensor.h"
+#include "bench/fidelity.h"
 #include "bench/flops.h"
 #include "bench/machine.h"
 #include "bench/memory.h"
@@ -35,12 +36,15 @@ struct BenchOptions {
   Scoring scoring = Scoring::Lut;
   ClassSelection classes;
   BackendKind backend = BackendKind::Cpu;
+  AttentionKernel attention = AttentionKernel::Own;
   int threads = 0;    // 0 = the process default
   int sessions = 1;   // > 1: also time N sessions on one model in N threads (throughput, memory)
   int soak = 0;       // > 0: instead of the timed loop, this many frames through one Session (bench/soak.h)
   int soak_window = 1000;
   bool baseline = false;
   bool accuracy = false;  // also compare every stage's output with fp32 on one frame
+  // --accuracy with a labelled split (bench/fidelity.h): every other precision vs fp32 on its frames.
+  std::string dataset, root, subset, protocol;
   EnergyOptions energy;
   std::string command;  // the command line, for the report
 };
@@ -86,8 +90,10 @@ struct BenchReport {
   StageWork work;
   MemoryUsage memory;  // after the pixood loop (before the baseline is loaded)
   PipelineResult pixood;
+  PlanStats plans;  // after the pixood loop: its plans and (GPU backends) graph captures and replays
   std::optional<PipelineResult> baseline;
   std::vector<StageDeviation> accuracy;  // --accuracy: per stage vs fp32 (empty otherwise)
+  std::optional<FidelityReport> fidelity;  // --accuracy --dataset: per precision on a labelled split
   std::optional<SessionsResult> sessions;  // --sessions N > 1
   std::optional<SoakResult> soak;          // --soak N: then `pixood` is empty (frames 0)
   std::string sensor;  // the energy sensor used, or ""

@@ -30,8 +30,12 @@ void check_head_fits_backbone(const PixoodModel& m, const ArchConfig& a, const s
 
 std::unique_ptr<PreparedModel> prepare_model(std::shared_ptr<Backend> backend, const BackboneWeights& backbone,
                                              const PixoodModel& m, Precision precision, const std::string& what) {
-  PIXOOD_CHECK(backend->supports(precision), "the {} backend does not compute in {} (it has: {})", backend->name(),
-               name(precision), backend->supports(Precision::BF16) ? "fp32, bf16" : "fp32");
+  if (!backend->supports(precision)) {
+    std::string has;
+    for (Precision p : all_precisions())
+      if (backend->supports(p)) has += (has.empty() ? "" : ", ") + std::string(name(p));
+    fail("the {} backend does not compute in {} (it has: {})", backend->name(), name(precision), has);
+  }
   check_head_fits_backbone(m, backbone.arch, what);
   const ArchConfig& a = backbone.arch;
   const int64_t L = static_cast<int64_t>(m.backbone.taps.size());
@@ -198,6 +202,7 @@ std::unique_ptr<FramePlan> build_frame_plan(const PreparedModel& m, const FrameS
   if (format == PixelFormat::RGB8) p->staging = b.allocate(floats(3 * pixels));
   p->input = b.allocate(floats(3LL * p->size.height * p->size.width));
   p->backbone = plan_backbone(b, *m.backbone, p->size.height, p->size.width);
+  p->backbone.attention = spec.attention;
   const PatchGrid g = p->backbone.grid;
   const int64_t L = static_cast<int64_t>(spec.taps.size());
   p->features = b.allocate(floats(g.patches() * L * a.embed_dim));
@@ -251,6 +256,7 @@ void run_frame(const PreparedModel& m, const FrameSpec& spec, FramePlan& p, cons
   t.scoring_ms = ctx.stage_ms(StageId::Scoring);
   t.upsample_ms = ctx.stage_ms(StageId::Upsample);
   t.total_ms = ctx.total_ms();
+  t.graph_replay = ctx.graph_status().last_replayed;
 }
 
 }  // namespace pixood

@@ -1,6 +1,7 @@
 // The whole backbone forward on every registered backend and precision against the ref backend, for every
 // architecture variant (reference: ref backend in fp32; tolerance 1e-4 × max |ref| in fp32, as the golden tests;
-// 2e-2 × max |ref| in bf16/fp16, the CUDA issue's feature bound).
+// 2e-2 × max |ref| in bf16/fp16, the CUDA issue's feature bound; int8: its kernel tolerance, 4e-2, measured 2.4–2.9 %
+// through these random two-block models).
 #include <gtest/gtest.h>
 
 #include <vector>
@@ -45,7 +46,10 @@ void run_both(const ArchConfig& arch, int height, int width, const std::vector<i
   sr.forward(x.data(), height, width, taps, fr.data());
   sc.forward(x.data(), height, width, taps, fc.data());
   const test::Diff d = test::compare(fc, fr);
-  EXPECT_LE(d.max_abs, (bc.precision == Precision::FP32 ? 1e-4 : 2e-2) * d.ref_max_abs)
+  const double tol = bc.precision == Precision::FP32   ? 1e-4
+                     : bc.precision == Precision::INT8 ? test::kernel_tolerance(bc.precision)
+                                                       : 2e-2;
+  EXPECT_LE(d.max_abs, tol * d.ref_max_abs)
       << arch.name << " " << width << "x" << height;
   EXPECT_GT(d.ref_max_abs, 0.1);
   // A second frame of the same size reuses every buffer and gives the same features.
@@ -74,8 +78,9 @@ TEST_P(BackboneOnBackend, Dinov3SwigluMatchesRef) {
 
 // A plan of B = 2 frames (the batched plans of the GPU throughput issue: GEMMs and norms over both frames' rows,
 // attention per frame) gives each frame's features as a plan of one frame does (reference: the same backend and
-// precision with B = 1; tolerance: 1e-6 × max |ref| in fp32, the backend's kernel tolerance otherwise, since a GEMM
-// over more rows may block its sums differently).
+// precision with B = 1; tolerance: 1e-6 × max |ref| in fp32 on the host backends, the backend's kernel tolerance
+// otherwise — a GEMM over more rows may block its sums differently, and cuBLASLt may pick another algorithm for
+// another M on a GPU).
 void batch_equals_singles(BackendKind kind, Precision precision, const ArchConfig& arch, int height, int width,
                           const std::vector<int>& taps) {
   Backend& backend = *get_backend(kind);
@@ -95,7 +100,7 @@ void batch_equals_singles(BackendKind kind, Precision precision, const ArchConfi
   both.insert(both.end(), x2.begin(), x2.end());
   const std::vector<float> batched = run(2, both), f1 = run(1, x1), f2 = run(1, x2);
   ASSERT_EQ(batched.size(), 2 * out);
-  const double tol = precision == Precision::FP32 ? 1e-6 : test::kernel_tolerance(precision);
+  const double tol = precision == Precision::FP32 && backend.host_memory() ? 1e-6 : test::kernel_tolerance(precision);
   const auto half = static_cast<std::ptrdiff_t>(out);
   const test::Diff d1 = test::compare(std::vector<float>(batched.begin(), batched.begin() + half), f1);
   const test::Diff d2 = test::compare(std::vector<float>(batched.begin() + half, batched.end()), f2);

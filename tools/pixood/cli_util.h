@@ -30,7 +30,8 @@ std::string join_ints(const std::vector<int>& values);
 inline constexpr const char* kPrecisionHelp =
     "Arithmetic precision (bf16: operands rounded to bf16, fp32 accumulation; native bf16 GEMMs on CPUs with "
     "AVX-512 BF16 or AMX; on AVX2-only CPUs fp32 kernels on the rounded operands, at about fp32 speed; fp16: GPU "
-    "backends)";
+    "backends; int8: CPU backends, int8 linear layers with per-channel weight and per-token activation scales, "
+    "int32 products, attention and prototypes in bf16, docs/int8.md)";
 
 // An enum option by its names (pixood::name of each value): help lists them and the default, a wrong value is
 // an error naming the flag and the valid names.
@@ -62,6 +63,7 @@ CLI::Option* add_enum_option(CLI::App* cmd, const std::string& flag, E& target, 
 CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help = "Compute backend");
 CLI::Option* add_precision_option(CLI::App* cmd, Precision& target, const std::string& help = kPrecisionHelp);
 CLI::Option* add_scoring_option(CLI::App* cmd, Scoring& target);
+CLI::Option* add_attention_option(CLI::App* cmd, AttentionKernel& target);
 CLI::Option* add_classes_option(CLI::App* cmd, ClassSelection& target, const std::string& flag = "--classes");
 
 // A number option, parsed by pixood::parse_number within [lo, hi] (default: the target type's whole range): decimal

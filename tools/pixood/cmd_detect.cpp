@@ -173,6 +173,7 @@ void add_detect_command(CLI::App& app) {
                 "Video input: also write each frame's anomaly map as frame_INDEX_TIMEs.anomaly.npy");
   add_backend_option(cmd, a->options.backend);
   add_precision_option(cmd, a->options.precision);
+  add_attention_option(cmd, a->options.attention);
   add_threads_option(cmd, a->options.threads);
   // Bounded so that the conversion to bytes cannot wrap (2^44 MiB would be 0 bytes: no limit).
   add_number_option(cmd, "--max-frame-mib", a->max_frame_mib,
