@@ -97,8 +97,11 @@ std::string site(const std::source_location& w) {
   return f + ":" + std::to_string(w.line());
 }
 
+// Appended piecewise: GCC 12 warns (-Wrestrict, a false positive) on "literal" + std::string&&.
 std::string dims(const uint3& v) {
-  return "(" + std::to_string(v.x) + "," + std::to_string(v.y) + "," + std::to_string(v.z) + ")";
+  std::string s = "(";
+  s.append(std::to_string(v.x)).append(",").append(std::to_string(v.y)).append(",").append(std::to_string(v.z));
+  return s.append(")");
 }
 
 class StackPool {
@@ -509,8 +512,9 @@ class Block {
     }
     std::string s = "no thread can proceed:";
     for (const auto& [where, ids] : groups)
-      s += " " + std::to_string(ids.size()) + " thread(s) from " + std::to_string(ids.front()) + " wait in " + where + ";";
-    if (done_) s += " " + std::to_string(done_) + " thread(s) exited";
+      s.append(" ").append(std::to_string(ids.size())).append(" thread(s) from ").append(std::to_string(ids.front()))
+          .append(" wait in ").append(where).append(";");
+    if (done_) s.append(" ").append(std::to_string(done_)).append(" thread(s) exited");
     failure_ = std::string("kernel ") + launch_.name + ", block " + dims(block_idx_) + ": " + s;
   }
 
