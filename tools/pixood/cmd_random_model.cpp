@@ -19,12 +19,13 @@ void add_random_model_command(CLI::App& app) {
                     "Width D (default: the architecture's; small values make tiny test models)", 1);
   add_number_option(cmd, "--heads", spec->heads, "Attention heads (default: the architecture's)", 1);
   add_number_option(cmd, "--mlp", spec->mlp, "MLP hidden width (default: the architecture's)", 1);
-  add_number_option(cmd, "--classes", spec->classes, "Number of classes", 2, 255);
+  add_number_option(cmd, "--num-classes,--classes", spec->classes, "Number of classes (--classes: the old spelling)", 2,
+                    255);
   add_number_option(cmd, "--prototypes", spec->prototypes_per_class, "Prototypes per class", 1);
   cmd->add_option("--taps", *taps, "Comma-separated tapped blocks (default: the last block of each quarter)");
   add_number_option(cmd, "--size", spec->label, "Resolution label S stored in the model", 1);
   add_number_option(cmd, "--seed", spec->seed, "Random seed");
-  cmd->add_option("--out", *out, "Output .pixood file")->required();
+  cmd->add_option("-o,--out,--output", *out, "Output .pixood file")->required();
   cmd->callback([spec, out, taps] {
     check_output_file(*out, "--out");
     if (!taps->empty()) spec->taps = parse_int_list(*taps, "--taps");
