@@ -1,6 +1,7 @@
 // The export manifest: writing it, and reading back its preprocessing for export_preprocess().
 #include "export/manifest.h"
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -122,12 +123,16 @@ ExportPreprocess read_export_preprocess(const std::string& path) {
     PIXOOD_CHECK(p.contains(key) && p[key].is_array() && p[key].size() == 3, "{}: preprocess.{} must hold 3 numbers",
                  path, key);
     auto& dst = std::string(key) == "mean" ? r.mean : r.std;
-    for (size_t c = 0; c < 3; ++c) {
-      PIXOOD_CHECK(p[key][c].is_number(), "{}: preprocess.{}[{}] is not a number", path, key, c);
-      dst[c] = p[key][c].get<float>();
-    }
+    for (size_t c = 0; c < 3; ++c) dst[c] = json_as<float>(p[key][c], fmt::format("{}: preprocess.{}[{}]", path, key, c));
   }
-  for (float s : r.std) PIXOOD_CHECK(s > 0, "{}: preprocess.std must be positive", path);
+  // The model loader's bounds: a finite 1e-44 std or 3e38 mean would make every value Inf or NaN.
+  for (size_t c = 0; c < 3; ++c) {
+    PIXOOD_CHECK(std::fabs(r.mean[c]) <= kMaxPreprocessMean, "{}: preprocess.mean[{}] = {:g} is outside [-{:g}, {:g}]",
+                 path, c, r.mean[c], kMaxPreprocessMean, kMaxPreprocessMean);
+    PIXOOD_CHECK(r.std[c] >= kMinPreprocessStd && r.std[c] <= kMaxPreprocessStd,
+                 "{}: preprocess.std[{}] = {:g} is outside [{:g}, {:g}]", path, c, r.std[c], kMinPreprocessStd,
+                 kMaxPreprocessStd);
+  }
   return r;
 }
 

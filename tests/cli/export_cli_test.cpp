@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <tuple>
 #include <nlohmann/json.hpp>
 
 #include "export/exporter.h"
@@ -62,6 +63,16 @@ TEST(ExportCli, WritesCheckedGraphsManifestAndReference) {
   EXPECT_EQ(d.max_abs, 0.0);
   test::expect_error([&] { export_preprocess(test::random_image(100, 100, 1), read_export_preprocess((out / "pixood-export.json").string())); },
                "the export expects 200x100");
+  // An edited manifest (issue 24): the model loader's bounds, not only "positive", and a number beyond float32.
+  for (const auto& [key, value, message] :
+       {std::tuple{"std", nlohmann::json(1e-44), "preprocess.std[1] = 9.80909e-45 is outside [0.0001, 10000]"},
+        std::tuple{"mean", nlohmann::json(3e38), "preprocess.mean[1] = 3e+38 is outside [-100, 100]"},
+        std::tuple{"mean", nlohmann::json(1e300), "preprocess.mean[1] holds 1e+300, not a finite 32-bit float"}}) {
+    nlohmann::json edited = j;
+    edited["preprocess"][key][1] = value;
+    std::ofstream(out / "edited.json") << edited.dump();
+    test::expect_error([&] { read_export_preprocess((out / "edited.json").string()); }, message);
+  }
 }
 
 TEST(ExportCli, BadInputGivesClearErrors) {
