@@ -213,42 +213,46 @@ TEST(FolderRun, ResumeIsKeyedToInputsAndOutputsNotNames) {
   EXPECT_EQ(rec.ran.size(), 3u);
 }
 
+// One input image (in/a.png) run into out/ with the picture outputs.
+struct OneFrameRun {
+  test::TempDir tmp;
+  FolderRunOptions options = [] {
+    FolderRunOptions o;
+    o.outputs = Recorder::kPictureOutputs;
+    return o;
+  }();
+  std::string out = (tmp / "out").string();
+  FolderListing listing = [this] {
+    touch(tmp / "in" / "a.png");
+    return list_inputs((tmp / "in").string(), out, output_suffixes(options.outputs));
+  }();
+  Recorder rec;
+};
+
 // A journal line nested 200 000 deep (a tampered or damaged journal) is not trusted and no crash: journal lines are
 // read through the bounded JSON parse (issue 24; nlohmann copies recursively, so such a record overflowed the stack).
 TEST(FolderRun, DeeplyNestedJournalLinesAreNotTrusted) {
-  test::TempDir tmp;
-  touch(tmp / "in" / "a.png");
-  FolderRunOptions o;
-  o.outputs = Recorder::kPictureOutputs;
-  const std::string out = (tmp / "out").string();
-  const FolderListing l = list_inputs((tmp / "in").string(), out, output_suffixes(o.outputs));
-  Recorder rec;
-  run_folder(l, out, o, rec.work(), rec.redraw());
-  ASSERT_EQ(rec.ran.size(), 1u);
+  OneFrameRun f;
+  run_folder(f.listing, f.out, f.options, f.rec.work(), f.rec.redraw());
+  ASSERT_EQ(f.rec.ran.size(), 1u);
   const std::string deep = std::string(200000, '[') + std::string(200000, ']');
-  std::ofstream(tmp / "out" / ".pixood-run.done", std::ios::trunc)
+  std::ofstream(f.tmp / "out" / ".pixood-run.done", std::ios::trunc)
       << R"({"f": "a", "in": )" << deep << R"(, "out": {}, "key": ""})" << "\n";
-  rec.clear();
-  const FolderRunResult r = run_folder(l, out, o, rec.work(), rec.redraw());
-  EXPECT_EQ(rec.ran, (std::vector<std::string>{"a"}));
+  f.rec.clear();
+  const FolderRunResult r = run_folder(f.listing, f.out, f.options, f.rec.work(), f.rec.redraw());
+  EXPECT_EQ(f.rec.ran, (std::vector<std::string>{"a"}));
   EXPECT_EQ(r.reused, 0u);
 }
 
 // The journal stays bounded however many redraws append lines.
 TEST(FolderRun, JournalIsCompacted) {
-  test::TempDir tmp;
-  touch(tmp / "in" / "a.png");
-  FolderRunOptions o;
-  o.outputs = Recorder::kPictureOutputs;
-  const std::string out = (tmp / "out").string();
-  const FolderListing l = list_inputs((tmp / "in").string(), out, output_suffixes(o.outputs));
-  Recorder rec;
+  OneFrameRun f;
   for (int i = 0; i < 100; ++i) {
-    o.redraw_key = std::to_string(i);
-    run_folder(l, out, o, rec.work(), rec.redraw());
+    f.options.redraw_key = std::to_string(i);
+    run_folder(f.listing, f.out, f.options, f.rec.work(), f.rec.redraw());
   }
-  EXPECT_EQ(rec.redrawn.size(), 99u);
-  std::ifstream j(tmp / "out" / ".pixood-run.done");
+  EXPECT_EQ(f.rec.redrawn.size(), 99u);
+  std::ifstream j(f.tmp / "out" / ".pixood-run.done");
   const auto lines = std::count(std::istreambuf_iterator<char>(j), std::istreambuf_iterator<char>(), '\n');
   EXPECT_LE(lines, 70);
 }
