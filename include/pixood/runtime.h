@@ -16,5 +16,13 @@ std::vector<Precision> backend_precisions(BackendKind kind);
 // setter pixood has: opening models and sessions never changes it.
 void set_default_threads(int threads);
 int default_threads();
+// The most threads any call takes (threads options, set_default_threads): 4 per hardware thread, at least 64.
+// More is refused with an Error naming the bound.
+int max_threads();
+
+// Parses every PIXOOD_* environment override now (the size limits, PIXOOD_BACKBONE_DIGEST); they are otherwise read
+// where used, so a bad value would pass unnoticed by a run that never needs it. Throws pixood::Error naming the
+// variable and the valid values.
+void check_environment();
 
 }  // namespace pixood

@@ -13,6 +13,7 @@
 #include "eval/datasets.h"
 #include "eval/run_eval.h"
 #include "eval/shards.h"
+#include "io/json_file.h"
 #include "run/detect_folder.h"
 
 namespace nb = nanobind;
@@ -81,9 +82,9 @@ void bind_tools(nb::module_& m) {
       .def("__init__", [](run::RunJournal* self, const std::string& output, const std::string& settings_json) {
         nlohmann::json settings;
         try {
-          settings = nlohmann::json::parse(settings_json);
-        } catch (const std::exception& e) {
-          throw ArgumentError(std::string("RunJournal: settings are not JSON: ") + e.what());
+          settings = parse_json(settings_json, "RunJournal: settings");
+        } catch (const Error& e) {
+          throw ArgumentError(e.what());
         }
         std::filesystem::create_directories(output);
         new (self) run::RunJournal(output, settings);
@@ -102,7 +103,7 @@ void bind_tools(nb::module_& m) {
                   "The input's stamp, to take before its work starts and pass to record().")
       .def("record", [](run::RunJournal& j, const PyFrameWriter& w, const std::string& rel, const std::string& stamp,
                         const std::string& stem) {
-        j.record(rel, nlohmann::json::parse(stamp), stem, w.writer->outputs(), redraw_key(w));
+        j.record(rel, parse_json(stamp, "RunJournal.record: stamp"), stem, w.writer->outputs(), redraw_key(w));
       }, "writer"_a, "rel"_a, "stamp"_a, "stem"_a, "Records a frame whose outputs the writer wrote.");
 
   m.def("list_inputs", [](const std::string& input, const std::string& output, const std::vector<std::string>& suffixes) {

@@ -6,6 +6,7 @@
 #include <array>
 
 #include "core/check.h"
+#include "pixood/numbers.h"
 
 namespace pixood {
 
@@ -162,17 +163,17 @@ std::vector<int> ClassSelection::resolve(const std::vector<std::string>& names, 
     for (int c = 0; c < C; ++c)
       if (names[static_cast<size_t>(c)] == item) id = c;
     if (id < 0) {
-      size_t used = 0;
+      int64_t index = -1;
       try {
-        id = std::stoi(item, &used);
-      } catch (const std::exception&) {
-        used = 0;
+        index = parse_number<int64_t>(item, "classes");  // decimal only: " 1", "+1", "0x1" are no index
+      } catch (const Error&) {
+        // Names the item, the model's classes and the aliases.
+        fail("classes '{}': '{}' is neither a class name of this model nor an index (classes: {}; or 'road' = road "
+             "and sidewalk, 'all' = every class)",
+             text(), item, known);
       }
-      PIXOOD_CHECK(used == item.size(),
-                   "classes '{}': '{}' is neither a class name of this model nor an index (classes: {}; or 'road' = "
-                   "road and sidewalk, 'all' = every class)",
-                   text(), item, known);
-      PIXOOD_CHECK(id >= 0 && id < C, "classes '{}': class {} is out of range 0..{}", text(), id, C - 1);
+      PIXOOD_CHECK(index >= 0 && index < C, "classes '{}': class {} is out of range 0..{}", text(), index, C - 1);
+      id = static_cast<int>(index);
     }
     add(id);
   }

@@ -6,6 +6,7 @@
 
 #include "api/model_impl.h"
 #include "core/check.h"
+#include "core/limits.h"
 #include "core/lru.h"
 #include "core/threads.h"
 
@@ -30,8 +31,9 @@ Session& Session::operator=(Session&&) noexcept = default;
 Session::~Session() = default;
 
 Session Model::session(const SessionOptions& o) const {
-  PIXOOD_CHECK(o.label >= 0, "SessionOptions::label: {} is negative (0 = the model's label)", o.label);
-  PIXOOD_CHECK(o.threads >= 0, "SessionOptions::threads: {} is negative (0 = the process default)", o.threads);
+  PIXOOD_CHECK(o.label >= 0 && o.label <= kMaxResolutionLabel,
+               "SessionOptions::label: {} is outside 0..{} (0 = the model's label)", o.label, kMaxResolutionLabel);
+  check_thread_count(o.threads, "SessionOptions::threads");
   PIXOOD_CHECK(o.plans.max_plans >= 1, "SessionOptions::plans.max_plans must be at least 1");
   const PixoodModel& m = impl_->head;
   auto impl = std::make_unique<Session::Impl>(impl_, o);
@@ -89,6 +91,7 @@ void Session::detect(const ImageView& image, Detection& out) {
     ++(g.captured ? d.graphs.graphs_captured : d.graphs.graph_failures);
     if (g.failed && d.graphs.graph_error.empty()) d.graphs.graph_error = g.error;
   }
+  check_frame_finite(*d.prepared, plan, out);
 }
 
 Detection Session::detect(const ImageView& image) {

@@ -14,6 +14,8 @@
 #include <thread>
 
 #include "core/check.h"
+#include "core/limits.h"
+#include "pixood/numbers.h"
 #include "eval/eval_run.h"
 #include "io/atomic_file.h"
 #include "io/json_file.h"
@@ -50,15 +52,11 @@ void log(const EvalRun& s, const std::string& message) {
 std::vector<int> parse_ints(const std::string& text, const std::string& option) {
   std::vector<int> out;
   for (const std::string& item : split_list(text, option)) {
-    size_t used = 0;
-    int v = 0;
     try {
-      v = std::stoi(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
+      out.push_back(parse_number<int>(item, option));
+    } catch (const Error& e) {
+      fail("{} (in the comma-separated list '{}')", e.what(), text);
     }
-    PIXOOD_CHECK(used == item.size(), "{}: '{}' is not a comma-separated list of integers", option, text);
-    out.push_back(v);
   }
   return out;
 }
@@ -409,6 +407,7 @@ EvalSummary run_eval(const EvalOptions& a) {
   PIXOOD_CHECK(s.track == "anomaly" || s.track == "obstacle", "--track: '{}' is not anomaly or obstacle", s.track);
   PIXOOD_CHECK(a.track.empty() || a.segments, "--track needs --segments");
   PIXOOD_CHECK(a.worst >= 0, "--worst: {} is negative", a.worst);
+  check_thread_count(a.threads, "--threads");
   s.workers = a.threads > 0 ? a.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   for (const EvalFrame& f : s.dataset.frames()) s.frame_ids.push_back(f.id);
   if (a.shard_begin != -1 || a.shard_end != -1) {

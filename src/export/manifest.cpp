@@ -1,11 +1,12 @@
 // The export manifest: writing it, and reading back its preprocessing for export_preprocess().
 #include "export/manifest.h"
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
 #include "core/check.h"
-#include "io/regular_file.h"
+#include "io/json_file.h"
 #include "export/reference_outputs.h"
 #include "pixood/version.h"
 
@@ -102,13 +103,7 @@ json manifest_json(const PixoodModel& model, const LoadedBackbone& lb, const Exp
 }
 
 ExportPreprocess read_export_preprocess(const std::string& path) {
-  const std::vector<uint8_t> bytes = read_regular_file(path, "export manifest");
-  json j;
-  try {
-    j = json::parse(bytes.begin(), bytes.end());
-  } catch (const std::exception& e) {
-    fail("{}: not valid JSON: {}", path, e.what());
-  }
+  const json j = read_json_file(path, "export manifest");
   PIXOOD_CHECK(j.is_object() && j.value("format", "") == "pixood-onnx-export",
                "{}: not a pixood export manifest (key 'format')", path);
   PIXOOD_CHECK(j.contains("preprocess") && j["preprocess"].is_object(), "{}: key 'preprocess' is missing", path);
@@ -128,12 +123,16 @@ ExportPreprocess read_export_preprocess(const std::string& path) {
     PIXOOD_CHECK(p.contains(key) && p[key].is_array() && p[key].size() == 3, "{}: preprocess.{} must hold 3 numbers",
                  path, key);
     auto& dst = std::string(key) == "mean" ? r.mean : r.std;
-    for (size_t c = 0; c < 3; ++c) {
-      PIXOOD_CHECK(p[key][c].is_number(), "{}: preprocess.{}[{}] is not a number", path, key, c);
-      dst[c] = p[key][c].get<float>();
-    }
+    for (size_t c = 0; c < 3; ++c) dst[c] = json_as<float>(p[key][c], fmt::format("{}: preprocess.{}[{}]", path, key, c));
   }
-  for (float s : r.std) PIXOOD_CHECK(s > 0, "{}: preprocess.std must be positive", path);
+  // The model loader's bounds: a finite 1e-44 std or 3e38 mean would make every value Inf or NaN.
+  for (size_t c = 0; c < 3; ++c) {
+    PIXOOD_CHECK(std::fabs(r.mean[c]) <= kMaxPreprocessMean, "{}: preprocess.mean[{}] = {:g} is outside [-{:g}, {:g}]",
+                 path, c, r.mean[c], kMaxPreprocessMean, kMaxPreprocessMean);
+    PIXOOD_CHECK(r.std[c] >= kMinPreprocessStd && r.std[c] <= kMaxPreprocessStd,
+                 "{}: preprocess.std[{}] = {:g} is outside [{:g}, {:g}]", path, c, r.std[c], kMinPreprocessStd,
+                 kMaxPreprocessStd);
+  }
   return r;
 }
 

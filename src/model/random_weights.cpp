@@ -4,6 +4,10 @@
 #include <cmath>
 #include <numbers>
 
+#include "core/check.h"
+#include "io/safetensors.h"
+#include "model/backbone_loader.h"
+
 namespace pixood {
 
 uint64_t Rng::next() {
@@ -37,7 +41,25 @@ bool contains(const std::string& s, const std::string& part) { return s.find(par
 
 }  // namespace
 
+uint64_t random_checkpoint_bytes(const ArchConfig& arch) {
+  uint64_t n = 0;
+  for (const WeightSpecEntry& e : weight_spec(arch, CheckpointLayout::Original))
+    n += static_cast<uint64_t>(shape_numel(e.shape)) * sizeof(float);
+  return n;
+}
+
+void check_random_checkpoint_size(const ArchConfig& arch, const std::string& what) {
+  const uint64_t bytes = random_checkpoint_bytes(arch);
+  PIXOOD_CHECK(bytes <= kMaxRandomCheckpointBytes,
+               "{}: D={}, depth {}, MLP {} would be {:.1f} GiB of float32 weights, more than the {} GiB a random "
+               "checkpoint may take",
+               what, arch.embed_dim, arch.depth, arch.ffn_hidden, static_cast<double>(bytes) / (1 << 30),
+               kMaxRandomCheckpointBytes >> 30);
+}
+
 TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout, uint64_t seed, float layer_scale) {
+  validate_arch(arch, "random checkpoint");
+  check_random_checkpoint_size(arch, "random checkpoint");
   TensorMap out;
   Rng rng(seed);
   for (const WeightSpecEntry& e : weight_spec(arch, layout)) {
@@ -66,6 +88,17 @@ TensorMap make_random_checkpoint(const ArchConfig& arch, CheckpointLayout layout
     out.emplace(k, std::move(t));
   }
   return out;
+}
+
+}  // namespace pixood
+
+namespace pixood {
+
+void write_random_checkpoint(const std::string& path, const ArchConfig& arch, CheckpointLayout layout, uint64_t seed,
+                             float layer_scale, const std::map<std::string, std::string>& extra) {
+  std::map<std::string, std::string> metadata = extra;
+  metadata[kBackboneMetadataKey] = backbone_metadata(arch);
+  write_safetensors(path, make_random_checkpoint(arch, layout, seed, layer_scale), metadata);
 }
 
 }  // namespace pixood

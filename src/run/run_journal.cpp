@@ -36,8 +36,12 @@ std::map<std::string, nlohmann::json> read_records(const fs::path& path, size_t&
   size_t pos = 0;
   for (size_t nl; (nl = text.find('\n', pos)) != std::string::npos; pos = nl + 1) {
     ++lines;
-    const nlohmann::json j = nlohmann::json::parse(text.begin() + static_cast<ptrdiff_t>(pos),
-                                                   text.begin() + static_cast<ptrdiff_t>(nl), nullptr, false);
+    nlohmann::json j;
+    try {  // bounded nesting, as every JSON pixood reads: a tampered line is not trusted, never a crash
+      j = parse_json(std::string_view(text).substr(pos, nl - pos), "run journal line");
+    } catch (const Error&) {
+      continue;
+    }
     if (j.is_object() && j.contains("f") && j["f"].is_string() && j.contains("in") && j.contains("out") &&
         j["out"].is_object())
       out[j["f"].get<std::string>()] = j;

@@ -2,11 +2,12 @@
 #include "stages/frame.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
+#include <cstring>
+#include <utility>
+#include <vector>
 
 #include "core/check.h"
-#include "core/thread_pool.h"
 #include "model/pixood_model.h"
 #include "stages/resample.h"
 
@@ -57,27 +58,96 @@ void check_image(const ImageView& image) {
   PIXOOD_CHECK(image.format != PixelFormat::RGB8 || image.stride() >= 3 * static_cast<int64_t>(image.width),
                "image: RGB8 row stride {} is below 3 x width = {}", image.stride(), 3 * static_cast<int64_t>(image.width));
   if (image.format == PixelFormat::PlanarF32) {
-    // A NaN or Inf pixel would spread through the resize and the backbone into a silently wrong map.
+    // A NaN or Inf pixel would spread through the resize and the backbone into a silently wrong map; a value
+    // outside [0, 1] (an 8-bit image passed as float, 0-255) gives a different map without a word.
     const auto* p = static_cast<const float*>(image.data);
     const int64_t n = 3 * static_cast<int64_t>(image.width) * image.height;
-    // The first non-finite value: each block's first, then the least of them (order-free).
-    constexpr int64_t kBlock = 1 << 16;
-    std::atomic<int64_t> first_bad{n};
-    parallel_blocks(n, kBlock, [&](int64_t lo, int64_t hi) {
-      for (int64_t i = lo; i < hi; ++i) {
-        if (!std::isfinite(p[i])) {
-          int64_t seen = first_bad.load(std::memory_order_relaxed);
-          while (i < seen && !first_bad.compare_exchange_weak(seen, i, std::memory_order_relaxed)) {
-          }
-          return;
-        }
-      }
-    });
-    const int64_t bad = first_bad.load();
-    PIXOOD_CHECK(bad == n, "image: value {} at channel {}, pixel ({}, {}) is not finite (NaN or Inf)", p[bad],
-                 bad / (static_cast<int64_t>(image.width) * image.height), bad % image.width,
-                 bad / image.width % image.height);
+    // Fast pass on the bits (an integer max that vectorises): [+0, 1] are the patterns 0..0x3f800000; negatives
+    // (sign bit), values above 1, Inf and NaN all compare above. The exact pass below runs only then (and lets -0
+    // through).
+    uint32_t top = 0;
+    for (int64_t i = 0; i < n; ++i) {
+      uint32_t bits;
+      std::memcpy(&bits, p + i, sizeof bits);
+      top = std::max(top, bits);
+    }
+    if (top <= 0x3f800000u) return;
+    // Where, and the range found.
+    int64_t bad = n;
+    float lo = 0, hi = 1;
+    for (int64_t i = 0; i < n; ++i) {
+      const float v = p[i];
+      if (!(v >= 0.0f && v <= 1.0f) && i < bad) bad = i;
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+    if (bad < n) {
+      const int64_t plane = static_cast<int64_t>(image.width) * image.height;
+      PIXOOD_CHECK(std::isfinite(p[bad]), "image: value {} at channel {}, pixel ({}, {}) is not finite (NaN or Inf)",
+                   p[bad], bad / plane, bad % image.width, bad / image.width % image.height);
+      fail("image: float values must lie in [0, 1] (RGB / 255), but they span [{:g}, {:g}] (first outside: {:g} at "
+           "channel {}, pixel ({}, {})){}",
+           lo, hi, p[bad], bad / plane, bad % image.width, bad / image.width % image.height,
+           hi > 1.5f && hi <= 255.0f ? ": an 8-bit image? divide it by 255, or pass it as uint8" : "");
+    }
   }
+}
+
+namespace {
+
+// Whether v[0, n) holds a NaN or Inf: the largest magnitude bits, an integer max that vectorises (0.3 ms for a
+// 2048x1024 map on one core), where a float test with an early exit would not. One thread: an OpenMP team costs
+// more than the scan on a loaded machine.
+bool any_non_finite(const float* v, size_t n) {
+  uint32_t m = 0;
+  for (size_t i = 0; i < n; ++i) {
+    uint32_t bits;
+    std::memcpy(&bits, v + i, sizeof bits);
+    m = std::max(m, bits & 0x7fffffffu);
+  }
+  return m >= 0x7f800000u;
+}
+
+// The same for a backend buffer (downloaded first where it is device memory; only on the way to an error).
+bool buffer_non_finite(Backend& b, const Buffer& buf) {
+  const size_t n = buf.bytes() / sizeof(float);
+  if (n == 0) return false;
+  if (b.host_memory()) return any_non_finite(buf.floats(), n);
+  std::vector<float> host(n);
+  b.download(host.data(), buf, 0, n * sizeof(float));
+  return any_non_finite(host.data(), n);
+}
+
+}  // namespace
+
+void check_frame_finite(const PreparedModel& m, FramePlan& p, const Detection& out) {
+  const size_t n = out.anomaly.size();
+  const char* map = "anomaly map";
+  if (!any_non_finite(out.anomaly.data(), n)) {
+    if (out.class_scores.empty() || !any_non_finite(out.class_scores.data(), out.class_scores.size())) return;
+    map = "class scores";
+  }
+  int64_t count = 0;
+  for (float v : out.anomaly) count += std::isfinite(v) ? 0 : 1;
+  // The first stage whose output holds a non-finite value: inspected only now, on the way to the error.
+  Backend& b = *m.backend;
+  const std::pair<const char*, const Buffer*> stages[] = {
+      {"preprocess (the normalised image)", &p.input},
+      {"backbone (the tapped features)", &p.features},
+      {"decoder (the class logits)", &p.head.logits},
+      {"prototypes (the similarities)", &p.head.prototypes.sims},
+      {"scoring (the class scores F_c)", &p.head.scores},
+  };
+  std::string stage = "upsample (the full-resolution map)";
+  for (const auto& [name, buf] : stages) {
+    if (buffer_non_finite(b, *buf)) {
+      stage = name;
+      break;
+    }
+  }
+  fail("the {} of this {}x{} frame holds NaN or Inf ({} of {} anomaly-map pixels); the first stage whose output "
+       "does: {}. The model's weights or settings overflow float32 on this input; no map is given",
+       map, out.width, out.height, count, n, stage);
 }
 
 size_t FramePlan::bytes() const {

@@ -177,7 +177,7 @@ TEST(TrainingDataset, RailSem19ByHand) {
               HasSubstr("rs19-config.json': label 0 has no \"name\" string"));
   write_text(tmp / "rs19-config.json", "{");
   EXPECT_THAT(error_of([&] { TrainingDataset::open(DatasetKind::RailSem19, tmp.path().string()); }),
-              HasSubstr("bad config '" + (tmp / "rs19-config.json").string() + "'"));
+              HasSubstr("railsem19: config '" + (tmp / "rs19-config.json").string() + "': not valid JSON"));
   fs::remove(tmp / "rs19-config.json");
 
   // A splits/ folder selects frames by split name.
@@ -255,7 +255,9 @@ TEST(TrainingDataset, FolderErrors) {
                 AllOf(HasSubstr(o.classes_file), HasSubstr(needle)))
         << json;
   };
-  bad("[1, 2", "bad classes file");
+  bad("[1, 2", "not valid JSON");
+  bad(R"({"classes": ["a"], "classes": ["b"]})", "duplicate key 'classes'");
+  bad("{\"classes\": " + std::string(100, '[') + std::string(100, ']') + "}", "JSON nests deeper than 64 levels");
   bad("[]", "is not a JSON object");
   bad(R"({"names": ["a"]})", "unknown key 'names'");
   bad(R"({"classes": []})", "needs a non-empty \"classes\" array");
@@ -264,7 +266,8 @@ TEST(TrainingDataset, FolderErrors) {
   bad(R"({"classes": ["a"], "ignore": [70000]})", "ignore value 70000 is outside 0..65535");
   bad(R"({"classes": ["a", "b"], "ignore": [1]})", "ignore value 1 is also class 1 ('b')");
   bad(R"({"classes": ["a"], "map": [1]})", "\"map\" is not an object");
-  bad(R"({"classes": ["a"], "map": {"x7": 0}})", "map key 'x7' is not a raw value");
+  bad(R"({"classes": ["a"], "map": {"x7": 0}})", "map key: 'x7' is not an integer");
+  bad(R"({"classes": ["a"], "map": {"70000": 0}})", "map key: 70000 is outside 0..65535");
   bad(R"({"classes": ["a"], "map": {"7": 4}})", "map[\"7\"] = 4 is neither a class (0..0) nor 255");
   bad(R"({"classes": ["a"], "map": {"7": "road"}})", "map[\"7\"] is not an integer");
   bad(R"({"classes": ["a"], "map": {"255": 0}})", "raw value 255 is both mapped and ignored");
