@@ -14,6 +14,7 @@
 #include <stdexcept>
 
 #include "model/random_weights.h"
+#include "support/varied.h"
 
 namespace pixood::test {
 
@@ -96,21 +97,10 @@ Diff compare(std::span<const float> actual, std::span<const float> reference) {
   return d;
 }
 
-std::string make_cli_model(const TempDir& tmp) {
-  const std::string path = (tmp / "m.pixood").string();
-  const CliResult r = run_cli({"random-model", "--arch", "dinov3_vits16", "--depth", "2", "--classes", "3",
-                               "--prototypes", "8", "--size", "128", "--out", path});
-  EXPECT_EQ(r.exit_code, 0) << r.out;
-  return path;
-}
+std::string make_cli_model(const TempDir& tmp) { return write_varied_model(tmp, "m.pixood", cli_model_spec()); }
 
 std::string make_tiny_cli_model(const TempDir& tmp) {
-  const std::string path = (tmp / "tiny.pixood").string();
-  const CliResult r = run_cli({"random-model", "--arch", "dinov3_vits16", "--depth", "2", "--embed-dim", "32",
-                               "--heads", "2", "--mlp", "64", "--classes", "3", "--prototypes", "4", "--size", "64",
-                               "--out", path});
-  EXPECT_EQ(r.exit_code, 0) << r.out;
-  return path;
+  return write_varied_model(tmp, "tiny.pixood", tiny_cli_model_spec());
 }
 
 void expect_error(const CliResult& r, const std::string& needle) {

@@ -39,7 +39,8 @@ struct CliResult {
 // Runs build/pixood with the given arguments (each passed as one argv entry), and `env` ("NAME=value") added to
 // its environment.
 CliResult run_cli(const std::vector<std::string>& args, const std::vector<std::string>& env = {});
-// tmp/m.pixood from `pixood random-model`: a 2-block DINOv3-S/16, 3 classes × 8 prototypes, label 128.
+// tmp/m.pixood: a 2-block DINOv3-S/16 random model, 3 classes × 8 prototypes, label 128, de-saturated so that its
+// maps vary (support/varied.h: test::cli_model_spec()).
 std::string make_cli_model(const TempDir& tmp);
 // tmp/tiny.pixood: the same with 32-wide blocks, 3 classes x 4 prototypes, label 64 (CLI tests of whole runs).
 std::string make_tiny_cli_model(const TempDir& tmp);

@@ -1,4 +1,5 @@
-// pixood::Model + pixood::Session: sessions share one prepared model; N sessions in N threads give the serial maps bit
+// pixood::Model + pixood::Session on a de-saturated random model (tests/support/varied.h: maps that vary, so the
+// comparisons below can fail): sessions share one prepared model; N sessions in N threads give the serial maps bit
 // for bit; per-size plans are bounded by the plan cache; the image layouts agree; bad views and options are errors
 // that name the API field; a session's thread count touches no other thread.
 #include <gtest/gtest.h>
@@ -14,21 +15,13 @@
 #include "pixood/model.h"
 #include "pixood/runtime.h"
 #include "support/test_support.h"
+#include "support/varied.h"
 
 namespace pixood {
 namespace {
 
 std::string small_model(const test::TempDir& tmp) {
-  RandomModelSpec s;
-  s.arch = "dinov2_vits14";
-  s.depth = 2;
-  s.classes = 4;
-  s.prototypes_per_class = 40;
-  s.np_grid = 200;
-  s.label = 112;
-  const std::string path = (tmp / "m.pixood").string();
-  write_model(path, make_random_model(s));
-  return path;
+  return test::write_varied_model(tmp, "m.pixood", test::small_varied_spec());
 }
 
 #if defined(__SANITIZE_ADDRESS__)
@@ -63,6 +56,7 @@ TEST(Session, SessionsInThreadsMatchASerialRun) {
       Session s = model.session(o);
       for (const Image& img : images) serial.push_back(s.detect(img).anomaly);
     }
+    for (const auto& map : serial) ASSERT_TRUE(test::varied(map)) << name(precision);
     const size_t weights = model.prepared_bytes();
     constexpr int kThreads = 4;
     std::vector<std::vector<std::vector<float>>> got(kThreads);
@@ -103,7 +97,9 @@ TEST(Session, SecondSessionSharesTheWeights) {
   Session c = model.session(bf);
   EXPECT_GT(model.prepared_bytes(), one);  // another precision is another preparation
   const Image img = test::random_image(112, 56, 4);
-  EXPECT_EQ(a.detect(img).anomaly, b.detect(img).anomaly);
+  const std::vector<float> map = a.detect(img).anomaly;
+  ASSERT_TRUE(test::varied(map));
+  EXPECT_EQ(b.detect(img).anomaly, map);
   EXPECT_GT(a.memory_bytes(), 0u);
   EXPECT_EQ(c.plan_stats().plans, 0u);
 }
@@ -159,7 +155,13 @@ TEST(Session, Rgb8AndPlanarInputsGiveTheSameMap) {
       planar.planes[static_cast<size_t>(c * W * H + i)] = static_cast<float>(rgb[static_cast<size_t>(3 * i + c)]) / 255.0f;
   const Detection a = s.detect(ImageView::rgb8(rgb.data(), W, H));
   const Detection b = s.detect(planar);
+  ASSERT_TRUE(test::varied(b.anomaly));
   EXPECT_EQ(a.anomaly, b.anomaly);
+  // The channel order matters: the same bytes read as BGR give another map.
+  Image swapped = planar;
+  std::copy_n(planar.planes.begin(), W * H, swapped.planes.begin() + 2 * W * H);
+  std::copy_n(planar.planes.begin() + 2 * W * H, W * H, swapped.planes.begin());
+  EXPECT_GT(test::compare(s.detect(swapped).anomaly, b.anomaly).max_abs, 1e-3);
   // A padded row stride reads the same pixels.
   std::vector<uint8_t> padded(static_cast<size_t>((3 * W + 9) * H));
   for (int y = 0; y < H; ++y)
