@@ -79,16 +79,11 @@ add_test(NAME scripts.device_check
   COMMAND sh -c "bash -n '${PROJECT_SOURCE_DIR}/scripts/device_check.sh' && '${PROJECT_SOURCE_DIR}/scripts/device_check.sh' run --dry-run && '${PROJECT_SOURCE_DIR}/scripts/device_check.sh' pack --dry-run && d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/scripts/gpu_peers.py' report --dir \"$d\" && grep -q 'gtest_backend.json' \"$d/device_check.json\" && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/scripts/gpu_peers.py' frame --out \"$d/f.png\" --width 64 --height 32 && rm -rf \"$d\"")
 
 # The Python module (python/, built with PIXOOD_PYTHON_MODULE): pytest under tests/python_module/, importing the
-# build tree's package (build/python/pixood). The 2-thread wall-time test runs alone (RUN_SERIAL): it measures the
-# cores, which a concurrent test would take.
+# build tree's package (build/python/pixood). Its threads test measures no speed (it holds on a loaded machine), so
+# it needs no core to itself.
 if(TARGET _pixood)
   set(PIXOOD_PY_ENV "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;PYTHONPATH=${PROJECT_BINARY_DIR}/python;OMP_NUM_THREADS=2")
   add_test(NAME python.module
-    COMMAND ${PIXOOD_VENV_PYTHON} -m pytest -p no:cacheprovider -q ${CMAKE_CURRENT_SOURCE_DIR}/python_module
-            -k "not threads_run_concurrently")
+    COMMAND ${PIXOOD_VENV_PYTHON} -m pytest -p no:cacheprovider -q ${CMAKE_CURRENT_SOURCE_DIR}/python_module)
   set_tests_properties(python.module PROPERTIES TIMEOUT 900 ENVIRONMENT "${PIXOOD_PY_ENV}")
-  add_test(NAME python.threads
-    COMMAND ${PIXOOD_VENV_PYTHON} -m pytest -p no:cacheprovider -q
-            ${CMAKE_CURRENT_SOURCE_DIR}/python_module/test_module.py -k threads_run_concurrently)
-  set_tests_properties(python.threads PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE ENVIRONMENT "${PIXOOD_PY_ENV}")
 endif()

@@ -147,12 +147,30 @@ TEST_P(HeadKernels, PreprocessRgb8AndPlanar) {
   DeviceArray dstage(*be, staging.size()), dout(*be, want.size());
   be->preprocess(*ctx, view, &r2, norm, dstage.get(), dout.get());
   expect_close(dout.host(), want, 1e-6, "preprocess rgb8");
-  // The same image as float planes gives the same input (the division by 255 is the same).
-  const ImageView planar = ImageView::planar(staging.data(), W, H);
+  // The staging planes are the bytes, channel by channel, over 255 (computed here from the bytes, not by the
+  // shared host code both backends use).
+  std::vector<float> direct(staging.size());
+  for (int c = 0; c < 3; ++c)
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        direct[static_cast<size_t>((c * H + y) * W + x)] =
+            static_cast<float>(rgb[static_cast<size_t>(y * (3 * W + 5) + 3 * x + c)]) / 255.0f;
+  EXPECT_EQ(staging, direct);
+  // Those planes as a float image give the same input (the division by 255 is the same).
+  const ImageView planar = ImageView::planar(direct.data(), W, H);
   DeviceArray dout2(*be, want.size());
   Resampler r3(ResampleMode::BilinearAA, {3, H, W}, 28, 42);
   be->preprocess(*ctx, planar, &r3, norm, nullptr, dout2.get());
   EXPECT_EQ(dout2.host(), dout.host());
+  // Without a resize, the output is (byte / 255 − mean) / std in each channel.
+  DeviceArray dout3(*be, staging.size()), dstage3(*be, staging.size());
+  be->preprocess(*ctx, view, nullptr, norm, dstage3.get(), dout3.get());
+  std::vector<float> normalised(staging.size());
+  for (size_t i = 0; i < normalised.size(); ++i) {
+    const size_t c = i / static_cast<size_t>(H * W);
+    normalised[i] = (direct[i] - norm.mean[c]) / norm.std[c];
+  }
+  expect_close(dout3.host(), normalised, 1e-6, "preprocess rgb8 without resize");
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, HeadKernels, ::testing::ValuesIn(test::backend_cases(false, true)),

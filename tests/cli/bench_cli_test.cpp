@@ -166,9 +166,12 @@ TEST(BenchCli, AccuracyAgainstFp32) {
       for (const char* s : stages) EXPECT_EQ(a[s]["max_abs"].get<double>(), 0.0) << s;
       EXPECT_EQ(agree, 1.0);
     } else {
-      // bf16 keeps 8 mantissa bits: the features move, but by far less than their scale.
-      EXPECT_GT(a["features"]["max_abs"].get<double>(), 0.0);
-      EXPECT_LT(a["features"]["max_abs"].get<double>(), 0.1 * a["features"]["max_ref"].get<double>());
+      // bf16 keeps 8 mantissa bits: every stage moves (the test model's maps vary, so the move reaches the scores
+      // and the anomaly map), but by far less than its scale.
+      for (const char* s : stages) {
+        EXPECT_GT(a[s]["max_abs"].get<double>(), 0.0) << s;
+        EXPECT_LT(a[s]["mean_abs"].get<double>(), 0.1 * a[s]["max_ref"].get<double>()) << s;
+      }
     }
   }
 }

@@ -12,6 +12,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -88,6 +89,12 @@ void write_frames(const fs::path& images, const fs::path& masks, int n) {
     const int w = 72 + 8 * (i % 3), h = 48 + 8 * (i % 2);
     std::vector<uint8_t> rgb(static_cast<size_t>(w * h * 3));
     for (size_t k = 0; k < rgb.size(); ++k) rgb[k] = static_cast<uint8_t>((k * 7 + static_cast<size_t>(i) * 31) % 251);
+    // The obstacle (mask 1, the lower right quarter) has its own texture, so the maps, and the metrics the eval
+    // computes from them, depend on what the model does there.
+    for (int y = h / 2 + 1; y < h; ++y)
+      for (int x = w / 2 + 1; x < w; ++x)
+        for (int c = 0; c < 3; ++c)
+          rgb[static_cast<size_t>((y * w + x) * 3 + c)] = static_cast<uint8_t>(c == 1 ? 40 : 200 + 50 * ((x / 3 + y / 3) % 2));
     const std::string name = fmt::format("frame{:02d}", i);
     write_png_rgb8((images / (name + ".png")).string(), w, h, rgb);
     RawImage m;
@@ -180,6 +187,13 @@ TEST(CrashCli, EvalKilledAndRestartedMatchesAnUninterruptedRun) {
   kill_and_resume({"eval", "--dataset", "folder", "--root", (tmp / "ds").string(), "--model", model, "--out",
                    out.string(), "--threads", "1", "--worst", "2", "--backend", "ref"},
                   out, tmp / "reference", 12, {"state/"});
+  // The report depends on the maps: a constant score would give AUROC 0.5 and AP = the positive rate.
+  std::ifstream f(tmp / "reference" / "report.json");
+  const nlohmann::json run = nlohmann::json::parse(f)["runs"].at(0);
+  const double auroc = run["auroc"].get<double>(), ap = run["ap"].get<double>();
+  const double floor = run["constant_score"]["ap"].get<double>();
+  EXPECT_GT(std::abs(auroc - 0.5), 0.1) << "AUROC " << auroc;
+  EXPECT_GT(std::abs(ap - floor), 0.02) << "AP " << ap << " vs the constant score's " << floor;
 }
 
 }  // namespace

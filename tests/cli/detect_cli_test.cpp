@@ -7,8 +7,10 @@
 
 #include "io/npy.h"
 #include "model/random_model.h"
+#include "model/random_weights.h"
 #include "pixood/image.h"
 #include "support/test_support.h"
+#include "support/varied.h"
 
 namespace pixood {
 namespace {
@@ -17,11 +19,15 @@ using test::expect_error;
 
 using ::testing::HasSubstr;
 
+// Uniform noise: on the test model (support/varied.h) every such frame has its own, varied map.
 void write_rgb(const std::string& path, int w, int h, int seed) {
   std::vector<uint8_t> rgb(static_cast<size_t>(w * h * 3));
-  for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = static_cast<uint8_t>((i * 31 + seed * 17) % 253);
+  Rng rng(static_cast<uint64_t>(seed) + 100);
+  for (uint8_t& v : rgb) v = static_cast<uint8_t>(rng.uniform() * 256);
   write_png_rgb8(path, w, h, rgb);
 }
+
+std::vector<float> read_map(const std::filesystem::path& p) { return read_npy(p.string()).to_f32_vector(); }
 
 TEST(DetectCli, FolderOfImagesOfDifferentSizes) {
   test::TempDir tmp;
@@ -58,8 +64,14 @@ TEST(DetectCli, ScoringVariantsWithinTolerance) {
     ASSERT_EQ(r.exit_code, 0) << r.out;
     maps.push_back(read_npy((out / "x.anomaly.npy").string()).to_f32_vector());
   }
-  EXPECT_LE(test::compare(maps[1], maps[0]).max_abs, 2e-5);  // exact vs baseline
-  EXPECT_LE(test::compare(maps[2], maps[0]).max_abs, 2e-2);  // lut vs baseline (grid interpolation)
+  EXPECT_TRUE(test::close_and_varied(maps[1], maps[0], 2e-5));  // exact vs baseline
+  // lut vs baseline: the bilinear interpolation of the 200×200 grid (cells of 0.3 in logit and 0.005 in sim on
+  // this model) reaches 0.05 where F_c is steep; on average it is about 1.4e-3.
+  EXPECT_TRUE(test::close_and_varied(maps[2], maps[0], 0.1));
+  EXPECT_LE(test::compare(maps[2], maps[0]).mean_abs, 5e-3);
+  // Each option runs its own variant: lut's interpolation error shows (an option silently running another variant
+  // would pass the bounds above).
+  EXPECT_GT(test::compare(maps[2], maps[1]).max_abs, 1e-4);
 }
 
 TEST(DetectCli, BadInput) {
@@ -186,6 +198,13 @@ TEST(DetectCli, KilledRunsResumeToTheSameOutputs) {
   };
   const auto ref = files(tmp / "ref");
   ASSERT_EQ(ref.size(), 12u);
+  // The four maps vary and differ from one another, so an output written under another frame's name shows.
+  std::vector<std::vector<float>> maps;
+  for (int i = 0; i < 4; ++i) {
+    maps.push_back(read_map(tmp / "ref" / std::to_string(i % 2) / ("f" + std::to_string(i) + ".anomaly.npy")));
+    ASSERT_TRUE(test::varied(maps.back())) << "f" << i;
+    for (int j = 0; j < i; ++j) ASSERT_GT(test::compare(maps[static_cast<size_t>(i)], maps[static_cast<size_t>(j)]).max_abs, 1e-3);
+  }
   int k = 0;
   for (const char* delay : {"0.1", "0.5"}) {  // during the model load, during the frames
     const fs::path out = tmp / ("killed" + std::to_string(k++));

@@ -7,10 +7,13 @@
 #include <filesystem>
 #include <fstream>
 
+#include "io/npy.h"
 #include "io/safetensors.h"
 #include "model/random_weights.h"
+#include "pixood/detector.h"
 #include "pixood/image.h"
 #include "support/test_support.h"
+#include "support/varied.h"
 
 namespace pixood {
 namespace {
@@ -88,10 +91,58 @@ class FitCliTest : public ::testing::Test {
             "--np-grid", "300", "--threads", "2", "--eval-classes", "all", "--out", (tmp_ / out).string()};
   }
 
+  void expect_the_model_segments_and_scores(const fs::path& model, const fs::path& cli_map);
+
   test::TempDir tmp_;
   std::string backbone_;
   fs::path root_;
 };
+
+// The fitted model's maps on the validation frame f6 (never trained on): the class map is the label's bands on
+// most pixels, the anomaly map varies and is the CLI's, and a foreign square pasted into the frame scores higher
+// than the bands around it.
+void FitCliTest::expect_the_model_segments_and_scores(const fs::path& model, const fs::path& cli_map) {
+  const RawImage raw = read_image((root_ / "images" / "f6.png").string());
+  const RawImage label = read_image((root_ / "labels" / "f6.png").string());
+  Image img;
+  img.width = raw.width;
+  img.height = raw.height;
+  img.planes.resize(static_cast<size_t>(3 * kW * kH));
+  for (int c = 0; c < 3; ++c)
+    for (int y = 0; y < kH; ++y)
+      for (int x = 0; x < kW; ++x)
+        img.planes[static_cast<size_t>((c * kH + y) * kW + x)] = static_cast<float>(raw.at(y, x, c)) / 255.0f;
+  DetectorOptions o;
+  o.class_map = true;
+  o.classes = ClassSelection::all();
+  Detector det = Detector::open(model.string(), o);
+  const Detection d = det.run(img);
+  ASSERT_TRUE(test::varied(d.anomaly, {0.05, 50, 0.5}));
+  ASSERT_TRUE(test::varied_labels(d.class_map, 3, 0.2));
+  size_t right = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) right += d.class_map[static_cast<size_t>(y * kW + x)] == label.at(y, x, 0) ? 1 : 0;
+  const double accuracy = static_cast<double>(right) / (kW * kH);
+  EXPECT_GE(accuracy, 0.85);  // 0.958 when written
+  EXPECT_EQ(read_npy(cli_map.string()).to_f32_vector(), d.anomaly);
+  Image pasted = img;
+  for (int y = 30; y < 62; ++y)
+    for (int x = 20; x < 52; ++x)
+      for (int c = 0; c < 3; ++c)
+        pasted.planes[static_cast<size_t>((c * kH + y) * kW + x)] = c == 1 ? 0.1f : 0.9f;
+  const Detection a = det.run(pasted);
+  double inside = 0, outside = 0;
+  size_t n_in = 0, n_out = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const float v = a.anomaly[static_cast<size_t>(y * kW + x)];
+      const bool in = y >= 34 && y < 58 && x >= 24 && x < 48;  // the square less a margin
+      const bool far = y < 24 || y >= 68 || x < 12 || x >= 60;
+      if (in) inside += v, ++n_in;
+      if (far) outside += v, ++n_out;
+    }
+  EXPECT_GT(inside / static_cast<double>(n_in), outside / static_cast<double>(n_out) + 0.1);  // 0.96 vs 0.71
+}
 
 TEST_F(FitCliTest, FitsAFolderDatasetWhoseModelDetects) {
   std::vector<std::string> a = args("m.pixood");
@@ -109,7 +160,7 @@ TEST_F(FitCliTest, FitsAFolderDatasetWhoseModelDetects) {
   const auto d = test::run_cli({"detect", "--model", (tmp_ / "m.pixood").string(), "--input",
                                 (root_ / "images" / "f6.png").string(), "--output", (tmp_ / "det").string()});
   ASSERT_EQ(d.exit_code, 0) << d.out;
-  EXPECT_TRUE(fs::exists(tmp_ / "det" / "f6.anomaly.npy"));
+  expect_the_model_segments_and_scores(tmp_ / "m.pixood", tmp_ / "det" / "f6.anomaly.npy");
 
   // A rerun into another model reuses every cached frame and writes the same bytes.
   std::vector<std::string> b = args("again.pixood");

@@ -64,11 +64,11 @@ TEST(SoakCli, ThousandFramesKeepMemoryFlat) {
   for (const json& w : j["windows"]) {
     EXPECT_EQ(w["frames"], 250);
     EXPECT_LE(w["p50_ms"].get<double>(), w["p99_ms"].get<double>());
-    // Process CPU time: positive (the frame did work), and with one thread each frame's CPU time is at most its wall
-    // time (plus the two clock reads around it), so the medians are ordered the same way.
+    // Process CPU time: positive (the frame did work). It is not compared with the wall time: the process has more
+    // than one thread (OpenMP's pool spin-waits between frames on an idle machine), so its CPU time per frame can
+    // exceed the frame's wall time; the timings themselves belong to docs/BENCHMARKS.md's soak, not to a test.
     EXPECT_GT(w["cpu_p50_ms"].get<double>(), 0.0);
     EXPECT_LE(w["cpu_p50_ms"].get<double>(), w["cpu_p99_ms"].get<double>());
-    EXPECT_LE(w["cpu_p50_ms"].get<double>(), w["p50_ms"].get<double>() * 1.05 + 0.05);
   }
   EXPECT_GT(j["rss_after_warmup_mb"].get<double>(), 0.0);
   EXPECT_LT(j["rss_growth_mb"].get<double>(), 1.0) << r.out;

@@ -163,56 +163,57 @@ def test_no_leak_over_1000_calls(pixood_module, model):
     assert grown < 4 << 20, f"RSS grew by {grown / 2**20:.1f} MiB over 1000 calls"
 
 
-def run_threads(sessions, img, frames):
-    """Wall time of len(sessions) Python threads, each running `frames` detections on its own session."""
-    barrier = threading.Barrier(len(sessions) + 1)
-    results = [None] * len(sessions)
-
-    def work(k):
-        barrier.wait()
-        for _ in range(frames):
-            results[k] = sessions[k].detect(img).anomaly
-    threads = [threading.Thread(target=work, args=(k,)) for k in range(len(sessions))]
-    for t in threads:
-        t.start()
-    barrier.wait()
-    t0 = time.perf_counter()
-    for t in threads:
-        t.join()
-    return time.perf_counter() - t0, results
-
-
 def test_threads_run_concurrently(pixood_module, model):
-    """Two sessions (threads=1 each) in two Python threads: wall time < 1.6 x one thread doing the same per-thread
-    work (serialised by the GIL it would be 2x). The machine is shared: about a second of work per try, one retry;
-    the maps equal a serial run's bit for bit."""
+    """Two sessions of one Model in two Python threads compute at the same time: while one thread is inside long
+    detect calls, the other completes whole short calls, and during those the long thread's own CPU clock (read
+    from the short thread) advances. Serialised (the GIL held through a call, or a lock shared by the sessions),
+    no short call could end inside a long one, or the long thread would be waiting (its CPU clock still) while
+    the short one ran. Independent of the machine's load: on a busy machine both threads get less CPU, but the
+    long one still gets some during a second of short calls. How much faster two threads are than one is a
+    benchmark (`pixood bench --sessions 2`, docs/BENCHMARKS.md), not a test. The maps equal a serial run's."""
     m = pixood_module.Model(str(model))
-    sessions = [m.session(threads=1, label=224) for _ in range(2)]
-    img, _, _ = frame(7, 448, 224)
-    serial = sessions[0].detect(img).anomaly
+    long_session, short_session = m.session(threads=1, label=1792), m.session(threads=1, label=112)
+    big, _, _ = frame(7, 1792, 896)
+    small, _, _ = frame(8, 224, 112)
+    serial_big, serial_small = long_session.detect(big).anomaly, short_session.detect(small).anomaly
+    assert np.ptp(serial_big) > 0.05 and np.ptp(serial_small) > 0.05, "degenerate maps"
     t = time.perf_counter()
-    sessions[1].detect(img)
-    frames = max(4, int(1.0 / max(time.perf_counter() - t, 1e-3)))
-    ratios = []
-    for _ in range(2):
-        one, _ = run_threads(sessions[:1], img, frames)
-        two, results = run_threads(sessions, img, frames)
-        for r in results:
-            assert np.array_equal(r, serial)
-        ratios.append(two / one)
-        if ratios[-1] < 1.6:
-            break
-    if min(ratios) >= 1.6:
-        # Diagnosis only (the test fails either way): NumPy's matmul, which releases the GIL, timed the same way
-        # tells a busy machine (other process groups take the cores) from a serialised binding.
-        a = np.random.default_rng(0).random((300, 300))
+    long_session.detect(big)
+    repeat = max(1, round(1.0 / (time.perf_counter() - t)))  # about a second of long calls (0.6 s each here)
+    long_calls, maps = [], []
+    started = threading.Event()
 
-        class Matmul:
-            def detect(self, _):
-                return type("R", (), {"anomaly": a @ a})()
-        control = run_threads([Matmul(), Matmul()], None, 200)[0] / run_threads([Matmul()], None, 200)[0]
-        pytest.fail(f"2 threads / 1 thread wall time: {ratios} ({frames} frames per thread, load "
-                    f"{os.getloadavg()[0]:.1f}); NumPy matmul the same way: {control:.2f}")
+    def long_work():
+        started.set()
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            maps.append(long_session.detect(big).anomaly)
+            long_calls.append((t0, time.perf_counter()))
+
+    worker = threading.Thread(target=long_work)
+    worker.start()
+    started.wait()
+    long_cpu = time.pthread_getcpuclockid(worker.ident)
+    short_calls = []  # (start, end, the long thread's CPU seconds during the call)
+    while worker.is_alive():
+        c0, t0 = time.clock_gettime(long_cpu), time.perf_counter()
+        r = short_session.detect(small).anomaly
+        t1 = time.perf_counter()
+        try:
+            c1 = time.clock_gettime(long_cpu)
+        except OSError:  # the long thread ended during the call
+            break
+        short_calls.append((t0, t1, c1 - c0))
+        assert np.array_equal(r, serial_small)
+    worker.join()
+    for r in maps:
+        assert np.array_equal(r, serial_big)
+    inside = [c for a, b, c in short_calls if any(s < a and b < e for s, e in long_calls)]
+    together = sum(inside)
+    assert len(inside) >= 5 and together > 0.02, (
+        f"{len(inside)} of {len(short_calls)} short detect calls ended inside one of {len(long_calls)} long ones, "
+        f"the long thread computing {together * 1e3:.1f} ms during them: the sessions were serialised (load "
+        f"{os.getloadavg()[0]:.1f})")
 
 
 def test_gil_released_during_detect(pixood_module, model):

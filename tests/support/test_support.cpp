@@ -93,7 +93,9 @@ Diff compare(std::span<const float> actual, std::span<const float> reference) {
     const double e = std::isnan(a) != std::isnan(b) ? INFINITY : std::abs(a - b);
     d.max_abs = std::max(d.max_abs, e);
     d.ref_max_abs = std::max(d.ref_max_abs, std::abs(b));
+    d.mean_abs += e;
   }
+  if (!actual.empty()) d.mean_abs /= static_cast<double>(actual.size());
   return d;
 }
 

@@ -71,10 +71,11 @@ Image random_image(int w, int h, uint64_t seed);
 void write_file(const std::filesystem::path& path, std::span<const unsigned char> bytes);
 std::vector<unsigned char> read_file(const std::filesystem::path& path);
 
-// Largest |a - b| and largest |b| over two equally long arrays.
+// Largest and mean |a - b|, and largest |b|, over two equally long arrays.
 struct Diff {
   double max_abs = 0;
   double ref_max_abs = 0;
+  double mean_abs = 0;
 };
 Diff compare(std::span<const float> actual, std::span<const float> reference);
 
