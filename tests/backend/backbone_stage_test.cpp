@@ -31,7 +31,7 @@ std::vector<float> random_input(int h, int w, uint64_t seed) {
   return normal_floats(static_cast<size_t>(3 * h * w), seed);
 }
 
-class BackboneOnBackend : public ::testing::TestWithParam<test::BackendCase> {};
+class BackboneOnBackend : public test::OnBackend<test::BackendCase> {};
 
 void run_both(const ArchConfig& arch, int height, int width, const std::vector<int>& taps) {
   const test::BackendCase bc = BackboneOnBackend::GetParam();
@@ -116,7 +116,7 @@ TEST(BackboneStage, RefBatchOfTwoEqualsTwoSingleFrames) {
                        {1});
 }
 
-INSTANTIATE_TEST_SUITE_P(Backends, BackboneOnBackend, ::testing::ValuesIn(test::backend_cases(false)),
+INSTANTIATE_TEST_SUITE_P(Backends, BackboneOnBackend, ::testing::ValuesIn(test::backend_params(false)),
                          test::backend_param_name);
 
 TEST(BackboneStage, RejectsBadInputs) {

@@ -21,12 +21,18 @@ namespace {
 using test::BackendCase;
 using test::DeviceArray;
 
-class HeadKernels : public ::testing::TestWithParam<BackendCase> {
+class HeadKernels : public test::OnBackend<BackendCase> {
  protected:
+  void SetUp() override {
+    OnBackend::SetUp();
+    if (IsSkipped()) return;
+    be = get_backend(GetParam().kind);
+    ctx = be->create_context();
+  }
   std::shared_ptr<Backend> ref = get_backend(BackendKind::Ref);
-  std::shared_ptr<Backend> be = get_backend(GetParam().kind);
+  std::shared_ptr<Backend> be;
   std::unique_ptr<ExecContext> rctx = ref->create_context();
-  std::unique_ptr<ExecContext> ctx = be->create_context();
+  std::unique_ptr<ExecContext> ctx;
 };
 
 void expect_close(const std::vector<float>& actual, const std::vector<float>& ref, double rel, const char* what) {
@@ -173,7 +179,7 @@ TEST_P(HeadKernels, PreprocessRgb8AndPlanar) {
   expect_close(dout3.host(), normalised, 1e-6, "preprocess rgb8 without resize");
 }
 
-INSTANTIATE_TEST_SUITE_P(Backends, HeadKernels, ::testing::ValuesIn(test::backend_cases(false, true)),
+INSTANTIATE_TEST_SUITE_P(Backends, HeadKernels, ::testing::ValuesIn(test::backend_params(false, true)),
                          test::backend_param_name);
 
 }  // namespace

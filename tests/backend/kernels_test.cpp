@@ -31,7 +31,7 @@ struct LinearShape {
   Epilogue::Kind kind;
 };
 
-class LinearKernel : public ::testing::TestWithParam<std::tuple<LinearShape, BackendCase>> {};
+class LinearKernel : public test::OnBackend<std::tuple<LinearShape, BackendCase>> {};
 
 TEST_P(LinearKernel, MatchesReference) {
   const auto [c, bc] = GetParam();
@@ -71,7 +71,7 @@ INSTANTIATE_TEST_SUITE_P(
                                          LinearShape{33, 100, 19, Epilogue::Kind::Gelu},
                                          LinearShape{64, 384, 384, Epilogue::Kind::ScaledResidual},
                                          LinearShape{13, 96, 40, Epilogue::Kind::Gelu}),
-                       ::testing::ValuesIn(test::backend_cases(false))),
+                       ::testing::ValuesIn(test::backend_params(false))),
     [](const auto& info) {
       const LinearShape& c = std::get<0>(info.param);
       return "m" + std::to_string(c.rows) + "_k" + std::to_string(c.in) + "_n" + std::to_string(c.out) + "_e" +
@@ -79,7 +79,7 @@ INSTANTIATE_TEST_SUITE_P(
     });
 
 // Precision-independent kernels run once per backend (its fp32 case).
-class HostKernels : public ::testing::TestWithParam<BackendCase> {};
+class HostKernels : public test::OnBackend<BackendCase> {};
 
 TEST_P(HostKernels, LayerNormMatchesReference) {
   auto ref = ref_backend();
@@ -167,7 +167,7 @@ TEST_P(HostKernels, PrototypesMatchReference) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Backends, HostKernels, ::testing::ValuesIn(test::backend_cases(false, true)),
+INSTANTIATE_TEST_SUITE_P(Backends, HostKernels, ::testing::ValuesIn(test::backend_params(false, true)),
                          test::backend_param_name);
 
 struct AttentionShapeCase {
@@ -177,7 +177,7 @@ struct AttentionShapeCase {
   int64_t prefix;
 };
 
-class AttentionKernel : public ::testing::TestWithParam<std::tuple<AttentionShapeCase, BackendCase>> {};
+class AttentionKernel : public test::OnBackend<std::tuple<AttentionShapeCase, BackendCase>> {};
 
 TEST_P(AttentionKernel, MatchesReference) {
   const auto [c, bc] = GetParam();
@@ -221,7 +221,7 @@ INSTANTIATE_TEST_SUITE_P(
                                          AttentionShapeCase{50, 2, 24, false, 0}, AttentionShapeCase{65, 1, 128, true, 1},
                                          AttentionShapeCase{995, 2, 64, false, 5}, AttentionShapeCase{130, 2, 64, true, 5},
                                          AttentionShapeCase{991, 6, 64, false, 1}),
-                       ::testing::ValuesIn(test::backend_cases(false))),
+                       ::testing::ValuesIn(test::backend_params(false))),
     [](const auto& info) {
       const AttentionShapeCase& c = std::get<0>(info.param);
       return "n" + std::to_string(c.tokens) + "_h" + std::to_string(c.heads) + "_d" + std::to_string(c.head_dim) +

@@ -1,6 +1,9 @@
 // Test backends and device arrays.
 #include "support/backends.h"
 
+#include <cctype>
+
+#include "backend/cuda_plugin.h"
 #include "pixood/runtime.h"
 
 namespace pixood::test {
@@ -15,8 +18,26 @@ std::vector<BackendCase> backend_cases(bool with_ref, bool fp32_only) {
   return out;
 }
 
+std::vector<BackendCase> backend_params(bool with_ref, bool fp32_only) {
+  std::vector<BackendCase> out = backend_cases(with_ref, fp32_only);
+  // Every kind of options.h; a new BackendKind goes here too.
+  for (BackendKind k : {BackendKind::Ref, BackendKind::Cpu, BackendKind::Cuda}) {
+    if (backend_available(k)) continue;
+    BackendCase c{k, Precision::FP32, "this build has no such backend"};
+    if (k == BackendKind::Cuda)
+      c.absent = cuda_plugin::built() ? cuda_plugin::device_status()
+                                      : "this build has no CUDA backend (configured without nvcc: cmake/Cuda.cmake)";
+    if (c.absent.empty()) c.absent = "not registered";
+    out.push_back(c);
+  }
+  return out;
+}
+
 std::string backend_case_name(const BackendCase& c) {
-  return std::string(name(c.kind)) + "_" + std::string(name(c.precision));
+  std::string s = std::string(name(c.kind)) + "_" + (c.absent.empty() ? std::string(name(c.precision)) : "absent");
+  for (char& ch : s)
+    if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
+  return s;
 }
 
 void PrintTo(const BackendCase& c, std::ostream* os) { *os << backend_case_name(c); }
