@@ -8,6 +8,7 @@
 #include "io/npy.h"
 #include "model/random_model.h"
 #include "model/random_weights.h"
+#include "pixood/detector.h"
 #include "pixood/image.h"
 #include "support/test_support.h"
 #include "support/varied.h"
@@ -198,11 +199,17 @@ TEST(DetectCli, KilledRunsResumeToTheSameOutputs) {
   };
   const auto ref = files(tmp / "ref");
   ASSERT_EQ(ref.size(), 12u);
-  // The four maps vary and differ from one another, so an output written under another frame's name shows.
+  // The four maps vary, differ from one another and are each their own input's (the library's map of that PNG),
+  // so an output written under another frame's name shows.
   std::vector<std::vector<float>> maps;
+  DetectorOptions one_thread;
+  one_thread.threads = 1;
+  Detector det = Detector::open(model, one_thread);
   for (int i = 0; i < 4; ++i) {
-    maps.push_back(read_map(tmp / "ref" / std::to_string(i % 2) / ("f" + std::to_string(i) + ".anomaly.npy")));
-    ASSERT_TRUE(test::varied(maps.back())) << "f" << i;
+    const fs::path frame = fs::path(std::to_string(i % 2)) / ("f" + std::to_string(i));
+    maps.push_back(read_map(tmp / "ref" / (frame.string() + ".anomaly.npy")));
+    ASSERT_TRUE(test::varied(maps.back())) << frame;
+    EXPECT_EQ(maps.back(), det.run(load_rgb((tmp / "in" / (frame.string() + ".png")).string())).anomaly) << frame;
     for (int j = 0; j < i; ++j) ASSERT_GT(test::compare(maps[static_cast<size_t>(i)], maps[static_cast<size_t>(j)]).max_abs, 1e-3);
   }
   int k = 0;
