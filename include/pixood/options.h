@@ -44,8 +44,11 @@ std::vector<Scoring> all_scorings();
 
 // How many per-input-size plans a Session keeps (least recently used evicted first).
 struct PlanLimits {
-  size_t max_plans = 4;                 // input sizes kept
-  size_t max_bytes = size_t{1} << 30;   // buffers of all kept plans; the plan in use is never evicted
+  size_t max_plans = 4;  // input sizes kept
+  // Buffers of all kept plans; the plan in use is never evicted. 0 = automatic: half the bytes of the prepared
+  // weights (Model::prepared_bytes() of this backend and precision), at least 64 MiB, which keeps a run over many
+  // input sizes within about 1.5 times the memory of one size.
+  size_t max_bytes = 0;
   // One frame's working set (its plan's buffers and tables and the Detection's maps), checked from the image's
   // size before anything is allocated: a larger frame is refused with an Error naming the estimate. 0 = no limit.
   size_t max_frame_bytes = size_t{4} << 30;

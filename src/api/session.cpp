@@ -44,6 +44,7 @@ Session Model::session(const SessionOptions& o) const {
   s.class_scores = o.class_scores;
   s.class_map = o.class_map;
   impl->prepared = impl_->prepare(o.backend, o.precision);
+  impl->plans.set_max_bytes(plan_byte_budget(o.plans.max_bytes, impl->prepared->bytes()));
   PIXOOD_CHECK(o.scoring != Scoring::Lut || impl->prepared->head.scorer->has_lut,
                "{}: the model has no LUT for scoring 'lut' (use exact or baseline)", impl_->path);
   return Session(std::move(impl));

@@ -3,9 +3,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <new>
+
+#include <sys/mman.h>
 
 #include "core/check.h"
 #include "stages/preprocess.h"
@@ -16,12 +19,35 @@ namespace pixood {
 namespace {
 
 void release_host(void* data, void*) { std::free(data); }
+void release_mapped(void* data, void* bytes) { ::munmap(data, reinterpret_cast<size_t>(bytes)); }
+
+// Buffers from this size on are mapped pages of their own: a plan evicted from the cache gives its memory back to
+// the system at once, where malloc would keep it in its heap (glibc raises its mmap threshold to the size of each
+// block freed, so after the first eviction the buffers of later plans would come from the heap and fragment it).
+// AddressSanitizer builds keep malloc, whose blocks it guards with redzones.
+#if defined(__SANITIZE_ADDRESS__)
+#define PIXOOD_HOST_MALLOC_ONLY 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define PIXOOD_HOST_MALLOC_ONLY 1
+#endif
+#endif
+#ifdef PIXOOD_HOST_MALLOC_ONLY
+constexpr size_t kMappedFrom = SIZE_MAX;
+#else
+constexpr size_t kMappedFrom = size_t{256} << 10;
+#endif
 
 }  // namespace
 
 Buffer HostBackend::allocate(size_t bytes) {
   constexpr size_t kAlign = 64;
   const size_t rounded = std::max<size_t>(kAlign, (bytes + kAlign - 1) / kAlign * kAlign);
+  if (rounded >= kMappedFrom) {  // zero-filled by the kernel, page-aligned
+    void* p = ::mmap(nullptr, rounded, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) throw std::bad_alloc();
+    return Buffer(p, bytes, release_mapped, reinterpret_cast<void*>(rounded));
+  }
   void* p = std::aligned_alloc(kAlign, rounded);
   if (!p) throw std::bad_alloc();
   std::memset(p, 0, rounded);

@@ -10,6 +10,15 @@
 
 namespace pixood {
 
+// The byte budget of a plan cache: `max_bytes` when set, else (0, PlanLimits' default) half the bytes of the
+// prepared weights its plans serve, at least 64 MiB. Plans of a size cost a fraction of the weights, so over many
+// input sizes the memory stays within about 1.5 times that of one size (docs/architecture.md "Weights, plans and
+// memory"); a small model still keeps several small plans.
+inline size_t plan_byte_budget(size_t max_bytes, size_t weight_bytes) {
+  constexpr size_t kFloor = size_t{64} << 20;
+  return max_bytes > 0 ? max_bytes : (weight_bytes / 2 > kFloor ? weight_bytes / 2 : kFloor);
+}
+
 // Value must have `size_t bytes() const`.
 template <class Key, class Value>
 class LruCache {
@@ -35,6 +44,11 @@ class LruCache {
   }
 
   size_t size() const { return order_.size(); }
+  size_t max_bytes() const { return max_bytes_; }
+  void set_max_bytes(size_t max_bytes) {
+    max_bytes_ = max_bytes;
+    evict();
+  }
   size_t bytes() const { return bytes_; }
   uint64_t built() const { return built_; }
   uint64_t reused() const { return reused_; }

@@ -188,7 +188,7 @@ BackboneStage::BackboneStage(const BackboneWeights& weights, std::shared_ptr<Bac
                              PlanLimits limits)
     : backend_(std::move(backend)),
       model_(prepare_backbone(*backend_, weights, precision)),
-      plans_(limits.max_plans, limits.max_bytes) {}
+      plans_(limits.max_plans, plan_byte_budget(limits.max_bytes, model_->bytes)) {}
 
 BackboneStage::~BackboneStage() = default;
 

@@ -177,6 +177,11 @@ COMMANDS = {
     "pixood verify M.pixood": {"options": "verify"},
     "pixood verify OLD.pixood --rewrite NEW.pixood": {"options": "verify"},
     "pixood verify --skip-backbone-digest": {"options": "verify"},
+    # docs/contributing.md and docs/BENCHMARKS.md (issue 30)
+    "./run mutants [--only ID,...] [--list FILE]": {"exclude": "the mutation check itself (about half an hour: a "
+                                                              "rebuild and a test run per mutant)"},
+    "python3 bench/plan_cache_memory.py --pixood build/pixood": {"exclude": "the recorded measurement (80 frames "
+                                                                           "of a 12-block ViT-S/14, minutes)"},
     # docs/security.md
     "./run fuzz-campaign HOURS": {"exclude": "the fuzz campaign (hours); ./run test runs each fuzzer for 5 s"},
     "./run asan --timeout 3000": {"exclude": "the whole suite again under ASan + UBSan (about 50 minutes here)"},

@@ -4,11 +4,13 @@
 // that name the API field; a session's thread count touches no other thread.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <string>
 #include <thread>
 
+#include "core/lru.h"
 #include "core/threads.h"
 #include "model/random_model.h"
 #include "model/random_weights.h"
@@ -136,6 +138,27 @@ TEST(Session, ManySizesStayWithinThePlanCache) {
   const uint64_t built = st.built;
   s.detect(test::random_image(100 + 7 * (kSizes - 1), 60 + 3 * ((kSizes - 1) % 17), 1), d);
   EXPECT_EQ(s.plan_stats().built, built);
+}
+
+// The byte budget: a set max_bytes bounds the kept plans (the one in use excepted); the default (0) is half the
+// prepared weights, at least 64 MiB (core/lru.h plan_byte_budget).
+TEST(Session, KeptPlansStayWithinTheByteBudget) {
+  test::TempDir tmp;
+  const Model model = Model::open(small_model(tmp));
+  Session probe = model.session();
+  probe.detect(test::random_image(120, 60, 1));
+  const size_t one = probe.plan_stats().bytes;
+  SessionOptions o;
+  o.plans.max_bytes = one * 5 / 2;  // room for about two plans of that size
+  Session s = model.session(o);
+  for (int i = 0; i < 12; ++i) {
+    s.detect(test::random_image(120 + 8 * i, 60 + 4 * i, static_cast<uint64_t>(i)));
+    const PlanStats st = s.plan_stats();
+    ASSERT_TRUE(st.bytes <= o.plans.max_bytes || st.plans == 1) << st.bytes << " bytes in " << st.plans << " plans";
+  }
+  EXPECT_GT(s.plan_stats().evicted, 0u);
+  EXPECT_EQ(plan_byte_budget(0, model.prepared_bytes()), std::max<size_t>(model.prepared_bytes() / 2, 64u << 20));
+  EXPECT_EQ(plan_byte_budget(12345, model.prepared_bytes()), 12345u);
 }
 
 TEST(Session, Rgb8AndPlanarInputsGiveTheSameMap) {
