@@ -8,7 +8,8 @@ relinks the library), and checked with the tests each mutant names (a CTest rege
 selection run in the project venv against the scratch build's Python module). A mutant survives when its tests
 still pass. The unmutated copy is built and its tests run first: a failure there stops the run.
 
-List format (TOML, one file per area; other areas add their own file, e.g. the CUDA kernels' list):
+List format (TOML, one file per area; other areas add their own file). The tab-separated form of
+tests/cuda_emu/mutations.tsv (name, file, find, replace, CTest regex) is read too: --list FILE.tsv.
 
     cmake_args = ["-DPIXOOD_CUDA=OFF"]   # optional, per file: configure options the file's mutants need
     [[mutant]]
@@ -37,11 +38,32 @@ import tomllib
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+def read_tsv(path):
+    """The tab-separated form (tests/cuda_emu/mutations.tsv): name, file, find, replace, CTest regex; '\\n' in the
+    two texts is a newline; '#' lines are comments."""
+    out = []
+    with open(path, encoding="utf-8") as f:
+        for n, line in enumerate(f, 1):
+            line = line.rstrip("\n")
+            if not line or line.startswith("#"):
+                continue
+            parts = line.split("\t")
+            if len(parts) != 5:
+                sys.exit(f"{path}:{n}: expected 5 tab-separated fields, got {len(parts)}")
+            name, rel, find, repl, tests = parts
+            out.append({"id": name, "file": rel, "find": find.replace("\\n", "\n"),
+                        "replace": repl.replace("\\n", "\n"), "tests": tests, "bug": name})
+    return {"mutant": out}
+
+
 def load_lists(paths):
     mutants, cmake_args = [], []
     for path in paths:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
+        if path.endswith(".tsv"):
+            data = read_tsv(path)
+        else:
+            with open(path, "rb") as f:
+                data = tomllib.load(f)
         for a in data.get("cmake_args", []):
             if a not in cmake_args:
                 cmake_args.append(a)
@@ -129,11 +151,14 @@ def main():
                     help="scratch folder: src/ (the copy, with its build/), logs/ (default build-mutants/)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
     ap.add_argument("--timeout", type=int, default=600, help="seconds per test")
+    ap.add_argument("--cmake-arg", action="append", default=[],
+                    help="a configure option of the scratch build (applied when it is first configured)")
     ap.add_argument("--no-baseline", action="store_true", help="skip the unmutated run (its build is still made)")
     a = ap.parse_args()
     lists = a.lists or sorted(os.path.join(ROOT, "tests", "mutants", f)
                               for f in os.listdir(os.path.join(ROOT, "tests", "mutants")) if f.endswith(".toml"))
     mutants, cmake_args = load_lists(lists)
+    cmake_args += a.cmake_arg
     if a.only:
         want = a.only.split(",")
         unknown = [i for i in want if i not in {m["id"] for m in mutants}]
