@@ -207,7 +207,8 @@ def main():
                     killers = check(m, build, src, a.jobs, a.timeout, logdir)
                     result = "killed" if killers else "SURVIVED"
             finally:
-                shutil.copyfile(os.path.join(ROOT, m["file"]), path)
+                with open(path, "w", encoding="utf-8") as f:
+                    f.write(original)
         dt = time.monotonic() - t0
         rows.append((m, result, killers, dt))
         shown = ", ".join(killers[:3]) + (f" (+{len(killers) - 3})" if len(killers) > 3 else "")
