@@ -17,7 +17,7 @@ tests/cuda_emu/mutations.tsv (name, file, find, replace, CTest regex) is read to
     file = "src/backend/cpu/layer_norm.cpp"
     find = "v / static_cast<float>(dim) + eps"     # exact text, occurring once in the file
     replace = "v + eps"
-    tests = '^unit\\.Detector\\.'       # CTest -R regex whose tests must fail (may be "" when pytest is given)
+    tests = '^unit\\.Detector\\.'       # regex (Python's) of the CTest names that must fail ("" with pytest only)
     pytest = "tests/python_module/test_module.py -k rgb"   # optional
     bug = "what real bug this stands for"
 
@@ -121,13 +121,24 @@ def failed_tests(log):
     return names
 
 
+def ctest_numbers(build, patterns):
+    """The numbers of the tests whose names match any of the (Python) regexes: CTest's own regex allows too few
+    groups for the union of a list's patterns."""
+    out = subprocess.run(["ctest", "--test-dir", build, "-N"], check=True, capture_output=True, text=True).stdout
+    tests = re.findall(r"^\s*Test\s+#(\d+): (\S+)", out, re.M)
+    return [n for n, name in tests if any(re.search(p, name) for p in patterns)]
+
+
 def check(m, build, src, jobs, timeout, logdir):
     """Runs the mutant's tests; returns the names of the tests that failed (empty: it survived)."""
     killers = []
     if m.get("tests"):
         log = os.path.join(logdir, m["id"] + ".ctest.log")
-        rc = run(["ctest", "--test-dir", build, "-R", m["tests"], "-j", str(jobs), "--timeout", str(timeout),
-                  "--output-on-failure", "--no-tests=error"], log)
+        numbers = ctest_numbers(build, m["tests"] if isinstance(m["tests"], list) else [m["tests"]])
+        if not numbers:
+            sys.exit(f"[mutants] {m['id']}: no test matches {m['tests']}")
+        rc = run(["ctest", "--test-dir", build, "-I", "0,0,0," + ",".join(numbers), "-j", str(jobs), "--timeout",
+                  str(timeout), "--output-on-failure"], log)
         if rc != 0:
             killers += failed_tests(log) or [f"ctest exit {rc} (see {log})"]
     if m.get("pytest"):
@@ -182,7 +193,7 @@ def main():
     if run(build_cmd, os.path.join(logdir, "baseline.build.log")) != 0:
         sys.exit(f"[mutants] the unmutated copy does not build: {os.path.join(logdir, 'baseline.build.log')}")
     if not a.no_baseline:
-        base = {"id": "baseline", "tests": "|".join(f"({m['tests']})" for m in mutants if m.get("tests")),
+        base = {"id": "baseline", "tests": [m["tests"] for m in mutants if m.get("tests")],
                 "pytest": " ".join(dict.fromkeys(m["pytest"] for m in mutants if m.get("pytest"))) or None}
         t0 = time.monotonic()
         bad = check(base, build, src, a.jobs, a.timeout, logdir)

@@ -13,31 +13,18 @@
 #include "pixood/detector.h"
 #include "pixood/error.h"
 #include "support/test_support.h"
+#include "support/varied.h"
 #include "core/threads.h"
 
 namespace pixood::bench {
 namespace {
 
+// The shared de-saturated test model (support/varied.h): scores that vary between patches instead of saturating,
+// since a comparison of saturated maps would prove nothing.
 std::string small_model(const test::TempDir& tmp, int eval_scale_factor) {
-  RandomModelSpec s;
-  s.arch = "dinov2_vits14";
-  s.depth = 2;
-  s.classes = 4;
+  RandomModelSpec s = test::small_varied_spec();
   s.prototypes_per_class = 30;
-  s.np_grid = 200;
-  s.label = 112;
-  PixoodModel m = make_random_model(s);
-  m.eval_scale_factor = eval_scale_factor;
-  // Move (logit, sim) into the N-P model's class clouds (logits ~ 10, sims ~ 0.5), so that the scores vary
-  // between patches instead of saturating: a comparison of saturated maps would prove nothing.
-  m.sim_slope = 0.03;
-  Tensor& bias = m.decoder.back().bias;
-  std::vector<float> b = bias.to_f32_vector();
-  for (float& v : b) v += 12.0f;
-  bias = Tensor::from_f32(bias.shape(), b);
-  const std::string path = (tmp / ("m" + std::to_string(eval_scale_factor) + ".pixood")).string();
-  write_model(path, m);
-  return path;
+  return test::write_varied_model(tmp, "m" + std::to_string(eval_scale_factor) + ".pixood", s, eval_scale_factor);
 }
 
 using test::random_image;
@@ -61,9 +48,7 @@ TEST_P(BaselineVsDetector, SameAnomalyMap) {
     StageTimes t;
     base.run(img, anomaly, t);
     ASSERT_EQ(anomaly.size(), d.anomaly.size());
-    const auto [lo, hi] = std::minmax_element(d.anomaly.begin(), d.anomaly.end());
-    EXPECT_GT(*hi - *lo, 0.05f) << "degenerate map: " << *lo << " .. " << *hi;
-    EXPECT_LE(test::compare(anomaly, d.anomaly).max_abs, 1e-6) << "seed " << seed;
+    EXPECT_TRUE(test::close_and_varied(anomaly, d.anomaly, 1e-6)) << "seed " << seed;
     EXPECT_EQ(max_thread_count(), threads);
     EXPECT_GT(t.backbone_ms, 0.0);
     EXPECT_GE(t.total_ms, t.preprocess_ms + t.backbone_ms + t.decoder_ms + t.prototypes_ms + t.scoring_ms + t.upsample_ms - 1e-6);
