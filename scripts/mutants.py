@@ -11,7 +11,8 @@ still pass. The unmutated copy is built and its tests run first: a failure there
 List format (TOML, one file per area; other areas add their own file). The tab-separated form of
 tests/cuda_emu/mutations.tsv (name, file, find, replace, CTest regex) is read too: --list FILE.tsv.
 
-    cmake_args = ["-DPIXOOD_CUDA=OFF"]   # optional, per file: configure options the file's mutants need
+    cmake_args = ["-DPIXOOD_CUDA_EMU=ON"]   # optional, per file: configure options its mutants need (the scratch
+                                         # build is configured once with CUDA and cuda-emu off, then these)
     [[mutant]]
     id = "cpu-layernorm-variance"        # unique over all lists
     file = "src/backend/cpu/layer_norm.cpp"
@@ -187,6 +188,7 @@ def main():
     sync(src)
     if not os.path.exists(os.path.join(build, "build.ninja")):
         args = ["-DCMAKE_BUILD_TYPE=Release", "-DPIXOOD_BUILD_BENCHMARKS=OFF", "-DPIXOOD_CUDA=OFF",
+                "-DPIXOOD_CUDA_EMU=OFF",
                 "-DCMAKE_LINK_DEPENDS_NO_SHARED=ON", *cmake_args]
         subprocess.run(["cmake", "-S", src, "-B", build, "-G", "Ninja", *args], check=True, stdout=subprocess.DEVNULL)
     build_cmd = ["cmake", "--build", build, "-j", str(a.jobs)]

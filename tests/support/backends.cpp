@@ -8,7 +8,17 @@
 
 namespace pixood::test {
 
+void register_test_backends() {
+  static const bool done = [] {
+    if (cuda_plugin::emu_present())
+      register_backend(BackendKind::CudaEmu, [] { return cuda_plugin::make_emu_backend(); }, all_precisions());
+    return true;
+  }();
+  (void)done;
+}
+
 std::vector<BackendCase> backend_cases(bool with_ref, bool fp32_only) {
+  register_test_backends();
   std::vector<BackendCase> out;
   for (BackendKind k : available_backends()) {
     if (k == BackendKind::Ref && !with_ref) continue;
@@ -21,12 +31,13 @@ std::vector<BackendCase> backend_cases(bool with_ref, bool fp32_only) {
 std::vector<BackendCase> backend_params(bool with_ref, bool fp32_only) {
   std::vector<BackendCase> out = backend_cases(with_ref, fp32_only);
   // Every kind of options.h; a new BackendKind goes here too.
-  for (BackendKind k : {BackendKind::Ref, BackendKind::Cpu, BackendKind::Cuda}) {
+  for (BackendKind k : {BackendKind::Ref, BackendKind::Cpu, BackendKind::Cuda, BackendKind::CudaEmu}) {
     if (backend_available(k)) continue;
     BackendCase c{k, Precision::FP32, "this build has no such backend"};
     if (k == BackendKind::Cuda)
       c.absent = cuda_plugin::built() ? cuda_plugin::device_status()
                                       : "this build has no CUDA backend (configured without nvcc: cmake/Cuda.cmake)";
+    if (k == BackendKind::CudaEmu) c.absent = "this build has no cuda-emu plugin (PIXOOD_CUDA_EMU; cmake/Cuda.cmake)";
     if (c.absent.empty()) c.absent = "not registered";
     out.push_back(c);
   }
@@ -36,7 +47,7 @@ std::vector<BackendCase> backend_params(bool with_ref, bool fp32_only) {
 std::string backend_case_name(const BackendCase& c) {
   std::string s = std::string(name(c.kind)) + "_" + (c.absent.empty() ? std::string(name(c.precision)) : "absent");
   for (char& ch : s)
-    if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
+    if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';  // test names: cuda-emu → cuda_emu
   return s;
 }
 
