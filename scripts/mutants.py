@@ -40,21 +40,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def read_tsv(path):
-    """The tab-separated form (tests/cuda_emu/mutations.tsv): name, file, find, replace, CTest regex; '\\n' in the
-    two texts is a newline; '#' lines are comments."""
-    out = []
-    with open(path, encoding="utf-8") as f:
-        for n, line in enumerate(f, 1):
-            line = line.rstrip("\n")
-            if not line or line.startswith("#"):
-                continue
-            parts = line.split("\t")
-            if len(parts) != 5:
-                sys.exit(f"{path}:{n}: expected 5 tab-separated fields, got {len(parts)}")
-            name, rel, find, repl, tests = parts
-            out.append({"id": name, "file": rel, "find": find.replace("\\n", "\n"),
-                        "replace": repl.replace("\\n", "\n"), "tests": tests, "bug": name})
-    return {"mutant": out}
+    """The tab-separated form (tests/cuda_emu/mutations.tsv), read by that list's own runner's parser."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from cuda_emu_mutants import read_mutations
+    return {"mutant": [{"id": m["name"], "file": m["file"], "find": m["find"], "replace": m["replace"],
+                        "tests": m["tests"], "bug": m["name"]} for m in read_mutations(path)]}
 
 
 def load_lists(paths):
