@@ -189,6 +189,8 @@ COMMANDS = {
                                                               "rebuild and a test run per mutant)"},
     "python3 bench/plan_cache_memory.py --pixood build/pixood": {"exclude": "the recorded measurement (80 frames "
                                                                            "of a 12-block ViT-S/14, minutes)"},
+    "pixood random-model --arch dinov2_vits14 --size 560": {"options": "random-model"},
+    "pixood detect --threads 2": {"options": "detect"},
     # docs/security.md
     "./run fuzz-campaign HOURS": {"exclude": "the fuzz campaign (hours); ./run test runs each fuzzer for 5 s"},
     "./run asan --timeout 3000": {"exclude": "the whole suite again under ASan + UBSan (about 50 minutes here)"},
