@@ -64,6 +64,15 @@ foreach(suite unit backend parity cli)
   endif()
 endforeach()
 
+# The int8 kernels under each oneDNN ISA cap (tests/backend/cpu_int8_test.cpp): the int8 path chosen at run time and
+# its exact int32 products on AVX2 and AVX-512 without VNNI (7-bit weights) and with VNNI (8-bit); a cap above what
+# the CPU has runs the CPU's own ISA (the test names what ran).
+foreach(isa AVX2 AVX2_VNNI AVX512_CORE AVX512_CORE_VNNI)
+  string(TOLOWER ${isa} isa_name)
+  add_test(NAME backend.int8_isa_${isa_name} COMMAND backend_tests "--gtest_filter=*Int8*:*LinearKernel*int8*")
+  set_tests_properties(backend.int8_isa_${isa_name} PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2;ONEDNN_MAX_CPU_ISA=${isa}")
+endforeach()
+
 if(TARGET pixood_cuda_emu)
   add_test(NAME scripts.device_check.emulated
     COMMAND ${PROJECT_SOURCE_DIR}/tests/cuda_emu/device_check_emulated.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
@@ -110,6 +119,16 @@ add_test(NAME python.pytest
   COMMAND sh -c "test -x '${PIXOOD_VENV_PYTHON}' || { echo 'no ${PIXOOD_VENV_PYTHON}: run ./run venv first'; exit 1; }; exec '${PIXOOD_VENV_PYTHON}' -m pytest -p no:cacheprovider -q '${CMAKE_CURRENT_SOURCE_DIR}/python'")
 set_tests_properties(python.pytest PROPERTIES TIMEOUT 1500
   ENVIRONMENT "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;OMP_NUM_THREADS=2")
+
+# `pip install .` into a fresh venv with build isolation, offline from .venv/wheelhouse/ (./run venv), bounded in
+# time; the wheel's objects come from ccache after the main build (tests/packaging/pip_install_check.py).
+if(TARGET _pixood)
+  add_test(NAME python.pip_install
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/packaging/pip_install_check.py
+            --source ${PROJECT_SOURCE_DIR} --wheelhouse ${PROJECT_SOURCE_DIR}/.venv/wheelhouse
+            --cli $<TARGET_FILE:pixood_cli> --timeout 1200)
+  set_tests_properties(python.pip_install PROPERTIES TIMEOUT 1500 RUN_SERIAL TRUE)
+endif()
 
 # The GPU device check's logic without a GPU: its shell syntax, its plans (--dry-run), the Python half's argument
 # parsing and its report on an empty run folder (every input reported missing); and (label cuda-emu) a whole run

@@ -20,7 +20,7 @@ def load_u8(path):
     return read_png_rgb(path).astype(np.uint8)  # 0-255 as float32
 
 
-@pytest.mark.parametrize("options", [[], ["--precision", "bf16"], ["--scoring", "exact", "--classes", "all"]])
+@pytest.mark.parametrize("options", [[], ["--precision", "bf16"], ["--precision", "int8"], ["--scoring", "exact", "--classes", "all"]])
 def test_detect_equals_cli_npy(pixood_module, model, dataset, work, options):
     out = work / ("cli_" + "_".join(o.strip("-") for o in options))
     images = dataset / "eval/images"
@@ -129,6 +129,25 @@ def test_bad_input_raises(pixood_module, model):
     with pixood.Model(str(model)) as m2:
         pass
     assert m2.closed
+
+
+def test_odd_files_are_refused_not_waited_for(pixood_module, model, tmp_path):
+    """A FIFO given to load_rgb is refused without opening it for a blocking read (it used to hang); the Ray
+    runner's listing names a FIFO or a symlink loop in a folder instead of skipping it."""
+    from pixood._pixood import tools
+    pixood = pixood_module
+    fifo = tmp_path / "pipe.png"
+    os.mkfifo(fifo)
+    with pytest.raises(pixood.Error, match="is a FIFO"):
+        pixood.load_rgb(str(fifo))
+    folder = tmp_path / "in"
+    (folder / "d").mkdir(parents=True)
+    img, _, _ = frame(1, 40, 30)
+    write_png(folder / "a.png", img)
+    os.mkfifo(folder / "b.png")
+    os.symlink(folder, folder / "d" / "up")
+    with pytest.raises(pixood.Error, match=r"2 input\(s\) cannot be read: .*b.png: is a FIFO.*a symlink loop"):
+        tools.list_inputs(str(folder), str(tmp_path / "out"), [".anomaly.npy"])
 
 
 def test_truncated_model_is_error(pixood_module, model, work):

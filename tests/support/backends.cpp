@@ -11,7 +11,7 @@ namespace pixood::test {
 void register_test_backends() {
   static const bool done = [] {
     if (cuda_plugin::emu_present())
-      register_backend(BackendKind::CudaEmu, [] { return cuda_plugin::make_emu_backend(); }, all_precisions());
+      register_backend(BackendKind::CudaEmu, [] { return cuda_plugin::make_emu_backend(); }, cuda_plugin::precisions());
     return true;
   }();
   (void)done;
@@ -58,6 +58,7 @@ double kernel_tolerance(Precision p) {
     case Precision::FP32: return 1e-5;
     case Precision::BF16: return 2e-2;
     case Precision::FP16: return 1e-2;
+    case Precision::INT8: return 4e-2;
   }
   return 0;
 }

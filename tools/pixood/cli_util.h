@@ -27,7 +27,8 @@ std::string join_ints(const std::vector<int>& values);
 inline constexpr const char* kPrecisionHelp =
     "Arithmetic precision (bf16: operands rounded to bf16, fp32 accumulation; native bf16 GEMMs on CPUs with "
     "AVX-512 BF16 or AMX; on AVX2-only CPUs fp32 kernels on the rounded operands, at about fp32 speed; fp16: GPU "
-    "backends)";
+    "backends; int8: CPU backends, int8 linear layers with per-channel weight and per-token activation scales, "
+    "int32 products, attention and prototypes in bf16, docs/int8.md)";
 
 // An enum option by its names (pixood::name of each value): help lists them and the default, a wrong value is
 // an error naming the flag and the valid names.
@@ -73,6 +74,8 @@ CLI::Validator between(double lo, double hi);
 void check_output_file(const std::string& path, const std::string& option);
 // A folder to write into (created if missing): not a file; it, or its nearest existing ancestor, is a writable folder.
 void check_output_folder(const std::string& path, const std::string& option);
+// An output file that is the input (the same file by device and inode, whatever the names) would overwrite it.
+void check_not_an_input(const std::string& output, const std::string& input, const std::string& option);
 // Set by the option-parsing fuzz target: commands check their options, then return without doing any work.
 bool& checks_only();
 
