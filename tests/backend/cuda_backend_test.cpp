@@ -28,6 +28,7 @@
 #include "pixood/runtime.h"
 #include "support/backends.h"
 #include "support/test_support.h"
+#include "support/varied.h"
 
 namespace pixood {
 namespace {
@@ -47,38 +48,15 @@ std::string mapped_files() {
   return ss.str();
 }
 
-// A 2-block random model of the architecture (ViT-S width), `classes` classes × 40 prototypes, label 112,
-// de-saturated: the similarity slope set so that the scores vary between patches instead of saturating at 1.
+// A 2-block random model of the architecture (ViT-S width), `classes` classes × 40 prototypes, label 112: the
+// shared varied test model (support/varied.h: de-saturated by calibration, so the maps vary over an image).
 std::string random_model_file(const test::TempDir& tmp, const std::string& arch, int classes = 4,
                               int eval_scale = 1) {
-  RandomModelSpec s;
+  RandomModelSpec s = test::small_varied_spec();
   s.arch = arch;
-  s.depth = 2;
   s.classes = classes;
-  s.prototypes_per_class = 40;
-  s.np_grid = 200;
-  s.label = 112;
-  PixoodModel m = make_random_model(s);
-  m.sim_slope = 0.01;  // measured: the maps then span 0.5–0.9 (ViT-S/14) and 0.5–0.77 (ViT-S/16), not ~1.0
-  m.eval_scale_factor = eval_scale;
-  const std::string path = (tmp / (arch + "_" + std::to_string(classes) + "_" + std::to_string(eval_scale) + ".pixood")).string();
-  write_model(path, m);
-  return path;
-}
-
-double max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {
-  EXPECT_EQ(a.size(), b.size());
-  double m = 0;
-  for (size_t i = 0; i < std::min(a.size(), b.size()); ++i) {
-    if (!std::isfinite(a[i])) return INFINITY;
-    m = std::max(m, std::abs(static_cast<double>(a[i]) - b[i]));
-  }
-  return m;
-}
-
-double span(const std::vector<float>& v) {
-  const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
-  return v.empty() ? 0.0 : static_cast<double>(*hi - *lo);
+  return test::write_varied_model(
+      tmp, arch + "_" + std::to_string(classes) + "_" + std::to_string(eval_scale) + ".pixood", s, eval_scale);
 }
 
 double map_tolerance(Precision p) { return p == Precision::FP32 ? 1e-3 : 1e-2; }
@@ -228,12 +206,12 @@ TEST_P(DeviceFrame, DetectMatchesCpuFp32) {
       ref.backend = BackendKind::Cpu;
       ref.scoring = v;
       const Detection want = model.session(ref).detect(img);
-      ASSERT_GT(span(want.anomaly), 0.05) << "the reference map is saturated: the comparison would prove nothing";
       SessionOptions o = ref;
       o.backend = kind;
       o.precision = p;
       const Detection got = model.session(o).detect(img);
-      EXPECT_LE(max_abs_diff(got.anomaly, want.anomaly), map_tolerance(p)) << arch << " " << name(p) << " " << name(v);
+      EXPECT_TRUE(test::close_and_varied(got.anomaly, want.anomaly, map_tolerance(p)))
+          << arch << " " << name(p) << " " << name(v);
     }
   }
 }
@@ -270,6 +248,9 @@ TEST_P(DeviceFrame, GraphReplaysEqualTheEagerFrameAndAreCounted) {
   EXPECT_EQ(replay.class_scores, eb.class_scores);
   EXPECT_EQ(replay.class_map, eb.class_map);
   EXPECT_EQ(again.anomaly, ea.anomaly);
+  EXPECT_TRUE(test::varied(ea.anomaly));  // equal maps of a saturated model would prove nothing
+  EXPECT_TRUE(test::varied(eb.anomaly));
+  EXPECT_TRUE(test::varied_labels(eb.class_map));
   EXPECT_NE(ea.anomaly, eb.anomaly);
 }
 
@@ -367,6 +348,7 @@ TEST_F(CudaEmu, AFailedCaptureIsReportedAndTheFramesStayRight) {
   EXPECT_NE(st.graph_error.find("cudaStreamEndCapture"), std::string::npos) << st.graph_error;
   EXPECT_FALSE(second.times.graph_replay);
   EXPECT_EQ(second.anomaly, eb.anomaly);
+  EXPECT_TRUE(test::varied(eb.anomaly));
 }
 
 // A copy from another thread while a Session's frame is being captured does not break the capture (the copies
@@ -448,6 +430,7 @@ TEST_F(CudaEmu, SeedsAgreeBitForBit) {
     EXPECT_EQ(runs[0][i], runs[1][i]) << "output " << i << " differs between seeds 1 and 2";
     EXPECT_EQ(runs[0][i], runs[2][i]) << "output " << i << " differs between seeds 1 and 3";
   }
+  EXPECT_TRUE(test::varied(runs[0].back()));  // the frame's map: equal constants would prove nothing
 }
 
 // Every __global__ function of src/backend/cuda runs under the emulation: a workload through the backend's
