@@ -199,7 +199,7 @@ COMMANDS = {
     "pixood verify OLD.pixood --rewrite NEW.pixood": {"options": "verify"},
     "pixood verify --skip-backbone-digest": {"options": "verify"},
     # docs/contributing.md and docs/BENCHMARKS.md (issue 30)
-    "./run mutants [--only ID,...] [--list FILE]": {"exclude": "the mutation check itself (about half an hour: a "
+    "./run mutants [--only ID,...] [--list FILE]": {"exclude": "the mutation check itself (about a quarter of an hour: a "
                                                               "rebuild and a test run per mutant)"},
     "python3 bench/plan_cache_memory.py --pixood build/pixood": {"exclude": "the recorded measurement (80 frames "
                                                                            "of a 12-block ViT-S/14, minutes)"},
