@@ -54,6 +54,7 @@ Session Model::session(const SessionOptions& o) const {
     PIXOOD_CHECK(o.precision != Precision::FP32, "attention 'cudnn' computes in fp16 or bf16, not fp32");
   }
   impl->prepared = impl_->prepare(o.backend, o.precision);
+  impl->plans.set_max_bytes(plan_byte_budget(o.plans.max_bytes, impl->prepared->bytes()));
   PIXOOD_CHECK(o.attention != AttentionKernel::Cudnn || impl->prepared->backbone->arch.family != Family::DINOv3,
                "attention 'cudnn': {} rotates q and k (RoPE), which cuDNN's fused attention does not: use the own "
                "kernel", impl->prepared->backbone->arch.name);

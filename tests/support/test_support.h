@@ -43,7 +43,8 @@ CliResult run_cli(const std::vector<std::string>& args, const std::vector<std::s
 // is stderr alone (what comes before pixood's own "error:" line).
 CliResult run_cli_bounded(const std::vector<std::string>& args, const std::vector<std::string>& env, int seconds,
                           bool stderr_only = false);
-// tmp/m.pixood from `pixood random-model`: a 2-block DINOv3-S/16, 3 classes × 8 prototypes, label 128.
+// tmp/m.pixood: a 2-block DINOv3-S/16 random model, 3 classes × 8 prototypes, label 128, de-saturated so that its
+// maps vary (support/varied.h: test::cli_model_spec()).
 std::string make_cli_model(const TempDir& tmp);
 // tmp/tiny.pixood: the same with 32-wide blocks, 3 classes x 4 prototypes, label 64 (CLI tests of whole runs).
 std::string make_tiny_cli_model(const TempDir& tmp);
@@ -74,10 +75,11 @@ Image random_image(int w, int h, uint64_t seed);
 void write_file(const std::filesystem::path& path, std::span<const unsigned char> bytes);
 std::vector<unsigned char> read_file(const std::filesystem::path& path);
 
-// Largest |a - b| and largest |b| over two equally long arrays.
+// Largest and mean |a - b|, and largest |b|, over two equally long arrays.
 struct Diff {
   double max_abs = 0;
   double ref_max_abs = 0;
+  double mean_abs = 0;
 };
 Diff compare(std::span<const float> actual, std::span<const float> reference);
 
