@@ -98,7 +98,9 @@ TEST(Int8Quantization, WeightsRoundTripWithinHalfAStep) {
     const float s7 = q.scale[7];
     for (int64_t i = 0; i < k; ++i) {
       const int v = q.q[static_cast<size_t>(7 * k + i)];
-      if (max_q == 127 && (i % 11 == 0 || i % 11 == 10)) EXPECT_EQ(std::abs(v), 127);
+      if (max_q == 127 && (i % 11 == 0 || i % 11 == 10)) {
+        EXPECT_EQ(std::abs(v), 127);
+      }
       EXPECT_NEAR(v * s7, w[static_cast<size_t>(7 * k + i)], 0.5 * s7 * (1 + 1e-6));
     }
   }

@@ -133,10 +133,11 @@ TEST(CudaPlugin, LoadsAndResolvesEverySymbolWithoutAGpu) {
   // The plugin's own CUDA runtime answers (cudaGetDeviceCount): on a machine without a driver it says so.
   const std::string status = cuda_plugin::plugin_device_status();
   EXPECT_FALSE(status.empty());
-  if (cuda_plugin::device_count() == 0)
+  if (cuda_plugin::device_count() == 0) {
     EXPECT_TRUE(status.find("no usable CUDA driver or device") != std::string::npos ||
                 status.find("no CUDA device") != std::string::npos ||
                 status.find("compute capability") != std::string::npos) << status;
+  }
   EXPECT_NE(mapped_files().find("libpixood_cuda.so"), std::string::npos);  // loaded now, from plugin_path()
   EXPECT_NE(mapped_files().find(cuda_plugin::plugin_path()), std::string::npos) << cuda_plugin::plugin_path();
 }
@@ -145,7 +146,9 @@ TEST(CudaHostSide, MakeBackendWithoutADeviceRefusesWithTheStatus) {
   if (cuda_plugin::device_count() > 0) GTEST_SKIP() << "a GPU is usable here (" << cuda_plugin::device_status() << ")";
   const std::string status = cuda_plugin::device_status();
   EXPECT_FALSE(status.empty());
-  if (cuda_plugin::built()) EXPECT_NE(status.find("no NVIDIA driver"), std::string::npos) << status;
+  if (cuda_plugin::built()) {
+    EXPECT_NE(status.find("no NVIDIA driver"), std::string::npos) << status;
+  }
   EXPECT_EQ(cuda_plugin::device_count(), 0);  // asked twice: the probe is cached and stays 0
   test::expect_error([] { (void)cuda_plugin::make_backend(); }, "the cuda backend has no device: " + status);
 }
