@@ -177,6 +177,9 @@ COMMANDS = {
     "python3 bench/thread_scaling.py --pixood build/pixood --out /tmp/threads --policies cli,active":
         {"exclude": "times about 100 whole frames at label 640 (20-40 minutes); CTest bench.thread_scaling_smoke "
                     "runs the script on a tiny model"},
+    "python3 bench/thread_scaling.py --pixood build/pixood --out /tmp/threads-quiet --rounds 2 --iters 4 --warmup 1":
+        {"exclude": "times 32 whole frames at label 640 (about 9 minutes); CTest bench.thread_scaling_smoke runs "
+                    "the script on a tiny model"},
     "python3 bench/thread_scaling.py --pixood new=build/pixood --pixood old=/tmp/pixood-main/build/pixood --out "
     "/tmp/threads-ab --rounds 2 --iters 6 --warmup 2":
         {"exclude": "needs a second, older build of pixood and times whole frames (minutes)"},
