@@ -107,6 +107,19 @@ void check_finite_inputs(const float* v, int64_t count, const char* what) {
     PIXOOD_CHECK(std::isfinite(v[i]), "N-P fit: {} entry {} is not finite ({})", what, i, v[i]);
 }
 
+// The (logit, sim) pairs of class c on the patches labelled c, into `l` and `s`; a class without one is an error.
+void class_pairs(const float* logits, const float* sims, const uint8_t* labels, int64_t n, int classes, int c,
+                 std::vector<double>& l, std::vector<double>& s) {
+  l.clear();
+  s.clear();
+  for (int64_t i = 0; i < n; ++i) {
+    if (labels[i] != c) continue;
+    l.push_back(logits[i * classes + c]);
+    s.push_back(sims[i * classes + c]);
+  }
+  PIXOOD_CHECK(!l.empty(), "N-P fit: class {} has no training patches", c);
+}
+
 }  // namespace
 
 Gaussian2 fit_gaussian(std::span<const double> logits, std::span<const double> sims) {
@@ -151,14 +164,7 @@ OodScales ood_scales(const float* logits, const float* sims, const uint8_t* labe
   OodScales out;
   std::vector<double> l, s;
   for (int c = 0; c < classes; ++c) {
-    l.clear();
-    s.clear();
-    for (int64_t i = 0; i < n; ++i) {
-      if (labels[i] != c) continue;
-      l.push_back(logits[i * classes + c]);
-      s.push_back(sims[i * classes + c]);
-    }
-    PIXOOD_CHECK(!l.empty(), "N-P fit: class {} has no training patches", c);
+    class_pairs(logits, sims, labels, n, classes, c, l, s);
     out.logit_q90.push_back(quantile_linear(l, 0.9));
     out.sim_q90.push_back(quantile_linear(s, 0.9));
   }
@@ -366,14 +372,7 @@ NpModel fit_np_model(const float* logits, const float* sims, const uint8_t* labe
   check_gaussian(model.ood, "N-P fit: OOD reference");
   std::vector<double> l, s;
   for (int c = 0; c < classes; ++c) {
-    l.clear();
-    s.clear();
-    for (int64_t i = 0; i < n; ++i) {
-      if (labels[i] != c) continue;
-      l.push_back(logits[i * classes + c]);
-      s.push_back(sims[i * classes + c]);
-    }
-    PIXOOD_CHECK(!l.empty(), "N-P fit: class {} has no training patches", c);
+    class_pairs(logits, sims, labels, n, classes, c, l, s);
     PIXOOD_CHECK(l.size() >= 2, "N-P fit: class {} has only 1 training patch (a covariance needs 2)", c);
     const Gaussian2 g = fit_gaussian(l, s);
     check_gaussian(g, fmt::format("N-P fit: class {} ({} patches)", c, l.size()));
