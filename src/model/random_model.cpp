@@ -35,16 +35,31 @@ Tensor random_matrix(Rng& rng, int64_t rows, int64_t cols, double sd) {
 
 }  // namespace
 
+ArchConfig random_arch(const std::string& base, const ArchSizes& sizes, const std::string& what) {
+  check_in_range(sizes.depth, what + ": --depth", 0, kMaxDepth);
+  check_in_range(sizes.embed_dim, what + ": --embed-dim", 0, kMaxEmbedDim);
+  check_in_range(sizes.heads, what + ": --heads", 0, kMaxEmbedDim);
+  check_in_range(sizes.mlp, what + ": --mlp", 0, kMaxFfnHidden);
+  ArchConfig arch = find_arch(base);
+  if (sizes.depth > 0) arch.depth = sizes.depth;
+  if (sizes.embed_dim > 0) arch.embed_dim = sizes.embed_dim;
+  if (sizes.heads > 0) arch.heads = sizes.heads;
+  if (sizes.mlp > 0) arch.ffn_hidden = sizes.mlp;
+  PIXOOD_CHECK(arch.heads > 0 && arch.embed_dim % arch.heads == 0, "{}: --embed-dim {} is not divisible into {} heads",
+               what, arch.embed_dim, arch.heads);
+  PIXOOD_CHECK(arch.family != Family::DINOv3 || arch.head_dim() % 4 == 0,
+               "{}: DINOv3 RoPE needs a head dim (--embed-dim / --heads) divisible by 4, got {}", what, arch.head_dim());
+  if (arch.family == Family::DINOv3) arch.rope_periods = default_rope_periods(arch.rope_base, arch.head_dim());
+  validate_arch(arch, what);
+  check_random_checkpoint_size(arch, what);
+  return arch;
+}
+
 namespace {
 
-ArchConfig random_arch(const RandomModelSpec& spec) {
-  ArchConfig arch = find_arch(spec.arch);
-  if (spec.depth > 0) arch.depth = spec.depth;
-  if (spec.embed_dim > 0) arch.embed_dim = spec.embed_dim;
-  if (spec.heads > 0) arch.heads = spec.heads;
-  if (spec.mlp > 0) arch.ffn_hidden = spec.mlp;
-  if (arch.family == Family::DINOv3) arch.rope_periods = default_rope_periods(arch.rope_base, arch.head_dim());
-  return arch;
+ArchConfig model_arch(const RandomModelSpec& spec) {
+  return random_arch(spec.arch, {.depth = spec.depth, .embed_dim = spec.embed_dim, .heads = spec.heads, .mlp = spec.mlp},
+                     "random model");
 }
 
 }  // namespace
@@ -53,25 +68,14 @@ void check_random_model_spec(const RandomModelSpec& spec) {
   check_in_range(spec.classes, "random model: --classes", 2, kMaxClasses);
   check_in_range(spec.prototypes_per_class, "random model: --prototypes", 1, kMaxRandomPrototypes);
   check_in_range(spec.label, "random model: --size", 1, kMaxModelLabel);
-  check_in_range(spec.depth, "random model: --depth", 0, kMaxDepth);
-  check_in_range(spec.embed_dim, "random model: --embed-dim", 0, kMaxEmbedDim);
-  check_in_range(spec.heads, "random model: --heads", 0, kMaxEmbedDim);
-  check_in_range(spec.mlp, "random model: --mlp", 0, kMaxFfnHidden);
   check_in_range(spec.np_grid, "random model: N-P grid", 2, 4000);
   PIXOOD_CHECK(spec.taps.size() <= static_cast<size_t>(kMaxDepth), "random model: --taps: {} taps (at most {})",
                spec.taps.size(), kMaxDepth);
-  const ArchConfig arch = random_arch(spec);
-  PIXOOD_CHECK(arch.heads > 0 && arch.embed_dim % arch.heads == 0,
-               "random model: --embed-dim {} is not divisible into {} heads", arch.embed_dim, arch.heads);
-  PIXOOD_CHECK(arch.family != Family::DINOv3 || arch.head_dim() % 4 == 0,
-               "random model: DINOv3 RoPE needs a head dim (--embed-dim / --heads) divisible by 4, got {}",
-               arch.head_dim());
-  validate_arch(arch, "random model");
+  const ArchConfig arch = model_arch(spec);
   for (int t : spec.taps) {
     PIXOOD_CHECK(t >= 0 && t < arch.depth, "random model: --taps: block {} is out of range for a {}-block backbone "
                  "(0..{})", t, arch.depth, arch.depth - 1);
   }
-  check_random_checkpoint_size(arch, "random model");
   // The head: decoder (L·D)² + L·D·C, prototypes C·K·D, all float32.
   const uint64_t LD = taps_or_default(spec.taps, arch.depth).size() * static_cast<uint64_t>(arch.embed_dim);
   const uint64_t head = 4 * (LD * LD + LD * static_cast<uint64_t>(spec.classes) +
@@ -85,7 +89,7 @@ void check_random_model_spec(const RandomModelSpec& spec) {
 
 PixoodModel make_random_model(const RandomModelSpec& spec) {
   check_random_model_spec(spec);
-  const ArchConfig arch = random_arch(spec);
+  const ArchConfig arch = model_arch(spec);
   PixoodModel m;
   m.backbone.arch = arch.name;
   m.backbone.embedded = make_random_checkpoint(arch, CheckpointLayout::Original, spec.seed);

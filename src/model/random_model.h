@@ -7,11 +7,21 @@
 #include <string>
 #include <vector>
 
+#include "model/arch.h"
 #include "model/pixood_model.h"
 
 namespace pixood {
 
 inline constexpr int kMaxRandomPrototypes = 10000;  // per class (a fit keeps at most 1000)
+
+// The sizes a random backbone may change in its named architecture; 0 keeps the architecture's.
+struct ArchSizes {
+  int depth = 0, embed_dim = 0, heads = 0, mlp = 0;
+};
+// The named architecture `base` with `sizes` applied (DINOv3 RoPE periods recomputed for the head width), checked:
+// each size in range, the heads dividing the width, validate_arch and the random checkpoint's size. Errors start
+// with `what` and name the option ("random model: --depth: ..."). Random models and random backbones share it.
+ArchConfig random_arch(const std::string& base, const ArchSizes& sizes, const std::string& what);
 
 struct RandomModelSpec {
   std::string arch = "dinov2_vits14";  // named architecture of the random backbone

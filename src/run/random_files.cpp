@@ -14,25 +14,12 @@ namespace pixood::run {
 namespace {
 
 ArchConfig spec_arch(const RandomBackboneSpec& a) {
-  ArchConfig arch = find_arch(a.arch);
-  if (a.embed_dim > 0) arch.embed_dim = a.embed_dim;
-  if (a.heads > 0) arch.heads = a.heads;
-  if (a.depth > 0) arch.depth = a.depth;
-  if (a.mlp > 0) arch.ffn_hidden = a.mlp;
   PIXOOD_CHECK(a.layout == "original" || a.layout == "hf", "random backbone: layout '{}' is neither original nor hf",
                a.layout);
-  check_in_range(a.embed_dim, "random backbone: --embed-dim", 0, kMaxEmbedDim);
-  check_in_range(a.depth, "random backbone: --depth", 0, kMaxDepth);
-  check_in_range(a.heads, "random backbone: --heads", 0, kMaxEmbedDim);
-  check_in_range(a.mlp, "random backbone: --mlp", 0, kMaxFfnHidden);
   check_in_range(static_cast<double>(a.layer_scale), "random backbone: --layer-scale", 0, 1000);
   check_in_range(static_cast<double>(a.pos_scale), "random backbone: --pos-scale", 0, 1000);
-  PIXOOD_CHECK(arch.heads > 0 && arch.embed_dim % arch.heads == 0,
-               "random backbone: --embed-dim {} is not divisible into {} heads", arch.embed_dim, arch.heads);
-  if (arch.family == Family::DINOv3) arch.rope_periods = default_rope_periods(arch.rope_base, arch.head_dim());
-  validate_arch(arch, "random backbone");
-  check_random_checkpoint_size(arch, "random backbone");
-  return arch;
+  return random_arch(a.arch, {.depth = a.depth, .embed_dim = a.embed_dim, .heads = a.heads, .mlp = a.mlp},
+                     "random backbone");
 }
 
 }  // namespace
