@@ -398,34 +398,24 @@ class CityBuilder {
 }  // namespace
 
 SceneFrame render_city_frame(int width, int height, uint64_t seed, bool anomalies) {
-  for (uint64_t attempt = 0;; ++attempt) {
-    Rng rng(mix64(seed + attempt * 0x51ed2701ULL));
-    CityScene scene;
-    scene.seed = mix64(seed ^ 0xc17e);
-    CityBuilder(scene, rng, anomalies).build(width, height);
-    scene.prepare(width, height);
-    SceneFrame frame;
-    if (anomalies) {
-      const Camera& c = scene.camera;
-      // Nearest visible ground row above the hood, and far enough that an object stays a few pixels tall.
-      const double z_min = std::max(6.0, 1.25 * c.f * c.height / std::max(1.0, height * 0.86 - c.cy));
-      const double z_max = std::clamp(c.f * 0.35 / 5, z_min + 2, 35.0);
-      const double x_lo = std::max(-1.8, scene.road_x_ - scene.hw_ + 0.8);
-      const double x_hi = std::min(1.8, scene.road_x_ + scene.hw_ - 0.8);
-      const int count = uniform_int(rng, 1, 3);
-      frame.objects = insert_objects(
-          scene, rng, count, std::max(6, width * height / 16000),
-          [&](Rng& r, double& X, double& Z, double& size) {
-            Z = z_min + (z_max - z_min) * std::pow(r.uniform(), 1.5);  // nearer more often
-            X = uniform(r, x_lo, x_hi);
-            size = uniform(r, 0.3, 0.6);
-          },
-          kUnlabeled);
-      if (frame.objects.empty() && attempt < 20) continue;
-    }
-    frame.image = render(scene);
-    return frame;
-  }
+  return render_scene_frame<CityScene>(
+      width, height, seed, mix64(seed ^ 0xc17e), anomalies,
+      [&](CityScene& scene, Rng& rng) { CityBuilder(scene, rng, anomalies).build(width, height); },
+      [&](const CityScene& scene) {
+        const Camera& c = scene.camera;
+        ObjectPlacement p;
+        // Nearest visible ground row above the hood, and far enough that an object stays a few pixels tall.
+        p.z_min = std::max(6.0, 1.25 * c.f * c.height / std::max(1.0, height * 0.86 - c.cy));
+        p.z_max = std::clamp(c.f * 0.35 / 5, p.z_min + 2, 35.0);
+        const double x_lo = std::max(-1.8, scene.road_x_ - scene.hw_ + 0.8);
+        const double x_hi = std::min(1.8, scene.road_x_ + scene.hw_ - 0.8);
+        p.max_count = 3;
+        p.lateral = [x_lo, x_hi](Rng& r, double) { return uniform(r, x_lo, x_hi); };
+        p.size_lo = 0.3;
+        p.size_hi = 0.6;
+        p.label = kUnlabeled;
+        return p;
+      });
 }
 
 }  // namespace pixood::synth

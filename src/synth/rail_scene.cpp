@@ -359,31 +359,22 @@ class RailBuilder {
 }  // namespace
 
 SceneFrame render_rail_frame(int width, int height, uint64_t seed, bool anomalies) {
-  for (uint64_t attempt = 0;; ++attempt) {
-    Rng rng(mix64(seed + attempt * 0x51ed2701ULL + 0x7a11));
-    RailScene scene;
-    scene.seed = mix64(seed ^ 0x7a11);
-    RailBuilder(scene, rng).build(width, height);
-    scene.prepare(width, height);
-    SceneFrame frame;
-    if (anomalies) {
-      const Camera& c = scene.camera;
-      const double z_min = std::max(8.0, 1.3 * c.f * c.height / std::max(1.0, height - c.cy));
-      const double z_max = std::clamp(c.f * 0.6 / 8, z_min + 3, 60.0);
-      const int count = uniform_int(rng, 1, 2);
-      frame.objects = insert_objects(
-          scene, rng, count, std::max(6, width * height / 16000),
-          [&](Rng& r, double& X, double& Z, double& size) {
-            Z = z_min + (z_max - z_min) * std::pow(r.uniform(), 1.5);  // nearer more often
-            X = scene.centre(Z) + uniform(r, -0.5, 0.5);
-            size = uniform(r, 0.5, 0.95);
-          },
-          kVoid);
-      if (frame.objects.empty() && attempt < 20) continue;
-    }
-    frame.image = render(scene);
-    return frame;
-  }
+  // (seed + 0x7a11) + k·0x51ed2701 is the generator seed the rail frames have always had.
+  return render_scene_frame<RailScene>(
+      width, height, seed + 0x7a11, mix64(seed ^ 0x7a11), anomalies,
+      [&](RailScene& scene, Rng& rng) { RailBuilder(scene, rng).build(width, height); },
+      [&](const RailScene& scene) {
+        const Camera& c = scene.camera;
+        ObjectPlacement p;
+        p.z_min = std::max(8.0, 1.3 * c.f * c.height / std::max(1.0, height - c.cy));
+        p.z_max = std::clamp(c.f * 0.6 / 8, p.z_min + 3, 60.0);
+        p.max_count = 2;
+        p.lateral = [&scene](Rng& r, double Z) { return scene.centre(Z) + uniform(r, -0.5, 0.5); };
+        p.size_lo = 0.5;
+        p.size_hi = 0.95;
+        p.label = kVoid;
+        return p;
+      });
 }
 
 }  // namespace pixood::synth
