@@ -101,6 +101,12 @@ if(PIXOOD_VIDEO)  # the docs show video commands; a PIXOOD_VIDEO=OFF build (the 
   set_tests_properties(docs.commands PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2" TIMEOUT 400)
 endif()
 
+# Every relative link in README.md and docs/ resolves (file and #anchor), every repository path a doc or a comment
+# cites exists, no file cites the external design notes by name; the self-test shows planted breaks are caught.
+add_test(NAME docs.links COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_links.py
+         --source ${PROJECT_SOURCE_DIR})
+add_test(NAME docs.links_selftest COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_links.py --self-test)
+
 # bench/thread_scaling.py runs (a tiny model, one short round, idle and one busy process; its times mean nothing).
 add_test(NAME bench.thread_scaling_smoke
   COMMAND sh -c "d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/bench/thread_scaling.py' --pixood '$<TARGET_FILE:pixood_cli>' --smoke --conditions idle,load1 --policies cli --out \"$d\" >/dev/null && grep -q 'speed-up 2 vs 1' \"$d/thread_scaling.md\" && rm -rf \"$d\"")
