@@ -1,5 +1,5 @@
 // Backbone forward at the paper's label-640 frame sizes, random ViT-S weights, CPU backend.
-// Reports GFLOP/s from the analytic count of backbones.md §4 (24·D² + 4·N·D per token per block + patch embed).
+// Reports GFLOP/s from the analytic count (24·D² + 4·N·D per token per block + patch embed; docs/vit.md#work-counted).
 #include <benchmark/benchmark.h>
 
 #include <vector>

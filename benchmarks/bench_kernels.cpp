@@ -55,7 +55,7 @@ void layer_norm(benchmark::State& state) {
   }
 }
 
-// 990 patches × 19 classes × 1000 prototypes × D 384: 14.4 GFLOP (performance.md).
+// 990 patches × 19 classes × 1000 prototypes × D 384: 14.4 GFLOP (docs/algorithm.md#work-per-frame).
 void prototypes(benchmark::State& state, BackendKind backend_name, Precision precision) {
   const int64_t rows = state.range(0), classes = 19, k = 1000, dim = 384;
   auto be = get_backend(backend_name);

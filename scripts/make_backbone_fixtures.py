@@ -73,7 +73,7 @@ DINOV3_COMMIT = "6876159a11b4df116f30f667f8c9888617df0751"
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
-# bf16(100^(j/16)), j = 0..15: what the real DINOv3 checkpoints hold (backbones.md §2.3)
+# bf16(100^(j/16)), j = 0..15: what the real DINOv3 checkpoints hold (docs/vit.md#dinov3-rope)
 BF16_PERIODS_SPEC = [1.0, 1.3359375, 1.78125, 2.375, 3.15625, 4.21875, 5.625, 7.5, 10.0, 13.3125,
                      17.75, 23.75, 31.625, 42.25, 56.25, 75.0]
 
@@ -248,7 +248,7 @@ def randomise_(model, seed):
 
 
 # ----------------------------------------------------------------------------------------------
-# layouts: expected key names (restated from backbones.md §1.5 / §2.5) and HF -> original maps
+# layouts: expected key names (docs/vit.md#weight-names) and HF -> original maps
 # ----------------------------------------------------------------------------------------------
 def expected_hf_keys(name, fam):
     d = fam["depth"]
@@ -634,7 +634,7 @@ def run_family(name, fam, out, refs, inputs, img_inputs, args, versions):
     hf_sd = load_file(os.path.join(fdir, "model.safetensors"))
     exp_hf = expected_hf_keys(name, fam)
     check(name, f"model.safetensors key count (expect {len(exp_hf)})", len(hf_sd), "==", len(exp_hf))
-    check(name, "model.safetensors key names == backbones.md HF names (mismatches)",
+    check(name, "model.safetensors key names == docs/vit.md HF names (mismatches)",
           len(set(hf_sd) ^ set(exp_hf)), "==", 0)
     check(name, "model.safetensors non-float32 tensors",
           sum(v.dtype != torch.float32 for v in hf_sd.values()), "==", 0)
@@ -650,7 +650,7 @@ def run_family(name, fam, out, refs, inputs, img_inputs, args, versions):
         periods_exact = 100.0 ** (2 * torch.arange(fam["D"] // fam["heads"] // 4,
                                                     dtype=torch.float32) / (fam["D"] // fam["heads"] // 2))
         periods_bf16 = periods_exact.to(torch.bfloat16).float()
-        check(name, "bf16 periods == backbones.md list (max |diff|)",
+        check(name, "bf16 periods == docs/vit.md list (max |diff|)",
               maxdiff(periods_bf16, torch.tensor(BF16_PERIODS_SPEC)), "==", 0.0)
         if "dinov3_github" in refs:  # the real init in bf16 (the training config's rope dtype)
             m_bf = build_real_dinov3(refs["dinov3_github"], fam, rope_dtype="bf16")
@@ -669,7 +669,7 @@ def run_family(name, fam, out, refs, inputs, img_inputs, args, versions):
     check(name, f"original.pth key count (expect {len(exp_o)} = {full} at depth 12 - "
                 f"{12 - fam['depth']}*{per_blk})",
           len(orig_back), "==", full - (12 - fam["depth"]) * per_blk)
-    check(name, "original.pth key names+order == backbones.md layout (mismatches)",
+    check(name, "original.pth key names+order == docs/vit.md layout (mismatches)",
           sum(a != b for a, b in zip(list(orig_back), exp_o)) + abs(len(orig_back) - len(exp_o)),
           "==", 0)
     check(name, "original.pth reload == written (max |diff|)",
@@ -1007,7 +1007,7 @@ def write_readme(out, versions, summary, args):
     A("")
     A("Notes: transformers 5.x renames DINOv2 modules in memory (`attention.q_proj`, `o_proj`) "
       "and DINOv3 (`model.layer.i`), but `save_pretrained` writes the hub key names listed in "
-      "backbones.md (`attention.attention.query`, `layer.i`), which is what `model.safetensors` "
+      "docs/vit.md (`attention.attention.query`, `layer.i`), which is what `model.safetensors` "
       "holds. DINOv3 inputs whose sides are not multiples of 16 (518x518, 308x630, 100x70) are "
       "floored by the patch convolution (remainder at the bottom/right dropped).")
     A("")

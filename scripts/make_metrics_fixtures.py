@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Regenerates tests/fixtures/metrics/: random datasets plus the metric values that scikit-learn, ood_metrics and
-NumPy re-implementations of the SMIYC pixel and segment metrics (docs: shared spec evaluation.md §1.2-§1.4) give.
+NumPy re-implementations of the SMIYC pixel and segment metrics (docs/ground-truth.md#pixel-metrics) give.
 
 Usage: python scripts/make_metrics_fixtures.py [out_dir]   (needs numpy, scipy, scikit-learn, ood-metrics)
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Independent check of tests/fixtures/backbones: reads only the files (cases.json, weights,
 inputs, features) and recomputes every case with a from-the-spec forward pass written with plain
-tensor ops (backbones.md §0-2; no transformers / dinov2 / dinov3 model code), then compares.
+tensor ops (docs/vit.md; no transformers / dinov2 / dinov3 model code), then compares.
 
     python scripts/verify_backbone_fixtures.py [tests/fixtures/backbones]
 

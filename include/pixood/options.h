@@ -12,7 +12,7 @@
 
 namespace pixood {
 
-// Where the arithmetic runs. Which of these this build has: available_backends() (include/pixood/backends.h).
+// Where the arithmetic runs. Which of these this build has: available_backends() (include/pixood/runtime.h).
 enum class BackendKind {
   Ref,   // plain loops with double accumulation: the oracle every other backend is tested against
   Cpu,   // oneDNN GEMMs + Highway kernels, OpenMP threads

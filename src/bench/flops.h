@@ -1,5 +1,5 @@
-// The analytic work per stage (backbones.md §4, performance.md): FLOP of the backbone, decoder and prototype
-// distances for a model at an input size, so that achieved GFLOP/s can be printed next to each time.
+// The analytic work per stage (docs/vit.md#work-counted, docs/algorithm.md#work-per-frame): FLOP of the backbone,
+// decoder and prototype distances for a model at an input size, so that GFLOP/s can be printed next to each time.
 #pragma once
 #include <cstdint>
 #include <utility>

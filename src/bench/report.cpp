@@ -241,7 +241,7 @@ json report_json(const BenchReport& r) {
   if (cpu_int8(o)) j["settings"]["int8_path"] = cpu::int8_path_name(cpu::int8_path());
   j["flops"] = {{"backbone_gflop", r.work.backbone * 1e-9}, {"decoder_gflop", r.work.decoder * 1e-9},
                 {"prototypes_gflop", r.work.prototypes * 1e-9}, {"total_gflop", r.work.total() * 1e-9},
-                {"counted", "linear layers and attention matmuls (backbones.md section 4); prototypes as 2*P*sum(K)*D"}};
+                {"counted", "linear layers and attention matmuls (docs/vit.md#work-counted); prototypes 2*P*sum(K)*D"}};
   if (r.soak) {
     j["soak"] = soak_json(*r.soak);
     return j;

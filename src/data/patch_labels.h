@@ -1,4 +1,4 @@
-// Patch labels for fitting (pixood.md §7): nearest resize of a label map to the network input size, then a
+// Patch labels for fitting (docs/algorithm.md#training): nearest resize of a label map to the input size, then a
 // majority vote per p×p patch.
 #pragma once
 #include <cstdint>

@@ -397,7 +397,7 @@ const std::vector<std::string>& railsem19_class_names() {
 }
 
 uint8_t cityscapes_train_id(int label_id) {
-  // labelIds 0..33 (evaluation.md §3.1).
+  // labelIds 0..33 (docs/ground-truth.md#cityscapes).
   static constexpr std::array<uint8_t, 34> table = {
       255, 255, 255, 255, 255, 255, 255, 0,   1,   255, 255, 2,   3,   4,   255, 255, 255,
       5,   255, 6,   7,   8,   9,   10,  11,  12,  13,  14,  15,  255, 255, 16,  17,  18};

@@ -1,5 +1,5 @@
 // In-distribution training data for `pixood fit`: images with per-pixel train-id labels, read from the real
-// layouts (Cityscapes, RailSem19) or a generic image/label folder pair (evaluation.md §3).
+// layouts (Cityscapes, RailSem19) or a generic image/label folder pair (docs/ground-truth.md#cityscapes, #railsem19).
 #pragma once
 #include <cstdint>
 #include <memory>
@@ -69,7 +69,7 @@ class TrainingDataset {
 // The 19 Cityscapes train-id names (road … bicycle) and RailSem19 names (road … rail-embedded), in id order.
 const std::vector<std::string>& cityscapes_class_names();
 const std::vector<std::string>& railsem19_class_names();
-// Cityscapes labelId → trainId (evaluation.md §3.1); 255 for every id not in the table.
+// Cityscapes labelId → trainId (docs/ground-truth.md#cityscapes); 255 for every id not in the table.
 uint8_t cityscapes_train_id(int label_id);
 
 }  // namespace pixood

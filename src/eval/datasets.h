@@ -14,7 +14,7 @@
 
 namespace pixood::eval {
 
-// Ground-truth values after conversion (evaluation.md §1.1).
+// Ground-truth values after conversion (docs/ground-truth.md#conventions).
 inline constexpr uint8_t kNegative = 0;
 inline constexpr uint8_t kPositive = 1;
 inline constexpr uint8_t kVoid = 255;
@@ -119,7 +119,7 @@ class EvalDataset {
   friend struct DatasetBuilder;
 };
 
-// ---- LostAndFound (evaluation.md §2.1–2.3), public for the tests ----
+// ---- LostAndFound (docs/ground-truth.md#lostandfound), public for the tests ----
 
 // "04_Maurener_Weg_8_000000_000030" → scene 4, "Maurener_Weg_8", sequence 0, frame 30 (regex of SMIYC tracks.py).
 struct LafId {
@@ -131,7 +131,7 @@ struct LafId {
 std::optional<LafId> parse_laf_id(std::string_view fid);
 
 // Frames with empty labels, as indices into the split sorted by frame id. Source: SMIYC road-anomaly-benchmark
-// datasets/tracks.py (LostAndFound-testValid / -trainValid `exclude_frame_indices`), evaluation.md §2.1.
+// datasets/tracks.py (LostAndFound-testValid / -trainValid `exclude_frame_indices`), docs/ground-truth.md#lostandfound.
 inline constexpr std::array<int, 17> kLafTestInvalidIndices = {17,  37,  55,  72,  91,  110, 129, 153, 174,
                                                                197, 218, 353, 490, 618, 686, 792, 793};
 inline constexpr std::array<int, 6> kLafTrainInvalidIndices = {44, 67, 88, 109, 131, 614};

@@ -1,4 +1,4 @@
-// Pixel-level anomaly metrics over the pooled pixels of a dataset: AP, AUROC, FPR@95TPR, best F1 (evaluation.md §1.2, §1.3).
+// Pixel-level anomaly metrics over a dataset's pooled pixels: AP, AUROC, FPR@95TPR, best F1 (docs/ground-truth.md).
 #pragma once
 #include <cstddef>
 #include <cstdint>

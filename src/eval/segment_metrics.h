@@ -1,4 +1,4 @@
-// SMIYC segment-level metrics (sIoU, PPV, component F1 over 11 sIoU thresholds) and an 8-connected labeller (evaluation.md §1.4).
+// SMIYC segment metrics (sIoU, PPV, F1 over 11 sIoU thresholds), an 8-connected labeller (docs/ground-truth.md).
 #pragma once
 #include <array>
 #include <cstdint>

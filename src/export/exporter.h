@@ -1,4 +1,4 @@
-// The exporter behind pixood::export_onnx (include/pixood/export.h), on a model already in memory.
+// The exporter behind pixood::export_onnx (src/export/export.h), on a model already in memory.
 #pragma once
 #include "model/backbone_loader.h"
 #include "model/pixood_model.h"

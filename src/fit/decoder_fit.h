@@ -1,4 +1,4 @@
-// Decoder training (pixood.md §3): a per-patch MLP of Linear(+GELU) layers, its logits bilinearly upsampled to the
+// Decoder training (docs/algorithm.md#decoder): a per-patch MLP of Linear(+GELU) layers, its logits upsampled to the
 // network input resolution and compared with the pixel labels by cross-entropy (ignore 255), AdamW.
 #pragma once
 #include <array>

@@ -1,4 +1,4 @@
-// Prototype training (pixood.md §4, §7; the original's DiffKMeansMultiClassv2): per class K centres in whitened
+// Prototype training (docs/algorithm.md; the original's DiffKMeansMultiClassv2): per class K centres in whitened
 // last-tap feature space, trained by "condensation" (the original's default) or plain soft k-means, then the
 // valid centres, de-whitened, become the model's prototypes.
 #pragma once

@@ -9,7 +9,7 @@ namespace pixood {
 
 enum class Family { DINOv2, DINOv3 };
 enum class FfnKind { Mlp, SwiGLU };
-// How DINOv2's learned 37x37 position grid is resampled to the input's patch grid (backbones.md §1.3).
+// How DINOv2's learned 37x37 position grid is resampled to the input's patch grid (docs/vit.md#dinov2-position-grid).
 enum class PosInterp {
   ScaleOffset,    // torch-hub dinov2_vits14: bicubic with scale_factor (g + 0.1) / 37, no antialias
   Size,           // Hugging Face Dinov2: bicubic to size (gh, gw), no antialias

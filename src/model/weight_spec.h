@@ -1,5 +1,5 @@
 // The backbone's weights by role, and the declarative specs that map checkpoint names onto them:
-// the original torch-hub state_dict layout and the Hugging Face layouts (backbones.md §1.5, §2.5).
+// the original torch-hub state_dict layout and the Hugging Face layouts (docs/vit.md#weight-names).
 #pragma once
 #include <string>
 #include <vector>

@@ -1,5 +1,5 @@
 // DINOv2's learned position grid resampled to an input's patch grid, exactly as PyTorch's bicubic interpolate
-// does in each of the three reference variants (backbones.md §1.3).
+// does in each of the three reference variants (docs/vit.md#dinov2-position-grid).
 #pragma once
 #include <vector>
 

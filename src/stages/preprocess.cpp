@@ -1,4 +1,4 @@
-// Input sizing and normalisation of pixood.md §1.
+// Input sizing and normalisation of docs/algorithm.md#input.
 #include "stages/preprocess.h"
 
 #include <algorithm>

@@ -1,4 +1,4 @@
-// Input stage (pixood.md §1): the network input size from the resolution label, and resize + ImageNet normalise.
+// Input stage (docs/algorithm.md#input): the network input size from the resolution label, resize + ImageNet normalise.
 #pragma once
 #include <array>
 #include <memory>

@@ -1,4 +1,4 @@
-// DINOv3's 2-D rotary position embedding tables for a patch grid (backbones.md §2.3).
+// DINOv3's 2-D rotary position embedding tables for a patch grid (docs/vit.md#dinov3-rope).
 #pragma once
 #include <vector>
 

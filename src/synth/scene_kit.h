@@ -26,7 +26,7 @@ enum class ObjectKind : uint8_t { PlasticCrate, WoodCrate, Cardboard, Boulder, T
 inline constexpr int kObjectKinds = 9;
 const char* object_kind_name(ObjectKind kind);
 // The LostAndFound labelId used for the kind (crates 2–4, random hazards 8–12, the animal 24 as an "emotional
-// hazard"; evaluation.md §2.1).
+// hazard"; docs/ground-truth.md#lostandfound).
 uint8_t laf_label_id(ObjectKind kind);
 
 struct InsertedObject {

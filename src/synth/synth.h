@@ -30,7 +30,7 @@ struct SynthFrame {
 // Deterministic in (kind, size, seed, anomalies); anomaly frames hold at least one object.
 SynthFrame render_synth_frame(SynthKind kind, int width, int height, uint64_t seed, bool anomalies);
 
-// LostAndFound labels of a city anomaly frame (evaluation.md §2.1). labelIds: 0 background (off the road, the
+// LostAndFound labels of a city anomaly frame (docs/ground-truth.md). labelIds: 0 background (off the road, the
 // ego vehicle), 1 free space (road), the object's labelId on object pixels. labelTrainIds: 255, 1, 2 likewise.
 std::vector<uint8_t> laf_label_ids(const SynthFrame& frame);
 std::vector<uint8_t> laf_train_ids(const SynthFrame& frame);

@@ -1,4 +1,4 @@
-// Latency statistics on hand-computed series, FLOP counts against performance.md / backbones.md §4, peak memory
+// Latency statistics on hand-computed series, FLOP counts against docs/vit.md / docs/algorithm.md, peak memory
 // and the machine description.
 #include <gtest/gtest.h>
 
@@ -74,7 +74,7 @@ TEST(BenchStats, BadSeries) {
   EXPECT_THROW(percentile(std::vector<double>{1.0}, -1), Error);
 }
 
-// performance.md / backbones.md §4.
+// docs/vit.md#work-counted, docs/algorithm.md#work-per-frame.
 TEST(BenchFlops, ViTSmallAtLabel640) {
   const ArchConfig v2 = find_arch("dinov2_vits14");
   EXPECT_NEAR(backbone_flops(v2, 22, 45), 60.63e9, 0.005e9);  // 630×308, 990 patches, 991 tokens

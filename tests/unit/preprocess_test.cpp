@@ -1,4 +1,4 @@
-// stages/preprocess: input sizing (pixood.md §1) and resize + normalisation against torch.
+// stages/preprocess: input sizing (docs/algorithm.md#input) and resize + normalisation against torch.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 

@@ -300,7 +300,7 @@ TEST(SegmentMetrics, Presets) {
 }
 
 // ---------------------------------------------------------------- fixtures (scripts/make_metrics_fixtures.py)
-// Reference: the script's NumPy/SciPy (ndimage.label, 3x3 structure) set formulation of evaluation.md §1.4, also
+// Reference: the script's NumPy/SciPy (ndimage.label, 3x3 structure) formulation of docs/ground-truth.md, also
 // checked against SMIYC's instance_segmentation.py. Counts exact, means 1e-12 (summation order), τ exact.
 TEST(SegmentMetricsFixtures, MatchReference) {
   const std::vector<unsigned char> text = test::read_file(test::fixture("metrics/expected.json"));
