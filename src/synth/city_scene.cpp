@@ -95,14 +95,8 @@ class CityBuilder {
   CityBuilder(CityScene& s, Rng& rng, bool anomalies) : s_(s), rng_(rng), anomalies_(anomalies) {}
 
   void build(int width, int height) {
-    s_.width = width, s_.height = height;
-    Camera& c = s_.camera;
-    c.f = width * uniform(rng_, 0.95, 1.2);
-    c.cx = width * uniform(rng_, 0.48, 0.52);
-    c.cy = height * uniform(rng_, 0.38, 0.47);
-    c.height = uniform(rng_, 1.2, 1.6);
-    s_.light = random_lighting(rng_);
-    s_.sky_label = kSky;
+    start_scene(s_, rng_, width, height,
+                {.f_lo = 0.95, .f_hi = 1.2, .cy_lo = 0.38, .cy_hi = 0.47, .height_lo = 1.2, .height_hi = 1.6}, kSky);
     materials();
     const double lane = uniform(rng_, 3.0, 3.6);
     s_.lanes_ = chance(rng_, 0.3) ? 2 : 1;
@@ -161,15 +155,7 @@ class CityBuilder {
   }
 
   void tree(double X, double Z, double h, bool bush) {
-    Billboard b;
-    b.shape.shape = bush ? Shape::Bush : Shape::Tree;
-    b.shape.height = h;
-    b.shape.width = bush ? h * uniform(rng_, 1.5, 3) : h * uniform(rng_, 0.45, 0.75);
-    b.shape.seed = seed32(rng_);
-    b.shape.colour = jitter(rng_, {0.16f, 0.3f, 0.11f}, 0.15);
-    b.shape.colour2 = jitter(rng_, {0.3f, 0.24f, 0.18f}, 0.1);
-    b.shape.label = b.shape.label2 = kVegetation;
-    b.X = X, b.Z = Z;
+    const Billboard b = tree_billboard(rng_, X, Z, h, bush, bush ? 1.5 : 0.45, bush ? 3 : 0.75, kVegetation);
     s_.billboards.push_back(b);
     if (!bush) s_.shadows.push_back(object_shadow(s_.light, X, Z, b.shape.width * 0.8, b.shape.width * 0.8, h, 0.7));
   }

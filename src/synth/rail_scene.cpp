@@ -105,14 +105,8 @@ class RailBuilder {
   RailBuilder(RailScene& s, Rng& rng) : s_(s), rng_(rng) {}
 
   void build(int width, int height) {
-    s_.width = width, s_.height = height;
-    Camera& c = s_.camera;
-    c.f = width * uniform(rng_, 1.0, 1.4);
-    c.cx = width * uniform(rng_, 0.48, 0.52);
-    c.cy = height * uniform(rng_, 0.36, 0.47);
-    c.height = uniform(rng_, 2.2, 3.0);
-    s_.light = random_lighting(rng_);
-    s_.sky_label = kSky;
+    start_scene(s_, rng_, width, height,
+                {.f_lo = 1.0, .f_hi = 1.4, .cy_lo = 0.36, .cy_hi = 0.47, .height_lo = 2.2, .height_hi = 3.0}, kSky);
     materials();
     s_.curve_ = chance(rng_, 0.5) ? uniform(rng_, -0.0025, 0.0025) : 0;
     s_.x0_ = uniform(rng_, -0.05, 0.05);
@@ -306,17 +300,8 @@ class RailBuilder {
   }
 
   void tree(double X, double Z, bool bush) {
-    Billboard b;
-    b.shape.shape = bush ? Shape::Bush : Shape::Tree;
     const double h = bush ? uniform(rng_, 1.0, 2.5) : uniform(rng_, 5, 16);
-    b.shape.height = h;
-    b.shape.width = bush ? h * uniform(rng_, 1.2, 2.5) : h * uniform(rng_, 0.4, 0.7);
-    b.shape.seed = seed32(rng_);
-    b.shape.colour = jitter(rng_, {0.16f, 0.3f, 0.11f}, 0.15);
-    b.shape.colour2 = jitter(rng_, {0.3f, 0.24f, 0.18f}, 0.1);
-    b.shape.label = b.shape.label2 = kVegetation;
-    b.X = X, b.Z = Z;
-    s_.billboards.push_back(b);
+    s_.billboards.push_back(tree_billboard(rng_, X, Z, h, bush, bush ? 1.2 : 0.4, bush ? 2.5 : 0.7, kVegetation));
   }
 
   void buildings() {

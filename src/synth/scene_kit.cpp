@@ -13,6 +13,31 @@ Rgb jitter(Rng& rng, Rgb c, double amount) {
   return {c.r * r, c.g * g, c.b * b};
 }
 
+void start_scene(Scene& scene, Rng& rng, int width, int height, const CameraRanges& r, uint8_t sky_label) {
+  scene.width = width, scene.height = height;
+  Camera& c = scene.camera;
+  c.f = width * uniform(rng, r.f_lo, r.f_hi);
+  c.cx = width * uniform(rng, 0.48, 0.52);
+  c.cy = height * uniform(rng, r.cy_lo, r.cy_hi);
+  c.height = uniform(rng, r.height_lo, r.height_hi);
+  scene.light = random_lighting(rng);
+  scene.sky_label = sky_label;
+}
+
+Billboard tree_billboard(Rng& rng, double X, double Z, double h, bool bush, double width_lo, double width_hi,
+                         uint8_t label) {
+  Billboard b;
+  b.shape.shape = bush ? Shape::Bush : Shape::Tree;
+  b.shape.height = h;
+  b.shape.width = h * uniform(rng, width_lo, width_hi);
+  b.shape.seed = seed32(rng);
+  b.shape.colour = jitter(rng, {0.16f, 0.3f, 0.11f}, 0.15);
+  b.shape.colour2 = jitter(rng, {0.3f, 0.24f, 0.18f}, 0.1);
+  b.shape.label = b.shape.label2 = label;
+  b.X = X, b.Z = Z;
+  return b;
+}
+
 Lighting random_lighting(Rng& rng) {
   Lighting L;
   const bool overcast = chance(rng, 0.35);

@@ -21,6 +21,14 @@ Rgb jitter(Rng& rng, Rgb c, double amount);
 
 Lighting random_lighting(Rng& rng);
 
+// The ranges a scene kind draws its camera from: focal length f·width, horizon row cy·height, height in metres.
+struct CameraRanges {
+  double f_lo = 1, f_hi = 1, cy_lo = 0.4, cy_hi = 0.4, height_lo = 1.4, height_hi = 1.4;
+};
+// How every scene starts: its size, a random camera (principal point near the centre column) and lighting, and the
+// sky's label, drawn in that order from `rng`.
+void start_scene(Scene& scene, Rng& rng, int width, int height, const CameraRanges& camera, uint8_t sky_label);
+
 // The kinds of inserted objects: shapes and textures that belong to no training class.
 enum class ObjectKind : uint8_t { PlasticCrate, WoodCrate, Cardboard, Boulder, Tyre, Animal, Cone, Barrel, Sack };
 inline constexpr int kObjectKinds = 9;
@@ -47,6 +55,10 @@ InsertedObject add_object(Scene& scene, Rng& rng, ObjectKind kind, double X, dou
 std::vector<InsertedObject> insert_objects(Scene& scene, Rng& rng, int count, int min_pixels,
                                            const std::function<void(Rng&, double& X, double& Z, double& size)>& propose,
                                            uint8_t label);
+
+// A tree (or bush) billboard `h` metres tall at (X, Z), `h`·[width_lo, width_hi] wide, in leaf and bark colours.
+Billboard tree_billboard(Rng& rng, double X, double Z, double h, bool bush, double width_lo, double width_hi,
+                         uint8_t label);
 
 // A soft shadow under an object of the given footprint and height, cast away from the sun.
 Shadow object_shadow(const Lighting& light, double X, double Z, double width, double depth, double height,
