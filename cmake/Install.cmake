@@ -1,5 +1,5 @@
 # `cmake --install`: the libraries, the CLI, the public headers and a CMake package, so that another project's
-# find_package(pixood CONFIG) gives pixood::pixood (docs/architecture.md, "Using pixood from another project").
+# find_package(pixood CONFIG) gives pixood::pixood (docs/architecture.md#using-pixood-from-another-project).
 include(CMakePackageConfigHelpers)
 set(PIXOOD_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/pixood)
 if(NOT PIXOOD_FUZZ)

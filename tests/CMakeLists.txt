@@ -105,7 +105,8 @@ endif()
 # cites exists, no file cites the external design notes by name; the self-test shows planted breaks are caught.
 add_test(NAME docs.links COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_links.py
          --source ${PROJECT_SOURCE_DIR})
-add_test(NAME docs.links_selftest COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_links.py --self-test)
+add_test(NAME docs.links_selftest
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_links.py --self-test)
 
 # bench/thread_scaling.py runs (a tiny model, one short round, idle and one busy process; its times mean nothing).
 add_test(NAME bench.thread_scaling_smoke

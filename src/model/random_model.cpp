@@ -48,7 +48,8 @@ ArchConfig random_arch(const std::string& base, const ArchSizes& sizes, const st
   PIXOOD_CHECK(arch.heads > 0 && arch.embed_dim % arch.heads == 0, "{}: --embed-dim {} is not divisible into {} heads",
                what, arch.embed_dim, arch.heads);
   PIXOOD_CHECK(arch.family != Family::DINOv3 || arch.head_dim() % 4 == 0,
-               "{}: DINOv3 RoPE needs a head dim (--embed-dim / --heads) divisible by 4, got {}", what, arch.head_dim());
+               "{}: DINOv3 RoPE needs a head dim (--embed-dim / --heads) divisible by 4, got {}", what,
+               arch.head_dim());
   if (arch.family == Family::DINOv3) arch.rope_periods = default_rope_periods(arch.rope_base, arch.head_dim());
   validate_arch(arch, what);
   check_random_checkpoint_size(arch, what);
@@ -58,8 +59,8 @@ ArchConfig random_arch(const std::string& base, const ArchSizes& sizes, const st
 namespace {
 
 ArchConfig model_arch(const RandomModelSpec& spec) {
-  return random_arch(spec.arch, {.depth = spec.depth, .embed_dim = spec.embed_dim, .heads = spec.heads, .mlp = spec.mlp},
-                     "random model");
+  const ArchSizes sizes{.depth = spec.depth, .embed_dim = spec.embed_dim, .heads = spec.heads, .mlp = spec.mlp};
+  return random_arch(spec.arch, sizes, "random model");
 }
 
 }  // namespace

@@ -6,9 +6,9 @@
 2. Every repository path cited in a doc or in a comment of a source, build or script file exists: a token that
    starts with one of the repository's top folders (`src/eval/`, `docs/eval.md`, `scripts/<name>.py`),
    or a header or source path as the code includes it (`core/check.h` under src/, `pixood/model.h` under
-   include/), or a bare file name that looks like one of ours (`registry.cpp`, `eval.md`: the same name with
-   another extension exists in the repository). Templates (`cmd_<name>.cpp`, `{a,b}`, `*`) and names cited from
-   other projects (EXTERNAL below) are not checked.
+   include/), or a bare C++ file name whose stem is one of ours (`<name>.h` where only `<name>.cpp`
+   exists). Templates (`cmd_<name>.cpp`, `{a,b}`, `*`, `DIR/NAME.npy`) and
+   other projects' files (`dinov2/layers/block.py`: no top folder of ours) are not checked.
 3. No file cites the external design notes the code was written from by name (SPEC_NAMES): what the code relies
    on is restated in docs/ and cited there.
 
@@ -39,38 +39,6 @@ CITED_EXT = ("h", "hpp", "cpp", "cu", "cuh", "py", "md", "cmake", "sh", "toml", 
 # Names of the external design notes that must not be cited: a citation of one points outside the repository.
 SPEC_NAMES = ("pixood.md", "evaluation.md", "backbones.md", "performance.md")
 SPEC_PATHS = ("../shared", "/work/shared", "shared/spec")
-
-# Files of other projects that comments and docs cite as the reference they follow (prefixes and names).
-EXTERNAL_PREFIXES = (
-    "dinov2/", "dinov3/", "models/", "code/", "road_anomaly_benchmark/", "datasets/", "aten/", "torch/",
-    "transformers/", "ood_metrics/", "hub/", "layers/", "metrics/", "methods/", "src/lightly_train/",
-    "onnxruntime/", "onnx/", "tensorrt/", "torchvision/", "scipy/", "sklearn/", "numpy/", "cuda/include/",
-    "depth_anything_v2/", "rs19", "jsons/", "jpgs/", "uint8/", "leftImg8bit/", "gtFine/", "gtCoarse/",
-)
-EXTERNAL_NAMES = {
-    # reference implementations
-    "vision_transformer.py", "attention.py", "block.py", "mlp.py", "layer_scale.py", "patch_embed.py",
-    "swiglu_ffn.py", "backbones.py", "utils.py", "transforms.py", "ffn_layers.py", "rope_position_encoding.py",
-    "modeling_dinov2.py", "configuration_dinov2.py", "convert_dinov2_to_hf.py", "modeling_dinov3_vit.py",
-    "configuration_dinov3_vit.py", "convert_dinov3_vit_to_hf.py", "modular_dinov2_with_registers.py",
-    "image_processing_dinov3_vit_fast.py", "UpSample.h", "symbolic_opset9.py", "pixood.py", "dinov2.py",
-    "grood.py", "kmeans.py", "neyman_pearson.py", "defaults.py", "train.py", "tracks.py", "tracks_extra.py",
-    "pixel_classification.py", "pixel_classification_curves.py", "instance_segmentation.py", "evaluation.py",
-    "eval.py", "metrics.py", "lost_and_found.py", "lostandfound.py", "fishyscapes.py", "cityscapes_labels.py",
-    "labels.py", "example-vis_quad.py", "dpt.py", "task_model.py", "Resample.c", "interpolate.py",
-    "functional.py", "_interpolate.py", "upsample.py", "test_intrinsics_pinhole.py",
-    # system and library headers
-    "cuda.h", "cuda_runtime.h", "cuda_fp16.h", "cuda_bf16.h", "cublasLt.h", "cudnn.h", "mma.h", "nvml.h",
-    "dlfcn.h", "unistd.h", "pthread.h", "immintrin.h", "omp.h", "zstd.h", "lz4.h", "lz4frame.h", "png.h",
-    "jpeglib.h", "turbojpeg.h", "zip.h", "sha.h", "evp.h", "dnnl.hpp", "hwy.h", "highway.h", "format.h",
-    "json.hpp", "CLI.hpp", "benchmark.h", "gtest.h", "nanobind.h", "onnx.pb.h", "onnx_pb.h", "cudaTypedefs.h",
-    "mcap.hpp", "avcodec.h", "avformat.h", "swscale.h", "cuda_runtime_api.h", "library_types.h",
-    "cuda_fp8.h", "cudnn_frontend.h", "NvInfer.h", "fuzzer", "FuzzedDataProvider.h", "sanitizer.h",
-    # other projects' read-mes, configs and tools
-    "README.md", "names.json", "setup.py", "conftest.py", "__init__.py", "__main__.py", "rs19-config.json",
-    "parameters.yaml", "pixood.yaml", "trtexec", "CONTRIBUTING.md", "CHANGELOG.md", "LICENSE.md",
-    "ssl_default_config.yaml", "dinov3_vitl16_lvd1689m_distilled.yaml", "hubconf.py",
-}
 
 # Paths in other projects that look like ours.
 EXTERNAL_PATHS = {"scripts/dinov2-to-gguf.py"}  # ggml's converter (bench/peers)
@@ -250,7 +218,7 @@ class Checker:
             if not anchor_free or TEMPLATE_CHARS & set(text[m.start():m.end() + 1]):
                 continue
             first = anchor_free.split("/")[0]
-            if anchor_free.startswith(EXTERNAL_PREFIXES) or "/" not in anchor_free.rstrip("/"):
+            if "/" not in anchor_free.rstrip("/"):
                 continue
             if anchor_free in EXTERNAL_PATHS or any(self.placeholder(c) for c in anchor_free.split("/")):
                 continue
@@ -270,7 +238,7 @@ class Checker:
                     self.error(rel, lineno, f"cites {anchor_free}, which is no public header (include/pixood/)")
         for m in BARE_RE.finditer(text):
             name = m.group(1)
-            if name in EXTERNAL_NAMES or name in self.basenames or name in SPEC_NAMES:
+            if name in self.basenames or name in SPEC_NAMES:
                 continue
             stem, ext = os.path.splitext(name)
             ours = sorted(n for n in self.stems.get(stem, ()) if n.endswith(CXX_EXT))
@@ -321,7 +289,7 @@ PLANTED = {
                  "Cites `src/core/there.h`, `core/there.h`, `src/core/`, `docs/b.md`, `cmd_<name>.cpp`.\n"
                  "Cites `src/core/missing.h` BAD\nand the spec's pixood.md BAD\n",
     "docs/b.md": "# B\n```\n# not a heading\n```\n",
-    "src/core/there.h": "// Restated in docs/a.md#two-words; follows dinov2/layers/block.py and vision_transformer.py.\n"
+    "src/core/there.h": "// Restated in docs/a.md#two-words; follows dinov2/layers/block.py, vision_transformer.py.\n"
                         "int x = 0;  // see core/gone.h BAD\n"
                         "// registry.h is only a .cpp here BAD\n"
                         "const char* s = \"src/not/a/comment.h\";\n",
