@@ -1,5 +1,6 @@
 // The two synthetic worlds: a city street (Cityscapes labelIds) and a railway line (RailSem19 ids), one frame per seed.
 #pragma once
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <functional>
@@ -33,7 +34,7 @@ struct ObjectPlacement {
 
 // The frame loop both scene kinds share. Attempt k draws from Rng(mix64(rng_seed + k·0x51ed2701)): `build(scene,
 // rng)` lays out the scene; with `anomalies`, objects go where `place(scene)` says, and a frame where none fits is
-// drawn again (up to 20 attempts); then the frame is rendered.
+// drawn again (up to 20 times); then the frame is rendered.
 template <class SceneT, class Build, class Place>
 SceneFrame render_scene_frame(int width, int height, uint64_t rng_seed, uint64_t scene_seed, bool anomalies,
                               Build build, Place place) {
