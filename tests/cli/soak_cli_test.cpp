@@ -45,8 +45,9 @@ TEST(SoakCli, ThousandFramesKeepMemoryFlat) {
   const auto out = tmp / "soak.json";
   std::vector<std::string> env;
 #if defined(__SANITIZE_ADDRESS__)
-  // ASan's quarantine keeps up to 256 MB of freed blocks resident: without it the RSS shows what pixood holds.
-  env.push_back("ASAN_OPTIONS=detect_leaks=1:quarantine_size_mb=0");
+  // ASan's quarantines (up to 256 MB global, 1 MB per thread) keep freed blocks resident: without them the RSS
+  // shows what pixood holds (measured: 1.47 MB growth with only the global one off, 0.19 MB with both).
+  env.push_back("ASAN_OPTIONS=detect_leaks=1:quarantine_size_mb=0:thread_local_quarantine_size_kb=0");
 #endif
   const auto r = test::run_cli({"bench", "--model", model, "--image", small_frame(tmp), "--soak", "1000",
                                 "--soak-window", "250", "--warmup", "2", "--threads", "1", "--energy", "none",
