@@ -3,8 +3,8 @@
 
 #include <random>
 
+#include "backend/resample.h"
 #include "stages/preprocess.h"
-#include "stages/resample.h"
 
 namespace pixood {
 namespace {

@@ -5,9 +5,9 @@
 #include <memory>
 #include <vector>
 
+#include "backend/scoring.h"
 #include "model/np_model.h"
 #include "model/np_synthetic.h"
-#include "stages/scoring.h"
 
 namespace pixood {
 namespace {

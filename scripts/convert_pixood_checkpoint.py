@@ -619,7 +619,7 @@ def verify_max_logit(mean, cov, ood_cov, M, n, x, y):
 def build_lut(interps, tables, means, covs, ood_cov, M, n=LUT_NODES):
     """values[c, i, j] = the original's score at (logit_j, sim_i): SciPy densities, interp1d on the full table;
     where p_ood underflows (r = inf/NaN in the original) r from the log densities and the last finite y beyond the
-    table, as pixood's baseline (build_lut in src/stages/scoring.cpp) computes it."""
+    table, as pixood's baseline (build_lut in src/backend/scoring.cpp) computes it."""
     la = np.linspace(-M - 5, M + 5, num=n)
     sa = np.linspace(0.0, 1.0, num=n)
     z = np.stack(np.meshgrid(la, sa), axis=-1).reshape(-1, 2)

@@ -85,7 +85,7 @@ def parse(argv=None):
 
 
 def grid_for(width, height, label, patch=PATCH):
-    """pixood's sizing (stages/preprocess.cpp target_size, paper rounding): the long side becomes the label floored
+    """pixood's sizing (model/input_size.cpp target_size, paper rounding): the long side becomes the label floored
     to whole patches, the short side is scaled alike and floored to whole patches. Returns (rows, cols) of patches."""
     tall = height > width
     long_side, short_side = (height, width) if tall else (width, height)

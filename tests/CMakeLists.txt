@@ -106,8 +106,12 @@ add_test(NAME bench.thread_scaling_smoke
   COMMAND sh -c "d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/bench/thread_scaling.py' --pixood '$<TARGET_FILE:pixood_cli>' --smoke --conditions idle,load1 --policies cli --out \"$d\" >/dev/null && grep -q 'speed-up 2 vs 1' \"$d/thread_scaling.md\" && rm -rf \"$d\"")
 set_tests_properties(bench.thread_scaling_smoke PROPERTIES TIMEOUT 300)
 
-# The library split: the CLI includes only public and pixood_tools headers; the core never includes tools.
+# One direction of dependence: each src/ folder includes only its own and lower layers (core → io → model →
+# backend → stages → api → the tools in their order); the CLI only public and pixood_tools headers. The self-test
+# shows the lint refuses a wrong include of each kind.
 add_test(NAME lint.includes COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py)
+add_test(NAME lint.includes_selftest
+  COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py --self-test)
 
 # An outside project builds against the installed tree (find_package(pixood)) and runs on a model.
 if(NOT PIXOOD_SANITIZE AND NOT PIXOOD_SANITIZE_THREAD)

@@ -45,6 +45,18 @@ struct StageTimes {
   bool graph_replay = false;  // a GPU backend ran the frame as a replay of its plan's captured graph
 };
 
+// StageTimes' per-stage fields in pipeline order, with their names: the one list that reports and conversions
+// iterate (the library fills them in this order, the CLI and Python name them so).
+struct StageTimeField {
+  const char* name;  // "preprocess", "backbone", ...
+  double StageTimes::*ms;
+};
+inline constexpr StageTimeField kStageTimeFields[] = {
+    {"preprocess", &StageTimes::preprocess_ms}, {"backbone", &StageTimes::backbone_ms},
+    {"decoder", &StageTimes::decoder_ms},       {"prototypes", &StageTimes::prototypes_ms},
+    {"scoring", &StageTimes::scoring_ms},       {"upsample", &StageTimes::upsample_ms},
+};
+
 struct Detection {
   int width = 0, height = 0;          // the input image's size
   std::vector<float> anomaly;         // [H, W], higher = more anomalous

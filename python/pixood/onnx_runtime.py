@@ -6,7 +6,7 @@
     outputs = ex.run(x)                       # {"anomaly": [H, W], and with split graphs "logits", "distances"}
 
 The preprocessing is PyTorch's interpolate(mode="bilinear", antialias=True, align_corners=False) written out as
-per-axis weight matrices (the same taps pixood's stages/resample.cpp plans), then (x - mean) / std. It matches
+per-axis weight matrices (the same taps pixood's backend/resample.cpp plans), then (x - mean) / std. It matches
 pixood's own input to float rounding (tests/python/test_export.py checks it against reference/input.npy).
 """
 import json

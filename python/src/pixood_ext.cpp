@@ -47,8 +47,7 @@ nb::dict model_info(const ModelInfo& i) {
 
 nb::dict stage_times(const StageTimes& t) {
   nb::dict d;
-  d["preprocess_ms"] = t.preprocess_ms, d["backbone_ms"] = t.backbone_ms, d["decoder_ms"] = t.decoder_ms;
-  d["prototypes_ms"] = t.prototypes_ms, d["scoring_ms"] = t.scoring_ms, d["upsample_ms"] = t.upsample_ms;
+  for (const StageTimeField& f : kStageTimeFields) d[(std::string(f.name) + "_ms").c_str()] = t.*f.ms;
   d["total_ms"] = t.total_ms;
   return d;
 }

@@ -4,11 +4,12 @@
 #include <cmath>
 
 #include "backend/backend.h"
+#include "backend/checks.h"
 #include "core/check.h"
 #include "core/limits.h"
 #include "core/threads.h"
+#include "model/arch.h"
 #include "model/backbone_loader.h"
-#include "model/random_model.h"
 #include "stages/backbone.h"
 #include "stages/frame.h"
 #include "stages/preprocess.h"
@@ -30,8 +31,7 @@ Backbone Backbone::load(const std::string& path, const BackboneOptions& options)
   check_thread_count(options.threads, "BackboneOptions::threads");
   auto impl = std::make_unique<Impl>();
   std::shared_ptr<Backend> backend = get_backend(options.backend);
-  PIXOOD_CHECK(backend->supports(options.precision), "the {} backend does not compute in {}", backend->name(),
-               name(options.precision));
+  require_precision(*backend, options.precision);
   BackboneLoadOptions lo;
   lo.arch = options.arch;
   lo.heads = options.heads;

@@ -1,27 +1,16 @@
 // pixood::Model: open, prepare per (backend, precision), make sessions.
 #include "api/model_impl.h"
+#include "backend/checks.h"
 #include "core/check.h"
 #include "core/limits.h"
+#include "io/fingerprint.h"
+#include "model/model_backbone.h"
 #include "model/model_integrity.h"
 #include "pixood/runtime.h"
-#include "model/backbone_loader.h"
 
 namespace pixood {
 
 namespace {
-
-// The model's backbone as the loader checks it (embedded tensors or the referenced checkpoint).
-LoadedBackbone load_model_backbone(const std::string& path, const PixoodModel& m) {
-  BackboneLoadOptions bo;
-  bo.heads = m.backbone.heads;
-  bo.heads_source = "the model's backbone.heads";
-  bo.pos_interp = m.backbone.pos_interp;
-  if (m.backbone.path.empty()) {
-    bo.sibling_config = false;
-    return load_backbone_tensors(m.backbone.embedded, path + " (embedded backbone)", "embedded", bo);
-  }
-  return load_backbone(resolve_backbone_path(path, m), bo);
-}
 
 Tensor owned(const Tensor& t) { return t.empty() ? Tensor() : t.to_f32(); }
 
@@ -32,11 +21,20 @@ std::shared_ptr<const PreparedModel> Model::Impl::prepare(BackendKind backend, P
   auto it = prepared.find({backend, precision});
   if (it != prepared.end()) return it->second;
   std::shared_ptr<Backend> b = get_backend(backend);
-  PIXOOD_CHECK(b->supports(precision), "the {} backend does not compute in {} on this machine", b->name(),
-               name(precision));
-  // An embedded backbone is read from the model file again (its tensors were not kept).
+  require_precision(*b, precision);
+  // An embedded backbone is read from the model file again (its tensors were not kept), and must be the one
+  // opened: a file replaced in between would otherwise pair this head with another backbone. (A referenced one is
+  // checked against the size and digest the model records.)
   const bool embedded = head.backbone.path.empty();
-  const LoadedBackbone loaded = load_model_backbone(path, embedded ? read_model(path) : head);
+  PixoodModel again;
+  if (embedded) {
+    again = read_model(path);
+    PIXOOD_CHECK(tensors_fingerprint(again.backbone.embedded) == embedded_fingerprint,
+                 "{}: the embedded backbone differs from the one Model::open read (the file was replaced or "
+                 "rewritten since): open the model again",
+                 path);
+  }
+  const LoadedBackbone loaded = load_model_backbone(path, embedded ? again : head);
   std::shared_ptr<const PreparedModel> p = prepare_model(std::move(b), loaded.weights, head, precision, path);
   prepared.emplace(std::make_pair(backend, precision), p);
   return p;
@@ -60,6 +58,7 @@ Model Model::open(const std::string& path) {
   i.threshold = m.threshold;
   i.eval_scale_factor = m.eval_scale_factor;
   i.backbone = backbone_info(loaded);
+  if (m.backbone.path.empty()) impl->embedded_fingerprint = tensors_fingerprint(m.backbone.embedded);
   // Owned copies of the head, so the file's mapping (and the backbone's pages in it) can go.
   m.backbone.embedded.clear();
   for (DecoderLayer& l : m.decoder) {

@@ -18,6 +18,8 @@ struct Model::Impl {
   // them from the file again, so that no second copy of the weights stays in memory after it.
   PixoodModel head;
   ModelInfo info;
+  // An embedded backbone's tensors_fingerprint as opened: a preparation refuses the file if it has changed since.
+  uint64_t embedded_fingerprint = 0;
 
   mutable std::mutex mutex;
   mutable std::map<std::pair<BackendKind, Precision>, std::shared_ptr<const PreparedModel>> prepared;

@@ -5,6 +5,7 @@
 #include <tuple>
 
 #include "api/model_impl.h"
+#include "backend/checks.h"
 #include "core/check.h"
 #include "core/limits.h"
 #include "core/lru.h"
@@ -58,8 +59,7 @@ Session Model::session(const SessionOptions& o) const {
   PIXOOD_CHECK(o.attention != AttentionKernel::Cudnn || impl->prepared->backbone->arch.family != Family::DINOv3,
                "attention 'cudnn': {} rotates q and k (RoPE), which cuDNN's fused attention does not: use the own "
                "kernel", impl->prepared->backbone->arch.name);
-  PIXOOD_CHECK(o.scoring != Scoring::Lut || impl->prepared->head.scorer->has_lut,
-               "{}: the model has no LUT for scoring 'lut' (use exact or baseline)", impl_->path);
+  require_lut(impl->prepared->head.scorer->has_lut, o.scoring, impl_->path);
   return Session(std::move(impl));
 }
 

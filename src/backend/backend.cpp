@@ -1,9 +1,7 @@
-// The interface's shared defaults: host-clock stage marks, constants, and the coarse entry points' default
-// (the stages' kernel-level loops).
+// The interface's shared defaults: host-clock stage marks and constants. The coarse entry points' defaults
+// (run_backbone, run_head: the stages' kernel-level chains) are defined in stages/backend_defaults.cpp, so that
+// the backend layer never includes the stages.
 #include "backend/backend.h"
-
-#include "stages/backbone.h"
-#include "stages/head.h"
 
 namespace pixood {
 
@@ -21,15 +19,6 @@ Buffer Backend::constant(std::span<const float> values) {
   Buffer b = allocate(values.size_bytes());
   upload(b, 0, values.data(), values.size_bytes());
   return b;
-}
-
-void Backend::run_backbone(ExecContext& ctx, const BackboneModel& model, BackbonePlan& plan, const float* input,
-                           std::span<const int> taps, float* features, TapLayout layout) {
-  backbone_forward(*this, ctx, model, plan, input, taps, features, layout);
-}
-
-void Backend::run_head(ExecContext& ctx, const HeadModel& model, HeadPlan& plan, const float* features) {
-  head_forward(*this, ctx, model, plan, features);
 }
 
 }  // namespace pixood

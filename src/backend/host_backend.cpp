@@ -10,10 +10,10 @@
 
 #include <sys/mman.h>
 
+#include "backend/host_preprocess.h"
+#include "backend/resample.h"
 #include "core/check.h"
 #include "core/thread_pool.h"
-#include "stages/preprocess.h"
-#include "stages/resample.h"
 
 namespace pixood {
 

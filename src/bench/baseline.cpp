@@ -1,35 +1,24 @@
 // The original pipeline's structure (serial float64 scoring, single-threaded upsample) for speed-up figures.
 #include "bench/baseline.h"
 
-
 #include <algorithm>
 #include <cmath>
 
 #include "backend/backend.h"
+#include "backend/resample.h"
+#include "backend/scoring.h"
+#include "backend/upsample_tables.h"
 #include "core/check.h"
 #include "core/stopwatch.h"
 #include "core/threads.h"
-#include "io/file_format.h"
-#include "io/safetensors.h"
 #include "model/pixood_model.h"
 #include "stages/backbone.h"
 #include "stages/decoder.h"
 #include "stages/preprocess.h"
-#include "stages/resample.h"
-#include "stages/scoring.h"
-#include "stages/upsample.h"
 
 namespace pixood::bench {
 
 namespace {
-
-BackboneLoadOptions load_options(const PixoodModel& m) {
-  BackboneLoadOptions bo;
-  bo.heads = m.backbone.heads;
-  bo.pos_interp = m.backbone.pos_interp;
-  bo.sibling_config = !m.backbone.path.empty();
-  return bo;
-}
 
 // [P, C] rows (row stride `stride`) → [C, P] planes and back, for the planar resampler.
 std::vector<float> to_planes(const float* x, int64_t P, int64_t C, int64_t stride) {
@@ -46,20 +35,6 @@ std::vector<float> from_planes(const std::vector<float>& planes, int64_t P, int6
 }
 
 }  // namespace
-
-LoadedBackbone load_model_backbone(const std::string& model_path, const PixoodModel& m) {
-  if (m.backbone.path.empty())
-    return load_backbone_tensors(m.backbone.embedded, model_path + " (embedded backbone)", "embedded", load_options(m));
-  return load_backbone(resolve_backbone_path(model_path, m), load_options(m));
-}
-
-ArchConfig model_backbone_arch(const std::string& model_path, const PixoodModel& m) {
-  if (m.backbone.path.empty()) return resolve_arch(m.backbone.embedded, model_path + " (embedded backbone)", load_options(m));
-  const std::string path = resolve_backbone_path(model_path, m);
-  const FileFormat format = detect_file_format(path);
-  if (format == FileFormat::Safetensors) return resolve_arch(read_safetensors(path).tensors, path, load_options(m));
-  return load_backbone(path, load_options(m)).weights.arch;
-}
 
 struct BaselinePipeline::Impl {
   PixoodModel model;

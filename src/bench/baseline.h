@@ -6,8 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "model/arch.h"
-#include "model/backbone_loader.h"
+#include "model/model_backbone.h"
 #include "pixood/detector.h"
 
 namespace pixood {
@@ -15,11 +14,6 @@ struct PixoodModel;
 }
 
 namespace pixood::bench {
-
-// The backbone a .pixood model uses (embedded or referenced), loaded as the Detector loads it.
-LoadedBackbone load_model_backbone(const std::string& model_path, const PixoodModel& model);
-// Only its architecture (from the tensors' names and shapes; no weight is converted).
-ArchConfig model_backbone_arch(const std::string& model_path, const PixoodModel& model);
 
 // Every stage's output for one frame, kept for comparing precisions (`pixood bench --accuracy`).
 struct StageOutputs {

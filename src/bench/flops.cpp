@@ -1,9 +1,9 @@
 // Analytic FLOP counts per stage.
 #include "bench/flops.h"
 
+#include "backend/resample.h"
 #include "core/check.h"
 #include "model/pixood_model.h"
-#include "stages/resample.h"
 
 namespace pixood::bench {
 

@@ -7,18 +7,18 @@
 #include <functional>
 #include <nlohmann/json.hpp>
 
-#include "bench/baseline.h"
 #include "core/check.h"
+#include "export/export.h"
 #include "export/exporter.h"
 #include "export/head_graph.h"
 #include "export/manifest.h"
 #include "export/reference_outputs.h"
 #include "export/scoring_graph.h"
-#include "fit/feature_cache.h"
 #include "io/atomic_file.h"
+#include "io/fingerprint.h"
 #include "io/npy.h"
+#include "model/model_backbone.h"
 #include "pixood/options.h"
-#include "export/export.h"
 #include "pixood/version.h"
 
 namespace pixood {
@@ -115,7 +115,7 @@ void check_options(const ExportOptions& o) {
 ExportResult export_onnx(const ExportOptions& o) {
   check_options(o);
   const PixoodModel m = read_model(o.model_path);
-  return export_model(m, bench::load_model_backbone(o.model_path, m), o);
+  return export_model(m, load_model_backbone(o.model_path, m), o);
 }
 
 ExportResult export_model(const PixoodModel& m, const LoadedBackbone& loaded, const ExportOptions& o) {

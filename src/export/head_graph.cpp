@@ -7,9 +7,9 @@
 #include <cmath>
 #include <numbers>
 
+#include "backend/resample.h"
 #include "core/check.h"
 #include "stages/pos_embed.h"
-#include "stages/resample.h"
 #include "stages/rope.h"
 
 namespace pixood::onnx_export {

@@ -5,13 +5,13 @@
 #include <string>
 #include <vector>
 
+#include "backend/scoring.h"
 #include "core/tensor.h"
 #include "model/pixood_model.h"
 #include "model/weight_spec.h"
 #include "pixood/image.h"
 #include "pixood/options.h"
 #include "stages/preprocess.h"
-#include "stages/scoring.h"
 
 namespace pixood {
 

@@ -5,10 +5,10 @@
 #include <string>
 #include <vector>
 
+#include "backend/scoring.h"
 #include "export/onnx_graph.h"
 #include "model/np_model.h"
 #include "pixood/options.h"
-#include "stages/scoring.h"
 
 namespace pixood::onnx_export {
 

@@ -8,7 +8,7 @@
 #include <numeric>
 
 #include "core/check.h"
-#include "model/random_weights.h"
+#include "core/rng.h"
 
 namespace pixood {
 

@@ -13,6 +13,7 @@
 #include "core/finite.h"
 #include "data/patch_labels.h"
 #include "io/atomic_file.h"
+#include "io/fingerprint.h"
 #include "io/mapped_file.h"
 #include "io/safetensors.h"
 
@@ -22,29 +23,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr uint64_t kFnvOffset = 0xcbf29ce484222325ULL, kFnvPrime = 0x100000001b3ULL;
-
-uint64_t fnv1a(const void* data, size_t size, uint64_t h = kFnvOffset) {
-  const auto* p = static_cast<const unsigned char*>(data);
-  size_t i = 0;
-  for (; i + 8 <= size; i += 8) {
-    uint64_t w = 0;
-    std::memcpy(&w, p + i, 8);
-    h = (h ^ w) * kFnvPrime;
-  }
-  for (; i < size; ++i) h = (h ^ p[i]) * kFnvPrime;
-  return h;
-}
-
 std::string rounding_text(Rounding r) { return r == Rounding::Paper ? "paper" : "original"; }
 
 }  // namespace
-
-uint64_t file_fingerprint(const std::string& path) {
-  const auto file = MappedFile::open(path);
-  const uint64_t size = file->size();
-  return fnv1a(file->bytes().data(), file->size(), fnv1a(&size, sizeof size));
-}
 
 std::string FeatureSpec::describe() const {
   std::string taps_text;

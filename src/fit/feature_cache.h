@@ -9,13 +9,11 @@
 
 #include "data/training_dataset.h"
 #include "fit/fit_types.h"
+#include "io/fingerprint.h"
 #include "stages/backbone.h"
 #include "stages/preprocess.h"
 
 namespace pixood {
-
-// 64-bit FNV-1a over the bytes of a file (memory-mapped), eight bytes at a time: the backbone's fingerprint.
-uint64_t file_fingerprint(const std::string& path);
 
 // What the cached features of a frame depend on, besides the frame itself.
 struct FeatureSpec {

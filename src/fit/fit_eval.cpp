@@ -5,9 +5,9 @@
 #include <cmath>
 #include <limits>
 
+#include "backend/upsample_tables.h"
 #include "core/check.h"
 #include "fit/train_ops.h"
-#include "stages/upsample.h"
 
 namespace pixood {
 

@@ -7,11 +7,11 @@
 #include <vector>
 
 #include "backend/backend.h"
+#include "backend/scoring.h"
 #include "fit/fit_types.h"
 #include "model/np_model.h"
 #include "stages/decoder.h"
 #include "stages/prototypes.h"
-#include "stages/scoring.h"
 
 namespace pixood {
 

@@ -6,8 +6,8 @@
 
 #include <vector>
 
+#include "core/rng.h"
 #include "core/tensor.h"
-#include "model/random_weights.h"
 
 namespace pixood {
 

@@ -4,8 +4,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "backend/resample.h"
 #include "data/training_dataset.h"
-#include "stages/resample.h"
 
 namespace pixood {
 

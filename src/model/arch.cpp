@@ -149,4 +149,17 @@ std::vector<float> default_rope_periods(double base, int head_dim) {
   return periods;
 }
 
+std::vector<int> default_taps(int depth) {
+  std::vector<int> taps;
+  for (int k = 1; k <= 4; ++k) {
+    const int t = (k * depth + 3) / 4 - 1;
+    if (taps.empty() || taps.back() != t) taps.push_back(t);
+  }
+  return taps;
+}
+
+std::vector<int> taps_or_default(std::span<const int> taps, int depth) {
+  return taps.empty() ? default_taps(depth) : std::vector<int>(taps.begin(), taps.end());
+}
+
 }  // namespace pixood

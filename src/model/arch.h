@@ -1,6 +1,7 @@
 // Backbone architecture descriptions: the DINOv2 / DINOv3 ViT family and the torch-hub names of its members.
 #pragma once
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -65,5 +66,10 @@ const ArchConfig& find_arch(std::string_view name);
 std::optional<ArchConfig> find_arch_by_shape(Family family, int embed_dim, FfnKind ffn);
 // RoPE periods base^(2j / (head_dim / 2)), j < head_dim / 4, computed in float32 as Hugging Face does.
 std::vector<float> default_rope_periods(double base, int head_dim);
+
+// The original's default taps for a `depth`-block ViT: the last block of each quarter ([2, 5, 8, 11] for 12).
+std::vector<int> default_taps(int depth);
+// `taps` when given (the caller's choice), else default_taps(depth).
+std::vector<int> taps_or_default(std::span<const int> taps, int depth);
 
 }  // namespace pixood

@@ -8,9 +8,8 @@
 #include <limits>
 
 #include "core/check.h"
+#include "core/rng.h"
 #include "model/np_density.h"
-#include "model/random_weights.h"
-#include "stages/scoring.h"
 
 namespace pixood {
 

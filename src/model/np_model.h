@@ -39,6 +39,10 @@ struct NpModel {
   LutGrid lut;
 };
 
+// The grid LUT of a model's classes and tables: values[c, i, j] = baseline score (float64, rounded to float32)
+// at node (i, j), logit axis [logit_min, logit_max], sim axis [0, 1], n x n nodes (model/np_lut.cpp).
+LutGrid build_lut(const NpModel& model, double logit_min, double logit_max, int n = 200);
+
 // Mean and unbiased (N - 1) covariance of the pairs (logits[i], sims[i]), as np.mean / np.cov compute them (in
 // float64; the original's np.mean over its float32 pairs accumulates in float32, ~1e-7 relative away). Needs
 // at least 2 pairs.

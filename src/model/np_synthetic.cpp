@@ -4,7 +4,7 @@
 #include <cmath>
 
 #include "core/check.h"
-#include "model/random_weights.h"
+#include "core/rng.h"
 
 namespace pixood {
 

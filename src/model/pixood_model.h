@@ -10,9 +10,9 @@
 
 #include "core/tensor.h"
 #include "io/safetensors.h"
+#include "model/decoder_layer.h"
+#include "model/input_size.h"
 #include "model/np_model.h"
-#include "stages/decoder.h"
-#include "stages/preprocess.h"
 
 namespace pixood {
 

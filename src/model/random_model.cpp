@@ -4,25 +4,11 @@
 #include <cmath>
 
 #include "core/check.h"
-#include "pixood/numbers.h"
 #include "model/np_synthetic.h"
 #include "model/random_weights.h"
-#include "stages/scoring.h"
+#include "pixood/numbers.h"
 
 namespace pixood {
-
-std::vector<int> default_taps(int depth) {
-  std::vector<int> taps;
-  for (int k = 1; k <= 4; ++k) {
-    const int t = (k * depth + 3) / 4 - 1;
-    if (taps.empty() || taps.back() != t) taps.push_back(t);
-  }
-  return taps;
-}
-
-std::vector<int> taps_or_default(std::span<const int> taps, int depth) {
-  return taps.empty() ? default_taps(depth) : std::vector<int>(taps.begin(), taps.end());
-}
 
 namespace {
 

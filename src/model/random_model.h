@@ -31,9 +31,5 @@ PixoodModel make_random_model(const RandomModelSpec& spec);
 // run before any work; errors name the option.
 void check_random_model_spec(const RandomModelSpec& spec);
 
-// The original's default taps for a `depth`-block ViT: the last block of each quarter ([2, 5, 8, 11] for 12).
-std::vector<int> default_taps(int depth);
-// `taps` when given, else default_taps(depth).
-std::vector<int> taps_or_default(std::span<const int> taps, int depth);
 
 }  // namespace pixood

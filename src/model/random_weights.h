@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "core/rng.h"
 #include "core/tensor.h"
 #include "model/weight_spec.h"
 
@@ -29,18 +30,6 @@ inline constexpr uint64_t kMaxRandomCheckpointBytes = uint64_t{8} << 30;
 uint64_t random_checkpoint_bytes(const ArchConfig& arch);
 // "<what>: D=.., depth .., MLP .. would be N GiB of float32 weights, more than ..." beyond the bound.
 void check_random_checkpoint_size(const ArchConfig& arch, const std::string& what);
-
-// splitmix64-based generator; normal() by Box–Muller in double.
-class Rng {
- public:
-  explicit Rng(uint64_t seed) : state_(seed) {}
-  uint64_t next();
-  double uniform();  // [0, 1)
-  double normal();
-
- private:
-  uint64_t state_;
-};
 
 // n values scale · N(0, 1) in float, from Rng(seed): the random inputs of tests and benchmarks.
 std::vector<float> normal_floats(size_t n, uint64_t seed, double scale = 1.0);

@@ -7,7 +7,7 @@
 #include "core/check.h"
 #include "core/stopwatch.h"
 #include "io/npy.h"
-#include "model/random_model.h"
+#include "model/arch.h"
 #include "stages/preprocess.h"
 
 namespace pixood::run {

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 
+#include "backend/checks.h"
 #include "core/check.h"
 #include "stages/pos_embed.h"
 #include "stages/rope.h"
@@ -19,7 +20,7 @@ size_t floats(int64_t n) { return static_cast<size_t>(n) * sizeof(float); }
 }  // namespace
 
 std::unique_ptr<BackboneModel> prepare_backbone(Backend& backend, const BackboneWeights& w, Precision precision) {
-  PIXOOD_CHECK(backend.supports(precision), "backend '{}' does not support {}", backend.name(), name(precision));
+  require_precision(backend, precision);
   auto m = std::make_unique<BackboneModel>();
   m->arch = w.arch;
   m->precision = precision;
@@ -62,15 +63,6 @@ std::unique_ptr<BackboneModel> prepare_backbone(Backend& backend, const Backbone
   return m;
 }
 
-PatchGrid BackboneModel::grid_for(int height, int width) const {
-  const int p = arch.patch;
-  PIXOOD_CHECK(height >= p && width >= p, "input {}x{} (W x H) is smaller than one {}x{} patch", width, height, p, p);
-  // The original DINOv2 asserts divisibility; DINOv3's patch conv floors the remainder away.
-  PIXOOD_CHECK(arch.family == Family::DINOv3 || (height % p == 0 && width % p == 0),
-               "input {}x{} (W x H): DINOv2 needs both sides to be multiples of the patch size {}", width, height, p);
-  return PatchGrid{height / p, width / p};
-}
-
 BackbonePlan plan_backbone(Backend& backend, const BackboneModel& m, int height, int width, int batch) {
   const ArchConfig& a = m.arch;
   PIXOOD_CHECK(batch >= 1, "backbone plan: batch {} (at least 1)", batch);
@@ -99,23 +91,6 @@ BackbonePlan plan_backbone(Backend& backend, const BackboneModel& m, int height,
   c.ffn = backend.allocate(floats(N * ffn_width));
   if (a.ffn == FfnKind::SwiGLU) c.ffn_gated = backend.allocate(floats(N * a.ffn_hidden));
   return c;
-}
-
-size_t BackbonePlan::bytes() const {
-  size_t b = 0;
-  for (const Buffer* x : {&patches, &pos_patch, &rope_cos, &rope_sin, &this->x, &h, &qkv, &attn, &ffn, &ffn_gated})
-    b += x->bytes();
-  return b;
-}
-
-int last_tap_block(const ArchConfig& a, std::span<const int> taps) {
-  PIXOOD_CHECK(!taps.empty(), "no taps requested");
-  int last = -1;
-  for (int t : taps) {
-    PIXOOD_CHECK(t >= 0 && t < a.depth, "tap {} is out of range: {} has blocks 0..{}", t, a.name, a.depth - 1);
-    last = std::max(last, t);
-  }
-  return last;
 }
 
 void backbone_forward(Backend& backend, ExecContext& ctx, const BackboneModel& m, BackbonePlan& c, const float* input,

@@ -5,14 +5,9 @@
 #include <vector>
 
 #include "backend/backend.h"
+#include "model/decoder_layer.h"
 
 namespace pixood {
-
-struct DecoderLayer {
-  Tensor weight;  // [out, in] f32
-  Tensor bias;    // [out] f32 (may be empty)
-  bool gelu = false;  // exact-erf GELU after this layer
-};
 
 struct DecoderModel {
   std::vector<std::unique_ptr<PreparedLinear>> layers;

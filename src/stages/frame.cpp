@@ -4,14 +4,31 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <iterator>
 #include <utility>
 #include <vector>
 
+#include "backend/checks.h"
+#include "backend/resample.h"
 #include "core/check.h"
 #include "model/pixood_model.h"
-#include "stages/resample.h"
 
 namespace pixood {
+
+namespace {
+
+// kStageTimeFields is indexed by StageId: the same stages in the same order.
+constexpr double StageTimes::*stage_field(StageId s) { return kStageTimeFields[static_cast<int>(s)].ms; }
+
+}  // namespace
+
+static_assert(std::size(kStageTimeFields) == static_cast<size_t>(StageId::kCount));
+static_assert(stage_field(StageId::Preprocess) == &StageTimes::preprocess_ms &&
+              stage_field(StageId::Backbone) == &StageTimes::backbone_ms &&
+              stage_field(StageId::Decoder) == &StageTimes::decoder_ms &&
+              stage_field(StageId::Prototypes) == &StageTimes::prototypes_ms &&
+              stage_field(StageId::Scoring) == &StageTimes::scoring_ms &&
+              stage_field(StageId::Upsample) == &StageTimes::upsample_ms);
 
 void check_head_fits_backbone(const PixoodModel& m, const ArchConfig& a, const std::string& what) {
   for (int tap : m.backbone.taps) {
@@ -30,12 +47,7 @@ void check_head_fits_backbone(const PixoodModel& m, const ArchConfig& a, const s
 
 std::unique_ptr<PreparedModel> prepare_model(std::shared_ptr<Backend> backend, const BackboneWeights& backbone,
                                              const PixoodModel& m, Precision precision, const std::string& what) {
-  if (!backend->supports(precision)) {
-    std::string has;
-    for (Precision p : all_precisions())
-      if (backend->supports(p)) has += (has.empty() ? "" : ", ") + std::string(name(p));
-    fail("the {} backend does not compute in {} (it has: {})", backend->name(), name(precision), has);
-  }
+  require_precision(*backend, precision);
   check_head_fits_backbone(m, backbone.arch, what);
   const ArchConfig& a = backbone.arch;
   const int64_t L = static_cast<int64_t>(m.backbone.taps.size());
@@ -249,12 +261,8 @@ void run_frame(const PreparedModel& m, const FrameSpec& spec, FramePlan& p, cons
   });
   ctx.end_frame();
   StageTimes& t = out.times;
-  t.preprocess_ms = ctx.stage_ms(StageId::Preprocess);
-  t.backbone_ms = ctx.stage_ms(StageId::Backbone);
-  t.decoder_ms = ctx.stage_ms(StageId::Decoder);
-  t.prototypes_ms = ctx.stage_ms(StageId::Prototypes);
-  t.scoring_ms = ctx.stage_ms(StageId::Scoring);
-  t.upsample_ms = ctx.stage_ms(StageId::Upsample);
+  for (size_t s = 0; s < std::size(kStageTimeFields); ++s)
+    t.*kStageTimeFields[s].ms = ctx.stage_ms(static_cast<StageId>(static_cast<int>(s)));
   t.total_ms = ctx.total_ms();
   t.graph_replay = ctx.graph_status().last_replayed;
 }

@@ -1,6 +1,7 @@
 // The head's chain of kernels.
 #include "stages/head.h"
 
+#include "backend/checks.h"
 #include "core/check.h"
 
 namespace pixood {
@@ -12,7 +13,7 @@ size_t HeadModel::bytes() const {
 HeadPlan plan_head(Backend& backend, const HeadModel& m, PatchGrid grid, int out_h, int out_w, Scoring variant,
                    std::vector<int> classes) {
   PIXOOD_CHECK(!classes.empty(), "head: no classes selected");
-  PIXOOD_CHECK(variant != Scoring::Lut || m.scorer->has_lut, "scoring lut: the model has no LUT (use exact or baseline)");
+  require_lut(m.scorer->has_lut, variant, "head");
   HeadPlan p;
   const int64_t P = grid.patches(), C = m.classes();
   p.decoder = plan_decoder(backend, m.decoder, P);

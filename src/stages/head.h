@@ -6,9 +6,9 @@
 #include <vector>
 
 #include "backend/backend.h"
+#include "backend/upsample_tables.h"
 #include "stages/decoder.h"
 #include "stages/prototypes.h"
-#include "stages/upsample.h"
 
 namespace pixood {
 

@@ -1,8 +1,8 @@
 // Position-grid resampling for DINOv2: the G×G grid as [D, G, G] planes through PyTorch-exact bicubic.
 #include "stages/pos_embed.h"
 
+#include "backend/resample.h"
 #include "core/check.h"
-#include "stages/resample.h"
 
 namespace pixood {
 

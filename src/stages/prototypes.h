@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "backend/backend.h"
-#include "stages/resample.h"
+#include "backend/resample.h"
 
 namespace pixood {
 

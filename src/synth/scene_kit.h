@@ -5,7 +5,7 @@
 #include <functional>
 #include <vector>
 
-#include "model/random_weights.h"
+#include "core/rng.h"
 #include "synth/render.h"
 
 namespace pixood::synth {

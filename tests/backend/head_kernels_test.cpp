@@ -7,11 +7,11 @@
 #include <vector>
 
 #include "backend/backend.h"
+#include "backend/resample.h"
+#include "backend/upsample_tables.h"
 #include "model/np_model.h"
 #include "model/np_synthetic.h"
 #include "model/random_weights.h"
-#include "stages/resample.h"
-#include "stages/upsample.h"
 #include "support/backends.h"
 #include "support/test_support.h"
 

@@ -11,12 +11,11 @@
 #include <nlohmann/json.hpp>
 
 #include "backend/backend.h"
-#include "stages/decoder.h"
+#include "backend/scoring.h"
 #include "io/npy.h"
 #include "model/pixood_model.h"
 #include "pixood/detector.h"
 #include "stages/decoder.h"
-#include "stages/scoring.h"
 #include "support/backends.h"
 #include "support/test_support.h"
 

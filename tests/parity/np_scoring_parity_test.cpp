@@ -9,8 +9,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "backend/scoring.h"
 #include "model/np_model.h"
-#include "stages/scoring.h"
 #include "support/test_support.h"
 
 namespace pixood {

@@ -7,9 +7,9 @@
 #include <map>
 #include <sstream>
 
+#include "backend/resample.h"
 #include "pixood/image.h"
 #include "stages/preprocess.h"
-#include "stages/resample.h"
 #include "support/npy_lite.h"
 #include "support/test_support.h"
 

@@ -6,13 +6,13 @@
 #include <functional>
 #include <vector>
 
+#include "backend/resample.h"
 #include "fit/adamw.h"
 #include "fit/decoder_fit.h"
 #include "fit/prototype_fit.h"
 #include "fit/train_ops.h"
 #include "model/random_weights.h"
 #include "pixood/error.h"
-#include "stages/resample.h"
 
 namespace pixood {
 namespace {

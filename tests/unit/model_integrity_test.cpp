@@ -10,6 +10,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "backend/scoring.h"
 #include "core/finite.h"
 #include "core/warn.h"
 #include "io/safetensors.h"
@@ -20,7 +21,6 @@
 #include "model/pixood_model.h"
 #include "model/random_model.h"
 #include "model/random_weights.h"
-#include "stages/scoring.h"
 #include "support/test_support.h"
 
 namespace pixood {

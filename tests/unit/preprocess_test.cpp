@@ -2,9 +2,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "backend/resample.h"
 #include "pixood/error.h"
 #include "stages/preprocess.h"
-#include "stages/resample.h"
 #include "support/npy_lite.h"
 #include "support/test_support.h"
 

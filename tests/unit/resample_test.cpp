@@ -4,8 +4,8 @@
 
 #include <numeric>
 
+#include "backend/resample.h"
 #include "pixood/error.h"
-#include "stages/resample.h"
 
 namespace pixood {
 namespace {

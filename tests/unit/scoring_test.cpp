@@ -1,5 +1,5 @@
 // Scoring variants: fast vs reference, saturation, LUT geometry, variant agreement in AP, bad input.
-#include "stages/scoring.h"
+#include "backend/scoring.h"
 
 #include <gtest/gtest.h>
 

@@ -223,6 +223,21 @@ TEST(Session, BadViewsAndOptionsAreErrors) {
   test::expect_error([&] { model.session(o); }, "ref backend does not compute in bf16");
 }
 
+// The embedded backbone is read again when a (backend, precision) is first prepared: a file replaced since
+// Model::open must be refused, not paired with the opened head. Rewriting the same model is still accepted.
+TEST(Session, EmbeddedBackboneChangedSinceOpenIsRefused) {
+  test::TempDir tmp;
+  RandomModelSpec spec = test::small_varied_spec();
+  const std::string path = test::write_varied_model(tmp, "m.pixood", spec);
+  const Model same = Model::open(path);
+  test::write_varied_model(tmp, "m.pixood", spec);  // the same bytes again
+  EXPECT_NO_THROW(same.session({}));
+  const Model model = Model::open(path);
+  spec.seed += 1;  // another random backbone of the same shape
+  test::write_varied_model(tmp, "m.pixood", spec);
+  test::expect_error([&] { model.session({}); }, "the embedded backbone differs from the one Model::open read");
+}
+
 TEST(Session, ThreadCountIsPerCall) {
   test::TempDir tmp;
   const Model model = Model::open(small_model(tmp));

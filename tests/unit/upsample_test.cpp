@@ -5,10 +5,10 @@
 #include <algorithm>
 #include <cmath>
 
+#include "backend/backend.h"
+#include "backend/upsample_tables.h"
 #include "model/random_weights.h"
 #include "pixood/error.h"
-#include "backend/backend.h"
-#include "stages/upsample.h"
 
 namespace pixood {
 namespace {

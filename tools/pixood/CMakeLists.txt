@@ -1,5 +1,6 @@
 # The pixood CLI: parse, call the libraries, print. It includes only public headers (include/pixood/) and
-# pixood_tools' headers (src/{bench,data,eval,fit,run,synth}/); tests/cli/includes_test.py checks it.
+# pixood_tools' headers (src/{bench,data,eval,export,fit,robotlog,run,synth,video}/); scripts/check_includes.py
+# (CTest lint.includes) checks it.
 file(GLOB PIXOOD_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(pixood_cli ${PIXOOD_CLI_SOURCES})
 set_target_properties(pixood_cli PROPERTIES OUTPUT_NAME pixood RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -154,12 +154,9 @@ std::string StageSeries::summary() const {
     for (const StageTimes& t : times_) v.push_back(t.*field);
     return median(v);
   };
-  return fmt::format(
-      "median ms over {} frame(s): preprocess {:.2f} | backbone {:.2f} | decoder {:.2f} | prototypes {:.2f} | "
-      "scoring {:.2f} | upsample {:.2f} | total {:.2f}",
-      times_.size(), med(&StageTimes::preprocess_ms), med(&StageTimes::backbone_ms), med(&StageTimes::decoder_ms),
-      med(&StageTimes::prototypes_ms), med(&StageTimes::scoring_ms), med(&StageTimes::upsample_ms),
-      med(&StageTimes::total_ms));
+  std::string text = fmt::format("median ms over {} frame(s): ", times_.size());
+  for (const StageTimeField& f : kStageTimeFields) text += fmt::format("{} {:.2f} | ", f.name, med(f.ms));
+  return text + fmt::format("total {:.2f}", med(&StageTimes::total_ms));
 }
 
 }  // namespace pixood::cli

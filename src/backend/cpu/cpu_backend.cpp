@@ -1,12 +1,13 @@
 // The CPU backend: oneDNN for GEMMs, Highway kernels for the rest, host memory, a oneDNN stream and the
 // per-shape primitives in each plan's context.
+#include "backend/checks.h"
 #include "backend/cpu/cpu_context.h"
 #include "backend/cpu/cpu_kernels.h"
 #include "backend/cpu/int8_path.h"
 #include "backend/host_backend.h"
+#include "backend/scoring.h"
 #include "core/check.h"
 #include "model/np_model.h"
-#include "stages/scoring.h"
 
 namespace pixood::cpu {
 
@@ -87,10 +88,7 @@ class CpuBackend : public HostBackend {
   }
 
  private:
-  void check_precision(Precision p) const {
-    PIXOOD_CHECK(supports(p), "the cpu backend computes in fp32, bf16{}, not {}",
-                 int8_path() != Int8Path::None ? " and int8" : "", pixood::name(p));
-  }
+  void check_precision(Precision p) const { require_precision(*this, p); }
 };
 
 }  // namespace

@@ -1,11 +1,11 @@
 // Fused bilinear upsampling + max over classes. Same arithmetic order as PyTorch's separable kernel (and
-// stages/resample.cpp): a horizontal pass over the source rows, then a vertical pass per output row.
+// backend/resample.cpp): a horizontal pass over the source rows, then a vertical pass per output row.
 #include <algorithm>
 
 #include "backend/cpu/cpu_kernels.h"
+#include "backend/upsample_tables.h"
 #include "core/check.h"
 #include "core/thread_pool.h"
-#include "stages/upsample.h"
 
 namespace pixood::cpu {
 

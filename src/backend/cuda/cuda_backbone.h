@@ -4,8 +4,8 @@
 #pragma once
 #include <span>
 
+#include "backend/backbone_model.h"
 #include "backend/cuda/cuda_context.h"
-#include "stages/backbone.h"
 
 namespace pixood::cuda {
 

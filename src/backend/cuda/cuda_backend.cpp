@@ -7,16 +7,17 @@
 #include <limits>
 
 #include "backend/backend.h"
+#include "backend/checks.h"
 #include "backend/cuda/cuda_backbone.h"
 #include "backend/cuda/cuda_context.h"
 #include "backend/cuda/gemm.h"
 #include "backend/cuda/kernels.h"
+#include "backend/resample.h"
+#include "backend/scoring.h"
+#include "backend/upsample_tables.h"
 #include "core/check.h"
 #include "core/half.h"
 #include "model/np_model.h"
-#include "stages/resample.h"
-#include "stages/scoring.h"
-#include "stages/upsample.h"
 
 namespace pixood::cuda {
 
@@ -333,7 +334,7 @@ class CudaBackend final : public Backend {
                 const float* sims, int64_t patches, float* scores) override {
     CudaContext& c = cuda_context(ctx);
     const auto& s = static_cast<const CudaScorer&>(scorer);
-    PIXOOD_CHECK(variant != Scoring::Lut || s.has_lut, "scoring: the model has no LUT (variant lut)");
+    require_lut(s.has_lut, variant, "scoring");
     if (c.skip()) return;
     const ScoreVariant v = variant == Scoring::Baseline ? ScoreVariant::Baseline
                            : variant == Scoring::Exact  ? ScoreVariant::Exact

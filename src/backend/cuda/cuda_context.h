@@ -27,10 +27,10 @@
 
 #include "backend/backend.h"
 #include "backend/cuda/cuda_util.h"
-#include "backend/kernel_cache.h"
 #include "backend/cuda/kernels.h"
+#include "backend/kernel_cache.h"
+#include "backend/resample.h"
 #include "pixood/image.h"
-#include "stages/resample.h"
 
 namespace pixood::cuda {
 

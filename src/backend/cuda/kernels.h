@@ -100,7 +100,7 @@ struct PrototypeArgs {
 };
 void min_sq_distance(cudaStream_t s, const PrototypeArgs& a);
 
-// The N–P scorer's constants on the device (NpScorer::tables() uploaded): see stages/scoring.h for the variants.
+// The N–P scorer's constants on the device (NpScorer::tables() uploaded): see backend/scoring.h for the variants.
 struct ScorerArgs {
   int classes = 0;
   // lut: values [C, ns, nl]; u = clamp((l − l0) · lscale, 0, nl − 1), v likewise for the sim.
@@ -125,7 +125,7 @@ void np_score(cudaStream_t s, const ScorerArgs& a, ScoreVariant v, const float* 
               int64_t patches, float* scores);
 
 // One axis of a separable resampling: output o reads count[o] inputs index[o·taps + k] with weights weight[o·taps + k]
-// (stages/resample.h's ResampleAxis on the device; an identity axis is one tap of weight 1).
+// (backend/resample.h's ResampleAxis on the device; an identity axis is one tap of weight 1).
 struct Axis {
   int in = 0, out = 0, taps = 0;
   const int* count = nullptr;

@@ -1,4 +1,4 @@
-// Neyman–Pearson scores on the device, one thread per (patch, class), in the three variants of stages/scoring.h
+// Neyman–Pearson scores on the device, one thread per (patch, class), in the three variants of backend/scoring.h
 // with the host fast path's arithmetic: LUT bilinear and exact log-space in float32 (the multiplies and adds
 // rounded one by one, as the host computes them without FMA contraction), baseline in float64.
 #include <cmath>
@@ -40,7 +40,7 @@ __device__ float lut_score(const ScorerArgs& a, int c, float l, float s) {
   return __fadd_rn(x, __fmul_rn(fv, __fsub_rn(y, x)));
 }
 
-// ExactAccess::log_ratio of stages/scoring.cpp, operation for operation.
+// ExactAccess::log_ratio of backend/scoring.cpp, operation for operation.
 __device__ float log_ratio(const float* e, float l, float s) {
   const float d0 = __fsub_rn(l, e[0]), d1 = __fsub_rn(s, e[1]);
   float u = __fsub_rn(d0, __fmul_rn(e[2], d1));

@@ -1,9 +1,10 @@
 // The reference backend: keeps weights as given and calls the plain kernels.
+#include "backend/checks.h"
 #include "backend/host_backend.h"
 #include "backend/ref/ref_kernels.h"
+#include "backend/scoring.h"
 #include "core/check.h"
 #include "model/np_model.h"
-#include "stages/scoring.h"
 
 namespace pixood::ref {
 
@@ -104,9 +105,7 @@ class RefBackend : public HostBackend {
   }
 
  private:
-  void check_precision(Precision p) const {
-    PIXOOD_CHECK(supports(p), "the ref backend computes in fp32 and int8, not {}", pixood::name(p));
-  }
+  void check_precision(Precision p) const { require_precision(*this, p); }
 };
 
 }  // namespace

@@ -1,11 +1,11 @@
 // Reference upsample: each chosen class's score plane bilinearly upsampled in double (the taps of
-// stages/resample.cpp's plan, PyTorch's align_corners=False), then 1 − max over the classes.
+// backend/resample.cpp's plan, PyTorch's align_corners=False), then 1 − max over the classes.
 #include <algorithm>
 #include <vector>
 
 #include "backend/ref/ref_kernels.h"
+#include "backend/upsample_tables.h"
 #include "core/check.h"
-#include "stages/upsample.h"
 
 namespace pixood::ref {
 

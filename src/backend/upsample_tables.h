@@ -5,7 +5,7 @@
 #pragma once
 #include <vector>
 
-#include "stages/resample.h"
+#include "backend/resample.h"
 
 namespace pixood {
 

@@ -1,10 +1,11 @@
 // N-P scoring: reference and fast implementations of the baseline, exact (float32 log-space) and LUT variants.
-#include "stages/scoring.h"
+#include "backend/scoring.h"
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
+#include "backend/checks.h"
 #include "core/check.h"
 #include "core/thread_pool.h"
 #include "model/np_density.h"
@@ -12,53 +13,6 @@
 namespace pixood {
 
 namespace {
-
-constexpr double kLog2Pi = 1.8378770664093453;  // np.log(2 * np.pi)
-
-// SciPy's multivariate_normal density: eigendecomposition S = u diag(s) u^T, dev whitened by u / sqrt(s),
-// logpdf = -0.5 (rank log 2pi + sum log s + |whitened dev|^2).
-struct ScipyGaussian {
-  double m0, m1, u00, u01, u10, u11, log_pdet;  // U = u / sqrt(s), column-wise
-
-  explicit ScipyGaussian(const Gaussian2& g) : m0(g.mean[0]), m1(g.mean[1]) {
-    const double a = g.cov[0][0], b = g.cov[0][1], c = g.cov[1][1];
-    const double mid = 0.5 * (a + c), rad = std::hypot(0.5 * (a - c), b);
-    const double s1 = mid + rad, s0 = (a * c - b * b) / s1;  // ascending, as eigh returns them
-    double v0[2], v1[2];
-    if (b == 0) {
-      // Diagonal: the eigenvectors are the axes.
-      const bool swap = a > c;
-      v0[0] = swap ? 0 : 1, v0[1] = swap ? 1 : 0;
-      v1[0] = swap ? 1 : 0, v1[1] = swap ? 0 : 1;
-    } else {
-      // (S - s0 I) v = 0 by either row; the row with the larger diagonal gap cancels least.
-      const bool row2 = (c - s0) >= (a - s0);
-      const double x0 = row2 ? s0 - c : b, x1 = row2 ? b : s0 - a, n0 = std::hypot(x0, x1);
-      v0[0] = x0 / n0, v0[1] = x1 / n0;
-      v1[0] = -v0[1], v1[1] = v0[0];
-    }
-    const double r0 = std::sqrt(1.0 / s0), r1 = std::sqrt(1.0 / s1);
-    u00 = v0[0] * r0, u10 = v0[1] * r0;
-    u01 = v1[0] * r1, u11 = v1[1] * r1;
-    log_pdet = std::log(s0) + std::log(s1);
-  }
-  double logpdf(double l, double s) const {
-    const double d0 = l - m0, d1 = s - m1;
-    const double w0 = d0 * u00 + d1 * u10, w1 = d0 * u01 + d1 * u11;
-    return -0.5 * (2 * kLog2Pi + log_pdet + (w0 * w0 + w1 * w1));
-  }
-};
-
-// The original's r = p_c / p_ood; where p_ood underflows, the same ratio from the log densities.
-double ratio(double lpc, double lpo) {
-  const double pc = std::exp(lpc), po = std::exp(lpo);
-  return po > 0 ? pc / po : std::exp(lpc - lpo);
-}
-
-double baseline_ref_value(const ScipyGaussian& gc, const ScipyGaussian& go, const CalibrationTable& t, double l,
-                          double s) {
-  return table_value(t, ratio(gc.logpdf(l, s), go.logpdf(l, s)));
-}
 
 // The padded search layout of NpScorer: x padded with +inf to a multiple of `stride`, top[b] = x[b * stride].
 template <class T>
@@ -180,42 +134,6 @@ void check_inputs(const float* logits, const float* sims, int64_t patches, const
 
 }  // namespace
 
-LutGrid build_lut(const NpModel& model, double logit_min, double logit_max, int n) {
-  PIXOOD_CHECK(n >= 2, "LUT: needs at least 2 nodes per axis, got {}", n);
-  PIXOOD_CHECK(std::isfinite(logit_min) && std::isfinite(logit_max) && logit_max > logit_min,
-               "LUT: logit range [{}, {}] is empty or not finite", logit_min, logit_max);
-  PIXOOD_CHECK(model.tables.size() == model.classes.size(), "LUT: {} classes but {} tables", model.classes.size(),
-               model.tables.size());
-  check_gaussian(model.ood, "LUT: OOD reference");
-  const int classes = static_cast<int>(model.classes.size());
-  std::vector<ScipyGaussian> gc;
-  for (int c = 0; c < classes; ++c) {
-    check_gaussian(model.classes[static_cast<size_t>(c)], fmt::format("LUT: class {}", c));
-    check_table(model.tables[static_cast<size_t>(c)], fmt::format("LUT: class {}", c));
-    gc.emplace_back(model.classes[static_cast<size_t>(c)]);
-  }
-  const ScipyGaussian go(model.ood);
-  LutGrid g;
-  g.logit_min = logit_min;
-  g.logit_max = logit_max;
-  g.sim_min = 0;
-  g.sim_max = 1;
-  g.n_logit = g.n_sim = n;
-  g.values.resize(static_cast<size_t>(classes) * static_cast<size_t>(n) * static_cast<size_t>(n));
-  const double dl = (logit_max - logit_min) / (n - 1), ds = 1.0 / (n - 1);
-  parallel_for(static_cast<int64_t>(classes) * n, [&](int64_t ci) {
-    const int c = static_cast<int>(ci / n), i = static_cast<int>(ci % n);
-    const double s = i == n - 1 ? 1.0 : i * ds;
-    float* row = g.values.data() + (static_cast<size_t>(c) * n + i) * n;
-    for (int j = 0; j < n; ++j) {
-      const double l = j == n - 1 ? logit_max : logit_min + j * dl;
-      row[j] = static_cast<float>(
-          baseline_ref_value(gc[static_cast<size_t>(c)], go, model.tables[static_cast<size_t>(c)], l, s));
-    }
-  });
-  return g;
-}
-
 void score_baseline_reference(const NpModel& model, const float* logits, const float* sims, int64_t patches,
                               double* scores) {
   check_np_model(model);
@@ -269,7 +187,7 @@ void score_reference(const NpModel& model, Scoring variant, const float* logits,
     return;
   }
   const LutGrid& g = model.lut;
-  PIXOOD_CHECK(!g.values.empty(), "scoring: the model has no LUT (variant lut)");
+  require_lut(!g.values.empty(), Scoring::Lut, "scoring");
   for (int64_t c = 0; c < classes; ++c) {
     const float* v = g.values.data() + static_cast<size_t>(c) * g.n_sim * g.n_logit;
     for (int64_t p = 0; p < patches; ++p) {
@@ -382,7 +300,7 @@ void NpScorer::score_baseline(const float* logits, const float* sims, int64_t pa
         ds = s - o.m1;
         u = (l - o.m0) - o.k * ds;
         const double lpo = -0.5 * (o.log_norm + (o.w0 * u * u + o.w1 * ds * ds));
-        r[q] = ratio(lpc, lpo);
+        r[q] = density_ratio(lpc, lpo);
       }
       count_le_batch(t.x.data(), t.n, t.top, kSearchStride, r, count, k);
       for (size_t q = 0; q < count; ++q)
@@ -417,7 +335,7 @@ void NpScorer::score_exact(const float* logits, const float* sims, int64_t patch
 }
 
 void NpScorer::score_lut(const float* logits, const float* sims, int64_t patches, float* scores) const {
-  PIXOOD_CHECK(!lut_.empty(), "scoring: the model has no LUT (variant lut)");
+  require_lut(!lut_.empty(), Scoring::Lut, "scoring");
   const int classes = classes_, nl = lut_geom_.n_logit, ns = lut_geom_.n_sim;
   const float l0 = static_cast<float>(lut_geom_.logit_min), s0 = static_cast<float>(lut_geom_.sim_min);
   const float lscale = static_cast<float>((nl - 1) / (lut_geom_.logit_max - lut_geom_.logit_min));

@@ -23,10 +23,6 @@ namespace pixood {
 // Non-finite inputs give NaN in every variant.
 
 
-// The grid LUT of a model's classes and tables: values[c, i, j] = baseline score (float64, rounded to float32)
-// at node (i, j), logit axis [logit_min, logit_max], sim axis [0, 1], n x n nodes.
-LutGrid build_lut(const NpModel& model, double logit_min, double logit_max, int n = 200);
-
 // The exact variant's float32 terms for class c, as NpScorer evaluates them (for exporters that bake them):
 // log r = 0.5 (qo - qc) + (g0 d0 + g1 d1) + c0 with d = z - (m0, m1), qc = w0 (d0 - k d1)^2 + w1 d1^2,
 // qo = wo0 (d0 - ko d1)^2 + wo1 d1^2; the table as log x, y and inv_seg[j] = 1 / expm1(log_x[j] - log_x[j+1])

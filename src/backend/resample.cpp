@@ -1,5 +1,5 @@
 // Resampling tables and the two separable passes, restating the arithmetic of PyTorch's CPU upsample kernels.
-#include "stages/resample.h"
+#include "backend/resample.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,5 +1,5 @@
-// Upsample tables: the bilinear taps of stages/resample.cpp and PyTorch's nearest indices.
-#include "stages/upsample.h"
+// Upsample tables: the bilinear taps of backend/resample.cpp and PyTorch's nearest indices.
+#include "backend/upsample_tables.h"
 
 #include <algorithm>
 #include <cmath>
