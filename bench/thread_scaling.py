@@ -15,9 +15,14 @@ Wait policies (--policies): "cli" runs the CLI as it is (it chooses OMP_WAIT_POL
 environment sets one); "active" sets OMP_WAIT_POLICY=ACTIVE (spinning OpenMP threads), which pixood's own pool
 should not care about: its workers sleep whatever the policy.
 
+--fifo runs every pixood under SCHED_FIFO (`chrt -f 10`, needs root or CAP_SYS_NICE), under a watchdog at a higher
+priority: on a machine that other users' processes share, they then get a core only while pixood's threads sleep,
+which stands in for an idle machine (condition idle only).
+
 Needs only Python 3 and a built pixood. Usage:
   python3 bench/thread_scaling.py --pixood build/pixood [--pixood old=OTHER/pixood] --out /tmp/threads [--conditions idle,load2]
       [--precisions fp32,int8] [--policies cli,active] [--rounds 3] [--iters 10] [--warmup 3] [--size 640]
+      [--fifo]
   --pixood NAME=PATH more than once times several builds side by side (before/after), taking turns in each round.
   --smoke: a tiny model and one short round (the CTest check that the script works; its times mean nothing).
 Writes OUT/thread_scaling.md (the tables) and OUT/thread_scaling.json (every cell).
@@ -44,6 +49,25 @@ def make_model(pixood, path, args):
     subprocess.run(cmd, check=True, capture_output=True)
 
 
+FIFO_WATCHDOG_S = 900
+
+
+def fifo_command(cmd):
+    """cmd under SCHED_FIFO priority 10, killed after FIFO_WATCHDOG_S by a `timeout` at priority 20 (a runaway
+    real-time process would otherwise hold the cores)."""
+    return ["chrt", "-f", "20", "timeout", str(FIFO_WATCHDOG_S), "chrt", "-f", "10"] + cmd
+
+
+def check_fifo(conditions, prog):
+    if any(c != "idle" for c in conditions):
+        sys.exit(f"{prog}: --fifo runs only the condition idle (busy processes at the same real-time priority "
+                 f"would hold a core until they end), not '{','.join(conditions)}'")
+    r = subprocess.run(["chrt", "-f", "10", "true"], capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit(f"{prog}: --fifo needs `chrt -f` (util-linux) and the right to use SCHED_FIFO (root or "
+                 f"CAP_SYS_NICE): {r.stderr.strip() or 'chrt failed'}")
+
+
 def bench_cell(pixood, model, out_dir, args, policy, precision, threads, tag):
     out = os.path.join(out_dir, f"cell_{tag}.json")
     cmd = [pixood, "bench", "--model", model, "--size", str(args.size), "--iters", str(args.iters), "--warmup",
@@ -57,6 +81,8 @@ def bench_cell(pixood, model, out_dir, args, policy, precision, threads, tag):
         env["OMP_WAIT_POLICY"] = "PASSIVE"
     elif policy != "cli":
         sys.exit(f"thread_scaling.py: unknown policy '{policy}' (cli, active or passive)")
+    if args.fifo:
+        cmd = fifo_command(cmd)
     r = subprocess.run(cmd, env=env, capture_output=True, text=True)
     if r.returncode != 0:
         sys.exit(f"thread_scaling.py: {shlex.join(cmd)} failed ({r.returncode}):\n{r.stderr}")
@@ -82,8 +108,12 @@ def main():
     ap.add_argument("--depth", type=int, default=0, help="backbone blocks (0: the architecture's)")
     ap.add_argument("--classes", type=int, default=19)
     ap.add_argument("--prototypes", type=int, default=1000)
+    ap.add_argument("--fifo", action="store_true",
+                    help="run each pixood under SCHED_FIFO (root): the stand-in for an idle machine on a shared one")
     ap.add_argument("--smoke", action="store_true", help="tiny model, one short round: checks the script runs")
     args = ap.parse_args()
+    if args.fifo:
+        check_fifo(args.conditions.split(","), "thread_scaling.py")
     if args.smoke:
         args.depth, args.classes, args.prototypes, args.size = 2, 3, 8, 112
         args.rounds, args.iters, args.warmup = 1, 1, 0
@@ -141,7 +171,8 @@ def render(res, systems, threads, precisions, policies):
         head += ["speed-up 2 vs 1 thread (inference)", "criterion"]
     lines = [f"pixood whole frame, {a['arch']} random model ({a['classes']} classes x {a['prototypes']} prototypes), "
              f"label {a['size']}, medians of {a['rounds']} rounds of `pixood bench --iters {a['iters']}` p50s; "
-             f"{res['machine']['cpus']} CPUs, started {res['machine']['started']}", "",
+             f"{res['machine']['cpus']} CPUs, started {res['machine']['started']}"
+             + ("; every pixood under SCHED_FIFO (--fifo)" if a.get("fifo") else ""), "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for cond in res["conditions"]:
         c = cond["condition"]

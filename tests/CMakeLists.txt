@@ -105,6 +105,10 @@ endif()
 add_test(NAME bench.thread_scaling_smoke
   COMMAND sh -c "d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/bench/thread_scaling.py' --pixood '$<TARGET_FILE:pixood_cli>' --smoke --conditions idle,load1 --policies cli --out \"$d\" >/dev/null && grep -q 'speed-up 2 vs 1' \"$d/thread_scaling.md\" && rm -rf \"$d\"")
 set_tests_properties(bench.thread_scaling_smoke PROPERTIES TIMEOUT 300)
+# bench/thread_profile.py runs and finds the pool's profile lines (PIXOOD_POOL_PROFILE) on pixood's stderr.
+add_test(NAME bench.thread_profile_smoke
+  COMMAND sh -c "d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/bench/thread_profile.py' --pixood '$<TARGET_FILE:pixood_cli>' --smoke --out \"$d\" >/dev/null && grep -q 'pool profile of' \"$d/thread_profile.md\" && grep -q caller_cpu_ns \"$d/thread_profile.json\" && rm -rf \"$d\"")
+set_tests_properties(bench.thread_profile_smoke PROPERTIES TIMEOUT 300)
 
 # The library split: the CLI includes only public and pixood_tools headers; the core never includes tools.
 add_test(NAME lint.includes COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py)

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <type_traits>
 #include <utility>
+#include <vector>
 
 namespace pixood {
 
@@ -31,6 +32,21 @@ int pool_thread_count();
 int unset_thread_count();
 // True inside a chunk (on any thread): a region started there runs inline.
 bool in_pool_task();
+
+// The pool's own profile (docs/threads.md, "Profiling a frame"): per call site of a region (keyed by its body's
+// code address), what the regions cost the caller and what the helpers did. Off unless PIXOOD_POOL_PROFILE is set
+// when the library loads (then printed to stderr at exit, for bench/thread_profile.py) or set_pool_profiling(true).
+struct PoolSiteProfile {
+  const void* site = nullptr;  // the chunk thunk's address: symbolise with addr2line
+  int64_t regions = 0, inline_regions = 0;  // regions; of them run inline (one thread)
+  int64_t chunks = 0, helper_chunks = 0;  // chunks in all; of them run by helpers
+  int64_t caller_cpu_ns = 0, wall_ns = 0;  // the caller's CPU time and wall time inside the regions
+  int64_t end_wait_ns = 0;  // the caller's wait for helpers' chunks in progress once none was left to claim
+  int64_t helper_ns = 0;  // wall time of the helpers' chunks
+  int64_t helper_joins = 0, join_latency_ns = 0;  // helpers that got a chunk; time from the region's start to that
+};
+void set_pool_profiling(bool on);
+std::vector<PoolSiteProfile> pool_profile();
 
 // body(chunk) for chunk in [0, chunks), on up to `threads` threads (0: pool_thread_count()).
 template <class Body>

@@ -180,6 +180,13 @@ COMMANDS = {
     "python3 bench/thread_scaling.py --pixood build/pixood --out /tmp/threads-quiet --rounds 2 --iters 4 --warmup 1":
         {"exclude": "times 32 whole frames at label 640 (about 9 minutes); CTest bench.thread_scaling_smoke runs "
                     "the script on a tiny model"},
+    "python3 bench/thread_scaling.py --pixood new=build/pixood --pixood main=MAIN/pixood --out /tmp/threads-fifo "
+    "--conditions idle --fifo --rounds 3 --iters 8 --warmup 2":
+        {"exclude": "needs root (SCHED_FIFO), a second build of pixood and times 96 whole frames at label 640 "
+                    "(minutes, holding both cores)"},
+    "python3 bench/thread_profile.py --pixood build/pixood --out /tmp/threads-profile --fifo --rounds 3 --iters 10":
+        {"exclude": "needs root (SCHED_FIFO) and times about 170 whole frames at label 640 (minutes, holding both "
+                    "cores); CTest bench.thread_profile_smoke runs the script on a tiny model"},
     "python3 bench/thread_scaling.py --pixood new=build/pixood --pixood old=/tmp/pixood-main/build/pixood --out "
     "/tmp/threads-ab --rounds 2 --iters 6 --warmup 2":
         {"exclude": "needs a second, older build of pixood and times whole frames (minutes)"},

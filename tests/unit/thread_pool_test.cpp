@@ -195,6 +195,35 @@ TEST(ThreadPool, ThreadCountFollowsThreadScopePerThread) {
   EXPECT_EQ(pool_thread_count(), before);
 }
 
+// The profile counts each region of a call site once, every chunk once (caller's plus helpers'), the caller's time
+// inside it, and nothing while it is off.
+TEST(ThreadPool, ProfileCountsRegionsAndChunksPerSite) {
+  const auto site_of = [](int64_t chunks) {
+    for (const PoolSiteProfile& p : pool_profile())
+      if (p.chunks == chunks) return p;
+    return PoolSiteProfile{};
+  };
+  const auto body = [](int64_t) {
+    const auto until = std::chrono::steady_clock::now() + 200us;
+    while (std::chrono::steady_clock::now() < until) {
+    }
+  };
+  set_pool_profiling(true);
+  parallel_for(37, body, 2);
+  parallel_for(37, body, 2);
+  parallel_for(37, body, 1);
+  set_pool_profiling(false);
+  parallel_for(37, body, 2);
+  const PoolSiteProfile p = site_of(3 * 37);
+  EXPECT_EQ(p.regions, 3);
+  EXPECT_EQ(p.inline_regions, 1);
+  EXPECT_LE(p.helper_chunks, 2 * 37);
+  EXPECT_LE(p.helper_joins, 2);
+  EXPECT_GE(p.wall_ns, 3 * 37 * 200000 - p.helper_ns);  // what the helpers did not run, the caller did
+  EXPECT_GT(p.caller_cpu_ns, 0);
+  EXPECT_GE(p.wall_ns, p.end_wait_ns);
+}
+
 #ifndef PIXOOD_POOL_ONLY
 // The per-frame path on the pool: whole frames (backbone, decoder, prototypes, scoring, upsampling) at 1, 2 and 3
 // threads, and again at 2, give the same maps bit for bit in every precision of the cpu backend: a chunk's
