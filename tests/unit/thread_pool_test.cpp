@@ -196,32 +196,44 @@ TEST(ThreadPool, ThreadCountFollowsThreadScopePerThread) {
 }
 
 // The profile counts each region of a call site once, every chunk once (caller's plus helpers'), the caller's time
-// inside it, and nothing while it is off.
+// inside it, and nothing while it is off. (Figures are added per site over the process: compared before and after.)
 TEST(ThreadPool, ProfileCountsRegionsAndChunksPerSite) {
-  const auto site_of = [](int64_t chunks) {
-    for (const PoolSiteProfile& p : pool_profile())
-      if (p.chunks == chunks) return p;
-    return PoolSiteProfile{};
-  };
   const auto body = [](int64_t) {
     const auto until = std::chrono::steady_clock::now() + 200us;
     while (std::chrono::steady_clock::now() < until) {
     }
   };
+  const auto run = [&](int threads) { parallel_for(37, body, threads); };
+  const auto of_site = [](const std::vector<PoolSiteProfile>& all, const void* site) {
+    for (const PoolSiteProfile& p : all)
+      if (p.site == site) return p;
+    return PoolSiteProfile{};
+  };
   set_pool_profiling(true);
-  parallel_for(37, body, 2);
-  parallel_for(37, body, 2);
-  parallel_for(37, body, 1);
+  run(2);  // finds the site: the one whose chunks grew by 37
   set_pool_profiling(false);
-  parallel_for(37, body, 2);
-  const PoolSiteProfile p = site_of(3 * 37);
-  EXPECT_EQ(p.regions, 3);
-  EXPECT_EQ(p.inline_regions, 1);
-  EXPECT_LE(p.helper_chunks, 2 * 37);
-  EXPECT_LE(p.helper_joins, 2);
-  EXPECT_GE(p.wall_ns, 3 * 37 * 200000 - p.helper_ns);  // what the helpers did not run, the caller did
-  EXPECT_GT(p.caller_cpu_ns, 0);
-  EXPECT_GE(p.wall_ns, p.end_wait_ns);
+  const std::vector<PoolSiteProfile> before = pool_profile();
+  const void* site = nullptr;
+  for (const PoolSiteProfile& p : before)
+    if (p.chunks % 37 == 0 && p.regions > 0 && p.chunks / 37 == p.regions) site = p.site;
+  ASSERT_NE(site, nullptr);
+  const PoolSiteProfile a = of_site(before, site);
+  set_pool_profiling(true);
+  run(2);
+  run(2);
+  run(1);
+  set_pool_profiling(false);
+  run(2);
+  const PoolSiteProfile b = of_site(pool_profile(), site);
+  EXPECT_EQ(b.regions - a.regions, 3);
+  EXPECT_EQ(b.inline_regions - a.inline_regions, 1);
+  EXPECT_EQ(b.chunks - a.chunks, 3 * 37);
+  EXPECT_LE(b.helper_chunks - a.helper_chunks, 2 * 37);
+  EXPECT_LE(b.helper_joins - a.helper_joins, 2);
+  // What the helpers did not run, the caller did, inside the regions' wall time.
+  EXPECT_GE(b.wall_ns - a.wall_ns, 3 * 37 * 200000 - (b.helper_ns - a.helper_ns));
+  EXPECT_GT(b.caller_cpu_ns, a.caller_cpu_ns);
+  EXPECT_GE(b.wall_ns - a.wall_ns, b.end_wait_ns - a.end_wait_ns);
 }
 
 #ifndef PIXOOD_POOL_ONLY
