@@ -184,6 +184,10 @@ COMMANDS = {
     "--conditions idle --fifo --rounds 3 --iters 8 --warmup 2":
         {"exclude": "needs root (SCHED_FIFO), a second build of pixood and times 96 whole frames at label 640 "
                     "(minutes, holding both cores)"},
+    "python3 bench/thread_scaling.py --pixood build/pixood --out /tmp/threads-ab2 --conditions idle --rounds 2 "
+    "--iters 4 --warmup 1 [--fifo]":
+        {"exclude": "times 32 whole frames at label 640 (minutes; --fifo needs root); CTest "
+                    "bench.thread_scaling_smoke runs the script on a tiny model"},
     "python3 bench/thread_profile.py --pixood build/pixood --out /tmp/threads-profile --fifo --rounds 3 --iters 10":
         {"exclude": "needs root (SCHED_FIFO) and times about 170 whole frames at label 640 (minutes, holding both "
                     "cores); CTest bench.thread_profile_smoke runs the script on a tiny model"},

@@ -1,8 +1,8 @@
 // pixood's thread pool (core/thread_pool.h): every chunk runs once, chunks are handed out dynamically (a chunk that
 // waits for the others to finish does not deadlock a region), the caller never waits for a helper that holds no
 // chunk, nested regions run inline, several host threads share the pool, exceptions reach the caller, and the
-// thread count follows ThreadScope per calling thread; a session's maps are bit-identical for every thread count
-// (the pool's blocks depend on the sizes alone). Run under TSan by `./run tsan-pool` (the pool's tests alone).
+// thread count follows ThreadScope per calling thread; the opt-in profile counts regions and chunks per site; a
+// session's maps are bit-identical for every thread count (the pool's blocks depend on the sizes alone). Run under TSan by `./run tsan-pool` (the pool's tests alone).
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
