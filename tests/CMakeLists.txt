@@ -110,8 +110,12 @@ add_test(NAME bench.thread_profile_smoke
   COMMAND sh -c "d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/bench/thread_profile.py' --pixood '$<TARGET_FILE:pixood_cli>' --smoke --out \"$d\" >/dev/null && grep -q 'pool profile of' \"$d/thread_profile.md\" && grep -q caller_cpu_ns \"$d/thread_profile.json\" && rm -rf \"$d\"")
 set_tests_properties(bench.thread_profile_smoke PROPERTIES TIMEOUT 300)
 
-# The library split: the CLI includes only public and pixood_tools headers; the core never includes tools.
+# One direction of dependence: each src/ folder includes only its own and lower layers (core → io → model →
+# backend → stages → api → the tools in their order); the CLI only public and pixood_tools headers. The self-test
+# shows the lint refuses a wrong include of each kind.
 add_test(NAME lint.includes COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py)
+add_test(NAME lint.includes_selftest
+  COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py --self-test)
 
 # An outside project builds against the installed tree (find_package(pixood)) and runs on a model.
 if(NOT PIXOOD_SANITIZE AND NOT PIXOOD_SANITIZE_THREAD)
