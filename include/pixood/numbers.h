@@ -6,7 +6,11 @@
 #include <concepts>
 #include <cstdint>
 #include <limits>
+#include <string>
 #include <string_view>
+#include <vector>
+
+#include "pixood/error.h"
 
 namespace pixood {
 
@@ -22,5 +26,30 @@ template <std::integral I>
 void check_in_range(I value, std::string_view what, int64_t lo, int64_t hi) {
   check_in_range(static_cast<int64_t>(value), what, lo, hi);
 }
+
+// The one split of a comma-separated list a user typed ("road, full", "2,5,8,11"): items in order, each trimmed of
+// surrounding spaces; an empty text or an empty item is an Error naming `what` and the list. The CLI and the
+// Python module turn list options into typed vectors with it (the library takes the vectors).
+std::vector<std::string> split_list(std::string_view text, std::string_view what);
+
+// split_list, then `parse(item)` for each item; an Error from parse is prefixed with `what` and names the list:
+// "--compat: unknown compat 'x' (expected exact, smiyc or ood_metrics) in the list 'exact,x'".
+template <class Parse>
+auto parse_list(std::string_view text, std::string_view what, Parse parse) {
+  std::vector<decltype(parse(std::string_view{}))> out;
+  for (const std::string& item : split_list(text, what)) {
+    try {
+      out.push_back(parse(std::string_view(item)));
+    } catch (const Error& e) {
+      throw Error(std::string(what) + ": " + e.what() + " in the list '" + std::string(text) + "'");
+    }
+  }
+  return out;
+}
+
+// "2,5,8" → {2, 5, 8}, each item by parse_number within [lo, hi] (errors name `what` and the list).
+template <class T>
+std::vector<T> parse_number_list(std::string_view text, std::string_view what,
+                                 T lo = std::numeric_limits<T>::lowest(), T hi = std::numeric_limits<T>::max());
 
 }  // namespace pixood

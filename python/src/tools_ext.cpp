@@ -10,10 +10,11 @@
 #include <mutex>
 
 #include "bindings.h"
-#include "eval/datasets.h"
+#include "eval/dataset_protocol.h"
 #include "eval/run_eval.h"
 #include "eval/shards.h"
 #include "io/json_file.h"
+#include "pixood/numbers.h"
 #include "run/detect_folder.h"
 
 namespace nb = nanobind;
@@ -127,11 +128,17 @@ void bind_tools(nb::module_& m) {
                        const std::string& classes, const std::string& backend, const std::string& precision,
                        const std::string& compat, bool segments, const std::string& track, int worst, int threads,
                        int64_t shard_begin, int64_t shard_end) {
+    // The text forms parsed here, once (lists by pixood::split_list); errors name the argument.
     eval::EvalOptions o;
-    o.dataset = dataset, o.root = root, o.models = models, o.out = out, o.protocol = protocol, o.subset = subset;
-    o.roi = roi, o.mask_map = mask_map, o.mask_suffix = mask_suffix, o.laf_root = laf_root, o.sizes = sizes;
-    o.scoring = scoring, o.compat = compat, o.segments = segments, o.track = track, o.worst = worst;
-    o.threads = threads, o.shard_begin = shard_begin, o.shard_end = shard_end;
+    o.dataset = dataset, o.root = root, o.models = models, o.out = out, o.subset = subset;
+    o.roi = roi, o.mask_suffix = mask_suffix, o.laf_root = laf_root;
+    o.segments = segments, o.worst = worst, o.threads = threads, o.shard_begin = shard_begin, o.shard_end = shard_end;
+    if (!protocol.empty()) o.protocols = parsed([&] { return split_list(protocol, "protocol"); });
+    if (!mask_map.empty()) o.mask_map = parsed([&] { return eval::MaskMap::parse(mask_map); });
+    if (!sizes.empty()) o.sizes = parsed([&] { return parse_number_list<int>(sizes, "sizes", 1); });
+    o.scorings = parsed([&] { return parse_list(scoring, "scoring", parse_scoring); });
+    o.compat = parsed([&] { return parse_list(compat, "compat", eval::parse_compat); });
+    if (!track.empty()) o.track = parsed([&] { return eval::parse_track(track); });
     o.classes = parsed([&] { return ClassSelection::parse(classes); });
     o.backend = parsed([&] { return parse_backend(backend); });
     o.precision = parsed([&] { return parse_precision(precision); });
@@ -160,13 +167,14 @@ void bind_tools(nb::module_& m) {
                           const std::string& mask_map, const std::string& mask_suffix, const std::string& laf_root,
                           const std::string& roi, const std::vector<std::string>& protocols) {
         eval::EvalDatasetOptions o;
-        o.subset = subset, o.mask_map = mask_map, o.mask_suffix = mask_suffix, o.laf_root = laf_root;
+        o.subset = subset, o.mask_suffix = mask_suffix, o.laf_root = laf_root;
         o.roi_path = roi;
-        const eval::DatasetKind k = eval::parse_dataset_kind(kind);
+        if (!mask_map.empty()) o.mask_map = parsed([&] { return eval::MaskMap::parse(mask_map); });
+        const eval::DatasetProtocol& definition = *parsed([&] { return &eval::find_dataset(kind); });
         new (self) PyDataset();
         nb::gil_scoped_release release;
-        self->d = std::make_unique<eval::EvalDataset>(eval::EvalDataset::open(k, root, o));
-        for (const std::string& p : protocols) self->d->check_protocol(p);
+        self->d = std::make_unique<eval::EvalDataset>(eval::EvalDataset::open(definition.name(), root, o));
+        eval::check_protocols(definition, protocols);
         if (self->d->needs_derived_roi(protocols)) self->d->set_roi(self->d->derive_roi());
       }, "kind"_a, "root"_a, "subset"_a = "", "mask_map"_a = "", "mask_suffix"_a = "", "laf_root"_a = "",
          "roi"_a = "", "protocols"_a = std::vector<std::string>{})

@@ -100,15 +100,7 @@ ClassSelection ClassSelection::parse(std::string_view text) {
   if (text.empty()) return model_default();
   if (text == "all") return all();
   if (text == "road") return road();
-  std::vector<std::string> items;
-  size_t pos = 0;
-  while (true) {
-    const size_t comma = text.find(',', pos);
-    items.emplace_back(text.substr(pos, comma == std::string_view::npos ? std::string_view::npos : comma - pos));
-    if (comma == std::string_view::npos) break;
-    pos = comma + 1;
-  }
-  return list(std::move(items));
+  return list(split_list(text, "classes"));
 }
 
 std::string ClassSelection::text() const {

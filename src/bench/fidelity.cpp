@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "core/check.h"
-#include "eval/datasets.h"
+#include "eval/dataset_protocol.h"
 #include "eval/pixel_metrics.h"
 #include "pixood/model.h"
 #include "pixood/runtime.h"
@@ -18,10 +18,10 @@ FidelityReport measure_fidelity(const FidelityOptions& o, const std::function<vo
   using namespace pixood::eval;
   EvalDatasetOptions dopt;
   dopt.subset = o.subset;
-  EvalDataset ds = EvalDataset::open(parse_dataset_kind(o.dataset), o.root, dopt);
+  EvalDataset ds = EvalDataset::open(o.dataset, o.root, dopt);
   const std::string protocol = o.protocol.empty() ? ds.protocols().front() : o.protocol;
-  ds.check_protocol(protocol);
   const std::vector<std::string> protocols = {protocol};
+  check_protocols(ds.definition(), protocols);
   if (ds.needs_derived_roi(protocols)) ds.set_roi(ds.derive_roi());
 
   std::vector<Precision> precisions = {Precision::FP32};

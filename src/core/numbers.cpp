@@ -3,6 +3,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <type_traits>
@@ -28,11 +29,13 @@ std::string show(T v) {
 }
 
 // The text as typed, for a message: printable ASCII, at most 40 characters.
-std::string quoted(std::string_view text) {
+std::string quoted(std::string_view text, size_t max = 40) {
   std::string out;
-  for (char c : text.substr(0, 40)) out += (c >= 0x20 && c < 0x7f) ? c : '?';
-  return text.size() > 40 ? out + "..." : out;
+  for (char c : text.substr(0, max)) out += (c >= 0x20 && c < 0x7f) ? c : '?';
+  return text.size() > max ? out + "..." : out;
 }
+// A whole list, as typed (lists are longer than numbers).
+std::string printable(std::string_view text) { return quoted(text, 400); }
 
 [[noreturn]] void not_a_number(std::string_view text, std::string_view what, bool integer) {
   fail("{}: '{}' is not {}", what, quoted(text), integer ? "an integer" : "a number");
@@ -87,6 +90,40 @@ template uint32_t parse_number<uint32_t>(std::string_view, std::string_view, uin
 template uint64_t parse_number<uint64_t>(std::string_view, std::string_view, uint64_t, uint64_t);
 template float parse_number<float>(std::string_view, std::string_view, float, float);
 template double parse_number<double>(std::string_view, std::string_view, double, double);
+
+std::vector<std::string> split_list(std::string_view text, std::string_view what) {
+  PIXOOD_CHECK(!text.empty(), "{}: an empty list", what);
+  std::vector<std::string> out;
+  size_t pos = 0;
+  while (true) {
+    const size_t comma = std::min(text.find(',', pos), text.size());
+    std::string_view item = text.substr(pos, comma - pos);
+    item.remove_prefix(std::min(item.find_first_not_of(' '), item.size()));
+    item.remove_suffix(item.size() - std::min(item.find_last_not_of(' ') + 1, item.size()));
+    PIXOOD_CHECK(!item.empty(), "{}: an empty item in the list '{}'", what, printable(text));
+    out.emplace_back(item);
+    if (comma == text.size()) break;
+    pos = comma + 1;
+  }
+  return out;
+}
+
+template <class T>
+std::vector<T> parse_number_list(std::string_view text, std::string_view what, T lo, T hi) {
+  std::vector<T> out;
+  for (const std::string& item : split_list(text, what)) {
+    try {
+      out.push_back(parse_number<T>(item, what, lo, hi));
+    } catch (const Error& e) {
+      fail("{} (in the comma-separated list '{}')", e.what(), printable(text));
+    }
+  }
+  return out;
+}
+
+template std::vector<int> parse_number_list<int>(std::string_view, std::string_view, int, int);
+template std::vector<int64_t> parse_number_list<int64_t>(std::string_view, std::string_view, int64_t, int64_t);
+template std::vector<double> parse_number_list<double>(std::string_view, std::string_view, double, double);
 
 void check_in_range(int64_t value, std::string_view what, int64_t lo, int64_t hi) {
   if (value < lo || value > hi)

@@ -1,4 +1,4 @@
-// Evaluation datasets: mask maps, file listing, Fishyscapes LaF, SMIYC RoadAnomaly21/RoadObstacle21, OSDaR-AR, folders.
+// Evaluation datasets: mask maps, file listing, the dataset registry and what every dataset shares (EvalDataset).
 #include "eval/datasets.h"
 
 #include <fmt/format.h>
@@ -6,38 +6,20 @@
 #include <algorithm>
 #include <cctype>
 #include <charconv>
+#include <mutex>
 #include <set>
 
 #include "core/check.h"
 #include "eval/datasets_internal.h"
 #include "io/regular_file.h"
 #include "io/sha256.h"
+#include "pixood/numbers.h"
 
 namespace pixood::eval {
 
 namespace fs = std::filesystem;
 
 namespace {
-
-constexpr std::array<std::string_view, 6> kKindNames = {"laf", "fs_laf", "ra21", "ro21", "osdar_ar", "folder"};
-const std::vector<std::string> kImageExts = {".png", ".jpg", ".jpeg", ".webp"};
-
-// SMIYC DatasetObstacleTrack.SCENES_ALL and its named splits.
-constexpr std::array<std::string_view, 12> kRo21Scenes = {
-    "curvy-street", "one-way-street", "gravel",     "greyasphalt", "motorway", "paving",
-    "darkasphalt",  "darkasphalt2",   "snowstorm1", "snowstorm2",  "driveway", "validation"};
-constexpr std::array<std::string_view, 6> kRo21Subsets = {"all", "test", "validation", "noNight", "night",
-                                                          "snowstorm"};
-// ObstacleTrack-validation drops these frames of the validation scene.
-constexpr std::array<std::string_view, 10> kRo21ValidationExcluded = {
-    "validation_19", "validation_21", "validation_22", "validation_23", "validation_24",
-    "validation_25", "validation_26", "validation_27", "validation_28", "validation_29"};
-
-bool starts_with(std::string_view s, std::string_view prefix) { return s.substr(0, prefix.size()) == prefix; }
-
-bool ends_with(std::string_view s, std::string_view suffix) {
-  return s.size() >= suffix.size() && s.substr(s.size() - suffix.size()) == suffix;
-}
 
 // 0 / 1 stay, every other value is void (Fishyscapes eval.py, SMIYC labels_semantic).
 void binary_gt(const std::vector<uint16_t>& values, std::vector<uint8_t>& out) {
@@ -64,29 +46,24 @@ void mapped_gt(const std::vector<uint16_t>& values, const MaskMap& map, const st
 
 }  // namespace
 
-std::string_view dataset_kind_name(DatasetKind kind) { return kKindNames[static_cast<size_t>(kind)]; }
-
-DatasetKind parse_dataset_kind(std::string_view name) {
-  for (size_t i = 0; i < kKindNames.size(); ++i)
-    if (kKindNames[i] == name) return static_cast<DatasetKind>(i);
-  fail("unknown dataset '{}' (one of laf, fs_laf, ra21, ro21, osdar_ar, folder)", name);
-}
-
-MaskMap MaskMap::parse(std::string_view text, std::string_view option) {
+MaskMap MaskMap::parse(std::string_view text) {
   MaskMap m;
   auto bad = [&](std::string_view why) -> void {
-    fail("{}: bad mask map '{}': {} (expected value:class pairs like '0:0,255:1,128:255', class 0, 1 or 255, "
+    fail("bad mask map '{}': {} (expected value:class pairs like '0:0,255:1,128:255', class 0, 1 or 255, "
          "'*' for every other value)",
-         option, text, why);
+         text, why);
   };
   if (text.empty()) bad("empty");
-  size_t pos = 0;
-  while (pos <= text.size()) {
-    const size_t comma = std::min(text.find(',', pos), text.size());
-    const std::string_view item = text.substr(pos, comma - pos);
+  std::vector<std::string> items;
+  try {
+    items = split_list(text, "mask map");
+  } catch (const Error& e) {
+    bad(e.what());
+  }
+  for (const std::string& item : items) {
     const size_t colon = item.find(':');
-    if (colon == std::string_view::npos) bad(fmt::format("'{}' has no ':'", item));
-    const std::string_view key = item.substr(0, colon), val = item.substr(colon + 1);
+    if (colon == std::string::npos) bad(fmt::format("'{}' has no ':'", item));
+    const std::string_view key = std::string_view(item).substr(0, colon), val = std::string_view(item).substr(colon + 1);
     unsigned cls = 0;
     auto [pv, ev] = std::from_chars(val.data(), val.data() + val.size(), cls);
     if (ev != std::errc() || pv != val.data() + val.size() || val.empty()) bad(fmt::format("class '{}'", val));
@@ -101,8 +78,6 @@ MaskMap MaskMap::parse(std::string_view text, std::string_view option) {
         bad(fmt::format("value '{}' is not an integer in 0..65535", key));
       if (!m.values_.emplace(v, static_cast<uint8_t>(cls)).second) bad(fmt::format("value {} given twice", v));
     }
-    if (comma == text.size()) break;
-    pos = comma + 1;
   }
   return m;
 }
@@ -152,6 +127,10 @@ std::vector<fs::path> list_files(const fs::path& dir, const std::vector<std::str
   return out;
 }
 
+bool ends_with(std::string_view s, std::string_view suffix) {
+  return s.size() >= suffix.size() && s.substr(s.size() - suffix.size()) == suffix;
+}
+
 void require_dir(const fs::path& path, std::string_view what) {
   PIXOOD_CHECK(fs::is_directory(path), "{}: folder '{}' not found", what, path.string());
 }
@@ -173,201 +152,161 @@ std::vector<uint16_t> label_values(const RawImage& raw) {
   return v;
 }
 
-bool ro21_keeps(std::string_view subset, std::string_view fid) {
-  const std::string_view scene = fid.substr(0, fid.find('_'));
-  auto in = [&](std::initializer_list<std::string_view> scenes) {
-    return std::find(scenes.begin(), scenes.end(), scene) != scenes.end();
+RoiMask read_roi(const std::string& path) {
+  const RawImage raw = read_image(path);
+  const std::vector<uint16_t> v = label_values(raw);
+  RoiMask r;
+  r.width = raw.width;
+  r.height = raw.height;
+  r.source = path;
+  r.inside.resize(v.size());
+  for (size_t i = 0; i < v.size(); ++i) r.inside[i] = v[i] != 0 ? 1 : 0;
+  return r;
+}
+
+void DatasetProtocol::ground_truth(const EvalDataset& dataset, const std::string& file, const RawImage& raw,
+                                   const std::vector<uint16_t>& values, std::span<const std::string> /*protocols*/,
+                                   std::vector<GroundTruth>& out) const {
+  const std::optional<MaskMap>& map = dataset.mask_map();
+  if (map && raw.channels >= 3) {
+    const auto ch = static_cast<size_t>(raw.channels);
+    for (size_t p = 0; p < values.size(); ++p)
+      PIXOOD_CHECK(raw.samples[p * ch] == raw.samples[p * ch + 1] && raw.samples[p * ch] == raw.samples[p * ch + 2],
+                   "{}: a colour mask (pixel {} is not gray); masks must be single-valued per pixel", file, p);
+  }
+  if (map) mapped_gt(values, *map, file, out[0].labels);
+  else binary_gt(values, out[0].labels);
+  for (size_t k = 1; k < out.size(); ++k) out[k].labels = out[0].labels;
+}
+
+RoiMask DatasetProtocol::derive_roi(std::span<const std::string> /*labels*/,
+                                    const std::function<void(int64_t, int64_t)>& /*progress*/) const {
+  fail("{} has no derived ROI", name());
+}
+
+// ---- the registry ----
+
+// The built-in datasets, one file each under eval/datasets/ defining NAME_dataset(); the list's order is the help's.
+#define PIXOOD_BUILTIN_DATASETS(X) X(laf) X(fs_laf) X(ra21) X(ro21) X(osdar_ar) X(folder)
+
+#define PIXOOD_DECLARE_DATASET(n) const DatasetProtocol& n##_dataset();
+PIXOOD_BUILTIN_DATASETS(PIXOOD_DECLARE_DATASET)
+#undef PIXOOD_DECLARE_DATASET
+
+namespace {
+
+struct Registry {
+  std::mutex mutex;
+  std::vector<const DatasetProtocol*> datasets;
+  std::vector<std::unique_ptr<DatasetProtocol>> owned;  // registered at run time
+};
+
+Registry& registry() {
+  static Registry* r = [] {
+    auto* reg = new Registry;  // never destroyed: datasets may be used by static destructors' callers
+#define PIXOOD_LIST_DATASET(n) reg->datasets.push_back(&n##_dataset());
+    PIXOOD_BUILTIN_DATASETS(PIXOOD_LIST_DATASET)
+#undef PIXOOD_LIST_DATASET
+    return reg;
+  }();
+  return *r;
+}
+
+// "a, b or c"
+std::string joined(const std::vector<std::string>& names, std::string_view last) {
+  std::string s;
+  for (size_t i = 0; i < names.size(); ++i)
+    s += (i == 0 ? "" : i + 1 == names.size() ? std::string(last) : std::string(", ")) + names[i];
+  return s;
+}
+
+}  // namespace
+
+const DatasetProtocol& find_dataset(std::string_view name) {
+  Registry& r = registry();
+  std::lock_guard lock(r.mutex);
+  for (const DatasetProtocol* d : r.datasets)
+    if (d->name() == name) return *d;
+  std::vector<std::string> names;
+  for (const DatasetProtocol* d : r.datasets) names.emplace_back(d->name());
+  fail("unknown dataset '{}' (one of {})", name, joined(names, ", "));
+}
+
+std::vector<std::string> dataset_names() {
+  Registry& r = registry();
+  std::lock_guard lock(r.mutex);
+  std::vector<std::string> names;
+  for (const DatasetProtocol* d : r.datasets) names.emplace_back(d->name());
+  return names;
+}
+
+void register_dataset(std::unique_ptr<DatasetProtocol> dataset) {
+  PIXOOD_CHECK(dataset != nullptr, "register_dataset: no dataset");
+  Registry& r = registry();
+  std::lock_guard lock(r.mutex);
+  for (const DatasetProtocol* d : r.datasets)
+    PIXOOD_CHECK(d->name() != dataset->name(), "register_dataset: a dataset named '{}' is registered already",
+                 dataset->name());
+  r.datasets.push_back(dataset.get());
+  r.owned.push_back(std::move(dataset));
+}
+
+void check_dataset_inputs(const DatasetProtocol& dataset, const EvalDatasetOptions& o, const DatasetInputNames& n) {
+  const DatasetInputs has = dataset.inputs();
+  const auto check = [&](bool given, bool DatasetInputs::*field, std::string_view option) {
+    if (!given || has.*field) return;
+    std::vector<std::string> takers;
+    for (const std::string& name : dataset_names())
+      if (find_dataset(name).inputs().*field) takers.push_back(name);
+    fail("{} applies to {} only", option, joined(takers, " and "));
   };
-  if (std::find(kRo21Scenes.begin(), kRo21Scenes.end(), scene) == kRo21Scenes.end()) return false;
-  if (subset == "all") return true;
-  if (subset == "test") return !in({"snowstorm1", "snowstorm2", "driveway", "validation"});
-  if (subset == "noNight") return !in({"driveway"});
-  if (subset == "night") return in({"driveway"});
-  if (subset == "snowstorm") return in({"snowstorm1", "snowstorm2"});
-  if (subset == "validation") {
-    if (!in({"validation"})) return false;
-    for (std::string_view p : kRo21ValidationExcluded)
-      if (starts_with(fid, p)) return false;
-    return true;
-  }
-  fail("ro21: unknown subset '{}'", subset);
+  check(!o.roi_path.empty(), &DatasetInputs::roi, n.roi);
+  check(o.mask_map.has_value(), &DatasetInputs::mask_map, n.mask_map);
+  check(!o.mask_suffix.empty(), &DatasetInputs::mask_suffix, n.mask_suffix);
+  check(!o.laf_root.empty(), &DatasetInputs::laf_root, n.laf_root);
 }
 
-std::span<const std::string_view> ro21_subsets() { return kRo21Subsets; }
-
-// Fishyscapes LaF: RbA's `fishyscapes_lostandfound/<NNNN>_<lafid>_labels.png` + `laf_images/<lafid>_leftImg8bit.png`,
-// or SMIYC's `labels/<subset>/<lafid>_fishy-labels.png` with images in `images/` or a LaF root.
-void DatasetBuilder::fs_laf(EvalDataset& d, const EvalDatasetOptions& o) {
-  const fs::path root(d.root_);
-  d.protocols_ = {"labels"};
-  std::vector<std::pair<std::string, std::string>> found;  // (lafid, label path)
-  std::vector<fs::path> image_dirs;
-  if (fs::is_directory(root / "fishyscapes_lostandfound")) {
-    PIXOOD_CHECK(o.subset.empty() || o.subset == "all", "fs_laf: the RbA layout has no subsets (got --subset {})",
-                 o.subset);
-    d.layout_ = "RbA: fishyscapes_lostandfound/<NNNN>_<lafid>_labels.png + laf_images/<lafid>_leftImg8bit.png";
-    d.subset_ = "all";
-    for (const fs::path& rel : list_files(root / "fishyscapes_lostandfound", {".png"}, false)) {
-      const std::string f = rel.filename().string();
-      PIXOOD_CHECK(f.size() > 5 + 11 && f[4] == '_' && ends_with(f, "_labels.png"),
-                   "fs_laf: label file '{}' is not named <NNNN>_<lafid>_labels.png", (root / rel).string());
-      found.emplace_back(f.substr(5, f.size() - 5 - 11), (root / "fishyscapes_lostandfound" / rel).string());
-    }
-    image_dirs.push_back(root / "laf_images");
-  } else if (fs::is_directory(root / "labels")) {
-    d.subset_ = o.subset.empty() ? "val" : o.subset;
-    d.layout_ = fmt::format("SMIYC: labels/{}/<lafid>_fishy-labels.png + images/<lafid>_leftImg8bit.*", d.subset_);
-    require_dir(root / "labels" / d.subset_, "fs_laf (SMIYC layout, --subset names the labels/ subfolder)");
-    for (const fs::path& rel : list_files(root / "labels" / d.subset_, {".png"}, false)) {
-      const std::string f = rel.filename().string();
-      if (!ends_with(f, "_fishy-labels.png")) continue;
-      found.emplace_back(f.substr(0, f.size() - 17), (root / "labels" / d.subset_ / rel).string());
-    }
-    image_dirs.push_back(root / "images");
-  } else {
-    fail("fs_laf: '{}' has neither fishyscapes_lostandfound/ (RbA layout) nor labels/ (SMIYC layout)", d.root_);
-  }
-  for (const auto& [lafid, label] : found) {
-    EvalFrame f;
-    f.name = lafid + "_leftImg8bit";
-    f.id = f.name;
-    f.label_path = label;
-    if (!o.laf_root.empty()) {
-      const std::optional<LafId> id = parse_laf_id(lafid);
-      PIXOOD_CHECK(id.has_value(), "fs_laf: '{}' does not name a LostAndFound frame", label);
-      for (const char* split : {"test", "train"}) {
-        f.image_path = first_existing(fs::path(o.laf_root) / "leftImg8bit" / split / id->scene_folder() / f.name,
-                                      kImageExts);
-        if (!f.image_path.empty()) break;
-      }
-    }
-    for (size_t k = 0; k < image_dirs.size() && f.image_path.empty(); ++k)
-      f.image_path = first_existing(image_dirs[k] / f.name, kImageExts);
-    d.frames_.push_back(std::move(f));
-  }
+void check_protocols(const DatasetProtocol& dataset, std::span<const std::string> protocols, std::string_view what) {
+  const std::vector<std::string> valid = dataset.protocols();
+  for (const std::string& p : protocols)
+    PIXOOD_CHECK(std::find(valid.begin(), valid.end(), p) != valid.end(), "{} {}: {} has the protocol(s) {}", what, p,
+                 dataset.name(), joined(valid, ", "));
 }
 
-// SMIYC `dataset_AnomalyTrack` / `dataset_ObstacleTrack`: images/<fid>.<jpg|webp|png> and
-// labels_masks/<fid>_labels_semantic.png (0 usual, 1 anomaly, 255 void). Images without labels are the held-out test.
-void DatasetBuilder::smiyc(EvalDataset& d, const EvalDatasetOptions& o) {
-  const fs::path root(d.root_);
-  const bool obstacle = d.kind_ == DatasetKind::Ro21;
-  const std::string what = obstacle ? "ro21" : "ra21";
-  require_dir(root / "images", what + " (SMIYC layout images/ + labels_masks/)");
-  require_dir(root / "labels_masks", what + " (SMIYC layout images/ + labels_masks/)");
-  d.protocols_ = {"labels"};
-  d.subset_ = o.subset.empty() ? "all" : o.subset;
-  if (obstacle) {
-    PIXOOD_CHECK(std::find(kRo21Subsets.begin(), kRo21Subsets.end(), d.subset_) != kRo21Subsets.end(),
-                 "ro21: unknown subset '{}' (all, test, validation, noNight, night, snowstorm)", d.subset_);
-  } else {
-    PIXOOD_CHECK(d.subset_ == "all", "ra21: unknown subset '{}' (all)", d.subset_);
-  }
-  // SMIYC globs one image format per track; take the first extension that has files.
-  const std::vector<std::string> order =
-      obstacle ? std::vector<std::string>{".webp", ".png", ".jpg", ".jpeg"} : std::vector<std::string>{".jpg", ".jpeg", ".png", ".webp"};
-  std::vector<fs::path> images;
-  std::string ext_used;
-  for (const std::string& ext : order) {
-    images = list_files(root / "images", {ext}, false);
-    if (!images.empty()) {
-      ext_used = ext;
-      break;
-    }
-  }
-  d.layout_ = fmt::format("SMIYC: images/<fid>{} + labels_masks/<fid>_labels_semantic.png", ext_used);
-  for (const fs::path& rel : images) {
-    const std::string fid = rel.stem().string();
-    if (obstacle && !ro21_keeps(d.subset_, fid)) continue;
-    const fs::path label = root / "labels_masks" / (fid + "_labels_semantic.png");
-    if (!fs::is_regular_file(label)) {
-      ++d.unlabeled_;
-      continue;
-    }
-    d.frames_.push_back({fid, fid, (root / "images" / rel).string(), label.string()});
-  }
-}
+// ---- EvalDataset ----
 
-// OSDaR-AR images/<seq>/<frame>.png + masks/<seq>/<frame>.png, or a generic images/ + masks/ folder pair.
-void DatasetBuilder::folder(EvalDataset& d, const EvalDatasetOptions& o) {
-  const fs::path root(d.root_);
-  const bool osdar = d.kind_ == DatasetKind::OsdarAr;
-  const std::string what = osdar ? "osdar_ar (images/<seq>/<frame> + masks/<seq>/<frame>.png)"
-                                 : "folder (images/ + masks/)";
-  // masks/, or labels/ (the name fit's folder dataset used): one folder dataset layout for both commands.
-  std::error_code ec;
-  const bool has_masks = fs::is_directory(root / "masks", ec), has_labels = fs::is_directory(root / "labels", ec);
-  PIXOOD_CHECK(!(has_masks && has_labels), "{}: '{}' has both masks/ and labels/; keep one (masks/ is the name, "
-               "labels/ the older one)", dataset_kind_name(d.kind_), root.string());
-  const std::string masks_dir = has_labels ? "labels" : "masks";
-  require_dir(root / "images", what);
-  require_dir(root / masks_dir, what);
-  PIXOOD_CHECK(o.subset.empty() || o.subset == "all", "{}: no subsets (got --subset {})",
-               dataset_kind_name(d.kind_), o.subset);
-  d.subset_ = "all";
-  d.protocols_ = {osdar ? "full" : "labels"};
-  d.mask_map_ = MaskMap::parse(o.mask_map.empty() ? (osdar ? "0:0,*:1" : "0:0,1:1,*:255") : o.mask_map);
-  const std::string suffix = osdar ? "" : o.mask_suffix;
-  d.layout_ = fmt::format("images/<rel>.<png|jpg> + {}/<rel>{}.png, mask map {}", masks_dir, suffix,
-                          d.mask_map_->text());
-  for (const fs::path& rel : list_files(root / "images", {".png", ".jpg", ".jpeg"}, true)) {
-    fs::path stem = rel;
-    stem.replace_extension();
-    fs::path mask = root / masks_dir / stem;
-    mask += suffix + ".png";
-    PIXOOD_CHECK(fs::is_regular_file(mask), "{}: image '{}' has no mask '{}'", dataset_kind_name(d.kind_),
-                 (root / "images" / rel).string(), mask.string());
-    d.frames_.push_back({stem.generic_string(), rel.stem().string(), (root / "images" / rel).string(), mask.string()});
-  }
-}
-
-EvalDataset EvalDataset::open(DatasetKind kind, const std::string& root, const EvalDatasetOptions& options) {
-  PIXOOD_CHECK(fs::is_directory(root), "--root '{}' is not a folder", root);
+EvalDataset EvalDataset::open(std::string_view name, const std::string& root, const EvalDatasetOptions& options) {
+  const DatasetProtocol& def = find_dataset(name);
+  PIXOOD_CHECK(fs::is_directory(root), "the dataset root '{}' is not a folder", root);
+  check_dataset_inputs(def, options);
+  DatasetListing l = def.list(root, options);
   EvalDataset d;
-  d.kind_ = kind;
+  d.definition_ = &def;
   d.root_ = root;
-  PIXOOD_CHECK(options.mask_map.empty() || kind == DatasetKind::OsdarAr || kind == DatasetKind::Folder,
-               "--mask-map applies to osdar_ar and folder only");
-  PIXOOD_CHECK(options.roi_path.empty() || kind == DatasetKind::Laf, "--roi applies to laf only");
-  switch (kind) {
-    case DatasetKind::Laf: DatasetBuilder::laf(d, options); break;
-    case DatasetKind::FsLaf: DatasetBuilder::fs_laf(d, options); break;
-    case DatasetKind::Ra21:
-    case DatasetKind::Ro21: DatasetBuilder::smiyc(d, options); break;
-    case DatasetKind::OsdarAr:
-    case DatasetKind::Folder: DatasetBuilder::folder(d, options); break;
-  }
-  PIXOOD_CHECK(!d.frames_.empty(), "{}: no labelled frame under '{}' (layout {}, subset {})", dataset_kind_name(kind),
-               root, d.layout_, d.subset_);
+  d.subset_ = std::move(l.subset);
+  d.layout_ = std::move(l.layout);
+  d.frames_ = std::move(l.frames);
+  d.roi_labels_ = std::move(l.roi_labels);
+  d.unlabeled_ = l.unlabeled;
+  d.mask_map_ = std::move(l.mask_map);
+  d.protocols_ = def.protocols();
+  PIXOOD_CHECK(!d.frames_.empty(), "{}: no labelled frame under '{}' (layout {}, subset {})", name, root, d.layout_,
+               d.subset_);
   std::set<std::string> ids;
   for (const EvalFrame& f : d.frames_)
-    PIXOOD_CHECK(ids.insert(f.id).second, "{}: two frames with the id '{}'", dataset_kind_name(kind), f.id);
+    PIXOOD_CHECK(ids.insert(f.id).second, "{}: two frames with the id '{}'", name, f.id);
   if (!options.roi_path.empty()) d.set_roi(read_roi(options.roi_path));
   return d;
 }
 
-std::string EvalDataset::protocol_description(std::string_view protocol) const {
-  if (kind_ == DatasetKind::Laf && protocol == "road")
-    return "road region: 0 = free space (labelIds 1), 1 = objects (labelIds 2-200), everything else void";
-  if (kind_ == DatasetKind::Laf && protocol == "full")
-    return fmt::format("full frame: 0 inside the ROI ({}), 1 = objects (labelIds 2-200), void outside the ROI",
-                       roi_ ? roi_->source : "derived from the labels' ego-vehicle band");
-  if (kind_ == DatasetKind::FsLaf) return "Fishyscapes labels: 0 = in-distribution, 1 = anomaly, anything else void";
-  if (kind_ == DatasetKind::Ra21 || kind_ == DatasetKind::Ro21)
-    return "SMIYC labels_semantic: 0 = usual, 1 = anomaly, anything else void";
-  return fmt::format("{}: mask values mapped by {}", kind_ == DatasetKind::OsdarAr ? "full frame" : "masks",
-                     mask_map_ ? mask_map_->text() : "?");
-}
+std::string_view EvalDataset::name() const { return definition_->name(); }
 
-void EvalDataset::check_protocol(std::string_view protocol) const {
-  if (std::find(protocols_.begin(), protocols_.end(), protocol) != protocols_.end()) return;
-  std::string valid;
-  for (const std::string& p : protocols_) valid += (valid.empty() ? "" : ", ") + p;
-  fail("--protocol {}: {} has the protocol(s) {}", protocol, dataset_kind_name(kind_), valid);
+std::string EvalDataset::protocol_description(std::string_view protocol) const {
+  return definition_->describe_protocol(protocol, *this);
 }
 
 bool EvalDataset::needs_derived_roi(std::span<const std::string> protocols) const {
-  return kind_ == DatasetKind::Laf && !roi_ && std::find(protocols.begin(), protocols.end(), "full") != protocols.end();
+  return !roi_ && definition_->needs_roi(protocols);
 }
 
 void EvalDataset::set_roi(RoiMask roi) {
@@ -377,8 +316,7 @@ void EvalDataset::set_roi(RoiMask roi) {
 }
 
 RoiMask EvalDataset::derive_roi(const std::function<void(int64_t, int64_t)>& progress) const {
-  PIXOOD_CHECK(kind_ == DatasetKind::Laf, "only LostAndFound has a derived ROI");
-  return derive_laf_roi(split_labels_, progress);
+  return definition_->derive_roi(roi_labels_, progress);
 }
 
 std::vector<GroundTruth> EvalDataset::ground_truth(size_t i, std::span<const std::string> protocols) const {
@@ -390,20 +328,8 @@ std::vector<GroundTruth> EvalDataset::ground_truth(size_t i, std::span<const std
     g.width = raw.width;
     g.height = raw.height;
   }
-  for (const std::string& p : protocols) check_protocol(p);
-  if (kind_ == DatasetKind::Laf) {
-    DatasetBuilder::laf_ground_truth(*this, f.label_path, values, protocols, out);
-    return out;
-  }
-  if (mask_map_ && raw.channels >= 3) {
-    const auto ch = static_cast<size_t>(raw.channels);
-    for (size_t p = 0; p < values.size(); ++p)
-      PIXOOD_CHECK(raw.samples[p * ch] == raw.samples[p * ch + 1] && raw.samples[p * ch] == raw.samples[p * ch + 2],
-                   "{}: a colour mask (pixel {} is not gray); masks must be single-valued per pixel", f.label_path, p);
-  }
-  if (mask_map_) mapped_gt(values, *mask_map_, f.label_path, out[0].labels);
-  else binary_gt(values, out[0].labels);
-  for (size_t k = 1; k < out.size(); ++k) out[k].labels = out[0].labels;
+  check_protocols(*definition_, protocols);
+  definition_->ground_truth(*this, f.label_path, raw, values, protocols, out);
   return out;
 }
 
@@ -419,9 +345,9 @@ std::set<uint32_t> EvalDataset::raw_label_values(size_t first, size_t count) con
   return seen;
 }
 
-std::string EvalDataset::split_labels_stamp() const {
+std::string EvalDataset::roi_labels_stamp() const {
   std::string all;
-  for (const std::string& p : split_labels_) {
+  for (const std::string& p : roi_labels_) {
     const std::optional<FileStamp> st = file_stamp(p);
     all += st ? fmt::format("{}:{}:{}:{}\n", p, st->bytes, st->mtime_ns, st->ctime_ns) : p + ":missing\n";
   }
@@ -430,7 +356,7 @@ std::string EvalDataset::split_labels_stamp() const {
 
 nlohmann::json EvalDataset::describe() const {
   nlohmann::json j;
-  j["dataset"] = dataset_kind_name(kind_);
+  j["dataset"] = name();
   j["root"] = fs::path(root_).lexically_normal().string();  // as given: a report names no machine's absolute paths
   j["subset"] = subset_;
   j["layout"] = layout_;
@@ -443,20 +369,7 @@ nlohmann::json EvalDataset::describe() const {
   for (const std::string& name : protocols_) p[name] = protocol_description(name);
   j["protocols"] = p;
   if (mask_map_) j["mask_map"] = mask_map_->text();
-  if (kind_ == DatasetKind::Laf) {
-    nlohmann::json r;
-    r["source"] = roi_ ? roi_->source : "not set";
-    if (roi_) {
-      const PixelCounts c = count_pixels(roi_->inside);
-      r["size"] = {roi_->width, roi_->height};
-      r["excluded_pixels"] = c.negatives;  // count_pixels counts the 0s (outside) as "negatives"
-    }
-    r["derivation"] = fmt::format(
-        "bottom 1/{} of the frame: per column, pixels below the lowest non-zero labelId of any frame of the split "
-        "are void; columns without one take the nearest column's cut",
-        kRoiBandDivisor);
-    j["roi"] = r;
-  }
+  definition_->describe(*this, j);
   return j;
 }
 

@@ -36,7 +36,7 @@ struct EvalRun {
   std::vector<std::string> protocols;
   std::vector<Compat> compat;
   bool smiyc_bins = false;
-  std::string track;
+  Track track = Track::Anomaly;
   int workers = 1;
   int64_t frames_left = -1;  // --max-frames budget; -1 = unlimited
   std::vector<std::string> frame_ids;  // of the frames this process evaluates: first, first + 1, ...

@@ -193,6 +193,12 @@ std::optional<Compat> compat_from_name(std::string_view name) {
   return std::nullopt;
 }
 
+Compat parse_compat(std::string_view name) {
+  const std::optional<Compat> c = compat_from_name(name);
+  PIXOOD_CHECK(c.has_value(), "'{}' is not exact, smiyc or ood_metrics", name);
+  return *c;
+}
+
 uint16_t f16_order_key(uint16_t h) {
   if (h == 0x8000u) h = 0;
   return static_cast<uint16_t>(h & 0x8000u ? ~h : h | 0x8000u);

@@ -19,6 +19,8 @@ namespace pixood::eval {
 enum class Compat : uint8_t { Exact, OodMetrics, Smiyc };
 std::string_view compat_name(Compat compat);  // "exact", "ood_metrics", "smiyc"
 std::optional<Compat> compat_from_name(std::string_view name);
+// compat_from_name or an Error "'x' is not exact, smiyc or ood_metrics".
+Compat parse_compat(std::string_view name);
 
 // Metrics of one pooled curve. Rates and AP are fractions in [0, 1]; thresholds are scores (a pixel is positive when
 // score >= threshold). Quantities that need positives (AP, F1) or both classes (AUROC, FPR95) are NaN without them.

@@ -16,6 +16,7 @@
 #include "core/check.h"
 #include "core/limits.h"
 #include "pixood/numbers.h"
+#include "eval/dataset_protocol.h"
 #include "eval/eval_run.h"
 #include "io/atomic_file.h"
 #include "io/json_file.h"
@@ -28,37 +29,24 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::vector<std::string> split_list(const std::string& text, const std::string& option) {
-  std::vector<std::string> out;
-  size_t pos = 0;
-  while (pos <= text.size()) {
-    const size_t comma = std::min(text.find(',', pos), text.size());
-    std::string item = text.substr(pos, comma - pos);
-    item.erase(0, item.find_first_not_of(' '));
-    item.erase(item.find_last_not_of(' ') + 1);
-    PIXOOD_CHECK(!item.empty(), "{}: empty item in '{}'", option, text);
-    if (std::find(out.begin(), out.end(), item) == out.end()) out.push_back(item);
-    if (comma == text.size()) break;
-    pos = comma + 1;
-  }
+// The items in their first order, duplicates dropped: "--sizes 640,640" is one run.
+template <class T>
+std::vector<T> unique_in_order(const std::vector<T>& items) {
+  std::vector<T> out;
+  for (const T& v : items)
+    if (std::find(out.begin(), out.end(), v) == out.end()) out.push_back(v);
   return out;
+}
+
+template <class T, class Name>
+std::string joined(const std::vector<T>& items, Name name) {
+  std::string s;
+  for (const T& v : items) s += (s.empty() ? "" : ",") + std::string(name(v));
+  return s;
 }
 
 void log(const EvalRun& s, const std::string& message) {
   if (s.args.log) s.args.log(message);
-}
-
-// "a,b" → {1, 2}; errors name the option.
-std::vector<int> parse_ints(const std::string& text, const std::string& option) {
-  std::vector<int> out;
-  for (const std::string& item : split_list(text, option)) {
-    try {
-      out.push_back(parse_number<int>(item, option));
-    } catch (const Error& e) {
-      fail("{} (in the comma-separated list '{}')", e.what(), text);
-    }
-  }
-  return out;
 }
 
 // The absolute, normal form of a folder path: "maps/" and "maps" are one folder.
@@ -80,15 +68,11 @@ void write_json_file(const fs::path& path, const nlohmann::json& j) {
   write_file_atomic(path.string(), j.dump(2) + "\n");
 }
 
-SegmentConfig segment_config(const std::string& track, double threshold) {
-  return track == "anomaly" ? SegmentConfig::anomaly_track(threshold) : SegmentConfig::obstacle_track(threshold);
-}
-
 // The run's identity for resuming: what its numbers depend on.
 nlohmann::json run_fingerprint(const EvalRun& s, const Run& run) {
   nlohmann::json j;
   j["version"] = 2;  // 2: frames carry the stamps of their files (RunState), maps may be rescaled
-  j["dataset"] = dataset_kind_name(s.dataset.kind());
+  j["dataset"] = s.dataset.name();
   j["root"] = normal_dir(s.dataset.root());
   j["subset"] = s.dataset.subset();
   j["frames"] = s.dataset.frames().size();
@@ -106,7 +90,7 @@ nlohmann::json run_fingerprint(const EvalRun& s, const Run& run) {
     j["backend"] = name(s.args.backend);
     j["precision"] = name(s.args.precision);
     const std::optional<FileStamp> m = file_stamp(run.model);
-    PIXOOD_CHECK(m.has_value(), "--model '{}' is not a regular file", run.model);
+    PIXOOD_CHECK(m.has_value(), "model '{}' is not a regular file", run.model);
     j["model_bytes"] = m->bytes;
     j["model_mtime_ns"] = m->mtime_ns;  // since 1970; each frame's own files are in its stamp
   }
@@ -246,7 +230,7 @@ RunResult execute_run(EvalRun& s, Run& run, const fs::path& out) {
   if (s.args.segments) {
     std::vector<SegmentConfig> configs;
     for (size_t k = 0; k < s.protocols.size(); ++k)
-      configs.push_back(segment_config(s.track, state.pixels(k).metrics(Compat::Smiyc).best_f1_threshold));
+      configs.push_back(SegmentConfig::of_track(s.track, state.pixels(k).metrics(Compat::Smiyc).best_f1_threshold));
     state.start_segments(configs);
     std::string why;
     if (!state.restore_segments(run.state_dir.string(), s.frame_ids, &why)) {
@@ -265,7 +249,8 @@ RunResult execute_run(EvalRun& s, Run& run, const fs::path& out) {
   RunResult result;
   result.run = run.info;
   for (size_t k = 0; k < s.protocols.size(); ++k)
-    result.protocols.push_back(protocol_result(state, k, s.compat, s.args.segments ? s.track : std::string()));
+    result.protocols.push_back(
+        protocol_result(state, k, s.compat, s.args.segments ? std::string(track_name(s.track)) : std::string()));
   overlays(s, run, result, det ? &*det : nullptr, out);
   remove_stale_overlays(out.string(), result);
   if (det && run.maps && !s.args.keep_maps) {
@@ -280,9 +265,9 @@ void prepare_roi(EvalRun& s, const fs::path& out) {
   if (!s.dataset.needs_derived_roi(s.protocols)) return;
   const fs::path png = out / "roi_derived.png", meta = out / "state" / "roi_derived.json";
   nlohmann::json key = {{"root", normal_dir(s.dataset.root())},
-                        {"split", s.dataset.subset().rfind("test", 0) == 0 ? "test" : "train"},
-                        {"band_divisor", kRoiBandDivisor},
-                        {"labels", s.dataset.split_labels_stamp()}};  // replaced labels derive it again
+                        {"dataset", s.dataset.name()},
+                        {"derivation", s.dataset.definition().roi_derivation()},
+                        {"labels", s.dataset.roi_labels_stamp()}};  // replaced labels derive it again
   if (fs::exists(png) && read_json_or_null(meta) == key) {
     RoiMask roi = read_roi(png.string());
     roi.source = "derived";
@@ -305,16 +290,15 @@ void prepare_roi(EvalRun& s, const fs::path& out) {
 
 std::vector<Run> make_runs(const EvalOptions& a, const fs::path& out) {
   std::vector<std::string> sources = a.models.empty() ? a.scores : a.models;
-  PIXOOD_CHECK(a.names.empty() || a.names.size() == sources.size(), "--name: {} name(s) for {} source(s)",
+  PIXOOD_CHECK(a.names.empty() || a.names.size() == sources.size(), "names: {} name(s) for {} source(s)",
                a.names.size(), sources.size());
   std::vector<int> sizes = {0};
   if (!a.sizes.empty()) {
-    sizes = parse_ints(a.sizes, "--sizes");
-    for (int v : sizes) PIXOOD_CHECK(v > 0, "--sizes: {} is not a positive resolution label", v);
+    sizes = unique_in_order(a.sizes);
+    for (int v : sizes) PIXOOD_CHECK(v > 0, "sizes: {} is not a positive resolution label", v);
   }
-  const std::vector<std::string> scorings = split_list(a.scoring, "--scoring");
-  for (const std::string& v : scorings)
-    PIXOOD_CHECK(v == "lut" || v == "exact" || v == "baseline", "--scoring: '{}' is not lut, exact or baseline", v);
+  PIXOOD_CHECK(!a.scorings.empty() || a.models.empty(), "scorings: no scoring variant to run the models with");
+  const std::vector<Scoring> scorings = unique_in_order(a.scorings);
   std::vector<Run> runs;
   for (size_t k = 0; k < sources.size(); ++k) {
     const std::string& src = sources[k];
@@ -326,9 +310,10 @@ std::vector<Run> make_runs(const EvalOptions& a, const fs::path& out) {
       runs.push_back(std::move(r));
       continue;
     }
-    PIXOOD_CHECK(fs::is_regular_file(src), "--model '{}' does not exist", src);
+    PIXOOD_CHECK(fs::is_regular_file(src), "model '{}' does not exist", src);
     for (int size : sizes)
-      for (const std::string& scoring : scorings) {
+      for (const Scoring variant : scorings) {
+        const std::string scoring(pixood::name(variant));
         Run r;
         r.model = src;
         const std::string id = size ? fmt::format("{}-s{}-{}", name, size, scoring) : fmt::format("{}-{}", name, scoring);
@@ -352,25 +337,25 @@ nlohmann::json settings_json(const EvalOptions& a, const EvalRun& s) {
   nlohmann::json compat = nlohmann::json::array();
   for (Compat c : s.compat) compat.push_back(compat_name(c));
   return {{"pixood_version", version()},
-          {"dataset", a.dataset},
+          {"dataset", s.dataset.name()},
           {"root", fs::path(a.root).lexically_normal().string()},
           {"subset", s.dataset.subset()},
           {"protocols", s.protocols},
           {"roi", a.roi},
-          {"mask_map", a.mask_map},
+          {"mask_map", a.mask_map ? a.mask_map->text() : ""},
           {"mask_suffix", a.mask_suffix},
           {"laf_root", a.laf_root},
           {"models", a.models},
           {"scores", a.scores},
           {"names", a.names},
-          {"sizes", a.sizes},
-          {"scoring", a.models.empty() ? "" : a.scoring},
+          {"sizes", joined(a.sizes, [](int v) { return std::to_string(v); })},
+          {"scoring", a.models.empty() ? "" : joined(a.scorings, [](Scoring v) { return name(v); })},
           {"classes", a.classes.text()},
           {"backend", name(a.backend)},
           {"precision", name(a.precision)},
           {"compat", compat},
           {"segments", a.segments},
-          {"track", a.segments ? s.track : ""},
+          {"track", a.segments ? track_name(s.track) : ""},
           {"worst", a.worst},
           {"threads", a.threads},
           {"score_quantisation", "float16 histograms (exact for float16 scores; score maps off the float16 grid are "
@@ -383,31 +368,22 @@ EvalSummary run_eval(const EvalOptions& a) {
   const auto t0 = std::chrono::steady_clock::now();
   PIXOOD_CHECK(!(a.models.empty() && a.scores.empty()), "eval: no models and no score folders to evaluate");
   PIXOOD_CHECK(a.models.empty() || a.scores.empty(), "eval: give models or score folders, not both");
-  const DatasetKind kind = parse_dataset_kind(a.dataset);
   EvalDatasetOptions dopt;
   dopt.subset = a.subset;
   dopt.roi_path = a.roi;
   dopt.mask_map = a.mask_map;
   dopt.mask_suffix = a.mask_suffix;
   dopt.laf_root = a.laf_root;
-  PIXOOD_CHECK(a.mask_suffix.empty() || kind == DatasetKind::Folder, "--mask-suffix applies to folder only");
-  PIXOOD_CHECK(a.laf_root.empty() || kind == DatasetKind::FsLaf, "--laf-root applies to fs_laf only");
-  EvalRun s{a, EvalDataset::open(kind, a.root, dopt), {}, {}, false, {}, 1, a.max_frames, {}};
-  s.protocols = a.protocol.empty() ? std::vector<std::string>{s.dataset.protocols()[0]}
-                                   : split_list(a.protocol, "--protocol");
-  for (const std::string& p : s.protocols) s.dataset.check_protocol(p);
-  for (const std::string& c : split_list(a.compat, "--compat")) {
-    const std::optional<Compat> v = compat_from_name(c);
-    PIXOOD_CHECK(v.has_value(), "--compat: '{}' is not exact, smiyc or ood_metrics", c);
-    s.compat.push_back(*v);
-  }
+  EvalRun s{a, EvalDataset::open(a.dataset, a.root, dopt), {}, {}, false, {}, 1, a.max_frames, {}};
+  s.protocols = a.protocols.empty() ? std::vector<std::string>{s.dataset.protocols()[0]} : unique_in_order(a.protocols);
+  check_protocols(s.dataset.definition(), s.protocols);
+  PIXOOD_CHECK(!a.compat.empty(), "compat: no metric computation asked for");
+  s.compat = unique_in_order(a.compat);
   s.smiyc_bins = a.segments || std::find(s.compat.begin(), s.compat.end(), Compat::Smiyc) != s.compat.end();
-  const bool obstacle_default = kind == DatasetKind::Laf || kind == DatasetKind::Ro21 || kind == DatasetKind::OsdarAr;
-  s.track = a.track.empty() ? (obstacle_default ? "obstacle" : "anomaly") : a.track;
-  PIXOOD_CHECK(s.track == "anomaly" || s.track == "obstacle", "--track: '{}' is not anomaly or obstacle", s.track);
-  PIXOOD_CHECK(a.track.empty() || a.segments, "--track needs --segments");
-  PIXOOD_CHECK(a.worst >= 0, "--worst: {} is negative", a.worst);
-  check_thread_count(a.threads, "--threads");
+  s.track = a.track.value_or(s.dataset.definition().default_track());
+  PIXOOD_CHECK(!a.track || a.segments, "track needs segments");
+  PIXOOD_CHECK(a.worst >= 0, "worst: {} is negative", a.worst);
+  check_thread_count(a.threads, "threads");
   s.workers = a.threads > 0 ? a.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   for (const EvalFrame& f : s.dataset.frames()) s.frame_ids.push_back(f.id);
   if (a.shard_begin != -1 || a.shard_end != -1) {

@@ -3,9 +3,13 @@
 #pragma once
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "eval/datasets.h"
+#include "eval/pixel_metrics.h"
+#include "eval/segment_metrics.h"
 #include "pixood/options.h"
 
 namespace pixood::eval {
@@ -13,16 +17,22 @@ namespace pixood::eval {
 // done of total in `phase` (e.g. "eval demo-lut"), `note` the current frame.
 using EvalProgress = std::function<void(const std::string& phase, int64_t done, int64_t total, const std::string& note)>;
 
+// Typed: the CLI and the Python module parse their text forms (lists through pixood::split_list). Errors name
+// these fields ("sizes: 0 is not a positive resolution label"); the CLI checks its flags before calling.
 struct EvalOptions {
-  std::string dataset, root, subset, roi, mask_map, mask_suffix, laf_root, out = "eval-out";
-  std::string protocol;  // comma-separated; "" = the dataset's default
+  std::string dataset;  // a registered dataset's name (eval/dataset_protocol.h: dataset_names())
+  std::string root, subset, out = "eval-out";
+  std::string roi, mask_suffix, laf_root;  // the dataset options (DatasetInputs say which dataset reads which)
+  std::optional<MaskMap> mask_map;         // unset = the dataset's default
+  std::vector<std::string> protocols;      // of the dataset; empty = its default (the first)
   std::vector<std::string> models, scores, names;
-  std::string sizes;             // comma-separated resolution labels; "" = the model's
-  std::string scoring = "lut";   // comma-separated variants to sweep
+  std::vector<int> sizes;                     // resolution labels to sweep; empty = the model's
+  std::vector<Scoring> scorings = {Scoring::Lut};  // variants to sweep (model runs)
   ClassSelection classes;
   BackendKind backend = BackendKind::Cpu;
   Precision precision = Precision::FP32;
-  std::string compat = "exact", track;
+  std::vector<Compat> compat = {Compat::Exact};  // the first fills the headline table
+  std::optional<Track> track;                    // segment size filters; unset = the dataset's default
   bool segments = false, keep_maps = false;
   int worst = 5, threads = 0;
   int64_t max_frames = -1;  // stop after this many frames (checkpointed), to test resuming; -1 = all

@@ -108,6 +108,17 @@ int32_t label_components(std::span<const uint8_t> mask, int64_t height, int64_t 
 
 SegmentConfig SegmentConfig::anomaly_track(double threshold) { return {threshold, 500, 100, true}; }
 SegmentConfig SegmentConfig::obstacle_track(double threshold) { return {threshold, 50, 10, true}; }
+SegmentConfig SegmentConfig::of_track(Track track, double threshold) {
+  return track == Track::Anomaly ? anomaly_track(threshold) : obstacle_track(threshold);
+}
+
+std::string_view track_name(Track track) { return track == Track::Anomaly ? "anomaly" : "obstacle"; }
+
+Track parse_track(std::string_view name) {
+  if (name == "anomaly") return Track::Anomaly;
+  if (name == "obstacle") return Track::Obstacle;
+  fail("'{}' is not anomaly or obstacle", name);
+}
 
 std::array<double, kSiouThresholds> siou_thresholds() {
   std::array<double, kSiouThresholds> t{};

@@ -13,6 +13,11 @@ namespace pixood::eval {
 // Writes 1..count in order of each component's first pixel in raster order (0 = background) and returns count.
 int32_t label_components(std::span<const uint8_t> mask, int64_t height, int64_t width, std::span<int32_t> labels);
 
+// SMIYC's segment size filters: SegEval-AnomalyTrack and SegEval-ObstacleTrack.
+enum class Track : uint8_t { Anomaly, Obstacle };
+std::string_view track_name(Track track);  // "anomaly", "obstacle"
+Track parse_track(std::string_view name);  // an Error "'x' is not anomaly or obstacle" otherwise
+
 struct SegmentConfig {
   // A pixel is predicted anomalous when score > threshold (strict). With quantize_f16 (SMIYC: stored float16
   // predictions compared as numpy 1.23 does) both the score and the threshold are rounded to float16 first.
@@ -23,6 +28,7 @@ struct SegmentConfig {
 
   static SegmentConfig anomaly_track(double threshold);   // SegEval-AnomalyTrack: 500, 100
   static SegmentConfig obstacle_track(double threshold);  // SegEval-ObstacleTrack: 50, 10
+  static SegmentConfig of_track(Track track, double threshold);
 };
 
 inline constexpr int kSiouThresholds = 11;

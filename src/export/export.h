@@ -9,11 +9,12 @@
 //   writes reference/{input,logits,distances,anomaly}.npy computed by pixood's CPU backend in fp32.
 // - Preprocessing (antialiased resize, normalisation) stays outside the graphs; ExportPreprocess below does it
 //   exactly as the graphs expect.
-// - Errors are pixood::Error naming the option, file or key at fault; nothing is written on error (files are
+// - Errors are pixood::Error naming the option (by its field name), file or key at fault; nothing is written on error (files are
 //   written atomically, the manifest last).
 #pragma once
 #include <array>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "pixood/image.h"
@@ -21,15 +22,21 @@
 
 namespace pixood {
 
+enum class ExportFormat { Onnx };
+// Split: pixood_head.onnx (image → logits, distances) + pixood_scoring.onnx (→ anomaly); Single: pixood.onnx.
+enum class ExportGraphs { Split, Single };
+std::string_view name(ExportFormat format);  // "onnx"
+std::string_view name(ExportGraphs graphs);  // "split", "single"
+
 struct ExportOptions {
   std::string model_path;
   std::string out_dir;
-  std::string format = "onnx";
+  ExportFormat format = ExportFormat::Onnx;
   int image_width = 0, image_height = 0;  // the camera frames' size: the anomaly map's size
   int label = 0;                          // resolution label S; 0 = the model's
   bool resize = true;                     // false: the network input is the image itself (multiples of the patch)
   Precision precision = Precision::FP32;  // FP32 | FP16 (fp16 GEMMs; LayerNorm, softmax, residuals in fp32)
-  std::string graphs = "split";           // split | single
+  ExportGraphs graphs = ExportGraphs::Split;
   Scoring scoring = Scoring::Lut;         // Lut | Exact (baseline's float64 has no ONNX form here)
   ClassSelection classes;                 // of 1 − max; default: the model's eval classes
   std::string reference_image;            // optional: write reference/*.npy for this image (image_width × image_height)

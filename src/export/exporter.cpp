@@ -95,19 +95,24 @@ void write_file(const fs::path& path, const std::string& bytes) {
   f.commit();
 }
 
+}  // namespace
+
+std::string_view name(ExportFormat) { return "onnx"; }
+std::string_view name(ExportGraphs graphs) { return graphs == ExportGraphs::Split ? "split" : "single"; }
+
+namespace {
+
 // "WxH" parsing lives in the CLI; here the sizes are checked.
 void check_options(const ExportOptions& o) {
-  PIXOOD_CHECK(!o.model_path.empty(), "export: --model is required");
-  PIXOOD_CHECK(!o.out_dir.empty(), "export: --out is required");
-  PIXOOD_CHECK(o.format == "onnx", "export: unknown --format '{}' (only onnx)", o.format);
+  PIXOOD_CHECK(!o.model_path.empty(), "export: no model path");
+  PIXOOD_CHECK(!o.out_dir.empty(), "export: no output folder");
   PIXOOD_CHECK(o.precision == Precision::FP32 || o.precision == Precision::FP16,
                "export: precision {} is not exported (fp32 or fp16)", name(o.precision));
-  PIXOOD_CHECK(o.graphs == "split" || o.graphs == "single", "export: unknown --graphs '{}' (split or single)", o.graphs);
   PIXOOD_CHECK(o.scoring == Scoring::Lut || o.scoring == Scoring::Exact,
                "export: scoring {} has no graph form (lut or exact)", name(o.scoring));
   PIXOOD_CHECK(o.image_width > 0 && o.image_height > 0 && o.image_width <= 16384 && o.image_height <= 16384,
-               "export: --input-size {}x{} must be positive and at most 16384 per side", o.image_width, o.image_height);
-  PIXOOD_CHECK(o.label >= 0, "export: --label must be positive, got {}", o.label);
+               "export: the image size {}x{} must be positive and at most 16384 per side", o.image_width, o.image_height);
+  PIXOOD_CHECK(o.label >= 0, "export: the label must be positive, got {}", o.label);
 }
 
 }  // namespace
@@ -124,7 +129,7 @@ ExportResult export_model(const PixoodModel& m, const LoadedBackbone& loaded, co
   const ArchConfig& a = w.arch;
   const Scoring variant = o.scoring;
   PIXOOD_CHECK(variant != Scoring::Lut || !m.np.lut.values.empty(),
-               "export: {} has no LUT (np.lut), so --scoring lut cannot be exported; use --scoring exact",
+               "export: {} has no LUT (np.lut), so scoring lut cannot be exported; use scoring exact",
                o.model_path);
   const std::vector<int> classes = o.classes.resolve(m.classes, m.eval_classes);
 
@@ -135,12 +140,12 @@ ExportResult export_model(const PixoodModel& m, const LoadedBackbone& loaded, co
     net = target_size(o.image_height, o.image_width, label, a.patch, m.rounding);
   } else {
     PIXOOD_CHECK(o.image_width % a.patch == 0 && o.image_height % a.patch == 0,
-                 "export: --input-size {}x{} with --no-resize: both sides must be multiples of the patch size {}",
+                 "export: the image size {}x{} without resizing: both sides must be multiples of the patch size {}",
                  o.image_width, o.image_height, a.patch);
     net = {o.image_height, o.image_width};
     label = std::max(o.image_width, o.image_height);
     PIXOOD_CHECK(target_size(o.image_height, o.image_width, label, a.patch, m.rounding) == net,
-                 "export: --no-resize: the model's rounding does not keep {}x{}", o.image_width, o.image_height);
+                 "export: without resizing, the model's rounding does not keep {}x{}", o.image_width, o.image_height);
   }
 
   const bool fp16 = o.precision == Precision::FP16;
@@ -163,7 +168,7 @@ ExportResult export_model(const PixoodModel& m, const LoadedBackbone& loaded, co
     ss.head_w = hv.head_w;
   };
   std::vector<BuiltGraph> graphs;
-  if (o.graphs == "split") {
+  if (o.graphs == ExportGraphs::Split) {
     graphs.push_back(build_graph("pixood_head.onnx", "head", doc, [&](GraphBuilder& b, BuiltGraph& g) {
       head_part(b);
       const Dims pc{static_cast<int64_t>(hv.head_h) * hv.head_w, C};
@@ -223,7 +228,7 @@ ExportResult export_model(const PixoodModel& m, const LoadedBackbone& loaded, co
   if (!o.reference_image.empty()) {
     const Image img = load_rgb(o.reference_image);
     PIXOOD_CHECK(img.width == o.image_width && img.height == o.image_height,
-                 "export: --reference-image {} is {}x{}, but the export is for {}x{} images", o.reference_image,
+                 "export: the reference image {} is {}x{}, but the export is for {}x{} images", o.reference_image,
                  img.width, img.height, o.image_width, o.image_height);
     ReferenceRequest rq{o.model_path, net, label, variant, o.classes};
     const ReferenceOutputs ref = compute_reference_outputs(m, w, img, rq);

@@ -359,8 +359,9 @@ TEST(EvalCli, ShardsMergedEqualOneRun) {
                                     "exact,smiyc", "--worst", "1", "--threads", "1", "--out", (tmp / "whole").string()});
   ASSERT_EQ(whole.exit_code, 0) << whole.out;
   eval::EvalOptions o;
-  o.dataset = "laf", o.root = root.string(), o.protocol = "road,full", o.models = {model}, o.scoring = "exact,lut";
-  o.segments = true, o.compat = "exact,smiyc", o.worst = 1, o.threads = 1;
+  o.dataset = "laf", o.root = root.string(), o.protocols = {"road", "full"}, o.models = {model};
+  o.scorings = {Scoring::Exact, Scoring::Lut};
+  o.segments = true, o.compat = {eval::Compat::Exact, eval::Compat::Smiyc}, o.worst = 1, o.threads = 1;
   std::vector<std::string> shards;
   for (auto [b, e] : {std::pair{0, 2}, std::pair{2, 3}}) {  // uneven shards
     eval::EvalOptions so = o;
@@ -389,7 +390,8 @@ TEST(EvalCli, ShardsMergedEqualOneRun) {
 
   // A shard of other settings is refused, naming it; a bad range names the dataset's size.
   eval::EvalOptions other = o;
-  other.out = (tmp / "other").string(), other.scoring = "exact", other.segments = false, other.compat = "exact";
+  other.out = (tmp / "other").string(), other.scorings = {Scoring::Exact}, other.segments = false;
+  other.compat = {eval::Compat::Exact};
   other.shard_begin = 2, other.shard_end = 3;
   eval::run_eval(other);
   test::expect_error([&] { eval::merge_shards((tmp / "bad").string(), {shards[0], other.out}); },
@@ -427,6 +429,17 @@ TEST(EvalCli, BadInput) {
   expect_error(test::run_cli({"eval", "--dataset", "folder", "--root", root.string(), "--scores", s, "--compat",
                               "sklearn", "--out", out}),
                "'sklearn' is not exact, smiyc or ood_metrics");
+  // Each list option parsed once at the CLI: the flag, the bad item and the allowed values.
+  const auto with = [&](std::vector<std::string> extra, const std::string& dataset = "folder") {
+    std::vector<std::string> args = {"eval", "--dataset", dataset, "--root", root.string(), "--scores", s, "--out", out};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return test::run_cli(args);
+  };
+  expect_error(with({"--track", "road", "--segments"}), "--track: 'road' is not anomaly or obstacle");
+  expect_error(with({"--track", "anomaly"}), "--track needs --segments");
+  expect_error(with({"--compat", "exact,,smiyc"}), "--compat: an empty item in the list 'exact,,smiyc'");
+  expect_error(with({"--mask-suffix", "_gt"}, "laf"), "--mask-suffix applies to folder only");
+  expect_error(with({"--laf-root", root.string()}), "--laf-root applies to fs_laf only");
   fs::remove(tmp / "s/b.anomaly.npy");
   expect_error(test::run_cli({"eval", "--dataset", "folder", "--root", root.string(), "--scores", s, "--out", out}),
                "frame b: no score map");

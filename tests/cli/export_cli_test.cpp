@@ -125,7 +125,7 @@ TEST(ExportCli, ModelWithoutLutNeedsExactScoring) {
   o.model_path = test::make_cli_model(tmp);  // names a file for the fingerprint
   o.out_dir = (tmp / "o").string();
   o.image_width = o.image_height = 64;
-  test::expect_error([&] { export_model(m, lb, o); }, "has no LUT (np.lut), so --scoring lut cannot be exported; use --scoring exact");
+  test::expect_error([&] { export_model(m, lb, o); }, "has no LUT (np.lut), so scoring lut cannot be exported; use scoring exact");
   EXPECT_FALSE(fs::exists(tmp / "o"));
   o.scoring = Scoring::Exact;
   const ExportResult r = export_model(m, lb, o);

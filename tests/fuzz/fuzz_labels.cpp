@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "eval/datasets.h"
+#include "eval/datasets/laf.h"
 #include "pixood/error.h"
 
 namespace {
@@ -19,7 +20,7 @@ namespace {
 namespace fs = std::filesystem;
 
 struct Layout {
-  pixood::eval::DatasetKind kind;
+  std::string dataset;  // a registered dataset name
   fs::path root, label;
 };
 
@@ -41,13 +42,12 @@ struct Scratch {
 std::vector<Layout> make_layouts() {
   static Scratch scratch;
   const fs::path& base = scratch.path;
-  using K = pixood::eval::DatasetKind;
   const std::string fid = "04_Maurener_Weg_8_000000_000030";
   std::vector<Layout> l = {
-      {K::Laf, base / "laf", base / "laf/gtCoarse/test/04_Maurener_Weg_8" / (fid + "_gtCoarse_labelIds.png")},
-      {K::FsLaf, base / "fs_laf", base / "fs_laf/fishyscapes_lostandfound" / ("0000_" + fid + "_labels.png")},
-      {K::Ra21, base / "ra21", base / "ra21/labels_masks/frame_labels_semantic.png"},
-      {K::Folder, base / "folder", base / "folder/masks/a.png"},
+      {"laf", base / "laf", base / "laf/gtCoarse/test/04_Maurener_Weg_8" / (fid + "_gtCoarse_labelIds.png")},
+      {"fs_laf", base / "fs_laf", base / "fs_laf/fishyscapes_lostandfound" / ("0000_" + fid + "_labels.png")},
+      {"ra21", base / "ra21", base / "ra21/labels_masks/frame_labels_semantic.png"},
+      {"folder", base / "folder", base / "folder/masks/a.png"},
   };
   touch(base / "laf/leftImg8bit/test/04_Maurener_Weg_8" / (fid + "_leftImg8bit.png"));
   fs::create_directories(base / "fs_laf/laf_images");
@@ -73,8 +73,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   try {
     pixood::eval::EvalDatasetOptions o;
-    if (l.kind == pixood::eval::DatasetKind::Folder) o.mask_map = map_text;
-    pixood::eval::EvalDataset d = pixood::eval::EvalDataset::open(l.kind, l.root.string(), o);
+    if (l.dataset == "folder") o.mask_map = pixood::eval::MaskMap::parse(map_text);
+    pixood::eval::EvalDataset d = pixood::eval::EvalDataset::open(l.dataset, l.root.string(), o);
     std::vector<std::string> protocols = d.protocols();
     if (d.needs_derived_roi(protocols)) d.set_roi(d.derive_roi());
     const std::vector<pixood::eval::GroundTruth> gt = d.ground_truth(0, protocols);
@@ -82,7 +82,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       if (g.labels.size() != static_cast<size_t>(g.width) * static_cast<size_t>(g.height)) __builtin_trap();
   } catch (const pixood::Error&) {
   }
-  if (l.kind == pixood::eval::DatasetKind::Laf) {
+  if (l.dataset == "laf") {
     try {
       (void)pixood::eval::read_roi(l.label.string());
     } catch (const pixood::Error&) {

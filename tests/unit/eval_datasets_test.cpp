@@ -9,7 +9,10 @@
 #include <fmt/format.h>
 
 #include "core/tensor.h"
+#include "eval/dataset_protocol.h"
 #include "eval/datasets.h"
+#include "eval/datasets/laf.h"
+#include "eval/datasets/ro21.h"
 #include "eval/score_maps.h"
 #include "io/npy.h"
 #include "pixood/error.h"
@@ -77,7 +80,7 @@ fs::path make_laf(const test::TempDir& tmp) {
 
 TEST(EvalDatasets, LafRoadVsFullPixelCounts) {
   test::TempDir tmp;
-  EvalDataset d = EvalDataset::open(DatasetKind::Laf, make_laf(tmp).string());
+  EvalDataset d = EvalDataset::open("laf", make_laf(tmp).string());
   ASSERT_EQ(d.frames().size(), 3u);
   EXPECT_EQ(d.frames()[0].name, "01_Hanns_Klemm_Str_45_000000_000010_leftImg8bit");
   EXPECT_EQ(d.frames()[0].id, "01_Hanns_Klemm_Str_45/01_Hanns_Klemm_Str_45_000000_000010_leftImg8bit");
@@ -119,7 +122,7 @@ TEST(EvalDatasets, LafRoadVsFullPixelCounts) {
   }
   // One decode can serve one protocol alone too.
   EXPECT_EQ(count_pixels(d.ground_truth(0, std::vector<std::string>{"full"})[0].labels).void_pixels, outside);
-  expect_error([&] { d.check_protocol("labels"); }, "has the protocol(s) road, full");
+  expect_error([&] { d.ground_truth(0, std::vector<std::string>{"labels"}); }, "protocol labels: laf has the protocol(s) road, full");
 }
 
 TEST(EvalDatasets, LafRoiFile) {
@@ -130,14 +133,14 @@ TEST(EvalDatasets, LafRoiFile) {
   gray_png(tmp / "roi.png", kW, kH, roi);
   EvalDatasetOptions o;
   o.roi_path = (tmp / "roi.png").string();
-  EvalDataset d = EvalDataset::open(DatasetKind::Laf, root.string(), o);
+  EvalDataset d = EvalDataset::open("laf", root.string(), o);
   EXPECT_FALSE(d.needs_derived_roi(d.protocols()));
   const PixelCounts f = count_pixels(d.ground_truth(0, std::vector<std::string>{"full"})[0].labels);
   EXPECT_EQ(f.void_pixels, static_cast<uint64_t>(kW));
   EXPECT_EQ(f.positives, 12u);
   gray_png(tmp / "small.png", 8, 8, std::vector<uint16_t>(64, 255));
   o.roi_path = (tmp / "small.png").string();
-  EvalDataset bad = EvalDataset::open(DatasetKind::Laf, root.string(), o);
+  EvalDataset bad = EvalDataset::open("laf", root.string(), o);
   expect_error([&] { bad.ground_truth(0, std::vector<std::string>{"full"}); }, "full-frame ROI");
 }
 
@@ -168,16 +171,16 @@ TEST(EvalDatasets, LafSubsetsByFrameListsAndPrefixes) {
     return out;
   };
   EvalDatasetOptions o;
-  EXPECT_EQ(EvalDataset::open(DatasetKind::Laf, root.string(), o).frames().size(), 1203u);
+  EXPECT_EQ(EvalDataset::open("laf", root.string(), o).frames().size(), 1203u);
   o.subset = "testValid";
-  const std::vector<std::string> valid = names(EvalDataset::open(DatasetKind::Laf, root.string(), o));
+  const std::vector<std::string> valid = names(EvalDataset::open("laf", root.string(), o));
   EXPECT_EQ(valid.size(), 1186u);
   for (int i : kLafTestInvalidIndices)
     EXPECT_EQ(std::count(valid.begin(), valid.end(), sorted[static_cast<size_t>(i)]), 0) << i;
   EXPECT_EQ(std::count(valid.begin(), valid.end(), sorted[16]), 1);
   EXPECT_EQ(std::count(valid.begin(), valid.end(), sorted[18]), 1);
   o.subset = "testNoKnown";
-  const std::vector<std::string> noknown = names(EvalDataset::open(DatasetKind::Laf, root.string(), o));
+  const std::vector<std::string> noknown = names(EvalDataset::open("laf", root.string(), o));
   // Sorted: 0..9 seq 5, 10..16 seq 6, 17..20 seq 7, 21..1120 scene 02, then Schlossberg and Rechbergstr. The
   // prefixes drop 7 + 4 + 3 + 79 frames, of which sorted index 17 (seq 7) is already gone.
   EXPECT_EQ(noknown.size(), 1186u - (7 + 4 + 3 + 79 - 1));
@@ -187,11 +190,11 @@ TEST(EvalDatasets, LafSubsetsByFrameListsAndPrefixes) {
   }
   EXPECT_EQ(std::count(noknown.begin(), noknown.end(), "01_Hanns_Klemm_Str_45_000005_000000"), 1);
   o.subset = "testInvalid";
-  expect_error([&] { EvalDataset::open(DatasetKind::Laf, root.string(), o); }, "unknown subset 'testInvalid'");
+  expect_error([&] { EvalDataset::open("laf", root.string(), o); }, "unknown subset 'testInvalid'");
   // The index lists only apply to the full split.
   fs::remove_all(root / "leftImg8bit/test/15_Rechbergstr_Deckenpfronn");
   o.subset = "testValid";
-  expect_error([&] { EvalDataset::open(DatasetKind::Laf, root.string(), o); }, "1203 LostAndFound test frames");
+  expect_error([&] { EvalDataset::open("laf", root.string(), o); }, "1203 LostAndFound test frames");
 }
 
 TEST(EvalDatasets, LafIdsAndLayoutErrors) {
@@ -206,13 +209,14 @@ TEST(EvalDatasets, LafIdsAndLayoutErrors) {
   EXPECT_FALSE(parse_laf_id("04_Weg_00001_000030").has_value());
 
   test::TempDir tmp;
-  expect_error([&] { EvalDataset::open(DatasetKind::Laf, (tmp / "nope").string()); }, "is not a folder");
-  expect_error([&] { EvalDataset::open(DatasetKind::Laf, tmp.path().string()); }, "leftImg8bit/test");
+  expect_error([&] { EvalDataset::open("laf", (tmp / "nope").string()); }, "is not a folder");
+  expect_error([&] { EvalDataset::open("laf", tmp.path().string()); }, "leftImg8bit/test");
   touch(tmp / "leftImg8bit/test/04_Maurener_Weg_8/04_Maurener_Weg_8_000001_000030_leftImg8bit.png");
   fs::create_directories(tmp / "gtCoarse/test");
-  expect_error([&] { EvalDataset::open(DatasetKind::Laf, tmp.path().string()); }, "has no label");
-  expect_error([] { parse_dataset_kind("cityscapes"); }, "unknown dataset 'cityscapes'");
-  EXPECT_EQ(parse_dataset_kind("osdar_ar"), DatasetKind::OsdarAr);
+  expect_error([&] { EvalDataset::open("laf", tmp.path().string()); }, "has no label");
+  expect_error([&] { EvalDataset::open("cityscapes", tmp.path().string()); },
+               "unknown dataset 'cityscapes' (one of laf, fs_laf, ra21, ro21, osdar_ar, folder)");
+  EXPECT_EQ(find_dataset("osdar_ar").name(), "osdar_ar");
 }
 
 TEST(EvalDatasets, FishyscapesBothNamings) {
@@ -227,8 +231,8 @@ TEST(EvalDatasets, FishyscapesBothNamings) {
   touch(tmp / "laf/leftImg8bit/test/04_Maurener_Weg_8" / (lafid + "_leftImg8bit.png"));
   EvalDatasetOptions smiyc;
   smiyc.laf_root = (tmp / "laf").string();
-  const EvalDataset a = EvalDataset::open(DatasetKind::FsLaf, (tmp / "rba").string());
-  const EvalDataset b = EvalDataset::open(DatasetKind::FsLaf, (tmp / "smiyc").string(), smiyc);
+  const EvalDataset a = EvalDataset::open("fs_laf", (tmp / "rba").string());
+  const EvalDataset b = EvalDataset::open("fs_laf", (tmp / "smiyc").string(), smiyc);
   for (const EvalDataset* d : {&a, &b}) {
     ASSERT_EQ(d->frames().size(), 1u);
     EXPECT_EQ(d->frames()[0].name, lafid + "_leftImg8bit");
@@ -238,9 +242,9 @@ TEST(EvalDatasets, FishyscapesBothNamings) {
     EXPECT_EQ(g.labels, (std::vector<uint8_t>{0, 1, 255, 255, 0, 1}));
   }
   EXPECT_EQ(b.subset(), "val");
-  const EvalDataset no_images = EvalDataset::open(DatasetKind::FsLaf, (tmp / "smiyc").string());
+  const EvalDataset no_images = EvalDataset::open("fs_laf", (tmp / "smiyc").string());
   EXPECT_TRUE(no_images.frames()[0].image_path.empty());
-  expect_error([&] { EvalDataset::open(DatasetKind::FsLaf, tmp.path().string()); }, "neither fishyscapes_lostandfound");
+  expect_error([&] { EvalDataset::open("fs_laf", tmp.path().string()); }, "neither fishyscapes_lostandfound");
 }
 
 TEST(EvalDatasets, SmiycTracks) {
@@ -249,7 +253,7 @@ TEST(EvalDatasets, SmiycTracks) {
   for (const char* fid : {"animals01_cow", "validation0001", "zebra_held_out"}) touch(tmp / "ra/images" / (std::string(fid) + ".jpg"));
   gray_png(tmp / "ra/labels_masks/animals01_cow_labels_semantic.png", 2, 2, values);
   gray_png(tmp / "ra/labels_masks/validation0001_labels_semantic.png", 2, 2, values);
-  const EvalDataset ra = EvalDataset::open(DatasetKind::Ra21, (tmp / "ra").string());
+  const EvalDataset ra = EvalDataset::open("ra21", (tmp / "ra").string());
   ASSERT_EQ(ra.frames().size(), 2u);
   EXPECT_EQ(ra.unlabeled_images(), 1);
   EXPECT_EQ(ra.frames()[0].name, "animals01_cow");
@@ -262,7 +266,7 @@ TEST(EvalDatasets, SmiycTracks) {
   auto count = [&](const std::string& subset) {
     EvalDatasetOptions o;
     o.subset = subset;
-    return EvalDataset::open(DatasetKind::Ro21, (tmp / "ro").string(), o).frames().size();
+    return EvalDataset::open("ro21", (tmp / "ro").string(), o).frames().size();
   };
   EXPECT_EQ(count(""), 4u);  // "lab" is not a RoadObstacle21 scene
   EXPECT_EQ(count("test"), 1u);
@@ -272,7 +276,7 @@ TEST(EvalDatasets, SmiycTracks) {
   EXPECT_THROW(count("bogus"), Error);
   EXPECT_TRUE(ro21_keeps("snowstorm", "snowstorm2_00_02_32.753"));
   EXPECT_FALSE(ro21_keeps("test", "snowstorm2_00_02_32.753"));
-  expect_error([&] { EvalDataset::open(DatasetKind::Ro21, (tmp / "ra/images").string()); }, "images/ + labels_masks/");
+  expect_error([&] { EvalDataset::open("ro21", (tmp / "ra/images").string()); }, "images/ + labels_masks/");
 }
 
 TEST(EvalDatasets, OsdarArMasksAndMapping) {
@@ -283,34 +287,33 @@ TEST(EvalDatasets, OsdarArMasksAndMapping) {
   gray_png(root / "masks/3_fire_site_3.4/012_1631.png", 3, 2, mask);
   gray_png(root / "images/12_vegetation/001_1.png", 3, 2, mask);
   gray_png(root / "masks/12_vegetation/001_1.png", 3, 2, {0, 0, 0, 0, 0, 7});
-  const EvalDataset d = EvalDataset::open(DatasetKind::OsdarAr, root.string());
+  const EvalDataset d = EvalDataset::open("osdar_ar", root.string());
   ASSERT_EQ(d.frames().size(), 2u);
   EXPECT_EQ(d.frames()[0].id, "12_vegetation/001_1");
   EXPECT_EQ(d.frames()[1].name, "012_1631");
   EXPECT_EQ(d.protocols(), std::vector<std::string>{"full"});
   EXPECT_EQ(d.ground_truth(1, d.protocols())[0].labels, (std::vector<uint8_t>{0, 1, 1, 0, 1, 0}));  // 0:0,*:1
   EvalDatasetOptions o;
-  o.mask_map = "0:0,255:1,128:255";
-  const EvalDataset m = EvalDataset::open(DatasetKind::OsdarAr, root.string(), o);
+  o.mask_map = MaskMap::parse("0:0,255:1,128:255");
+  const EvalDataset m = EvalDataset::open("osdar_ar", root.string(), o);
   EXPECT_EQ(m.mask_map()->text(), "0:0,128:255,255:1");
   EXPECT_EQ(m.ground_truth(1, m.protocols())[0].labels, (std::vector<uint8_t>{0, 1, 255, 0, 1, 0}));
   expect_error([&] { m.ground_truth(0, m.protocols()); }, "mask value 7 (pixel 5) is not in the mask map");
-  for (const char* bad : {"0:0,255", "0:2", "x:1", "0:0,0:1", "70000:1", "*:1,*:0", "0:0,,1:1"}) {
-    o.mask_map = bad;
-    expect_error([&] { EvalDataset::open(DatasetKind::OsdarAr, root.string(), o); }, "bad mask map");
-  }
+  for (const char* bad : {"0:0,255", "0:2", "x:1", "0:0,0:1", "70000:1", "*:1,*:0", "0:0,,1:1", ""})
+    expect_error([&] { MaskMap::parse(bad); }, fmt::format("bad mask map '{}'", bad));
+  EXPECT_EQ(MaskMap::parse(" 0:0 , 255:1").text(), "0:0,255:1");  // items trimmed, as every list option
   gray_png(root / "masks/12_vegetation/001_1.png", 3, 2, {0, 0, 0, 0, 0, 1}, 3);
   gray_png(root / "images/12_vegetation/002_1.png", 3, 2, mask);
-  expect_error([&] { EvalDataset::open(DatasetKind::OsdarAr, root.string()); }, "has no mask");
+  expect_error([&] { EvalDataset::open("osdar_ar", root.string()); }, "has no mask");
   fs::remove(root / "images/12_vegetation/002_1.png");
   RawImage colour = read_image((root / "masks/12_vegetation/001_1.png").string());
   colour.samples[1] = 9;
   write_png((root / "masks/12_vegetation/001_1.png").string(), colour);
-  const EvalDataset c = EvalDataset::open(DatasetKind::OsdarAr, root.string());
+  const EvalDataset c = EvalDataset::open("osdar_ar", root.string());
   expect_error([&] { c.ground_truth(0, c.protocols()); }, "colour mask");
   EvalDatasetOptions laf_only;
   laf_only.roi_path = "x.png";
-  expect_error([&] { EvalDataset::open(DatasetKind::OsdarAr, root.string(), laf_only); }, "--roi applies to laf only");
+  expect_error([&] { EvalDataset::open("osdar_ar", root.string(), laf_only); }, "roi applies to laf only");
 }
 
 TEST(EvalDatasets, GenericFolderWithSuffix) {
@@ -320,11 +323,11 @@ TEST(EvalDatasets, GenericFolderWithSuffix) {
   gray_png(root / "masks/a_gt.png", 2, 2, {0, 1, 255, 3});
   EvalDatasetOptions o;
   o.mask_suffix = "_gt";
-  const EvalDataset d = EvalDataset::open(DatasetKind::Folder, root.string(), o);
+  const EvalDataset d = EvalDataset::open("folder", root.string(), o);
   ASSERT_EQ(d.frames().size(), 1u);
   EXPECT_EQ(d.protocols(), std::vector<std::string>{"labels"});
   EXPECT_EQ(d.ground_truth(0, d.protocols())[0].labels, (std::vector<uint8_t>{0, 1, 255, 255}));
-  expect_error([&] { EvalDataset::open(DatasetKind::Folder, root.string()); }, "has no mask");
+  expect_error([&] { EvalDataset::open("folder", root.string()); }, "has no mask");
   const nlohmann::json j = d.describe();
   EXPECT_EQ(j["dataset"], "folder");
   EXPECT_EQ(j["mask_map"], "0:0,1:1,*:255");

@@ -1,4 +1,4 @@
-// Small helpers shared by the CLI's subcommands: list parsing, medians, enum options.
+// Small helpers shared by the CLI's subcommands: medians, enum, number and list options (lists: pixood::split_list).
 #pragma once
 #include <limits>
 #include <string>
@@ -22,8 +22,6 @@ template <class... Args>
   throw Error(fmt::format(f, std::forward<Args>(args)...));
 }
 
-// "2,5,8,11" → {2, 5, 8, 11}; errors name the option.
-std::vector<int> parse_int_list(const std::string& text, const std::string& option);
 double median(std::vector<double> values);
 std::string join_ints(const std::vector<int>& values);
 // --precision's help text (every command that takes it).

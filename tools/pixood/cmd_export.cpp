@@ -30,15 +30,15 @@ void add_export_command(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "export", "Export a model as ONNX graphs for one image size (TensorRT, ONNX Runtime; see docs/deploy.md)");
   cmd->add_option("-m,--model", o->model_path, "The .pixood model")->required();
-  cmd->add_option("--format", o->format, "Output format")->check(CLI::IsMember({"onnx"}));
+  add_enum_option(cmd, "--format", o->format, {ExportFormat::Onnx}, "Output format");
   cmd->add_option("--input-size", *size, "Camera image size WIDTHxHEIGHT: the anomaly map's size; the network input "
                                          "follows from the model's resize rule")->required();
   add_number_option(cmd, "--label", o->label, "Resolution label S (default: the model's)", 1);
   cmd->add_flag("--no-resize", *no_resize, "The network input is the image itself (both sides multiples of the patch)");
   add_enum_option(cmd, "--precision", o->precision, {Precision::FP32, Precision::FP16},
                   "fp32, or fp16 GEMMs with fp32 LayerNorm/softmax/residuals");
-  cmd->add_option("--graphs", o->graphs, "split: backbone+head and scoring graphs; single: one graph")
-      ->check(CLI::IsMember({"split", "single"}));
+  add_enum_option(cmd, "--graphs", o->graphs, {ExportGraphs::Split, ExportGraphs::Single},
+                  "split: backbone+head and scoring graphs; single: one graph");
   add_enum_option(cmd, "--scoring", o->scoring, {Scoring::Lut, Scoring::Exact},
                   "N-P scoring in the graph: lut (GridSample) or exact (log space)");
   add_classes_option(cmd, o->classes);

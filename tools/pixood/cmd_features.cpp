@@ -33,7 +33,7 @@ void run_features(const FeaturesArgs& a) {
   r.dump_input = a.dump_input;
   r.label = a.size;
   r.rounding = a.rounding;
-  if (!a.taps.empty()) r.taps = parse_int_list(a.taps, "--taps");
+  if (!a.taps.empty()) r.taps = parse_number_list<int>(a.taps, "--taps");
   r.repeat = a.repeat;
   const run::FeaturesResult f = run::write_features(bb, r);
   fmt::print("grid: {} {}\n", f.grid_h, f.grid_w);
@@ -72,7 +72,7 @@ void add_features_command(CLI::App& app) {
   cmd->callback([a] {
     check_output_file(a->out, "--out");
     if (!a->dump_input.empty()) check_output_file(a->dump_input, "--dump-input");
-    if (!a->taps.empty()) (void)parse_int_list(a->taps, "--taps");
+    if (!a->taps.empty()) (void)parse_number_list<int>(a->taps, "--taps");
     if (checks_only()) return;
     run_features(*a);
   });

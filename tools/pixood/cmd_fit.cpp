@@ -32,7 +32,7 @@ FitOptions fit_options(const FitArgs& a) {
   o.backbone = a.backbone;
   o.out = a.out;
   o.cache_dir = a.cache;
-  if (!a.taps.empty()) o.taps = parse_int_list(a.taps, "--taps");
+  if (!a.taps.empty()) o.taps = parse_number_list<int>(a.taps, "--taps");
   o.label = a.size;
   o.rounding = parse_rounding(a.rounding);
   o.eval_classes = a.eval_classes;
@@ -138,7 +138,7 @@ void add_fit_command(CLI::App& app) {
   cmd->callback([a] {
     check_output_file(a->out, "--out");
     if (!a->cache.empty()) check_output_folder(a->cache, "--cache");
-    if (!a->taps.empty()) (void)parse_int_list(a->taps, "--taps");
+    if (!a->taps.empty()) (void)parse_number_list<int>(a->taps, "--taps");
     (void)parse_dataset_kind(a->dataset);
     check_fit_options(fit_options(*a));  // counts and rates in range before any data is read
     if (checks_only()) return;

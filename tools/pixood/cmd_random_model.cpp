@@ -28,7 +28,7 @@ void add_random_model_command(CLI::App& app) {
   cmd->add_option("-o,--out,--output", *out, "Output .pixood file")->required();
   cmd->callback([spec, out, taps] {
     check_output_file(*out, "--out");
-    if (!taps->empty()) spec->taps = parse_int_list(*taps, "--taps");
+    if (!taps->empty()) spec->taps = parse_number_list<int>(*taps, "--taps");
     check_random_model_spec(*spec);
     if (checks_only()) return;
     run::write_random_model(*spec, *out);

@@ -1,11 +1,12 @@
-// LostAndFound: the leftImg8bit/gtCoarse layout, the testValid/testNoKnown frame lists, road and full-frame GT, the ROI.
+// Dataset `laf`, LostAndFound: the leftImg8bit/gtCoarse layout, the testValid/testNoKnown frame lists, road and
+// full-frame GT, the ROI.
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <charconv>
 
 #include "core/check.h"
-#include "eval/datasets.h"
+#include "eval/datasets/laf.h"
 #include "eval/datasets_internal.h"
 
 namespace pixood::eval {
@@ -55,18 +56,6 @@ void laf_full_gt(std::span<const uint16_t> ids, std::span<const uint8_t> roi, st
   PIXOOD_CHECK(ids.size() == out.size() && roi.size() == ids.size(), "laf_full_gt: {} ids, {} ROI, {} outputs",
                ids.size(), roi.size(), out.size());
   for (size_t i = 0; i < ids.size(); ++i) out[i] = is_object(ids[i]) ? kPositive : roi[i] ? kNegative : kVoid;
-}
-
-RoiMask read_roi(const std::string& path) {
-  const RawImage raw = read_image(path);
-  const std::vector<uint16_t> v = label_values(raw);
-  RoiMask r;
-  r.width = raw.width;
-  r.height = raw.height;
-  r.source = path;
-  r.inside.resize(v.size());
-  for (size_t i = 0; i < v.size(); ++i) r.inside[i] = v[i] != 0 ? 1 : 0;
-  return r;
 }
 
 RoiMask derive_laf_roi(std::span<const std::string> label_paths,
@@ -122,18 +111,20 @@ RoiMask derive_laf_roi(std::span<const std::string> label_paths,
   return r;
 }
 
+namespace {
+
 // leftImg8bit/<split>/<NN_Scene>/<fid>_leftImg8bit.<png|webp|jpg> + gtCoarse/<split>/<NN_Scene>/<fid>_gtCoarse_labelIds.png
-void DatasetBuilder::laf(EvalDataset& d, const EvalDatasetOptions& o) {
-  const fs::path root(d.root_);
-  d.subset_ = o.subset.empty() ? "test" : o.subset;
-  const std::string& s = d.subset_;
+DatasetListing list_laf(const std::string& root_dir, const EvalDatasetOptions& o) {
+  const fs::path root(root_dir);
+  DatasetListing d;
+  d.subset = o.subset.empty() ? "test" : o.subset;
+  const std::string& s = d.subset;
   PIXOOD_CHECK(s == "test" || s == "testValid" || s == "testNoKnown" || s == "train" || s == "trainValid",
                "laf: unknown subset '{}' (test, testValid, testNoKnown, train, trainValid)", s);
   const std::string split = s.substr(0, 4) == "test" ? "test" : "train";
   const fs::path images = root / "leftImg8bit" / split, labels = root / "gtCoarse" / split;
   require_dir(images, "laf (leftImg8bit/<split>/<scene>/)");
   require_dir(labels, "laf (gtCoarse/<split>/<scene>/)");
-  d.protocols_ = {"road", "full"};
   std::vector<fs::path> files;
   std::string ext_used;
   for (const char* ext : {".png", ".webp", ".jpg"}) {  // SMIYC's discovery order
@@ -148,9 +139,9 @@ void DatasetBuilder::laf(EvalDataset& d, const EvalDatasetOptions& o) {
       break;
     }
   }
-  d.layout_ = fmt::format("LostAndFound: leftImg8bit/{0}/<NN_Scene>/<fid>_leftImg8bit{1} + "
-                          "gtCoarse/{0}/<NN_Scene>/<fid>_gtCoarse_labelIds.png",
-                          split, ext_used);
+  d.layout = fmt::format("LostAndFound: leftImg8bit/{0}/<NN_Scene>/<fid>_leftImg8bit{1} + "
+                         "gtCoarse/{0}/<NN_Scene>/<fid>_gtCoarse_labelIds.png",
+                         split, ext_used);
   std::vector<EvalFrame> all;
   for (const fs::path& rel : files) {
     const std::string stem = rel.stem().string();
@@ -166,14 +157,14 @@ void DatasetBuilder::laf(EvalDataset& d, const EvalDatasetOptions& o) {
   }
   // Frames sorted by frame id, as SMIYC sorts them before applying the index lists.
   std::stable_sort(all.begin(), all.end(), [](const EvalFrame& a, const EvalFrame& b) { return a.name < b.name; });
-  for (const EvalFrame& f : all) d.split_labels_.push_back(f.label_path);
+  for (const EvalFrame& f : all) d.roi_labels.push_back(f.label_path);
 
   std::vector<bool> keep(all.size(), true);
   if (s == "testValid" || s == "testNoKnown" || s == "trainValid") {
     const bool test = split == "test";
     const size_t expected = static_cast<size_t>(test ? kLafTestFrames : kLafTrainFrames);
     PIXOOD_CHECK(all.size() == expected,
-                 "laf --subset {}: its frame list holds indices into the {} LostAndFound {} frames, but {} has {}", s,
+                 "laf subset {}: its frame list holds indices into the {} LostAndFound {} frames, but {} has {}", s,
                  expected, split, images.string(), all.size());
     if (test) {
       for (int i : kLafTestInvalidIndices) keep[static_cast<size_t>(i)] = false;
@@ -189,25 +180,79 @@ void DatasetBuilder::laf(EvalDataset& d, const EvalDatasetOptions& o) {
                       [&](std::string_view p) { return fid.substr(0, p.size()) == p; }))
         continue;
     }
-    d.frames_.push_back(all[i]);
+    d.frames.push_back(all[i]);
   }
+  return d;
 }
 
-void DatasetBuilder::laf_ground_truth(const EvalDataset& d, const std::string& file, const std::vector<uint16_t>& ids,
-                                      std::span<const std::string> protocols, std::vector<GroundTruth>& out) {
-  for (size_t k = 0; k < protocols.size(); ++k) {
-    GroundTruth& g = out[k];
-    g.labels.resize(ids.size());
-    if (protocols[k] == "road") {
-      laf_road_gt(ids, g.labels);
-    } else {
-      PIXOOD_CHECK(d.roi_.has_value(), "{}: full-frame protocol without a ROI (give --roi or derive it first)", file);
-      PIXOOD_CHECK(d.roi_->width == g.width && d.roi_->height == g.height,
-                   "{}: the label is {}x{} but the full-frame ROI ({}) is {}x{}", file, g.width, g.height,
-                   d.roi_->source, d.roi_->width, d.roi_->height);
-      laf_full_gt(ids, d.roi_->inside, g.labels);
+class LafDataset final : public DatasetProtocol {
+ public:
+  std::string_view name() const override { return "laf"; }
+  std::vector<std::string> protocols() const override { return {"road", "full"}; }
+  Track default_track() const override { return Track::Obstacle; }
+  DatasetInputs inputs() const override { return {.roi = true}; }
+  DatasetListing list(const std::string& root, const EvalDatasetOptions& o) const override { return list_laf(root, o); }
+
+  std::string describe_protocol(std::string_view protocol, const EvalDataset& d) const override {
+    if (protocol == "road")
+      return "road region: 0 = free space (labelIds 1), 1 = objects (labelIds 2-200), everything else void";
+    return fmt::format("full frame: 0 inside the ROI ({}), 1 = objects (labelIds 2-200), void outside the ROI",
+                       d.roi() ? d.roi()->source : "derived from the labels' ego-vehicle band");
+  }
+
+  bool needs_roi(std::span<const std::string> protocols) const override {
+    return std::find(protocols.begin(), protocols.end(), "full") != protocols.end();
+  }
+
+  void ground_truth(const EvalDataset& d, const std::string& file, const RawImage& /*raw*/,
+                    const std::vector<uint16_t>& ids, std::span<const std::string> protocols,
+                    std::vector<GroundTruth>& out) const override {
+    for (size_t k = 0; k < protocols.size(); ++k) {
+      GroundTruth& g = out[k];
+      g.labels.resize(ids.size());
+      if (protocols[k] == "road") {
+        laf_road_gt(ids, g.labels);
+      } else {
+        PIXOOD_CHECK(d.roi().has_value(), "{}: full-frame protocol without a ROI (give the roi or derive it first)",
+                     file);
+        PIXOOD_CHECK(d.roi()->width == g.width && d.roi()->height == g.height,
+                     "{}: the label is {}x{} but the full-frame ROI ({}) is {}x{}", file, g.width, g.height,
+                     d.roi()->source, d.roi()->width, d.roi()->height);
+        laf_full_gt(ids, d.roi()->inside, g.labels);
+      }
     }
   }
+
+  RoiMask derive_roi(std::span<const std::string> labels,
+                     const std::function<void(int64_t, int64_t)>& progress) const override {
+    return derive_laf_roi(labels, progress);
+  }
+
+  std::string roi_derivation() const override {
+    return fmt::format(
+        "bottom 1/{} of the frame: per column, pixels below the lowest non-zero labelId of any frame of the split "
+        "are void; columns without one take the nearest column's cut",
+        kRoiBandDivisor);
+  }
+
+  void describe(const EvalDataset& d, nlohmann::json& j) const override {
+    nlohmann::json r;
+    r["source"] = d.roi() ? d.roi()->source : "not set";
+    if (d.roi()) {
+      const PixelCounts c = count_pixels(d.roi()->inside);
+      r["size"] = {d.roi()->width, d.roi()->height};
+      r["excluded_pixels"] = c.negatives;  // count_pixels counts the 0s (outside) as "negatives"
+    }
+    r["derivation"] = roi_derivation();
+    j["roi"] = r;
+  }
+};
+
+}  // namespace
+
+const DatasetProtocol& laf_dataset() {
+  static const LafDataset d;
+  return d;
 }
 
 }  // namespace pixood::eval
