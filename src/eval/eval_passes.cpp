@@ -66,7 +66,7 @@ std::vector<float> frame_scores(const EvalRun& s, const Run& run, Detector* det,
 
 Image frame_image(const EvalRun& s, size_t i) {
   const EvalFrame& f = s.dataset.frames()[i];
-  PIXOOD_CHECK(!f.image_path.empty(), "frame {}: its image was not found under {} (needed with --model)", f.id,
+  PIXOOD_CHECK(!f.image_path.empty(), "frame {}: its image was not found under {} (needed to run a model)", f.id,
                s.dataset.root());
   return load_rgb(f.image_path);
 }

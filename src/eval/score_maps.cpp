@@ -13,7 +13,7 @@ namespace pixood::eval {
 namespace fs = std::filesystem;
 
 ScoreMaps::ScoreMaps(std::string dir, const std::vector<EvalFrame>& frames) : dir_(std::move(dir)) {
-  PIXOOD_CHECK(fs::is_directory(dir_), "--scores '{}' is not a folder", dir_);
+  PIXOOD_CHECK(fs::is_directory(dir_), "score folder '{}' is not a folder", dir_);
   std::map<std::string, int> seen;
   for (const EvalFrame& f : frames)
     if (++seen[f.name] == 2) ambiguous_.insert(f.name);

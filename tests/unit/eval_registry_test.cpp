@@ -6,6 +6,7 @@
 
 #include <filesystem>
 
+#include "core/check.h"
 #include "core/tensor.h"
 #include "eval/dataset_protocol.h"
 #include "eval/datasets_internal.h"
@@ -87,8 +88,9 @@ TEST(EvalRegistry, DatasetAddedInOneFileIsEvaluated) {
 
   // A perfect map: AP 1, FPR95 0.
   fs::create_directories(tmp / "maps");
-  write_npy((tmp / "maps/a.anomaly.npy").string(), Tensor::from_f32({1, 4}, {0.125f, 0.875f, 0.75f, 0.5f}));
-  write_npy((tmp / "maps/b.anomaly.npy").string(), Tensor::from_f32({1, 2}, {0.25f, 0.0625f}));
+  const std::vector<float> a = {0.125f, 0.875f, 0.75f, 0.5f}, b = {0.25f, 0.0625f};
+  write_npy((tmp / "maps/a.anomaly.npy").string(), Tensor::from_f32({1, 4}, a));
+  write_npy((tmp / "maps/b.anomaly.npy").string(), Tensor::from_f32({1, 2}, b));
   EvalOptions o;
   o.dataset = "test_pairs", o.root = root.string(), o.scores = {(tmp / "maps").string()};
   o.out = (tmp / "report").string(), o.worst = 0, o.threads = 1;
