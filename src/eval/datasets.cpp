@@ -203,7 +203,7 @@ struct Registry {
 
 Registry& registry() {
   static Registry* r = [] {
-    auto* reg = new Registry;  // never destroyed: datasets may be used by static destructors' callers
+    auto* reg = new Registry;  // leaked on purpose: no destruction-order question at exit
 #define PIXOOD_LIST_DATASET(n) reg->datasets.push_back(&n##_dataset());
     PIXOOD_BUILTIN_DATASETS(PIXOOD_LIST_DATASET)
 #undef PIXOOD_LIST_DATASET

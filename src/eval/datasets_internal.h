@@ -11,6 +11,13 @@
 
 namespace pixood::eval {
 
+// A dataset's one instance, for its NAME_dataset() registration function (datasets.cpp).
+template <class Dataset>
+const DatasetProtocol& dataset_instance() {
+  static const Dataset d;
+  return d;
+}
+
 // The image extensions the layouts accept, in SMIYC's discovery order.
 inline const std::vector<std::string> kImageExts = {".png", ".jpg", ".jpeg", ".webp"};
 

@@ -24,9 +24,6 @@ class FolderDataset final : public DatasetProtocol {
 
 }  // namespace
 
-const DatasetProtocol& folder_dataset() {
-  static const FolderDataset d;
-  return d;
-}
+const DatasetProtocol& folder_dataset() { return dataset_instance<FolderDataset>(); }
 
 }  // namespace pixood::eval

@@ -80,9 +80,6 @@ class FsLafDataset final : public DatasetProtocol {
 
 }  // namespace
 
-const DatasetProtocol& fs_laf_dataset() {
-  static const FsLafDataset d;
-  return d;
-}
+const DatasetProtocol& fs_laf_dataset() { return dataset_instance<FsLafDataset>(); }
 
 }  // namespace pixood::eval

@@ -250,9 +250,6 @@ class LafDataset final : public DatasetProtocol {
 
 }  // namespace
 
-const DatasetProtocol& laf_dataset() {
-  static const LafDataset d;
-  return d;
-}
+const DatasetProtocol& laf_dataset() { return dataset_instance<LafDataset>(); }
 
 }  // namespace pixood::eval

@@ -24,9 +24,6 @@ class OsdarArDataset final : public DatasetProtocol {
 
 }  // namespace
 
-const DatasetProtocol& osdar_ar_dataset() {
-  static const OsdarArDataset d;
-  return d;
-}
+const DatasetProtocol& osdar_ar_dataset() { return dataset_instance<OsdarArDataset>(); }
 
 }  // namespace pixood::eval

@@ -24,9 +24,6 @@ class Ra21Dataset final : public DatasetProtocol {
 
 }  // namespace
 
-const DatasetProtocol& ra21_dataset() {
-  static const Ra21Dataset d;
-  return d;
-}
+const DatasetProtocol& ra21_dataset() { return dataset_instance<Ra21Dataset>(); }
 
 }  // namespace pixood::eval

@@ -64,9 +64,6 @@ bool ro21_keeps(std::string_view subset, std::string_view fid) {
 
 std::span<const std::string_view> ro21_subsets() { return kRo21Subsets; }
 
-const DatasetProtocol& ro21_dataset() {
-  static const Ro21Dataset d;
-  return d;
-}
+const DatasetProtocol& ro21_dataset() { return dataset_instance<Ro21Dataset>(); }
 
 }  // namespace pixood::eval
