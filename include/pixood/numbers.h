@@ -33,7 +33,7 @@ void check_in_range(I value, std::string_view what, int64_t lo, int64_t hi) {
 std::vector<std::string> split_list(std::string_view text, std::string_view what);
 
 // split_list, then `parse(item)` for each item; an Error from parse is prefixed with `what` and names the list:
-// "--compat: unknown compat 'x' (expected exact, smiyc or ood_metrics) in the list 'exact,x'".
+// "--scoring: unknown scoring variant 'x' (expected baseline, exact or lut) in the list 'lut,x'".
 template <class Parse>
 auto parse_list(std::string_view text, std::string_view what, Parse parse) {
   std::vector<decltype(parse(std::string_view{}))> out;

@@ -48,8 +48,9 @@ void run_eval_command(const eval::EvalOptions& a, const std::vector<std::string>
     fail("--scores and --model are exclusive: evaluate saved maps or run a model, not both");
   if (!a.scores.empty())
     for (const std::string& o : model_only_given) fail("{} applies to --model runs only", o);
-  if (a.names.size() > 0 && a.names.size() != (a.models.empty() ? a.scores : a.models).size())
-    fail("--name: {} name(s) for {} source(s)", a.names.size(), (a.models.empty() ? a.scores : a.models).size());
+  const size_t sources = a.models.empty() ? a.scores.size() : a.models.size();
+  if (!a.names.empty() && a.names.size() != sources)
+    fail("--name: {} name(s) for {} source(s)", a.names.size(), sources);
   eval::EvalOptions o = a;
   PhaseProgress bars;
   o.progress = bars.callback();
