@@ -13,7 +13,7 @@
 
 namespace pixood::eval {
 
-// Ground-truth values after conversion (evaluation.md §1.1).
+// Ground-truth values after conversion (docs/ground-truth.md#conventions).
 inline constexpr uint8_t kNegative = 0;
 inline constexpr uint8_t kPositive = 1;
 inline constexpr uint8_t kVoid = 255;

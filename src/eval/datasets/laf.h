@@ -23,7 +23,7 @@ struct LafId {
 std::optional<LafId> parse_laf_id(std::string_view fid);
 
 // Frames with empty labels, as indices into the split sorted by frame id. Source: SMIYC road-anomaly-benchmark
-// datasets/tracks.py (LostAndFound-testValid / -trainValid `exclude_frame_indices`), evaluation.md §2.1.
+// datasets/tracks.py (LostAndFound-testValid / -trainValid `exclude_frame_indices`), docs/ground-truth.md#lostandfound.
 inline constexpr std::array<int, 17> kLafTestInvalidIndices = {17,  37,  55,  72,  91,  110, 129, 153, 174,
                                                                197, 218, 353, 490, 618, 686, 792, 793};
 inline constexpr std::array<int, 6> kLafTrainInvalidIndices = {44, 67, 88, 109, 131, 614};
