@@ -20,6 +20,6 @@ write_basic_package_version_file(${PROJECT_BINARY_DIR}/pixoodConfigVersion.cmake
 install(FILES ${PROJECT_BINARY_DIR}/pixoodConfig.cmake ${PROJECT_BINARY_DIR}/pixoodConfigVersion.cmake
         DESTINATION ${PIXOOD_CMAKE_DIR})
 if(TARGET pixood_cuda)
-  # The CUDA plugin beside libpixood.so, where the loader looks (backend/cuda_plugin.h).
+  # The CUDA plugin beside libpixood.so, where the loader looks (backend/cuda/probe.h).
   install(TARGETS pixood_cuda LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 endif()

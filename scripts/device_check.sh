@@ -115,7 +115,7 @@ pack() {
   step clean 10 rm -rf "$stage"
   step layout 10 mkdir -p "$stage/bin" "$stage/lib" "$BUNDLE_DIR"
   step copy 60 cp -L "$build/pixood" "$build/tests/backend_tests" "$build/tests/parity_tests" "$stage/bin/"
-  # The CUDA plugin goes beside libpixood.so, where the library looks for it (src/backend/cuda_plugin.h).
+  # The CUDA plugin goes beside libpixood.so, where the library looks for it (src/backend/cuda/probe.h).
   step libpixood 60 sh -c "cp -L '$build'/src/libpixood*.so.* '$build'/src/libpixood_cuda.so '$stage/lib/' 2>/dev/null || true"
   # Every shared library the binaries and the plugin load, except the C runtime, the driver and the CUDA libraries
   # the GPU machine has (cuBLASLt, cuDNN: the toolkit's or PyTorch's wheels there).

@@ -2,8 +2,11 @@
 #   pixood        core, io, model, stages, backend, api — what an application that embeds detection links; its
 #                 public API is include/pixood/ (find_package(pixood) → pixood::pixood);
 #   pixood_tools  fit, eval, export, synth, bench, data, run, video, robotlog — the CLI's workflows on top of it.
-# Sources are globbed per folder (one concept per file).
-set(PIXOOD_CORE_FOLDERS core io model stages backend api)
+# Sources are globbed per folder (one concept per file). Of backend/, only the interface and the registry (its
+# top-level files) are globbed into the core: each backend is a folder of its own, added below with
+# pixood_backend() as a library of its own (built in) or a plugin, and registered through its descriptor
+# (backend/plugin_abi.h). A folder under backend/ that no pixood_backend() call claims stops the configuration.
+set(PIXOOD_CORE_FOLDERS core io model stages api)
 set(PIXOOD_TOOLS_FOLDERS bench data eval export fit run synth video robotlog)
 foreach(kind CORE TOOLS)
   set(PIXOOD_${kind}_SOURCES "")
@@ -12,6 +15,8 @@ foreach(kind CORE TOOLS)
     list(APPEND PIXOOD_${kind}_SOURCES ${found})
   endforeach()
 endforeach()
+file(GLOB PIXOOD_BACKEND_INTERFACE CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/*.cpp)
+list(APPEND PIXOOD_CORE_SOURCES ${PIXOOD_BACKEND_INTERFACE})
 
 if(PIXOOD_SHARED)
   set(PIXOOD_LIBRARY_TYPE SHARED)
@@ -19,25 +24,11 @@ else()
   set(PIXOOD_LIBRARY_TYPE STATIC)
 endif()
 
-# The CUDA backend (backend/cuda: .cpp host code and .cu kernels) only where the toolchain is (cmake/Cuda.cmake),
-# as a plugin, libpixood_cuda.so, that backend/cuda_plugin.cpp loads only when a cuda backend is made: the CUDA
-# runtime and cuBLASLt (~255 MB RSS once mapped) stay out of every process that runs on the CPU. Only the
-# plugin's files see the CUDA headers and PIXOOD_HAVE_CUDA is defined for the loader alone, so every other object
-# is the same in CUDA and non-CUDA builds (one ccache entry for both).
-list(FILTER PIXOOD_CORE_SOURCES EXCLUDE REGEX "/backend/cuda(_emu)?/")
 # Without PIXOOD_VIDEO only the input classification (video/source.cpp: names, no FFmpeg) stays.
 if(NOT PIXOOD_VIDEO)
   list(FILTER PIXOOD_TOOLS_SOURCES EXCLUDE REGEX "/video/")
   list(APPEND PIXOOD_TOOLS_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/video/source.cpp)
 endif()
-set(PIXOOD_PLUGIN_DEFINITIONS "")
-if(PIXOOD_HAVE_CUDA)
-  list(APPEND PIXOOD_PLUGIN_DEFINITIONS PIXOOD_HAVE_CUDA)
-endif()
-if(PIXOOD_HAVE_CUDA_EMU)
-  list(APPEND PIXOOD_PLUGIN_DEFINITIONS PIXOOD_HAVE_CUDA_EMU)
-endif()
-set_source_files_properties(backend/cuda_plugin.cpp PROPERTIES COMPILE_DEFINITIONS "${PIXOOD_PLUGIN_DEFINITIONS}")
 
 add_library(pixood ${PIXOOD_LIBRARY_TYPE} ${PIXOOD_CORE_SOURCES})
 add_library(pixood::pixood ALIAS pixood)
@@ -52,9 +43,85 @@ target_link_libraries(pixood
 if(NOT SKBUILD)
   set_target_properties(pixood PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 endif()
+# The backends. pixood_backend(NAME FOLDER ENTRY [SOURCES ...] [DEFINITIONS ...]) compiles SOURCES (default: every
+# .cpp of FOLDER) into the object library pixood_backend_NAME, linked into the core, and lists ENTRY — the C
+# function that returns its descriptor — in the generated backend_list.cpp that the registry reads. A plugin
+# backend's entry is its library-side descriptor (a probe, no device headers); its plugin file is built apart.
+set(PIXOOD_BACKEND_ENTRIES "")
+set(PIXOOD_BACKEND_FOLDERS "")
+function(pixood_backend name)
+  cmake_parse_arguments(B "" "FOLDER;ENTRY" "SOURCES;DEFINITIONS" ${ARGN})
+  if(NOT B_SOURCES)
+    file(GLOB B_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/${B_FOLDER}/*.cpp)
+  endif()
+  set(target pixood_backend_${name})
+  add_library(${target} OBJECT ${B_SOURCES})
+  target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${target} PRIVATE PIXOOD_VERSION="${PROJECT_VERSION}" ${B_DEFINITIONS})
+  # The core's private dependencies, for their headers (the objects land in libpixood, which links them).
+  target_link_libraries(${target} PRIVATE Threads::Threads fmt::fmt nlohmann_json::nlohmann_json DNNL::dnnl hwy::hwy
+                        hwy::hwy_contrib)
+  if(PIXOOD_FUZZ OR NOT PIXOOD_OPENMP)
+    target_compile_options(${target} PRIVATE -Wno-unknown-pragmas -Wno-unused-const-variable)
+  else()
+    target_link_libraries(${target} PRIVATE OpenMP::OpenMP_CXX)
+  endif()
+  pixood_warnings(${target})
+  target_sources(pixood PRIVATE $<TARGET_OBJECTS:${target}>)
+  set(PIXOOD_BACKEND_ENTRIES ${PIXOOD_BACKEND_ENTRIES} ${B_ENTRY} PARENT_SCOPE)
+  set(PIXOOD_BACKEND_FOLDERS ${PIXOOD_BACKEND_FOLDERS} ${B_FOLDER} PARENT_SCOPE)
+endfunction()
+
+# Built in, in this order: the oracle, the CPU.
+pixood_backend(ref FOLDER ref ENTRY pixood_backend_ref)
+pixood_backend(cpu FOLDER cpu ENTRY pixood_backend_cpu)
+# cuda: the library-side descriptor (the driver probe) always, so that an absent GPU or a build without nvcc says
+# why; the plugin libpixood_cuda.so only where the toolchain is (cmake/Cuda.cmake). The plugin holds the CUDA
+# runtime and cuBLASLt (~255 MB RSS once mapped), loaded only when a cuda backend is made. Only the plugin's files
+# see the CUDA headers, so every other object is the same in CUDA and non-CUDA builds (one ccache entry for both).
+set(PIXOOD_CUDA_PROBE_DEFINITIONS PIXOOD_CUDA_PLUGIN_FILE="libpixood_cuda.so")
+if(PIXOOD_HAVE_CUDA)
+  list(APPEND PIXOOD_CUDA_PROBE_DEFINITIONS PIXOOD_HAVE_CUDA)
+endif()
+pixood_backend(cuda FOLDER cuda ENTRY pixood_backend_cuda SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/probe.cpp
+               DEFINITIONS ${PIXOOD_CUDA_PROBE_DEFINITIONS})
+set(PIXOOD_CUDA_EMU_PROBE_DEFINITIONS PIXOOD_CUDA_EMU_PLUGIN_FILE="libpixood_cuda_emu.so")
+if(PIXOOD_HAVE_CUDA_EMU)
+  list(APPEND PIXOOD_CUDA_EMU_PROBE_DEFINITIONS PIXOOD_HAVE_CUDA_EMU)
+endif()
+pixood_backend(cuda_emu FOLDER cuda_emu ENTRY pixood_backend_cuda_emu
+               SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda_emu/probe.cpp
+               DEFINITIONS ${PIXOOD_CUDA_EMU_PROBE_DEFINITIONS})
+
+# Every folder under backend/ is a backend someone added above: none is compiled in silently.
+file(GLOB PIXOOD_BACKEND_DIRS LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/backend/*)
+foreach(dir ${PIXOOD_BACKEND_DIRS})
+  if(IS_DIRECTORY ${dir})
+    get_filename_component(folder ${dir} NAME)
+    if(NOT folder IN_LIST PIXOOD_BACKEND_FOLDERS)
+      message(FATAL_ERROR "src/backend/${folder}/ is no backend src/CMakeLists.txt adds: add it with pixood_backend() "
+                          "(docs/architecture.md, \"Backends\")")
+    endif()
+  endif()
+endforeach()
+
+# The list the registry reads (backend/plugin_loader.h: builtin_backends()).
+set(PIXOOD_BACKEND_LIST_DECLS "")
+set(PIXOOD_BACKEND_LIST_ITEMS "")
+foreach(entry ${PIXOOD_BACKEND_ENTRIES})
+  string(APPEND PIXOOD_BACKEND_LIST_DECLS "extern \"C\" const PixoodBackendTable* ${entry}(void);\n")
+  string(APPEND PIXOOD_BACKEND_LIST_ITEMS "&${entry}, ")
+endforeach()
+file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/backend_list.cpp CONTENT "// Generated (src/CMakeLists.txt): the \
+backends this build registers, in order.\n#include \"backend/plugin_loader.h\"\n\n${PIXOOD_BACKEND_LIST_DECLS}\n\
+namespace pixood {\n\nstd::span<const PixoodBackendEntry> builtin_backends() {\n  static const PixoodBackendEntry \
+entries[] = {${PIXOOD_BACKEND_LIST_ITEMS}};\n  return entries;\n}\n\n}  // namespace pixood\n")
+target_sources(pixood PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/backend_list.cpp)
+
 if(PIXOOD_HAVE_CUDA)
   file(GLOB PIXOOD_CUDA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cpp
        ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cu)
+  list(FILTER PIXOOD_CUDA_SOURCES EXCLUDE REGEX "/probe\\.cpp$")  # the library's side
   add_library(pixood_cuda MODULE ${PIXOOD_CUDA_SOURCES})
   target_include_directories(pixood_cuda PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   # Linked against the shared libpixood (one copy of the library in the process); in a static build the plugin
@@ -89,7 +156,8 @@ endif()
 # header force-included and its include folder (mma.h) ahead of the toolkit's.
 if(PIXOOD_HAVE_CUDA_EMU)
   file(GLOB PIXOOD_CUDA_EMU_RT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda_emu/*.cpp)
-  list(FILTER PIXOOD_CUDA_EMU_RT_SOURCES EXCLUDE REGEX "/control\\.cpp$")  # the plugin's own (nothing references it)
+  # control.cpp: the plugin's own (nothing references it); probe.cpp: the library's side.
+  list(FILTER PIXOOD_CUDA_EMU_RT_SOURCES EXCLUDE REGEX "/(control|probe)\\.cpp$")
   add_library(pixood_cuda_emu_rt STATIC ${PIXOOD_CUDA_EMU_RT_SOURCES})
   target_include_directories(pixood_cuda_emu_rt BEFORE PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda_emu/include
                              PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda_emu)
@@ -110,6 +178,7 @@ if(PIXOOD_HAVE_CUDA_EMU)
   set_source_files_properties(${PIXOOD_CUDA_EMU_WRAPPERS} PROPERTIES
     COMPILE_OPTIONS "-include;pixood_cuda_emu.h;-Wno-unknown-pragmas")
   file(GLOB PIXOOD_CUDA_EMU_HOST CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda/*.cpp)
+  list(FILTER PIXOOD_CUDA_EMU_HOST EXCLUDE REGEX "/probe\\.cpp$")
   add_library(pixood_cuda_emu MODULE ${PIXOOD_CUDA_EMU_HOST} ${PIXOOD_CUDA_EMU_WRAPPERS}
               ${CMAKE_CURRENT_SOURCE_DIR}/backend/cuda_emu/control.cpp)
   target_include_directories(pixood_cuda_emu PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

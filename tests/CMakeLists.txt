@@ -43,7 +43,7 @@ foreach(suite unit backend parity cli)
     if(suite STREQUAL "cli")
       add_dependencies(${suite}_tests pixood_cli)
     endif()
-    if(TARGET pixood_cuda)  # loaded at run time (backend/cuda_plugin.h), so built before the tests run
+    if(TARGET pixood_cuda)  # loaded at run time (backend/cuda/probe.h), so built before the tests run
       add_dependencies(${suite}_tests pixood_cuda pixood_fake_libcuda)
     endif()
     if(TARGET pixood_cuda_emu AND (suite STREQUAL "backend" OR suite STREQUAL "parity"))

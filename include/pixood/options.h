@@ -12,7 +12,8 @@
 
 namespace pixood {
 
-// Where the arithmetic runs. Which of these this build has: available_backends() (include/pixood/backends.h).
+// Where the arithmetic runs: the names of the shipped backends (the registry knows backends by name; a plugin may
+// add others). Which of them this build and machine have: available_backends() (include/pixood/runtime.h).
 enum class BackendKind {
   Ref,   // plain loops with double accumulation: the oracle every other backend is tested against
   Cpu,   // oneDNN GEMMs + Highway kernels, OpenMP threads
@@ -55,6 +56,7 @@ Precision parse_precision(std::string_view text);
 Scoring parse_scoring(std::string_view text);
 AttentionKernel parse_attention(std::string_view text);
 // Every value of the enum, in declaration order (for help texts and tests).
+std::vector<BackendKind> all_backend_kinds();
 std::vector<Precision> all_precisions();
 std::vector<Scoring> all_scorings();
 std::vector<AttentionKernel> all_attention_kernels();

@@ -1,15 +1,22 @@
 // What this build of pixood can run on, and the one process-wide setting.
 #pragma once
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "pixood/options.h"
 
 namespace pixood {
 
-// The backends registered in this build, in BackendKind order (ref and cpu always; cuda where built with it).
+// Backends are registered by name (the built-in ones, the plugins found, $PIXOOD_BACKEND_PLUGINS): BackendKind
+// names the shipped ones. The usable ones, in registration order (ref and cpu always; cuda with a usable GPU):
+std::vector<std::string> available_backend_names();
+bool backend_available(std::string_view name);
+// The shipped backends among them, in BackendKind order.
 std::vector<BackendKind> available_backends();
 bool backend_available(BackendKind kind);
-// The precisions a registered backend computes on this machine (throws for a backend this build lacks).
+// The precisions a usable backend computes on this machine (throws saying why for one that is absent).
+std::vector<Precision> backend_precisions(std::string_view name);
 std::vector<Precision> backend_precisions(BackendKind kind);
 
 // The default OpenMP thread count of the process (what a Session with threads = 0 uses). The only process-wide

@@ -77,6 +77,7 @@ void check_environment() {
   for (Limit l : {Limit::ImagePixels, Limit::TensorBytes, Limit::HeaderBytes, Limit::Rank, Limit::JsonDepth})
     (void)limit_value(l);
   (void)backbone_digest_from_env();
+  check_backend_plugins();
 }
 
 size_t Model::prepared_bytes() const {

@@ -70,6 +70,7 @@ std::string_view name(AttentionKernel kernel) {
 BackendKind parse_backend(std::string_view text) { return parse_enum(text, kBackends, "backend"); }
 Precision parse_precision(std::string_view text) { return parse_enum(text, kPrecisions, "precision"); }
 Scoring parse_scoring(std::string_view text) { return parse_enum(text, kScorings, "scoring variant"); }
+std::vector<BackendKind> all_backend_kinds() { return {kBackends.begin(), kBackends.end()}; }
 std::vector<Precision> all_precisions() { return {kPrecisions.begin(), kPrecisions.end()}; }
 std::vector<Scoring> all_scorings() { return {kScorings.begin(), kScorings.end()}; }
 AttentionKernel parse_attention(std::string_view text) { return parse_enum(text, kAttention, "attention kernel"); }

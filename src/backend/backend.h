@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "backend/buffer.h"
+#include "backend/plugin_abi.h"
 #include "core/stopwatch.h"
 #include "core/tensor.h"
 #include "pixood/image.h"
@@ -29,11 +30,23 @@ struct BackbonePlan;
 struct HeadModel;
 struct HeadPlan;
 enum class TapLayout;
+class Backend;
+
+// What every object a backend makes for later calls (prepared weights, contexts) carries: the backend that made
+// it, stamped by Backend::prepare_* / create_context, so that another backend's object is caught (backend_cast).
+class BackendObject {
+ public:
+  virtual ~BackendObject() = default;
+  const Backend* owner() const { return owner_; }
+
+ private:
+  friend class Backend;
+  const Backend* owner_ = nullptr;
+};
 
 // A Linear layer's weights after Backend::prepare_linear: packed / converted / uploaded as the backend likes.
-class PreparedLinear {
+class PreparedLinear : public BackendObject {
  public:
-  virtual ~PreparedLinear() = default;
   int64_t in_features = 0;
   int64_t out_features = 0;
   Precision precision = Precision::FP32;
@@ -41,9 +54,8 @@ class PreparedLinear {
 };
 
 // Per-class prototype sets after Backend::prepare_prototypes.
-class PreparedPrototypes {
+class PreparedPrototypes : public BackendObject {
  public:
-  virtual ~PreparedPrototypes() = default;
   int64_t dim = 0;
   std::vector<int64_t> counts;  // prototypes per class
   Precision precision = Precision::FP32;
@@ -51,9 +63,8 @@ class PreparedPrototypes {
 };
 
 // The Neyman–Pearson model after Backend::prepare_scorer (per-class constants, tables, the LUT).
-class PreparedScorer {
+class PreparedScorer : public BackendObject {
  public:
-  virtual ~PreparedScorer() = default;
   int classes = 0;
   bool has_lut = false;
   size_t bytes = 0;
@@ -91,9 +102,8 @@ enum class StageId : int { Preprocess, Backbone, Decoder, Prototypes, Scoring, U
 // (oneDNN primitives, a CUDA graph, streams, events), and the stage timing marks. Made by
 // Backend::create_context, used by one thread at a time, destroyed with its plan (so it is bounded by the
 // plan cache).
-class ExecContext {
+class ExecContext : public BackendObject {
  public:
-  virtual ~ExecContext() = default;
   // Timing marks. The default reads the host's steady clock; device backends record events instead.
   virtual void begin_frame();
   virtual void mark(StageId stage);
@@ -129,33 +139,43 @@ struct PatchGrid {
   int64_t patches() const { return static_cast<int64_t>(height) * width; }
 };
 
+// The kernels of the interface, for Backend::supports(kernel, precision).
+enum class Kernel : int {
+  Preprocess, PatchEmbed, EmbedTokens, Linear, LayerNorm, Attention, Swiglu, ResampleRows, MinSqDistance,
+  Similarity, NpScore, UpsampleAnomaly, ClassMap, kCount
+};
+
 class Backend {
  public:
   virtual ~Backend() = default;
-  virtual BackendKind kind() const = 0;
-  std::string_view name() const { return pixood::name(kind()); }
-  virtual bool supports(Precision precision) const = 0;
+  // The name it is registered under (the descriptor's: backend/plugin_abi.h); empty until the registry made it.
+  std::string_view name() const { return name_; }
+  // Whether `kernel` computes for a model of `precision` (the precision the model's weights are prepared in and
+  // its AttentionShape carries: a kernel may compute parts in another one, as int8's attention in bf16). Kernels
+  // without a precision argument are asked with the model's precision too.
+  virtual bool supports(Kernel kernel, Precision precision) const = 0;
+  // Every kernel does: a model of this precision runs here.
+  bool supports(Precision precision) const;
 
   // --- memory ---
   // True when buffers are plain host memory (kernels may then also read and write any host pointer).
   virtual bool host_memory() const = 0;
-  // Zero-filled, 64-byte aligned (or the device's alignment).
+  // Zero-filled, 64-byte aligned (or the device's alignment); owned by this backend (Buffer::owner).
   virtual Buffer allocate(size_t bytes) = 0;
+  // Both refuse another backend's buffer (check_buffer).
   virtual void upload(Buffer& dst, size_t dst_offset, const void* src, size_t bytes) = 0;
   virtual void download(void* dst, const Buffer& src, size_t src_offset, size_t bytes) = 0;
-  virtual std::unique_ptr<ExecContext> create_context() = 0;
+  std::unique_ptr<ExecContext> create_context();
   // allocate + upload.
   Buffer constant(std::span<const float> values);
 
-  // --- weights (prepared once, shared read-only by every context afterwards) ---
+  // --- weights (prepared once, shared read-only by every context afterwards; each knows this backend) ---
   // weight [N, K] f32, bias [N] f32 or empty.
-  virtual std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias,
-                                                         Precision precision) = 0;
+  std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision precision);
   // One [K_c, D] f32 tensor per class (K_c ≥ 1).
-  virtual std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes,
-                                                                 Precision precision) = 0;
+  std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision precision);
   // Validates the model (throws naming the class at fault).
-  virtual std::unique_ptr<PreparedScorer> prepare_scorer(const NpModel& model) = 0;
+  std::unique_ptr<PreparedScorer> prepare_scorer(const NpModel& model);
 
   // --- kernels: every pointer is this backend's memory unless stated otherwise ---
   // The caller's image (host memory) → out [3, h, w]: to float, resized (`resize`, null when the size is
@@ -217,27 +237,72 @@ class Backend {
   // the host destinations of download_in_frame may differ from frame to frame.
   virtual void run_frame(ExecContext& ctx, const std::function<void()>& frame) { frame(); }
   // A frame's output copy, called inside `frame`: ordered after the frame's kernels, and complete when run_frame
-  // returns (or finish_frame, for a launched frame). A device backend stages it through pinned memory. The default
-  // is download().
+  // returns. A device backend stages it through pinned memory. The default is download().
   virtual void download_in_frame(ExecContext& ctx, void* dst, const Buffer& src, size_t src_offset, size_t bytes) {
     download(dst, src, src_offset, bytes);
   }
-  // Pipelined frames (batches): launch_frame starts a frame (a device backend keeps up to two in flight per context,
-  // on alternating staging buffers, so that the host's copies of one overlap the device's work on the other);
-  // finish_frame waits for the oldest one, completes its downloads and sets ctx's stage times, and returns false
-  // when none was in flight. The default runs the frame at once: nothing is ever in flight.
-  virtual void launch_frame(ExecContext& ctx, const std::function<void()>& frame) { run_frame(ctx, frame); }
-  virtual bool finish_frame(ExecContext& ctx) { return false; }
-};
 
+ protected:
+  // What the public create_context / prepare_* call; they stamp the result with this backend.
+  virtual std::unique_ptr<ExecContext> make_context() = 0;
+  virtual std::unique_ptr<PreparedLinear> make_linear(const Tensor& weight, const Tensor& bias,
+                                                      Precision precision) = 0;
+  virtual std::unique_ptr<PreparedPrototypes> make_prototypes(const std::vector<Tensor>& classes,
+                                                              Precision precision) = 0;
+  virtual std::unique_ptr<PreparedScorer> make_scorer(const NpModel& model) = 0;
+  // Throws unless `buffer` is empty or this backend's: `what` names the call ("upload").
+  void check_buffer(const Buffer& buffer, const char* what) const;
+  template <class T>
+  T stamp(T object) const {
+    object->owner_ = this;
+    return object;
+  }
+
+ private:
+  friend void set_backend_name(Backend& backend, std::string_view name);
+  std::string_view name_;  // the descriptor's string (static, or interned by the registry)
+};
+// What make_with and the registry name a backend they made.
+void set_backend_name(Backend& backend, std::string_view name);
+
+// `object` (a prepared weight or a context) as the concrete type T of the backend named `backend`: an object made
+// by another backend (or of another type) is an Error naming both backends and `what`, never a wrong cast.
+[[noreturn]] void fail_backend_cast(std::string_view backend, const BackendObject& object, const char* what);
+template <class T, class Base>
+T& backend_cast(Base& object, std::string_view backend, const char* what) {
+  auto* p = dynamic_cast<T*>(&object);
+  if (p == nullptr) fail_backend_cast(backend, object, what);
+  return *p;
+}
+
+// A backend as the registry holds it: the C descriptor (backend/plugin_abi.h) seen from C++, or a backend a test
+// registers in-process.
+struct BackendDescriptor {
+  std::string name;
+  // Known without making it (empty: the registry makes the backend and asks supports()).
+  std::vector<Precision> precisions;
+  std::function<int()> devices;          // null: always 1
+  std::function<std::string()> status;   // what device 0 is, or why devices() is 0
+  std::function<std::shared_ptr<Backend>()> make;
+  std::string origin;                    // "built in", a plugin file, "registered" (errors, `pixood backends`)
+};
+// Adds a backend (a later registration of a name replaces the earlier one and its instance).
+void register_backend(BackendDescriptor descriptor);
+// A descriptor table as a BackendDescriptor: its size, ABI and name checked, errors naming `origin`.
+BackendDescriptor describe_backend(const PixoodBackendTable& table, std::string origin);
 using BackendFactory = std::function<std::shared_ptr<Backend>()>;
-// Adds a backend to the registry (later registrations of a kind replace earlier ones). The built-in backends
-// are registered before the first lookup.
-void register_backend(BackendKind kind, BackendFactory factory);
-// With the precisions it computes, known without making it (a plugin: listing the test cases loads nothing).
-void register_backend(BackendKind kind, BackendFactory factory, std::vector<Precision> precisions);
+// Shorthand for the shipped names (BackendKind): always usable, precisions as given (empty: ask it).
+void register_backend(BackendKind kind, BackendFactory factory, std::vector<Precision> precisions = {});
 // The process's instance of a registered backend (made on first use, shared by every Model and test); throws
-// naming the registered backends otherwise.
+// saying why it is absent, or naming the registered backends for an unknown name.
+std::shared_ptr<Backend> get_backend(std::string_view name);
 std::shared_ptr<Backend> get_backend(BackendKind kind);
+// Every registered name, usable here or not, in registration order.
+std::vector<std::string> known_backends();
+// Why `name` is absent here ("" when it is usable).
+std::string backend_status(std::string_view name);
+// Throws the first failure to load a file of $PIXOOD_BACKEND_PLUGINS (get_backend throws it too; the listings
+// do not, so that a CLI can still be built to report it).
+void check_backend_plugins();
 
 }  // namespace pixood

@@ -47,27 +47,29 @@ Buffer HostBackend::allocate(size_t bytes) {
   if (rounded >= kMappedFrom) {  // zero-filled by the kernel, page-aligned
     void* p = ::mmap(nullptr, rounded, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
     if (p == MAP_FAILED) throw std::bad_alloc();
-    return Buffer(p, bytes, release_mapped, reinterpret_cast<void*>(rounded));
+    return Buffer(p, bytes, release_mapped, reinterpret_cast<void*>(rounded), this);
   }
   void* p = std::aligned_alloc(kAlign, rounded);
   if (!p) throw std::bad_alloc();
   std::memset(p, 0, rounded);
-  return Buffer(p, bytes, release_host, nullptr);
+  return Buffer(p, bytes, release_host, nullptr, this);
 }
 
 void HostBackend::upload(Buffer& dst, size_t dst_offset, const void* src, size_t bytes) {
+  check_buffer(dst, "upload");
   PIXOOD_CHECK(dst_offset + bytes <= dst.bytes(), "upload: {} bytes at {} into a buffer of {}", bytes, dst_offset,
                dst.bytes());
   if (bytes) std::memcpy(static_cast<char*>(dst.data()) + dst_offset, src, bytes);
 }
 
 void HostBackend::download(void* dst, const Buffer& src, size_t src_offset, size_t bytes) {
+  check_buffer(src, "download");
   PIXOOD_CHECK(src_offset + bytes <= src.bytes(), "download: {} bytes at {} from a buffer of {}", bytes, src_offset,
                src.bytes());
   if (bytes) std::memcpy(dst, static_cast<const char*>(src.data()) + src_offset, bytes);
 }
 
-std::unique_ptr<ExecContext> HostBackend::create_context() { return std::make_unique<ExecContext>(); }
+std::unique_ptr<ExecContext> HostBackend::make_context() { return std::make_unique<ExecContext>(); }
 
 void HostBackend::preprocess(ExecContext&, const ImageView& image, Resampler* resize, const Normalization& norm,
                              float* staging, float* out) {

@@ -12,7 +12,6 @@ class HostBackend : public Backend {
   Buffer allocate(size_t bytes) override;
   void upload(Buffer& dst, size_t dst_offset, const void* src, size_t bytes) override;
   void download(void* dst, const Buffer& src, size_t src_offset, size_t bytes) override;
-  std::unique_ptr<ExecContext> create_context() override;
 
   void preprocess(ExecContext& ctx, const ImageView& image, Resampler* resize, const Normalization& norm,
                   float* staging, float* out) override;
@@ -23,6 +22,9 @@ class HostBackend : public Backend {
   void resample_rows(ExecContext& ctx, Resampler& resample, const float* in, int64_t in_stride, int64_t channels,
                      float* out, float* planes) override;
   void similarity(ExecContext& ctx, const float* d2, int64_t n, float slope, float* sims) override;
+
+ protected:
+  std::unique_ptr<ExecContext> make_context() override;
 };
 
 }  // namespace pixood

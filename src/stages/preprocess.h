@@ -34,24 +34,7 @@ InputSize target_size(int height, int width, int label, int patch, Rounding roun
 inline constexpr std::array<float, 3> kImagenetMean = {0.485f, 0.456f, 0.406f};
 inline constexpr std::array<float, 3> kImagenetStd = {0.229f, 0.224f, 0.225f};
 
-// The same as a reusable object for a fixed input → output size: the resize tables are built once and run()
-// writes into the caller's buffer, so repeated frames allocate nothing.
-class Preprocessor {
- public:
-  Preprocessor(int in_height, int in_width, InputSize size, const std::array<float, 3>& mean = kImagenetMean,
-               const std::array<float, 3>& std = kImagenetStd);
-  InputSize size() const { return size_; }
-  // image must be in_height × in_width; out holds 3 · size.height · size.width floats.
-  void run(const Image& image, std::span<float> out);
-
- private:
-  int in_h_, in_w_;
-  InputSize size_;
-  std::array<float, 3> mean_, std_;
-  std::unique_ptr<Resampler> resize_;  // null when the size is unchanged
-};
-
-// The arithmetic of both: `image` (RGB8 converted to float into `staging`, [3, H, W]; float planes read in
+// The arithmetic of preprocess() and of the frame path: `image` (RGB8 converted to float into `staging`, [3, H, W]; float planes read in
 // place) resized by `resize` (null: copied) into out [3, h, w], then (x − mean) / std per channel. The host
 // backends' preprocess kernel.
 void preprocess_into(const ImageView& image, Resampler* resize, const std::array<float, 3>& mean,

@@ -21,7 +21,9 @@
 #include <vector>
 
 #include "backend/cuda_emu/emu_api.h"
-#include "backend/cuda_plugin.h"
+#include "backend/cuda/capabilities.h"
+#include "backend/cuda/probe.h"
+#include "backend/cuda_emu/probe.h"
 #include "model/random_model.h"
 #include "model/random_weights.h"
 #include "pixood/model.h"
@@ -177,7 +179,8 @@ std::string device_case_name(const ::testing::TestParamInfo<DeviceCase>& i) {
 std::vector<DeviceCase> device_cases() {
   std::vector<DeviceCase> out;
   for (BackendKind k : {BackendKind::Cuda, BackendKind::CudaEmu})
-    for (Precision p : cuda_plugin::precisions()) out.push_back({k, p});
+    for (Precision p : all_precisions())
+      if (cuda::computes(p)) out.push_back({k, p});
   return out;
 }
 

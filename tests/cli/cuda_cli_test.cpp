@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "backend/cuda_emu/probe.h"
 #include "pixood/image.h"
 #include "pixood/runtime.h"
 #include "support/test_support.h"
@@ -41,6 +42,21 @@ TEST(CudaCli, BackendCudaWithoutAGpuIsAClearError) {
   EXPECT_THAT(bad.out, HasSubstr("--backend: 'gpu9000' is not one of ref, cpu"));
 }
 
+// The registry takes any backend from a plugin file ($PIXOOD_BACKEND_PLUGINS), under the name its descriptor
+// gives: here the cuda-emu plugin, which the library otherwise offers only with PIXOOD_CUDA_EMU=1.
+TEST(CudaCli, AnyBackendLoadsFromAPluginFile) {
+  if (!cuda_plugin::emu_present()) GTEST_SKIP() << "this build has no cuda-emu plugin: " << cuda_plugin::emu_status();
+  test::TempDir tmp;
+  const std::string model = test::make_cli_model(tmp), image = grey_image(tmp);
+  const std::vector<std::string> detect = {"detect", "--model", model, "--input", image, "--out",
+                                           (tmp / "o").string(), "--backend", "cuda-emu"};
+  test::expect_error(test::run_cli(detect, {"PIXOOD_CUDA_EMU=0"}),
+                     "backend 'cuda-emu' is not available (cuda-emu is offered only with PIXOOD_CUDA_EMU=1");
+  const test::CliResult r =
+      test::run_cli(detect, {"PIXOOD_CUDA_EMU=0", "PIXOOD_BACKEND_PLUGINS=" + cuda_plugin::emu_plugin_path()});
+  EXPECT_EQ(r.exit_code, 0) << r.out;
+}
+
 #ifdef PIXOOD_FAKE_DRIVER_DIR
 // The driver probe and the plugin loader against a stand-in libcuda.so.1 (tests/fake_driver/): what a machine with
 // an NVIDIA driver but an unusable GPU, or a broken install, is told.
@@ -65,7 +81,7 @@ TEST(CudaCli, DriverProbeAndPluginLoaderErrors) {
                      "GPU 0: Fake GPU, compute capability 9.0, 81920 MiB, but the CUDA plugin "
                      "/nonexistent/libpixood_cuda.so is missing");
   // A file that is not a pixood plugin (the fake driver itself).
-  test::expect_error(run("9.0", fake_dir + "/libcuda.so.1"), "has no pixood_cuda_plugin_api (not a pixood plugin?)");
+  test::expect_error(run("9.0", fake_dir + "/libcuda.so.1"), "has no pixood_backend_table (not a pixood plugin?)");
   // The real plugin loads; its CUDA runtime finds no real driver behind the stand-in and refuses with its reason.
   const test::CliResult real = run("9.0");
   test::expect_error(real, "the cuda backend has no device: ");

@@ -1,5 +1,5 @@
 /* A stand-in for the NVIDIA driver's libcuda.so.1, for the tests of the cuda backend's driver probe and plugin
- * loader (backend/cuda_plugin.cpp) on machines without a GPU: put its folder first on LD_LIBRARY_PATH.
+ * loader (backend/cuda/probe.cpp, backend/plugin_loader.cpp) on machines without a GPU: put its folder first on LD_LIBRARY_PATH.
  * PIXOOD_FAKE_GPU says what it reports: "MAJOR.MINOR" (one GPU of that compute capability, default 9.0),
  * "none" (no device) or "init-error" (cuInit fails). Only the probe's entry points exist: the CUDA runtime finds
  * no driver in it, as with a driver too old for the toolkit. */

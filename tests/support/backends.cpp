@@ -3,15 +3,26 @@
 
 #include <cctype>
 
-#include "backend/cuda_plugin.h"
+#include "backend/cuda/capabilities.h"
+#include "backend/cuda_emu/probe.h"
+#include "backend/plugin_loader.h"
 #include "pixood/runtime.h"
 
 namespace pixood::test {
 
 void register_test_backends() {
   static const bool done = [] {
-    if (cuda_plugin::emu_present())
-      register_backend(BackendKind::CudaEmu, [] { return cuda_plugin::make_emu_backend(); }, cuda_plugin::precisions());
+    // Without PIXOOD_CUDA_EMU=1: listed at once (its precisions are the cuda backend's), loaded through the generic
+    // plugin loader only when made, so that listing the cases maps no plugin.
+    if (cuda_plugin::emu_present()) {
+      BackendDescriptor d;
+      d.name = "cuda-emu";
+      for (Precision p : all_precisions())
+        if (cuda::computes(p)) d.precisions.push_back(p);
+      d.make = [] { return make_with(load_backend_plugin(cuda_plugin::emu_plugin_path())); };
+      d.origin = "the test suites' registration";
+      register_backend(std::move(d));
+    }
     return true;
   }();
   (void)done;
@@ -30,16 +41,10 @@ std::vector<BackendCase> backend_cases(bool with_ref, bool fp32_only) {
 
 std::vector<BackendCase> backend_params(bool with_ref, bool fp32_only) {
   std::vector<BackendCase> out = backend_cases(with_ref, fp32_only);
-  // Every kind of options.h; a new BackendKind goes here too.
-  for (BackendKind k : {BackendKind::Ref, BackendKind::Cpu, BackendKind::Cuda, BackendKind::CudaEmu}) {
+  // Every shipped backend, with the reason its own descriptor gives.
+  for (BackendKind k : all_backend_kinds()) {
     if (backend_available(k)) continue;
-    BackendCase c{k, Precision::FP32, "this build has no such backend"};
-    if (k == BackendKind::Cuda)
-      c.absent = cuda_plugin::built() ? cuda_plugin::device_status()
-                                      : "this build has no CUDA backend (configured without nvcc: cmake/Cuda.cmake)";
-    if (k == BackendKind::CudaEmu) c.absent = "this build has no cuda-emu plugin (PIXOOD_CUDA_EMU; cmake/Cuda.cmake)";
-    if (c.absent.empty()) c.absent = "not registered";
-    out.push_back(c);
+    out.push_back(BackendCase{k, Precision::FP32, backend_status(name(k))});
   }
   return out;
 }

@@ -143,7 +143,7 @@ LinearPrim make_prim(const OneDnnLinear& l, int64_t rows, const Epilogue& e) {
 
 void linear(CpuContext& cctx, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
             const Epilogue& e) {
-  const auto& l = static_cast<const OneDnnLinear&>(layer);
+  const auto& l = backend_cast<const OneDnnLinear>(layer, "cpu", "a linear layer");
   PIXOOD_CHECK(e.kind != Epilogue::Kind::ScaledResidual || e.gamma != nullptr, "ScaledResidual epilogue without gamma");
   const auto& engine = OneDnnContext::get().engine;
   const int64_t k = l.in_features, n = l.out_features;

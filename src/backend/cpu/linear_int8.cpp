@@ -119,7 +119,7 @@ std::unique_ptr<PreparedLinear> prepare_linear_int8(const Tensor& weight, const 
 
 void linear_int8(CpuContext& cctx, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
                  const Epilogue& e) {
-  const auto& l = static_cast<const Int8Linear&>(layer);
+  const auto& l = backend_cast<const Int8Linear>(layer, "cpu", "an int8 linear layer");
   PIXOOD_CHECK(e.kind != Epilogue::Kind::ScaledResidual || e.gamma != nullptr, "ScaledResidual epilogue without gamma");
   const int64_t n = l.out_features;
   const float* bias = l.bias.empty() ? nullptr : l.bias.data();
@@ -129,13 +129,13 @@ void linear_int8(CpuContext& cctx, const PreparedLinear& layer, const float* x, 
 }
 
 void int8_products(CpuContext& cctx, const PreparedLinear& layer, const float* x, int64_t rows, int32_t* acc_out) {
-  const auto& l = static_cast<const Int8Linear&>(layer);
+  const auto& l = backend_cast<const Int8Linear>(layer, "cpu", "an int8 linear layer");
   const int64_t n = l.out_features;
   for_each_block(cctx, l, x, rows, [&](int64_t r0, int64_t rb, const int32_t* acc, const float*) {
     std::copy_n(acc, rb * n, acc_out + r0 * n);
   });
 }
 
-int int8_weight_max_of(const PreparedLinear& layer) { return static_cast<const Int8Linear&>(layer).max_q; }
+int int8_weight_max_of(const PreparedLinear& layer) { return backend_cast<const Int8Linear>(layer, "cpu", "an int8 linear layer").max_q; }
 
 }  // namespace pixood::cpu

@@ -198,7 +198,7 @@ std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>
 
 void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride, float* out) {
   PIXOOD_CHECK(prototypes.precision == Precision::FP32, "cpu::min_sq_distance is the fp32 kernel (bf16: min_sq_distance_bf16)");
-  min_sq_distance_packed(static_cast<const CpuPrototypes&>(prototypes), e, rows, e_stride, out);
+  min_sq_distance_packed(backend_cast<const CpuPrototypes>(prototypes, "cpu", "prototypes"), e, rows, e_stride, out);
 }
 
 void min_sq_distance_packed(const CpuPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride,

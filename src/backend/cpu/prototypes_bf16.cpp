@@ -106,7 +106,7 @@ void min_sq_distance_bf16(CpuContext& cctx, const PreparedPrototypes& prototypes
   if (const auto* packed = dynamic_cast<const CpuPrototypes*>(&prototypes)) {
     return min_sq_distance_rounded(*packed, e, rows, e_stride, out);
   }
-  const auto& pp = static_cast<const Bf16Prototypes&>(prototypes);
+  const auto& pp = backend_cast<const Bf16Prototypes>(prototypes, "cpu", "bf16 prototypes");
   auto& ctx = OneDnnContext::get();
   const int64_t D = pp.dim, C = static_cast<int64_t>(pp.classes.size());
   int64_t kmax = 0;

@@ -15,7 +15,9 @@ namespace pixood::cuda {
 
 namespace {
 
-const CudaLinear& lin(const std::unique_ptr<PreparedLinear>& l) { return static_cast<const CudaLinear&>(*l); }
+const CudaLinear& lin(const std::unique_ptr<PreparedLinear>& l) {
+  return backend_cast<const CudaLinear>(*l, "cuda", "a linear layer");
+}
 
 }  // namespace
 

@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "backend/backend.h"
+#include "backend/cuda/capabilities.h"
 #include "backend/cuda/cuda_backbone.h"
 #include "backend/cuda/cuda_context.h"
 #include "backend/cuda/gemm.h"
@@ -63,40 +64,41 @@ ResampleAxis identity_axis(int n) {
 
 class CudaBackend final : public Backend {
  public:
-#ifdef PIXOOD_CUDA_EMU
-  BackendKind kind() const override { return BackendKind::CudaEmu; }  // these sources, built for cuda-emu
-#else
-  BackendKind kind() const override { return BackendKind::Cuda; }
-#endif
-  bool supports(Precision p) const override { return p != Precision::INT8; }  // int8: the CPU backends
+  using Backend::supports;
+  bool supports(Kernel, Precision p) const override { return computes(p); }
   bool host_memory() const override { return false; }
 
   Buffer allocate(size_t bytes) override {
     DeviceMemory m(bytes < 256 ? 256 : bytes);  // zero-filled
-    return Buffer(m.release(), bytes, release_device, nullptr);
+    return Buffer(m.release(), bytes, release_device, nullptr, this);
   }
   void upload(Buffer& dst, size_t dst_offset, const void* src, size_t bytes) override {
+    check_buffer(dst, "upload");
     PIXOOD_CHECK(dst_offset + bytes <= dst.bytes(), "upload: {} bytes at {} into a buffer of {}", bytes, dst_offset,
                  dst.bytes());
     copy_to_device(static_cast<char*>(dst.data()) + dst_offset, src, bytes);
   }
   void download(void* dst, const Buffer& src, size_t src_offset, size_t bytes) override {
+    check_buffer(src, "download");
     PIXOOD_CHECK(src_offset + bytes <= src.bytes(), "download: {} bytes at {} from a buffer of {}", bytes, src_offset,
                  src.bytes());
     copy_to_host(dst, static_cast<const char*>(src.data()) + src_offset, bytes);
   }
   void download_in_frame(ExecContext& ctx, void* dst, const Buffer& src, size_t src_offset, size_t bytes) override {
+    check_buffer(src, "download");
     PIXOOD_CHECK(src_offset + bytes <= src.bytes(), "download: {} bytes at {} from a buffer of {}", bytes, src_offset,
                  src.bytes());
     cuda_context(ctx).download(dst, static_cast<const char*>(src.data()) + src_offset, bytes);
   }
-  std::unique_ptr<ExecContext> create_context() override { return std::make_unique<CudaContext>(); }
 
-  std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision p) override {
+ protected:
+  std::unique_ptr<ExecContext> make_context() override { return std::make_unique<CudaContext>(); }
+
+  std::unique_ptr<PreparedLinear> make_linear(const Tensor& weight, const Tensor& bias, Precision p) override {
     return cuda::prepare_linear(weight, bias, p);
   }
 
-  std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision p) override {
+  std::unique_ptr<PreparedPrototypes> make_prototypes(const std::vector<Tensor>& classes, Precision p) override {
     PIXOOD_CHECK(!classes.empty(), "prototypes: no classes");
     auto r = std::make_unique<CudaPrototypes>();
     const DType t = dtype_of(p);
@@ -146,7 +148,7 @@ class CudaBackend final : public Backend {
     return r;
   }
 
-  std::unique_ptr<PreparedScorer> prepare_scorer(const NpModel& model) override {
+  std::unique_ptr<PreparedScorer> make_scorer(const NpModel& model) override {
     const NpScorerTables t = NpScorer(model).tables();  // validates the model
     auto s = std::make_unique<CudaScorer>();
     s->classes = t.classes;
@@ -180,6 +182,7 @@ class CudaBackend final : public Backend {
     return s;
   }
 
+ public:
   void preprocess(ExecContext& ctx, const ImageView& image, Resampler* resize, const Normalization& norm,
                   float* staging, float* out) override {
     CudaContext& c = cuda_context(ctx);
@@ -226,7 +229,7 @@ class CudaBackend final : public Backend {
               const Epilogue& e) override {
     CudaContext& c = cuda_context(ctx);
     if (c.skip() || rows <= 0) return;
-    const auto& l = static_cast<const CudaLinear&>(layer);
+    const auto& l = backend_cast<const CudaLinear>(layer, name(), "a linear layer");
     const void* a = x;
     if (l.wt != DType::F32) {  // the GEMM's operands share one type: the activations are rounded once here
       void* conv = c.scratch(kConvertIn, static_cast<size_t>(rows * l.a_pitch) * dtype_bytes(l.wt));
@@ -315,7 +318,7 @@ class CudaBackend final : public Backend {
                        int64_t e_stride, float* out) override {
     CudaContext& c = cuda_context(ctx);
     if (c.skip()) return;
-    PrototypeArgs a = static_cast<const CudaPrototypes&>(prototypes).args;
+    PrototypeArgs a = backend_cast<const CudaPrototypes>(prototypes, name(), "prototypes").args;
     a.e = e;
     a.rows = rows;
     a.e_stride = e_stride;
@@ -332,7 +335,7 @@ class CudaBackend final : public Backend {
   void np_score(ExecContext& ctx, const PreparedScorer& scorer, Scoring variant, const float* logits,
                 const float* sims, int64_t patches, float* scores) override {
     CudaContext& c = cuda_context(ctx);
-    const auto& s = static_cast<const CudaScorer&>(scorer);
+    const auto& s = backend_cast<const CudaScorer>(scorer, name(), "a scorer");
     PIXOOD_CHECK(variant != Scoring::Lut || s.has_lut, "scoring: the model has no LUT (variant lut)");
     if (c.skip()) return;
     const ScoreVariant v = variant == Scoring::Baseline ? ScoreVariant::Baseline
@@ -367,8 +370,6 @@ class CudaBackend final : public Backend {
   }
 
   void run_frame(ExecContext& ctx, const std::function<void()>& frame) override { cuda_context(ctx).run(frame); }
-  void launch_frame(ExecContext& ctx, const std::function<void()>& frame) override { cuda_context(ctx).launch(frame); }
-  bool finish_frame(ExecContext& ctx) override { return cuda_context(ctx).finish(); }
 };
 
 struct DeviceInfo {
@@ -411,9 +412,9 @@ const DeviceInfo& device_info() {
 int device_count() { return device_info().usable; }
 std::string device_status() { return device_info().status; }
 
-std::shared_ptr<Backend> make_backend() {
+std::unique_ptr<Backend> make_backend() {
   PIXOOD_CHECK(device_count() > 0, "the cuda backend has no device: {}", device_status());
-  return std::make_shared<CudaBackend>();
+  return std::make_unique<CudaBackend>();
 }
 
 }  // namespace pixood::cuda

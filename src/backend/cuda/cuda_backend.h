@@ -1,5 +1,6 @@
-// The CUDA backend's entry points, inside the plugin (plugin_entry.cpp hands them to the library through
-// plugin_api.h; the library and the tests call them through backend/cuda_plugin.h). No CUDA header here.
+// The CUDA backend's entry points, inside the plugin (plugin_entry.cpp hands them to the library through its
+// descriptor, backend/plugin_abi.h; the library and the tests reach them through backend/cuda/probe.h). No CUDA
+// header here.
 #pragma once
 #include <memory>
 #include <string>
@@ -17,7 +18,7 @@ int device_count();
 // device's name and capability when there is one.
 std::string device_status();
 // The backend on device 0.
-std::shared_ptr<Backend> make_backend();
+std::unique_ptr<Backend> make_backend();
 // Whether plans capture their frames as CUDA graphs (default on; also PIXOOD_CUDA_GRAPHS=0).
 bool graphs_enabled();
 void set_graphs_enabled(bool enabled);

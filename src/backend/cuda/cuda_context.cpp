@@ -74,10 +74,9 @@ bool graphs_enabled() { return graphs_flag().load() != 0; }
 void set_graphs_enabled(bool enabled) { graphs_flag().store(enabled ? 1 : 0); }
 
 CudaContext& cuda_context(ExecContext& ctx) {
-  auto* c = dynamic_cast<CudaContext*>(&ctx);
-  PIXOOD_CHECK(c != nullptr, "the cuda backend was given an execution context of another backend");
-  c->note_user();
-  return *c;
+  CudaContext& c = backend_cast<CudaContext>(ctx, "cuda", "a context");
+  c.note_user();
+  return c;
 }
 
 CudaContext::CudaContext() {
@@ -353,13 +352,6 @@ void CudaContext::run(const std::function<void()>& frame) {
   }
   launch_on(0, frame);
   finish();
-}
-
-void CudaContext::launch(const std::function<void()>& frame) {
-  const int set = next_;
-  next_ ^= 1;
-  while (std::find(in_flight_.begin(), in_flight_.end(), set) != in_flight_.end()) finish();
-  launch_on(set, frame);
 }
 
 bool CudaContext::finish() {

@@ -7,8 +7,8 @@
 // function once, in "stage" mode: the kernels enqueue nothing, the caller's image is copied into the pinned
 // input and the caller's output pointers are noted; then the graph is launched (its first node copies the pinned
 // input to the device, its last ones the outputs to pinned memory) and, when it is done, the pinned outputs are
-// copied to the caller's memory. Pipelined frames (launch / finish) alternate between two such sets of pinned
-// buffers and graphs, so that the host's copies of one frame overlap the GPU's work on the other.
+// copied to the caller's memory. (Pipelined frames, two such sets alternating, went with Backend::launch_frame,
+// which had no caller: one set is kept.)
 #pragma once
 #include <cublasLt.h>
 #include <cuda_runtime.h>
@@ -90,12 +90,10 @@ class CudaContext : public ExecContext, public KernelCache {
 
   // One frame, finished before returning.
   void run(const std::function<void()>& frame);
-  // Pipelined frames: launch() starts one (finishing the oldest first when two are in flight), finish() waits for
-  // the oldest, copies its outputs to the caller and sets the stage times. Returns false when none was in flight.
-  void launch(const std::function<void()>& frame);
-  bool finish();
 
  private:
+  // Waits for the frame in flight, copies its outputs to the caller and sets the stage times; false when none was.
+  bool finish();
   struct Mirror {
     PinnedMemory pinned;
   };
@@ -132,9 +130,8 @@ class CudaContext : public ExecContext, public KernelCache {
   Mode mode_ = Mode::Eager;
   bool in_frame_ = false;
   int current_ = 0;       // the set the frame being run uses
-  int next_ = 0;          // the set the next pipelined launch uses
   size_t inputs_used_ = 0;
-  std::array<Set, 2> sets_;
+  std::array<Set, 1> sets_;
   std::deque<int> in_flight_;
   bool times_set_ = false;
   std::map<int, DeviceMemory> scratch_;

@@ -1,5 +1,5 @@
 // The control table of cuda-emu's plugin (libpixood_cuda_emu.so exports it as pixood_cuda_emu_api, beside the
-// backend table of backend/cuda/plugin_api.h): the scheduling seed, what ran, and the switches tests use to reach
+// backend descriptor of backend/plugin_abi.h): the scheduling seed, what ran, and the switches tests use to reach
 // paths a GPU takes rarely. No CUDA header here.
 #pragma once
 #include <cstdint>

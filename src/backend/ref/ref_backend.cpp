@@ -1,4 +1,5 @@
 // The reference backend: keeps weights as given and calls the plain kernels.
+#include "backend/descriptor.h"
 #include "backend/host_backend.h"
 #include "backend/ref/ref_kernels.h"
 #include "core/check.h"
@@ -27,11 +28,13 @@ class RefScorer : public PreparedScorer {
 
 class RefBackend : public HostBackend {
  public:
-  BackendKind kind() const override { return BackendKind::Ref; }
-  // INT8: the int8 linear layers (the oracle of the cpu kernels); attention and prototypes stay exact.
-  bool supports(Precision p) const override { return p == Precision::FP32 || p == Precision::INT8; }
+  using Backend::supports;
+  // INT8: the int8 linear layers (the oracle of the cpu kernels); attention and prototypes stay exact. Every
+  // kernel computes both.
+  bool supports(Kernel, Precision p) const override { return p == Precision::FP32 || p == Precision::INT8; }
 
-  std::unique_ptr<PreparedLinear> prepare_linear(const Tensor& weight, const Tensor& bias, Precision p) override {
+ protected:
+  std::unique_ptr<PreparedLinear> make_linear(const Tensor& weight, const Tensor& bias, Precision p) override {
     check_precision(p);
     PIXOOD_CHECK(weight.rank() == 2, "linear weight must be [out, in], got {}", shape_str(weight.shape()));
     auto l = std::make_unique<RefLinear>();
@@ -47,9 +50,32 @@ class RefBackend : public HostBackend {
     l->bytes = l->weight.nbytes() + l->bias.nbytes() + l->int8.q.size() + l->int8.scale.size() * sizeof(float);
     return l;
   }
+  std::unique_ptr<PreparedPrototypes> make_prototypes(const std::vector<Tensor>& classes, Precision p) override {
+    check_precision(p);
+    auto r = std::make_unique<RefPrototypes>();
+    r->precision = p;
+    for (const Tensor& t : classes) {
+      PIXOOD_CHECK(t.rank() == 2 && t.dim(0) >= 1, "prototypes must be [K, D] with K >= 1, got {}", shape_str(t.shape()));
+      r->classes.push_back(t.to_f32());
+      r->counts.push_back(t.dim(0));
+      r->dim = t.dim(1);
+      r->bytes += r->classes.back().nbytes();
+    }
+    return r;
+  }
+  std::unique_ptr<PreparedScorer> make_scorer(const NpModel& model) override {
+    check_np_model(model);
+    auto s = std::make_unique<RefScorer>();
+    s->model = model;
+    s->classes = static_cast<int>(model.classes.size());
+    s->has_lut = !model.lut.values.empty();
+    return s;
+  }
+
+ public:
   void linear(ExecContext&, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
               const Epilogue& e) override {
-    const auto& l = static_cast<const RefLinear&>(layer);
+    const auto& l = backend_cast<const RefLinear>(layer, "ref", "a linear layer");
     const float* bias = l.bias.empty() ? nullptr : l.bias.data_as<float>();
     if (l.precision == Precision::INT8) return ref::linear_int8(l.int8, bias, x, rows, y, e);
     ref::linear(l.weight.data_as<float>(), bias, l.out_features, l.in_features, x, rows, y, e);
@@ -64,35 +90,14 @@ class RefBackend : public HostBackend {
   void swiglu(ExecContext&, const float* x12, int64_t rows, int64_t hidden, float* out) override {
     ref::swiglu(x12, rows, hidden, out);
   }
-  std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision p) override {
-    check_precision(p);
-    auto r = std::make_unique<RefPrototypes>();
-    r->precision = p;
-    for (const Tensor& t : classes) {
-      PIXOOD_CHECK(t.rank() == 2 && t.dim(0) >= 1, "prototypes must be [K, D] with K >= 1, got {}", shape_str(t.shape()));
-      r->classes.push_back(t.to_f32());
-      r->counts.push_back(t.dim(0));
-      r->dim = t.dim(1);
-      r->bytes += r->classes.back().nbytes();
-    }
-    return r;
-  }
   void min_sq_distance(ExecContext&, const PreparedPrototypes& pp, const float* e, int64_t rows, int64_t e_stride,
                        float* out) override {
-    const auto& r = static_cast<const RefPrototypes&>(pp);
+    const auto& r = backend_cast<const RefPrototypes>(pp, "ref", "prototypes");
     ref::min_sq_distance(r.classes, e, rows, r.dim, e_stride, out);
-  }
-  std::unique_ptr<PreparedScorer> prepare_scorer(const NpModel& model) override {
-    check_np_model(model);
-    auto s = std::make_unique<RefScorer>();
-    s->model = model;
-    s->classes = static_cast<int>(model.classes.size());
-    s->has_lut = !model.lut.values.empty();
-    return s;
   }
   void np_score(ExecContext&, const PreparedScorer& scorer, Scoring variant, const float* logits, const float* sims,
                 int64_t patches, float* scores) override {
-    score_reference(static_cast<const RefScorer&>(scorer).model, variant, logits, sims, patches, scores);
+    score_reference(backend_cast<const RefScorer>(scorer, "ref", "a scorer").model, variant, logits, sims, patches, scores);
   }
   void upsample_anomaly(ExecContext&, const UpsampleTables& t, const float* scores, int num_classes,
                         std::span<const int> classes, float* anomaly, float* per_class, float*) override {
@@ -114,3 +119,16 @@ class RefBackend : public HostBackend {
 std::unique_ptr<Backend> make_backend() { return std::make_unique<RefBackend>(); }
 
 }  // namespace pixood::ref
+
+// The descriptor (built in: src/CMakeLists.txt lists it).
+extern "C" const PixoodBackendTable* pixood_backend_ref(void) {
+  using namespace pixood;
+  static const PixoodBackendTable table{
+      sizeof(PixoodBackendTable), PIXOOD_BACKEND_ABI, "ref", PIXOOD_VERSION,
+      precision_bits({Precision::FP32, Precision::INT8}),
+      nullptr,  // always usable
+      [](char* buf, size_t size) { return copy_c_string("plain loops, double accumulation (the oracle)", buf, size); },
+      [](char* error, size_t size) { return make_backend_c([] { return ref::make_backend(); }, error, size); },
+      [](void* b) { delete static_cast<Backend*>(b); }, nullptr, nullptr};
+  return &table;
+}
