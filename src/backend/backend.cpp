@@ -1,11 +1,10 @@
-// The interface's shared defaults: host-clock stage marks, constants, the stamping of what a backend makes and
-// the checks against another backend's objects, and the coarse entry points' default (the stages' loops).
+// The interface's shared defaults: host-clock stage marks, constants, and the stamping of what a backend makes and
+// the checks against another backend's objects. The coarse entry points' defaults (run_backbone, run_head: the
+// stages' kernel-level chains) are defined in stages/backend_defaults.cpp, so that the backend layer never
+// includes the stages.
 #include "backend/backend.h"
 
 #include "core/check.h"
-
-#include "stages/backbone.h"
-#include "stages/head.h"
 
 namespace pixood {
 
@@ -58,15 +57,6 @@ Buffer Backend::constant(std::span<const float> values) {
   Buffer b = allocate(values.size_bytes());
   upload(b, 0, values.data(), values.size_bytes());
   return b;
-}
-
-void Backend::run_backbone(ExecContext& ctx, const BackboneModel& model, BackbonePlan& plan, const float* input,
-                           std::span<const int> taps, float* features, TapLayout layout) {
-  backbone_forward(*this, ctx, model, plan, input, taps, features, layout);
-}
-
-void Backend::run_head(ExecContext& ctx, const HeadModel& model, HeadPlan& plan, const float* features) {
-  head_forward(*this, ctx, model, plan, features);
 }
 
 }  // namespace pixood
