@@ -95,6 +95,16 @@ std::shared_ptr<Backend> make_with(const PixoodBackendTable& t) {
   return backend;
 }
 
+bool plugin_graphs_enabled(const PixoodBackendTable& t, const std::string& path) {
+  PIXOOD_CHECK(t.graphs_enabled != nullptr, "the backend plugin {} has no graph switch", path);
+  return t.graphs_enabled() != 0;
+}
+
+void set_plugin_graphs_enabled(const PixoodBackendTable& t, bool enabled, const std::string& path) {
+  PIXOOD_CHECK(t.set_graphs_enabled != nullptr, "the backend plugin {} has no graph switch", path);
+  t.set_graphs_enabled(enabled ? 1 : 0);
+}
+
 std::string plugin_file(const char* env, std::string_view file) {
   if (const char* v = std::getenv(env); v != nullptr && *v != '\0') return v;
   return beside_library(file);

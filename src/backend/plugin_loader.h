@@ -51,5 +51,15 @@ template <const PixoodBackendTable& (*Plugin)()>
 void forward_destroy(void* backend) {
   Plugin().destroy(backend);
 }
+// That descriptor: its own cheap devices() and status(), make and destroy forwarded.
+template <const PixoodBackendTable& (*Plugin)()>
+PixoodBackendTable forwarding_table(const char* name, uint32_t precisions, int (*devices)(),
+                                    size_t (*status)(char*, size_t)) {
+  return {sizeof(PixoodBackendTable), PIXOOD_BACKEND_ABI, name, PIXOOD_VERSION, precisions, devices, status,
+          &forward_make<Plugin>, &forward_destroy<Plugin>, nullptr, nullptr};
+}
+// A plugin's graph switch (throws naming `path` where its table has none).
+bool plugin_graphs_enabled(const PixoodBackendTable& table, const std::string& path);
+void set_plugin_graphs_enabled(const PixoodBackendTable& table, bool enabled, const std::string& path);
 
 }  // namespace pixood

@@ -138,27 +138,16 @@ std::string plugin_device_status() {
   return buf;
 }
 
-bool graphs_enabled() {
-  const PixoodBackendTable& t = plugin();
-  PIXOOD_CHECK(t.graphs_enabled != nullptr, "the CUDA plugin {} has no graph switch", plugin_path());
-  return t.graphs_enabled() != 0;
-}
-
-void set_graphs_enabled(bool enabled) {
-  const PixoodBackendTable& t = plugin();
-  PIXOOD_CHECK(t.set_graphs_enabled != nullptr, "the CUDA plugin {} has no graph switch", plugin_path());
-  t.set_graphs_enabled(enabled ? 1 : 0);
-}
+bool graphs_enabled() { return plugin_graphs_enabled(plugin(), plugin_path()); }
+void set_graphs_enabled(bool enabled) { set_plugin_graphs_enabled(plugin(), enabled, plugin_path()); }
 
 }  // namespace pixood::cuda_plugin
 
 // The descriptor the library registers (src/CMakeLists.txt lists it): probed here, made by the plugin.
 extern "C" const PixoodBackendTable* pixood_backend_cuda(void) {
   using namespace pixood;
-  static const PixoodBackendTable table{
-      sizeof(PixoodBackendTable), PIXOOD_BACKEND_ABI, "cuda", PIXOOD_VERSION, cuda::precision_mask(),
-      [] { return cuda_plugin::device_count(); },
-      [](char* buf, size_t size) { return copy_c_string(cuda_plugin::registry_status(), buf, size); },
-      &forward_make<cuda_plugin::plugin>, &forward_destroy<cuda_plugin::plugin>, nullptr, nullptr};
+  static const PixoodBackendTable table = forwarding_table<cuda_plugin::plugin>(
+      "cuda", cuda::precision_mask(), [] { return cuda_plugin::device_count(); },
+      [](char* buf, size_t size) { return copy_c_string(cuda_plugin::registry_status(), buf, size); });
   return &table;
 }

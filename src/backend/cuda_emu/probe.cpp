@@ -67,11 +67,7 @@ const emu::EmuApi& emu_control() {
   return *api;
 }
 
-void set_emu_graphs_enabled(bool enabled) {
-  const PixoodBackendTable& t = emu_plugin();
-  PIXOOD_CHECK(t.set_graphs_enabled != nullptr, "the cuda-emu plugin {} has no graph switch", emu_plugin_path());
-  t.set_graphs_enabled(enabled ? 1 : 0);
-}
+void set_emu_graphs_enabled(bool enabled) { set_plugin_graphs_enabled(emu_plugin(), enabled, emu_plugin_path()); }
 
 }  // namespace pixood::cuda_plugin
 
@@ -79,10 +75,8 @@ void set_emu_graphs_enabled(bool enabled) {
 // plugin.
 extern "C" const PixoodBackendTable* pixood_backend_cuda_emu(void) {
   using namespace pixood;
-  static const PixoodBackendTable table{
-      sizeof(PixoodBackendTable), PIXOOD_BACKEND_ABI, "cuda-emu", PIXOOD_VERSION, cuda::precision_mask(),
-      [] { return cuda_plugin::emu_enabled() ? 1 : 0; },
-      [](char* buf, size_t size) { return copy_c_string(cuda_plugin::emu_status(), buf, size); },
-      &forward_make<cuda_plugin::emu_plugin>, &forward_destroy<cuda_plugin::emu_plugin>, nullptr, nullptr};
+  static const PixoodBackendTable table = forwarding_table<cuda_plugin::emu_plugin>(
+      "cuda-emu", cuda::precision_mask(), [] { return cuda_plugin::emu_enabled() ? 1 : 0; },
+      [](char* buf, size_t size) { return copy_c_string(cuda_plugin::emu_status(), buf, size); });
   return &table;
 }
