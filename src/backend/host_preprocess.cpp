@@ -1,4 +1,4 @@
-// The host preprocess kernel (HostBackend::preprocess, Preprocessor::run).
+// The host preprocess kernel (HostBackend::preprocess, and preprocess in stages/preprocess.cpp).
 #include "backend/host_preprocess.h"
 
 #include <algorithm>

@@ -8,7 +8,7 @@
 namespace pixood {
 
 // `image` (RGB8 converted to float into `staging`, [3, H, W]; float planes read in place) resized by `resize`
-// (null: copied) into out [3, h, w], then (x − mean) / std per channel. Also the arithmetic of Preprocessor and
+// (null: copied) into out [3, h, w], then (x − mean) / std per channel. Also the arithmetic of
 // preprocess (stages/preprocess.h).
 void preprocess_into(const ImageView& image, Resampler* resize, const std::array<float, 3>& mean,
                      const std::array<float, 3>& std, float* staging, float* out);
