@@ -1,6 +1,7 @@
 // The backend surface: what a backend makes knows it (another backend's buffer, prepared weights or context is a
 // clear error, never a wrong cast), supports(kernel, precision) agrees with the precisions the registry lists, and
 // the registry takes any backend through its C descriptor (backend/plugin_abi.h) and names none itself.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -112,7 +113,9 @@ TEST(BackendRegistry, BuiltInsComeThroughTheirDescriptors) {
   EXPECT_EQ(names[1], "cpu");
   for (const std::string& n : names) {
     EXPECT_NE(std::find(known_backends().begin(), known_backends().end(), n), known_backends().end()) << n;
-    if (!backend_available(n)) EXPECT_FALSE(backend_status(n).empty()) << n;
+    if (!backend_available(n)) {
+      EXPECT_FALSE(backend_status(n).empty()) << n;
+    }
   }
   EXPECT_EQ(get_backend("cpu")->name(), "cpu");
   EXPECT_EQ(get_backend(BackendKind::Ref)->name(), "ref");
@@ -121,9 +124,11 @@ TEST(BackendRegistry, BuiltInsComeThroughTheirDescriptors) {
 TEST(BackendRegistry, AnyDescriptorRegistersByName) {
   register_backend(describe_backend(test_table(), "this test"));
   EXPECT_TRUE(backend_available("test-ref"));
+  // Before it is made, the descriptor's precisions; once made, what the backend itself says (ref: fp32, int8).
+  EXPECT_EQ(backend_precisions("test-ref"), std::vector<Precision>{Precision::FP32});
   const std::shared_ptr<Backend> b = get_backend("test-ref");
   EXPECT_EQ(b->name(), "test-ref");  // the descriptor's name, not the implementation's
-  EXPECT_EQ(backend_precisions("test-ref"), std::vector<Precision>{Precision::FP32});
+  EXPECT_EQ(backend_precisions("test-ref"), (std::vector<Precision>{Precision::FP32, Precision::INT8}));
   const std::vector<std::string> names = available_backend_names();
   EXPECT_NE(std::find(names.begin(), names.end(), "test-ref"), names.end());
   // Absent: the registry says why in the descriptor's own words.
