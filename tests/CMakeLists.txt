@@ -43,7 +43,7 @@ foreach(suite unit backend parity cli)
     if(suite STREQUAL "cli")
       add_dependencies(${suite}_tests pixood_cli)
     endif()
-    if(TARGET pixood_cuda)  # loaded at run time (backend/cuda_plugin.h), so built before the tests run
+    if(TARGET pixood_cuda)  # loaded at run time (backend/cuda/probe.h), so built before the tests run
       add_dependencies(${suite}_tests pixood_cuda pixood_fake_libcuda)
     endif()
     if(TARGET pixood_cuda_emu AND (suite STREQUAL "backend" OR suite STREQUAL "parity"))
@@ -112,6 +112,10 @@ add_test(NAME docs.links_selftest
 add_test(NAME bench.thread_scaling_smoke
   COMMAND sh -c "d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/bench/thread_scaling.py' --pixood '$<TARGET_FILE:pixood_cli>' --smoke --conditions idle,load1 --policies cli --out \"$d\" >/dev/null && grep -q 'speed-up 2 vs 1' \"$d/thread_scaling.md\" && rm -rf \"$d\"")
 set_tests_properties(bench.thread_scaling_smoke PROPERTIES TIMEOUT 300)
+# bench/thread_profile.py runs and finds the pool's profile lines (PIXOOD_POOL_PROFILE) on pixood's stderr.
+add_test(NAME bench.thread_profile_smoke
+  COMMAND sh -c "d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/bench/thread_profile.py' --pixood '$<TARGET_FILE:pixood_cli>' --smoke --out \"$d\" >/dev/null && grep -q 'pool profile of' \"$d/thread_profile.md\" && grep -q caller_cpu_ns \"$d/thread_profile.json\" && rm -rf \"$d\"")
+set_tests_properties(bench.thread_profile_smoke PROPERTIES TIMEOUT 300)
 
 # One direction of dependence: each src/ folder includes only its own and lower layers (core → io → model →
 # backend → stages → api → the tools in their order); the CLI only public and pixood_tools headers. The self-test

@@ -70,6 +70,7 @@ std::string_view name(AttentionKernel kernel) {
 BackendKind parse_backend(std::string_view text) { return parse_enum(text, kBackends, "backend"); }
 Precision parse_precision(std::string_view text) { return parse_enum(text, kPrecisions, "precision"); }
 Scoring parse_scoring(std::string_view text) { return parse_enum(text, kScorings, "scoring variant"); }
+std::vector<BackendKind> all_backend_kinds() { return {kBackends.begin(), kBackends.end()}; }
 std::vector<Precision> all_precisions() { return {kPrecisions.begin(), kPrecisions.end()}; }
 std::vector<Scoring> all_scorings() { return {kScorings.begin(), kScorings.end()}; }
 AttentionKernel parse_attention(std::string_view text) { return parse_enum(text, kAttention, "attention kernel"); }
@@ -100,15 +101,7 @@ ClassSelection ClassSelection::parse(std::string_view text) {
   if (text.empty()) return model_default();
   if (text == "all") return all();
   if (text == "road") return road();
-  std::vector<std::string> items;
-  size_t pos = 0;
-  while (true) {
-    const size_t comma = text.find(',', pos);
-    items.emplace_back(text.substr(pos, comma == std::string_view::npos ? std::string_view::npos : comma - pos));
-    if (comma == std::string_view::npos) break;
-    pos = comma + 1;
-  }
-  return list(std::move(items));
+  return list(split_list(text, "classes"));
 }
 
 std::string ClassSelection::text() const {

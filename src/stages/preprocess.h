@@ -13,23 +13,6 @@
 
 namespace pixood {
 
-// The same as a reusable object for a fixed input → output size: the resize tables are built once and run()
-// writes into the caller's buffer, so repeated frames allocate nothing.
-class Preprocessor {
- public:
-  Preprocessor(int in_height, int in_width, InputSize size, const std::array<float, 3>& mean = kImagenetMean,
-               const std::array<float, 3>& std = kImagenetStd);
-  InputSize size() const { return size_; }
-  // image must be in_height × in_width; out holds 3 · size.height · size.width floats.
-  void run(const Image& image, std::span<float> out);
-
- private:
-  int in_h_, in_w_;
-  InputSize size_;
-  std::array<float, 3> mean_, std_;
-  std::unique_ptr<Resampler> resize_;  // null when the size is unchanged
-};
-
 // [3, size.height, size.width] f32: bilinear antialiased resize (torch interpolate, align_corners=False; skipped
 // when the size is unchanged, where torch copies too), then (x − mean) / std per channel.
 Tensor preprocess(const Image& image, InputSize size, const std::array<float, 3>& mean = kImagenetMean,
