@@ -22,13 +22,15 @@ struct Loaded {
   std::string error;  // a failure is remembered and rethrown with the same message
 };
 
+// Never destroyed: a backend held by another static (the registry's) is destroyed at exit through its plugin's
+// table, which looks the plugin up here; a map destroyed first was a use after free (found by ./run asan).
 std::mutex& loader_mutex() {
-  static std::mutex m;
-  return m;
+  static auto* m = new std::mutex;
+  return *m;
 }
 
 Loaded& load(const std::string& path) {
-  static std::map<std::string, Loaded> loaded;
+  static auto& loaded = *new std::map<std::string, Loaded>;
   std::lock_guard<std::mutex> lock(loader_mutex());
   auto [it, fresh] = loaded.try_emplace(path);
   Loaded& l = it->second;
