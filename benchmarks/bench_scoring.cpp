@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "backend/scoring.h"
-#include "model/np_model.h"
+#include "model/np_params.h"
 #include "model/np_synthetic.h"
 
 namespace pixood {
@@ -22,12 +22,12 @@ const NpTrainingData& data() {
 
 // Synthetic realistic classes fitted on the original's 2000 x 2000 grid, tables compacted at 1e-6 (as a model file
 // stores them); full_tables keeps the 4e6-point tables, like the original (and bench/peers/scoring_scipy.py).
-const NpModel& model(bool full_tables) {
-  static std::unique_ptr<NpModel> compact, full;
-  std::unique_ptr<NpModel>& m = full_tables ? full : compact;
+const NpParams& model(bool full_tables) {
+  static std::unique_ptr<NpParams> compact, full;
+  std::unique_ptr<NpParams>& m = full_tables ? full : compact;
   if (!m) {
     const NpTrainingData& d = data();
-    m = std::make_unique<NpModel>(fit_np_model(d.logits.data(), d.sims.data(), d.labels.data(), kFitRows, kClasses, 1,
+    m = std::make_unique<NpParams>(fit_np_model(d.logits.data(), d.sims.data(), d.labels.data(), kFitRows, kClasses, 1,
                                                2000, std::nullopt, full_tables ? 0.0 : 1e-6));
   }
   return *m;
@@ -42,7 +42,7 @@ const float* inputs(bool sims, int64_t patches) {
 
 void score(benchmark::State& state, Scoring v, bool reference, bool full_tables) {
   const int64_t patches = state.range(0);
-  const NpModel& m = model(full_tables);
+  const NpParams& m = model(full_tables);
   const NpScorer scorer(m);
   const float* l = inputs(false, patches);
   const float* s = inputs(true, patches);
@@ -67,7 +67,7 @@ void score(benchmark::State& state, Scoring v, bool reference, bool full_tables)
 }
 
 void build_table(benchmark::State& state) {
-  const NpModel& m = model(false);
+  const NpParams& m = model(false);
   for (auto _ : state) {
     CalibrationTable t = build_calibration_table(m.classes[0], m.ood, m.lut.logit_max - 5, 2000);
     benchmark::DoNotOptimize(t.x.data());
@@ -75,7 +75,7 @@ void build_table(benchmark::State& state) {
 }
 
 void compact(benchmark::State& state) {
-  const NpModel& m = model(false);
+  const NpParams& m = model(false);
   const CalibrationTable full = build_calibration_table(m.classes[0], m.ood, m.lut.logit_max - 5, 2000);
   size_t kept = 0;
   for (auto _ : state) {

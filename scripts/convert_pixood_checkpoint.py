@@ -450,7 +450,7 @@ def np_model_of(custom, classes, where):
 
 def clean_breakpoints(x, y, where):
     """The finite, positive, strictly increasing breakpoints of the original's walk (what build_calibration_table
-    in src/model/np_model.cpp keeps): the walk ends with the nodes whose r is +inf or NaN (p_ood underflow), which
+    in src/model/np_params.cpp keeps): the walk ends with the nodes whose r is +inf or NaN (p_ood underflow), which
     only affect lookups at r = +inf, where pixood returns the last finite y; an x == 0 (only if 0.5 * the smallest
     positive r underflows) is dropped; equal x are merged keeping the later y (the value right of the point, as
     np.interp uses it)."""
@@ -499,7 +499,7 @@ def table_of(interp, where):
 
 
 def compact_table(x, y, max_error):
-    """compact_table of src/model/np_model.cpp (greedy cone), vectorised in blocks; same arithmetic, same result.
+    """compact_table of src/model/np_params.cpp (greedy cone), vectorised in blocks; same arithmetic, same result.
     From the anchor, scan forward keeping the cone of slopes within max_error of every point passed; the
     farthest point whose own slope lies in the cone becomes the next anchor. The last point is always kept."""
     e = max_error * (1 - 1e-3)  # slack for the interpolation's own rounding

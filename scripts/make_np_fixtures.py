@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Parity fixtures for the Neyman-Pearson scoring stage (src/model/np_model.*, src/backend/scoring.*).
+"""Parity fixtures for the Neyman-Pearson scoring stage (src/model/np_params.*, src/backend/scoring.*).
 
 Ran with (PyPI): numpy==2.4.6, scipy==1.17.1 (python 3.11, CPU). Nothing is downloaded.
 

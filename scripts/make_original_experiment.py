@@ -721,7 +721,7 @@ def main():
     emb_all = torch.cat([b[1] for b in batches])
     nm_dist = torch.stack([knn_dist_min(clusters, emb_all, c) for c in range(a.classes)], dim=1).numpy()
     ood_seed = a.seed % 1000
-    np_model, max_logit, tables = estimate_np(labels, logits, nm_dist, a.classes, a.grid_n, ood_seed)
+    np_params, max_logit, tables = estimate_np(labels, logits, nm_dist, a.classes, a.grid_n, ood_seed)
     checks = {}
     if npt is not None:  # the real estimate_neyman_pearson_task on float64 copies == the restated one on the same
         np.Inf = np.inf
@@ -741,7 +741,7 @@ def main():
             fail("restated estimate_neyman_pearson_task: Gaussians differ from the original's")
         checks["estimate_neyman_pearson_task"] = "restated == original (float64 inputs): tables bit-identical"
         print("  [ok] restated estimate_neyman_pearson_task == the original's (float64 inputs, bit-identical)")
-    custom_data["n_p_model"] = np_model
+    custom_data["n_p_model"] = np_params
 
     # write the experiment folder
     name = "pixood_synthetic"
@@ -784,9 +784,9 @@ def main():
                .numpy()) if npt is not None else None
 
     def np_set(tag, lgt, dst, what):
-        s32, s64 = eval_np(np_model, lgt, dst, C)
+        s32, s64 = eval_np(np_params, lgt, dst, C)
         if eval_fn is not None:
-            real = eval_fn(np_model, lgt, dst)
+            real = eval_fn(np_params, lgt, dst)
             if real.dtype != np.float32 or not np.array_equal(real, s32):
                 fail(f"restated eval_neyman_pearson_task differs from the original's on set {tag}")
             checks[f"eval_neyman_pearson_task {tag}"] = "restated == original (bit-identical)"
@@ -829,11 +829,11 @@ def main():
     for c in range(C):
         sel = nodes[:, 0] == c
         z = np.stack([la[nodes[sel, 2]], sa[nodes[sel, 1]]], axis=1)
-        p1 = multivariate_normal.pdf(z, mean=np_model.class_means[c], cov=np_model.class_covs[c])
-        p2 = multivariate_normal.pdf(z, mean=np_model.ood_estimate_means[c], cov=np_model.ood_estimate_covs[c])
+        p1 = multivariate_normal.pdf(z, mean=np_params.class_means[c], cov=np_params.class_covs[c])
+        p2 = multivariate_normal.pdf(z, mean=np_params.ood_estimate_means[c], cov=np_params.ood_estimate_covs[c])
         if not np.all(p2 > 0):
             fail("a LUT node underflows the OOD density; the expected value there would not be the table's")
-        vals[sel] = np_model.interp_fnc[c](p1 / p2)
+        vals[sel] = np_params.interp_fnc[c](p1 / p2)
     ex.save("lut_nodes.npy", nodes, "LUT nodes (class, sim node i, logit node j) of the 200 x 200 grid")
     ex.save("lut_values.npy", vals, "score at those nodes, float64 (interp1d on the full table)")
 
@@ -870,9 +870,9 @@ def main():
         lgt = out.logits_embshape.reshape(-1, C)
         dst = torch.stack([knn_dist_min(clusters, emb, c) for c in range(C)], dim=1)
         if eval_fn is not None:
-            score = eval_fn(np_model, lgt.numpy(), dst.numpy())
+            score = eval_fn(np_params, lgt.numpy(), dst.numpy())
         else:
-            score = eval_np(np_model, lgt.numpy(), dst.numpy(), C)[0]
+            score = eval_np(np_params, lgt.numpy(), dst.numpy(), C)[0]
         score_all = torch.from_numpy(score).reshape(1, h, w, C)
         hi = F.interpolate(score_all.permute(0, 3, 1, 2), size=[H, W], mode="bilinear").permute(0, 2, 3, 1)[0]
         anomaly = 1.0 - torch.max(hi[..., eval_labels], dim=-1)[0]

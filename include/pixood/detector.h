@@ -1,4 +1,4 @@
-// pixood::Detector — the one-Model-one-Session convenience: open a .pixood file and run images through it.
+// pixood::Detector — the one-Model-one-Session convenience: open a .pixood file and detect() on images.
 //
 // Contract: as pixood::Model::open followed by Model::session(options) (include/pixood/model.h and session.h).
 // For several threads, open one Model and make one Session per thread instead: they share the weights.
@@ -26,8 +26,8 @@ class Detector {
   Session& session();
   // The classes chosen by the options (model defaults, road, all or a list).
   const std::vector<int>& classes() const;
-  void run(const ImageView& image, Detection& out);
-  Detection run(const ImageView& image);
+  void detect(const ImageView& image, Detection& out);
+  Detection detect(const ImageView& image);
 
  private:
   Detector(Model model, Session session);

@@ -19,7 +19,7 @@ const ModelInfo& Detector::info() const { return model_->info(); }
 const Model& Detector::model() const { return *model_; }
 Session& Detector::session() { return *session_; }
 const std::vector<int>& Detector::classes() const { return session_->classes(); }
-void Detector::run(const ImageView& image, Detection& out) { session_->detect(image, out); }
-Detection Detector::run(const ImageView& image) { return session_->detect(image); }
+void Detector::detect(const ImageView& image, Detection& out) { session_->detect(image, out); }
+Detection Detector::detect(const ImageView& image) { return session_->detect(image); }
 
 }  // namespace pixood

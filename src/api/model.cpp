@@ -16,7 +16,7 @@ Tensor owned(const Tensor& t) { return t.empty() ? Tensor() : t.to_f32(); }
 
 }  // namespace
 
-std::shared_ptr<const PreparedModel> Model::Impl::prepare(BackendKind backend, Precision precision) const {
+std::shared_ptr<const PreparedNetwork> Model::Impl::prepare(BackendKind backend, Precision precision) const {
   std::lock_guard<std::mutex> lock(mutex);
   auto it = prepared.find({backend, precision});
   if (it != prepared.end()) return it->second;
@@ -26,7 +26,7 @@ std::shared_ptr<const PreparedModel> Model::Impl::prepare(BackendKind backend, P
   // opened: a file replaced in between would otherwise pair this head with another backbone. (A referenced one is
   // checked against the size and digest the model records.)
   const bool embedded = head.backbone.path.empty();
-  PixoodModel again;
+  PixoodFile again;
   if (embedded) {
     again = read_model(path);
     PIXOOD_CHECK(tensors_fingerprint(again.backbone.embedded) == embedded_fingerprint,
@@ -35,7 +35,7 @@ std::shared_ptr<const PreparedModel> Model::Impl::prepare(BackendKind backend, P
                  path);
   }
   const LoadedBackbone loaded = load_model_backbone(path, embedded ? again : head);
-  std::shared_ptr<const PreparedModel> p = prepare_model(std::move(b), loaded.weights, head, precision, path);
+  std::shared_ptr<const PreparedNetwork> p = prepare_network(std::move(b), loaded.weights, head, precision, path);
   prepared.emplace(std::make_pair(backend, precision), p);
   return p;
 }
@@ -45,7 +45,7 @@ Model::Model(std::shared_ptr<const Impl> impl) : impl_(std::move(impl)) {}
 Model Model::open(const std::string& path) {
   auto impl = std::make_shared<Impl>();
   impl->path = path;
-  PixoodModel m = read_model(path);
+  PixoodFile m = read_model(path);
   const LoadedBackbone loaded = load_model_backbone(path, m);
   check_head_fits_backbone(m, loaded.weights.arch, path);
   ModelInfo& i = impl->info;

@@ -6,7 +6,7 @@
 #include <mutex>
 #include <string>
 
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "pixood/model.h"
 #include "stages/frame.h"
 
@@ -16,16 +16,16 @@ struct Model::Impl {
   std::string path;
   // The head's weights (owned copies) and settings; the backbone's tensors are not kept: each preparation reads
   // them from the file again, so that no second copy of the weights stays in memory after it.
-  PixoodModel head;
+  PixoodFile head;
   ModelInfo info;
   // An embedded backbone's tensors_fingerprint as opened: a preparation refuses the file if it has changed since.
   uint64_t embedded_fingerprint = 0;
 
   mutable std::mutex mutex;
-  mutable std::map<std::pair<BackendKind, Precision>, std::shared_ptr<const PreparedModel>> prepared;
+  mutable std::map<std::pair<BackendKind, Precision>, std::shared_ptr<const PreparedNetwork>> prepared;
 
   // Prepared on first use, then shared. Thread-safe.
-  std::shared_ptr<const PreparedModel> prepare(BackendKind backend, Precision precision) const;
+  std::shared_ptr<const PreparedNetwork> prepare(BackendKind backend, Precision precision) const;
 };
 
 }  // namespace pixood

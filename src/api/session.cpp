@@ -15,7 +15,7 @@ namespace pixood {
 
 struct Session::Impl {
   std::shared_ptr<const Model::Impl> model;
-  std::shared_ptr<const PreparedModel> prepared;
+  std::shared_ptr<const PreparedNetwork> prepared;
   SessionOptions options;
   FrameSpec spec;
   std::mutex mutex;
@@ -36,7 +36,7 @@ Session Model::session(const SessionOptions& o) const {
                "SessionOptions::label: {} is outside 0..{} (0 = the model's label)", o.label, kMaxResolutionLabel);
   check_thread_count(o.threads, "SessionOptions::threads");
   PIXOOD_CHECK(o.plans.max_plans >= 1, "SessionOptions::plans.max_plans must be at least 1");
-  const PixoodModel& m = impl_->head;
+  const PixoodFile& m = impl_->head;
   auto impl = std::make_unique<Session::Impl>(impl_, o);
   FrameSpec& s = impl->spec;
   s.classes = o.classes.resolve(m.classes, m.eval_classes);

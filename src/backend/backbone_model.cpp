@@ -7,7 +7,7 @@
 
 namespace pixood {
 
-PatchGrid BackboneModel::grid_for(int height, int width) const {
+PatchGrid PreparedBackbone::grid_for(int height, int width) const {
   const int p = arch.patch;
   PIXOOD_CHECK(height >= p && width >= p, "input {}x{} (W x H) is smaller than one {}x{} patch", width, height, p, p);
   // The original DINOv2 asserts divisibility; DINOv3's patch conv floors the remainder away.

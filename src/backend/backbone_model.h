@@ -1,4 +1,4 @@
-// The backbone's prepared weights (BackboneModel) and per-input-size plan (BackbonePlan): the types
+// The backbone's prepared weights (PreparedBackbone) and per-input-size plan (BackbonePlan): the types
 // Backend::run_backbone takes, here so that a backend can override the forward pass without including the
 // stages (prepare_backbone, plan_backbone and the default forward are stages/backbone.h).
 #pragma once
@@ -18,7 +18,7 @@ enum class TapLayout {
   Interleaved,  // [P, L·D]: per patch, the taps concatenated along channels (the decoder's input)
 };
 
-struct BackboneModel {
+struct PreparedBackbone {
   ArchConfig arch;
   Precision precision = Precision::FP32;
   std::unique_ptr<PreparedLinear> patch_embed;

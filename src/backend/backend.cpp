@@ -36,7 +36,7 @@ std::unique_ptr<PreparedPrototypes> Backend::prepare_prototypes(const std::vecto
   return stamp(make_prototypes(classes, precision));
 }
 
-std::unique_ptr<PreparedScorer> Backend::prepare_scorer(const NpModel& model) { return stamp(make_scorer(model)); }
+std::unique_ptr<PreparedScorer> Backend::prepare_scorer(const NpParams& model) { return stamp(make_scorer(model)); }
 
 void set_backend_name(Backend& backend, std::string_view name) { backend.name_ = name; }
 

@@ -23,11 +23,11 @@
 namespace pixood {
 
 class Resampler;
-struct NpModel;
+struct NpParams;
 struct UpsampleTables;
-struct BackboneModel;
+struct PreparedBackbone;
 struct BackbonePlan;
-struct HeadModel;
+struct PreparedHead;
 struct HeadPlan;
 enum class TapLayout;
 class Backend;
@@ -175,7 +175,7 @@ class Backend {
   // One [K_c, D] f32 tensor per class (K_c ≥ 1).
   std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision precision);
   // Validates the model (throws naming the class at fault).
-  std::unique_ptr<PreparedScorer> prepare_scorer(const NpModel& model);
+  std::unique_ptr<PreparedScorer> prepare_scorer(const NpParams& model);
 
   // --- kernels: every pointer is this backend's memory unless stated otherwise ---
   // The caller's image (host memory) → out [3, h, w]: to float, resized (`resize`, null when the size is
@@ -227,16 +227,16 @@ class Backend {
   // --- coarse entry points ---
   // The whole backbone: patch embedding, positions or RoPE, the blocks, the tapped final norms. The default is
   // the shared layer loop of stages/backbone.cpp written in the kernels above.
-  virtual void run_backbone(ExecContext& ctx, const BackboneModel& model, BackbonePlan& plan, const float* input,
+  virtual void run_backbone(ExecContext& ctx, const PreparedBackbone& model, BackbonePlan& plan, const float* input,
                             std::span<const int> taps, float* features, TapLayout layout);
   // The whole head: decoder → prototype distances → similarity → N–P scores → upsample → 1 − max. The default is
   // stages/head.cpp's chain of the kernels above.
-  virtual void run_head(ExecContext& ctx, const HeadModel& model, HeadPlan& plan, const float* features);
+  virtual void run_head(ExecContext& ctx, const PreparedHead& model, HeadPlan& plan, const float* features);
   // One whole frame, `frame` calling the kernels in a fixed order with fixed arguments for a plan. The default
   // runs it; a device backend may capture it once per plan and replay it. Only the caller's image (preprocess) and
   // the host destinations of download_in_frame may differ from frame to frame.
-  virtual void run_frame(ExecContext& ctx, const std::function<void()>& frame) { frame(); }
-  // A frame's output copy, called inside `frame`: ordered after the frame's kernels, and complete when run_frame
+  virtual void run_captured(ExecContext& ctx, const std::function<void()>& frame) { frame(); }
+  // A frame's output copy, called inside `frame`: ordered after the frame's kernels, and complete when run_captured
   // returns. A device backend stages it through pinned memory. The default is download().
   virtual void download_in_frame(ExecContext& ctx, void* dst, const Buffer& src, size_t src_offset, size_t bytes) {
     download(dst, src, src_offset, bytes);
@@ -249,7 +249,7 @@ class Backend {
                                                       Precision precision) = 0;
   virtual std::unique_ptr<PreparedPrototypes> make_prototypes(const std::vector<Tensor>& classes,
                                                               Precision precision) = 0;
-  virtual std::unique_ptr<PreparedScorer> make_scorer(const NpModel& model) = 0;
+  virtual std::unique_ptr<PreparedScorer> make_scorer(const NpParams& model) = 0;
   // Throws unless `buffer` is empty or this backend's: `what` names the call ("upload").
   void check_buffer(const Buffer& buffer, const char* what) const;
   template <class T>

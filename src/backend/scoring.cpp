@@ -134,7 +134,7 @@ void check_inputs(const float* logits, const float* sims, int64_t patches, const
 
 }  // namespace
 
-void score_baseline_reference(const NpModel& model, const float* logits, const float* sims, int64_t patches,
+void score_baseline_reference(const NpParams& model, const float* logits, const float* sims, int64_t patches,
                               double* scores) {
   check_np_model(model);
   check_inputs(logits, sims, patches, scores);
@@ -150,7 +150,7 @@ void score_baseline_reference(const NpModel& model, const float* logits, const f
   }
 }
 
-void score_reference(const NpModel& model, Scoring variant, const float* logits, const float* sims,
+void score_reference(const NpParams& model, Scoring variant, const float* logits, const float* sims,
                      int64_t patches, float* scores) {
   check_np_model(model);
   check_inputs(logits, sims, patches, scores);
@@ -206,7 +206,7 @@ void score_reference(const NpModel& model, Scoring variant, const float* logits,
   }
 }
 
-NpScorer::NpScorer(const NpModel& model) {
+NpScorer::NpScorer(const NpParams& model) {
   check_np_model(model);
   classes_ = static_cast<int>(model.classes.size());
   const auto to64 = [](const Gaussian2& g) {
@@ -396,7 +396,7 @@ Tensor NpScorer::score(Scoring variant, const Tensor& logits, const Tensor& sims
   return out;
 }
 
-ExactClassTerms exact_class_terms(const NpModel& model, int c) {
+ExactClassTerms exact_class_terms(const NpParams& model, int c) {
   check_np_model(model);
   PIXOOD_CHECK(c >= 0 && c < static_cast<int>(model.classes.size()), "scoring: class {} out of range", c);
   const ExactAccess::Class32 e = ExactAccess::make(model.classes[static_cast<size_t>(c)], model.ood);

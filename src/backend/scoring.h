@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "core/tensor.h"
-#include "model/np_model.h"
+#include "model/np_params.h"
 #include "pixood/options.h"
 
 namespace pixood {
@@ -31,15 +31,15 @@ struct ExactClassTerms {
   float m0, m1, k, w0, w1, ko, wo0, wo1, g0, g1, c0;
   std::vector<float> log_x, y, inv_seg;
 };
-ExactClassTerms exact_class_terms(const NpModel& model, int c);
+ExactClassTerms exact_class_terms(const NpParams& model, int c);
 
 // Reference implementations (the oracles): plain loops, class by class like the original, no precomputed
 // tables beyond what the variant defines. logits, sims, scores: [patches, C] row-major, C = model classes.
-void score_reference(const NpModel& model, Scoring variant, const float* logits, const float* sims,
+void score_reference(const NpParams& model, Scoring variant, const float* logits, const float* sims,
                      int64_t patches, float* scores);
 // The baseline reference in float64 (what the parity tests compare with the original at 1e-9). Densities as
 // SciPy computes them: eigendecomposition whitening, logpdf then exp.
-void score_baseline_reference(const NpModel& model, const float* logits, const float* sims, int64_t patches,
+void score_baseline_reference(const NpParams& model, const float* logits, const float* sims, int64_t patches,
                               double* scores);
 
 // Fast implementations: per-class constants precomputed at construction (which validates the model), threaded
@@ -61,7 +61,7 @@ struct NpScorerTables {
 
 class NpScorer {
  public:
-  explicit NpScorer(const NpModel& model);
+  explicit NpScorer(const NpParams& model);
   NpScorerTables tables() const;
 
   int classes() const { return classes_; }

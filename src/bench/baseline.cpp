@@ -11,7 +11,7 @@
 #include "core/check.h"
 #include "core/stopwatch.h"
 #include "core/threads.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "stages/backbone.h"
 #include "stages/decoder.h"
 #include "stages/preprocess.h"
@@ -37,13 +37,13 @@ std::vector<float> from_planes(const std::vector<float>& planes, int64_t P, int6
 }  // namespace
 
 struct BaselinePipeline::Impl {
-  PixoodModel model;
+  PixoodFile model;
   std::vector<int> classes;
   int label = 0, threads = 0;
   std::shared_ptr<Backend> backend;
   std::unique_ptr<ExecContext> ctx;
   std::unique_ptr<BackboneStage> backbone;
-  DecoderModel decoder;
+  PreparedDecoder decoder;
   std::map<int64_t, DecoderPlan> decoder_plans;  // per patch count
   std::unique_ptr<PreparedPrototypes> prototypes;
 };
@@ -82,7 +82,7 @@ void BaselinePipeline::run(const Image& img, std::vector<float>& anomaly, StageT
 void BaselinePipeline::run_impl(const Image& img, std::vector<float>& anomaly, StageTimes& times, StageOutputs* keep) {
   Impl& d = *impl_;
   const ThreadScope threads(d.threads);
-  const PixoodModel& m = d.model;
+  const PixoodFile& m = d.model;
   const ArchConfig& a = d.backbone->arch();
   auto t = Clock::now();
   const auto t0 = t;

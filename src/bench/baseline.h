@@ -10,7 +10,7 @@
 #include "pixood/detector.h"
 
 namespace pixood {
-struct PixoodModel;
+struct PixoodFile;
 }
 
 namespace pixood::bench {

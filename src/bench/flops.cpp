@@ -3,7 +3,7 @@
 
 #include "backend/resample.h"
 #include "core/check.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 
 namespace pixood::bench {
 
@@ -29,7 +29,7 @@ double prototype_flops(int64_t rows, int64_t total_prototypes, int64_t dim) {
   return 2.0 * static_cast<double>(rows) * static_cast<double>(total_prototypes) * static_cast<double>(dim);
 }
 
-StageWork count_work(const ArchConfig& arch, const PixoodModel& model, int in_h, int in_w) {
+StageWork count_work(const ArchConfig& arch, const PixoodFile& model, int in_h, int in_w) {
   StageWork w;
   w.grid_h = in_h / arch.patch;
   w.grid_w = in_w / arch.patch;

@@ -8,7 +8,7 @@
 #include "model/arch.h"
 
 namespace pixood {
-struct PixoodModel;
+struct PixoodFile;
 }
 
 namespace pixood::bench {
@@ -32,6 +32,6 @@ struct StageWork {
 };
 
 // The work of one frame of a model whose network input is in_h × in_w pixels (after preprocessing).
-StageWork count_work(const ArchConfig& arch, const PixoodModel& model, int in_h, int in_w);
+StageWork count_work(const ArchConfig& arch, const PixoodFile& model, int in_h, int in_w);
 
 }  // namespace pixood::bench

@@ -15,7 +15,7 @@
 #include "core/limits.h"
 #include "core/stopwatch.h"
 #include "core/threads.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "pixood/detector.h"
 #include "pixood/model.h"
 #include "pixood/numbers.h"
@@ -191,7 +191,7 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
 
   // The work per frame (read before the Detector so that its transient memory does not add to the peak).
   {
-    const PixoodModel m = read_model(o.model);
+    const PixoodFile m = read_model(o.model);
     const ArchConfig arch = model_backbone_arch(o.model, m);
     const InputSize in = target_size(first.height, first.width, o.size > 0 ? o.size : m.label, arch.patch, m.rounding);
     rep.input_width = in.width;
@@ -252,7 +252,7 @@ BenchReport run_bench(const BenchOptions& o, const ProgressFn& progress) {
 
   Detection d;
   rep.pixood = loop("warm-up", "pixood", o.iters, [&](const Image& img) {
-    det.run(img, d);
+    det.detect(img, d);
     return d.times;
   });
   rep.plans = det.session().plan_stats();

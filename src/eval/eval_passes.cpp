@@ -57,7 +57,7 @@ std::vector<float> frame_scores(const EvalRun& s, const Run& run, Detector* det,
   const EvalFrame& f = s.dataset.frames()[i];
   if (run.maps) return read_map(run, f, gt.width, gt.height);
   PIXOOD_CHECK(det && image, "frame {}: no detector", f.id);
-  Detection d = det->run(*image);
+  Detection d = det->detect(*image);
   PIXOOD_CHECK(d.width == gt.width && d.height == gt.height, "frame {}: the image {} is {}x{} but its labels are {}x{}",
                f.id, f.image_path, d.width, d.height, gt.width, gt.height);
   apply_rescale(run, d.anomaly);

@@ -119,11 +119,11 @@ void check_options(const ExportOptions& o) {
 
 ExportResult export_onnx(const ExportOptions& o) {
   check_options(o);
-  const PixoodModel m = read_model(o.model_path);
+  const PixoodFile m = read_model(o.model_path);
   return export_model(m, load_model_backbone(o.model_path, m), o);
 }
 
-ExportResult export_model(const PixoodModel& m, const LoadedBackbone& loaded, const ExportOptions& o) {
+ExportResult export_model(const PixoodFile& m, const LoadedBackbone& loaded, const ExportOptions& o) {
   check_options(o);
   const BackboneWeights& w = loaded.weights;
   const ArchConfig& a = w.arch;

@@ -85,7 +85,7 @@ std::string rope(GraphBuilder& b, const std::string& x, const std::string& cos, 
 }  // namespace
 
 HeadGraphValues add_head_graph(GraphBuilder& gb, const std::string& image, const BackboneWeights& w,
-                               const PixoodModel& m, const HeadGraphSpec& spec) {
+                               const PixoodFile& m, const HeadGraphSpec& spec) {
   const ArchConfig& a = w.arch;
   const int p = a.patch;
   PIXOOD_CHECK(spec.input_h % p == 0 && spec.input_w % p == 0 && spec.input_h >= p && spec.input_w >= p,

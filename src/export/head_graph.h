@@ -5,7 +5,7 @@
 #include <string>
 
 #include "export/onnx_graph.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "model/weight_spec.h"
 
 namespace pixood::onnx_export {
@@ -24,6 +24,6 @@ struct HeadGraphValues {
 // `image` is a float32 [1, 3, input_h, input_w] value of the builder. Names the two results exactly "logits" and
 // "distances".
 HeadGraphValues add_head_graph(GraphBuilder& b, const std::string& image, const BackboneWeights& weights,
-                               const PixoodModel& model, const HeadGraphSpec& spec);
+                               const PixoodFile& model, const HeadGraphSpec& spec);
 
 }  // namespace pixood::onnx_export

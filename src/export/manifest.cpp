@@ -24,7 +24,7 @@ json io_list(const std::vector<ManifestIo>& v) {
 
 }  // namespace
 
-json manifest_json(const PixoodModel& model, const LoadedBackbone& lb, const ExportManifest& m) {
+json manifest_json(const PixoodFile& model, const LoadedBackbone& lb, const ExportManifest& m) {
   const ExportOptions& o = m.options;
   const ArchConfig& a = lb.weights.arch;
   const BackboneInfo info = backbone_info(lb);

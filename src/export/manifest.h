@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "model/backbone_loader.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "export/export.h"
 #include "stages/preprocess.h"
 
@@ -36,6 +36,6 @@ struct ExportManifest {
   std::vector<std::string> reference_files;
 };
 
-nlohmann::ordered_json manifest_json(const PixoodModel& model, const LoadedBackbone& backbone, const ExportManifest& m);
+nlohmann::ordered_json manifest_json(const PixoodFile& model, const LoadedBackbone& backbone, const ExportManifest& m);
 
 }  // namespace pixood

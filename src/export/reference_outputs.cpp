@@ -17,7 +17,7 @@ std::vector<float> reference_preprocess(const Image& image, InputSize net, const
   return std::vector<float>(v, v + x.numel());
 }
 
-ReferenceOutputs compute_reference_outputs(const PixoodModel& m, const BackboneWeights& w, const Image& image,
+ReferenceOutputs compute_reference_outputs(const PixoodFile& m, const BackboneWeights& w, const Image& image,
                                            const ReferenceRequest& req) {
   const ArchConfig& a = w.arch;
   const std::shared_ptr<Backend> backend = get_backend(BackendKind::Cpu);
@@ -34,10 +34,10 @@ ReferenceOutputs compute_reference_outputs(const PixoodModel& m, const BackboneW
   const int64_t C = static_cast<int64_t>(m.classes.size());
   std::vector<float> features(static_cast<size_t>(P * L * D)), logits(static_cast<size_t>(P * C));
   backbone.forward(input.data(), req.net.height, req.net.width, m.backbone.taps, features.data(), TapLayout::Interleaved);
-  const DecoderModel decoder = prepare_decoder(*backend, m.decoder, L * D, Precision::FP32);
+  const PreparedDecoder decoder = prepare_decoder(*backend, m.decoder, L * D, Precision::FP32);
   DecoderPlan decoder_plan = plan_decoder(*backend, decoder, P);
   decoder_forward(*backend, *ctx, decoder, decoder_plan, features.data(), logits.data());
-  const PrototypeModel prototypes =
+  const PreparedPrototypeStage prototypes =
       prepare_prototype_stage(*backend, m.prototypes, m.sim_slope, m.eval_scale_factor, Precision::FP32);
   PrototypePlan plan = plan_prototypes(*backend, prototypes, grid.height, grid.width);
   const PrototypeOutput head =
@@ -54,7 +54,7 @@ ReferenceOutputs compute_reference_outputs(const PixoodModel& m, const BackboneW
   opt.classes = req.classes;
   opt.label = req.label;
   Detector det = Detector::open(req.model_path, opt);
-  const Detection out = det.run(ImageView(image));
+  const Detection out = det.detect(ImageView(image));
   PIXOOD_CHECK(out.grid_h == plan.out_h && out.grid_w == plan.out_w,
                "reference: the detector ran on a {}x{} grid, the export on {}x{}", out.grid_w, out.grid_h, plan.out_w,
                plan.out_h);

@@ -7,7 +7,7 @@
 
 #include "backend/scoring.h"
 #include "core/tensor.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "model/weight_spec.h"
 #include "pixood/image.h"
 #include "pixood/options.h"
@@ -30,7 +30,7 @@ struct ReferenceRequest {
   ClassSelection classes;
 };
 
-ReferenceOutputs compute_reference_outputs(const PixoodModel& model, const BackboneWeights& weights,
+ReferenceOutputs compute_reference_outputs(const PixoodFile& model, const BackboneWeights& weights,
                                            const Image& image, const ReferenceRequest& request);
 
 // The preprocessing of the CPU pipeline for one image and network size: [3, h, w] float32.

@@ -33,7 +33,7 @@ std::string expm1_nonpositive(GraphBuilder& b, const std::string& x) {
 
 // The exact variant: float32 log r per class (scoring.h ExactClassTerms), its rank in the class's log x table by a
 // two-level count (block tops, then one block), and the overflow-free interpolation of NpScorer.
-std::string exact_scores(GraphBuilder& b, const std::string& l, const std::string& s, const NpModel& np,
+std::string exact_scores(GraphBuilder& b, const std::string& l, const std::string& s, const NpParams& np,
                          const std::vector<int>& classes, int64_t P) {
   const int64_t E = static_cast<int64_t>(classes.size());
   std::vector<ExactClassTerms> t;
@@ -150,7 +150,7 @@ std::string lut_scores(GraphBuilder& b, const std::string& l, const std::string&
 }  // namespace
 
 std::string add_scoring_graph(GraphBuilder& b, const std::string& logits, const std::string& distances,
-                              const NpModel& np, const ScoringGraphSpec& spec) {
+                              const NpParams& np, const ScoringGraphSpec& spec) {
   const int64_t E = static_cast<int64_t>(spec.classes.size()), C = static_cast<int64_t>(np.classes.size());
   const int64_t P = static_cast<int64_t>(spec.head_h) * spec.head_w;
   PIXOOD_CHECK(E > 0, "export: no classes selected for the anomaly map");

@@ -7,7 +7,7 @@
 
 #include "backend/scoring.h"
 #include "export/onnx_graph.h"
-#include "model/np_model.h"
+#include "model/np_params.h"
 #include "pixood/options.h"
 
 namespace pixood::onnx_export {
@@ -22,6 +22,6 @@ struct ScoringGraphSpec {
 
 // Names the result exactly "anomaly".
 std::string add_scoring_graph(GraphBuilder& b, const std::string& logits, const std::string& distances,
-                              const NpModel& np, const ScoringGraphSpec& spec);
+                              const NpParams& np, const ScoringGraphSpec& spec);
 
 }  // namespace pixood::onnx_export

@@ -9,7 +9,7 @@
 #include "backend/backend.h"
 #include "backend/scoring.h"
 #include "fit/fit_types.h"
-#include "model/np_model.h"
+#include "model/np_params.h"
 #include "stages/decoder.h"
 #include "stages/prototypes.h"
 
@@ -34,8 +34,8 @@ class FittedHead {
   struct Plan;
   std::shared_ptr<Backend> backend_;
   std::unique_ptr<ExecContext> ctx_;
-  DecoderModel decoder_;
-  PrototypeModel prototypes_;
+  PreparedDecoder decoder_;
+  PreparedPrototypeStage prototypes_;
   std::map<int64_t, std::unique_ptr<Plan>> plans_;  // per row count (frames of one size share one)
   std::vector<float> horizontal_;
   int64_t taps_, dim_;

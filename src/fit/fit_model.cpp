@@ -22,7 +22,7 @@
 #include "io/safetensors.h"
 #include "model/arch.h"
 #include "model/backbone_loader.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "pixood/detector.h"
 #include "pixood/numbers.h"
 #include "pixood/version.h"
@@ -369,7 +369,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
     all_labels.insert(all_labels.end(), train_labels[f].begin(), train_labels[f].end());
     if (o.progress) o.progress("neyman-pearson", static_cast<int64_t>(f + 1), static_cast<int64_t>(train.size()), "");
   }
-  NpModel np = fit_np_model(all_logits.data(), all_sims.data(), all_labels.data(),
+  NpParams np = fit_np_model(all_logits.data(), all_sims.data(), all_labels.data(),
                             static_cast<int64_t>(all_labels.size()), C, o.seed, o.np_grid, std::nullopt,
                             o.table_max_error);
   all_logits = {};
@@ -421,7 +421,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
 
   // The model.
   t = Clock::now();
-  PixoodModel m;
+  PixoodFile m;
   m.backbone.arch = arch.name;
   m.backbone.heads = arch.heads;
   m.backbone.taps = taps;

@@ -11,7 +11,7 @@
 #include "io/image_codecs.h"
 #include "io/regular_file.h"
 
-namespace pixood::io {
+namespace pixood {
 
 ImageFormat sniff_image_format(std::span<const uint8_t> bytes, std::string_view* detail) {
   using namespace std::string_view_literals;
@@ -45,19 +45,19 @@ void check_image_size(int64_t width, int64_t height, const std::string& what) {
          limit_note(Limit::ImagePixels));
 }
 
-}  // namespace pixood::io
+}  // namespace pixood
 
 namespace pixood {
 
 RawImage decode_image(std::span<const uint8_t> bytes, const std::string& name_for_errors) {
   if (bytes.empty()) fail("{}: empty file, not an image", name_for_errors);
   std::string_view detail;
-  switch (io::sniff_image_format(bytes, &detail)) {
-    case io::ImageFormat::Png:
-      return io::decode_png(bytes, name_for_errors);
-    case io::ImageFormat::Jpeg:
-      return io::decode_jpeg(bytes, name_for_errors);
-    case io::ImageFormat::Unknown:
+  switch (sniff_image_format(bytes, &detail)) {
+    case ImageFormat::Png:
+      return decode_png(bytes, name_for_errors);
+    case ImageFormat::Jpeg:
+      return decode_jpeg(bytes, name_for_errors);
+    case ImageFormat::Unknown:
       break;
   }
   if (!detail.empty()) fail("{}: unsupported image format {} (PNG and JPEG are supported)", name_for_errors, detail);
@@ -78,7 +78,7 @@ RawImage read_image(const std::string& path) {
 Image to_rgb(const RawImage& raw) {
   PIXOOD_CHECK(raw.channels >= 1 && raw.channels <= 4, "to_rgb: {} channels (1 to 4 supported)", raw.channels);
   PIXOOD_CHECK(raw.bit_depth == 8 || raw.bit_depth == 16, "to_rgb: bit depth {}", raw.bit_depth);
-  io::check_image_size(raw.width, raw.height, "to_rgb");
+  check_image_size(raw.width, raw.height, "to_rgb");
   const size_t pixels = static_cast<size_t>(raw.width) * static_cast<size_t>(raw.height);
   const auto channels = static_cast<size_t>(raw.channels);
   PIXOOD_CHECK(raw.samples.size() == pixels * channels, "to_rgb: {} samples for a {}x{}x{} image",

@@ -7,7 +7,7 @@
 
 #include "pixood/image.h"
 
-namespace pixood::io {
+namespace pixood {
 
 enum class ImageFormat { Png, Jpeg, Unknown };
 
@@ -20,4 +20,4 @@ RawImage decode_jpeg(std::span<const uint8_t> bytes, const std::string& name);
 // Throws unless 0 < width, height and width·height <= the image pixel limit (core/limits.h); `what` names the file.
 void check_image_size(int64_t width, int64_t height, const std::string& what);
 
-}  // namespace pixood::io
+}  // namespace pixood

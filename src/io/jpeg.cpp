@@ -10,7 +10,7 @@
 #include "core/check.h"
 #include "io/image_codecs.h"
 
-namespace pixood::io {
+namespace pixood {
 namespace {
 
 // libjpeg's tool fuzzers stop at 500 scans too: more is a denial-of-service pattern, not an image.
@@ -163,4 +163,4 @@ RawImage decode_jpeg(std::span<const uint8_t> bytes, const std::string& name) {
   return out;
 }
 
-}  // namespace pixood::io
+}  // namespace pixood

@@ -8,7 +8,7 @@
 #include "core/check.h"
 #include "io/image_codecs.h"
 
-namespace pixood::io {
+namespace pixood {
 namespace {
 
 // What the libpng callbacks share with us. Trivially destructible: longjmp may skip frames that point at it.
@@ -182,7 +182,7 @@ RawImage decode_png(std::span<const uint8_t> bytes, const std::string& name) {
   return out;
 }
 
-}  // namespace pixood::io
+}  // namespace pixood
 
 namespace pixood {
 
@@ -217,16 +217,16 @@ std::vector<uint8_t> encode_png(const RawImage& image) {
   for (size_t y = 0; y < rows.size(); ++y) rows[y] = buffer.data() + y * row_samples * bytes_per_sample;
 
   std::vector<uint8_t> out;
-  io::PngContext ctx;
+  PngContext ctx;
   ctx.sink = &out;
-  io::WriteGuard guard(&ctx);
+  WriteGuard guard(&ctx);
   png_structp png = guard.png();
   png_infop info = guard.info();
   PIXOOD_CHECK(png && info, "encode_png: out of memory creating the PNG encoder");
   static constexpr int kColorTypes[] = {PNG_COLOR_TYPE_GRAY, PNG_COLOR_TYPE_GRAY_ALPHA, PNG_COLOR_TYPE_RGB,
                                         PNG_COLOR_TYPE_RGB_ALPHA};
-  const bool ok = io::png_try(png, [&] {
-    png_set_write_fn(png, &ctx, io::write_bytes, io::flush_bytes);
+  const bool ok = png_try(png, [&] {
+    png_set_write_fn(png, &ctx, write_bytes, flush_bytes);
     png_set_user_limits(png, 0x7fffffff, 0x7fffffff);  // libpng's default 1e6 px per side would refuse wide pictures
     png_set_IHDR(png, info, static_cast<png_uint_32>(image.width), static_cast<png_uint_32>(image.height),
                  image.bit_depth, kColorTypes[image.channels - 1], PNG_INTERLACE_NONE,

@@ -8,14 +8,14 @@
 
 namespace pixood {
 
-struct PixoodModel;
+struct PixoodFile;
 
 // How the loader reads the model's backbone: its recorded heads and position interpolation; a config.json beside
 // a referenced checkpoint, none for embedded tensors.
-BackboneLoadOptions model_backbone_options(const PixoodModel& model);
+BackboneLoadOptions model_backbone_options(const PixoodFile& model);
 // The embedded tensors or the referenced checkpoint (resolved and its digest checked: resolve_backbone_path).
-LoadedBackbone load_model_backbone(const std::string& model_path, const PixoodModel& model);
+LoadedBackbone load_model_backbone(const std::string& model_path, const PixoodFile& model);
 // Only its architecture (from the tensors' names and shapes; no weight is converted).
-ArchConfig model_backbone_arch(const std::string& model_path, const PixoodModel& model);
+ArchConfig model_backbone_arch(const std::string& model_path, const PixoodFile& model);
 
 }  // namespace pixood

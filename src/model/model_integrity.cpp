@@ -14,7 +14,7 @@
 #include "core/check.h"
 #include "io/json_file.h"
 #include "io/sha256.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 
 namespace pixood {
 

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "model/np_model.h"
+#include "model/np_params.h"
 
 namespace pixood {
 

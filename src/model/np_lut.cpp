@@ -4,11 +4,11 @@
 #include "core/check.h"
 #include "core/thread_pool.h"
 #include "model/np_density.h"
-#include "model/np_model.h"
+#include "model/np_params.h"
 
 namespace pixood {
 
-LutGrid build_lut(const NpModel& model, double logit_min, double logit_max, int n) {
+LutGrid build_lut(const NpParams& model, double logit_min, double logit_max, int n) {
   PIXOOD_CHECK(n >= 2, "LUT: needs at least 2 nodes per axis, got {}", n);
   PIXOOD_CHECK(std::isfinite(logit_min) && std::isfinite(logit_max) && logit_max > logit_min,
                "LUT: logit range [{}, {}] is empty or not finite", logit_min, logit_max);

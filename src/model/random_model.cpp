@@ -74,10 +74,10 @@ void check_random_model_spec(const RandomModelSpec& spec) {
                static_cast<double>(head) / (1 << 30), kMaxRandomCheckpointBytes >> 30);
 }
 
-PixoodModel make_random_model(const RandomModelSpec& spec) {
+PixoodFile make_random_model(const RandomModelSpec& spec) {
   check_random_model_spec(spec);
   const ArchConfig arch = model_arch(spec);
-  PixoodModel m;
+  PixoodFile m;
   m.backbone.arch = arch.name;
   m.backbone.embedded = make_random_checkpoint(arch, CheckpointLayout::Original, spec.seed);
   m.backbone.heads = arch.heads;

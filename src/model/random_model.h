@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "model/arch.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 
 namespace pixood {
 
@@ -36,7 +36,7 @@ struct RandomModelSpec {
 };
 
 // The backbone is embedded (random, original layout).
-PixoodModel make_random_model(const RandomModelSpec& spec);
+PixoodFile make_random_model(const RandomModelSpec& spec);
 // The checks make_random_model makes first (classes, prototypes, sizes, taps inside the depth), for the CLI to
 // run before any work; errors name the option.
 void check_random_model_spec(const RandomModelSpec& spec);

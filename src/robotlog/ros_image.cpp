@@ -87,7 +87,7 @@ RawImage decode_raw(const RosImage& m, uint32_t width, uint32_t height, uint32_t
            "detects on {}", what, m.encoding, supported_encodings_text());
     fail("{}: image encoding '{}' is not supported (pixood reads {})", what, m.encoding, supported_encodings_text());
   }
-  io::check_image_size(width, height, what);
+  check_image_size(width, height, what);
   const uint64_t row = uint64_t{width} * static_cast<uint64_t>(enc->channels * enc->bytes_per_sample);
   PIXOOD_CHECK(step >= row, "{}: step {} is less than a {} row of {} pixels ({} bytes)", what, step, m.encoding, width,
                row);

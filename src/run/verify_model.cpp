@@ -9,7 +9,7 @@
 #include "core/check.h"
 #include "io/regular_file.h"
 #include "model/model_integrity.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "pixood/detector.h"
 
 namespace pixood::run {
@@ -52,7 +52,7 @@ bool verify_model(const VerifyOptions& a, const std::function<void(const VerifyS
     report({"digests", "NONE",
             "written before pixood recorded digests: corruption cannot be detected (--rewrite OUT adds them)"});
   }
-  const PixoodModel m = step(report, "values", [&] { return model_from_safetensors(f, a.model); });
+  const PixoodFile m = step(report, "values", [&] { return model_from_safetensors(f, a.model); });
   size_t protos = 0;
   for (const Tensor& p : m.prototypes) protos += static_cast<size_t>(p.dim(0));
   report({"values", "ok",

@@ -19,9 +19,9 @@ size_t floats(int64_t n) { return static_cast<size_t>(n) * sizeof(float); }
 
 }  // namespace
 
-std::unique_ptr<BackboneModel> prepare_backbone(Backend& backend, const BackboneWeights& w, Precision precision) {
+std::unique_ptr<PreparedBackbone> prepare_backbone(Backend& backend, const BackboneWeights& w, Precision precision) {
   require_precision(backend, precision);
-  auto m = std::make_unique<BackboneModel>();
+  auto m = std::make_unique<PreparedBackbone>();
   m->arch = w.arch;
   m->precision = precision;
   const ArchConfig& a = m->arch;
@@ -45,7 +45,7 @@ std::unique_ptr<BackboneModel> prepare_backbone(Backend& backend, const Backbone
     bytes += m->pos_embed.nbytes() + floats(D);
   }
   for (const BlockWeights& b : w.blocks) {
-    BackboneModel::Block k;
+    PreparedBackbone::Block k;
     k.norm1_w = constant(b.norm1_w);
     k.norm1_b = constant(b.norm1_b);
     k.norm2_w = constant(b.norm2_w);
@@ -63,7 +63,7 @@ std::unique_ptr<BackboneModel> prepare_backbone(Backend& backend, const Backbone
   return m;
 }
 
-BackbonePlan plan_backbone(Backend& backend, const BackboneModel& m, int height, int width, int batch) {
+BackbonePlan plan_backbone(Backend& backend, const PreparedBackbone& m, int height, int width, int batch) {
   const ArchConfig& a = m.arch;
   PIXOOD_CHECK(batch >= 1, "backbone plan: batch {} (at least 1)", batch);
   BackbonePlan c;
@@ -93,7 +93,7 @@ BackbonePlan plan_backbone(Backend& backend, const BackboneModel& m, int height,
   return c;
 }
 
-void backbone_forward(Backend& backend, ExecContext& ctx, const BackboneModel& m, BackbonePlan& c, const float* input,
+void backbone_forward(Backend& backend, ExecContext& ctx, const PreparedBackbone& m, BackbonePlan& c, const float* input,
                       std::span<const int> taps, float* out, TapLayout layout) {
   const ArchConfig& a = m.arch;
   const int last = last_tap_block(a, taps);
@@ -119,7 +119,7 @@ void backbone_forward(Backend& backend, ExecContext& ctx, const BackboneModel& m
   }
   float* h = c.h.floats();
   for (int i = 0; i <= last; ++i) {
-    const BackboneModel::Block& b = m.blocks[static_cast<size_t>(i)];
+    const PreparedBackbone::Block& b = m.blocks[static_cast<size_t>(i)];
     backend.layer_norm(ctx, x, rows, D, b.norm1_w.floats(), b.norm1_b.floats(), a.ln_eps, h, D);
     backend.linear(ctx, *b.qkv, h, rows, c.qkv.floats(), Epilogue{});
     for (int64_t f = 0; f < F; ++f)

@@ -1,7 +1,7 @@
 // The backbone stage: a DINOv2 / DINOv3 ViT forward pass on a backend, with get_intermediate_layers(taps,
 // norm=True) semantics (each tapped block's output, final LayerNorm applied, prefix tokens dropped).
 //
-// Split as every stage: the prepared weights (BackboneModel, immutable, shared by every plan and session), the
+// Split as every stage: the prepared weights (PreparedBackbone, immutable, shared by every plan and session), the
 // per-input-size plan (BackbonePlan: every buffer and table a frame of that size needs) and the forward pass
 // (backbone_forward, the layer loop written in the backend's kernels). BackboneStage bundles the three for callers
 // with host arrays (fit, tests, benchmarks).
@@ -18,13 +18,13 @@
 namespace pixood {
 
 // Prepares every weight on `backend` once.
-std::unique_ptr<BackboneModel> prepare_backbone(Backend& backend, const BackboneWeights& weights, Precision precision);
+std::unique_ptr<PreparedBackbone> prepare_backbone(Backend& backend, const BackboneWeights& weights, Precision precision);
 
-BackbonePlan plan_backbone(Backend& backend, const BackboneModel& model, int height, int width, int batch = 1);
+BackbonePlan plan_backbone(Backend& backend, const PreparedBackbone& model, int height, int width, int batch = 1);
 // input: normalised [3, H, W] (backend memory). out: [L, h, w, D] (Stacked) or [h, w, L·D] (Interleaved) with
 // L = taps.size(), taps 0-based block indices. The shared default of Backend::run_backbone. With plan.batch = B:
 // B inputs and B outputs one after the other; the GEMMs and norms run over all B·tokens rows, attention per frame.
-void backbone_forward(Backend& backend, ExecContext& ctx, const BackboneModel& model, BackbonePlan& plan,
+void backbone_forward(Backend& backend, ExecContext& ctx, const PreparedBackbone& model, BackbonePlan& plan,
                       const float* input, std::span<const int> taps, float* out, TapLayout layout);
 
 // Weights + a small LRU of plans + a context, over host arrays (uploaded/downloaded for device backends).
@@ -47,7 +47,7 @@ class BackboneStage {
  private:
   struct Plan;
   std::shared_ptr<Backend> backend_;
-  std::unique_ptr<BackboneModel> model_;
+  std::unique_ptr<PreparedBackbone> model_;
   LruCache<std::pair<int, int>, Plan> plans_;
 };
 

@@ -7,12 +7,12 @@
 
 namespace pixood {
 
-void Backend::run_backbone(ExecContext& ctx, const BackboneModel& model, BackbonePlan& plan, const float* input,
+void Backend::run_backbone(ExecContext& ctx, const PreparedBackbone& model, BackbonePlan& plan, const float* input,
                            std::span<const int> taps, float* features, TapLayout layout) {
   backbone_forward(*this, ctx, model, plan, input, taps, features, layout);
 }
 
-void Backend::run_head(ExecContext& ctx, const HeadModel& model, HeadPlan& plan, const float* features) {
+void Backend::run_head(ExecContext& ctx, const PreparedHead& model, HeadPlan& plan, const float* features) {
   head_forward(*this, ctx, model, plan, features);
 }
 

@@ -5,10 +5,10 @@
 
 namespace pixood {
 
-DecoderModel prepare_decoder(Backend& backend, const std::vector<DecoderLayer>& layers, int64_t input_dim,
+PreparedDecoder prepare_decoder(Backend& backend, const std::vector<DecoderLayer>& layers, int64_t input_dim,
                              Precision precision) {
   PIXOOD_CHECK(!layers.empty(), "decoder: no layers");
-  DecoderModel m;
+  PreparedDecoder m;
   m.input_dim = input_dim;
   int64_t in = input_dim;
   for (size_t i = 0; i < layers.size(); ++i) {
@@ -26,7 +26,7 @@ DecoderModel prepare_decoder(Backend& backend, const std::vector<DecoderLayer>& 
   return m;
 }
 
-DecoderPlan plan_decoder(Backend& backend, const DecoderModel& m, int64_t rows) {
+DecoderPlan plan_decoder(Backend& backend, const PreparedDecoder& m, int64_t rows) {
   DecoderPlan p;
   p.rows = rows;
   for (size_t i = 0; i + 1 < m.layers.size(); ++i)
@@ -40,7 +40,7 @@ size_t DecoderPlan::bytes() const {
   return b;
 }
 
-void decoder_forward(Backend& backend, ExecContext& ctx, const DecoderModel& m, DecoderPlan& p, const float* x,
+void decoder_forward(Backend& backend, ExecContext& ctx, const PreparedDecoder& m, DecoderPlan& p, const float* x,
                      float* logits) {
   const float* in = x;
   for (size_t i = 0; i < m.layers.size(); ++i) {

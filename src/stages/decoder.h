@@ -9,7 +9,7 @@
 
 namespace pixood {
 
-struct DecoderModel {
+struct PreparedDecoder {
   std::vector<std::unique_ptr<PreparedLinear>> layers;
   std::vector<bool> gelu;
   int64_t input_dim = 0, classes = 0;
@@ -17,7 +17,7 @@ struct DecoderModel {
 };
 
 // Checks the chain of shapes (layer i's out = layer i+1's in); `input_dim` = L·D.
-DecoderModel prepare_decoder(Backend& backend, const std::vector<DecoderLayer>& layers, int64_t input_dim,
+PreparedDecoder prepare_decoder(Backend& backend, const std::vector<DecoderLayer>& layers, int64_t input_dim,
                              Precision precision);
 
 struct DecoderPlan {
@@ -26,9 +26,9 @@ struct DecoderPlan {
   size_t bytes() const;
 };
 
-DecoderPlan plan_decoder(Backend& backend, const DecoderModel& model, int64_t rows);
+DecoderPlan plan_decoder(Backend& backend, const PreparedDecoder& model, int64_t rows);
 // x [rows, L·D] → logits [rows, C] (backend memory).
-void decoder_forward(Backend& backend, ExecContext& ctx, const DecoderModel& model, DecoderPlan& plan, const float* x,
+void decoder_forward(Backend& backend, ExecContext& ctx, const PreparedDecoder& model, DecoderPlan& plan, const float* x,
                      float* logits);
 
 }  // namespace pixood

@@ -11,7 +11,7 @@
 #include "backend/checks.h"
 #include "backend/resample.h"
 #include "core/check.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 
 namespace pixood {
 
@@ -30,7 +30,7 @@ static_assert(stage_field(StageId::Preprocess) == &StageTimes::preprocess_ms &&
               stage_field(StageId::Scoring) == &StageTimes::scoring_ms &&
               stage_field(StageId::Upsample) == &StageTimes::upsample_ms);
 
-void check_head_fits_backbone(const PixoodModel& m, const ArchConfig& a, const std::string& what) {
+void check_head_fits_backbone(const PixoodFile& m, const ArchConfig& a, const std::string& what) {
   for (int tap : m.backbone.taps) {
     PIXOOD_CHECK(tap >= 0 && tap < a.depth, "{}: backbone tap {} is out of range for a {}-block backbone", what, tap,
                  a.depth);
@@ -45,13 +45,13 @@ void check_head_fits_backbone(const PixoodModel& m, const ArchConfig& a, const s
   }
 }
 
-std::unique_ptr<PreparedModel> prepare_model(std::shared_ptr<Backend> backend, const BackboneWeights& backbone,
-                                             const PixoodModel& m, Precision precision, const std::string& what) {
+std::unique_ptr<PreparedNetwork> prepare_network(std::shared_ptr<Backend> backend, const BackboneWeights& backbone,
+                                             const PixoodFile& m, Precision precision, const std::string& what) {
   require_precision(*backend, precision);
   check_head_fits_backbone(m, backbone.arch, what);
   const ArchConfig& a = backbone.arch;
   const int64_t L = static_cast<int64_t>(m.backbone.taps.size());
-  auto p = std::make_unique<PreparedModel>();
+  auto p = std::make_unique<PreparedNetwork>();
   p->backend = std::move(backend);
   p->precision = precision;
   Backend& b = *p->backend;
@@ -132,7 +132,7 @@ bool buffer_non_finite(Backend& b, const Buffer& buf) {
 
 }  // namespace
 
-void check_frame_finite(const PreparedModel& m, FramePlan& p, const Detection& out) {
+void check_frame_finite(const PreparedNetwork& m, FramePlan& p, const Detection& out) {
   const size_t n = out.anomaly.size();
   const char* map = "anomaly map";
   if (!any_non_finite(out.anomaly.data(), n)) {
@@ -167,7 +167,7 @@ size_t FramePlan::bytes() const {
          class_scores.bytes() + class_map.bytes() + (resize ? static_cast<size_t>(3) * in_h * size.width * sizeof(float) : 0);
 }
 
-size_t estimate_frame_bytes(const PreparedModel& m, const FrameSpec& spec, int height, int width,
+size_t estimate_frame_bytes(const PreparedNetwork& m, const FrameSpec& spec, int height, int width,
                             PixelFormat format) {
   const ArchConfig& a = m.backbone->arch;
   const InputSize in = target_size(height, width, spec.label, a.patch, spec.rounding);
@@ -196,7 +196,7 @@ size_t estimate_frame_bytes(const PreparedModel& m, const FrameSpec& spec, int h
   return static_cast<size_t>(f) * sizeof(float);
 }
 
-std::unique_ptr<FramePlan> build_frame_plan(const PreparedModel& m, const FrameSpec& spec, int height, int width,
+std::unique_ptr<FramePlan> build_frame_plan(const PreparedNetwork& m, const FrameSpec& spec, int height, int width,
                                             PixelFormat format) {
   Backend& b = *m.backend;
   const ArchConfig& a = m.backbone->arch;
@@ -227,7 +227,7 @@ std::unique_ptr<FramePlan> build_frame_plan(const PreparedModel& m, const FrameS
   return p;
 }
 
-void run_frame(const PreparedModel& m, const FrameSpec& spec, FramePlan& p, const ImageView& image, Detection& out) {
+void run_frame(const PreparedNetwork& m, const FrameSpec& spec, FramePlan& p, const ImageView& image, Detection& out) {
   Backend& b = *m.backend;
   ExecContext& ctx = *p.ctx;
   const size_t pixels = static_cast<size_t>(image.width) * static_cast<size_t>(image.height);
@@ -246,7 +246,7 @@ void run_frame(const PreparedModel& m, const FrameSpec& spec, FramePlan& p, cons
   p.head.class_scores = !spec.class_scores ? nullptr : host ? out.class_scores.data() : p.class_scores.floats();
   p.head.class_map = !spec.class_map ? nullptr : host ? out.class_map.data() : p.class_map.as<uint8_t>();
   ctx.begin_frame();
-  b.run_frame(ctx, [&] {
+  b.run_captured(ctx, [&] {
     b.preprocess(ctx, image, p.resize.get(), spec.norm, p.staging.floats(), p.input.floats());
     ctx.mark(StageId::Preprocess);
     b.run_backbone(ctx, *m.backbone, p.backbone, p.input.floats(), spec.taps, p.features.floats(), TapLayout::Interleaved);

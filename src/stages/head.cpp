@@ -6,11 +6,11 @@
 
 namespace pixood {
 
-size_t HeadModel::bytes() const {
+size_t PreparedHead::bytes() const {
   return decoder.bytes + (prototypes.prepared ? prototypes.prepared->bytes : 0) + (scorer ? scorer->bytes : 0);
 }
 
-HeadPlan plan_head(Backend& backend, const HeadModel& m, PatchGrid grid, int out_h, int out_w, Scoring variant,
+HeadPlan plan_head(Backend& backend, const PreparedHead& m, PatchGrid grid, int out_h, int out_w, Scoring variant,
                    std::vector<int> classes) {
   PIXOOD_CHECK(!classes.empty(), "head: no classes selected");
   require_lut(m.scorer->has_lut, variant, "head");
@@ -34,7 +34,7 @@ size_t HeadPlan::bytes() const {
          (upsample.rows.index.size() + upsample.cols.index.size()) * 2 * sizeof(float);
 }
 
-void head_forward(Backend& backend, ExecContext& ctx, const HeadModel& m, HeadPlan& p, const float* features) {
+void head_forward(Backend& backend, ExecContext& ctx, const PreparedHead& m, HeadPlan& p, const float* features) {
   const int C = m.classes();
   const int64_t L = m.taps, D = m.embed_dim;
   decoder_forward(backend, ctx, m.decoder, p.decoder, features, p.logits.floats());

@@ -1,5 +1,5 @@
 // The head: decoder → prototype distances → similarity → N–P scores → upsample → 1 − max over the classes, as
-// one chain of the backend's kernels (the shared default of Backend::run_head). HeadModel holds the prepared
+// one chain of the backend's kernels (the shared default of Backend::run_head). PreparedHead holds the prepared
 // weights (shared); HeadPlan one input size's buffers, tables and the session's choices (variant, classes).
 #pragma once
 #include <memory>
@@ -12,9 +12,9 @@
 
 namespace pixood {
 
-struct HeadModel {
-  DecoderModel decoder;
-  PrototypeModel prototypes;
+struct PreparedHead {
+  PreparedDecoder decoder;
+  PreparedPrototypeStage prototypes;
   std::unique_ptr<PreparedScorer> scorer;
   int64_t taps = 0, embed_dim = 0;  // the features' layout: [P, taps · embed_dim], last tap feeds the prototypes
   int classes() const { return prototypes.classes; }
@@ -38,10 +38,10 @@ struct HeadPlan {
 };
 
 // grid: the backbone's patch grid; out_h × out_w: the image's size.
-HeadPlan plan_head(Backend& backend, const HeadModel& model, PatchGrid grid, int out_h, int out_w, Scoring variant,
+HeadPlan plan_head(Backend& backend, const PreparedHead& model, PatchGrid grid, int out_h, int out_w, Scoring variant,
                    std::vector<int> classes);
 // features [P, taps · D] (backend memory) → the plan's outputs. Marks the decoder, prototypes, scoring and upsample
 // stages on ctx.
-void head_forward(Backend& backend, ExecContext& ctx, const HeadModel& model, HeadPlan& plan, const float* features);
+void head_forward(Backend& backend, ExecContext& ctx, const PreparedHead& model, HeadPlan& plan, const float* features);
 
 }  // namespace pixood

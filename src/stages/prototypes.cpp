@@ -7,11 +7,11 @@
 
 namespace pixood {
 
-PrototypeModel prepare_prototype_stage(Backend& backend, const std::vector<Tensor>& prototypes, double sim_slope,
+PreparedPrototypeStage prepare_prototype_stage(Backend& backend, const std::vector<Tensor>& prototypes, double sim_slope,
                                        int scale_factor, Precision precision) {
   PIXOOD_CHECK(!prototypes.empty(), "prototype stage: no classes");
   PIXOOD_CHECK(sim_slope > 0 && scale_factor >= 1, "prototype stage: slope {} / scale factor {}", sim_slope, scale_factor);
-  PrototypeModel m;
+  PreparedPrototypeStage m;
   m.prepared = backend.prepare_prototypes(prototypes, precision);
   m.dim = prototypes[0].dim(1);
   m.classes = static_cast<int>(prototypes.size());
@@ -20,7 +20,7 @@ PrototypeModel prepare_prototype_stage(Backend& backend, const std::vector<Tenso
   return m;
 }
 
-PrototypePlan plan_prototypes(Backend& backend, const PrototypeModel& m, int grid_h, int grid_w) {
+PrototypePlan plan_prototypes(Backend& backend, const PreparedPrototypeStage& m, int grid_h, int grid_w) {
   PrototypePlan p;
   p.grid_h = grid_h;
   p.grid_w = grid_w;
@@ -46,7 +46,7 @@ PrototypePlan plan_prototypes(Backend& backend, const PrototypeModel& m, int gri
 
 size_t PrototypePlan::bytes() const { return planes.bytes() + features.bytes() + logits.bytes() + d2.bytes() + sims.bytes(); }
 
-PrototypeOutput prototypes_forward(Backend& backend, ExecContext& ctx, const PrototypeModel& m, PrototypePlan& p,
+PrototypeOutput prototypes_forward(Backend& backend, ExecContext& ctx, const PreparedPrototypeStage& m, PrototypePlan& p,
                                    const float* e, int64_t e_stride, const float* logits) {
   const int64_t Po = p.head_patches(), C = m.classes;
   PrototypeOutput out{logits, p.sims.floats()};

@@ -11,7 +11,7 @@
 
 namespace pixood {
 
-struct PrototypeModel {
+struct PreparedPrototypeStage {
   std::unique_ptr<PreparedPrototypes> prepared;
   int64_t dim = 0;
   int classes = 0;
@@ -19,7 +19,7 @@ struct PrototypeModel {
   int scale = 1;
 };
 
-PrototypeModel prepare_prototype_stage(Backend& backend, const std::vector<Tensor>& prototypes, double sim_slope,
+PreparedPrototypeStage prepare_prototype_stage(Backend& backend, const std::vector<Tensor>& prototypes, double sim_slope,
                                        int scale_factor, Precision precision);
 
 struct PrototypePlan {
@@ -32,14 +32,14 @@ struct PrototypePlan {
   size_t bytes() const;
 };
 
-PrototypePlan plan_prototypes(Backend& backend, const PrototypeModel& model, int grid_h, int grid_w);
+PrototypePlan plan_prototypes(Backend& backend, const PreparedPrototypeStage& model, int grid_h, int grid_w);
 
 struct PrototypeOutput {
   const float* logits = nullptr;  // [head patches, C]: the input logits, or their upsampled copy
   const float* sims = nullptr;    // [head patches, C]
 };
 // e: last-tap features, row p at e + p·e_stride ([h·w, D]); logits [h·w, C] (backend memory).
-PrototypeOutput prototypes_forward(Backend& backend, ExecContext& ctx, const PrototypeModel& model, PrototypePlan& plan,
+PrototypeOutput prototypes_forward(Backend& backend, ExecContext& ctx, const PreparedPrototypeStage& model, PrototypePlan& plan,
                                    const float* e, int64_t e_stride, const float* logits);
 
 }  // namespace pixood

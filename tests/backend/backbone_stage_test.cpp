@@ -86,7 +86,7 @@ void batch_equals_singles(BackendKind kind, Precision precision, const ArchConfi
   Backend& backend = *get_backend(kind);
   const TensorMap ckpt = make_random_checkpoint(arch, CheckpointLayout::Original, 11);
   const BackboneWeights w = map_weights(ckpt, arch, CheckpointLayout::Original, "random");
-  const std::unique_ptr<BackboneModel> model = prepare_backbone(backend, w, precision);
+  const std::unique_ptr<PreparedBackbone> model = prepare_backbone(backend, w, precision);
   const size_t out = taps.size() * static_cast<size_t>(model->grid_for(height, width).patches() * arch.embed_dim);
   auto run = [&](int batch, const std::vector<float>& x) {
     BackbonePlan plan = plan_backbone(backend, *model, height, width, batch);

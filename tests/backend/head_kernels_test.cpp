@@ -9,7 +9,7 @@
 #include "backend/backend.h"
 #include "backend/resample.h"
 #include "backend/upsample_tables.h"
-#include "model/np_model.h"
+#include "model/np_params.h"
 #include "model/np_synthetic.h"
 #include "model/random_weights.h"
 #include "support/backends.h"
@@ -93,7 +93,7 @@ TEST_P(HeadKernels, NpScoresInEveryVariant) {
   // A fitted synthetic N–P model; inputs across and beyond the calibration range. Tolerances (the fast variants'
   // own tests, tests/unit/scoring_test.cpp): baseline 1e-7 (float64 → float32), exact 1e-6, lut 1e-6 absolute.
   const NpTrainingData d = make_synthetic_np_training(3, 2000, 5);
-  const NpModel m = fit_np_model(d.logits.data(), d.sims.data(), d.labels.data(), d.n, 3, 9, 300);
+  const NpParams m = fit_np_model(d.logits.data(), d.sims.data(), d.labels.data(), d.n, 3, 9, 300);
   auto sr_prep = ref->prepare_scorer(m);
   auto sc_prep = be->prepare_scorer(m);
   EXPECT_TRUE(sc_prep->has_lut);

@@ -91,7 +91,7 @@ TEST(DetectCli, BadInput) {
   s.classes = 2;
   s.prototypes_per_class = 2;
   s.np_grid = 100;
-  PixoodModel m = make_random_model(s);
+  PixoodFile m = make_random_model(s);
   m.backbone.embedded.clear();
   m.backbone.path = "gone.pth";
   // The writer records the backbone's size and digest, so the file exists then and is removed after.
@@ -209,7 +209,7 @@ TEST(DetectCli, KilledRunsResumeToTheSameOutputs) {
     const fs::path frame = fs::path(std::to_string(i % 2)) / ("f" + std::to_string(i));
     maps.push_back(read_map(tmp / "ref" / (frame.string() + ".anomaly.npy")));
     ASSERT_TRUE(test::varied(maps.back())) << frame;
-    EXPECT_EQ(maps.back(), det.run(load_rgb((tmp / "in" / (frame.string() + ".png")).string())).anomaly) << frame;
+    EXPECT_EQ(maps.back(), det.detect(load_rgb((tmp / "in" / (frame.string() + ".png")).string())).anomaly) << frame;
     for (int j = 0; j < i; ++j) ASSERT_GT(test::compare(maps[static_cast<size_t>(i)], maps[static_cast<size_t>(j)]).max_abs, 1e-3);
   }
   int k = 0;

@@ -22,7 +22,7 @@
 #include "io/npy.h"
 #include "io/safetensors.h"
 #include "model/model_integrity.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "model/random_weights.h"
 #include "pixood/image.h"
 #include "support/test_support.h"
@@ -246,7 +246,7 @@ class ErrorsTable : public ::testing::Test {
     }
     {
       // A model referencing its backbone by path; one with that record removed; one whose backbone is a folder.
-      PixoodModel m = read_model(model);
+      PixoodFile m = read_model(model);
       write_safetensors((d / "refbb.safetensors").string(), m.backbone.embedded);
       fs::create_directories(d / "refdir");
       write_safetensors((d / "refdir/bb.safetensors").string(), m.backbone.embedded);

@@ -180,7 +180,7 @@ std::string make_model(const test::TempDir& tmp) {
   s.prototypes_per_class = 4;
   s.label = 64;
   s.np_grid = 100;
-  PixoodModel m = make_random_model(s);
+  PixoodFile m = make_random_model(s);
   m.sim_slope = 0.02;
   for (Tensor& p : m.prototypes) {
     float* v = p.mutable_data_as<float>();

@@ -11,7 +11,7 @@
 
 #include "export/exporter.h"
 #include "io/npy.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "model/random_model.h"
 #include "export/export.h"
 #include "support/test_support.h"
@@ -115,7 +115,7 @@ TEST(ExportCli, ModelWithoutLutNeedsExactScoring) {
   spec.classes = 3;
   spec.prototypes_per_class = 4;
   spec.label = 64;
-  PixoodModel m = make_random_model(spec);
+  PixoodFile m = make_random_model(spec);
   m.np.lut = LutGrid{};
   BackboneLoadOptions bo;
   bo.heads = m.backbone.heads;

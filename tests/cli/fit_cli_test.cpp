@@ -116,7 +116,7 @@ void FitCliTest::expect_the_model_segments_and_scores(const fs::path& model, con
   o.class_map = true;
   o.classes = ClassSelection::all();
   Detector det = Detector::open(model.string(), o);
-  const Detection d = det.run(img);
+  const Detection d = det.detect(img);
   ASSERT_TRUE(test::varied(d.anomaly, {0.05, 50, 0.5}));
   ASSERT_TRUE(test::varied_labels(d.class_map, 3, 0.2));
   size_t right = 0;
@@ -130,7 +130,7 @@ void FitCliTest::expect_the_model_segments_and_scores(const fs::path& model, con
     for (int x = 20; x < 52; ++x)
       for (int c = 0; c < 3; ++c)
         pasted.planes[static_cast<size_t>((c * kH + y) * kW + x)] = c == 1 ? 0.1f : 0.9f;
-  const Detection a = det.run(pasted);
+  const Detection a = det.detect(pasted);
   double inside = 0, outside = 0;
   size_t n_in = 0, n_out = 0;
   for (int y = 0; y < kH; ++y)

@@ -8,7 +8,7 @@
 #include "io/safetensors.h"
 #include "model/backbone_loader.h"
 #include "model/model_integrity.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "pixood/error.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -24,7 +24,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   } catch (const pixood::Error&) {
   }
   try {
-    const pixood::PixoodModel m = pixood::model_from_safetensors(f, "fuzz.pixood");
+    const pixood::PixoodFile m = pixood::model_from_safetensors(f, "fuzz.pixood");
     pixood::validate_model(m, "fuzz.pixood");  // what write_model checks must hold for what was read
     if (!m.backbone.embedded.empty()) {
       // What Model::open does next: the embedded backbone's architecture and weights (a 0x0 patch kernel passed

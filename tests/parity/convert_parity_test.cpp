@@ -13,7 +13,7 @@
 #include "backend/backend.h"
 #include "backend/scoring.h"
 #include "io/npy.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "pixood/detector.h"
 #include "stages/decoder.h"
 #include "support/backends.h"
@@ -34,8 +34,8 @@ const nlohmann::json& expected() {
   return j;
 }
 
-const PixoodModel& model() {
-  static const PixoodModel m = read_model(model_path());
+const PixoodFile& model() {
+  static const PixoodFile m = read_model(model_path());
   return m;
 }
 
@@ -56,7 +56,7 @@ std::vector<T> values(const Tensor& t) {
 
 TEST(ConvertParity, StructureMatchesTheExperiment) {
   // Reference: the experiment's configuration as the generator wrote it (expected.json); everything exact.
-  const PixoodModel& m = model();
+  const PixoodFile& m = model();
   const auto& ex = expected();
   EXPECT_EQ(m.backbone.taps, ex.at("taps").get<std::vector<int>>());
   EXPECT_EQ(m.label, ex.at("label").get<int>());
@@ -124,7 +124,7 @@ TEST(ConvertParity, BaselineScoresMatchOriginal) {
   // Reference: the original's eval_neyman_pearson_task (SciPy densities, interp1d on the full table) in float64.
   // Tolerance: the model's table_max_error (the compaction bound) + 1e-9; against its float32 output another 6e-8
   // (float32 rounding of a value <= 1).
-  const PixoodModel& m = model();
+  const PixoodFile& m = model();
   const NpScorer scorer(m.np);
   for (const char* tag : {"clouds", "wide"}) {
     const ScoreSet s = score_set(tag);
@@ -153,7 +153,7 @@ TEST(ConvertParity, BaselineScoresMatchOriginal) {
 TEST(ConvertParity, ExactScoresMatchOriginal) {
   // Reference: the original's float64 scores. Tolerance: table_max_error + 1e-9 + 1e-5 (float32 log-space
   // densities and interpolation of the exact variant).
-  const PixoodModel& m = model();
+  const PixoodFile& m = model();
   const NpScorer scorer(m.np);
   for (const char* tag : {"clouds", "wide"}) {
     const ScoreSet s = score_set(tag);
@@ -169,7 +169,7 @@ TEST(ConvertParity, ExactScoresMatchOriginal) {
 TEST(ConvertParity, LutNodesMatchOriginal) {
   // Reference: the original's score (SciPy densities, interp1d on the full table, float64) at sampled nodes of the
   // 200 x 200 grid, computed by the generator on its own grid. Tolerance: float32 rounding (half an ulp).
-  const PixoodModel& m = model();
+  const PixoodFile& m = model();
   const auto nodes = values<uint16_t>(load("lut_nodes.npy", DType::U16));
   const auto want = values<double>(load("lut_values.npy", DType::F64));
   const LutGrid& g = m.np.lut;
@@ -195,7 +195,7 @@ TEST(ConvertParity, LutNodesMatchOriginal) {
 TEST(ConvertParity, LutAgreesWithTheCompactTables) {
   // Reference: pixood's build_lut on the model's own (compact) tables and LUT range. Tolerance: table_max_error
   // (the stored LUT was built from the full tables) + 6e-8 (float32 rounding).
-  const PixoodModel& m = model();
+  const PixoodFile& m = model();
   const LutGrid rebuilt = build_lut(m.np, m.np.lut.logit_min, m.np.lut.logit_max, m.np.lut.n_logit);
   ASSERT_EQ(rebuilt.values.size(), m.np.lut.values.size());
   double worst = 0;
@@ -208,7 +208,7 @@ TEST(ConvertParity, LutAgreesWithTheCompactTables) {
 TEST(ConvertParity, PrototypeDistancesMatchOriginal) {
   // Reference: the original's knn_dist_min (torch.cdist in float32) and the same distances in float64.
   // Tolerance: 1e-4 relative, through every registered backend's fp32 min_sq_distance.
-  const PixoodModel& m = model();
+  const PixoodFile& m = model();
   const Tensor feats = load("proto_features.npy", DType::F32);
   const auto want = values<float>(load("proto_dists.npy", DType::F32));
   const auto want64 = values<double>(load("proto_dists_f64.npy", DType::F64));
@@ -237,14 +237,14 @@ TEST(ConvertParity, PrototypeDistancesMatchOriginal) {
 TEST(ConvertParity, DecoderMatchesOriginal) {
   // Reference: the original's decoder (Conv2d 1x1, GELU, Conv2d 1x1, torch float32) on fixed tap features.
   // Tolerance: max abs error <= 1e-5 x the reference's max |logit| (float32 accumulation over L*D = 128 inputs).
-  const PixoodModel& m = model();
+  const PixoodFile& m = model();
   const Tensor feats = load("decoder_features.npy", DType::F32);
   const auto want = values<float>(load("decoder_logits.npy", DType::F32));
   for (const test::BackendCase& bc : test::backend_cases(true, true)) {
     const std::string name = test::backend_case_name(bc);
     auto be = get_backend(bc.kind);
     auto ctx = be->create_context();
-    const DecoderModel dm = prepare_decoder(*be, m.decoder, feats.dim(1), Precision::FP32);
+    const PreparedDecoder dm = prepare_decoder(*be, m.decoder, feats.dim(1), Precision::FP32);
     DecoderPlan plan = plan_decoder(*be, dm, feats.dim(0));
     test::DeviceArray df(*be, values<float>(feats)), dout(*be, want.size());
     decoder_forward(*be, *ctx, dm, plan, df.get(), dout.get());
@@ -280,7 +280,7 @@ double e2e_error(const std::string& model_file, const std::string& scoring, cons
   for (size_t k = 0; k < cases.size(); ++k) {
     const Image img = e2e_image(k);
     const auto want = values<float>(load(fmt::format("e2e_{}_anomaly.npy", k), DType::F32));
-    const Detection d = det.run(img);
+    const Detection d = det.detect(img);
     EXPECT_EQ(d.width, img.width);
     EXPECT_EQ(d.height, img.height);
     EXPECT_EQ(d.grid_h, cases[k].at("grid")[0].get<int>());
@@ -318,7 +318,7 @@ TEST(ConvertParity, HuggingFaceCheckpointGivesTheOriginalsMaps) {
   // the original's maps too. Reference and tolerance as DetectorMatchesOriginalEndToEnd (baseline).
   EXPECT_EQ(model().backbone.pos_interp, "scale_offset");
   test::TempDir tmp;
-  PixoodModel m = model();
+  PixoodFile m = model();
   m.backbone.path = fs::absolute(test::fixture("backbones/dinov2/model.safetensors")).string();
   const std::string path = (tmp / "hf.pixood").string();
   write_model(path, m);

@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "backend/scoring.h"
-#include "model/np_model.h"
+#include "model/np_params.h"
 #include "support/test_support.h"
 
 namespace pixood {
@@ -39,8 +39,8 @@ class Fixture {
   int classes() const { return index_.at("classes").get<int>(); }
 
   // The original's fitted model with its full tables.
-  NpModel model() const {
-    NpModel m;
+  NpParams model() const {
+    NpParams m;
     const auto means = read<double>("class_means.f64"), covs = read<double>("class_covs.f64");
     for (int c = 0; c < classes(); ++c) m.classes.push_back(gaussian(&means[2 * c], &covs[4 * c]));
     const double zero[2] = {0, 0};
@@ -166,7 +166,7 @@ TEST(NpParity, CalibrationTablesMatchOriginal) {
   // Reference: the original's loop (np.argsort + midpoints + running sum / np.sum). Same length; x to 1e-12
   // relative, y to 1e-12 absolute (densities differ from SciPy's eigh-based ones in the last bits only).
   const Fixture fx;
-  const NpModel m = fx.model();
+  const NpParams m = fx.model();
   const double max_logit = fx.index()["max_logit"].get<double>();
   const int grid_n = fx.index()["grid_n"].get<int>();
   for (int c = 0; c < fx.classes(); ++c) {
@@ -188,7 +188,7 @@ TEST(NpParity, BaselineMatchesOriginal) {
   // Reference: the original's scores, 1e-9 absolute; where its r is +inf (score 1) or 0/0 (NaN), the log-space
   // limit from the fixture (limit_scores).
   const Fixture fx;
-  const NpModel m = fx.model();
+  const NpParams m = fx.model();
   const TestPoints t = test_points(fx);
   std::vector<double> ref(t.orig.size()), fast(t.orig.size());
   score_baseline_reference(m, t.logits.data(), t.sims.data(), t.rows, ref.data());
@@ -210,7 +210,7 @@ TEST(NpParity, BaselineMatchesOriginal) {
 TEST(NpParity, ExactMatchesOriginal) {
   // Reference: as above, 1e-5 absolute (float32 log-space densities and table).
   const Fixture fx;
-  const NpModel m = fx.model();
+  const NpParams m = fx.model();
   const TestPoints t = test_points(fx);
   std::vector<float> ref(t.orig.size()), fast(t.orig.size());
   score_reference(m, Scoring::Exact, t.logits.data(), t.sims.data(), t.rows, ref.data());
@@ -226,7 +226,7 @@ TEST(NpParity, LutWithinItsInterpolationError) {
   // the spread of the baseline over the point's cell (sampled 9 x 9), and measured (max/mean) on the in-range
   // test points (measured 4.9e-3 max, 6.2e-4 mean): asserted below 1e-2 max, 2e-3 mean.
   const Fixture fx;
-  NpModel m = fx.model();
+  NpParams m = fx.model();
   const double M = fx.index()["max_logit"].get<double>();
   m.lut = build_lut(m, -M - 5, M + 5);
   const TestPoints t = test_points(fx);
@@ -295,7 +295,7 @@ TEST(NpParity, CompactTablesStayWithinMaxError) {
   // breakpoint, and baseline scores with them stay within 1e-6 + 1e-9 of the original. On this coarse 150^2
   // grid each step of y is ~1/22500 >> 1e-6, so only about 4x fewer points remain (2000^2: see np_model_test).
   const Fixture fx;
-  NpModel m = fx.model();
+  NpParams m = fx.model();
   for (int c = 0; c < fx.classes(); ++c) {
     const CalibrationTable& full = m.tables[c];
     const CalibrationTable small = compact_table(full, 1e-6);
@@ -320,11 +320,11 @@ TEST(NpParity, FitNpModelReproducesOriginalFit) {
   // build_calibration_table of its own Gaussians, and baseline scores within 1e-4 of the original (the only
   // difference: the original's float32-accumulated class means; measured 3.4e-5).
   const Fixture fx;
-  const NpModel want = fx.model();
+  const NpParams want = fx.model();
   const auto labels = fx.read<uint8_t>("train_labels.u8");
   const auto logits = fx.read<float>("train_logits.f32"), sims = fx.read<float>("train_sims.f32");
   const int grid_n = fx.index()["grid_n"].get<int>();
-  const NpModel m = fit_np_model(logits.data(), sims.data(), labels.data(), static_cast<int64_t>(labels.size()),
+  const NpParams m = fit_np_model(logits.data(), sims.data(), labels.data(), static_cast<int64_t>(labels.size()),
                                  fx.classes(), 1, grid_n, want.ood, 0.0);
   const double M = fx.index()["max_logit"].get<double>();
   ASSERT_EQ(m.classes.size(), 3u);

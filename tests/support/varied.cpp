@@ -62,8 +62,8 @@ namespace pixood::test {
 
 namespace {
 
-PixoodModel calibrated(const RandomModelSpec& spec) {
-  PixoodModel m = make_random_model(spec);
+PixoodFile calibrated(const RandomModelSpec& spec) {
+  PixoodFile m = make_random_model(spec);
   // Calibration: the random model's logits and nearest-prototype distances on a noise image and a smooth one.
   const TempDir tmp;
   const std::string path = (tmp / "calibrate.pixood").string();
@@ -120,10 +120,10 @@ PixoodModel calibrated(const RandomModelSpec& spec) {
 
 }  // namespace
 
-PixoodModel make_varied_model(const RandomModelSpec& spec) {
+PixoodFile make_varied_model(const RandomModelSpec& spec) {
   // Made once per spec and process: the calibration runs the backbone twice.
   static std::mutex mutex;
-  static std::map<std::string, PixoodModel> made;
+  static std::map<std::string, PixoodFile> made;
   std::string key = fmt::format("{} {} {} {} {} {} {} {} {} {}", spec.arch, spec.depth, spec.embed_dim, spec.heads,
                                 spec.mlp, spec.classes, spec.prototypes_per_class, spec.label, spec.np_grid, spec.seed);
   for (int t : spec.taps) key += " " + std::to_string(t);
@@ -166,7 +166,7 @@ RandomModelSpec tiny_cli_model_spec() {
 
 std::string write_varied_model(const TempDir& tmp, const std::string& name, const RandomModelSpec& spec,
                                int eval_scale_factor) {
-  PixoodModel m = make_varied_model(spec);
+  PixoodFile m = make_varied_model(spec);
   m.eval_scale_factor = eval_scale_factor;
   const std::string path = (tmp / name).string();
   write_model(path, m);

@@ -8,7 +8,7 @@
 #include <span>
 #include <string>
 
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "model/random_model.h"
 
 namespace pixood::test {
@@ -39,7 +39,7 @@ struct Spread {
 // over (0, 1) instead of sitting at 0), and the similarity slope is set so that the median distance gives the
 // classes' mean similarity. Deterministic per spec (the calibration runs the cpu backend in fp32 on one thread);
 // made once per spec and process.
-PixoodModel make_varied_model(const RandomModelSpec& spec);
+PixoodFile make_varied_model(const RandomModelSpec& spec);
 // The model of most end-to-end tests: DINOv2-S/14 of `depth` blocks, 4 classes × 40 prototypes, N–P grid 200,
 // label 112.
 RandomModelSpec small_varied_spec(int depth = 2);

@@ -43,7 +43,7 @@ TEST_P(BaselineVsDetector, SameAnomalyMap) {
   const int threads = max_thread_count();
   for (uint64_t seed : {1, 2}) {
     const Image img = random_image(150 + static_cast<int>(seed) * 13, 70, seed);
-    const Detection d = det.run(img);
+    const Detection d = det.detect(img);
     std::vector<float> anomaly;
     StageTimes t;
     base.run(img, anomaly, t);
@@ -60,7 +60,7 @@ INSTANTIATE_TEST_SUITE_P(EvalScale, BaselineVsDetector, ::testing::Values(1, 2))
 TEST(BaselinePipeline, ModelArchitecture) {
   test::TempDir tmp;
   const std::string model = small_model(tmp, 1);
-  const PixoodModel m = read_model(model);
+  const PixoodFile m = read_model(model);
   const ArchConfig a = model_backbone_arch(model, m);
   EXPECT_EQ(a.family, Family::DINOv2);
   EXPECT_EQ(a.depth, 2);

@@ -110,7 +110,7 @@ TEST(BenchFlops, CountWorkOfAModel) {
   spec.classes = 3;
   spec.prototypes_per_class = 5;
   spec.np_grid = 40;
-  PixoodModel m = make_random_model(spec);
+  PixoodFile m = make_random_model(spec);
   const ArchConfig a = [] {
     ArchConfig x = find_arch("dinov2_vits14");
     x.depth = 2;

@@ -37,7 +37,7 @@ TEST(Detector, AnomalyMapHasTheImageSizeAndRange) {
   Detector det = Detector::open(small_model(tmp), opt);
   EXPECT_EQ(det.classes(), (std::vector<int>{0, 1}));
   const Image img = random_image(201, 97, 1);
-  Detection d = det.run(img);
+  Detection d = det.detect(img);
   ASSERT_EQ(d.width, 201);
   ASSERT_EQ(d.height, 97);
   ASSERT_EQ(d.anomaly.size(), 201u * 97u);
@@ -57,9 +57,9 @@ TEST(Detector, AnomalyMapHasTheImageSizeAndRange) {
   }
   EXPECT_GT(d.times.total_ms, 0.0);
   // Another size, then the first again: every size has its own buffers.
-  Detection d2 = det.run(random_image(64, 150, 2));
+  Detection d2 = det.detect(random_image(64, 150, 2));
   EXPECT_EQ(d2.anomaly.size(), 64u * 150u);
-  Detection d3 = det.run(img);
+  Detection d3 = det.detect(img);
   EXPECT_EQ(d3.anomaly, d.anomaly);
 }
 
@@ -70,7 +70,7 @@ TEST(Detector, AnomalyMapHasTheImageSizeAndRange) {
 TEST(Detector, ClassMapIsTheArgMaxOfTheLogits) {
   test::TempDir tmp;
   const std::string path = small_model(tmp);
-  const PixoodModel m = read_model(path);
+  const PixoodFile m = read_model(path);
   const Image img = random_image(201, 97, 11);
   DetectorOptions ro;
   ro.backend = BackendKind::Ref;
@@ -109,7 +109,7 @@ TEST(Detector, ClassMapIsTheArgMaxOfTheLogits) {
     DetectorOptions o;
     o.backend = backend;
     o.class_map = true;
-    const Detection d = Detector::open(path, o).run(img);
+    const Detection d = Detector::open(path, o).detect(img);
     ASSERT_EQ(static_cast<int64_t>(d.grid_h) * d.grid_w, P);
     ASSERT_EQ(d.class_map.size(), static_cast<size_t>(img.width * img.height));
     ASSERT_TRUE(test::varied_labels(d.class_map, 3));
@@ -135,7 +135,7 @@ TEST(Detector, ScoringsAgree) {
     DetectorOptions opt;
     opt.scoring = v;
     opt.classes = ClassSelection::all();
-    maps[std::string(name(v))] = Detector::open(model, opt).run(img).anomaly;
+    maps[std::string(name(v))] = Detector::open(model, opt).detect(img).anomaly;
   }
   // exact vs baseline: 1e-5 on scores (the variant's stated bound, plus fp32 rounding).
   EXPECT_TRUE(test::close_and_varied(maps["exact"], maps["baseline"], 2e-5));
@@ -153,8 +153,8 @@ TEST(Detector, RefAndCpuBackendsAgree) {
   DetectorOptions r, c;
   r.backend = BackendKind::Ref;
   r.scoring = c.scoring = Scoring::Baseline;
-  const auto a = Detector::open(model, r).run(img).anomaly;
-  const auto b = Detector::open(model, c).run(img).anomaly;
+  const auto a = Detector::open(model, r).detect(img).anomaly;
+  const auto b = Detector::open(model, c).detect(img).anomaly;
   // ref (double accumulation) vs cpu (float kernels): 1e-4 on scores in [0, 1].
   EXPECT_TRUE(test::close_and_varied(b, a, 1e-4));
 }
@@ -162,7 +162,7 @@ TEST(Detector, RefAndCpuBackendsAgree) {
 TEST(Detector, EvalScaleFactorRunsTheHeadOnAFinerGrid) {
   test::TempDir tmp;
   Detector det = Detector::open(small_model(tmp, 3));
-  const Detection d = det.run(random_image(112, 56, 5));
+  const Detection d = det.detect(random_image(112, 56, 5));
   EXPECT_EQ(d.grid_h, 3 * 4);
   EXPECT_EQ(d.grid_w, 3 * 8);
   EXPECT_EQ(d.anomaly.size(), 112u * 56u);
@@ -231,7 +231,7 @@ TEST(Detector, SafeFromSeveralThreads) {
   for (Precision precision : {Precision::FP32, Precision::BF16}) {
     DetectorOptions opt;
     opt.precision = precision;
-    const std::vector<float> expected = Detector::open(model, opt).run(img).anomaly;
+    const std::vector<float> expected = Detector::open(model, opt).detect(img).anomaly;
     ASSERT_TRUE(test::varied(expected)) << name(precision);
     Detector shared = Detector::open(model, opt);
     std::vector<std::vector<float>> got(4);
@@ -239,10 +239,10 @@ TEST(Detector, SafeFromSeveralThreads) {
     for (int i = 0; i < 4; ++i) {
       threads.emplace_back([&, i] {
         if (i % 2 == 0) {
-          got[static_cast<size_t>(i)] = shared.run(img).anomaly;
+          got[static_cast<size_t>(i)] = shared.detect(img).anomaly;
         } else {
           Detector own = Detector::open(model, opt);
-          got[static_cast<size_t>(i)] = own.run(img).anomaly;
+          got[static_cast<size_t>(i)] = own.detect(img).anomaly;
         }
       });
     }

@@ -10,7 +10,7 @@
 
 #include "fit/fit_model.h"
 #include "io/safetensors.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "model/random_weights.h"
 #include "pixood/detector.h"
 #include "pixood/error.h"
@@ -170,7 +170,7 @@ TEST_F(FitModelTest, FitsATinyWorldWhoseModelFindsAnUnknownBlob) {
   EXPECT_THAT(text, HasSubstr("mIoU"));
   EXPECT_THAT(text, HasSubstr("| 2 | sky |"));
 
-  const PixoodModel m = read_model(s.model_path);
+  const PixoodFile m = read_model(s.model_path);
   EXPECT_EQ(m.backbone.path, "backbone.safetensors");
   EXPECT_EQ(m.classes, kClasses);
   EXPECT_EQ(m.label, 112);
@@ -189,7 +189,7 @@ TEST_F(FitModelTest, FitsATinyWorldWhoseModelFindsAnUnknownBlob) {
   paint(probe, 56, 28, 84, 56, magenta, 254, rng);
   std::vector<uint8_t> blob(probe.labels.size());
   for (size_t i = 0; i < blob.size(); ++i) blob[i] = probe.labels[i] == 254;
-  const Detection d = det.run(probe.image);
+  const Detection d = det.detect(probe.image);
   ASSERT_EQ(d.anomaly.size(), blob.size());
   const double area = auroc(d.anomaly, blob);
   EXPECT_GT(area, 0.8) << "the anomaly map does not single out the blob";
@@ -228,7 +228,7 @@ TEST_F(FitModelTest, EmbeddedBackboneAndNoValidationSplit) {
   o.embed_backbone = true;
   o.prototypes.type = KnnType::SoftKMeans;
   const FitSummary s = fit_model(train, nullptr, o);
-  const PixoodModel m = read_model(s.model_path);
+  const PixoodFile m = read_model(s.model_path);
   EXPECT_TRUE(m.backbone.path.empty());
   EXPECT_FALSE(m.backbone.embedded.empty());
   EXPECT_EQ(m.threshold, 0.5f);
@@ -236,7 +236,7 @@ TEST_F(FitModelTest, EmbeddedBackboneAndNoValidationSplit) {
   EXPECT_EQ(s.report["prototypes"]["type"], "softkmeans");
   EXPECT_THAT(s.report["threshold"]["source"].get<std::string>(), HasSubstr("no validation split"));
   Detector det = Detector::open(s.model_path);
-  EXPECT_EQ(det.run(scene(7).image).anomaly.size(), static_cast<size_t>(kW * kH));
+  EXPECT_EQ(det.detect(scene(7).image).anomaly.size(), static_cast<size_t>(kW * kH));
 }
 
 TEST_F(FitModelTest, DropsClassesWithoutPatchesOnRequest) {
@@ -245,7 +245,7 @@ TEST_F(FitModelTest, DropsClassesWithoutPatchesOnRequest) {
   o.drop_empty_classes = true;
   o.eval_classes = "sky,grass";
   const FitSummary s = fit_model(two, nullptr, o);
-  const PixoodModel m = read_model(s.model_path);
+  const PixoodFile m = read_model(s.model_path);
   EXPECT_EQ(m.classes, (std::vector<std::string>{"road", "grass"}));
   EXPECT_EQ(m.eval_classes, (std::vector<int>{1}));  // sky left the model
   EXPECT_EQ(m.prototypes.size(), 2u);

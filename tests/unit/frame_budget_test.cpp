@@ -6,7 +6,7 @@
 
 #include "backend/backend.h"
 #include "model/backbone_loader.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "model/random_model.h"
 #include "pixood/model.h"
 #include "stages/frame.h"
@@ -35,14 +35,14 @@ TEST_P(FrameBudget, EstimateBoundsTheBuiltPlan) {
   spec.prototypes_per_class = 16;
   spec.np_grid = 200;
   spec.label = 112;
-  PixoodModel pm = make_random_model(spec);
+  PixoodFile pm = make_random_model(spec);
   pm.eval_scale_factor = c.scale;
   BackboneLoadOptions bo;
   bo.heads = pm.backbone.heads;
   bo.pos_interp = pm.backbone.pos_interp;
   bo.sibling_config = false;
   const LoadedBackbone bb = load_backbone_tensors(pm.backbone.embedded, "random", "embedded", bo);
-  const std::unique_ptr<PreparedModel> m = prepare_model(get_backend(BackendKind::Ref), bb.weights, pm,
+  const std::unique_ptr<PreparedNetwork> m = prepare_network(get_backend(BackendKind::Ref), bb.weights, pm,
                                                          Precision::FP32, "random model");
   FrameSpec fs;
   fs.label = 112;

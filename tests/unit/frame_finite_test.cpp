@@ -25,12 +25,12 @@ TEST(FrameFinite, NonFiniteMapsAreRefusedNamingTheFirstStage) {
   spec.arch = "dinov2_vits14";
   spec.depth = 1, spec.embed_dim = 32, spec.heads = 2, spec.mlp = 64, spec.classes = 3;
   spec.prototypes_per_class = 4, spec.np_grid = 50, spec.label = 56;
-  const PixoodModel pm = make_random_model(spec);
+  const PixoodFile pm = make_random_model(spec);
   BackboneLoadOptions bo;
   bo.heads = pm.backbone.heads;
   bo.sibling_config = false;
   const LoadedBackbone bb = load_backbone_tensors(pm.backbone.embedded, "random", "embedded", bo);
-  const auto m = prepare_model(get_backend(BackendKind::Ref), bb.weights, pm, Precision::FP32, "random model");
+  const auto m = prepare_network(get_backend(BackendKind::Ref), bb.weights, pm, Precision::FP32, "random model");
   FrameSpec fs;
   fs.label = 56;
   fs.norm = Normalization{pm.mean, pm.std};

@@ -18,7 +18,7 @@
 #include "model/backbone_loader.h"
 #include "model/model_integrity.h"
 #include "model/np_synthetic.h"
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 #include "model/random_model.h"
 #include "model/random_weights.h"
 #include "support/test_support.h"
@@ -32,8 +32,8 @@ using ::testing::HasSubstr;
 Tensor f32(Shape shape, std::vector<float> values) { return Tensor::from_f32(std::move(shape), values); }
 
 // The smallest complete model: 2 classes, D = 4, one tap, a 1-layer decoder, a 3x3 LUT, a referenced backbone.
-PixoodModel tiny_model(const std::string& backbone) {
-  PixoodModel m;
+PixoodFile tiny_model(const std::string& backbone) {
+  PixoodFile m;
   m.backbone.arch = "custom";
   m.backbone.path = backbone;
   m.backbone.taps = {0};
@@ -85,7 +85,7 @@ struct Warnings {
 TEST(ModelIntegrity, TinyModelRoundTripsWithDigestsAndNoWarning) {
   Files f;
   Warnings w;
-  const PixoodModel m = read_model(f.model);
+  const PixoodFile m = read_model(f.model);
   EXPECT_TRUE(w.got.empty());
   EXPECT_EQ(m.backbone.file_size, static_cast<int64_t>(fs::file_size(f.backbone)));
   EXPECT_EQ(m.backbone.file_sha256, sha256_file(f.backbone));
@@ -157,7 +157,7 @@ TEST(ModelIntegrity, FilesWithoutDigestsOpenWithAWarning) {
   const TensorMap t = s.tensors;
   write_safetensors(f.model + ".old", t, meta);
   Warnings w;
-  const PixoodModel m = read_model(f.model + ".old");
+  const PixoodFile m = read_model(f.model + ".old");
   EXPECT_EQ(m.classes.size(), 2u);
   ASSERT_EQ(w.got.size(), 1u);
   EXPECT_THAT(w.got[0], HasSubstr("written before pixood recorded digests"));
@@ -166,7 +166,7 @@ TEST(ModelIntegrity, FilesWithoutDigestsOpenWithAWarning) {
 
 TEST(ModelIntegrity, ABackboneOfAnotherSizeOrContentIsRefused) {
   Files f;
-  const PixoodModel m = read_model(f.model);
+  const PixoodFile m = read_model(f.model);
   write_safetensors(f.backbone, {{"x", f32({4}, {1, 2, 3, 4})}});
   test::expect_error([&] { resolve_backbone_path(f.model, m); }, "but the model was fitted with one of");
   write_safetensors(f.backbone, {{"x", f32({3}, {1, 2, 4})}});  // same size, other bytes
@@ -190,38 +190,38 @@ TEST(ModelIntegrity, WritingNeedsTheReferencedBackbone) {
 
 // Values a file can carry that would give a silent wrong answer: refused at load (and by the writer).
 TEST(ModelValues, OutOfRangeValuesAreRefused) {
-  const auto refused = [](const std::function<void(PixoodModel&)>& edit, const std::string& needle) {
-    PixoodModel m = tiny_model("bb.safetensors");
+  const auto refused = [](const std::function<void(PixoodFile&)>& edit, const std::string& needle) {
+    PixoodFile m = tiny_model("bb.safetensors");
     edit(m);
     test::expect_error([&] { validate_model(m, "m.pixood"); }, needle);
   };
-  refused([](PixoodModel& m) { std::fill(m.np.lut.values.begin(), m.np.lut.values.end(), 7.0f); },
+  refused([](PixoodFile& m) { std::fill(m.np.lut.values.begin(), m.np.lut.values.end(), 7.0f); },
           "np.lut value 7 at class 0, node 0 is outside [0, 1]");
-  refused([](PixoodModel& m) { m.decoder[0].weight.mutable_data_as<float>()[3] = NAN; },
+  refused([](PixoodFile& m) { m.decoder[0].weight.mutable_data_as<float>()[3] = NAN; },
           "tensor 'decoder.0.weight' holds NaN or Inf (element 3");
-  refused([](PixoodModel& m) { m.prototypes[1].mutable_data_as<float>()[0] = INFINITY; },
+  refused([](PixoodFile& m) { m.prototypes[1].mutable_data_as<float>()[0] = INFINITY; },
           "tensor 'prototypes.1' holds NaN or Inf");
-  refused([](PixoodModel& m) { m.threshold = 1.5f; }, "threshold 1.5 is outside [0, 1]");
-  refused([](PixoodModel& m) { m.label = 1000000; }, "resolution label 1000000 is out of range");
-  refused([](PixoodModel& m) { m.std[1] = 0; }, "preprocess.std[1] = 0 is outside [0.0001, 10000]");
+  refused([](PixoodFile& m) { m.threshold = 1.5f; }, "threshold 1.5 is outside [0, 1]");
+  refused([](PixoodFile& m) { m.label = 1000000; }, "resolution label 1000000 is out of range");
+  refused([](PixoodFile& m) { m.std[1] = 0; }, "preprocess.std[1] = 0 is outside [0.0001, 10000]");
   // Finite values that pass a NaN check but turn every map into NaN (issue 24): refused with the key and the range.
-  refused([](PixoodModel& m) { m.std[0] = 1e-44f; }, "preprocess.std[0] = 9.80909e-45 is outside [0.0001, 10000]");
-  refused([](PixoodModel& m) { m.mean[2] = 3e38f; }, "preprocess.mean[2] = 3e+38 is outside [-100, 100]");
-  refused([](PixoodModel& m) { m.decoder[0].weight.mutable_data_as<float>()[2] = 3e38f; },
+  refused([](PixoodFile& m) { m.std[0] = 1e-44f; }, "preprocess.std[0] = 9.80909e-45 is outside [0.0001, 10000]");
+  refused([](PixoodFile& m) { m.mean[2] = 3e38f; }, "preprocess.mean[2] = 3e+38 is outside [-100, 100]");
+  refused([](PixoodFile& m) { m.decoder[0].weight.mutable_data_as<float>()[2] = 3e38f; },
           "tensor 'decoder.0.weight' holds 3e+38 (element 2 of F32");
-  refused([](PixoodModel& m) { m.decoder[0].bias.mutable_data_as<float>()[1] = 1e7f; },
+  refused([](PixoodFile& m) { m.decoder[0].bias.mutable_data_as<float>()[1] = 1e7f; },
           "tensor 'decoder.0.bias' holds 1e+07 (element 1");
-  refused([](PixoodModel& m) { m.prototypes[0].mutable_data_as<float>()[1] = -2e6f; },
+  refused([](PixoodFile& m) { m.prototypes[0].mutable_data_as<float>()[1] = -2e6f; },
           "tensor 'prototypes.0' holds -2e+06 (element 1");
-  refused([](PixoodModel& m) { m.sim_slope = 1e300; }, "similarity.slope 1e+300 is outside (0, 1e+06]");
-  refused([](PixoodModel& m) { m.np.lut.logit_max = 1e300; }, "beyond ±1e9");
-  refused([](PixoodModel& m) { m.backbone.taps = {0, 100000}; }, "backbone tap 100000 is outside 0..127");
-  refused([](PixoodModel& m) { m.sim_slope = NAN; }, "similarity slope");
-  refused([](PixoodModel& m) { m.classes[1] = "road"; }, "class name 'road' appears twice");
-  refused([](PixoodModel& m) { m.prototypes[1] = Tensor::zeros(DType::F32, {1, 5}); }, "prototypes.1 has width 5");
-  refused([](PixoodModel& m) { m.backbone.taps = {0, 1}; }, "the decoder takes 4 inputs, but 2 taps");
-  refused([](PixoodModel& m) { m.np.lut.logit_max = m.np.lut.logit_min; }, "LUT range");
-  refused([](PixoodModel& m) { m.backbone.pos_interp = "cubic"; }, "pos_interp 'cubic'");
+  refused([](PixoodFile& m) { m.sim_slope = 1e300; }, "similarity.slope 1e+300 is outside (0, 1e+06]");
+  refused([](PixoodFile& m) { m.np.lut.logit_max = 1e300; }, "beyond ±1e9");
+  refused([](PixoodFile& m) { m.backbone.taps = {0, 100000}; }, "backbone tap 100000 is outside 0..127");
+  refused([](PixoodFile& m) { m.sim_slope = NAN; }, "similarity slope");
+  refused([](PixoodFile& m) { m.classes[1] = "road"; }, "class name 'road' appears twice");
+  refused([](PixoodFile& m) { m.prototypes[1] = Tensor::zeros(DType::F32, {1, 5}); }, "prototypes.1 has width 5");
+  refused([](PixoodFile& m) { m.backbone.taps = {0, 1}; }, "the decoder takes 4 inputs, but 2 taps");
+  refused([](PixoodFile& m) { m.np.lut.logit_max = m.np.lut.logit_min; }, "LUT range");
+  refused([](PixoodFile& m) { m.backbone.pos_interp = "cubic"; }, "pos_interp 'cubic'");
 }
 
 TEST(ModelValues, EmbeddedBackboneTapsMustExist) {
@@ -237,7 +237,7 @@ TEST(ModelValues, EmbeddedBackboneTapsMustExist) {
   s.taps = {3};
   test::expect_error([&] { check_random_model_spec(s); }, "--taps: block 3 is out of range for a 2-block backbone");
   s.taps = {1};
-  PixoodModel m = make_random_model(s);
+  PixoodFile m = make_random_model(s);
   m.backbone.taps = {3};
   test::expect_error([&] { validate_model(m, "m"); }, "tap 3 is out of range for the embedded 2-block backbone");
 }

@@ -35,12 +35,12 @@ void expect_read_error(const std::string& path, const std::string& needle) {
   }
 }
 
-TEST(PixoodModel, RoundTrip) {
-  const PixoodModel m = make_random_model(small_spec());
+TEST(PixoodFile, RoundTrip) {
+  const PixoodFile m = make_random_model(small_spec());
   test::TempDir tmp;
   const std::string path = (tmp / "m.pixood").string();
   write_model(path, m);
-  const PixoodModel r = read_model(path);
+  const PixoodFile r = read_model(path);
   EXPECT_EQ(r.classes, m.classes);
   EXPECT_EQ(r.eval_classes, m.eval_classes);
   EXPECT_EQ(r.backbone.taps, m.backbone.taps);
@@ -72,7 +72,7 @@ std::string variant(const test::TempDir& tmp, const std::string& name,
   return path;
 }
 
-TEST(PixoodModel, MalformedFilesAreClearErrors) {
+TEST(PixoodFile, MalformedFilesAreClearErrors) {
   test::TempDir tmp;
   expect_read_error(variant(tmp, "missing.pixood", [](TensorMap& t, nlohmann::json&) { t.erase("prototypes.1"); }),
                     "missing tensor 'prototypes.1'");
@@ -94,8 +94,8 @@ TEST(PixoodModel, MalformedFilesAreClearErrors) {
   expect_read_error((tmp / "plain.safetensors").string(), "not a pixood model");
 }
 
-TEST(PixoodModel, ReferencedBackboneMustExist) {
-  PixoodModel m = make_random_model(small_spec());
+TEST(PixoodFile, ReferencedBackboneMustExist) {
+  PixoodFile m = make_random_model(small_spec());
   m.backbone.embedded.clear();
   m.backbone.path = "no_such_backbone.safetensors";
   test::TempDir tmp;
@@ -104,7 +104,7 @@ TEST(PixoodModel, ReferencedBackboneMustExist) {
   write_safetensors((tmp / "no_such_backbone.safetensors").string(), {{"x", Tensor::zeros(DType::F32, {1})}});
   write_model(path, m);
   std::filesystem::remove(tmp / "no_such_backbone.safetensors");
-  const PixoodModel r = read_model(path);
+  const PixoodFile r = read_model(path);
   try {
     resolve_backbone_path(path, r);
     ADD_FAILURE();

@@ -41,7 +41,7 @@ TEST(PrototypeStage, SimilarityOfNearestPrototype) {
   for (BackendKind name : {BackendKind::Ref, BackendKind::Cpu}) {
     auto be = get_backend(name);
     auto ctx = be->create_context();
-    const PrototypeModel stage = prepare_prototype_stage(*be, protos, 0.5, 1, Precision::FP32);
+    const PreparedPrototypeStage stage = prepare_prototype_stage(*be, protos, 0.5, 1, Precision::FP32);
     PrototypePlan plan = plan_prototypes(*be, stage, gh, gw);
     const auto out = prototypes_forward(*be, *ctx, stage, plan, e.data(), D, logits.data());
     EXPECT_EQ(plan.out_h, gh);
@@ -60,7 +60,7 @@ TEST(PrototypeStage, ScaleFactorUpsamplesFeaturesAndLogits) {
   const auto logits = normal_floats(static_cast<size_t>(gh * gw * C), 9);
   auto be = get_backend(BackendKind::Ref);
   auto ctx = be->create_context();
-  const PrototypeModel stage = prepare_prototype_stage(*be, protos, 0.5, static_cast<int>(f), Precision::FP32);
+  const PreparedPrototypeStage stage = prepare_prototype_stage(*be, protos, 0.5, static_cast<int>(f), Precision::FP32);
   PrototypePlan plan = plan_prototypes(*be, stage, gh, gw);
   const auto out = prototypes_forward(*be, *ctx, stage, plan, e.data(), D, logits.data());
   ASSERT_EQ(plan.out_h, gh * f);

@@ -22,8 +22,8 @@ constexpr Scoring kVariants[] = {Scoring::Baseline, Scoring::Exact, Scoring::Lut
 using test::expect_error;
 
 // 4 synthetic classes, 400 x 400 calibration grid, tables compacted at 1e-6, 200 x 200 LUT.
-const NpModel& test_model() {
-  static const NpModel m = [] {
+const NpParams& test_model() {
+  static const NpParams m = [] {
     const NpTrainingData d = make_synthetic_np_training(4, 3000, 21);
     return fit_np_model(d.logits.data(), d.sims.data(), d.labels.data(), d.n, 4, 9, 400);
   }();
@@ -40,7 +40,7 @@ void sample(const Gaussian2& g, Rng& rng, float& l, float& s) {
 }
 
 // Mixed inputs [P, C]: class clouds, the calibration range and beyond, extremes, and LUT nodes / borders.
-void random_inputs(const NpModel& m, int64_t patches, uint64_t seed, std::vector<float>& l, std::vector<float>& s) {
+void random_inputs(const NpParams& m, int64_t patches, uint64_t seed, std::vector<float>& l, std::vector<float>& s) {
   Rng rng(seed);
   const int classes = static_cast<int>(m.classes.size());
   const double lo = m.lut.logit_min, hi = m.lut.logit_max;
@@ -79,7 +79,7 @@ TEST(Scoring, NamesRoundTrip) {
 TEST(Scoring, FastMatchesReferenceOnRandomInputs) {
   // Reference: score_reference / score_baseline_reference. Baseline: float64 outputs to 1e-12 (different but
   // exact density factorisations); exact: same float32 formulas, 1e-6; lut: float32 vs float64 bilinear, 1e-6.
-  const NpModel& m = test_model();
+  const NpParams& m = test_model();
   const NpScorer scorer(m);
   std::vector<float> l, s;
   const int64_t patches = 6000;
@@ -113,7 +113,7 @@ TEST(Scoring, FastMatchesReferenceOnTablesOfEverySize) {
   // Tables cut to 1 .. 129 points (around the search stride of 64, where the padded two-level search changes
   // shape). Reference: score_reference; baseline 1e-12 (float64), exact 1e-6.
   for (size_t n : {1, 2, 3, 63, 64, 65, 128, 129}) {
-    NpModel m = test_model();
+    NpParams m = test_model();
     for (CalibrationTable& t : m.tables) {
       const size_t start = t.x.size() / 3;  // a middle stretch, so inputs fall below, inside and above it
       t.x = std::vector<double>(t.x.begin() + static_cast<std::ptrdiff_t>(start),
@@ -142,7 +142,7 @@ TEST(Scoring, ExactAgreesWithBaselineOnRandomInputs) {
   // 1e-5 against the original on its points): float32 log r carries ~2e-6 absolute error (ulps of terms ~30-100 off the
   // clouds), and the discretised table has local slopes dF/dlog r up to ~5 where one grid node's mass sits in a
   // narrow gap of r.
-  const NpModel& m = test_model();
+  const NpParams& m = test_model();
   const NpScorer scorer(m);
   std::vector<float> l, s;
   random_inputs(m, 6000, 6, l, s);
@@ -161,7 +161,7 @@ TEST(Scoring, ExactSaturatesWithoutNaN) {
   // above log x_last. Reference: the table's own limits: y_last (as float32) above, y_0 r / x_0 below (0 once
   // it underflows; relative tolerance from float32 log r: a few ulps of the squared distances), never NaN/inf;
   // extreme finite inputs (1e30, FLT_MAX) stay finite too.
-  const NpModel& m = test_model();
+  const NpParams& m = test_model();
   const NpScorer scorer(m);
   const int classes = scorer.classes();
   std::vector<float> l, s;
@@ -205,7 +205,7 @@ TEST(Scoring, ExactSaturatesWithoutNaN) {
 }
 
 TEST(Scoring, NonFiniteInputsGiveNaNInEveryVariant) {
-  const NpModel& m = test_model();
+  const NpParams& m = test_model();
   const NpScorer scorer(m);
   const int classes = scorer.classes();
   const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
@@ -231,7 +231,7 @@ TEST(Scoring, LutNodesBordersAndMidpoints) {
   // A 65 x 65 LUT over logit [-32, 32] (step 1) and sim [0, 1] (step 1/64): every node is exact in float32.
   // Reference: the node values themselves (= the float64 baseline at the node, to float32 rounding); beyond
   // the range the border value; at a cell centre the mean of its 4 nodes.
-  NpModel m = test_model();
+  NpParams m = test_model();
   m.lut = build_lut(m, -32, 32, 65);
   const NpScorer scorer(m);
   const int classes = scorer.classes(), n = 65;
@@ -283,7 +283,7 @@ TEST(Scoring, LutNodesBordersAndMidpoints) {
 }
 
 TEST(Scoring, TensorInterfaceChecksShapes) {
-  const NpModel& m = test_model();
+  const NpParams& m = test_model();
   const NpScorer scorer(m);
   std::vector<float> l, s;
   random_inputs(m, 10, 3, l, s);
@@ -303,7 +303,7 @@ TEST(Scoring, TensorInterfaceChecksShapes) {
 }
 
 TEST(Scoring, InvalidModelsAreRejected) {
-  NpModel m = test_model();
+  NpParams m = test_model();
   m.tables[1].x[5] = m.tables[1].x[4];
   expect_error([&] { NpScorer{m}; }, "class 1: calibration table x is not strictly increasing");
   float z[4] = {1, 1, 1, 1}, out[4];
@@ -354,7 +354,7 @@ TEST(Scoring, VariantsAgreeInAveragePrecision) {
   const int classes = 5;
   const NpTrainingData d = make_synthetic_np_training(classes, 8000, 77);
   const int64_t n_fit = d.n / 2;
-  const NpModel m = fit_np_model(d.logits.data(), d.sims.data(), d.labels.data(), n_fit, classes, 4, 1000);
+  const NpParams m = fit_np_model(d.logits.data(), d.sims.data(), d.labels.data(), n_fit, classes, 4, 1000);
   std::vector<float> l, s;
   std::vector<uint8_t> positive;
   Rng rng(99);

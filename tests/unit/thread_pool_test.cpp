@@ -248,7 +248,7 @@ TEST(ThreadPool, SessionMapsAreBitIdenticalForEveryThreadCount) {
   spec.prototypes_per_class = 100;
   spec.np_grid = 200;
   spec.label = 224;  // 16 x 16 patches: several blocks in every region
-  PixoodModel m = make_random_model(spec);
+  PixoodFile m = make_random_model(spec);
   m.sim_slope = 0.01;  // de-saturated (as tests/backend/cuda_backend_test.cpp): the maps vary between patches
   const std::string path = (tmp / "m.pixood").string();
   write_model(path, m);

@@ -38,7 +38,7 @@ TEST(VariedModel, MapsVaryOnTheSuitesInputs) {
       for (int kind = 0; kind < 3; ++kind) {
         SCOPED_TRACE(spec.arch + " D " + std::to_string(spec.embed_dim) + " classes '" + classes + "' input " +
                      std::to_string(kind));
-        const Detection d = det.run(input(kind, size.first, size.second));
+        const Detection d = det.detect(input(kind, size.first, size.second));
         EXPECT_TRUE(test::varied(d.anomaly));
         EXPECT_TRUE(test::varied_labels(d.class_map));
       }

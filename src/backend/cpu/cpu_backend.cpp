@@ -8,7 +8,7 @@
 #include "backend/host_backend.h"
 #include "backend/scoring.h"
 #include "core/check.h"
-#include "model/np_model.h"
+#include "model/np_params.h"
 
 namespace pixood::cpu {
 
@@ -16,7 +16,7 @@ namespace {
 
 class CpuScorer : public PreparedScorer {
  public:
-  explicit CpuScorer(const NpModel& model) : scorer(model) {}
+  explicit CpuScorer(const NpParams& model) : scorer(model) {}
   NpScorer scorer;
 };
 
@@ -47,7 +47,7 @@ class CpuBackend : public HostBackend {
     }
     return cpu::prepare_prototypes(classes, p);
   }
-  std::unique_ptr<PreparedScorer> make_scorer(const NpModel& model) override {
+  std::unique_ptr<PreparedScorer> make_scorer(const NpParams& model) override {
     auto s = std::make_unique<CpuScorer>(model);
     s->classes = s->scorer.classes();
     s->has_lut = s->scorer.has_lut();

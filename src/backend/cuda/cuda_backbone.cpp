@@ -21,7 +21,7 @@ const CudaLinear& lin(const std::unique_ptr<PreparedLinear>& l) {
 
 }  // namespace
 
-void fused_backbone(CudaContext& c, const BackboneModel& m, BackbonePlan& plan, const float* input,
+void fused_backbone(CudaContext& c, const PreparedBackbone& m, BackbonePlan& plan, const float* input,
                     std::span<const int> taps, float* out, TapLayout layout) {
   const ArchConfig& a = m.arch;
   const int last = last_tap_block(a, taps);
@@ -71,7 +71,7 @@ void fused_backbone(CudaContext& c, const BackboneModel& m, BackbonePlan& plan, 
   }
   const int64_t L = static_cast<int64_t>(taps.size());
   for (int i = 0; i <= last; ++i) {
-    const BackboneModel::Block& b = m.blocks[static_cast<size_t>(i)];
+    const PreparedBackbone::Block& b = m.blocks[static_cast<size_t>(i)];
     for (const auto* layer : {&b.qkv, &b.proj, &b.fc1, &b.fc2})  // the plan's activations are unpadded
       PIXOOD_CHECK(lin(*layer).a_pitch == lin(*layer).in_features,
                    "CUDA backbone: block {} has a layer of {} inputs, not a multiple of 8", i, lin(*layer).in_features);

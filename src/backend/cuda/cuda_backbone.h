@@ -11,7 +11,7 @@ namespace pixood::cuda {
 
 // As stages/backbone.h backbone_forward, for plan.batch frames at once (inputs [batch, 3, H, W], features one
 // frame's layout after the other).
-void fused_backbone(CudaContext& ctx, const BackboneModel& model, BackbonePlan& plan, const float* input,
+void fused_backbone(CudaContext& ctx, const PreparedBackbone& model, BackbonePlan& plan, const float* input,
                     std::span<const int> taps, float* features, TapLayout layout);
 
 }  // namespace pixood::cuda

@@ -18,7 +18,7 @@
 #include "backend/upsample_tables.h"
 #include "core/check.h"
 #include "core/half.h"
-#include "model/np_model.h"
+#include "model/np_params.h"
 
 namespace pixood::cuda {
 
@@ -149,7 +149,7 @@ class CudaBackend final : public Backend {
     return r;
   }
 
-  std::unique_ptr<PreparedScorer> make_scorer(const NpModel& model) override {
+  std::unique_ptr<PreparedScorer> make_scorer(const NpParams& model) override {
     const NpScorerTables t = NpScorer(model).tables();  // validates the model
     auto s = std::make_unique<CudaScorer>();
     s->classes = t.classes;
@@ -365,12 +365,12 @@ class CudaBackend final : public Backend {
                     logits, num_classes, out);
   }
 
-  void run_backbone(ExecContext& ctx, const BackboneModel& model, BackbonePlan& plan, const float* input,
+  void run_backbone(ExecContext& ctx, const PreparedBackbone& model, BackbonePlan& plan, const float* input,
                     std::span<const int> taps, float* features, TapLayout layout) override {
     fused_backbone(cuda_context(ctx), model, plan, input, taps, features, layout);
   }
 
-  void run_frame(ExecContext& ctx, const std::function<void()>& frame) override { cuda_context(ctx).run(frame); }
+  void run_captured(ExecContext& ctx, const std::function<void()>& frame) override { cuda_context(ctx).run(frame); }
 };
 
 struct DeviceInfo {

@@ -5,7 +5,7 @@
 #include "backend/ref/ref_kernels.h"
 #include "backend/scoring.h"
 #include "core/check.h"
-#include "model/np_model.h"
+#include "model/np_params.h"
 
 namespace pixood::ref {
 
@@ -24,7 +24,7 @@ class RefPrototypes : public PreparedPrototypes {
 
 class RefScorer : public PreparedScorer {
  public:
-  NpModel model;
+  NpParams model;
 };
 
 class RefBackend : public HostBackend {
@@ -64,7 +64,7 @@ class RefBackend : public HostBackend {
     }
     return r;
   }
-  std::unique_ptr<PreparedScorer> make_scorer(const NpModel& model) override {
+  std::unique_ptr<PreparedScorer> make_scorer(const NpParams& model) override {
     check_np_model(model);
     auto s = std::make_unique<RefScorer>();
     s->model = model;

@@ -1,5 +1,5 @@
 // N-P model fitting: class Gaussians, the OOD reference, calibration tables (the original's procedure), compaction.
-#include "model/np_model.h"
+#include "model/np_params.h"
 
 #include <algorithm>
 #include <cfloat>
@@ -225,7 +225,7 @@ void check_table(const CalibrationTable& t, const std::string& what) {
   }
 }
 
-void check_np_model(const NpModel& model) {
+void check_np_model(const NpParams& model) {
   const size_t classes = model.classes.size();
   PIXOOD_CHECK(classes > 0, "N-P model: no classes");
   PIXOOD_CHECK(model.tables.size() == classes, "N-P model: {} classes but {} calibration tables", classes,
@@ -345,7 +345,7 @@ double table_value(const CalibrationTable& t, double r) {
   return slope * (r - x[k - 1]) + y[k - 1];
 }
 
-NpModel fit_np_model(const float* logits, const float* sims, const uint8_t* labels, int64_t n, int classes,
+NpParams fit_np_model(const float* logits, const float* sims, const uint8_t* labels, int64_t n, int classes,
                      uint64_t seed, int grid_n, std::optional<Gaussian2> ood, double table_max_error) {
   PIXOOD_CHECK(classes > 0 && classes < 255, "N-P fit: classes must be in [1, 254], got {}", classes);
   PIXOOD_CHECK(n > 0, "N-P fit: no training patches");
@@ -361,7 +361,7 @@ NpModel fit_np_model(const float* logits, const float* sims, const uint8_t* labe
   // Whole array, as the original's np.max(logits).
   const double max_logit = *std::max_element(logits, logits + n * classes);
 
-  NpModel model;
+  NpParams model;
   if (ood) {
     model.ood = *ood;
   } else {

@@ -12,7 +12,7 @@
 #include "io/safetensors.h"
 #include "model/decoder_layer.h"
 #include "model/input_size.h"
-#include "model/np_model.h"
+#include "model/np_params.h"
 
 namespace pixood {
 
@@ -31,7 +31,7 @@ struct BackboneRef {
   std::string file_sha256;
 };
 
-struct PixoodModel {
+struct PixoodFile {
   BackboneRef backbone;
   int label = 640;  // resolution label S
   Rounding rounding = Rounding::Paper;
@@ -43,7 +43,7 @@ struct PixoodModel {
   double sim_slope = 0.5;            // sim = 1 / (1 + slope · d)
   int eval_scale_factor = 1;         // bilinear upsampling of features and logits before prototypes / scoring
   double table_max_error = 0;        // the compact tables' bound against the full ones (0 = full tables)
-  NpModel np;
+  NpParams np;
   float threshold = 0.5f;            // default overlay threshold on the anomaly score
   nlohmann::json provenance = nlohmann::json::object();  // free-form: what made the file
 };
@@ -52,21 +52,21 @@ struct PixoodModel {
 // (schema version, every tensor's presence, dtype and shape, every value's range, finite weights, class indices).
 // Errors name the file and the key. A referenced backbone path is resolved against the model file's folder (not
 // opened here).
-PixoodModel read_model(const std::string& path);
+PixoodFile read_model(const std::string& path);
 // The model in an already parsed file, validated; no digest check (read_model and `pixood verify` do that first).
-PixoodModel model_from_safetensors(const SafetensorsFile& file, const std::string& path);
+PixoodFile model_from_safetensors(const SafetensorsFile& file, const std::string& path);
 // Writes the file (atomically) with its digests and, for a referenced backbone, that file's size and SHA-256.
 // Validates first, so an invalid model is never written.
-void write_model(const std::string& path, const PixoodModel& model);
+void write_model(const std::string& path, const PixoodFile& model);
 // The backbone checkpoint a referenced model points to, as an absolute path, checked against the size and digest
 // the model recorded (throws if it does not exist or differs; PIXOOD_BACKBONE_DIGEST=skip checks the size only).
-std::string resolve_backbone_path(const std::string& model_path, const PixoodModel& model);
+std::string resolve_backbone_path(const std::string& model_path, const PixoodFile& model);
 // The resolved path, refused unless it is a regular file (missing, a folder, a FIFO: each said so); no digest check.
-std::string resolve_backbone_file(const std::string& model_path, const PixoodModel& model);
+std::string resolve_backbone_file(const std::string& model_path, const PixoodFile& model);
 // The same path without opening it.
-std::string backbone_path_of(const std::string& model_path, const PixoodModel& model);
+std::string backbone_path_of(const std::string& model_path, const PixoodFile& model);
 // Structural and value checks shared by the reader and the writer.
-void validate_model(const PixoodModel& model, const std::string& what);
+void validate_model(const PixoodFile& model, const std::string& what);
 
 // Bounds of the settings a model may carry (beyond them a file is refused as corrupt).
 inline constexpr int kMaxClasses = 255;  // class maps are 8-bit

@@ -32,7 +32,7 @@ struct LutGrid {
   std::vector<float> values;  // [C, n_sim, n_logit] f32
 };
 
-struct NpModel {
+struct NpParams {
   std::vector<Gaussian2> classes;
   Gaussian2 ood;  // mean (0, 0)
   std::vector<CalibrationTable> tables;
@@ -41,7 +41,7 @@ struct NpModel {
 
 // The grid LUT of a model's classes and tables: values[c, i, j] = baseline score (float64, rounded to float32)
 // at node (i, j), logit axis [logit_min, logit_max], sim axis [0, 1], n x n nodes (model/np_lut.cpp).
-LutGrid build_lut(const NpModel& model, double logit_min, double logit_max, int n = 200);
+LutGrid build_lut(const NpParams& model, double logit_min, double logit_max, int n = 200);
 
 // Mean and unbiased (N - 1) covariance of the pairs (logits[i], sims[i]), as np.mean / np.cov compute them (in
 // float64; the original's np.mean over its float32 pairs accumulates in float32, ~1e-7 relative away). Needs
@@ -69,7 +69,7 @@ void check_gaussian(const Gaussian2& g, const std::string& what);
 // Throws naming `what` unless the table satisfies the CalibrationTable invariants (non-empty).
 void check_table(const CalibrationTable& t, const std::string& what);
 // Classes, tables and the LUT (when present) consistent and valid; errors name the class.
-void check_np_model(const NpModel& model);
+void check_np_model(const NpParams& model);
 
 // The original's table: on the grid_n x grid_n grid (logit axis linspace(-M - 5, M + 5), sim axis
 // linspace(0, 1), nodes sim-major) p = N(z; cls) and r = p / N(z; ood) (SciPy's pdf: logpdf then exp, float64);
@@ -95,7 +95,7 @@ double table_value(const CalibrationTable& t, double r);
 // must be < classes). M = the largest logit of the whole array (as np.max(logits) in the original). The OOD
 // reference is make_ood_reference(ood_scales(...), seed) unless given. Tables are built at grid_n and then
 // compacted at table_max_error (0 keeps the full tables). The LUT covers logit [-M - 5, M + 5], sim [0, 1].
-NpModel fit_np_model(const float* logits, const float* sims, const uint8_t* labels, int64_t n, int classes,
+NpParams fit_np_model(const float* logits, const float* sims, const uint8_t* labels, int64_t n, int classes,
                      uint64_t seed, int grid_n = 2000, std::optional<Gaussian2> ood = {},
                      double table_max_error = 1e-6);
 

@@ -1,5 +1,5 @@
 // .pixood reading and writing: JSON configuration in the safetensors metadata, tensors by fixed names.
-#include "model/pixood_model.h"
+#include "model/pixood_file.h"
 
 #include <fmt/format.h>
 
@@ -85,7 +85,7 @@ bool finite_all(std::initializer_list<double> v) {
   return true;
 }
 
-void validate_values(const PixoodModel& m, const std::string& what) {
+void validate_values(const PixoodFile& m, const std::string& what) {
   const int64_t C = static_cast<int64_t>(m.classes.size());
   std::set<std::string> names;
   for (const std::string& n : m.classes) {
@@ -176,7 +176,7 @@ void validate_values(const PixoodModel& m, const std::string& what) {
 
 }  // namespace
 
-void validate_model(const PixoodModel& m, const std::string& what) {
+void validate_model(const PixoodFile& m, const std::string& what) {
   const int C = static_cast<int>(m.classes.size());
   PIXOOD_CHECK(C > 0 && C <= kMaxClasses, "{}: {} classes (need 1..{})", what, C, kMaxClasses);
   PIXOOD_CHECK(!m.backbone.taps.empty(), "{}: no backbone taps", what);
@@ -201,7 +201,7 @@ void validate_model(const PixoodModel& m, const std::string& what) {
   validate_values(m, what);
 }
 
-PixoodModel read_model(const std::string& path) {
+PixoodFile read_model(const std::string& path) {
   const FileFormat format = detect_file_format(path);
   // A safetensors file cut short no longer looks like one: let its parser say what is missing.
   if (format == FileFormat::Unknown && starts_like_safetensors(path)) (void)read_safetensors(path);
@@ -211,7 +211,7 @@ PixoodModel read_model(const std::string& path) {
   PIXOOD_CHECK(f.metadata.count("pixood") != 0,
                "{}: not a pixood model (no 'pixood' entry in the safetensors metadata)", path);
   const IntegrityCheck integrity = check_integrity(f, path);
-  PixoodModel m = model_from_safetensors(f, path);
+  PixoodFile m = model_from_safetensors(f, path);
   check_backbone_recorded(integrity.has_digest, m.backbone, path);
   if (!integrity.has_digest) {
     warn(fmt::format("{}: written before pixood recorded digests: its settings, tensors and backbone cannot be "
@@ -223,7 +223,7 @@ PixoodModel read_model(const std::string& path) {
 
 namespace {
 
-PixoodModel parse_settings(const SafetensorsFile& f, const std::string& path) {
+PixoodFile parse_settings(const SafetensorsFile& f, const std::string& path) {
   auto meta = f.metadata.find("pixood");
   PIXOOD_CHECK(meta != f.metadata.end(), "{}: not a pixood model (no 'pixood' entry in the safetensors metadata)",
                path);
@@ -232,7 +232,7 @@ PixoodModel parse_settings(const SafetensorsFile& f, const std::string& path) {
   const int64_t version = get<int64_t>(j, "schema_version", path, "pixood");
   PIXOOD_CHECK(version == kModelSchemaVersion, "{}: unknown schema version {} (this pixood reads version {})", path,
                version, kModelSchemaVersion);
-  PixoodModel m;
+  PixoodFile m;
   const json& bb = section(j, "backbone", path);
   m.backbone.arch = get<std::string>(bb, "arch", path, "backbone");
   m.backbone.taps = get<std::vector<int>>(bb, "taps", path, "backbone");
@@ -334,7 +334,7 @@ PixoodModel parse_settings(const SafetensorsFile& f, const std::string& path) {
 
 }  // namespace
 
-PixoodModel model_from_safetensors(const SafetensorsFile& f, const std::string& path) {
+PixoodFile model_from_safetensors(const SafetensorsFile& f, const std::string& path) {
   try {
     return parse_settings(f, path);
   } catch (const json::exception& e) {
@@ -342,7 +342,7 @@ PixoodModel model_from_safetensors(const SafetensorsFile& f, const std::string& 
   }
 }
 
-void write_model(const std::string& path, const PixoodModel& m) {
+void write_model(const std::string& path, const PixoodFile& m) {
   validate_model(m, path);
   const int64_t C = static_cast<int64_t>(m.classes.size());
   TensorMap t;
@@ -415,20 +415,20 @@ void write_model(const std::string& path, const PixoodModel& m) {
   write_safetensors(path, t, {{"format", "pixood"}, {"pixood", settings}, {kIntegrityKey, integrity_metadata(settings, t)}});
 }
 
-std::string backbone_path_of(const std::string& model_path, const PixoodModel& m) {
+std::string backbone_path_of(const std::string& model_path, const PixoodFile& m) {
   PIXOOD_CHECK(!m.backbone.path.empty(), "{}: the backbone is embedded, not referenced", model_path);
   std::filesystem::path p(m.backbone.path);
   if (p.is_relative()) p = std::filesystem::path(model_path).parent_path() / p;
   return std::filesystem::absolute(p).lexically_normal().string();
 }
 
-std::string resolve_backbone_file(const std::string& model_path, const PixoodModel& m) {
+std::string resolve_backbone_file(const std::string& model_path, const PixoodFile& m) {
   const std::string p = backbone_path_of(model_path, m);
   require_regular_file(p, fmt::format("{}: backbone file '{}', resolved to", model_path, m.backbone.path));
   return p;
 }
 
-std::string resolve_backbone_path(const std::string& model_path, const PixoodModel& m) {
+std::string resolve_backbone_path(const std::string& model_path, const PixoodFile& m) {
   const std::string p = resolve_backbone_file(model_path, m);
   const BackboneDigest mode = backbone_digest_from_env();
   const BackboneFileCheck c = check_backbone_file(p, m.backbone, model_path, mode);

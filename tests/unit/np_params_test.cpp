@@ -1,5 +1,5 @@
 // N-P model fitting: Gaussians, quantiles, the OOD reference, calibration tables, compaction, validation errors.
-#include "model/np_model.h"
+#include "model/np_params.h"
 
 #include <gtest/gtest.h>
 
@@ -246,7 +246,7 @@ TEST(FitNpModel, SyntheticModelIsConsistent) {
   // 3 synthetic classes, grid 400: valid model, compact tables within 1e-6 of the full ones, OOD scales from the
   // quantiles, LUT over [-M-5, M+5] x [0, 1] whose nodes are the table scores.
   const NpTrainingData d = make_synthetic_np_training(3, 2000, 11);
-  const NpModel m = fit_np_model(d.logits.data(), d.sims.data(), d.labels.data(), d.n, 3, 5, 400);
+  const NpParams m = fit_np_model(d.logits.data(), d.sims.data(), d.labels.data(), d.n, 3, 5, 400);
   EXPECT_NO_THROW(check_np_model(m));
   const OodScales sc = ood_scales(d.logits.data(), d.sims.data(), d.labels.data(), d.n, 3);
   EXPECT_NEAR(m.ood.cov[0][0] / (sc.sigma_logit * sc.sigma_logit), 1, 0.05);
