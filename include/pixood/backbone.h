@@ -10,9 +10,9 @@
 //   sizes kept). Use one Backbone per thread.
 #pragma once
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
-#include <string_view>
 #include <vector>
 
 #include "pixood/image.h"
@@ -23,7 +23,7 @@ namespace pixood {
 struct BackboneOptions {
   std::string arch;            // torch-hub name (dinov2_vits14, dinov2_vits14_reg, dinov3_vits16, ...); "" = from file
   int heads = 0;               // attention heads; 0 = config.json beside the file, else the named architecture
-  std::string pos_interp;      // DINOv2 override: scale_offset | size | size_antialias; "" = the file's reference
+  std::optional<PosInterp> pos_interp;  // DINOv2 override; unset = the file's reference
   BackendKind backend = BackendKind::Cpu;
   Precision precision = Precision::FP32;
   int threads = 0;             // threads of this Backbone's calls; 0 = the process default
@@ -31,10 +31,10 @@ struct BackboneOptions {
 
 struct BackboneInfo {
   std::string arch;        // named architecture, or "custom ..." for a file that matches none
-  std::string family;      // dinov2 | dinov3
-  std::string format;      // pytorch | safetensors
-  std::string layout;      // original torch-hub | Hugging Face
-  std::string pos_interp;  // DINOv2: scale_offset | size | size_antialias; DINOv3: rope
+  Family family = Family::DINOv2;
+  std::string format;      // display text: pytorch | safetensors (the file's container, as read)
+  std::string layout;      // display text: original torch-hub | Hugging Face (its key names)
+  std::optional<PosInterp> pos_interp;  // DINOv2; unset for DINOv3 (RoPE, shown as "rope")
   int embed_dim = 0, depth = 0, heads = 0, patch = 0, registers = 0;
   float ln_eps = 0;
 };
@@ -53,10 +53,10 @@ class Backbone {
   // input [3, H, W] (normalised) → out [L, h, w, D].
   void extract(const float* input, int height, int width, std::span<const int> taps, std::vector<float>& out);
   // `pixood features`: the image as PixOOD feeds it at resolution label `label` (resized to the label's patch
-  // grid, `rounding` paper | original; ImageNet-normalised) through extract(). Empty taps: the last block of each
+  // grid with `rounding`; ImageNet-normalised) through extract(). Empty taps: the last block of each
   // quarter. Returns the grid {h, w}; out is [L, h, w, D].
   std::pair<int, int> features(const Image& image, int label, std::span<const int> taps, std::vector<float>& out,
-                               std::string_view rounding = "paper");
+                               Rounding rounding = Rounding::Paper);
 
  private:
   struct Impl;

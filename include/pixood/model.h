@@ -25,7 +25,7 @@ struct ModelInfo {
   std::vector<int> eval_classes;  // the model's defaults
   std::vector<int> taps;
   int label = 0;                  // the model's resolution label
-  std::string rounding;           // paper | original
+  Rounding rounding = Rounding::Paper;
   float threshold = 0;            // default overlay threshold
   int eval_scale_factor = 1;
   BackboneInfo backbone;

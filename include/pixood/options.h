@@ -1,5 +1,6 @@
-// Typed options of the public API: compute backend, precision, scoring variant and class selection, with the
-// names the CLI, the Python module and the error messages use.
+// Typed options of the public API: compute backend, precision, scoring variant, position-grid resampling, side
+// rounding, backbone family and class selection, with the names the CLI, the Python module and the error messages
+// use.
 //
 // Contract: parse_* accept exactly the names that name() returns and throw pixood::Error naming the valid ones
 // otherwise. ClassSelection is resolved against a model's class names when a Session is created.
@@ -12,16 +13,36 @@
 
 namespace pixood {
 
-// Where the arithmetic runs: the names of the shipped backends (the registry knows backends by name; a plugin may
-// add others). Which of them this build and machine have: available_backends() (include/pixood/runtime.h).
-enum class BackendKind {
-  Ref,   // plain loops with double accumulation: the oracle every other backend is tested against
-  Cpu,   // oneDNN GEMMs + Highway kernels, OpenMP threads
-  Cuda,  // NVIDIA GPUs (built with PIXOOD_CUDA)
+// Where the arithmetic runs: a backend by the name it is registered under (the built-in ones, the plugin files of
+// $PIXOOD_BACKEND_PLUGINS, register_backend). The constants name the shipped ones; parse_backend() takes any
+// registered name, so a plugin is chosen like them. Which of them this build and machine have: available_backends()
+// and available_backend_names() (include/pixood/runtime.h).
+class BackendKind {
+ public:
+  constexpr BackendKind() = default;  // cpu
+  // Any name: whether a backend is registered under it is checked where it is used (Model::session,
+  // Backbone::load), with the registered names in the error; parse_backend() checks at once.
+  static BackendKind named(std::string_view name);
+
+  static const BackendKind Ref;   // plain loops with double accumulation: the oracle every other backend is tested against
+  static const BackendKind Cpu;   // oneDNN GEMMs + Highway kernels, OpenMP threads
+  static const BackendKind Cuda;  // NVIDIA GPUs (built with PIXOOD_CUDA)
   // The cuda backend's own kernels executed on the CPU by an emulation of the GPU (tests and the device check's
   // dry runs: slow, never a GPU figure). Offered where built (PIXOOD_CUDA_EMU) and PIXOOD_CUDA_EMU=1 is set.
-  CudaEmu,
+  static const BackendKind CudaEmu;
+
+  constexpr std::string_view name() const { return name_; }
+  friend constexpr bool operator==(const BackendKind& a, const BackendKind& b) { return a.name_ == b.name_; }
+  friend constexpr auto operator<=>(const BackendKind& a, const BackendKind& b) { return a.name_ <=> b.name_; }
+
+ private:
+  constexpr explicit BackendKind(std::string_view interned) : name_(interned) {}
+  std::string_view name_ = "cpu";  // a literal or a name interned for the process's lifetime
 };
+inline constexpr BackendKind BackendKind::Ref{"ref"};
+inline constexpr BackendKind BackendKind::Cpu{"cpu"};
+inline constexpr BackendKind BackendKind::Cuda{"cuda"};
+inline constexpr BackendKind BackendKind::CudaEmu{"cuda-emu"};
 
 enum class Precision {
   FP32,
@@ -40,6 +61,21 @@ enum class AttentionKernel {
   Cudnn,
 };
 
+// How DINOv2's learned 37x37 position grid is resampled to the input's patch grid (docs/vit.md#dinov2-position-grid).
+enum class PosInterp {
+  ScaleOffset,    // torch-hub dinov2_vits14: bicubic with scale_factor (g + 0.1) / 37, no antialias
+  Size,           // Hugging Face Dinov2: bicubic to size (gh, gw), no antialias
+  SizeAntialias,  // torch-hub *_reg and Hugging Face Dinov2WithRegisters: bicubic to size, antialias
+};
+
+// How a resolution label's sides are rounded to the patch size p.
+//  Paper:    both sides rounded down to a multiple of p (label 640, p 14, 2048×1024 → 630×308).
+//  Original: the long side is the label itself, which must be a multiple of p (the original asserts it).
+enum class Rounding { Paper, Original };
+
+// The backbone families (DINOv2: learned position grid; DINOv3: RoPE).
+enum class Family { DINOv2, DINOv3 };
+
 // The Neyman–Pearson scoring variants of the paper.
 enum class Scoring {
   Baseline,  // float64 linear-space densities, as the original
@@ -51,15 +87,25 @@ std::string_view name(BackendKind kind);
 std::string_view name(Precision precision);
 std::string_view name(Scoring scoring);
 std::string_view name(AttentionKernel kernel);
+std::string_view name(PosInterp interp);
+std::string_view name(Rounding rounding);
+std::string_view name(Family family);
+// Any registered backend's name (include/pixood/runtime.h), or a shipped one this build lacks (its absence is then
+// reported, with the reason, where it is used); an unknown name throws listing the registered ones.
 BackendKind parse_backend(std::string_view text);
 Precision parse_precision(std::string_view text);
 Scoring parse_scoring(std::string_view text);
 AttentionKernel parse_attention(std::string_view text);
-// Every value of the enum, in declaration order (for help texts and tests).
+PosInterp parse_pos_interp(std::string_view text);
+Rounding parse_rounding(std::string_view text);
+Family parse_family(std::string_view text);
+// Every value of the enum, in declaration order (for help texts and tests); all_backend_kinds(): the shipped ones.
 std::vector<BackendKind> all_backend_kinds();
 std::vector<Precision> all_precisions();
 std::vector<Scoring> all_scorings();
 std::vector<AttentionKernel> all_attention_kernels();
+std::vector<PosInterp> all_pos_interps();
+std::vector<Rounding> all_roundings();
 
 // How many per-input-size plans a Session keeps (least recently used evicted first).
 struct PlanLimits {

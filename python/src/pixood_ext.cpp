@@ -31,8 +31,8 @@ PyObject* g_argument_error = nullptr;
 
 nb::dict backbone_info(const BackboneInfo& b) {
   nb::dict d;
-  d["arch"] = b.arch, d["family"] = b.family, d["format"] = b.format, d["layout"] = b.layout;
-  d["pos_interp"] = b.pos_interp, d["embed_dim"] = b.embed_dim, d["depth"] = b.depth, d["heads"] = b.heads;
+  d["arch"] = b.arch, d["family"] = name(b.family), d["format"] = b.format, d["layout"] = b.layout;
+  d["pos_interp"] = b.pos_interp ? name(*b.pos_interp) : "rope", d["embed_dim"] = b.embed_dim, d["depth"] = b.depth, d["heads"] = b.heads;
   d["patch"] = b.patch, d["registers"] = b.registers, d["ln_eps"] = b.ln_eps;
   return d;
 }
@@ -40,7 +40,7 @@ nb::dict backbone_info(const BackboneInfo& b) {
 nb::dict model_info(const ModelInfo& i) {
   nb::dict d;
   d["path"] = i.path, d["classes"] = i.classes, d["eval_classes"] = i.eval_classes, d["taps"] = i.taps;
-  d["label"] = i.label, d["rounding"] = i.rounding, d["threshold"] = i.threshold;
+  d["label"] = i.label, d["rounding"] = name(i.rounding), d["threshold"] = i.threshold;
   d["eval_scale_factor"] = i.eval_scale_factor, d["backbone"] = backbone_info(i.backbone);
   return d;
 }
@@ -194,7 +194,7 @@ nb::object features(PyBackbone& self, const nb::ndarray<nb::ro>& image, int labe
   try {
     nb::gil_scoped_release release;
     std::lock_guard<std::mutex> lock(*self.mutex);
-    grid = b.features(img, label, taps, *out, rounding);
+    grid = b.features(img, label, taps, *out, parse_rounding(rounding));
   } catch (const Error& e) {
     throw ArgumentError(e.what());
   }
@@ -232,9 +232,9 @@ void bind_api(nb::module_& m) {
   m.def("version", &pixood::version, "The library's version.");
   m.def("available_backends", [] {
     std::vector<std::string> out;
-    for (BackendKind k : available_backends()) out.emplace_back(name(k));
+    for (const std::string& n : available_backend_names()) out.push_back(n);
     return out;
-  }, "The backends of this build ('ref', 'cpu', and 'cuda' where built with it).");
+  }, "The usable backends, by registered name ('ref', 'cpu', 'cuda' with a GPU, plugins of $PIXOOD_BACKEND_PLUGINS).");
   m.def("backend_precisions", [](const std::string& backend) {
     std::vector<std::string> out;
     for (Precision p : parsed([&] { return backend_precisions(parse_backend(backend)); })) out.emplace_back(name(p));
@@ -345,7 +345,7 @@ void bind_api(nb::module_& m) {
       .def("session", &make_session, "backend"_a = "cpu", "precision"_a = "fp32", "scoring"_a = "lut",
            "classes"_a = nb::none(), "label"_a = 0, "threads"_a = 0, "class_scores"_a = false, "class_map"_a = false,
            "Makes a Session.\n\n"
-           "backend: 'cpu' | 'ref' | 'cuda'; precision: 'fp32' | 'bf16' | 'fp16' | 'int8'; scoring: 'lut' | 'exact' |\n"
+           "backend: 'cpu' | 'ref' | 'cuda' | a registered plugin's name; precision: 'fp32' | 'bf16' | 'fp16' | 'int8'; scoring: 'lut' | 'exact' |\n"
            "'baseline'; classes: None (the model's), 'all', 'road', or indices / names like '0,1';\n"
            "label: resolution label S (0 = the model's); threads: this session's threads (0 = the default);\n"
            "class_scores / class_map: also fill Detection.class_scores / class_map.\n"
@@ -364,7 +364,8 @@ void bind_api(nb::module_& m) {
       .def_static("load", [](const std::string& path, const std::string& arch, int heads, const std::string& pos_interp,
                              const std::string& backend, const std::string& precision, int threads) {
         BackboneOptions o;
-        o.arch = arch, o.heads = heads, o.pos_interp = pos_interp, o.threads = threads;
+        o.arch = arch, o.heads = heads, o.threads = threads;
+        if (!pos_interp.empty()) o.pos_interp = parsed([&] { return parse_pos_interp(pos_interp); });
         o.backend = parsed([&] { return parse_backend(backend); });
         o.precision = parsed([&] { return parse_precision(precision); });
         PyBackbone out;

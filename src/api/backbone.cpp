@@ -64,7 +64,7 @@ void Backbone::extract(const float* input, int height, int width, std::span<cons
 }
 
 std::pair<int, int> Backbone::features(const Image& image, int label, std::span<const int> taps,
-                                       std::vector<float>& out, std::string_view rounding) {
+                                       std::vector<float>& out, Rounding rounding) {
   check_image(ImageView(image));  // finite and in [0, 1], as Session::detect requires
   const NetworkInput in = network_input(image, label, impl_->info.patch, rounding);
   extract(in.tensor.data_as<float>(), in.size.height, in.size.width, taps_or_default(taps, impl_->info.depth), out);

@@ -54,7 +54,7 @@ Model Model::open(const std::string& path) {
   i.eval_classes = m.eval_classes;
   i.taps = m.backbone.taps;
   i.label = m.label;
-  i.rounding = m.rounding == Rounding::Paper ? "paper" : "original";
+  i.rounding = m.rounding;
   i.threshold = m.threshold;
   i.eval_scale_factor = m.eval_scale_factor;
   i.backbone = backbone_info(loaded);

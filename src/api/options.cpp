@@ -2,9 +2,11 @@
 #include "pixood/options.h"
 
 #include <algorithm>
-
 #include <array>
+#include <mutex>
+#include <set>
 
+#include "backend/backend.h"
 #include "core/check.h"
 #include "pixood/numbers.h"
 
@@ -24,21 +26,39 @@ E parse_enum(std::string_view text, const std::array<E, N>& values, const char* 
 
 constexpr std::array<BackendKind, 4> kBackends = {BackendKind::Ref, BackendKind::Cpu, BackendKind::Cuda,
                                                   BackendKind::CudaEmu};
+constexpr std::array<PosInterp, 3> kPosInterps = {PosInterp::ScaleOffset, PosInterp::Size, PosInterp::SizeAntialias};
+constexpr std::array<Rounding, 2> kRoundings = {Rounding::Paper, Rounding::Original};
+constexpr std::array<Family, 2> kFamilies = {Family::DINOv2, Family::DINOv3};
 constexpr std::array<Precision, 4> kPrecisions = {Precision::FP32, Precision::BF16, Precision::FP16, Precision::INT8};
 constexpr std::array<Scoring, 3> kScorings = {Scoring::Baseline, Scoring::Exact, Scoring::Lut};
 constexpr std::array<AttentionKernel, 2> kAttention = {AttentionKernel::Own, AttentionKernel::Cudnn};
 
 }  // namespace
 
-std::string_view name(BackendKind kind) {
-  switch (kind) {
-    case BackendKind::Ref: return "ref";
-    case BackendKind::Cpu: return "cpu";
-    case BackendKind::Cuda: return "cuda";
-    case BackendKind::CudaEmu: return "cuda-emu";
+BackendKind BackendKind::named(std::string_view name) {
+  for (BackendKind k : kBackends)
+    if (k.name() == name) return k;
+  // Interned once per distinct name (a handful: the registered backends), so that copies stay plain views.
+  static std::mutex mutex;
+  static std::set<std::string, std::less<>> names;
+  std::lock_guard<std::mutex> lock(mutex);
+  return BackendKind(*names.emplace(name).first);
+}
+
+std::string_view name(BackendKind kind) { return kind.name(); }
+
+std::string_view name(PosInterp interp) {
+  switch (interp) {
+    case PosInterp::ScaleOffset: return "scale_offset";
+    case PosInterp::Size: return "size";
+    case PosInterp::SizeAntialias: return "size_antialias";
   }
   return "?";
 }
+
+std::string_view name(Rounding rounding) { return rounding == Rounding::Paper ? "paper" : "original"; }
+
+std::string_view name(Family family) { return family == Family::DINOv2 ? "dinov2" : "dinov3"; }
 
 std::string_view name(Precision precision) {
   switch (precision) {
@@ -67,7 +87,22 @@ std::string_view name(AttentionKernel kernel) {
   return "?";
 }
 
-BackendKind parse_backend(std::string_view text) { return parse_enum(text, kBackends, "backend"); }
+BackendKind parse_backend(std::string_view text) {
+  for (BackendKind k : kBackends)
+    if (text == k.name()) return k;
+  const std::vector<std::string> registered = known_backends();
+  std::string valid;
+  for (size_t i = 0; i < registered.size(); ++i) {
+    if (text == registered[i]) return BackendKind::named(text);
+    valid += (i == 0 ? "" : i + 1 == registered.size() ? " or " : ", ") + registered[i];
+  }
+  fail("unknown backend '{}' (expected {}: the registered backends)", text, valid);
+}
+PosInterp parse_pos_interp(std::string_view text) { return parse_enum(text, kPosInterps, "pos_interp"); }
+Rounding parse_rounding(std::string_view text) { return parse_enum(text, kRoundings, "rounding"); }
+Family parse_family(std::string_view text) { return parse_enum(text, kFamilies, "backbone family"); }
+std::vector<PosInterp> all_pos_interps() { return {kPosInterps.begin(), kPosInterps.end()}; }
+std::vector<Rounding> all_roundings() { return {kRoundings.begin(), kRoundings.end()}; }
 Precision parse_precision(std::string_view text) { return parse_enum(text, kPrecisions, "precision"); }
 Scoring parse_scoring(std::string_view text) { return parse_enum(text, kScorings, "scoring variant"); }
 std::vector<BackendKind> all_backend_kinds() { return {kBackends.begin(), kBackends.end()}; }

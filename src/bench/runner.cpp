@@ -4,11 +4,13 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <string_view>
 
 #include "bench/baseline.h"
 #include "core/check.h"
@@ -47,30 +49,36 @@ std::vector<uint8_t> read_bytes(const std::string& path) {
   return std::vector<uint8_t>((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
 }
 
-// Per-iteration series of one pipeline.
+// Per-iteration series of one pipeline: the decode, each of StageTimes' stages (kStageTimeFields order), the
+// inference and the whole frame.
 struct Series {
-  std::vector<double> decode, preprocess, backbone, decoder, prototypes, scoring, upsample, end_to_end, whole;
+  std::vector<double> decode, end_to_end, whole;
+  std::array<std::vector<double>, std::size(kStageTimeFields)> stages;
   void add(double decode_ms, const StageTimes& t, double whole_ms) {
     decode.push_back(decode_ms);
-    preprocess.push_back(t.preprocess_ms);
-    backbone.push_back(t.backbone_ms);
-    decoder.push_back(t.decoder_ms);
-    prototypes.push_back(t.prototypes_ms);
-    scoring.push_back(t.scoring_ms);
-    upsample.push_back(t.upsample_ms);
+    for (size_t i = 0; i < stages.size(); ++i) stages[i].push_back(t.*kStageTimeFields[i].ms);
     end_to_end.push_back(std::max(0.0, t.total_ms - t.preprocess_ms));
     whole.push_back(whole_ms);
   }
 };
 
+// The FLOP of a stage (0: memory-bound, not counted).
+double stage_flop(const StageWork& w, std::string_view stage) {
+  if (stage == "backbone") return w.backbone;
+  if (stage == "decoder") return w.decoder;
+  if (stage == "prototypes") return w.prototypes;
+  return 0;
+}
+
 PipelineResult summarise(const std::string& name, const Series& s, const StageWork& w) {
   PipelineResult r;
   r.name = name;
   r.frames = static_cast<int>(s.whole.size());
-  r.stages = {{"decode", latency_stats(s.decode), 0},         {"preprocess", latency_stats(s.preprocess), 0},
-              {"backbone", latency_stats(s.backbone), w.backbone}, {"decoder", latency_stats(s.decoder), w.decoder},
-              {"prototypes", latency_stats(s.prototypes), w.prototypes}, {"scoring", latency_stats(s.scoring), 0},
-              {"upsample", latency_stats(s.upsample), 0}};
+  r.stages = {{"decode", latency_stats(s.decode), 0}};
+  for (size_t i = 0; i < s.stages.size(); ++i) {
+    const char* stage = kStageTimeFields[i].name;
+    r.stages.push_back({stage, latency_stats(s.stages[i]), stage_flop(w, stage)});
+  }
   r.end_to_end = latency_stats(s.end_to_end);
   r.whole_frame = latency_stats(s.whole);
   return r;

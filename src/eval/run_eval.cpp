@@ -145,13 +145,13 @@ void check_classes_present(const EvalRun& s, const Run& run, const RunState& sta
     const std::set<uint32_t> seen = s.dataset.raw_label_values(0, 8);
     if (s.dataset.mask_map() && seen == std::set<uint32_t>{0, 255})
       hint = fmt::format("; the masks hold the values 0 and 255 only, which the mask map {} makes {}: if 255 marks "
-                         "the anomaly, pass --mask-map 0:0,255:1",
+                         "the anomaly, pass option mask_map 0:0,255:1",
                          s.dataset.mask_map()->text(), pos == 0 ? "void (not counted)" : "positives");
     else if (!seen.empty()) {
       std::string values;
       for (uint32_t v : seen) values += (values.empty() ? "" : ", ") + std::to_string(v);
       hint = fmt::format("; the first label files hold the values {{{}}}{}", values,
-                         s.dataset.mask_map() ? " (map them with --mask-map)" : "");
+                         s.dataset.mask_map() ? " (map them with option mask_map)" : "");
     }
     fail("{}, protocol {}: no {} pixel in {} frame(s) ({} positive, {} negative, after the dataset's label "
          "conversion), so AP, FPR95 and AUROC are undefined{}",

@@ -35,8 +35,8 @@ json manifest_json(const PixoodFile& model, const LoadedBackbone& lb, const Expo
   j["model"] = {{"file", std::filesystem::path(o.model_path).filename().string()},
                 {"fnv1a64", fmt::format("{:016x}", m.model_fingerprint)},
                 {"fingerprint_of", "the .pixood file's bytes (64-bit FNV-1a, as pixood fit's feature cache)"}};
-  j["backbone"] = {{"arch", info.arch},        {"family", info.family},   {"layout", info.layout},
-                   {"pos_interp", info.pos_interp}, {"embed_dim", a.embed_dim}, {"depth", a.depth},
+  j["backbone"] = {{"arch", info.arch},        {"family", name(info.family)},   {"layout", info.layout},
+                   {"pos_interp", info.pos_interp ? name(*info.pos_interp) : "rope"}, {"embed_dim", a.embed_dim}, {"depth", a.depth},
                    {"heads", a.heads},         {"patch", a.patch},        {"registers", a.registers},
                    {"taps", model.backbone.taps}};
   j["backbone"]["file"] = model.backbone.path.empty() ? json("embedded in the model") : json(model.backbone.path);
@@ -56,7 +56,7 @@ json manifest_json(const PixoodFile& model, const LoadedBackbone& lb, const Expo
       {"image_height", o.image_height},
       {"input_width", m.net.width},
       {"input_height", m.net.height},
-      {"rule", o.resize ? (model.rounding == Rounding::Paper ? "paper" : "original") : "none"},
+      {"rule", o.resize ? std::string(name(model.rounding)) : "none"},
       {"label", m.label},
       {"patch", a.patch},
       {"values", "RGB, samples / (2^bit_depth - 1) in float32 (8-bit: / 255)"},

@@ -167,7 +167,6 @@ std::string add_scoring_graph(GraphBuilder& b, const std::string& logits, const 
                                 "sim");
   std::string scores;
   if (spec.variant == Scoring::Lut) {
-    PIXOOD_CHECK(!np.lut.values.empty(), "export: the model has no LUT (use scoring exact)");
     scores = lut_scores(b, l, sim, np.lut, spec.classes, P);
   } else {
     PIXOOD_CHECK(spec.variant == Scoring::Exact, "export: scoring '{}' has no graph form (lut or exact)",

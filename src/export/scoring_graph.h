@@ -20,7 +20,8 @@ struct ScoringGraphSpec {
   int image_h = 0, image_w = 0;  // anomaly map size
 };
 
-// Names the result exactly "anomaly".
+// Names the result exactly "anomaly". Variant Lut needs np.lut: export_model refuses a model without one first (the
+// one check, naming the file).
 std::string add_scoring_graph(GraphBuilder& b, const std::string& logits, const std::string& distances,
                               const NpParams& np, const ScoringGraphSpec& spec);
 

@@ -23,7 +23,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string rounding_text(Rounding r) { return r == Rounding::Paper ? "paper" : "original"; }
+std::string rounding_text(Rounding r) { return std::string(name(r)); }
 
 }  // namespace
 

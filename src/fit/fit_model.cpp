@@ -442,7 +442,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
   m.threshold = static_cast<float>(threshold);
   const nlohmann::json settings = {
       {"label", o.label},
-      {"rounding", o.rounding == Rounding::Paper ? "paper" : "original"},
+      {"rounding", std::string(name(o.rounding))},
       {"taps", taps},
       {"epochs", o.decoder.epochs},
       {"batch", o.decoder.batch},

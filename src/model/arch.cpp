@@ -7,24 +7,6 @@
 
 namespace pixood {
 
-std::string_view family_name(Family family) { return family == Family::DINOv2 ? "dinov2" : "dinov3"; }
-
-std::string_view pos_interp_name(PosInterp interp) {
-  switch (interp) {
-    case PosInterp::ScaleOffset: return "scale_offset";
-    case PosInterp::Size: return "size";
-    case PosInterp::SizeAntialias: return "size_antialias";
-  }
-  return "?";
-}
-
-std::optional<PosInterp> pos_interp_from_name(std::string_view name) {
-  for (PosInterp p : {PosInterp::ScaleOffset, PosInterp::Size, PosInterp::SizeAntialias}) {
-    if (pos_interp_name(p) == name) return p;
-  }
-  return std::nullopt;
-}
-
 namespace {
 
 ArchConfig dinov2(std::string name, int dim, int depth, int heads, FfnKind ffn, int hidden, bool reg) {

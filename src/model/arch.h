@@ -6,20 +6,12 @@
 #include <string_view>
 #include <vector>
 
+#include "pixood/options.h"
+
 namespace pixood {
 
-enum class Family { DINOv2, DINOv3 };
 enum class FfnKind { Mlp, SwiGLU };
-// How DINOv2's learned 37x37 position grid is resampled to the input's patch grid (docs/vit.md#dinov2-position-grid).
-enum class PosInterp {
-  ScaleOffset,    // torch-hub dinov2_vits14: bicubic with scale_factor (g + 0.1) / 37, no antialias
-  Size,           // Hugging Face Dinov2: bicubic to size (gh, gw), no antialias
-  SizeAntialias,  // torch-hub *_reg and Hugging Face Dinov2WithRegisters: bicubic to size, antialias
-};
-
-std::string_view family_name(Family family);
-std::string_view pos_interp_name(PosInterp interp);
-std::optional<PosInterp> pos_interp_from_name(std::string_view name);
+// Family, PosInterp and their names: include/pixood/options.h.
 
 struct ArchConfig {
   std::string name;  // torch-hub entry point, e.g. "dinov2_vits14", or "custom" for a file-only shape

@@ -84,7 +84,7 @@ HeadsFrom resolve_heads(const DetectedShape& s, const ArchConfig& named_or_defau
   } else {
     fail("{}: cannot tell the attention heads of this width-{} {} checkpoint (no named architecture has that width, "
          "and no config.json beside it or metadata in it says): pass --heads N",
-         path, s.embed_dim, family_name(s.family));
+         path, s.embed_dim, name(s.family));
   }
   PIXOOD_CHECK(h.heads > 0 && h.heads <= s.embed_dim && s.embed_dim % h.heads == 0,
                "{}: width {} is not divisible into {} heads (from {})", path, s.embed_dim, h.heads, h.source);
@@ -108,7 +108,7 @@ ArchConfig resolve_arch(const TensorMap& tensors, const std::string& path, const
   if (!options.arch.empty()) {
     a = find_arch(options.arch);
     PIXOOD_CHECK(a.family == s.family, "--arch {} is a {} architecture but {} holds a {} backbone", options.arch,
-                 family_name(a.family), path, family_name(s.family));
+                 name(a.family), path, name(s.family));
     PIXOOD_CHECK(a.embed_dim == s.embed_dim, "--arch {} has width {} but {} holds width {}", options.arch,
                  a.embed_dim, path, s.embed_dim);
   } else {
@@ -128,7 +128,7 @@ ArchConfig resolve_arch(const TensorMap& tensors, const std::string& path, const
                   (s.family == Family::DINOv3 || found->pos_grid == s.pos_grid);
   }
   const std::string named_name = a.name;
-  if (!sizes_match) a.name = fmt::format("custom {} (D={}, depth {})", family_name(s.family), s.embed_dim, s.depth);
+  if (!sizes_match) a.name = fmt::format("custom {} (D={}, depth {})", name(s.family), s.embed_dim, s.depth);
   // Sizes the file states always win over the named defaults (they are checked against the spec next).
   a.patch = s.patch;
   a.ffn_hidden = s.ffn_hidden;
@@ -155,10 +155,7 @@ ArchConfig resolve_arch(const TensorMap& tensors, const std::string& path, const
       a.pos_interp = s.registers ? PosInterp::SizeAntialias : PosInterp::ScaleOffset;
       a.interp_offset = s.registers ? 0.0 : 0.1;
     }
-    if (!options.pos_interp.empty()) {
-      auto p = pos_interp_from_name(options.pos_interp);
-      PIXOOD_CHECK(p.has_value(), "unknown position interpolation '{}' (expected scale_offset, size or size_antialias)",
-                   options.pos_interp);
+    if (const std::optional<PosInterp> p = options.pos_interp) {
       a.pos_interp = *p;
       a.interp_offset = *p == PosInterp::ScaleOffset ? 0.1 : 0.0;
     }
@@ -194,10 +191,10 @@ BackboneInfo backbone_info(const LoadedBackbone& loaded) {
   const ArchConfig& a = loaded.weights.arch;
   BackboneInfo i;
   i.arch = a.name;
-  i.family = std::string(family_name(a.family));
+  i.family = a.family;
   i.format = loaded.format;
   i.layout = std::string(layout_name(loaded.layout));
-  i.pos_interp = a.family == Family::DINOv2 ? std::string(pos_interp_name(a.pos_interp)) : "rope";
+  if (a.family == Family::DINOv2) i.pos_interp = a.pos_interp;
   i.embed_dim = a.embed_dim;
   i.depth = a.depth;
   i.heads = a.heads;

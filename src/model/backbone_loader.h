@@ -2,6 +2,7 @@
 // architecture from the file (or a named one), and returns weights checked against the spec.
 #pragma once
 #include <map>
+#include <optional>
 #include <string>
 
 #include "model/weight_spec.h"
@@ -13,7 +14,7 @@ struct BackboneLoadOptions {
   std::string arch;        // torch-hub name (dinov2_vits14, ...); empty: from the file
   int heads = 0;           // 0: from the file (config.json beside it, its metadata, DINOv3 RoPE periods, a named arch)
   std::string heads_source;  // what `heads` came from, for messages ("" = --heads)
-  std::string pos_interp;  // override: scale_offset | size | size_antialias
+  std::optional<PosInterp> pos_interp;  // DINOv2 override; unset: the file's reference
   bool sibling_config = true;  // read config.json beside the checkpoint (off for embedded tensors)
 };
 

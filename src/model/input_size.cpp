@@ -9,12 +9,6 @@
 
 namespace pixood {
 
-Rounding parse_rounding(std::string_view name) {
-  if (name == "paper") return Rounding::Paper;
-  if (name == "original") return Rounding::Original;
-  fail("rounding: '{}' is neither paper nor original", name);
-}
-
 InputSize target_size(int height, int width, int label, int patch, Rounding rounding) {
   PIXOOD_CHECK(height > 0 && width > 0, "input size: image is {}x{} (height x width)", height, width);
   PIXOOD_CHECK(patch > 0, "input size: patch size must be positive, got {}", patch);

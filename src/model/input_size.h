@@ -4,14 +4,11 @@
 #include <array>
 #include <string_view>
 
+#include "pixood/options.h"
+
 namespace pixood {
 
-// How the sides are rounded to the patch size p.
-//  Paper:    both sides rounded down to a multiple of p (label 640, p 14, 2048×1024 → 630×308).
-//  Original: the long side is the label itself, which must be a multiple of p (the original asserts it).
-enum class Rounding { Paper, Original };
-// "paper" | "original"; throws naming the valid names.
-Rounding parse_rounding(std::string_view name);
+// Rounding (paper | original) and parse_rounding: include/pixood/options.h.
 
 struct InputSize {
   int height = 0;

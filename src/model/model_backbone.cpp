@@ -11,7 +11,7 @@ BackboneLoadOptions model_backbone_options(const PixoodFile& m) {
   BackboneLoadOptions bo;
   bo.heads = m.backbone.heads;
   bo.heads_source = "the model's backbone.heads";
-  bo.pos_interp = m.backbone.pos_interp;
+  if (!m.backbone.pos_interp.empty()) bo.pos_interp = parse_pos_interp(m.backbone.pos_interp);
   bo.sibling_config = !m.backbone.path.empty();
   return bo;
 }

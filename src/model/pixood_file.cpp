@@ -27,7 +27,13 @@ namespace {
 using json = nlohmann::json;
 constexpr const char* kBackbonePrefix = "backbone.";
 
-std::string rounding_name(Rounding r) { return r == Rounding::Paper ? "paper" : "original"; }
+std::string rounding_name(Rounding r) { return std::string(name(r)); }
+
+bool valid_pos_interp(std::string_view text) {
+  for (PosInterp p : all_pos_interps())
+    if (name(p) == text) return true;
+  return false;
+}
 
 Tensor f64_tensor(Shape shape, const std::vector<double>& values) {
   Tensor t = Tensor::zeros(DType::F64, std::move(shape));
@@ -97,7 +103,7 @@ void validate_values(const PixoodFile& m, const std::string& what) {
   PIXOOD_CHECK(m.backbone.heads >= 0 && m.backbone.heads <= kMaxEmbedDim, "{}: backbone.heads {} is outside 0..{}",
                what, m.backbone.heads, kMaxEmbedDim);
   PIXOOD_CHECK(m.backbone.file_size >= -1, "{}: backbone.file_size {} is negative", what, m.backbone.file_size);
-  PIXOOD_CHECK(m.backbone.pos_interp.empty() || pos_interp_from_name(m.backbone.pos_interp).has_value(),
+  PIXOOD_CHECK(m.backbone.pos_interp.empty() || valid_pos_interp(m.backbone.pos_interp),
                "{}: backbone.pos_interp '{}' is not scale_offset, size or size_antialias", what, m.backbone.pos_interp);
   if (!m.backbone.embedded.empty()) {
     const int depth = detect_shape(m.backbone.embedded, what + " (embedded backbone)").depth;

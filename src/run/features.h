@@ -12,7 +12,7 @@ struct FeaturesRequest {
   std::string image, out;           // input image; output .npy
   std::string dump_input;           // also write the preprocessed [3, H, W] input (.npy), when set
   int label = 0;                    // resolution label S
-  std::string rounding = "paper";   // paper | original
+  Rounding rounding = Rounding::Paper;
   std::vector<int> taps;            // empty: the last block of each quarter
   int repeat = 0;                   // time this many more forward passes
 };

@@ -21,9 +21,9 @@ Tensor preprocess(const Image& image, InputSize size, const std::array<float, 3>
   return out;
 }
 
-NetworkInput network_input(const Image& image, int label, int patch, std::string_view rounding) {
+NetworkInput network_input(const Image& image, int label, int patch, Rounding rounding) {
   NetworkInput in;
-  in.size = target_size(image.height, image.width, label, patch, parse_rounding(rounding));
+  in.size = target_size(image.height, image.width, label, patch, rounding);
   in.tensor = preprocess(image, in.size, kImagenetMean, kImagenetStd);
   return in;
 }

@@ -24,6 +24,6 @@ struct NetworkInput {
   InputSize size;
   Tensor tensor;  // [3, size.height, size.width] f32
 };
-NetworkInput network_input(const Image& image, int label, int patch, std::string_view rounding);
+NetworkInput network_input(const Image& image, int label, int patch, Rounding rounding);
 
 }  // namespace pixood

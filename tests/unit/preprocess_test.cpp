@@ -110,12 +110,12 @@ TEST(NetworkInput, IsTargetSizeThenPreprocess) {
   img.width = 40;
   img.height = 20;
   for (int i = 0; i < 3 * 40 * 20; ++i) img.planes.push_back(static_cast<float>(i % 97) / 96.0f);
-  const NetworkInput in = network_input(img, 28, 14, "paper");
+  const NetworkInput in = network_input(img, 28, 14, Rounding::Paper);
   EXPECT_EQ(in.size, (InputSize{14, 28}));
   EXPECT_EQ(in.tensor.shape(), (std::vector<int64_t>{3, 14, 28}));
   EXPECT_EQ(in.tensor.to_f32_vector(), preprocess(img, {14, 28}).to_f32_vector());
-  EXPECT_THAT([&] { network_input(img, 0, 14, "paper"); }, ThrowsMessage<Error>(HasSubstr("label")));
-  EXPECT_THAT([&] { network_input(img, 28, 14, "nearest"); }, ThrowsMessage<Error>(HasSubstr("nearest")));
+  EXPECT_THAT([&] { network_input(img, 0, 14, Rounding::Paper); }, ThrowsMessage<Error>(HasSubstr("label")));
+  EXPECT_THAT([&] { parse_rounding("nearest"); }, ThrowsMessage<Error>(HasSubstr("nearest")));
 }
 
 }  // namespace

@@ -34,7 +34,10 @@ std::string join_ints(const std::vector<int>& values) {
 
 
 CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help) {
-  CLI::Option* o = add_enum_option(cmd, "--backend", target, available_backends(), help);
+  // Every usable registered backend by name: the shipped ones and plugins ($PIXOOD_BACKEND_PLUGINS) alike.
+  std::vector<BackendKind> usable;
+  for (const std::string& n : available_backend_names()) usable.push_back(BackendKind::named(n));
+  CLI::Option* o = add_enum_option(cmd, "--backend", target, usable, help);
   // A backend pixood knows but this build or machine lacks (cuda without a GPU) is an error in the work (exit 1) with
   // the library's reason, not a usage error.
   o->each([](const std::string& text) {

@@ -1,8 +1,11 @@
 // Small helpers shared by the CLI's subcommands: medians, enum, number and list options (lists: pixood::split_list).
 #pragma once
+#include <initializer_list>
 #include <limits>
 #include <string>
+#include <string_view>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include <fmt/format.h>
@@ -54,6 +57,29 @@ CLI::Option* add_enum_option(CLI::App* cmd, const std::string& flag, E& target, 
           },
           fmt::format("{} (default {})", help, name(target)))
       ->option_text(bar);
+}
+
+// `work()`, with a library error's option names (as its messages word them: "option mask_map") replaced by the
+// flags that set them, so that the CLI's errors speak its flags and the library's speak its options.
+template <class F>
+auto with_flag_names(std::initializer_list<std::pair<std::string_view, std::string_view>> names, F work) {
+  try {
+    return work();
+  } catch (const Error& e) {
+    std::string message = e.what();
+    for (const auto& [option, flag] : names)
+      for (size_t at = message.find(option); at != std::string::npos; at = message.find(option, at + flag.size()))
+        message.replace(at, option.size(), flag);
+    throw Error(message);
+  }
+}
+
+// The names of an enum's values (name()), for CLI11's IsMember checks.
+template <class E>
+std::vector<std::string> names_of(const std::vector<E>& values) {
+  std::vector<std::string> out;
+  for (E v : values) out.emplace_back(name(v));
+  return out;
 }
 
 // The typed options as CLI flags: the valid names in the help (backends: those this build registered), the flag's

@@ -8,6 +8,7 @@
 #include "bench/runner.h"
 #include "cli_util.h"
 #include "commands.h"
+#include "eval/dataset_protocol.h"
 #include "progress.h"
 
 namespace pixood::cli {
@@ -70,8 +71,10 @@ void add_bench_command(CLI::App& app, int argc, char** argv) {
                                            "single-threaded upsample) in the same run and print the speed-up");
   cmd->add_flag("--accuracy", o->accuracy, "Also run one frame in fp32 and print each stage's largest deviation "
                 "from it (features, logits, similarities, scores, anomaly map)");
-  cmd->add_option("--dataset", o->dataset, "With --accuracy: a labelled split (eval's laf | fs_laf | ra21 | ro21 | "
-                  "osdar_ar | folder) on which every other precision of the backend is compared with fp32: AP, FPR95, "
+  std::string datasets;  // the registered ones (eval/dataset_protocol.h), as pixood eval lists them
+  for (const std::string& n : eval::dataset_names()) datasets += (datasets.empty() ? "" : " | ") + n;
+  cmd->add_option("--dataset", o->dataset, "With --accuracy: a labelled split (eval's " + datasets +
+                  ") on which every other precision of the backend is compared with fp32: AP, FPR95, "
                   "the AP difference and max / mean |Δ anomaly|");
   cmd->add_option("--root", o->root, "With --dataset: its root folder")->check(CLI::ExistingDirectory);
   cmd->add_option("--subset,--split", o->subset, "With --dataset: the subset (as pixood eval's; default the dataset's)");

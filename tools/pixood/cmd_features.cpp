@@ -22,7 +22,7 @@ void run_features(const FeaturesArgs& a) {
   BackboneOptions opt;
   opt.arch = a.arch;
   opt.heads = a.heads;
-  opt.pos_interp = a.pos_interp;
+  if (!a.pos_interp.empty()) opt.pos_interp = parse_pos_interp(a.pos_interp);
   opt.backend = a.backend;
   opt.precision = a.precision;
   opt.threads = a.threads;
@@ -32,7 +32,7 @@ void run_features(const FeaturesArgs& a) {
   r.out = a.out;
   r.dump_input = a.dump_input;
   r.label = a.size;
-  r.rounding = a.rounding;
+  r.rounding = parse_rounding(a.rounding);
   if (!a.taps.empty()) r.taps = parse_number_list<int>(a.taps, "--taps");
   r.repeat = a.repeat;
   const run::FeaturesResult f = run::write_features(bb, r);
@@ -54,7 +54,7 @@ void add_features_command(CLI::App& app) {
   cmd->add_option("-i,--image,--input", a->image, "Input image (PNG or JPEG)")->required()->check(CLI::ExistingFile);
   add_number_option(cmd, "--size", a->size, "Resolution label S: the longest side after resizing", 1)->required();
   cmd->add_option("--rounding", a->rounding, "Side rounding: paper (each side down to a multiple of the patch) or original (S must be a multiple)")
-      ->check(CLI::IsMember({"paper", "original"}));
+      ->check(CLI::IsMember(names_of(all_roundings())));
   cmd->add_option("--taps", a->taps, "Comma-separated 0-based block indices (default: last block of each quarter, 2,5,8,11 for ViT-S)");
   cmd->add_option("-o,--out,--output", a->out, "Output .npy, float32 [L, h, w, D]")->required();
   add_number_option(cmd, "--repeat", a->repeat, "Time N more forward passes after a warm-up; prints backbone_ms (median)",
@@ -68,7 +68,7 @@ void add_features_command(CLI::App& app) {
                     "DINOv3's RoPE periods; else a named architecture of its width, with a warning)",
                     0);
   cmd->add_option("--pos-interp", a->pos_interp, "DINOv2 position-grid resampling override")
-      ->check(CLI::IsMember({"scale_offset", "size", "size_antialias"}));
+      ->check(CLI::IsMember(names_of(all_pos_interps())));
   cmd->callback([a] {
     check_output_file(a->out, "--out");
     if (!a->dump_input.empty()) check_output_file(a->dump_input, "--dump-input");

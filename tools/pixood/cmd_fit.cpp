@@ -103,7 +103,7 @@ void add_fit_command(CLI::App& app) {
   cmd->add_option("-o,--out,--output", a->out, "Model file to write (.pixood); the report goes beside it")->required();
   add_number_option(cmd, "--size", a->size, "Resolution label S of training, stored in the model (the original: 1792)", 1);
   cmd->add_option("--taps", a->taps, "0-based tapped blocks, e.g. 2,5,8,11 (default: the last block of each quarter)");
-  cmd->add_option("--rounding", a->rounding, "Side rounding to the patch size")->check(CLI::IsMember({"paper", "original"}));
+  cmd->add_option("--rounding", a->rounding, "Side rounding to the patch size")->check(CLI::IsMember(names_of(all_roundings())));
   cmd->add_option("--split", a->split, "Training split (Cityscapes: the leftImg8bit/<split> folder)");
   cmd->add_option("--split-file", a->split_file, "Text file of training frame names to keep, one per line");
   cmd->add_option("--val-split", a->val_split,
