@@ -31,6 +31,13 @@ if(PIXOOD_SANITIZE)
 else()
   set(PIXOOD_CUDA_EMU_SEEDS 1 2 3 CACHE STRING "cuda-emu scheduling seeds the suites run under")
 endif()
+# A backend plugin file for the tests: ref's descriptor under the name ref-alias (tests/plugin/), chosen by name.
+add_library(pixood_test_backend_plugin MODULE plugin/ref_alias_plugin.cpp)
+target_link_libraries(pixood_test_backend_plugin PRIVATE pixood_internal)
+set_target_properties(pixood_test_backend_plugin PROPERTIES PREFIX "lib")
+target_compile_definitions(pixood_test_support PUBLIC
+  PIXOOD_TEST_BACKEND_PLUGIN="$<TARGET_FILE:pixood_test_backend_plugin>")
+
 foreach(suite unit backend parity cli)
   file(GLOB SUITE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${suite}/*.cpp)
   if(NOT PIXOOD_VIDEO)
@@ -39,6 +46,7 @@ foreach(suite unit backend parity cli)
   if(SUITE_SOURCES)
     add_executable(${suite}_tests ${SUITE_SOURCES})
     target_link_libraries(${suite}_tests PRIVATE pixood_test_support GTest::gtest_main)
+    add_dependencies(${suite}_tests pixood_test_backend_plugin)
     pixood_warnings(${suite}_tests)
     if(suite STREQUAL "cli")
       add_dependencies(${suite}_tests pixood_cli)
@@ -160,7 +168,7 @@ add_test(NAME scripts.device_check
 # build tree's package (build/python/pixood). Its threads test measures no speed (it holds on a loaded machine), so
 # it needs no core to itself.
 if(TARGET _pixood)
-  set(PIXOOD_PY_ENV "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;PYTHONPATH=${PROJECT_BINARY_DIR}/python;OMP_NUM_THREADS=2")
+  set(PIXOOD_PY_ENV "PIXOOD_CLI=$<TARGET_FILE:pixood_cli>;PYTHONPATH=${PROJECT_BINARY_DIR}/python;OMP_NUM_THREADS=2;PIXOOD_TEST_BACKEND_PLUGIN=$<TARGET_FILE:pixood_test_backend_plugin>")
   add_test(NAME python.module
     COMMAND ${PIXOOD_VENV_PYTHON} -m pytest -p no:cacheprovider -q ${CMAKE_CURRENT_SOURCE_DIR}/python_module)
   set_tests_properties(python.module PROPERTIES TIMEOUT 900 ENVIRONMENT "${PIXOOD_PY_ENV}")

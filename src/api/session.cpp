@@ -78,7 +78,7 @@ void Session::detect(const ImageView& image, Detection& out) {
       const size_t need = estimate_frame_bytes(*d.prepared, d.spec, image.height, image.width, image.format);
       PIXOOD_CHECK(need <= budget,
                    "a {}x{} image needs about {:.1f} MiB of working memory at label {}, over the frame budget of "
-                   "{:.1f} MiB (SessionOptions::plans.max_frame_bytes; pixood detect --max-frame-mib): use a smaller "
+                   "{:.1f} MiB (SessionOptions::plans.max_frame_bytes): use a smaller "
                    "image or label, or raise the budget",
                    image.width, image.height, need / 1048576.0, d.spec.label, budget / 1048576.0);
     }

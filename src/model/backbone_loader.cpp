@@ -78,12 +78,12 @@ HeadsFrom resolve_heads(const DetectedShape& s, const ArchConfig& named_or_defau
     h = {named_or_default.heads, named_or_default.name + " (the named architecture of this width)"};
     if (!sizes_match) {
       warn(fmt::format("{}: the file does not say how many attention heads it has; using {}, as {} of the same width "
-                       "(pass --heads, or put a config.json with num_attention_heads beside it)",
+                       "(pass option heads, or put a config.json with num_attention_heads beside it)",
                        path, h.heads, named_or_default.name));
     }
   } else {
     fail("{}: cannot tell the attention heads of this width-{} {} checkpoint (no named architecture has that width, "
-         "and no config.json beside it or metadata in it says): pass --heads N",
+         "and no config.json beside it or metadata in it says): pass option heads N",
          path, s.embed_dim, name(s.family));
   }
   PIXOOD_CHECK(h.heads > 0 && h.heads <= s.embed_dim && s.embed_dim % h.heads == 0,

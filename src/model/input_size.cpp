@@ -26,7 +26,7 @@ InputSize target_size(int height, int width, int label, int patch, Rounding roun
   // Width x height, as image tools print sizes.
   PIXOOD_CHECK(short_out >= p && long_out >= p,
                "input size: a {}x{} (width x height) image at resolution label {} would be resized to {}x{}, smaller "
-               "than one {}-pixel patch (its sides are too unequal; crop it or use a larger --size)",
+               "than one {}-pixel patch (its sides are too unequal; crop it or use a larger option label)",
                width, height, label, tall ? short_out : long_out, tall ? long_out : short_out, patch);
   const int l = static_cast<int>(long_out), s = static_cast<int>(short_out);
   const uint64_t pixels = static_cast<uint64_t>(l) * static_cast<uint64_t>(s);

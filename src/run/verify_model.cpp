@@ -86,7 +86,7 @@ bool verify_model(const VerifyOptions& a, const std::function<void(const VerifyS
     const Detector d = Detector::open(a.model, o);
     const BackboneInfo& b = d.info().backbone;
     report({"opens", "ok",
-            fmt::format("{} ({} {}, D={}, depth {}, {} heads, patch {}), taps {}", b.arch, b.family, b.format,
+            fmt::format("{} ({} {}, D={}, depth {}, {} heads, patch {}), taps {}", b.arch, name(b.family), b.format,
                         b.embed_dim, b.depth, b.heads, b.patch, join(d.info().taps))});
     return 0;
   });

@@ -81,6 +81,30 @@ def test_info_and_runtime(pixood_module, model):
     assert pixood_module.__version__ == pixood_module.version()
 
 
+@pytest.mark.skipif(not os.environ.get("PIXOOD_TEST_BACKEND_PLUGIN"), reason="no test backend plugin path given")
+def test_plugin_backend_by_name(model):
+    """A plugin backend ($PIXOOD_BACKEND_PLUGINS: tests/plugin/, ref as "ref-alias") is chosen by its name and gives
+    ref's map bit for bit (a fresh process: the registry reads the variable once)."""
+    import subprocess
+    import sys
+    code = ("import sys, numpy as np, pixood\n"
+            "assert 'ref-alias' in pixood.available_backends(), pixood.available_backends()\n"
+            "m = pixood.Model(sys.argv[1])\n"
+            "img = np.full((48, 64, 3), 120, np.uint8)\n"
+            "a = m.session(backend='ref-alias', threads=1)\n"
+            "assert a.options['backend'] == 'ref-alias', a.options\n"
+            "assert np.array_equal(a.detect(img).anomaly, m.session(backend='ref', threads=1).detect(img).anomaly)\n"
+            "try:\n"
+            "    m.session(backend='gpu9000')\n"
+            "except ValueError as e:\n"
+            "    assert 'ref-alias' in str(e), e\n"
+            "else:\n"
+            "    raise SystemExit('gpu9000 accepted')\n")
+    env = dict(os.environ, PIXOOD_BACKEND_PLUGINS=os.environ["PIXOOD_TEST_BACKEND_PLUGIN"])
+    r = subprocess.run([sys.executable, "-c", code, str(model)], env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
 def test_bad_input_raises(pixood_module, model):
     pixood = pixood_module
     m = pixood.Model(str(model))

@@ -148,7 +148,7 @@ TEST(BackboneLoader, LargerVariantsAtReducedDepth) {
     EXPECT_THAT(lo.weights.arch.name, HasSubstr("custom"));
     BackboneOptions opt;
     opt.backend = BackendKind::Ref;
-    opt.pos_interp = "size";  // the layouts' default DINOv2 variants differ; compare like with like
+    opt.pos_interp = PosInterp::Size;  // the layouts' default DINOv2 variants differ; compare like with like
     const int p = a.patch;
     const auto fo = features_of(po, 2 * p, 3 * p, opt), fh = features_of(ph, 2 * p, 3 * p, opt);
     const test::Diff d = test::compare(fh, fo);
@@ -214,7 +214,7 @@ TEST(BackboneHeads, AnUnstatedHeadCountIsRefusedOrSaidAloud) {
   write_safetensors(path, make_random_checkpoint(custom("dinov2_vits14", 96, 2), CheckpointLayout::Original, 5));
   test::expect_error([&] { load_backbone(path); },
                      "cannot tell the attention heads of this width-96 dinov2 checkpoint (no named architecture has "
-                     "that width, and no config.json beside it or metadata in it says): pass --heads N");
+                     "that width, and no config.json beside it or metadata in it says): pass option heads N");
   BackboneLoadOptions o;
   o.heads = 2;
   EXPECT_EQ(load_backbone(path, o).weights.arch.heads, 2);

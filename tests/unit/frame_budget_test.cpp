@@ -39,7 +39,7 @@ TEST_P(FrameBudget, EstimateBoundsTheBuiltPlan) {
   pm.eval_scale_factor = c.scale;
   BackboneLoadOptions bo;
   bo.heads = pm.backbone.heads;
-  bo.pos_interp = pm.backbone.pos_interp;
+  if (!pm.backbone.pos_interp.empty()) bo.pos_interp = parse_pos_interp(pm.backbone.pos_interp);
   bo.sibling_config = false;
   const LoadedBackbone bb = load_backbone_tensors(pm.backbone.embedded, "random", "embedded", bo);
   const std::unique_ptr<PreparedNetwork> m = prepare_network(get_backend(BackendKind::Ref), bb.weights, pm,

@@ -11,6 +11,7 @@
 #include <string_view>
 #include <vector>
 
+#include "cli_util.h"
 #include "commands.h"
 #include "pixood/error.h"
 #include "pixood/runtime.h"
@@ -143,7 +144,7 @@ int run_app(int argc, char** argv) {
     fmt::print(stderr, "error: {}\nRun with --help for more information.\n", unknown_opt.empty() ? e.what() : unknown_opt);
     return 2;
   } catch (const pixood::Error& e) {
-    fmt::print(stderr, "error: {}\n", e.what());
+    fmt::print(stderr, "error: {}\n", cli_words(e.what()));
     return 1;
   } catch (const std::bad_alloc&) {
     fmt::print(stderr, "error: out of memory (the input or --size needs more memory than this machine can give)\n");

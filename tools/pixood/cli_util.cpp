@@ -11,6 +11,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <map>
+#include <string_view>
+#include <utility>
 
 #include "pixood/runtime.h"
 
@@ -32,6 +34,20 @@ std::string join_ints(const std::vector<int>& values) {
   return s;
 }
 
+
+std::string cli_words(std::string message) {
+  // Library wording → flag. Each library message that names an option uses the left-hand form.
+  static const std::pair<std::string_view, std::string_view> kFlags[] = {
+      {"option mask_map", "--mask-map"},
+      {"option heads", "--heads"},
+      {"option label", "--size"},
+      {"SessionOptions::plans.max_frame_bytes", "--max-frame-mib"},
+  };
+  for (const auto& [option, flag] : kFlags)
+    for (size_t at = message.find(option); at != std::string::npos; at = message.find(option, at + flag.size()))
+      message.replace(at, option.size(), flag);
+  return message;
+}
 
 CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help) {
   // Every usable registered backend by name: the shipped ones and plugins ($PIXOOD_BACKEND_PLUGINS) alike.

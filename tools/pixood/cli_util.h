@@ -1,11 +1,8 @@
 // Small helpers shared by the CLI's subcommands: medians, enum, number and list options (lists: pixood::split_list).
 #pragma once
-#include <initializer_list>
 #include <limits>
 #include <string>
-#include <string_view>
 #include <type_traits>
-#include <utility>
 #include <vector>
 
 #include <fmt/format.h>
@@ -59,20 +56,9 @@ CLI::Option* add_enum_option(CLI::App* cmd, const std::string& flag, E& target, 
       ->option_text(bar);
 }
 
-// `work()`, with a library error's option names (as its messages word them: "option mask_map") replaced by the
-// flags that set them, so that the CLI's errors speak its flags and the library's speak its options.
-template <class F>
-auto with_flag_names(std::initializer_list<std::pair<std::string_view, std::string_view>> names, F work) {
-  try {
-    return work();
-  } catch (const Error& e) {
-    std::string message = e.what();
-    for (const auto& [option, flag] : names)
-      for (size_t at = message.find(option); at != std::string::npos; at = message.find(option, at + flag.size()))
-        message.replace(at, option.size(), flag);
-    throw Error(message);
-  }
-}
+// A library error's message in the CLI's words: the library names its options ("option mask_map",
+// "SessionOptions::plans.max_frame_bytes"), the CLI the flags that set them ("--mask-map", "--max-frame-mib").
+std::string cli_words(std::string message);
 
 // The names of an enum's values (name()), for CLI11's IsMember checks.
 template <class E>

@@ -58,8 +58,7 @@ void run_eval_command(const eval::EvalOptions& a, const std::vector<std::string>
     bars.finish();
     fmt::print(stderr, "{}\n", message);
   };
-  // The library names its options (EvalOptions' fields); here they are the flags.
-  const eval::EvalSummary r = with_flag_names({{"option mask_map", "--mask-map"}}, [&] { return eval::run_eval(o); });
+  const eval::EvalSummary r = eval::run_eval(o);
   bars.finish();
   if (r.stopped) {
     fmt::print("stopped after {} frame(s) (--max-frames); state saved under {}, rerun to continue\n", r.stopped_after,
