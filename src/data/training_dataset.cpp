@@ -241,7 +241,7 @@ std::unique_ptr<TrainingDataset> open_railsem19(const fs::path& root, const Trai
   PIXOOD_CHECK(!opts.split_file.empty() || options.split == "train",
                "railsem19: no split '{}': '{}' has no splits/ folder (RailSem19 has no official split), so every "
                "frame is the training set. Write {}/splits/{}.txt and train.txt (frame names, one per line), or use "
-               "--split-file and --val-split-file",
+               "option split_file and option val_split_file",
                options.split, root.string(), root.string(), options.split);
   frames = finish_frames(std::move(frames), opts, "railsem19", images.string());
   const fs::path config = root / "rs19-config.json";
@@ -337,7 +337,7 @@ std::unique_ptr<TrainingDataset> open_folder(const fs::path& root, const Trainin
     PIXOOD_CHECK(options.split == "train" || !options.split_file.empty(),
                  "folder: no split '{}' ('{}' does not exist): a flat '{}' holds one set of frames, so a "
                  "validation split of it would be the training frames. Put the splits in {}/<split>/ and "
-                 "{}/<split>/, or name the frames with --split-file and --val-split-file",
+                 "{}/<split>/, or name the frames with option split_file and option val_split_file",
                  options.split, (images / options.split).string(), images.string(), images.string(),
                  labels.string());
   }

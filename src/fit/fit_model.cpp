@@ -82,7 +82,7 @@ std::vector<int> eval_class_list(const std::string& text, const std::vector<std:
   try {
     return ClassSelection::parse(text).resolve(names, {});
   } catch (const Error& e) {
-    fail("--eval-classes: {}", e.what());
+    fail("option eval_classes: {}", e.what());
   }
 }
 
@@ -164,20 +164,20 @@ void write_text(const std::string& path, const std::string& text) {
 
 void check_fit_options(const FitOptions& o) {
   check_thread_count(o.threads, "FitOptions::threads");
-  check_in_range(o.label, "fit: --size", 1, kMaxModelLabel);
-  check_in_range(o.np_grid, "fit: --np-grid", 2, 4000);
-  check_in_range(o.decoder.epochs, "fit: --epochs", 0, kMaxFitEpochs);
-  check_in_range(o.decoder.batch, "fit: --batch", 1, kMaxFitBatch);
-  check_in_range(o.decoder.lr, "fit: --lr", 1e-12, 1e3);
-  check_in_range(o.decoder.weight_decay, "fit: --weight-decay", 0, 1e3);
-  check_in_range(o.prototypes.prototypes, "fit: --prototypes", 1, 1000);
-  check_in_range(o.prototypes.epochs, "fit: --knn-epochs", 0, kMaxFitEpochs);
-  check_in_range(o.prototypes.lr, "fit: --knn-lr", 1e-12, 1e3);
-  check_in_range(o.min_class_patches, "fit: --min-class-patches", 3, 1'000'000'000);
+  check_in_range(o.label, "fit: option label", 1, kMaxModelLabel);
+  check_in_range(o.np_grid, "fit: option np_grid", 2, 4000);
+  check_in_range(o.decoder.epochs, "fit: option epochs", 0, kMaxFitEpochs);
+  check_in_range(o.decoder.batch, "fit: option batch", 1, kMaxFitBatch);
+  check_in_range(o.decoder.lr, "fit: option lr", 1e-12, 1e3);
+  check_in_range(o.decoder.weight_decay, "fit: option weight_decay", 0, 1e3);
+  check_in_range(o.prototypes.prototypes, "fit: option prototypes", 1, 1000);
+  check_in_range(o.prototypes.epochs, "fit: option knn_epochs", 0, kMaxFitEpochs);
+  check_in_range(o.prototypes.lr, "fit: option knn_lr", 1e-12, 1e3);
+  check_in_range(o.min_class_patches, "fit: option min_class_patches", 3, 1'000'000'000);
   check_in_range(o.table_max_error, "fit: table_max_error", 0, 1);
-  PIXOOD_CHECK(o.taps.size() <= static_cast<size_t>(kMaxDepth), "fit: --taps: {} taps (at most {})", o.taps.size(),
+  PIXOOD_CHECK(o.taps.size() <= static_cast<size_t>(kMaxDepth), "fit: option taps: {} taps (at most {})", o.taps.size(),
                kMaxDepth);
-  for (int t : o.taps) check_in_range(t, "fit: --taps", 0, kMaxDepth - 1);
+  for (int t : o.taps) check_in_range(t, "fit: option taps", 0, kMaxDepth - 1);
 }
 
 FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, const FitOptions& o) {
@@ -190,7 +190,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
     if (!o.progress) return {};
     return [&o, name](int64_t d, int64_t t, const std::string& n) { o.progress(name, d, t, n); };
   };
-  PIXOOD_CHECK(!o.out.empty(), "fit: no output model path (--out)");
+  PIXOOD_CHECK(!o.out.empty(), "fit: no output model path (option out)");
   check_fit_options(o);
   PIXOOD_CHECK(o.threshold_quantile >= 0 && o.threshold_quantile <= 1, "threshold quantile {} outside [0, 1]",
                o.threshold_quantile);
@@ -226,7 +226,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
     PIXOOD_CHECK(shared == 0,
                  "the validation split shares {} of its {} frame(s) with the training split (e.g. '{}'): its metrics "
                  "and the threshold would come from training frames. Give validation frames the fit does not train "
-                 "on (a separate split, or --split-file and --val-split-file naming disjoint frames), or no "
+                 "on (a separate split, or option split_file and option val_split_file naming disjoint frames), or no "
                  "validation split",
                  shared, val->size(), example);
   }
@@ -243,9 +243,9 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
   const LoadedBackbone loaded = load_backbone(o.backbone);
   const ArchConfig& arch = loaded.weights.arch;
   const std::vector<int> taps = taps_or_default(o.taps, arch.depth);
-  PIXOOD_CHECK(!taps.empty(), "--taps: no blocks given");
+  PIXOOD_CHECK(!taps.empty(), "option taps: no blocks given");
   for (int tap : taps)
-    PIXOOD_CHECK(tap >= 0 && tap < arch.depth, "--taps: block {} is out of range for the {}-block backbone {}", tap,
+    PIXOOD_CHECK(tap >= 0 && tap < arch.depth, "option taps: block {} is out of range for the {}-block backbone {}", tap,
                  arch.depth, o.backbone);
   const int64_t L = static_cast<int64_t>(taps.size()), D = arch.embed_dim;
   std::shared_ptr<Backend> backend = get_backend(o.backend);
@@ -280,7 +280,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
   ClassMap cmap;
   cmap.lut.assign(256, kIgnoreLabel);
   std::vector<std::string> names, dropped;
-  PIXOOD_CHECK(o.min_class_patches >= 3, "--min-class-patches {}: at least 3 (a 2-D covariance of fewer points is "
+  PIXOOD_CHECK(o.min_class_patches >= 3, "option min_class_patches {}: at least 3 (a 2-D covariance of fewer points is "
                "singular)", o.min_class_patches);
   const int64_t need = o.min_class_patches;
   for (int c = 0; c < C; ++c) {
@@ -292,12 +292,12 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
     }
     PIXOOD_CHECK(o.drop_empty_classes || all_counts[k] > 0,
                  "class {} '{}' has no training patches: no {}x{} patch of the {} training frame(s) has >= 90% of its "
-                 "pixels labelled {} (--drop-empty-classes leaves such classes out of the model)",
+                 "pixels labelled {} (option drop_empty_classes leaves such classes out of the model)",
                  c, all_names[k], arch.patch, arch.patch, train.size(), c);
     PIXOOD_CHECK(o.drop_empty_classes,
-                 "class {} '{}' has only {} training patch(es); each class needs at least {} (--min-class-patches), "
+                 "class {} '{}' has only {} training patch(es); each class needs at least {} (option min_class_patches), "
                  "because its N-P model is a 2-D Gaussian whose covariance is singular with fewer "
-                 "(--drop-empty-classes leaves such classes out of the model)",
+                 "(option drop_empty_classes leaves such classes out of the model)",
                  c, all_names[k], all_counts[k], need);
     dropped.push_back(all_names[k]);
     cmap.identity = false;
@@ -310,7 +310,7 @@ FitSummary fit_model(const TrainingDataset& train, const TrainingDataset* val, c
     std::vector<int> kept;
     for (int e : eval_classes)
       if (cmap.lut[static_cast<size_t>(e)] != kIgnoreLabel) kept.push_back(cmap.lut[static_cast<size_t>(e)]);
-    PIXOOD_CHECK(!kept.empty(), "--eval-classes: every eval class was dropped (no training patches)");
+    PIXOOD_CHECK(!kept.empty(), "option eval_classes: every eval class was dropped (no training patches)");
     eval_classes = kept;
     C = static_cast<int>(names.size());
   }

@@ -85,7 +85,7 @@ void nearest_valid(const float* x, int64_t n, int64_t dim, const float* mu, cons
 KnnType parse_knn_type(std::string_view name) {
   if (name == "condensation") return KnnType::Condensation;
   if (name == "softkmeans") return KnnType::SoftKMeans;
-  fail("unknown --knn-type '{}' (expected condensation or softkmeans)", name);
+  fail("unknown option knn_type '{}' (expected condensation or softkmeans)", name);
 }
 
 std::string_view knn_type_name(KnnType type) {

@@ -22,19 +22,19 @@ Tensor random_matrix(Rng& rng, int64_t rows, int64_t cols, double sd) {
 }  // namespace
 
 ArchConfig random_arch(const std::string& base, const ArchSizes& sizes, const std::string& what) {
-  check_in_range(sizes.depth, what + ": --depth", 0, kMaxDepth);
-  check_in_range(sizes.embed_dim, what + ": --embed-dim", 0, kMaxEmbedDim);
-  check_in_range(sizes.heads, what + ": --heads", 0, kMaxEmbedDim);
-  check_in_range(sizes.mlp, what + ": --mlp", 0, kMaxFfnHidden);
+  check_in_range(sizes.depth, what + ": option depth", 0, kMaxDepth);
+  check_in_range(sizes.embed_dim, what + ": option embed_dim", 0, kMaxEmbedDim);
+  check_in_range(sizes.heads, what + ": option heads", 0, kMaxEmbedDim);
+  check_in_range(sizes.mlp, what + ": option mlp", 0, kMaxFfnHidden);
   ArchConfig arch = find_arch(base);
   if (sizes.depth > 0) arch.depth = sizes.depth;
   if (sizes.embed_dim > 0) arch.embed_dim = sizes.embed_dim;
   if (sizes.heads > 0) arch.heads = sizes.heads;
   if (sizes.mlp > 0) arch.ffn_hidden = sizes.mlp;
-  PIXOOD_CHECK(arch.heads > 0 && arch.embed_dim % arch.heads == 0, "{}: --embed-dim {} is not divisible into {} heads",
+  PIXOOD_CHECK(arch.heads > 0 && arch.embed_dim % arch.heads == 0, "{}: option embed_dim {} is not divisible into {} heads",
                what, arch.embed_dim, arch.heads);
   PIXOOD_CHECK(arch.family != Family::DINOv3 || arch.head_dim() % 4 == 0,
-               "{}: DINOv3 RoPE needs a head dim (--embed-dim / --heads) divisible by 4, got {}", what,
+               "{}: DINOv3 RoPE needs a head dim (option embed_dim / option heads) divisible by 4, got {}", what,
                arch.head_dim());
   if (arch.family == Family::DINOv3) arch.rope_periods = default_rope_periods(arch.rope_base, arch.head_dim());
   validate_arch(arch, what);
@@ -52,15 +52,15 @@ ArchConfig model_arch(const RandomModelSpec& spec) {
 }  // namespace
 
 void check_random_model_spec(const RandomModelSpec& spec) {
-  check_in_range(spec.classes, "random model: --classes", 2, kMaxClasses);
-  check_in_range(spec.prototypes_per_class, "random model: --prototypes", 1, kMaxRandomPrototypes);
-  check_in_range(spec.label, "random model: --size", 1, kMaxModelLabel);
+  check_in_range(spec.classes, "random model: option classes", 2, kMaxClasses);
+  check_in_range(spec.prototypes_per_class, "random model: option prototypes", 1, kMaxRandomPrototypes);
+  check_in_range(spec.label, "random model: option label", 1, kMaxModelLabel);
   check_in_range(spec.np_grid, "random model: N-P grid", 2, 4000);
-  PIXOOD_CHECK(spec.taps.size() <= static_cast<size_t>(kMaxDepth), "random model: --taps: {} taps (at most {})",
+  PIXOOD_CHECK(spec.taps.size() <= static_cast<size_t>(kMaxDepth), "random model: option taps: {} taps (at most {})",
                spec.taps.size(), kMaxDepth);
   const ArchConfig arch = model_arch(spec);
   for (int t : spec.taps) {
-    PIXOOD_CHECK(t >= 0 && t < arch.depth, "random model: --taps: block {} is out of range for a {}-block backbone "
+    PIXOOD_CHECK(t >= 0 && t < arch.depth, "random model: option taps: block {} is out of range for a {}-block backbone "
                  "(0..{})", t, arch.depth, arch.depth - 1);
   }
   // The head: decoder (L·D)² + L·D·C, prototypes C·K·D, all float32.

@@ -102,7 +102,7 @@ std::string bag_folder_log(const std::string& path) {
   if (logs.empty()) return "";
   std::string list;
   for (const std::string& l : logs) list += "\n  " + l;
-  PIXOOD_CHECK(logs.size() == 1, "{} is a rosbag2 bag split into {} MCAP files; detect each with --input FILE:{}", path,
+  PIXOOD_CHECK(logs.size() == 1, "{} is a rosbag2 bag split into {} MCAP files; detect each with option input FILE:{}", path,
                logs.size(), list);
   return logs.front();
 }
@@ -113,17 +113,17 @@ McapDetectResult detect_mcap(Session& session, const McapDetectOptions& options,
                              const std::function<void(const McapFrameResult&)>& on_frame) {
   McapDetectOptions o = options;
   if (const std::string log = bag_folder_log(o.input); !log.empty()) o.input = log;
-  PIXOOD_CHECK(o.every >= 1, "--every: {} is not a positive number", o.every);
-  PIXOOD_CHECK(!o.topics.empty(), "{}: no topic to detect (--topic)", o.input);
+  PIXOOD_CHECK(o.every >= 1, "option every: {} is not a positive number", o.every);
+  PIXOOD_CHECK(!o.topics.empty(), "{}: no topic to detect (option topic)", o.input);
   const auto t0 = std::chrono::steady_clock::now();
   McapReader reader(o.input, {o.keep_going});
   const std::vector<ImageTopic> topics = resolve_topics(reader, o.topics);
   McapDetectResult r;
   r.indexed = reader.indexed();
   const uint64_t log_start = reader.message_start_time();
-  r.start = parse_time_bound(o.start, log_start, log_start, "--start");
-  r.end = parse_time_bound(o.end, log_start, reader.message_end_time(), "--end");
-  PIXOOD_CHECK(r.start <= r.end, "--start {} lies after --end {} (log times {} > {})", o.start, o.end,
+  r.start = parse_time_bound(o.start, log_start, log_start, "option start");
+  r.end = parse_time_bound(o.end, log_start, reader.message_end_time(), "option end");
+  PIXOOD_CHECK(r.start <= r.end, "option start {} lies after option end {} (log times {} > {})", o.start, o.end,
                format_log_time(r.start), format_log_time(r.end));
   McapSelection sel;
   sel.start = r.start, sel.end = r.end, sel.every = o.every;

@@ -16,8 +16,8 @@ namespace {
 ArchConfig spec_arch(const RandomBackboneSpec& a) {
   PIXOOD_CHECK(a.layout == "original" || a.layout == "hf", "random backbone: layout '{}' is neither original nor hf",
                a.layout);
-  check_in_range(static_cast<double>(a.layer_scale), "random backbone: --layer-scale", 0, 1000);
-  check_in_range(static_cast<double>(a.pos_scale), "random backbone: --pos-scale", 0, 1000);
+  check_in_range(static_cast<double>(a.layer_scale), "random backbone: option layer_scale", 0, 1000);
+  check_in_range(static_cast<double>(a.pos_scale), "random backbone: option pos_scale", 0, 1000);
   return random_arch(a.arch, {.depth = a.depth, .embed_dim = a.embed_dim, .heads = a.heads, .mlp = a.mlp},
                      "random backbone");
 }

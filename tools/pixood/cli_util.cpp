@@ -36,16 +36,29 @@ std::string join_ints(const std::vector<int>& values) {
 
 
 std::string cli_words(std::string message) {
-  // Library wording → flag. Each library message that names an option uses the left-hand form.
-  static const std::pair<std::string_view, std::string_view> kFlags[] = {
-      {"option mask_map", "--mask-map"},
-      {"option heads", "--heads"},
+  // The library's words for an option: "option NAME" (NAME the options struct's field: --NAME with '-' for '_'),
+  // and these, whose flags are named otherwise.
+  static const std::pair<std::string_view, std::string_view> kRenamed[] = {
       {"option label", "--size"},
       {"SessionOptions::plans.max_frame_bytes", "--max-frame-mib"},
   };
-  for (const auto& [option, flag] : kFlags)
+  for (const auto& [option, flag] : kRenamed)
     for (size_t at = message.find(option); at != std::string::npos; at = message.find(option, at + flag.size()))
       message.replace(at, option.size(), flag);
+  constexpr std::string_view kOption = "option ";
+  const auto name_char = [](char c) { return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_'; };
+  for (size_t at = message.find(kOption); at != std::string::npos; at = message.find(kOption, at)) {
+    size_t end = at + kOption.size();
+    if (end >= message.size() || message[end] < 'a' || message[end] > 'z') {
+      at = end;
+      continue;
+    }
+    while (end < message.size() && name_char(message[end])) ++end;
+    std::string flag = "--" + message.substr(at + kOption.size(), end - at - kOption.size());
+    std::replace(flag.begin(), flag.end(), '_', '-');
+    message.replace(at, end - at, flag);
+    at += flag.size();
+  }
   return message;
 }
 

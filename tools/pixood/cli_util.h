@@ -56,8 +56,9 @@ CLI::Option* add_enum_option(CLI::App* cmd, const std::string& flag, E& target, 
       ->option_text(bar);
 }
 
-// A library error's message in the CLI's words: the library names its options ("option mask_map",
-// "SessionOptions::plans.max_frame_bytes"), the CLI the flags that set them ("--mask-map", "--max-frame-mib").
+// A library error's message in the CLI's words: the library names its options ("option mask_map", "option label",
+// "SessionOptions::plans.max_frame_bytes"), the CLI the flags that set them ("--mask-map", "--size",
+// "--max-frame-mib"). docs/errors.md's rows check the result.
 std::string cli_words(std::string message);
 
 // The names of an enum's values (name()), for CLI11's IsMember checks.
