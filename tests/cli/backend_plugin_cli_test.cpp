@@ -30,8 +30,8 @@ TEST(BackendPluginCli, APluginBackendIsChosenByItsRegisteredName) {
   EXPECT_FALSE(a.empty());
   EXPECT_EQ(a, test::read_file(tmp / "ref" / "a.anomaly.npy"));
 
-  const test::CliResult listed = test::run_cli({"backends"}, {plugin});
-  EXPECT_THAT(listed.out, HasSubstr("ref-alias"));
+  const test::CliResult help = test::run_cli({"detect", "--help"}, {plugin});
+  EXPECT_THAT(help.out, HasSubstr("--backend ref|cpu|ref-alias"));
 
   // Not loaded: not a backend of this run.
   const test::CliResult absent = test::run_cli(detect("ref-alias", "absent"));
