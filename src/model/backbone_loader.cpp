@@ -62,7 +62,7 @@ HeadsFrom resolve_heads(const DetectedShape& s, const ArchConfig& named_or_defau
   HeadsFrom h;
   int v = 0;
   if (options.heads > 0) {
-    h = {options.heads, options.heads_source.empty() ? std::string("--heads") : options.heads_source};
+    h = {options.heads, options.heads_source.empty() ? std::string("option heads") : options.heads_source};
   } else if (read_config(cfg, "num_attention_heads", v, "config.json beside " + path)) {
     h = {v, "num_attention_heads in config.json beside it"};
   } else if (read_config(recorded, "num_attention_heads", v,

@@ -13,7 +13,7 @@ namespace pixood {
 struct BackboneLoadOptions {
   std::string arch;        // torch-hub name (dinov2_vits14, ...); empty: from the file
   int heads = 0;           // 0: from the file (config.json beside it, its metadata, DINOv3 RoPE periods, a named arch)
-  std::string heads_source;  // what `heads` came from, for messages ("" = --heads)
+  std::string heads_source;  // what `heads` came from, for messages ("" = option heads, the caller's)
   std::optional<PosInterp> pos_interp;  // DINOv2 override; unset: the file's reference
   bool sibling_config = true;  // read config.json beside the checkpoint (off for embedded tensors)
 };

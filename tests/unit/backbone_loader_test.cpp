@@ -204,7 +204,7 @@ TEST(BackboneHeads, Dinov3PeriodsGiveTheHeadWidth) {
   BackboneLoadOptions o;
   o.heads = 4;
   test::expect_error([&] { load_backbone(path, o); },
-                     "4 heads (from --heads) give a head width of 24, but rope_embed.periods has 12 values, a head "
+                     "4 heads (from option heads) give a head width of 24, but rope_embed.periods has 12 values, a head "
                      "width of 48 (2 heads)");
 }
 
@@ -264,7 +264,7 @@ TEST(BackboneArch, ImpossibleShapesAreRefusedAtLoad) {
   BackboneLoadOptions three;
   three.heads = 3;
   test::expect_error([&] { load_backbone_tensors(good, "bb", "safetensors", three); },
-                     "bb: width 32 is not divisible into 3 heads (from --heads)");
+                     "bb: width 32 is not divisible into 3 heads (from option heads)");
 }
 
 TEST(BackboneArch, ValidateArchBoundsEverySize) {

@@ -297,10 +297,10 @@ TEST_F(FitModelTest, RefusesBadInput) {
   expect_fit_error([&] { fit_model(ok, nullptr, o); }, "cannot create the feature cache folder");
   o = options("e.pixood");
   o.eval_classes = "road,lava";
-  expect_fit_error([&] { fit_model(ok, nullptr, o); }, "--eval-classes");
+  expect_fit_error([&] { fit_model(ok, nullptr, o); }, "option eval_classes");
   o = options("e.pixood");
   o.taps = {0, 5};
-  expect_fit_error([&] { fit_model(ok, nullptr, o); }, "--taps: block 5 is out of range");
+  expect_fit_error([&] { fit_model(ok, nullptr, o); }, "option taps: block 5 is out of range");
   const MemoryDataset other({"a", "b", "c"}, {scene(2)}, "o");
   expect_fit_error([&] { fit_model(ok, &other, options("e.pixood")); }, "validation dataset's classes differ");
 }

@@ -235,7 +235,7 @@ TEST(ModelValues, EmbeddedBackboneTapsMustExist) {
   s.prototypes_per_class = 2;
   s.np_grid = 40;
   s.taps = {3};
-  test::expect_error([&] { check_random_model_spec(s); }, "--taps: block 3 is out of range for a 2-block backbone");
+  test::expect_error([&] { check_random_model_spec(s); }, "option taps: block 3 is out of range for a 2-block backbone");
   s.taps = {1};
   PixoodFile m = make_random_model(s);
   m.backbone.taps = {3};

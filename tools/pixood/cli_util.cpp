@@ -12,7 +12,6 @@
 #include <cstring>
 #include <map>
 #include <string_view>
-#include <utility>
 
 #include "pixood/runtime.h"
 
@@ -36,26 +35,25 @@ std::string join_ints(const std::vector<int>& values) {
 
 
 std::string cli_words(std::string message) {
-  // The library's words for an option: "option NAME" (NAME the options struct's field: --NAME with '-' for '_'),
-  // and these, whose flags are named otherwise.
-  static const std::pair<std::string_view, std::string_view> kRenamed[] = {
-      {"option label", "--size"},
-      {"SessionOptions::plans.max_frame_bytes", "--max-frame-mib"},
-  };
-  for (const auto& [option, flag] : kRenamed)
-    for (size_t at = message.find(option); at != std::string::npos; at = message.find(option, at + flag.size()))
-      message.replace(at, option.size(), flag);
-  constexpr std::string_view kOption = "option ";
+  // The library's words for an option: "option NAME", NAME the options struct's field (--NAME, '_' → '-', unless
+  // renamed here), and SessionOptions' frame budget, which the CLI takes in MiB.
+  static const std::map<std::string, std::string, std::less<>> kRenamed = {{"label", "--size"}};
+  constexpr std::string_view kBudget = "SessionOptions::plans.max_frame_bytes", kOption = "option ";
+  for (size_t at = message.find(kBudget); at != std::string::npos; at = message.find(kBudget, at))
+    message.replace(at, kBudget.size(), "--max-frame-mib");
   const auto name_char = [](char c) { return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_'; };
   for (size_t at = message.find(kOption); at != std::string::npos; at = message.find(kOption, at)) {
-    size_t end = at + kOption.size();
-    if (end >= message.size() || message[end] < 'a' || message[end] > 'z') {
-      at = end;
+    const size_t begin = at + kOption.size();
+    size_t end = begin;
+    while (end < message.size() && name_char(message[end])) ++end;
+    if (end == begin || !(message[begin] >= 'a' && message[begin] <= 'z')) {
+      at = begin;
       continue;
     }
-    while (end < message.size() && name_char(message[end])) ++end;
-    std::string flag = "--" + message.substr(at + kOption.size(), end - at - kOption.size());
-    std::replace(flag.begin(), flag.end(), '_', '-');
+    const std::string option = message.substr(begin, end - begin);
+    const auto renamed = kRenamed.find(option);
+    std::string flag = renamed != kRenamed.end() ? renamed->second : "--" + option;
+    if (renamed == kRenamed.end()) std::replace(flag.begin(), flag.end(), '_', '-');
     message.replace(at, end - at, flag);
     at += flag.size();
   }
