@@ -31,8 +31,8 @@ PyObject* g_argument_error = nullptr;
 
 nb::dict backbone_info(const BackboneInfo& b) {
   nb::dict d;
-  d["arch"] = b.arch, d["family"] = name(b.family), d["format"] = b.format, d["layout"] = b.layout;
-  d["pos_interp"] = b.pos_interp ? name(*b.pos_interp) : "rope", d["embed_dim"] = b.embed_dim, d["depth"] = b.depth, d["heads"] = b.heads;
+  d["arch"] = b.arch, d["family"] = std::string(name(b.family)), d["format"] = b.format, d["layout"] = b.layout;
+  d["pos_interp"] = std::string(b.pos_interp ? name(*b.pos_interp) : "rope"), d["embed_dim"] = b.embed_dim, d["depth"] = b.depth, d["heads"] = b.heads;
   d["patch"] = b.patch, d["registers"] = b.registers, d["ln_eps"] = b.ln_eps;
   return d;
 }
@@ -40,7 +40,7 @@ nb::dict backbone_info(const BackboneInfo& b) {
 nb::dict model_info(const ModelInfo& i) {
   nb::dict d;
   d["path"] = i.path, d["classes"] = i.classes, d["eval_classes"] = i.eval_classes, d["taps"] = i.taps;
-  d["label"] = i.label, d["rounding"] = name(i.rounding), d["threshold"] = i.threshold;
+  d["label"] = i.label, d["rounding"] = std::string(name(i.rounding)), d["threshold"] = i.threshold;
   d["eval_scale_factor"] = i.eval_scale_factor, d["backbone"] = backbone_info(i.backbone);
   return d;
 }
