@@ -50,7 +50,8 @@ void layer_norm(benchmark::State& state) {
   const auto w = normal_floats(static_cast<size_t>(d), 7);
   std::vector<float> y(x.size());
   for (auto _ : state) {
-    be->layer_norm(*ctx, x.data(), n, d, w.data(), w.data(), 1e-6f, y.data(), d);
+    be->layer_norm(*ctx, {.x = x.data(), .rows = n, .dim = d, .weight = w.data(), .bias = w.data(), .eps = 1e-6f,
+                          .y = y.data(), .y_stride = d});
     benchmark::DoNotOptimize(y.data());
   }
 }
@@ -68,7 +69,7 @@ void prototypes(benchmark::State& state, BackendKind backend_name, Precision pre
   const auto e = normal_floats(static_cast<size_t>(rows * dim), 99);
   std::vector<float> out(static_cast<size_t>(rows * classes));
   for (auto _ : state) {
-    be->min_sq_distance(*ctx, *pp, e.data(), rows, dim, out.data());
+    be->min_sq_distance(*ctx, *pp, {.e = e.data(), .rows = rows, .e_stride = dim, .out = out.data()});
     benchmark::DoNotOptimize(out.data());
   }
   state.counters["GFLOP/s"] = benchmark::Counter(2e-9 * static_cast<double>(rows * classes * k * dim),

@@ -139,6 +139,103 @@ struct PatchGrid {
   int64_t patches() const { return static_cast<int64_t>(height) * width; }
 };
 
+// The arguments of the kernels below that take more than a few: shapes and buffers by name, so that a call reads
+// as what it passes (designated initialisers). Pointers are the backend's memory unless stated otherwise; a stride
+// of 0 means packed rows (the row length).
+
+// Backend::preprocess: the caller's image (host memory) → out [3, h, w]: to float, resized and normalised.
+struct PreprocessArgs {
+  ImageView image;
+  Resampler* resize = nullptr;  // null when the size is unchanged: a copy
+  Normalization norm;
+  float* staging = nullptr;     // [3, H, W] floats for an RGB8 image
+  float* out = nullptr;         // [3, h, w]
+};
+
+// Backend::patch_embed: input [3, H, W] → tokens [P, D] = im2col(input) · Wᵀ + b, P = grid.patches(); a DINOv3
+// remainder at the bottom/right is skipped.
+struct PatchEmbedArgs {
+  const float* input = nullptr;
+  int height = 0, width = 0;  // H, W of input
+  int patch = 0;              // p
+  PatchGrid grid;
+  float* patches = nullptr;   // [P, 3·p·p] scratch
+  float* tokens = nullptr;    // [P, D]
+};
+
+// Backend::embed_tokens: x [prefix + P, D], prefix = 1 + registers: row 0 = cls (+ pos_cls), rows 1..registers =
+// the register tokens, rows prefix.. += pos_patch.
+struct EmbedTokensArgs {
+  float* x = nullptr;
+  int64_t dim = 0;                  // D
+  const float* cls = nullptr;       // [D]
+  const float* pos_cls = nullptr;   // [D]; null: no position embedding (DINOv3)
+  const float* registers = nullptr; // [registers, D]
+  int64_t num_registers = 0;
+  const float* pos_patch = nullptr; // [P, D]; null: no position embedding (DINOv3)
+  int64_t patches = 0;              // P
+};
+
+// Backend::layer_norm: row-wise LayerNorm (biased variance), y = (x − μ)/√(σ² + eps)·w + b.
+struct LayerNormArgs {
+  const float* x = nullptr;  // [M, D] contiguous
+  int64_t rows = 0, dim = 0;
+  const float* weight = nullptr;  // [D]
+  const float* bias = nullptr;    // [D]
+  float eps = 1e-6f;
+  float* y = nullptr;       // row m at y + m·y_stride; may alias x when packed
+  int64_t y_stride = 0;     // ≥ D (0: D)
+  int64_t y_pitch() const { return y_stride > 0 ? y_stride : dim; }
+};
+
+// Backend::resample_rows: bilinear resampling of row-layout data, in [h·w, C] → out [h'·w', C].
+struct ResampleRowsArgs {
+  const float* in = nullptr;  // row p at in + p·in_stride
+  int64_t in_stride = 0;      // ≥ C (0: C)
+  int64_t channels = 0;       // C
+  float* out = nullptr;
+  float* planes = nullptr;    // C·(h·w + h'·w') floats of scratch
+  int64_t in_pitch() const { return in_stride > 0 ? in_stride : channels; }
+};
+
+// Backend::min_sq_distance: e [P, D] → out [P, C] = min over class c's prototypes μ of ‖e − μ‖², clamped at 0.
+// Never holds a P × ΣK matrix.
+struct MinSqDistanceArgs {
+  const float* e = nullptr;  // row p at e + p·e_stride
+  int64_t rows = 0;          // P
+  int64_t e_stride = 0;      // ≥ D (0: D, the prototypes' dimension)
+  float* out = nullptr;
+  int64_t e_pitch(int64_t dim) const { return e_stride > 0 ? e_stride : dim; }
+};
+
+// Backend::np_score: logits, sims, scores [patches, C]: scores = F_c(r_c(logit, sim)) in the chosen variant.
+struct NpScoreArgs {
+  Scoring variant = Scoring::Exact;
+  const float* logits = nullptr;
+  const float* sims = nullptr;
+  int64_t patches = 0;
+  float* scores = nullptr;
+};
+
+// Backend::upsample_anomaly: scores [h·w, C] → anomaly [H, W] = 1 − max over `classes` of the bilinearly upsampled
+// scores.
+struct UpsampleAnomalyArgs {
+  const float* scores = nullptr;
+  int num_classes = 0;              // C
+  std::span<const int> classes;     // host memory, each in 0..C−1
+  float* anomaly = nullptr;
+  float* per_class = nullptr;       // [classes.size(), H, W]; null: not wanted
+  float* scratch = nullptr;         // classes.size()·h·W floats
+};
+
+// Backend::class_map: logits [h·w, C] → out [H, W]: arg-max per patch, nearest-neighbour upsampled.
+struct ClassMapArgs {
+  const float* logits = nullptr;
+  int num_classes = 0;           // C ≤ 256
+  uint8_t* out = nullptr;
+  uint8_t* scratch = nullptr;    // h·w bytes
+};
+
 // The kernels of the interface, for Backend::supports(kernel, precision).
 enum class Kernel : int {
   Preprocess, PatchEmbed, EmbedTokens, Linear, LayerNorm, Attention, Swiglu, ResampleRows, MinSqDistance,
@@ -177,52 +274,29 @@ class Backend {
   // Validates the model (throws naming the class at fault).
   std::unique_ptr<PreparedScorer> prepare_scorer(const NpParams& model);
 
-  // --- kernels: every pointer is this backend's memory unless stated otherwise ---
-  // The caller's image (host memory) → out [3, h, w]: to float, resized (`resize`, null when the size is
-  // unchanged: a copy) and normalised. `staging` holds [3, H, W] floats for an RGB8 image.
-  virtual void preprocess(ExecContext& ctx, const ImageView& image, Resampler* resize, const Normalization& norm,
-                          float* staging, float* out) = 0;
-  // input [3, H, W] → tokens [P, D] = im2col(input) · Wᵀ + b, `patches` [P, 3·p·p] scratch; a DINOv3 remainder
-  // at the bottom/right is skipped.
-  virtual void patch_embed(ExecContext& ctx, const PreparedLinear& proj, const float* input, int height, int width,
-                           int patch, PatchGrid grid, float* patches, float* tokens) = 0;
-  // x [prefix + P, D]: row 0 = cls (+ pos_cls), rows 1..registers = the register tokens, rows prefix.. +=
-  // pos_patch [P, D]. pos_cls / pos_patch null: no position embedding (DINOv3).
-  virtual void embed_tokens(ExecContext& ctx, float* x, int64_t dim, const float* cls, const float* pos_cls,
-                            const float* registers, int64_t num_registers, const float* pos_patch,
-                            int64_t patches) = 0;
+  // --- kernels: every pointer is this backend's memory unless stated otherwise; the arguments: the structs above ---
+  virtual void preprocess(ExecContext& ctx, const PreprocessArgs& args) = 0;
+  virtual void patch_embed(ExecContext& ctx, const PreparedLinear& proj, const PatchEmbedArgs& args) = 0;
+  virtual void embed_tokens(ExecContext& ctx, const EmbedTokensArgs& args) = 0;
   // x [M, K] f32 → y [M, N] f32, with the epilogue.
   virtual void linear(ExecContext& ctx, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
                       const Epilogue& epilogue) = 0;
-  // Row-wise LayerNorm (biased variance): y = (x − μ)/√(σ² + eps)·w + b; x [M, D] contiguous, row m of y at
-  // y + m·y_stride (y_stride ≥ D; y may alias x when y_stride = D).
-  virtual void layer_norm(ExecContext& ctx, const float* x, int64_t rows, int64_t dim, const float* weight,
-                          const float* bias, float eps, float* y, int64_t y_stride) = 0;
+  virtual void layer_norm(ExecContext& ctx, const LayerNormArgs& args) = 0;
   // qkv [N, 3·H·d] (q | k | v, each head-major) → out [N, H·d]: softmax(q·kᵀ/√d)·v per head.
   virtual void attention(ExecContext& ctx, const float* qkv, const AttentionShape& shape, float* out) = 0;
   // SwiGLU gate: x12 [M, 2H] → out [M, H] = silu(x12[:, :H]) ⊙ x12[:, H:].
   virtual void swiglu(ExecContext& ctx, const float* x12, int64_t rows, int64_t hidden, float* out) = 0;
-  // Bilinear resampling of row-layout data: in [h·w, C] (row p at in + p·in_stride) → out [h'·w', C] with
-  // resample's grid geometry; `planes` holds C·(h·w + h'·w') floats of scratch.
-  virtual void resample_rows(ExecContext& ctx, Resampler& resample, const float* in, int64_t in_stride,
-                             int64_t channels, float* out, float* planes) = 0;
-  // e [P, D] (row p at e + p·e_stride) → out [P, C]: min over class c's prototypes of ‖e − μ‖², clamped at 0.
-  // Never holds a P × ΣK matrix.
-  virtual void min_sq_distance(ExecContext& ctx, const PreparedPrototypes& prototypes, const float* e,
-                               int64_t rows, int64_t e_stride, float* out) = 0;
+  // Bilinear resampling with `resample`'s grid geometry.
+  virtual void resample_rows(ExecContext& ctx, Resampler& resample, const ResampleRowsArgs& args) = 0;
+  // Min over each class's `prototypes` of the squared distance.
+  virtual void min_sq_distance(ExecContext& ctx, const PreparedPrototypes& prototypes,
+                               const MinSqDistanceArgs& args) = 0;
   // sims[i] = 1 / (1 + slope · √d2[i]).
   virtual void similarity(ExecContext& ctx, const float* d2, int64_t n, float slope, float* sims) = 0;
-  // logits, sims, scores [patches, C]: scores = F_c(r_c(logit, sim)) in the chosen variant.
-  virtual void np_score(ExecContext& ctx, const PreparedScorer& scorer, Scoring variant, const float* logits,
-                        const float* sims, int64_t patches, float* scores) = 0;
-  // scores [h·w, C] → anomaly [H, W] = 1 − max over `classes` (host list) of the bilinearly upsampled scores;
-  // per_class (null = not wanted) [classes.size(), H, W]; `scratch` holds classes.size()·h·W floats.
-  virtual void upsample_anomaly(ExecContext& ctx, const UpsampleTables& tables, const float* scores,
-                                int num_classes, std::span<const int> classes, float* anomaly, float* per_class,
-                                float* scratch) = 0;
-  // logits [h·w, C] → out [H, W]: arg-max per patch, nearest-neighbour upsampled; `scratch` holds h·w bytes.
-  virtual void class_map(ExecContext& ctx, const UpsampleTables& tables, const float* logits, int num_classes,
-                         uint8_t* out, uint8_t* scratch) = 0;
+  virtual void np_score(ExecContext& ctx, const PreparedScorer& scorer, const NpScoreArgs& args) = 0;
+  // Both upsample with `tables`' geometry (the grid h × w → the image H × W).
+  virtual void upsample_anomaly(ExecContext& ctx, const UpsampleTables& tables, const UpsampleAnomalyArgs& args) = 0;
+  virtual void class_map(ExecContext& ctx, const UpsampleTables& tables, const ClassMapArgs& args) = 0;
 
   // --- coarse entry points ---
   // The whole backbone: patch embedding, positions or RoPE, the blocks, the tapped final norms. The default is

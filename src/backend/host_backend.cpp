@@ -71,15 +71,15 @@ void HostBackend::download(void* dst, const Buffer& src, size_t src_offset, size
 
 std::unique_ptr<ExecContext> HostBackend::make_context() { return std::make_unique<ExecContext>(); }
 
-void HostBackend::preprocess(ExecContext&, const ImageView& image, Resampler* resize, const Normalization& norm,
-                             float* staging, float* out) {
-  preprocess_into(image, resize, norm.mean, norm.std, staging, out);
+void HostBackend::preprocess(ExecContext&, const PreprocessArgs& a) {
+  preprocess_into(a.image, a.resize, a.norm.mean, a.norm.std, a.staging, a.out);
 }
 
-void HostBackend::patch_embed(ExecContext& ctx, const PreparedLinear& proj, const float* input, int height, int width,
-                              int patch, PatchGrid grid, float* patches, float* tokens) {
-  const int p = patch, gw = grid.width;
-  const int64_t P = grid.patches(), row = 3LL * p * p;
+void HostBackend::patch_embed(ExecContext& ctx, const PreparedLinear& proj, const PatchEmbedArgs& a) {
+  const int p = a.patch, gw = a.grid.width, height = a.height, width = a.width;
+  const int64_t P = a.grid.patches(), row = 3LL * p * p;
+  const float* input = a.input;
+  float* patches = a.patches;
   // im2col in the conv weight's (channel, ky, kx) order.
   parallel_blocks(P, block_size_for(P, 16), [&](int64_t lo, int64_t hi) {
     for (int64_t t = lo; t < hi; ++t) {
@@ -93,12 +93,13 @@ void HostBackend::patch_embed(ExecContext& ctx, const PreparedLinear& proj, cons
       }
     }
   });
-  linear(ctx, proj, patches, P, tokens, Epilogue{});
+  linear(ctx, proj, patches, P, a.tokens, Epilogue{});
 }
 
-void HostBackend::embed_tokens(ExecContext&, float* x, int64_t dim, const float* cls, const float* pos_cls,
-                               const float* registers, int64_t num_registers, const float* pos_patch,
-                               int64_t patches) {
+void HostBackend::embed_tokens(ExecContext&, const EmbedTokensArgs& a) {
+  float* x = a.x;
+  const int64_t dim = a.dim, num_registers = a.num_registers, patches = a.patches;
+  const float *cls = a.cls, *pos_cls = a.pos_cls, *registers = a.registers, *pos_patch = a.pos_patch;
   std::copy(cls, cls + dim, x);
   if (pos_cls) {
     for (int64_t i = 0; i < dim; ++i) x[i] += pos_cls[i];
@@ -112,8 +113,10 @@ void HostBackend::embed_tokens(ExecContext&, float* x, int64_t dim, const float*
   if (num_registers) std::copy(registers, registers + num_registers * dim, x + dim);
 }
 
-void HostBackend::resample_rows(ExecContext&, Resampler& resample, const float* in, int64_t in_stride,
-                                int64_t channels, float* out, float* planes) {
+void HostBackend::resample_rows(ExecContext&, Resampler& resample, const ResampleRowsArgs& a) {
+  const float* in = a.in;
+  const int64_t channels = a.channels, in_stride = a.in_pitch();
+  float *out = a.out, *planes = a.planes;
   const PlanarDims i = resample.input(), o = resample.output();
   PIXOOD_CHECK(i.channels == channels, "resample_rows: {} channels, the resampler has {}", channels, i.channels);
   const int64_t P = static_cast<int64_t>(i.height) * i.width, Po = static_cast<int64_t>(o.height) * o.width;

@@ -13,14 +13,10 @@ class HostBackend : public Backend {
   void upload(Buffer& dst, size_t dst_offset, const void* src, size_t bytes) override;
   void download(void* dst, const Buffer& src, size_t src_offset, size_t bytes) override;
 
-  void preprocess(ExecContext& ctx, const ImageView& image, Resampler* resize, const Normalization& norm,
-                  float* staging, float* out) override;
-  void patch_embed(ExecContext& ctx, const PreparedLinear& proj, const float* input, int height, int width, int patch,
-                   PatchGrid grid, float* patches, float* tokens) override;
-  void embed_tokens(ExecContext& ctx, float* x, int64_t dim, const float* cls, const float* pos_cls,
-                    const float* registers, int64_t num_registers, const float* pos_patch, int64_t patches) override;
-  void resample_rows(ExecContext& ctx, Resampler& resample, const float* in, int64_t in_stride, int64_t channels,
-                     float* out, float* planes) override;
+  void preprocess(ExecContext& ctx, const PreprocessArgs& args) override;
+  void patch_embed(ExecContext& ctx, const PreparedLinear& proj, const PatchEmbedArgs& args) override;
+  void embed_tokens(ExecContext& ctx, const EmbedTokensArgs& args) override;
+  void resample_rows(ExecContext& ctx, Resampler& resample, const ResampleRowsArgs& args) override;
   void similarity(ExecContext& ctx, const float* d2, int64_t n, float slope, float* sims) override;
 
  protected:

@@ -123,7 +123,7 @@ void BaselinePipeline::run_impl(const Image& img, std::vector<float>& anomaly, S
   }
   const int64_t Ph = static_cast<int64_t>(head_h) * head_w;
   std::vector<float> sims(static_cast<size_t>(Ph * C));  // [Ph, C]
-  d.backend->min_sq_distance(*d.ctx, *d.prototypes, e.data(), Ph, D, sims.data());
+  d.backend->min_sq_distance(*d.ctx, *d.prototypes, {.e = e.data(), .rows = Ph, .e_stride = D, .out = sims.data()});
   const float slope = static_cast<float>(m.sim_slope);  // in float, as the Detector
   for (float& v : sims) v = 1.0f / (1.0f + slope * std::sqrt(v));
   times.prototypes_ms = ms_since(t);
@@ -137,8 +137,9 @@ void BaselinePipeline::run_impl(const Image& img, std::vector<float>& anomaly, S
     const UpsampleTables up = make_upsample_tables(head_h, head_w, img.height, img.width);
     anomaly.resize(static_cast<size_t>(img.width) * static_cast<size_t>(img.height));
     std::vector<float> horizontal(d.classes.size() * static_cast<size_t>(head_h) * static_cast<size_t>(img.width));
-    d.backend->upsample_anomaly(*d.ctx, up, scores.data(), static_cast<int>(C), d.classes, anomaly.data(), nullptr,
-                                horizontal.data());
+    d.backend->upsample_anomaly(*d.ctx, up, {.scores = scores.data(), .num_classes = static_cast<int>(C),
+                                             .classes = d.classes, .anomaly = anomaly.data(),
+                                             .scratch = horizontal.data()});
   }
   times.upsample_ms = ms_since(t);
   if (keep) {

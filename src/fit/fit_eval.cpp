@@ -59,7 +59,8 @@ void FittedHead::upsample(const float* scores, int grid_h, int grid_w, int heigh
   const UpsampleTables t = make_upsample_tables(grid_h, grid_w, height, width);
   anomaly.resize(static_cast<size_t>(height) * static_cast<size_t>(width));
   horizontal_.resize(classes.size() * static_cast<size_t>(grid_h) * static_cast<size_t>(width));
-  backend_->upsample_anomaly(*ctx_, t, scores, classes_, classes, anomaly.data(), nullptr, horizontal_.data());
+  backend_->upsample_anomaly(*ctx_, t, {.scores = scores, .num_classes = classes_, .classes = classes,
+                                        .anomaly = anomaly.data(), .scratch = horizontal_.data()});
 }
 
 UnitHistogram::UnitHistogram() : bins_(size_t{1} << kHistogramBits, 0) {}

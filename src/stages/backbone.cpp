@@ -102,10 +102,13 @@ void backbone_forward(Backend& backend, ExecContext& ctx, const PreparedBackbone
   float* x = c.x.floats();
   for (int64_t f = 0; f < F; ++f) {
     const int64_t patch_row = 3LL * a.patch * a.patch;
-    backend.patch_embed(ctx, *m.patch_embed, input + f * 3 * c.height * c.width, c.height, c.width, a.patch, c.grid,
-                        c.patches.floats() + f * P * patch_row, x + (f * N + prefix) * D);
-    backend.embed_tokens(ctx, x + f * N * D, D, m.cls.floats(), m.pos_cls.floats(), m.registers.floats(), a.registers,
-                         c.pos_patch.floats(), P);
+    backend.patch_embed(ctx, *m.patch_embed,
+                        {.input = input + f * 3 * c.height * c.width, .height = c.height, .width = c.width,
+                         .patch = a.patch, .grid = c.grid, .patches = c.patches.floats() + f * P * patch_row,
+                         .tokens = x + (f * N + prefix) * D});
+    backend.embed_tokens(ctx, {.x = x + f * N * D, .dim = D, .cls = m.cls.floats(), .pos_cls = m.pos_cls.floats(),
+                               .registers = m.registers.floats(), .num_registers = a.registers,
+                               .pos_patch = c.pos_patch.floats(), .patches = P});
   }
   AttentionShape shape;
   shape.tokens = N;
@@ -120,12 +123,14 @@ void backbone_forward(Backend& backend, ExecContext& ctx, const PreparedBackbone
   float* h = c.h.floats();
   for (int i = 0; i <= last; ++i) {
     const PreparedBackbone::Block& b = m.blocks[static_cast<size_t>(i)];
-    backend.layer_norm(ctx, x, rows, D, b.norm1_w.floats(), b.norm1_b.floats(), a.ln_eps, h, D);
+    backend.layer_norm(ctx, {.x = x, .rows = rows, .dim = D, .weight = b.norm1_w.floats(), .bias = b.norm1_b.floats(),
+                             .eps = a.ln_eps, .y = h, .y_stride = D});
     backend.linear(ctx, *b.qkv, h, rows, c.qkv.floats(), Epilogue{});
     for (int64_t f = 0; f < F; ++f)
       backend.attention(ctx, c.qkv.floats() + f * N * 3 * D, shape, c.attn.floats() + f * N * D);
     backend.linear(ctx, *b.proj, c.attn.floats(), rows, x, Epilogue{Epilogue::Kind::ScaledResidual, b.ls1.floats()});
-    backend.layer_norm(ctx, x, rows, D, b.norm2_w.floats(), b.norm2_b.floats(), a.ln_eps, h, D);
+    backend.layer_norm(ctx, {.x = x, .rows = rows, .dim = D, .weight = b.norm2_w.floats(), .bias = b.norm2_b.floats(),
+                             .eps = a.ln_eps, .y = h, .y_stride = D});
     const float* hidden = c.ffn.floats();
     if (a.ffn == FfnKind::Mlp) {
       backend.linear(ctx, *b.fc1, h, rows, c.ffn.floats(), Epilogue{Epilogue::Kind::Gelu});
@@ -142,8 +147,9 @@ void backbone_forward(Backend& backend, ExecContext& ctx, const PreparedBackbone
         float* frame_out = out + f * L * P * D;
         float* dst = layout == TapLayout::Stacked ? frame_out + static_cast<int64_t>(l) * P * D
                                                   : frame_out + static_cast<int64_t>(l) * D;
-        backend.layer_norm(ctx, x + (f * N + prefix) * D, P, D, m.norm_w.floats(), m.norm_b.floats(), a.ln_eps, dst,
-                           layout == TapLayout::Stacked ? D : L * D);
+        backend.layer_norm(ctx, {.x = x + (f * N + prefix) * D, .rows = P, .dim = D, .weight = m.norm_w.floats(),
+                                 .bias = m.norm_b.floats(), .eps = a.ln_eps, .y = dst,
+                                 .y_stride = layout == TapLayout::Stacked ? D : L * D});
       }
     }
   }

@@ -247,7 +247,8 @@ void run_frame(const PreparedNetwork& m, const FrameSpec& spec, FramePlan& p, co
   p.head.class_map = !spec.class_map ? nullptr : host ? out.class_map.data() : p.class_map.as<uint8_t>();
   ctx.begin_frame();
   b.run_captured(ctx, [&] {
-    b.preprocess(ctx, image, p.resize.get(), spec.norm, p.staging.floats(), p.input.floats());
+    b.preprocess(ctx, {.image = image, .resize = p.resize.get(), .norm = spec.norm, .staging = p.staging.floats(),
+                       .out = p.input.floats()});
     ctx.mark(StageId::Preprocess);
     b.run_backbone(ctx, *m.backbone, p.backbone, p.input.floats(), spec.taps, p.features.floats(), TapLayout::Interleaved);
     ctx.mark(StageId::Backbone);

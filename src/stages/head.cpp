@@ -42,11 +42,15 @@ void head_forward(Backend& backend, ExecContext& ctx, const PreparedHead& m, Hea
   const PrototypeOutput head =
       prototypes_forward(backend, ctx, m.prototypes, p.prototypes, features + (L - 1) * D, L * D, p.logits.floats());
   ctx.mark(StageId::Prototypes);
-  backend.np_score(ctx, *m.scorer, p.variant, head.logits, head.sims, p.prototypes.head_patches(), p.scores.floats());
+  backend.np_score(ctx, *m.scorer, {.variant = p.variant, .logits = head.logits, .sims = head.sims,
+                                     .patches = p.prototypes.head_patches(), .scores = p.scores.floats()});
   ctx.mark(StageId::Scoring);
-  backend.upsample_anomaly(ctx, p.upsample, p.scores.floats(), C, p.classes, p.anomaly, p.class_scores,
-                           p.horizontal.floats());
-  if (p.class_map) backend.class_map(ctx, p.upsample, head.logits, C, p.class_map, p.argmax.as<uint8_t>());
+  backend.upsample_anomaly(ctx, p.upsample, {.scores = p.scores.floats(), .num_classes = C, .classes = p.classes,
+                                             .anomaly = p.anomaly, .per_class = p.class_scores,
+                                             .scratch = p.horizontal.floats()});
+  if (p.class_map)
+    backend.class_map(ctx, p.upsample, {.logits = head.logits, .num_classes = C, .out = p.class_map,
+                                        .scratch = p.argmax.as<uint8_t>()});
   ctx.mark(StageId::Upsample);
 }
 

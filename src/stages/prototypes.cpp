@@ -51,13 +51,15 @@ PrototypeOutput prototypes_forward(Backend& backend, ExecContext& ctx, const Pre
   const int64_t Po = p.head_patches(), C = m.classes;
   PrototypeOutput out{logits, p.sims.floats()};
   if (m.scale > 1) {
-    backend.resample_rows(ctx, *p.feature_up, e, e_stride, m.dim, p.features.floats(), p.planes.floats());
-    backend.resample_rows(ctx, *p.logit_up, logits, C, C, p.logits.floats(), p.planes.floats());
+    backend.resample_rows(ctx, *p.feature_up, {.in = e, .in_stride = e_stride, .channels = m.dim,
+                                               .out = p.features.floats(), .planes = p.planes.floats()});
+    backend.resample_rows(ctx, *p.logit_up, {.in = logits, .in_stride = C, .channels = C, .out = p.logits.floats(),
+                                             .planes = p.planes.floats()});
     e = p.features.floats();
     e_stride = m.dim;
     out.logits = p.logits.floats();
   }
-  backend.min_sq_distance(ctx, *m.prepared, e, Po, e_stride, p.d2.floats());
+  backend.min_sq_distance(ctx, *m.prepared, {.e = e, .rows = Po, .e_stride = e_stride, .out = p.d2.floats()});
   backend.similarity(ctx, p.d2.floats(), Po * C, m.slope, p.sims.floats());
   return out;
 }

@@ -64,7 +64,8 @@ TEST_P(ForeignObjects, AnotherBackendsPreparedWeightsAndContextAreRefused) {
   test::expect_error([&] { self_->linear(*ctx, *foreign, x.get(), 2, y.get(), Epilogue{}); }, by);
   const std::vector<Tensor> classes = {Tensor::from_f32({2, 8}, std::vector<float>(16, 0.25f))};
   const std::unique_ptr<PreparedPrototypes> protos = other_->prepare_prototypes(classes, p);
-  test::expect_error([&] { self_->min_sq_distance(*ctx, *protos, x.get(), 2, 8, y.get()); }, by);
+  test::expect_error(
+      [&] { self_->min_sq_distance(*ctx, *protos, {.e = x.get(), .rows = 2, .e_stride = 8, .out = y.get()}); }, by);
   // ref computes without a context of its own, so only the others check theirs.
   if (GetParam().kind != BackendKind::Ref)
     test::expect_error([&] { self_->linear(*foreign_ctx, *own, x.get(), 2, y.get(), Epilogue{}); },

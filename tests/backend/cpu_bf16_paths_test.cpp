@@ -245,7 +245,7 @@ TEST(Bf16Prototypes, EveryPathWithinRoundingBound) {
   auto rctx = ref->create_context();
   auto pr = ref->prepare_prototypes(classes, Precision::FP32);
   std::vector<float> dr(static_cast<size_t>(rows * 3));
-  ref->min_sq_distance(*rctx, *pr, e.data(), rows, dim, dr.data());
+  ref->min_sq_distance(*rctx, *pr, {.e = e.data(), .rows = rows, .e_stride = dim, .out = dr.data()});
   const double norm = 2.0 * std::sqrt(static_cast<double>(dim)) * 1.5;  // ‖e‖ + ‖μ‖ for unit normals, with margin
   for (const cpu::Bf16Path path : bf16_paths()) {
     ScopedBf16Path scoped(path);
@@ -253,7 +253,7 @@ TEST(Bf16Prototypes, EveryPathWithinRoundingBound) {
     EXPECT_EQ(pc->precision, Precision::BF16);
     auto ctx = cpu->create_context();
     std::vector<float> dc(dr.size());
-    cpu->min_sq_distance(*ctx, *pc, e.data(), rows, dim, dc.data());
+    cpu->min_sq_distance(*ctx, *pc, {.e = e.data(), .rows = rows, .e_stride = dim, .out = dc.data()});
     for (size_t i = 0; i < dr.size(); ++i) ASSERT_NEAR(std::sqrt(dc[i]), std::sqrt(dr[i]), norm / 256.0) << i;
     if (path == cpu::Bf16Path::Fp32Kernels) {
       std::vector<Tensor> rounded;
@@ -261,7 +261,7 @@ TEST(Bf16Prototypes, EveryPathWithinRoundingBound) {
       auto prr = ref->prepare_prototypes(rounded, Precision::FP32);
       const auto er = rounded_bf16(e);
       std::vector<float> drr(dr.size());
-      ref->min_sq_distance(*rctx, *prr, er.data(), rows, dim, drr.data());
+      ref->min_sq_distance(*rctx, *prr, {.e = er.data(), .rows = rows, .e_stride = dim, .out = drr.data()});
       for (size_t i = 0; i < drr.size(); ++i) ASSERT_NEAR(dc[i], drr[i], 1e-5 * 4 * dim) << i;
     }
   }

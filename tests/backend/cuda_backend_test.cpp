@@ -413,13 +413,14 @@ TEST_F(CudaEmu, SeedsAgreeBitForBit) {
       auto pr = be->prepare_prototypes(classes, p);
       test::DeviceArray de(*be, normal_floats(67 * 40, 6)), dd(*be, 67 * 2);
       auto ctx = be->create_context();
-      be->min_sq_distance(*ctx, *pr, de.get(), 67, 40, dd.get());
+      be->min_sq_distance(*ctx, *pr, {.e = de.get(), .rows = 67, .e_stride = 40, .out = dd.get()});
       out.push_back(dd.host());
     }
     test::DeviceArray x(*be, normal_floats(37 * 100, 7)), w(*be, normal_floats(100, 8)), b(*be, normal_floats(100, 9)),
         y(*be, 37 * 100);
     auto ctx = be->create_context();
-    be->layer_norm(*ctx, x.get(), 37, 100, w.get(), b.get(), 1e-6f, y.get(), 100);
+    be->layer_norm(*ctx, {.x = x.get(), .rows = 37, .dim = 100, .weight = w.get(), .bias = b.get(), .eps = 1e-6f,
+                          .y = y.get(), .y_stride = 100});
     out.push_back(y.host());
     return out;
   };
@@ -481,7 +482,8 @@ TEST_F(CudaEmu, EveryKernelIsLaunched) {
   const Tensor pw = Tensor::from_f32({8, 48}, normal_floats(384, 5, 0.1));
   auto lp = be->prepare_linear(pw, Tensor(), Precision::FP32);
   test::DeviceArray img(*be, normal_floats(3 * 8 * 12, 6)), patches(*be, 6 * 48), tokens(*be, 6 * 8);
-  be->patch_embed(*ctx, *lp, img.get(), 8, 12, 4, PatchGrid{2, 3}, patches.get(), tokens.get());
+  be->patch_embed(*ctx, *lp, {.input = img.get(), .height = 8, .width = 12, .patch = 4, .grid = PatchGrid{2, 3},
+                              .patches = patches.get(), .tokens = tokens.get()});
   (void)y.host();
 
   std::set<std::string> launched;

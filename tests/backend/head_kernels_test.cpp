@@ -53,12 +53,16 @@ TEST_P(HeadKernels, PatchEmbedAndTokens) {
   auto lr = ref->prepare_linear(w, b, Precision::FP32);
   auto lc = be->prepare_linear(w, b, Precision::FP32);
   std::vector<float> patches_r(static_cast<size_t>(P * 3 * p * p)), xr(static_cast<size_t>((prefix + P) * D));
-  ref->patch_embed(*rctx, *lr, input.data(), H, W, p, g, patches_r.data(), xr.data() + prefix * D);
-  ref->embed_tokens(*rctx, xr.data(), D, cls.data(), pos_cls.data(), regs.data(), 2, pos.data(), P);
+  ref->patch_embed(*rctx, *lr, {.input = input.data(), .height = H, .width = W, .patch = p, .grid = g,
+                                .patches = patches_r.data(), .tokens = xr.data() + prefix * D});
+  ref->embed_tokens(*rctx, {.x = xr.data(), .dim = D, .cls = cls.data(), .pos_cls = pos_cls.data(),
+                            .registers = regs.data(), .num_registers = 2, .pos_patch = pos.data(), .patches = P});
   DeviceArray di(*be, input), dp(*be, patches_r.size()), dx(*be, xr.size()), dcls(*be, cls), dpc(*be, pos_cls),
       dr(*be, regs), dpos(*be, pos);
-  be->patch_embed(*ctx, *lc, di.get(), H, W, p, g, dp.get(), dx.get() + prefix * D);
-  be->embed_tokens(*ctx, dx.get(), D, dcls.get(), dpc.get(), dr.get(), 2, dpos.get(), P);
+  be->patch_embed(*ctx, *lc, {.input = di.get(), .height = H, .width = W, .patch = p, .grid = g, .patches = dp.get(),
+                              .tokens = dx.get() + prefix * D});
+  be->embed_tokens(*ctx, {.x = dx.get(), .dim = D, .cls = dcls.get(), .pos_cls = dpc.get(), .registers = dr.get(),
+                          .num_registers = 2, .pos_patch = dpos.get(), .patches = P});
   EXPECT_EQ(dp.host(), patches_r);  // im2col is a copy
   expect_close(dx.host(), xr, 1e-5, "tokens");
   // Row 0 = cls + pos_cls; rows 1, 2 = the registers as given.
@@ -75,9 +79,11 @@ TEST_P(HeadKernels, ResampleRowsAndSimilarity) {
   const auto in = normal_floats(static_cast<size_t>(gh * gw * stride), 9);
   const size_t Po = static_cast<size_t>(4 * gh * gw);
   std::vector<float> out_r(Po * C), planes(static_cast<size_t>(C) * (gh * gw + Po));
-  ref->resample_rows(*rctx, rr, in.data(), stride, C, out_r.data(), planes.data());
+  ref->resample_rows(*rctx, rr, {.in = in.data(), .in_stride = stride, .channels = C, .out = out_r.data(),
+                                 .planes = planes.data()});
   DeviceArray din(*be, in), dout(*be, out_r.size()), dplanes(*be, planes.size());
-  be->resample_rows(*ctx, rc, din.get(), stride, C, dout.get(), dplanes.get());
+  be->resample_rows(*ctx, rc, {.in = din.get(), .in_stride = stride, .channels = C, .out = dout.get(),
+                               .planes = dplanes.get()});
   expect_close(dout.host(), out_r, 1e-6, "resample_rows");
 
   std::vector<float> d2 = normal_floats(1000, 10, 30.0);
@@ -103,9 +109,11 @@ TEST_P(HeadKernels, NpScoresInEveryVariant) {
   for (float& v : s) v = 0.5f + v;
   for (Scoring v : all_scorings()) {
     std::vector<float> want(l.size());
-    ref->np_score(*rctx, *sr_prep, v, l.data(), s.data(), P, want.data());
+    ref->np_score(*rctx, *sr_prep, {.variant = v, .logits = l.data(), .sims = s.data(), .patches = P,
+                                    .scores = want.data()});
     DeviceArray dl(*be, l), dsim(*be, s), dout(*be, l.size());
-    be->np_score(*ctx, *sc_prep, v, dl.get(), dsim.get(), P, dout.get());
+    be->np_score(*ctx, *sc_prep, {.variant = v, .logits = dl.get(), .sims = dsim.get(), .patches = P,
+                                  .scores = dout.get()});
     const test::Diff diff = test::compare(dout.host(), want);
     EXPECT_LE(diff.max_abs, v == Scoring::Baseline ? 1e-7 : 1e-6) << name(v);
   }
@@ -121,21 +129,25 @@ TEST_P(HeadKernels, UpsampleAndClassMap) {
   const UpsampleTables t = make_upsample_tables(gh, gw, H, W);
   const size_t pixels = static_cast<size_t>(H * W);
   std::vector<float> ar(pixels), pr(2 * pixels);
-  ref->upsample_anomaly(*rctx, t, scores.data(), C, chosen, ar.data(), pr.data(), nullptr);
+  ref->upsample_anomaly(*rctx, t, {.scores = scores.data(), .num_classes = C, .classes = chosen, .anomaly = ar.data(),
+                                   .per_class = pr.data()});
   DeviceArray ds(*be, scores), da(*be, pixels), dp(*be, 2 * pixels), dh(*be, 2 * static_cast<size_t>(gh * W));
-  be->upsample_anomaly(*ctx, t, ds.get(), C, chosen, da.get(), dp.get(), dh.get());
+  be->upsample_anomaly(*ctx, t, {.scores = ds.get(), .num_classes = C, .classes = chosen, .anomaly = da.get(),
+                                 .per_class = dp.get(), .scratch = dh.get()});
   const test::Diff a = test::compare(da.host(), ar), p = test::compare(dp.host(), pr);
   EXPECT_LE(a.max_abs, 1e-6);
   EXPECT_LE(p.max_abs, 1e-6);
   // Without the per-class planes the map is the same.
   DeviceArray da2(*be, pixels);
-  be->upsample_anomaly(*ctx, t, ds.get(), C, chosen, da2.get(), nullptr, dh.get());
+  be->upsample_anomaly(*ctx, t, {.scores = ds.get(), .num_classes = C, .classes = chosen, .anomaly = da2.get(),
+                                 .scratch = dh.get()});
   EXPECT_EQ(da2.host(), da.host());
 
   std::vector<uint8_t> mr(pixels), mc(pixels);
-  ref->class_map(*rctx, t, scores.data(), C, mr.data(), nullptr);
+  ref->class_map(*rctx, t, {.logits = scores.data(), .num_classes = C, .out = mr.data()});
   Buffer out = be->allocate(pixels), scratch = be->allocate(static_cast<size_t>(gh * gw));
-  be->class_map(*ctx, t, ds.get(), C, out.as<uint8_t>(), scratch.as<uint8_t>());
+  be->class_map(*ctx, t, {.logits = ds.get(), .num_classes = C, .out = out.as<uint8_t>(),
+                          .scratch = scratch.as<uint8_t>()});
   be->download(mc.data(), out, 0, pixels);
   EXPECT_EQ(mc, mr);
 }
@@ -149,9 +161,9 @@ TEST_P(HeadKernels, PreprocessRgb8AndPlanar) {
   const Normalization norm{{0.485f, 0.456f, 0.406f}, {0.229f, 0.224f, 0.225f}};
   Resampler r1(ResampleMode::BilinearAA, {3, H, W}, 28, 42), r2(ResampleMode::BilinearAA, {3, H, W}, 28, 42);
   std::vector<float> staging(static_cast<size_t>(3 * H * W)), want(3 * 28 * 42);
-  ref->preprocess(*rctx, view, &r1, norm, staging.data(), want.data());
+  ref->preprocess(*rctx, {.image = view, .resize = &r1, .norm = norm, .staging = staging.data(), .out = want.data()});
   DeviceArray dstage(*be, staging.size()), dout(*be, want.size());
-  be->preprocess(*ctx, view, &r2, norm, dstage.get(), dout.get());
+  be->preprocess(*ctx, {.image = view, .resize = &r2, .norm = norm, .staging = dstage.get(), .out = dout.get()});
   expect_close(dout.host(), want, 1e-6, "preprocess rgb8");
   // The staging planes are the bytes, channel by channel, over 255 (computed here from the bytes, not by the
   // shared host code both backends use).
@@ -166,11 +178,11 @@ TEST_P(HeadKernels, PreprocessRgb8AndPlanar) {
   const ImageView planar = ImageView::planar(direct.data(), W, H);
   DeviceArray dout2(*be, want.size());
   Resampler r3(ResampleMode::BilinearAA, {3, H, W}, 28, 42);
-  be->preprocess(*ctx, planar, &r3, norm, nullptr, dout2.get());
+  be->preprocess(*ctx, {.image = planar, .resize = &r3, .norm = norm, .out = dout2.get()});
   EXPECT_EQ(dout2.host(), dout.host());
   // Without a resize, the output is (byte / 255 − mean) / std in each channel.
   DeviceArray dout3(*be, staging.size()), dstage3(*be, staging.size());
-  be->preprocess(*ctx, view, nullptr, norm, dstage3.get(), dout3.get());
+  be->preprocess(*ctx, {.image = view, .norm = norm, .staging = dstage3.get(), .out = dout3.get()});
   std::vector<float> normalised(staging.size());
   for (size_t i = 0; i < normalised.size(); ++i) {
     const size_t c = i / static_cast<size_t>(H * W);

@@ -92,19 +92,33 @@ TEST_P(HostKernels, LayerNormMatchesReference) {
     for (float& v : x) v += 5.0f;  // an offset the variance must survive
     const auto w = normal_floats(static_cast<size_t>(dim), 11), b = normal_floats(static_cast<size_t>(dim), 12);
     std::vector<float> yr(x.size());
-    ref->layer_norm(*rctx, x.data(), rows, dim, w.data(), b.data(), 1e-6f, yr.data(), dim);
-    DeviceArray dx(*be, x), dw(*be, w), db(*be, b), dy(*be, x.size());
-    be->layer_norm(*ctx, dx.get(), rows, dim, dw.get(), db.get(), 1e-6f, dy.get(), dim);
+    ref->layer_norm(*rctx, {.x = x.data(), .rows = rows, .dim = dim, .weight = w.data(), .bias = b.data(),
+                            .eps = 1e-6f, .y = yr.data(), .y_stride = dim});
+    DeviceArray dx(*be, x), dw(*be, w), db(*be, b), dy(*be, x.size()), dp(*be, x.size());
+    LayerNormArgs a{.x = dx.get(), .rows = rows, .dim = dim, .weight = dw.get(), .bias = db.get(), .eps = 1e-6f,
+                    .y = dy.get(), .y_stride = dim};
+    be->layer_norm(*ctx, a);
     expect_close(dy.host(), yr, 1e-5, "layer_norm");
+    // y_stride 0: packed rows, the same.
+    a.y = dp.get();
+    a.y_stride = 0;
+    be->layer_norm(*ctx, a);
+    EXPECT_EQ(dp.host(), dy.host());
     // In place.
-    be->layer_norm(*ctx, dx.get(), rows, dim, dw.get(), db.get(), 1e-6f, dx.get(), dim);
+    a.y = dx.get();
+    a.y_stride = dim;
+    be->layer_norm(*ctx, a);
     EXPECT_EQ(dx.host(), dy.host());
     // A row stride: rows written into every other D-wide slot.
     DeviceArray ds(*be, x.size() * 2);
-    be->layer_norm(*ctx, dy.get(), rows, dim, dw.get(), db.get(), 1e-6f, ds.get(), 2 * dim);
+    a.x = dy.get();
+    a.y = ds.get();
+    a.y_stride = 2 * dim;
+    be->layer_norm(*ctx, a);
     const std::vector<float> strided = ds.host();
     std::vector<float> again(static_cast<size_t>(rows * dim));
-    ref->layer_norm(*rctx, yr.data(), rows, dim, w.data(), b.data(), 1e-6f, again.data(), dim);
+    ref->layer_norm(*rctx, {.x = yr.data(), .rows = rows, .dim = dim, .weight = w.data(), .bias = b.data(),
+                            .eps = 1e-6f, .y = again.data(), .y_stride = dim});
     for (int64_t r = 0; r < rows; ++r)
       for (int64_t i = 0; i < dim; ++i)
         ASSERT_NEAR(strided[static_cast<size_t>(r * 2 * dim + i)], again[static_cast<size_t>(r * dim + i)], 1e-4);
@@ -149,9 +163,9 @@ TEST_P(HostKernels, PrototypesMatchReference) {
     auto pc = be->prepare_prototypes(classes, Precision::FP32);
     const size_t C = classes.size();
     std::vector<float> dr(static_cast<size_t>(rows) * C);
-    ref->min_sq_distance(*rctx, *pr, e.data(), rows, dim, dr.data());
+    ref->min_sq_distance(*rctx, *pr, {.e = e.data(), .rows = rows, .e_stride = dim, .out = dr.data()});
     DeviceArray de(*be, e), dd(*be, dr.size());
-    be->min_sq_distance(*ctx, *pc, de.get(), rows, dim, dd.get());
+    be->min_sq_distance(*ctx, *pc, {.e = de.get(), .rows = rows, .e_stride = dim, .out = dd.get()});
     const std::vector<float> dc = dd.host();
     for (size_t i = 0; i < dr.size(); ++i) {
       EXPECT_NEAR(dc[i], dr[i], 1e-5 * 4 * dim) << i;
@@ -161,9 +175,13 @@ TEST_P(HostKernels, PrototypesMatchReference) {
     EXPECT_LE(dc[4], 1e-5 * 4 * dim);
     // One row: with two or more threads, a thread has no rows and must leave the output alone.
     DeviceArray one(*be, std::vector<float>(C, -1.0f));
-    be->min_sq_distance(*ctx, *pc, de.get() + dim, 1, dim, one.get());
+    be->min_sq_distance(*ctx, *pc, {.e = de.get() + dim, .rows = 1, .e_stride = dim, .out = one.get()});
     const std::vector<float> o = one.host();
     for (size_t c = 0; c < C; ++c) EXPECT_NEAR(o[c], dr[C + c], 1e-5 * 4 * dim) << c;
+    // e_stride 0: packed rows of the prototypes' dimension, the same.
+    DeviceArray packed(*be, dr.size());
+    be->min_sq_distance(*ctx, *pc, {.e = de.get(), .rows = rows, .out = packed.get()});
+    EXPECT_EQ(packed.host(), dc);
   }
 }
 
@@ -248,9 +266,9 @@ TEST_P(LowPrecisionPrototypes, WithinRoundingBound) {
   std::vector<float> dr(static_cast<size_t>(rows * 3));
   auto rctx = ref->create_context();
   auto ctx = be->create_context();
-  ref->min_sq_distance(*rctx, *pr, e.data(), rows, dim, dr.data());
+  ref->min_sq_distance(*rctx, *pr, {.e = e.data(), .rows = rows, .e_stride = dim, .out = dr.data()});
   DeviceArray de(*be, e), dd(*be, dr.size());
-  be->min_sq_distance(*ctx, *pc, de.get(), rows, dim, dd.get());
+  be->min_sq_distance(*ctx, *pc, {.e = de.get(), .rows = rows, .e_stride = dim, .out = dd.get()});
   const std::vector<float> dc = dd.host();
   // int8 computes the prototype distances in bf16.
   const double u = bc.precision == Precision::BF16 || bc.precision == Precision::INT8 ? 1.0 / 512 : 1.0 / 4096;

@@ -219,7 +219,7 @@ TEST(ConvertParity, PrototypeDistancesMatchOriginal) {
     auto ctx = be->create_context();
     auto prepared = be->prepare_prototypes(m.prototypes, Precision::FP32);
     test::DeviceArray df(*be, values<float>(feats)), dsq(*be, static_cast<size_t>(N * C));
-    be->min_sq_distance(*ctx, *prepared, df.get(), N, D, dsq.get());
+    be->min_sq_distance(*ctx, *prepared, {.e = df.get(), .rows = N, .e_stride = D, .out = dsq.get()});
     const std::vector<float> sq = dsq.host();
     double worst = 0, worst64 = 0;
     for (size_t i = 0; i < sq.size(); ++i) {

@@ -25,7 +25,8 @@ TEST(Upsample, MatchesPerClassBilinearThenMax) {
   auto ctx = be->create_context();
   const UpsampleTables up = make_upsample_tables(gh, gw, H, W);
   std::vector<float> anomaly(static_cast<size_t>(H * W)), per_class(2 * anomaly.size()), scratch(2 * gh * W);
-  be->upsample_anomaly(*ctx, up, scores.data(), C, chosen, anomaly.data(), per_class.data(), scratch.data());
+  be->upsample_anomaly(*ctx, up, {.scores = scores.data(), .num_classes = C, .classes = chosen,
+                                  .anomaly = anomaly.data(), .per_class = per_class.data(), .scratch = scratch.data()});
   std::vector<float> expected(anomaly.size(), -1.0f);
   for (size_t e = 0; e < chosen.size(); ++e) {
     std::vector<float> plane(static_cast<size_t>(gh * gw));
@@ -49,7 +50,7 @@ TEST(Upsample, ClassMapIsNearestArgmax) {
   auto ctx = be->create_context();
   const UpsampleTables up = make_upsample_tables(gh, gw, 4, 6);
   std::vector<uint8_t> map(24), scratch(static_cast<size_t>(gh * gw));
-  be->class_map(*ctx, up, logits.data(), C, map.data(), scratch.data());
+  be->class_map(*ctx, up, {.logits = logits.data(), .num_classes = C, .out = map.data(), .scratch = scratch.data()});
   for (int y = 0; y < 4; ++y)
     for (int x = 0; x < 6; ++x) EXPECT_EQ(map[static_cast<size_t>(y * 6 + x)], ((y / 2) * gw + x / 2) % 3);
 }
@@ -61,7 +62,9 @@ TEST(Upsample, RejectsBadClasses) {
   for (BackendKind kind : {BackendKind::Ref, BackendKind::Cpu}) {
     auto be = get_backend(kind);
     auto ctx = be->create_context();
-    EXPECT_THROW(be->upsample_anomaly(*ctx, up, scores.data(), 2, bad, out.data(), nullptr, scratch.data()), Error);
+    EXPECT_THROW(be->upsample_anomaly(*ctx, up, {.scores = scores.data(), .num_classes = 2, .classes = bad,
+                                                 .anomaly = out.data(), .scratch = scratch.data()}),
+                 Error);
   }
 }
 

@@ -60,10 +60,7 @@ class CpuBackend : public HostBackend {
     if (layer.precision == Precision::INT8) return cpu::linear_int8(cpu_context(ctx), layer, x, rows, y, e);
     cpu::linear(cpu_context(ctx), layer, x, rows, y, e);
   }
-  void layer_norm(ExecContext&, const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps,
-                  float* y, int64_t y_stride) override {
-    cpu::layer_norm(x, rows, dim, w, b, eps, y, y_stride);
-  }
+  void layer_norm(ExecContext&, const LayerNormArgs& a) override { cpu::layer_norm(a); }
   void attention(ExecContext& ctx, const float* qkv, const AttentionShape& s, float* out) override {
     // INT8 runs attention's two products in bf16 (docs/int8.md).
     if (s.precision == Precision::BF16 || s.precision == Precision::INT8)
@@ -73,24 +70,18 @@ class CpuBackend : public HostBackend {
   void swiglu(ExecContext&, const float* x12, int64_t rows, int64_t hidden, float* out) override {
     cpu::swiglu(x12, rows, hidden, out);
   }
-  void min_sq_distance(ExecContext& ctx, const PreparedPrototypes& pp, const float* e, int64_t rows, int64_t e_stride,
-                       float* out) override {
+  void min_sq_distance(ExecContext& ctx, const PreparedPrototypes& pp, const MinSqDistanceArgs& a) override {
     if (pp.precision == Precision::BF16 || pp.precision == Precision::INT8)
-      return cpu::min_sq_distance_bf16(cpu_context(ctx), pp, e, rows, e_stride, out);
-    cpu::min_sq_distance(pp, e, rows, e_stride, out);
+      return cpu::min_sq_distance_bf16(cpu_context(ctx), pp, a);
+    cpu::min_sq_distance(pp, a);
   }
-  void np_score(ExecContext&, const PreparedScorer& scorer, Scoring variant, const float* logits, const float* sims,
-                int64_t patches, float* scores) override {
-    backend_cast<const CpuScorer>(scorer, "cpu", "a scorer").scorer.score(variant, logits, sims, patches, scores);
+  void np_score(ExecContext&, const PreparedScorer& scorer, const NpScoreArgs& a) override {
+    backend_cast<const CpuScorer>(scorer, "cpu", "a scorer").scorer.score(a.variant, a.logits, a.sims, a.patches, a.scores);
   }
-  void upsample_anomaly(ExecContext&, const UpsampleTables& t, const float* scores, int num_classes,
-                        std::span<const int> classes, float* anomaly, float* per_class, float* scratch) override {
-    cpu::upsample_anomaly(t, scores, num_classes, classes, anomaly, per_class, scratch);
+  void upsample_anomaly(ExecContext&, const UpsampleTables& t, const UpsampleAnomalyArgs& a) override {
+    cpu::upsample_anomaly(t, a);
   }
-  void class_map(ExecContext&, const UpsampleTables& t, const float* logits, int num_classes, uint8_t* out,
-                 uint8_t* scratch) override {
-    cpu::class_map(t, logits, num_classes, out, scratch);
-  }
+  void class_map(ExecContext&, const UpsampleTables& t, const ClassMapArgs& a) override { cpu::class_map(t, a); }
 
  private:
   void check_precision(Precision p) const { require_precision(*this, p); }

@@ -32,8 +32,7 @@ void quantize_rows(const float* x, int64_t rows, int64_t k, int8_t* q, float* sc
 void dequantize_rows(const int32_t* acc, int64_t rows, int64_t n, const float* row_scales, const float* col_scales,
                      const float* bias, const Epilogue& epilogue, float* y);
 
-void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias, float eps,
-                float* y, int64_t y_stride);
+void layer_norm(const LayerNormArgs& args);
 // fp32 attention (Highway); bf16: attention_bf16 (oneDNN, per-shape plans in the context).
 void attention(const float* qkv, const AttentionShape& shape, float* out);
 void attention_bf16(CpuContext& ctx, const float* qkv, const AttentionShape& shape, float* out);
@@ -48,16 +47,15 @@ void exp_nonpositive(const float* x, float* out, int64_t n);
 void swiglu(const float* x12, int64_t rows, int64_t hidden, float* out);
 // fp32 or bf16 by `precision` (bf16: prepare_prototypes_bf16).
 std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>& classes, Precision precision);
-void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride, float* out);
+void min_sq_distance(const PreparedPrototypes& prototypes, const MinSqDistanceArgs& args);
 std::unique_ptr<PreparedPrototypes> prepare_prototypes_bf16(const std::vector<Tensor>& classes);
-void min_sq_distance_bf16(CpuContext& ctx, const PreparedPrototypes& prototypes, const float* e, int64_t rows,
-                          int64_t e_stride, float* out);
+void min_sq_distance_bf16(CpuContext& ctx, const PreparedPrototypes& prototypes, const MinSqDistanceArgs& args);
 // out[r · out_stride] = min over the row x[r · stride + 0 .. cols).
 void row_min(const float* x, int64_t rows, int64_t cols, int64_t stride, float* out, int64_t out_stride);
-// The fused upsample (separable bilinear, max over classes folded into the vertical pass) and the class map.
-void upsample_anomaly(const UpsampleTables& tables, const float* scores, int num_classes, std::span<const int> classes,
-                      float* anomaly, float* per_class, float* horizontal);
-void class_map(const UpsampleTables& tables, const float* logits, int num_classes, uint8_t* out, uint8_t* argmax);
+// The fused upsample (separable bilinear, max over classes folded into the vertical pass; the scratch holds the
+// horizontal pass) and the class map (the scratch holds the per-patch arg-max).
+void upsample_anomaly(const UpsampleTables& tables, const UpsampleAnomalyArgs& args);
+void class_map(const UpsampleTables& tables, const ClassMapArgs& args);
 
 std::unique_ptr<Backend> make_backend();
 

@@ -59,9 +59,8 @@ HWY_AFTER_NAMESPACE();
 namespace pixood::cpu {
 HWY_EXPORT(LayerNormRows);
 
-void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias, float eps,
-                float* y, int64_t y_stride) {
-  HWY_DYNAMIC_DISPATCH(LayerNormRows)(x, rows, dim, weight, bias, eps, y, y_stride);
+void layer_norm(const LayerNormArgs& a) {
+  HWY_DYNAMIC_DISPATCH(LayerNormRows)(a.x, a.rows, a.dim, a.weight, a.bias, a.eps, a.y, a.y_pitch());
 }
 
 }  // namespace pixood::cpu

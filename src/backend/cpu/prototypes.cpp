@@ -196,9 +196,10 @@ std::unique_ptr<PreparedPrototypes> prepare_prototypes(const std::vector<Tensor>
   return p;
 }
 
-void min_sq_distance(const PreparedPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride, float* out) {
+void min_sq_distance(const PreparedPrototypes& prototypes, const MinSqDistanceArgs& a) {
   PIXOOD_CHECK(prototypes.precision == Precision::FP32, "cpu::min_sq_distance is the fp32 kernel (bf16: min_sq_distance_bf16)");
-  min_sq_distance_packed(backend_cast<const CpuPrototypes>(prototypes, "cpu", "prototypes"), e, rows, e_stride, out);
+  min_sq_distance_packed(backend_cast<const CpuPrototypes>(prototypes, "cpu", "prototypes"), a.e, a.rows,
+                         a.e_pitch(prototypes.dim), a.out);
 }
 
 void min_sq_distance_packed(const CpuPrototypes& prototypes, const float* e, int64_t rows, int64_t e_stride,

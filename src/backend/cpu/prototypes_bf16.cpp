@@ -101,8 +101,10 @@ std::unique_ptr<PreparedPrototypes> prepare_prototypes_bf16(const std::vector<Te
   return p;
 }
 
-void min_sq_distance_bf16(CpuContext& cctx, const PreparedPrototypes& prototypes, const float* e, int64_t rows,
-                          int64_t e_stride, float* out) {
+void min_sq_distance_bf16(CpuContext& cctx, const PreparedPrototypes& prototypes, const MinSqDistanceArgs& args) {
+  const float* e = args.e;
+  const int64_t rows = args.rows, e_stride = args.e_pitch(prototypes.dim);
+  float* out = args.out;
   if (const auto* packed = dynamic_cast<const CpuPrototypes*>(&prototypes)) {
     return min_sq_distance_rounded(*packed, e, rows, e_stride, out);
   }

@@ -9,8 +9,11 @@
 
 namespace pixood::cpu {
 
-void upsample_anomaly(const UpsampleTables& t, const float* scores, int num_classes, std::span<const int> classes,
-                      float* anomaly, float* per_class, float* horizontal) {
+void upsample_anomaly(const UpsampleTables& t, const UpsampleAnomalyArgs& args) {
+  const float* scores = args.scores;
+  const int num_classes = args.num_classes;
+  const std::span<const int> classes = args.classes;
+  float *anomaly = args.anomaly, *per_class = args.per_class, *horizontal = args.scratch;
   const ResampleAxis &rows_ = t.rows, &cols_ = t.cols;
   const int gh = rows_.in, gw = cols_.in, H = rows_.out, W = cols_.out;
   const int E = static_cast<int>(classes.size());
@@ -56,7 +59,10 @@ void upsample_anomaly(const UpsampleTables& t, const float* scores, int num_clas
   });
 }
 
-void class_map(const UpsampleTables& t, const float* logits, int num_classes, uint8_t* out, uint8_t* argmax) {
+void class_map(const UpsampleTables& t, const ClassMapArgs& args) {
+  const float* logits = args.logits;
+  const int num_classes = args.num_classes;
+  uint8_t *out = args.out, *argmax = args.scratch;
   const int gw = t.cols.in, H = t.rows.out, W = t.cols.out;
   PIXOOD_CHECK(num_classes <= 256, "class map: {} classes do not fit 8 bits", num_classes);
   const size_t patches = static_cast<size_t>(t.rows.in) * static_cast<size_t>(gw);

@@ -184,9 +184,11 @@ class CudaBackend final : public Backend {
   }
 
  public:
-  void preprocess(ExecContext& ctx, const ImageView& image, Resampler* resize, const Normalization& norm,
-                  float* staging, float* out) override {
+  // The kernels' argument structs are pixood::'s (backend.h); cuda::'s of the same names are the launchers'.
+  void preprocess(ExecContext& ctx, const pixood::PreprocessArgs& args) override {
     CudaContext& c = cuda_context(ctx);
+    const ImageView& image = args.image;
+    Resampler* resize = args.resize;
     if (resize) {
       const PlanarDims i = resize->input();
       PIXOOD_CHECK(i.channels == 3 && i.height == image.height && i.width == image.width,
@@ -202,28 +204,27 @@ class CudaBackend final : public Backend {
     a.rows = c.axis(resize ? resize->rows() : identity_axis(image.height));
     a.cols = c.axis(resize ? resize->cols() : identity_axis(image.width));
     for (int k = 0; k < 3; ++k) {
-      a.mean[k] = norm.mean[static_cast<size_t>(k)];
-      a.std[k] = norm.std[static_cast<size_t>(k)];
+      a.mean[k] = args.norm.mean[static_cast<size_t>(k)];
+      a.std[k] = args.norm.std[static_cast<size_t>(k)];
     }
     a.tmp = static_cast<float*>(c.scratch(kPreprocessTmp, sizeof(float) * 3 * static_cast<size_t>(a.rows.in) *
                                                               static_cast<size_t>(a.cols.out)));
-    a.out = out;
+    a.out = args.out;
     cuda::preprocess(c.stream(), a);
   }
 
-  void patch_embed(ExecContext& ctx, const PreparedLinear& proj, const float* input, int height, int width, int patch,
-                   PatchGrid grid, float* patches, float* tokens) override {
+  void patch_embed(ExecContext& ctx, const PreparedLinear& proj, const PatchEmbedArgs& a) override {
     CudaContext& c = cuda_context(ctx);
     if (c.skip()) return;
-    im2col(c.stream(), input, height, width, patch, grid.height, grid.width, 1, patches, DType::F32);
-    linear(ctx, proj, patches, grid.patches(), tokens, Epilogue{});
+    im2col(c.stream(), a.input, a.height, a.width, a.patch, a.grid.height, a.grid.width, 1, a.patches, DType::F32);
+    linear(ctx, proj, a.patches, a.grid.patches(), a.tokens, Epilogue{});
   }
 
-  void embed_tokens(ExecContext& ctx, float* x, int64_t dim, const float* cls, const float* pos_cls,
-                    const float* registers, int64_t num_registers, const float* pos_patch, int64_t patches) override {
+  void embed_tokens(ExecContext& ctx, const EmbedTokensArgs& a) override {
     CudaContext& c = cuda_context(ctx);
     if (c.skip()) return;
-    cuda::embed_tokens(c.stream(), x, dim, cls, pos_cls, registers, num_registers, pos_patch, patches, 1, 0);
+    cuda::embed_tokens(c.stream(), a.x, a.dim, a.cls, a.pos_cls, a.registers, a.num_registers, a.pos_patch, a.patches,
+                       1, 0);
   }
 
   void linear(ExecContext& ctx, const PreparedLinear& layer, const float* x, int64_t rows, float* y,
@@ -253,20 +254,19 @@ class CudaBackend final : public Backend {
     }
   }
 
-  void layer_norm(ExecContext& ctx, const float* x, int64_t rows, int64_t dim, const float* w, const float* b,
-                  float eps, float* y, int64_t y_stride) override {
+  void layer_norm(ExecContext& ctx, const pixood::LayerNormArgs& args) override {
     CudaContext& c = cuda_context(ctx);
     if (c.skip()) return;
     LayerNormArgs a;
-    a.x = x;
-    a.rows = rows;
-    a.dim = dim;
-    a.weight = w;
-    a.bias = b;
-    a.eps = eps;
-    a.y = y;
+    a.x = args.x;
+    a.rows = args.rows;
+    a.dim = args.dim;
+    a.weight = args.weight;
+    a.bias = args.bias;
+    a.eps = args.eps;
+    a.y = args.y;
     a.yt = DType::F32;
-    a.y_stride = y_stride;
+    a.y_stride = args.y_pitch();
     cuda::layer_norm(c.stream(), a);
   }
 
@@ -306,24 +306,23 @@ class CudaBackend final : public Backend {
     cuda::swiglu(c.stream(), x12, DType::F32, rows, hidden, out);
   }
 
-  void resample_rows(ExecContext& ctx, Resampler& resample, const float* in, int64_t in_stride, int64_t channels,
-                     float* out, float* planes) override {
+  void resample_rows(ExecContext& ctx, Resampler& resample, const ResampleRowsArgs& a) override {
     CudaContext& c = cuda_context(ctx);
-    PIXOOD_CHECK(resample.input().channels == channels, "resample_rows: {} channels, the resampler has {}", channels,
-                 resample.input().channels);
+    PIXOOD_CHECK(resample.input().channels == a.channels, "resample_rows: {} channels, the resampler has {}",
+                 a.channels, resample.input().channels);
     if (c.skip()) return;
-    cuda::resample_rows(c.stream(), c.axis(resample.rows()), c.axis(resample.cols()), in, in_stride, channels, out);
+    cuda::resample_rows(c.stream(), c.axis(resample.rows()), c.axis(resample.cols()), a.in, a.in_pitch(), a.channels,
+                        a.out);
   }
 
-  void min_sq_distance(ExecContext& ctx, const PreparedPrototypes& prototypes, const float* e, int64_t rows,
-                       int64_t e_stride, float* out) override {
+  void min_sq_distance(ExecContext& ctx, const PreparedPrototypes& prototypes, const MinSqDistanceArgs& args) override {
     CudaContext& c = cuda_context(ctx);
     if (c.skip()) return;
     PrototypeArgs a = backend_cast<const CudaPrototypes>(prototypes, name(), "prototypes").args;
-    a.e = e;
-    a.rows = rows;
-    a.e_stride = e_stride;
-    a.out = out;
+    a.e = args.e;
+    a.rows = args.rows;
+    a.e_stride = args.e_pitch(prototypes.dim);
+    a.out = args.out;
     cuda::min_sq_distance(c.stream(), a);
   }
 
@@ -333,36 +332,34 @@ class CudaBackend final : public Backend {
     cuda::similarity(c.stream(), d2, n, slope, sims);
   }
 
-  void np_score(ExecContext& ctx, const PreparedScorer& scorer, Scoring variant, const float* logits,
-                const float* sims, int64_t patches, float* scores) override {
+  void np_score(ExecContext& ctx, const PreparedScorer& scorer, const NpScoreArgs& a) override {
     CudaContext& c = cuda_context(ctx);
     const auto& s = backend_cast<const CudaScorer>(scorer, name(), "a scorer");
-    require_lut(s.has_lut, variant, "scoring");
+    require_lut(s.has_lut, a.variant, "scoring");
     if (c.skip()) return;
-    const ScoreVariant v = variant == Scoring::Baseline ? ScoreVariant::Baseline
-                           : variant == Scoring::Exact  ? ScoreVariant::Exact
-                                                        : ScoreVariant::Lut;
-    cuda::np_score(c.stream(), s.args, v, logits, sims, patches, scores);
+    const ScoreVariant v = a.variant == Scoring::Baseline ? ScoreVariant::Baseline
+                           : a.variant == Scoring::Exact  ? ScoreVariant::Exact
+                                                          : ScoreVariant::Lut;
+    cuda::np_score(c.stream(), s.args, v, a.logits, a.sims, a.patches, a.scores);
   }
 
-  void upsample_anomaly(ExecContext& ctx, const UpsampleTables& t, const float* scores, int num_classes,
-                        std::span<const int> classes, float* anomaly, float* per_class, float*) override {
+  void upsample_anomaly(ExecContext& ctx, const UpsampleTables& t, const UpsampleAnomalyArgs& a) override {
     CudaContext& c = cuda_context(ctx);
-    PIXOOD_CHECK(!classes.empty(), "upsample: no classes selected");
-    for (int k : classes)
-      PIXOOD_CHECK(k >= 0 && k < num_classes, "upsample: class {} out of range 0..{}", k, num_classes - 1);
+    PIXOOD_CHECK(!a.classes.empty(), "upsample: no classes selected");
+    for (int k : a.classes)
+      PIXOOD_CHECK(k >= 0 && k < a.num_classes, "upsample: class {} out of range 0..{}", k, a.num_classes - 1);
     if (c.skip()) return;
-    cuda::upsample_anomaly(c.stream(), c.axis(t.rows), c.axis(t.cols), scores, num_classes, c.ints(classes),
-                           static_cast<int>(classes.size()), anomaly, per_class);
+    cuda::upsample_anomaly(c.stream(), c.axis(t.rows), c.axis(t.cols), a.scores, a.num_classes, c.ints(a.classes),
+                           static_cast<int>(a.classes.size()), a.anomaly, a.per_class);
   }
 
-  void class_map(ExecContext& ctx, const UpsampleTables& t, const float* logits, int num_classes, uint8_t* out,
-                 uint8_t*) override {
+  void class_map(ExecContext& ctx, const UpsampleTables& t, const ClassMapArgs& a) override {
     CudaContext& c = cuda_context(ctx);
-    PIXOOD_CHECK(num_classes >= 1 && num_classes <= 256, "class map: {} classes do not fit 8 bits", num_classes);
+    PIXOOD_CHECK(a.num_classes >= 1 && a.num_classes <= 256, "class map: {} classes do not fit 8 bits",
+                 a.num_classes);
     if (c.skip()) return;
     cuda::class_map(c.stream(), c.ints(t.nearest_rows), c.ints(t.nearest_cols), t.out_h(), t.out_w(), t.grid_w(),
-                    logits, num_classes, out);
+                    a.logits, a.num_classes, a.out);
   }
 
   void run_backbone(ExecContext& ctx, const PreparedBackbone& model, BackbonePlan& plan, const float* input,

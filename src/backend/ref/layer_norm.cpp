@@ -5,8 +5,11 @@
 
 namespace pixood::ref {
 
-void layer_norm(const float* x, int64_t rows, int64_t dim, const float* weight, const float* bias, float eps,
-                float* y, int64_t y_stride) {
+void layer_norm(const LayerNormArgs& a) {
+  const float *x = a.x, *weight = a.weight, *bias = a.bias;
+  const int64_t rows = a.rows, dim = a.dim, y_stride = a.y_pitch();
+  const float eps = a.eps;
+  float* y = a.y;
   for (int64_t m = 0; m < rows; ++m) {
     const float* xr = x + m * dim;
     double mean = 0;

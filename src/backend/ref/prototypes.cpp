@@ -6,8 +6,10 @@
 
 namespace pixood::ref {
 
-void min_sq_distance(const std::vector<Tensor>& classes, const float* e, int64_t rows, int64_t dim, int64_t e_stride,
-                     float* out) {
+void min_sq_distance(const std::vector<Tensor>& classes, int64_t dim, const MinSqDistanceArgs& a) {
+  const float* e = a.e;
+  const int64_t rows = a.rows, e_stride = a.e_pitch(dim);
+  float* out = a.out;
   const int64_t C = static_cast<int64_t>(classes.size());
   for (int64_t p = 0; p < rows; ++p) {
     const float* ep = e + p * e_stride;

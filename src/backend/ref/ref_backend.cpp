@@ -81,33 +81,25 @@ class RefBackend : public HostBackend {
     if (l.precision == Precision::INT8) return ref::linear_int8(l.int8, bias, x, rows, y, e);
     ref::linear(l.weight.data_as<float>(), bias, l.out_features, l.in_features, x, rows, y, e);
   }
-  void layer_norm(ExecContext&, const float* x, int64_t rows, int64_t dim, const float* w, const float* b, float eps,
-                  float* y, int64_t y_stride) override {
-    ref::layer_norm(x, rows, dim, w, b, eps, y, y_stride);
-  }
+  void layer_norm(ExecContext&, const LayerNormArgs& a) override { ref::layer_norm(a); }
   void attention(ExecContext&, const float* qkv, const AttentionShape& s, float* out) override {
     ref::attention(qkv, s, out);
   }
   void swiglu(ExecContext&, const float* x12, int64_t rows, int64_t hidden, float* out) override {
     ref::swiglu(x12, rows, hidden, out);
   }
-  void min_sq_distance(ExecContext&, const PreparedPrototypes& pp, const float* e, int64_t rows, int64_t e_stride,
-                       float* out) override {
+  void min_sq_distance(ExecContext&, const PreparedPrototypes& pp, const MinSqDistanceArgs& a) override {
     const auto& r = backend_cast<const RefPrototypes>(pp, "ref", "prototypes");
-    ref::min_sq_distance(r.classes, e, rows, r.dim, e_stride, out);
+    ref::min_sq_distance(r.classes, r.dim, a);
   }
-  void np_score(ExecContext&, const PreparedScorer& scorer, Scoring variant, const float* logits, const float* sims,
-                int64_t patches, float* scores) override {
-    score_reference(backend_cast<const RefScorer>(scorer, "ref", "a scorer").model, variant, logits, sims, patches, scores);
+  void np_score(ExecContext&, const PreparedScorer& scorer, const NpScoreArgs& a) override {
+    score_reference(backend_cast<const RefScorer>(scorer, "ref", "a scorer").model, a.variant, a.logits, a.sims,
+                    a.patches, a.scores);
   }
-  void upsample_anomaly(ExecContext&, const UpsampleTables& t, const float* scores, int num_classes,
-                        std::span<const int> classes, float* anomaly, float* per_class, float*) override {
-    ref::upsample_anomaly(t, scores, num_classes, classes, anomaly, per_class);
+  void upsample_anomaly(ExecContext&, const UpsampleTables& t, const UpsampleAnomalyArgs& a) override {
+    ref::upsample_anomaly(t, a);
   }
-  void class_map(ExecContext&, const UpsampleTables& t, const float* logits, int num_classes, uint8_t* out,
-                 uint8_t*) override {
-    ref::class_map(t, logits, num_classes, out);
-  }
+  void class_map(ExecContext&, const UpsampleTables& t, const ClassMapArgs& a) override { ref::class_map(t, a); }
 
  private:
   void check_precision(Precision p) const { require_precision(*this, p); }

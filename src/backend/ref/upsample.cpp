@@ -9,8 +9,11 @@
 
 namespace pixood::ref {
 
-void upsample_anomaly(const UpsampleTables& t, const float* scores, int num_classes, std::span<const int> classes,
-                      float* anomaly, float* per_class) {
+void upsample_anomaly(const UpsampleTables& t, const UpsampleAnomalyArgs& args) {
+  const float* scores = args.scores;
+  const int num_classes = args.num_classes;
+  const std::span<const int> classes = args.classes;
+  float *anomaly = args.anomaly, *per_class = args.per_class;
   const int gw = t.cols.in, H = t.rows.out, W = t.cols.out;
   PIXOOD_CHECK(!classes.empty(), "upsample: no classes selected");
   for (int c : classes) PIXOOD_CHECK(c >= 0 && c < num_classes, "upsample: class {} out of range 0..{}", c, num_classes - 1);
@@ -37,7 +40,10 @@ void upsample_anomaly(const UpsampleTables& t, const float* scores, int num_clas
   }
 }
 
-void class_map(const UpsampleTables& t, const float* logits, int num_classes, uint8_t* out) {
+void class_map(const UpsampleTables& t, const ClassMapArgs& args) {
+  const float* logits = args.logits;
+  const int num_classes = args.num_classes;
+  uint8_t* out = args.out;
   PIXOOD_CHECK(num_classes <= 256, "class map: {} classes do not fit 8 bits", num_classes);
   const int gw = t.cols.in, H = t.rows.out, W = t.cols.out;
   for (int y = 0; y < H; ++y)
