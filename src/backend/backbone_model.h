@@ -38,9 +38,8 @@ struct PreparedBackbone {
 
 struct BackbonePlan {
   int height = 0, width = 0;
-  int batch = 1;              // frames per forward, each `tokens` rows of the buffers
   PatchGrid grid;
-  int64_t tokens = 0;         // per frame
+  int64_t tokens = 0;         // rows of x: prefix + patches
   Buffer patches;             // [P, 3·p·p] im2col
   Buffer pos_patch;           // [P, D] (DINOv2)
   Buffer rope_cos, rope_sin;  // [P, head_dim] (DINOv3)

@@ -63,18 +63,16 @@ std::unique_ptr<PreparedBackbone> prepare_backbone(Backend& backend, const Backb
   return m;
 }
 
-BackbonePlan plan_backbone(Backend& backend, const PreparedBackbone& m, int height, int width, int batch) {
+BackbonePlan plan_backbone(Backend& backend, const PreparedBackbone& m, int height, int width) {
   const ArchConfig& a = m.arch;
-  PIXOOD_CHECK(batch >= 1, "backbone plan: batch {} (at least 1)", batch);
   BackbonePlan c;
   c.height = height;
   c.width = width;
-  c.batch = batch;
   c.grid = m.grid_for(height, width);
   const int64_t P = c.grid.patches(), D = a.embed_dim, p = a.patch;
   c.tokens = a.prefix_tokens() + P;
-  const int64_t N = c.tokens * batch;  // rows of every frame
-  c.patches = backend.allocate(floats(batch * P * 3 * p * p));
+  const int64_t N = c.tokens;
+  c.patches = backend.allocate(floats(P * 3 * p * p));
   if (a.family == Family::DINOv2) {
     c.pos_patch = backend.constant(
         interpolate_pos_embed(m.pos_embed, a.pos_grid, c.grid.height, c.grid.width, a.pos_interp, a.interp_offset));
@@ -97,21 +95,17 @@ void backbone_forward(Backend& backend, ExecContext& ctx, const PreparedBackbone
                       std::span<const int> taps, float* out, TapLayout layout) {
   const ArchConfig& a = m.arch;
   const int last = last_tap_block(a, taps);
-  const int64_t N = c.tokens, D = a.embed_dim, P = c.grid.patches(), prefix = a.prefix_tokens();
-  const int64_t F = c.batch, rows = F * N, L = static_cast<int64_t>(taps.size());
+  const int64_t rows = c.tokens, D = a.embed_dim, P = c.grid.patches(), prefix = a.prefix_tokens();
+  const int64_t L = static_cast<int64_t>(taps.size());
   float* x = c.x.floats();
-  for (int64_t f = 0; f < F; ++f) {
-    const int64_t patch_row = 3LL * a.patch * a.patch;
-    backend.patch_embed(ctx, *m.patch_embed,
-                        {.input = input + f * 3 * c.height * c.width, .height = c.height, .width = c.width,
-                         .patch = a.patch, .grid = c.grid, .patches = c.patches.floats() + f * P * patch_row,
-                         .tokens = x + (f * N + prefix) * D});
-    backend.embed_tokens(ctx, {.x = x + f * N * D, .dim = D, .cls = m.cls.floats(), .pos_cls = m.pos_cls.floats(),
-                               .registers = m.registers.floats(), .num_registers = a.registers,
-                               .pos_patch = c.pos_patch.floats(), .patches = P});
-  }
+  backend.patch_embed(ctx, *m.patch_embed,
+                      {.input = input, .height = c.height, .width = c.width, .patch = a.patch, .grid = c.grid,
+                       .patches = c.patches.floats(), .tokens = x + prefix * D});
+  backend.embed_tokens(ctx, {.x = x, .dim = D, .cls = m.cls.floats(), .pos_cls = m.pos_cls.floats(),
+                             .registers = m.registers.floats(), .num_registers = a.registers,
+                             .pos_patch = c.pos_patch.floats(), .patches = P});
   AttentionShape shape;
-  shape.tokens = N;
+  shape.tokens = rows;
   shape.heads = a.heads;
   shape.head_dim = a.head_dim();
   shape.precision = m.precision;
@@ -126,8 +120,7 @@ void backbone_forward(Backend& backend, ExecContext& ctx, const PreparedBackbone
     backend.layer_norm(ctx, {.x = x, .rows = rows, .dim = D, .weight = b.norm1_w.floats(), .bias = b.norm1_b.floats(),
                              .eps = a.ln_eps, .y = h, .y_stride = D});
     backend.linear(ctx, *b.qkv, h, rows, c.qkv.floats(), Epilogue{});
-    for (int64_t f = 0; f < F; ++f)
-      backend.attention(ctx, c.qkv.floats() + f * N * 3 * D, shape, c.attn.floats() + f * N * D);
+    backend.attention(ctx, c.qkv.floats(), shape, c.attn.floats());
     backend.linear(ctx, *b.proj, c.attn.floats(), rows, x, Epilogue{Epilogue::Kind::ScaledResidual, b.ls1.floats()});
     backend.layer_norm(ctx, {.x = x, .rows = rows, .dim = D, .weight = b.norm2_w.floats(), .bias = b.norm2_b.floats(),
                              .eps = a.ln_eps, .y = h, .y_stride = D});
@@ -143,14 +136,10 @@ void backbone_forward(Backend& backend, ExecContext& ctx, const PreparedBackbone
     for (size_t l = 0; l < taps.size(); ++l) {
       if (taps[l] != i) continue;
       // LayerNorm is per token, so normalising only the patch tokens equals norm(whole sequence)[prefix:].
-      for (int64_t f = 0; f < F; ++f) {
-        float* frame_out = out + f * L * P * D;
-        float* dst = layout == TapLayout::Stacked ? frame_out + static_cast<int64_t>(l) * P * D
-                                                  : frame_out + static_cast<int64_t>(l) * D;
-        backend.layer_norm(ctx, {.x = x + (f * N + prefix) * D, .rows = P, .dim = D, .weight = m.norm_w.floats(),
-                                 .bias = m.norm_b.floats(), .eps = a.ln_eps, .y = dst,
-                                 .y_stride = layout == TapLayout::Stacked ? D : L * D});
-      }
+      float* dst = out + static_cast<int64_t>(l) * (layout == TapLayout::Stacked ? P * D : D);
+      backend.layer_norm(ctx, {.x = x + prefix * D, .rows = P, .dim = D, .weight = m.norm_w.floats(),
+                               .bias = m.norm_b.floats(), .eps = a.ln_eps, .y = dst,
+                               .y_stride = layout == TapLayout::Stacked ? D : L * D});
     }
   }
 }

@@ -20,10 +20,11 @@ namespace pixood {
 // Prepares every weight on `backend` once.
 std::unique_ptr<PreparedBackbone> prepare_backbone(Backend& backend, const BackboneWeights& weights, Precision precision);
 
-BackbonePlan plan_backbone(Backend& backend, const PreparedBackbone& model, int height, int width, int batch = 1);
+// One frame of H×W per forward (batched plans had no caller outside their tests and were removed:
+// docs/architecture.md).
+BackbonePlan plan_backbone(Backend& backend, const PreparedBackbone& model, int height, int width);
 // input: normalised [3, H, W] (backend memory). out: [L, h, w, D] (Stacked) or [h, w, L·D] (Interleaved) with
-// L = taps.size(), taps 0-based block indices. The shared default of Backend::run_backbone. With plan.batch = B:
-// B inputs and B outputs one after the other; the GEMMs and norms run over all B·tokens rows, attention per frame.
+// L = taps.size(), taps 0-based block indices. The shared default of Backend::run_backbone.
 void backbone_forward(Backend& backend, ExecContext& ctx, const PreparedBackbone& model, BackbonePlan& plan,
                       const float* input, std::span<const int> taps, float* out, TapLayout layout);
 

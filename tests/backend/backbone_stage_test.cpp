@@ -76,51 +76,6 @@ TEST_P(BackboneOnBackend, Dinov3SwigluMatchesRef) {
   run_both(small_arch("dinov3_vits16plus", 128, 2, 2, FfnKind::SwiGLU), 64, 48, {0, 1});
 }
 
-// A plan of B = 2 frames (the batched plans of the GPU throughput issue: GEMMs and norms over both frames' rows,
-// attention per frame) gives each frame's features as a plan of one frame does (reference: the same backend and
-// precision with B = 1; tolerance: 1e-6 × max |ref| in fp32 on the host backends, the backend's kernel tolerance
-// otherwise — a GEMM over more rows may block its sums differently, and cuBLASLt may pick another algorithm for
-// another M on a GPU).
-void batch_equals_singles(BackendKind kind, Precision precision, const ArchConfig& arch, int height, int width,
-                          const std::vector<int>& taps) {
-  Backend& backend = *get_backend(kind);
-  const TensorMap ckpt = make_random_checkpoint(arch, CheckpointLayout::Original, 11);
-  const BackboneWeights w = map_weights(ckpt, arch, CheckpointLayout::Original, "random");
-  const std::unique_ptr<PreparedBackbone> model = prepare_backbone(backend, w, precision);
-  const size_t out = taps.size() * static_cast<size_t>(model->grid_for(height, width).patches() * arch.embed_dim);
-  auto run = [&](int batch, const std::vector<float>& x) {
-    BackbonePlan plan = plan_backbone(backend, *model, height, width, batch);
-    const std::unique_ptr<ExecContext> ctx = backend.create_context();
-    test::DeviceArray in(backend, x), features(backend, static_cast<size_t>(batch) * out);
-    backend.run_backbone(*ctx, *model, plan, in.get(), taps, features.get(), TapLayout::Interleaved);
-    return features.host();
-  };
-  const std::vector<float> x1 = random_input(height, width, 3), x2 = random_input(height, width, 4);
-  std::vector<float> both = x1;
-  both.insert(both.end(), x2.begin(), x2.end());
-  const std::vector<float> batched = run(2, both), f1 = run(1, x1), f2 = run(1, x2);
-  ASSERT_EQ(batched.size(), 2 * out);
-  const double tol = precision == Precision::FP32 && backend.host_memory() ? 1e-6 : test::kernel_tolerance(precision);
-  const auto half = static_cast<std::ptrdiff_t>(out);
-  const test::Diff d1 = test::compare(std::vector<float>(batched.begin(), batched.begin() + half), f1);
-  const test::Diff d2 = test::compare(std::vector<float>(batched.begin() + half, batched.end()), f2);
-  EXPECT_LE(d1.max_abs, tol * d1.ref_max_abs) << arch.name << " frame 0";
-  EXPECT_LE(d2.max_abs, tol * d2.ref_max_abs) << arch.name << " frame 1";
-  EXPECT_GT(test::compare(f1, f2).max_abs, 0.1);  // the two frames differ: a mix-up would show
-  EXPECT_THROW(plan_backbone(backend, *model, height, width, 0), Error);
-}
-
-TEST_P(BackboneOnBackend, BatchOfTwoEqualsTwoSingleFrames) {
-  const test::BackendCase bc = GetParam();
-  batch_equals_singles(bc.kind, bc.precision, small_arch("dinov2_vits14", 64, 2, 2, FfnKind::Mlp), 56, 42, {0, 1});
-  batch_equals_singles(bc.kind, bc.precision, small_arch("dinov3_vits16plus", 128, 2, 1, FfnKind::SwiGLU), 48, 64, {0});
-}
-
-TEST(BackboneStage, RefBatchOfTwoEqualsTwoSingleFrames) {
-  batch_equals_singles(BackendKind::Ref, Precision::FP32, small_arch("dinov3_vits16", 64, 2, 2, FfnKind::Mlp), 48, 32,
-                       {1});
-}
-
 INSTANTIATE_TEST_SUITE_P(Backends, BackboneOnBackend, ::testing::ValuesIn(test::backend_params(false)),
                          test::backend_param_name);
 

@@ -76,7 +76,8 @@ class CpuBackend : public HostBackend {
     cpu::min_sq_distance(pp, a);
   }
   void np_score(ExecContext&, const PreparedScorer& scorer, const NpScoreArgs& a) override {
-    backend_cast<const CpuScorer>(scorer, "cpu", "a scorer").scorer.score(a.variant, a.logits, a.sims, a.patches, a.scores);
+    const NpScorer& s = backend_cast<const CpuScorer>(scorer, "cpu", "a scorer").scorer;
+    s.score(a.variant, a.logits, a.sims, a.patches, a.scores);
   }
   void upsample_anomaly(ExecContext&, const UpsampleTables& t, const UpsampleAnomalyArgs& a) override {
     cpu::upsample_anomaly(t, a);

@@ -1,7 +1,7 @@
 // The fused ViT forward on the GPU. Per block: LayerNorm (fp32 stats) → h in the operand type; qkv GEMM (bias
 // fused) → flash attention → proj GEMM with the LayerScale residual fused (β = 1, γ folded into the weights);
 // LayerNorm → fc1 GEMM (bias fused) → exact GELU in place or SwiGLU → fc2 GEMM with the residual fused. The
-// residual stream x stays fp32 in every precision. GEMMs run over every frame's tokens at once, attention per frame.
+// residual stream x stays fp32 in every precision. One frame per plan (the launchers take several: `frames` 1).
 #include "backend/cuda/cuda_backbone.h"
 
 #include <algorithm>
@@ -31,22 +31,21 @@ void fused_backbone(CudaContext& c, const PreparedBackbone& m, BackbonePlan& pla
   if (c.skip()) return;
   const DType t = dtype_of(m.precision);
   const cudaStream_t s = c.stream();
-  const int F = plan.batch;
   const int64_t N = plan.tokens, D = a.embed_dim, P = plan.grid.patches(), prefix = a.prefix_tokens();
-  const int64_t rows = F * N;
+  const int64_t rows = N;
   float* x = plan.x.floats();
 
-  // Patch embedding: im2col in the operand type, one GEMM over every frame's patches into an fp32 staging (h is
-  // free until the first block), then the tokens with their positions.
+  // Patch embedding: im2col in the operand type, one GEMM over the patches into an fp32 staging (h is free until
+  // the first block), then the tokens with their positions.
   const CudaLinear& embed = lin(m.patch_embed);
   PIXOOD_CHECK(embed.a_pitch * static_cast<int64_t>(dtype_bytes(t)) <= embed.in_features * 4,
                "CUDA backbone: patch rows padded to {} elements do not fit the plan's buffer", embed.a_pitch);
-  im2col(s, input, plan.height, plan.width, a.patch, plan.grid.height, plan.grid.width, F, plan.patches.data(), t,
+  im2col(s, input, plan.height, plan.width, a.patch, plan.grid.height, plan.grid.width, 1, plan.patches.data(), t,
          embed.a_pitch);
   float* patch_tokens = plan.h.floats();
-  gemm(c, embed, plan.patches.data(), F * P, patch_tokens, DType::F32);
+  gemm(c, embed, plan.patches.data(), P, patch_tokens, DType::F32);
   embed_tokens(s, x, D, m.cls.floats(), m.pos_cls.floats(), m.registers.floats(), a.registers, plan.pos_patch.floats(),
-               P, F, N, patch_tokens);
+               P, 1, N, patch_tokens);
 
   LayerNormArgs ln;
   ln.x = x;
@@ -63,7 +62,7 @@ void fused_backbone(CudaContext& c, const PreparedBackbone& m, BackbonePlan& pla
   at.tokens = N;
   at.heads = a.heads;
   at.head_dim = a.head_dim();
-  at.frames = F;
+  at.frames = 1;
   if (a.family == Family::DINOv3) {
     at.rope_cos = plan.rope_cos.floats();
     at.rope_sin = plan.rope_sin.floats();
@@ -95,10 +94,10 @@ void fused_backbone(CudaContext& c, const PreparedBackbone& m, BackbonePlan& pla
     gemm(c, lin(b.fc2), hidden, rows, x, DType::F32, b.ls2.floats());
     for (int64_t l = 0; l < L; ++l) {
       if (taps[static_cast<size_t>(l)] != i) continue;
-      // The final norm on the patch tokens only, frame by frame, straight into the features.
+      // The final norm on the patch tokens only, straight into the features.
       LayerNormArgs tn;
       tn.x = x + prefix * D;
-      tn.rows = F * P;
+      tn.rows = P;
       tn.dim = D;
       tn.weight = m.norm_w.floats();
       tn.bias = m.norm_b.floats();
@@ -106,9 +105,6 @@ void fused_backbone(CudaContext& c, const PreparedBackbone& m, BackbonePlan& pla
       tn.y = out + (layout == TapLayout::Stacked ? l * P * D : l * D);
       tn.yt = DType::F32;
       tn.y_stride = layout == TapLayout::Stacked ? D : L * D;
-      tn.group_rows = P;
-      tn.x_group_rows = N;
-      tn.y_group_stride = L * P * D;
       layer_norm(s, tn);
     }
   }

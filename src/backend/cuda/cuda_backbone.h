@@ -9,8 +9,7 @@
 
 namespace pixood::cuda {
 
-// As stages/backbone.h backbone_forward, for plan.batch frames at once (inputs [batch, 3, H, W], features one
-// frame's layout after the other).
+// As stages/backbone.h backbone_forward.
 void fused_backbone(CudaContext& ctx, const PreparedBackbone& model, BackbonePlan& plan, const float* input,
                     std::span<const int> taps, float* features, TapLayout layout);
 
