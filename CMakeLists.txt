@@ -34,6 +34,13 @@ if(PIXOOD_PYTHON_MODULE AND NOT SKBUILD AND NOT Python_EXECUTABLE)
   set(Python_EXECUTABLE ${CMAKE_CURRENT_SOURCE_DIR}/.venv/bin/python)
 endif()
 include(GNUInstallDirs)
+# The host backends (src/backend/ref, src/backend/cpu), each a library of its own (src/CMakeLists.txt). One
+# configured OFF stays registered as "not in this build", so that asking for it says so.
+option(PIXOOD_BACKEND_REF "The ref backend (plain loops: the oracle the tests compare every backend with)" ON)
+option(PIXOOD_BACKEND_CPU "The cpu backend (oneDNN and Highway; the default --backend)" ON)
+if(PIXOOD_BUILD_TESTS AND NOT (PIXOOD_BACKEND_REF AND PIXOOD_BACKEND_CPU))
+  message(FATAL_ERROR "the tests need the ref and cpu backends: configure with -DPIXOOD_BUILD_TESTS=OFF to leave one out")
+endif()
 # The CUDA backend (src/backend/cuda): AUTO builds it where nvcc is found, ON requires it, OFF leaves it out.
 set(PIXOOD_CUDA AUTO CACHE STRING "CUDA backend: AUTO (where nvcc is found), ON or OFF")
 set_property(CACHE PIXOOD_CUDA PROPERTY STRINGS AUTO ON OFF)

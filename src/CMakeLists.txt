@@ -43,14 +43,28 @@ target_link_libraries(pixood
 if(NOT SKBUILD)
   set_target_properties(pixood PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 endif()
-# The backends. pixood_backend(NAME FOLDER ENTRY [SOURCES ...] [DEFINITIONS ...]) compiles SOURCES (default: every
-# .cpp of FOLDER) into the object library pixood_backend_NAME, linked into the core, and lists ENTRY — the C
-# function that returns its descriptor — in the generated backend_list.cpp that the registry reads. A plugin
-# backend's entry is its library-side descriptor (a probe, no device headers); its plugin file is built apart.
+# The backends. pixood_backend(NAME FOLDER ENTRY [OPTION VAR] [SOURCES ...] [DEFINITIONS ...]) compiles SOURCES
+# (default: every .cpp of FOLDER) into the object library pixood_backend_NAME, linked into the core, and lists
+# ENTRY — the C function that returns its descriptor — in the generated backend_list.cpp that the registry reads.
+# A plugin backend's entry is its library-side descriptor (a probe, no device headers); its plugin file is built
+# apart. With OPTION VAR and VAR off nothing is compiled: ENTRY is generated as a descriptor of no device whose
+# status says so ("not in this build: configured with VAR=OFF"; cmake/backend_off.cpp.in), registered under NAME
+# (_ → -).
 set(PIXOOD_BACKEND_ENTRIES "")
 set(PIXOOD_BACKEND_FOLDERS "")
 function(pixood_backend name)
-  cmake_parse_arguments(B "" "FOLDER;ENTRY" "SOURCES;DEFINITIONS" ${ARGN})
+  cmake_parse_arguments(B "" "FOLDER;ENTRY;OPTION" "SOURCES;DEFINITIONS" ${ARGN})
+  if(B_OPTION AND NOT ${B_OPTION})
+    string(REPLACE "_" "-" PIXOOD_OFF_NAME ${name})
+    set(PIXOOD_OFF_OPTION ${B_OPTION})
+    set(PIXOOD_OFF_ENTRY ${B_ENTRY})
+    set(off ${CMAKE_CURRENT_BINARY_DIR}/backend_off_${name}.cpp)
+    configure_file(${PROJECT_SOURCE_DIR}/cmake/backend_off.cpp.in ${off} @ONLY)
+    target_sources(pixood PRIVATE ${off})
+    set(PIXOOD_BACKEND_ENTRIES ${PIXOOD_BACKEND_ENTRIES} ${B_ENTRY} PARENT_SCOPE)
+    set(PIXOOD_BACKEND_FOLDERS ${PIXOOD_BACKEND_FOLDERS} ${B_FOLDER} PARENT_SCOPE)
+    return()
+  endif()
   if(NOT B_SOURCES)
     file(GLOB B_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backend/${B_FOLDER}/*.cpp)
   endif()
@@ -72,9 +86,9 @@ function(pixood_backend name)
   set(PIXOOD_BACKEND_FOLDERS ${PIXOOD_BACKEND_FOLDERS} ${B_FOLDER} PARENT_SCOPE)
 endfunction()
 
-# Built in, in this order: the oracle, the CPU.
-pixood_backend(ref FOLDER ref ENTRY pixood_backend_ref)
-pixood_backend(cpu FOLDER cpu ENTRY pixood_backend_cpu)
+# Built in, in this order: the oracle, the CPU (each optional: the top-level CMakeLists.txt's options).
+pixood_backend(ref FOLDER ref ENTRY pixood_backend_ref OPTION PIXOOD_BACKEND_REF)
+pixood_backend(cpu FOLDER cpu ENTRY pixood_backend_cpu OPTION PIXOOD_BACKEND_CPU)
 # cuda: the library-side descriptor (the driver probe) always, so that an absent GPU or a build without nvcc says
 # why; the plugin libpixood_cuda.so only where the toolchain is (cmake/Cuda.cmake). The plugin holds the CUDA
 # runtime and cuBLASLt (~255 MB RSS once mapped), loaded only when a cuda backend is made. Only the plugin's files
@@ -202,6 +216,12 @@ target_link_libraries(pixood_tools
   PRIVATE JPEG::JPEG ZLIB::ZLIB PkgConfig::ZSTD PkgConfig::LZ4 DNNL::dnnl hwy::hwy onnx onnx_proto ${CMAKE_DL_LIBS})
 if(PIXOOD_VIDEO)
   target_link_libraries(pixood_tools PRIVATE PkgConfig::FFMPEG)
+endif()
+# The bench report names the cpu backend's bf16 / int8 paths where that backend is built (this file only, so that
+# the option changes no other object).
+if(PIXOOD_BACKEND_CPU)
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/bench/report.cpp PROPERTIES COMPILE_DEFINITIONS
+                              PIXOOD_BACKEND_CPU)
 endif()
 if(NOT SKBUILD)
   set_target_properties(pixood_tools PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})

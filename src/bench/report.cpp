@@ -5,8 +5,10 @@
 
 #include <cctype>
 
+#ifdef PIXOOD_BACKEND_CPU  // the cpu backend is in this build (src/CMakeLists.txt)
 #include "backend/cpu/bf16_path.h"
 #include "backend/cpu/int8_path.h"
+#endif
 #include "io/atomic_file.h"
 #include "pixood/version.h"
 
@@ -141,6 +143,22 @@ constexpr const char* kEmulatedNote =
 
 bool cpu_bf16(const BenchOptions& o) { return o.backend == BackendKind::Cpu && o.precision == Precision::BF16; }
 
+// The cpu backend's bf16 and int8 paths here (never asked in a build without it: no cpu run to report).
+std::string cpu_bf16_path() {
+#ifdef PIXOOD_BACKEND_CPU
+  return std::string(cpu::bf16_path_name(cpu::bf16_path()));
+#else
+  return "";
+#endif
+}
+std::string cpu_int8_path() {
+#ifdef PIXOOD_BACKEND_CPU
+  return std::string(cpu::int8_path_name(cpu::int8_path()));
+#else
+  return "";
+#endif
+}
+
 // Which bf16 the CPU backend runs here: native bf16 GEMMs, or fp32 kernels on rounded operands (about fp32 speed).
 bool cpu_int8(const BenchOptions& o) { return o.backend == BackendKind::Cpu && o.precision == Precision::INT8; }
 
@@ -148,9 +166,8 @@ bool cpu_int8(const BenchOptions& o) { return o.backend == BackendKind::Cpu && o
 // which bf16 its attention and prototypes use.
 std::string bf16_path_note(const BenchOptions& o) {
   if (cpu_int8(o))
-    return fmt::format(" ({}; attention and prototypes: {})", cpu::int8_path_name(cpu::int8_path()),
-                       cpu::bf16_path_name(cpu::bf16_path()));
-  return cpu_bf16(o) ? fmt::format(" ({})", cpu::bf16_path_name(cpu::bf16_path())) : std::string();
+    return fmt::format(" ({}; attention and prototypes: {})", cpu_int8_path(), cpu_bf16_path());
+  return cpu_bf16(o) ? fmt::format(" ({})", cpu_bf16_path()) : std::string();
 }
 
 double mb(int64_t bytes) { return static_cast<double>(bytes) / (1024.0 * 1024.0); }
@@ -237,8 +254,8 @@ json report_json(const BenchReport& r) {
                    {"warmup", o.warmup}, {"baseline", o.baseline},
                    {"baseline_iters", o.baseline ? (o.baseline_iters > 0 ? o.baseline_iters : o.iters) : 0},
                    {"energy_mode", o.energy.mode}, {"percentiles", kPercentileDefinition}};
-  if (cpu_bf16(o) || cpu_int8(o)) j["settings"]["bf16_path"] = cpu::bf16_path_name(cpu::bf16_path());
-  if (cpu_int8(o)) j["settings"]["int8_path"] = cpu::int8_path_name(cpu::int8_path());
+  if (cpu_bf16(o) || cpu_int8(o)) j["settings"]["bf16_path"] = cpu_bf16_path();
+  if (cpu_int8(o)) j["settings"]["int8_path"] = cpu_int8_path();
   j["flops"] = {{"backbone_gflop", r.work.backbone * 1e-9}, {"decoder_gflop", r.work.decoder * 1e-9},
                 {"prototypes_gflop", r.work.prototypes * 1e-9}, {"total_gflop", r.work.total() * 1e-9},
                 {"counted", "linear layers and attention matmuls (docs/vit.md#work-counted); prototypes 2*P*sum(K)*D"}};
