@@ -13,7 +13,7 @@ extern "C" {
 
 // Raised when a field changes meaning or the pixood::Backend class (backend/backend.h) changes its layout: the
 // object `make` returns is a pixood::Backend*, so its virtual table is part of this ABI.
-#define PIXOOD_BACKEND_ABI 2
+#define PIXOOD_BACKEND_ABI 3
 // The symbol a plugin file exports: `const PixoodBackendTable* pixood_backend_table(void)`.
 #define PIXOOD_BACKEND_ENTRY "pixood_backend_table"
 
