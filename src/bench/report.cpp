@@ -143,19 +143,15 @@ constexpr const char* kEmulatedNote =
 
 bool cpu_bf16(const BenchOptions& o) { return o.backend == BackendKind::Cpu && o.precision == Precision::BF16; }
 
-// The cpu backend's bf16 and int8 paths here (never asked in a build without it: no cpu run to report).
-std::string cpu_bf16_path() {
+// The cpu backend's bf16 and int8 paths here (empty in a build without it, which has no cpu run to report).
+struct CpuPaths {
+  std::string bf16, int8;
+};
+CpuPaths cpu_paths() {
 #ifdef PIXOOD_BACKEND_CPU
-  return std::string(cpu::bf16_path_name(cpu::bf16_path()));
+  return {std::string(cpu::bf16_path_name(cpu::bf16_path())), std::string(cpu::int8_path_name(cpu::int8_path()))};
 #else
-  return "";
-#endif
-}
-std::string cpu_int8_path() {
-#ifdef PIXOOD_BACKEND_CPU
-  return std::string(cpu::int8_path_name(cpu::int8_path()));
-#else
-  return "";
+  return {};
 #endif
 }
 
@@ -166,8 +162,8 @@ bool cpu_int8(const BenchOptions& o) { return o.backend == BackendKind::Cpu && o
 // which bf16 its attention and prototypes use.
 std::string bf16_path_note(const BenchOptions& o) {
   if (cpu_int8(o))
-    return fmt::format(" ({}; attention and prototypes: {})", cpu_int8_path(), cpu_bf16_path());
-  return cpu_bf16(o) ? fmt::format(" ({})", cpu_bf16_path()) : std::string();
+    return fmt::format(" ({}; attention and prototypes: {})", cpu_paths().int8, cpu_paths().bf16);
+  return cpu_bf16(o) ? fmt::format(" ({})", cpu_paths().bf16) : std::string();
 }
 
 double mb(int64_t bytes) { return static_cast<double>(bytes) / (1024.0 * 1024.0); }
@@ -254,8 +250,8 @@ json report_json(const BenchReport& r) {
                    {"warmup", o.warmup}, {"baseline", o.baseline},
                    {"baseline_iters", o.baseline ? (o.baseline_iters > 0 ? o.baseline_iters : o.iters) : 0},
                    {"energy_mode", o.energy.mode}, {"percentiles", kPercentileDefinition}};
-  if (cpu_bf16(o) || cpu_int8(o)) j["settings"]["bf16_path"] = cpu_bf16_path();
-  if (cpu_int8(o)) j["settings"]["int8_path"] = cpu_int8_path();
+  if (cpu_bf16(o) || cpu_int8(o)) j["settings"]["bf16_path"] = cpu_paths().bf16;
+  if (cpu_int8(o)) j["settings"]["int8_path"] = cpu_paths().int8;
   j["flops"] = {{"backbone_gflop", r.work.backbone * 1e-9}, {"decoder_gflop", r.work.decoder * 1e-9},
                 {"prototypes_gflop", r.work.prototypes * 1e-9}, {"total_gflop", r.work.total() * 1e-9},
                 {"counted", "linear layers and attention matmuls (docs/vit.md#work-counted); prototypes 2*P*sum(K)*D"}};
