@@ -18,8 +18,8 @@ import sys
 
 LAYERS = ["core", "io", "model", "backend", "stages", "api"]
 # The tools' order: each cross-folder edge points to an earlier folder (today synth → data, fit → data,
-# bench → eval, run → bench, video → run and synth, robotlog → run; export uses only the library).
-TOOLS = ["data", "synth", "eval", "fit", "bench", "run", "video", "robotlog", "export"]
+# bench → eval, inspect → bench, video → detect and synth, robotlog → detect; export uses only the library).
+TOOLS = ["data", "synth", "eval", "fit", "bench", "inspect", "detect", "video", "robotlog", "export"]
 ORDER = {name: rank for rank, name in enumerate(LAYERS + TOOLS)}
 PUBLIC = "pixood"
 SOURCES = (".h", ".cpp", ".cu", ".cuh")
@@ -87,7 +87,7 @@ def self_test():
         "model -> stages": ({"src/model/m.h": '#include "stages/s.h"\n'}, True),
         "core -> io": ({"src/core/a.h": '#include "io/i.h"\n'}, True),
         "backend -> api": ({"src/backend/b.cpp": '#include "api/p.h"\n'}, True),
-        "api -> a tool": ({"src/api/p.cpp": '#include "run/r.h"\n'}, True),
+        "api -> a tool": ({"src/api/p.cpp": '#include "detect/d.h"\n'}, True),
         "fit -> export (tools in order)": ({"src/fit/f.cpp": '#include "export/e.h"\n'}, True),
         "an unknown include folder": ({"src/io/i.cpp": '#include "misc/m.h"\n'}, True),
         "a folder outside the order": ({"src/misc/m.cpp": ""}, True),

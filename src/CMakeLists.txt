@@ -1,13 +1,14 @@
 # Two libraries (docs/architecture.md):
 #   pixood        core, io, model, stages, backend, api — what an application that embeds detection links; its
 #                 public API is include/pixood/ (find_package(pixood) → pixood::pixood);
-#   pixood_tools  fit, eval, export, synth, bench, data, run, video, robotlog — the CLI's workflows on top of it.
+#   pixood_tools  fit, eval, export, synth, bench, data, detect, inspect, video, robotlog — the CLI's workflows on
+#                 top of it.
 # Sources are globbed per folder (one concept per file). Of backend/, only the interface and the registry (its
 # top-level files) are globbed into the core: each backend is a folder of its own, added below with
 # pixood_backend() as a library of its own (built in) or a plugin, and registered through its descriptor
 # (backend/plugin_abi.h). A folder under backend/ that no pixood_backend() call claims stops the configuration.
 set(PIXOOD_CORE_FOLDERS core io model stages api)
-set(PIXOOD_TOOLS_FOLDERS bench data eval export fit run synth video robotlog)
+set(PIXOOD_TOOLS_FOLDERS bench data eval export fit detect inspect synth video robotlog)
 foreach(kind CORE TOOLS)
   set(PIXOOD_${kind}_SOURCES "")
   foreach(folder ${PIXOOD_${kind}_FOLDERS})

@@ -108,13 +108,14 @@ add_test(NAME docs.links COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DI
 add_test(NAME docs.links_selftest
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_links.py --self-test)
 
-# bench/thread_scaling.py runs (a tiny model, one short round, idle and one busy process; its times mean nothing).
+# benchmarks/scripts/thread_scaling.py runs (a tiny model, one short round, idle and one busy process; its times
+# mean nothing).
 add_test(NAME bench.thread_scaling_smoke
-  COMMAND sh -c "d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/bench/thread_scaling.py' --pixood '$<TARGET_FILE:pixood_cli>' --smoke --conditions idle,load1 --policies cli --out \"$d\" >/dev/null && grep -q 'speed-up 2 vs 1' \"$d/thread_scaling.md\" && rm -rf \"$d\"")
+  COMMAND sh -c "d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/benchmarks/scripts/thread_scaling.py' --pixood '$<TARGET_FILE:pixood_cli>' --smoke --conditions idle,load1 --policies cli --out \"$d\" >/dev/null && grep -q 'speed-up 2 vs 1' \"$d/thread_scaling.md\" && rm -rf \"$d\"")
 set_tests_properties(bench.thread_scaling_smoke PROPERTIES TIMEOUT 300)
-# bench/thread_profile.py runs and finds the pool's profile lines (PIXOOD_POOL_PROFILE) on pixood's stderr.
+# benchmarks/scripts/thread_profile.py runs and finds the pool's profile lines (PIXOOD_POOL_PROFILE) on pixood's stderr.
 add_test(NAME bench.thread_profile_smoke
-  COMMAND sh -c "d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/bench/thread_profile.py' --pixood '$<TARGET_FILE:pixood_cli>' --smoke --out \"$d\" >/dev/null && grep -q 'pool profile of' \"$d/thread_profile.md\" && grep -q caller_cpu_ns \"$d/thread_profile.json\" && rm -rf \"$d\"")
+  COMMAND sh -c "d=$(mktemp -d) && '${Python3_EXECUTABLE}' '${PROJECT_SOURCE_DIR}/benchmarks/scripts/thread_profile.py' --pixood '$<TARGET_FILE:pixood_cli>' --smoke --out \"$d\" >/dev/null && grep -q 'pool profile of' \"$d/thread_profile.md\" && grep -q caller_cpu_ns \"$d/thread_profile.json\" && rm -rf \"$d\"")
 set_tests_properties(bench.thread_profile_smoke PROPERTIES TIMEOUT 300)
 
 # One direction of dependence: each src/ folder includes only its own and lower layers (core → io → model →

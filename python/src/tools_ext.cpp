@@ -15,7 +15,7 @@
 #include "eval/shards.h"
 #include "io/json_file.h"
 #include "pixood/numbers.h"
-#include "run/detect_folder.h"
+#include "detect/detect_folder.h"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -25,7 +25,7 @@ namespace pixood::py {
 namespace {
 
 struct PyFrameWriter {
-  std::unique_ptr<run::FrameWriter> writer;
+  std::unique_ptr<detect::FrameWriter> writer;
   std::vector<std::string> suffixes;
   std::unique_ptr<std::mutex> mutex = std::make_unique<std::mutex>();
 };
@@ -50,7 +50,7 @@ nb::dict summary_dict(const eval::EvalSummary& r) {
 }
 
 // What the writer's redrawable pictures depend on, as detect_folder keys them.
-std::string redraw_key(const PyFrameWriter& w) { return run::detect_redraw_key(w.writer->threshold()); }
+std::string redraw_key(const PyFrameWriter& w) { return detect::detect_redraw_key(w.writer->threshold()); }
 
 }  // namespace
 
@@ -60,13 +60,13 @@ void bind_tools(nb::module_& m) {
                             "STEM.overlay.png, optional heatmap / classes pictures), each file atomically.")
       .def("__init__", [](PyFrameWriter* self, PyModel& model, PySession& session, float threshold, bool save_heatmap,
                           bool save_classes) {
-        run::DetectFolderOptions o;
+        detect::DetectFolderOptions o;
         o.threshold = threshold, o.save_heatmap = save_heatmap, o.save_classes = save_classes;
         Session& s = session.s.get();
         if (!s.options().class_map) throw ArgumentError("FrameWriter: the session needs class_map=True");
         new (self) PyFrameWriter();
-        self->writer = std::make_unique<run::FrameWriter>(model.m.get().info(), s.classes(), o);
-        self->suffixes = run::detect_output_suffixes(o);
+        self->writer = std::make_unique<detect::FrameWriter>(model.m.get().info(), s.classes(), o);
+        self->suffixes = detect::detect_output_suffixes(o);
       }, "model"_a, "session"_a, "threshold"_a = -1.0f, "save_heatmap"_a = false, "save_classes"_a = false)
       .def_prop_ro("threshold", [](const PyFrameWriter& w) { return w.writer->threshold(); })
       .def_prop_ro("suffixes", [](const PyFrameWriter& w) { return w.suffixes; }, "The files a frame gets.")
@@ -77,10 +77,10 @@ void bind_tools(nb::module_& m) {
         return w.writer->run(s, input, stem).total_ms;
       }, "session"_a, "input"_a, "stem"_a, "Detects `input` and writes STEM.<suffix> files; returns total ms.");
 
-  nb::class_<run::RunJournal>(m, "RunJournal",
-                               "The resume record of a detect output folder (run/run_journal.h), as pixood detect keeps "
+  nb::class_<detect::RunJournal>(m, "RunJournal",
+                               "The resume record of a detect output folder (detect/run_journal.h), as pixood detect keeps "
                                "it: a frame is done while the settings, its input and its output files are unchanged.")
-      .def("__init__", [](run::RunJournal* self, const std::string& output, const std::string& settings_json) {
+      .def("__init__", [](detect::RunJournal* self, const std::string& output, const std::string& settings_json) {
         nlohmann::json settings;
         try {
           settings = parse_json(settings_json, "RunJournal: settings");
@@ -88,34 +88,34 @@ void bind_tools(nb::module_& m) {
           throw ArgumentError(e.what());
         }
         std::filesystem::create_directories(output);
-        new (self) run::RunJournal(output, settings);
+        new (self) detect::RunJournal(output, settings);
       }, "output"_a, "settings_json"_a)
-      .def_prop_ro("settings_changed", &run::RunJournal::settings_changed)
-      .def("state", [](const run::RunJournal& j, const PyFrameWriter& w, const std::string& rel, const std::string& input,
+      .def_prop_ro("settings_changed", &detect::RunJournal::settings_changed)
+      .def("state", [](const detect::RunJournal& j, const PyFrameWriter& w, const std::string& rel, const std::string& input,
                        const std::string& stem) {
         switch (j.state(rel, input, stem, w.writer->outputs(), redraw_key(w))) {
-          case run::RunJournal::State::Done: return "done";
-          case run::RunJournal::State::Redraw: return "redraw";
-          case run::RunJournal::State::Todo: break;
+          case detect::RunJournal::State::Done: return "done";
+          case detect::RunJournal::State::Redraw: return "redraw";
+          case detect::RunJournal::State::Todo: break;
         }
         return "todo";
       }, "writer"_a, "rel"_a, "input"_a, "stem"_a, "'done', 'redraw' (only the threshold's pictures are stale) or 'todo'.")
-      .def_static("stamp", [](const std::string& path) { return run::file_stamp_json(path).dump(); }, "path"_a,
+      .def_static("stamp", [](const std::string& path) { return detect::file_stamp_json(path).dump(); }, "path"_a,
                   "The input's stamp, to take before its work starts and pass to record().")
-      .def("record", [](run::RunJournal& j, const PyFrameWriter& w, const std::string& rel, const std::string& stamp,
+      .def("record", [](detect::RunJournal& j, const PyFrameWriter& w, const std::string& rel, const std::string& stamp,
                         const std::string& stem) {
         j.record(rel, parse_json(stamp, "RunJournal.record: stamp"), stem, w.writer->outputs(), redraw_key(w));
       }, "writer"_a, "rel"_a, "stamp"_a, "stem"_a, "Records a frame whose outputs the writer wrote.");
 
   m.def("list_inputs", [](const std::string& input, const std::string& output, const std::vector<std::string>& suffixes) {
-    run::FolderListing l;
+    detect::FolderListing l;
     {
       nb::gil_scoped_release release;
-      l = run::list_inputs(input, output, suffixes);
-      run::refuse_bad_files(l);  // nothing skipped silently: the CLI refuses them too (without --keep-going)
+      l = detect::list_inputs(input, output, suffixes);
+      detect::refuse_bad_files(l);  // nothing skipped silently: the CLI refuses them too (without --keep-going)
     }
     nb::list out;
-    for (const run::FolderItem& it : l.items) out.append(nb::make_tuple(it.input.string(), it.rel, it.stem.string()));
+    for (const detect::FolderItem& it : l.items) out.append(nb::make_tuple(it.input.string(), it.rel, it.stem.string()));
     return out;
   }, "input"_a, "output"_a, "suffixes"_a,
      "The inputs of `pixood detect --input` (a file or a folder tree) as (image, rel, stem) tuples, in order; an "

@@ -59,7 +59,7 @@ struct Profile {
   std::mutex mu;
   std::map<const void*, PoolSiteProfile> sites;
   // With PIXOOD_POOL_PROFILE: the sites, this thread's CPU time and each thread's run and run-queue wait
-  // (/proc/self/task/*/schedstat), one line each, for bench/thread_profile.py.
+  // (/proc/self/task/*/schedstat), one line each, for benchmarks/scripts/thread_profile.py.
   ~Profile() {
     if (!std::getenv("PIXOOD_POOL_PROFILE")) return;
     std::fprintf(stderr, "pool-profile thread_cpu_ns %lld\n", static_cast<long long>(thread_cpu_ns()));

@@ -35,7 +35,8 @@ bool in_pool_task();
 
 // The pool's own profile (docs/threads.md, "Profiling a frame"): per call site of a region (keyed by its body's
 // code address), what the regions cost the caller and what the helpers did. Off unless PIXOOD_POOL_PROFILE is set
-// when the library loads (then printed to stderr at exit, for bench/thread_profile.py) or set_pool_profiling(true).
+// when the library loads (then printed to stderr at exit, for benchmarks/scripts/thread_profile.py) or
+// set_pool_profiling(true).
 struct PoolSiteProfile {
   const void* site = nullptr;  // the chunk thunk's address: symbolise with addr2line
   int64_t regions = 0, inline_regions = 0;  // regions; of them run inline (one thread)

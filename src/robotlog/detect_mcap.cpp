@@ -1,4 +1,4 @@
-// The log as a frame source of run/frame_stream.h (decoding in the reader thread), detection in the caller's,
+// The log as a frame source of detect/frame_stream.h (decoding in the reader thread), detection in the caller's,
 // outputs in LogWriter's.
 #include "robotlog/detect_mcap.h"
 
@@ -13,7 +13,7 @@
 #include "core/check.h"
 #include "io/atomic_file.h"
 #include "robotlog/log_writer.h"
-#include "run/frame_stream.h"
+#include "detect/frame_stream.h"
 
 namespace pixood::robotlog {
 
@@ -22,7 +22,7 @@ namespace fs = std::filesystem;
 namespace {
 
 // The selected messages, decoded to planar RGB; with keep_going an undecodable message is skipped and listed.
-class LogSource : public run::FrameSource<LogFrame> {
+class LogSource : public detect::FrameSource<LogFrame> {
  public:
   LogSource(McapReader& reader, const std::vector<ImageTopic>& topics, uint64_t start, bool keep_going)
       : reader_(reader), topics_(topics), start_(start), keep_going_(keep_going) {
@@ -143,10 +143,10 @@ McapDetectResult detect_mcap(Session& session, const McapDetectOptions& options,
   if (!o.output.empty() || !o.output_mcap.empty())
     writer = std::make_unique<LogWriter>(o, reader, topics, r.start, r.end);
   LogSource source(reader, topics, r.start, o.keep_going);
-  run::StreamResult sr;
+  detect::StreamResult sr;
   std::exception_ptr stopped;  // an exception from on_frame or the detector: outputs are still finished
   try {
-    sr = run::detect_stream<LogFrame>(session, source, {o.live, o.queue}, [&](LogFrame& f, const Detection& d) {
+    sr = detect::detect_stream<LogFrame>(session, source, {o.live, o.queue}, [&](LogFrame& f, const Detection& d) {
       r.times.push_back(d.times);
       ++r.detected;
       ++r.topics[f.topic].detected;

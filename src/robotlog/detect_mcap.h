@@ -1,5 +1,5 @@
 // `pixood detect` over a ROS 2 log (MCAP) as a library call (the CLI and the Python module): the image topics'
-// messages in log time order, decoded ahead in the reader thread of run/frame_stream.h (the pipeline video inputs
+// messages in log time order, decoded ahead in the reader thread of detect/frame_stream.h (the pipeline video inputs
 // use: --live paces by log time), detected in the calling thread, their outputs written by a writer thread.
 //
 // Outputs (docs/robot-logs.md):

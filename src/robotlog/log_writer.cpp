@@ -12,8 +12,8 @@
 #include "core/tensor.h"
 #include "io/atomic_file.h"
 #include "io/npy.h"
-#include "run/bounded_queue.h"
-#include "run/detect_folder.h"
+#include "detect/bounded_queue.h"
+#include "detect/detect_folder.h"
 
 namespace pixood::robotlog {
 
@@ -53,7 +53,7 @@ struct LogWriter::Impl {
   bool copy_done = true;
   fs::path folder;
   std::ofstream csv;
-  run::BoundedQueue<Item> queue{4};
+  detect::BoundedQueue<Item> queue{4};
   std::thread thread;
   std::string error;
   std::atomic<bool> failed{false};
@@ -140,7 +140,7 @@ struct LogWriter::Impl {
   void write(const Item& it) {
     const LogFrame& f = it.frame;
     const Detection& d = it.d;
-    const std::vector<uint8_t> png = encode_png(run::overlay_picture(f.image, d, o.caption, o.num_classes));
+    const std::vector<uint8_t> png = encode_png(detect::overlay_picture(f.image, d, o.caption, o.num_classes));
     const auto png_bytes = std::as_bytes(std::span(png));
     if (mcap) {
       copy_until(f.log_time);

@@ -12,7 +12,7 @@
 
 namespace pixood::robotlog {
 
-// One decoded message on its way through the pipeline (run/frame_stream.h's Frame).
+// One decoded message on its way through the pipeline (detect/frame_stream.h's Frame).
 struct LogFrame {
   double time = 0;  // seconds from the window's start: the --live clock
   uint64_t log_time = 0, publish_time = 0;

@@ -1,4 +1,4 @@
-// The three-stage video pipeline: the decoder as the frame source of run/frame_stream.h (its reader thread), the
+// The three-stage video pipeline: the decoder as the frame source of detect/frame_stream.h (its reader thread), the
 // caller's thread (Session::detect and the per-frame files), a writer thread (Encoder) behind a bounded queue.
 #include "video/detect_video.h"
 
@@ -17,7 +17,7 @@
 #include "core/tensor.h"
 #include "io/atomic_file.h"
 #include "io/npy.h"
-#include "run/frame_stream.h"
+#include "detect/frame_stream.h"
 #include "video/overlay.h"
 
 namespace pixood::video {
@@ -28,7 +28,7 @@ using Clock = std::chrono::steady_clock;
 namespace {
 
 // The decoder as a frame source: every `every`-th frame converted to RGB, the others only counted.
-class DecoderSource : public run::FrameSource<DecodedFrame> {
+class DecoderSource : public detect::FrameSource<DecodedFrame> {
  public:
   DecoderSource(Decoder& decoder, int every) : decoder_(decoder), every_(every) {}
   bool next(DecodedFrame& f) override {
@@ -97,7 +97,7 @@ VideoDetectResult detect_video(Session& session, const VideoDetectOptions& o,
     r.encoder = encoder->codec_name();
   }
 
-  run::BoundedQueue<Picture> pictures(4);
+  detect::BoundedQueue<Picture> pictures(4);
   std::string encode_error;
   std::thread writer;
   if (encoder) {
@@ -112,7 +112,7 @@ VideoDetectResult detect_video(Session& session, const VideoDetectOptions& o,
   }
   // Whatever ends the stream (an error included), the writer is stopped and joined before its queue goes.
   struct Join {
-    run::BoundedQueue<Picture>& pictures;
+    detect::BoundedQueue<Picture>& pictures;
     std::thread& writer;
     void now() {
       pictures.close();
@@ -122,7 +122,7 @@ VideoDetectResult detect_video(Session& session, const VideoDetectOptions& o,
   } join{pictures, writer};
 
   DecoderSource source(decoder, o.every);
-  const run::StreamResult sr = run::detect_stream<DecodedFrame>(
+  const detect::StreamResult sr = detect::detect_stream<DecodedFrame>(
       session, source, {o.live, o.queue}, [&](DecodedFrame& f, const Detection& d) {
         r.times.push_back(d.times);
         ++r.detected;

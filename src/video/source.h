@@ -5,7 +5,7 @@
 namespace pixood::video {
 
 enum class SourceKind {
-  NotVideo,  // an image or a folder (run/detect_folder.h)
+  NotVideo,  // an image or a folder (detect/detect_folder.h)
   File,      // a video file, told by its extension (.mp4, .mkv, .avi, .mov, .webm, .ts, ...)
   Url,       // a stream: scheme://... (rtsp, rtmp, http(s), udp, tcp, srt, file)
   Device,    // a camera: /dev/video*, or any /dev/ path that is a character device

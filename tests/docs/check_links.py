@@ -25,7 +25,7 @@ import sys
 import unicodedata
 
 # Folders at the repository's top whose paths are checked when a token starts with them.
-TOP = ("src", "include", "tools", "tests", "docs", "scripts", "cmake", "python", "bench", "benchmarks", ".ci")
+TOP = ("src", "include", "tools", "tests", "docs", "scripts", "cmake", "python", "benchmarks", ".ci")
 TOP_FILES = ("README.md", "CMakeLists.txt", "pyproject.toml", "run")
 # Where `core/check.h`-style include paths resolve, in order, after the citing file's own folder.
 INCLUDE_ROOTS = ("", "src", "include", "tests", "python", "src/backend/cuda_emu/include")
@@ -41,8 +41,8 @@ SPEC_NAMES = ("pixood.md", "evaluation.md", "backbones.md", "performance.md")
 SPEC_PATHS = ("../shared", "/work/shared", "shared/spec")
 
 # Paths in other projects that look like ours.
-EXTERNAL_PATHS = {"scripts/dinov2-to-gguf.py"}  # ggml's converter (bench/peers)
-# A path component that stands for any name: `bench/peers/X.py`, `DIR/NAME.anomaly.npy`.
+EXTERNAL_PATHS = {"scripts/dinov2-to-gguf.py"}  # ggml's converter (benchmarks/scripts/peers)
+# A path component that stands for any name: `benchmarks/scripts/peers/X.py`, `DIR/NAME.anomaly.npy`.
 PLACEHOLDER_RE = re.compile(r"^(?:[A-Z]|[A-Z][A-Z0-9_]+)(?:\.[\w.]+)?$")
 CXX_EXT = (".h", ".hpp", ".cpp", ".cu", ".cuh")
 
@@ -193,7 +193,7 @@ class Checker:
         return PLACEHOLDER_RE.match(component) and component not in self.names
 
     def stem_exists(self, rel, token):
-        """`src/video/decoder`, `run/folder_run`: a file of that path with some extension."""
+        """`src/video/decoder`, `detect/folder_run`: a file of that path with some extension."""
         head, name = os.path.split(os.path.normpath(token))
         return name in self.stems and any(self.resolves(rel, os.path.join(head, n)) for n in self.stems[name])
 

@@ -3,7 +3,7 @@
 
 Commands are the lines of fenced blocks without a language or marked sh/bash/shell/console (blocks of layouts,
 output or JSON are fenced as ```text, ```json, ...), joined across trailing backslashes, and inline code spans
-that start with a program (pixood, build/pixood, ./run, python, bench/, scripts/). Each command must be in
+that start with a program (pixood, build/pixood, ./run, python, benchmarks/scripts/, scripts/). Each command must be in
 COMMANDS below, as one of:
   run       run on generated data (a small synthetic world, a random backbone, the test log drive.mcap) after the
             substitutions given, in doc order in one scratch folder; exit 0 (or the "exit" given) and the files
@@ -128,22 +128,22 @@ COMMANDS = {
     "--precision-constraints obey --layer-precisions $(python3 fp32_layers.py DIR/pixood_head.onnx | tr ',' ' ') "
     "--onnxrt --load-inputs inputs.json --atol 1e-1 --rtol 2e-2": {"exclude": NEEDS_TENSORRT},
     # docs/BENCHMARKS.md
-    "python bench/peers/backbone_peers.py --pixood build/pixood --threads 2 --iters 20": {"exclude": NEEDS_TORCH},
+    "python benchmarks/scripts/peers/backbone_peers.py --pixood build/pixood --threads 2 --iters 20": {"exclude": NEEDS_TORCH},
     "pixood features --repeat 20": {"options": "features"},
     "pixood features --precision bf16": {"options": "features"},
-    "python bench/peers/prototypes_peers.py --bench build/benchmarks/bench_kernels --threads 2 --rounds 5":
+    "python benchmarks/scripts/peers/prototypes_peers.py --bench build/benchmarks/bench_kernels --threads 2 --rounds 5":
         {"exclude": NEEDS_TORCH},
-    "python bench/peers/scoring_scipy.py --patches 990 48510": {"exclude": NEEDS_TORCH},
-    "python bench/peers/pipeline_peers.py --pixood build/pixood --threads 2 --iters 21 --rounds 3 --pixood-baseline":
+    "python benchmarks/scripts/peers/scoring_scipy.py --patches 990 48510": {"exclude": NEEDS_TORCH},
+    "python benchmarks/scripts/peers/pipeline_peers.py --pixood build/pixood --threads 2 --iters 21 --rounds 3 --pixood-baseline":
         {"exclude": NEEDS_TORCH},
     "pixood features --repeat 20 --precision bf16": {"options": "features"},
     "pixood random-backbone --arch dinov2_vits14": {"options": "random-backbone"},
     "pixood export --input-size 2048x1024": {"options": "export"},
-    "python bench/peers/pipeline_peers.py --pixood build/pixood --threads 2 --iters 6 --rounds 2 --warmup 1 --grid 500 "
+    "python benchmarks/scripts/peers/pipeline_peers.py --pixood build/pixood --threads 2 --iters 6 --rounds 2 --warmup 1 --grid 500 "
     "--out /tmp/pp1": {"exclude": NEEDS_TORCH},
     "pixood eval --dataset laf --root demo-out/world/anomalies --protocol road,full --model demo-out/demo.pixood "
     "--sizes 448,644 --scoring lut,exact,baseline [--precision bf16]": {"options": "eval"},
-    "bench/measure_all.sh OUT PYTHON": {"exclude": "reruns every benchmark (an hour) with the reference Python "
+    "benchmarks/scripts/measure_all.sh OUT PYTHON": {"exclude": "reruns every benchmark (an hour) with the reference Python "
                                                    "environment"},
     "pixood bench --model M --size 640 --precision fp32 --iters 6 --warmup 2 --threads 2 --energy none --json ...":
         {"options": "bench"},
@@ -153,7 +153,7 @@ COMMANDS = {
     "--energy none --json soak10k.json": {"options": "bench"},
     "pixood random-model --arch dinov2_vits14 --depth 4 --embed-dim 192 --heads 3 --mlp 768 --classes 19 "
     "--prototypes 100 --size 224": {"options": "random-model"},
-    "bench/compare_builds.sh OLD_PIXOOD NEW_PIXOOD": {"exclude": "needs a second, older build of pixood; the "
+    "benchmarks/scripts/compare_builds.sh OLD_PIXOOD NEW_PIXOOD": {"exclude": "needs a second, older build of pixood; the "
                                                                  "documented before/after run"},
     "pixood --help": {"run": {}},
     "pixood random-model --arch dinov2_vits14 --classes 19 --prototypes 1000 --size 640": {"options": "random-model"},
@@ -171,30 +171,30 @@ COMMANDS = {
     "pixood bench --model M --accuracy --dataset laf --root R --protocol road": {"options": "bench"},
     "pixood bench --model demo-out/demo.pixood --iters 1 --warmup 0 --threads 2 --accuracy --dataset laf --root "
     "demo-out/world/anomalies --protocol road [--size 644]": {"options": "bench"},
-    "/tmp/peers/bin/python bench/peers/int8_peers.py --pixood build/pixood --out /tmp/int8peers":
+    "/tmp/peers/bin/python benchmarks/scripts/peers/int8_peers.py --pixood build/pixood --out /tmp/int8peers":
         {"exclude": NEEDS_TORCH},
     "pixood features --precision int8 --threads 1 --repeat 8": {"options": "features"},
-    "python3 bench/thread_scaling.py --pixood build/pixood --out /tmp/threads --policies cli,active":
+    "python3 benchmarks/scripts/thread_scaling.py --pixood build/pixood --out /tmp/threads --policies cli,active":
         {"exclude": "times about 100 whole frames at label 640 (20-40 minutes); CTest bench.thread_scaling_smoke "
                     "runs the script on a tiny model"},
-    "python3 bench/thread_scaling.py --pixood build/pixood --out /tmp/threads-quiet --rounds 2 --iters 4 --warmup 1":
+    "python3 benchmarks/scripts/thread_scaling.py --pixood build/pixood --out /tmp/threads-quiet --rounds 2 --iters 4 --warmup 1":
         {"exclude": "times 32 whole frames at label 640 (about 9 minutes); CTest bench.thread_scaling_smoke runs "
                     "the script on a tiny model"},
-    "python3 bench/thread_scaling.py --pixood new=build/pixood --pixood main=MAIN/pixood --out /tmp/threads-fifo "
+    "python3 benchmarks/scripts/thread_scaling.py --pixood new=build/pixood --pixood main=MAIN/pixood --out /tmp/threads-fifo "
     "--conditions idle --fifo --rounds 3 --iters 8 --warmup 2":
         {"exclude": "needs root (SCHED_FIFO), a second build of pixood and times 96 whole frames at label 640 "
                     "(minutes, holding both cores)"},
-    "python3 bench/thread_scaling.py --pixood build/pixood --out /tmp/threads-ab2 --conditions idle --rounds 2 "
+    "python3 benchmarks/scripts/thread_scaling.py --pixood build/pixood --out /tmp/threads-ab2 --conditions idle --rounds 2 "
     "--iters 4 --warmup 1 [--fifo]":
         {"exclude": "times 32 whole frames at label 640 (minutes; --fifo needs root); CTest "
                     "bench.thread_scaling_smoke runs the script on a tiny model"},
-    "python3 bench/thread_profile.py --pixood build/pixood --out /tmp/threads-profile --fifo --rounds 3 --iters 10":
+    "python3 benchmarks/scripts/thread_profile.py --pixood build/pixood --out /tmp/threads-profile --fifo --rounds 3 --iters 10":
         {"exclude": "needs root (SCHED_FIFO) and times about 170 whole frames at label 640 (minutes, holding both "
                     "cores); CTest bench.thread_profile_smoke runs the script on a tiny model"},
-    "python3 bench/thread_scaling.py --pixood new=build/pixood --pixood old=/tmp/pixood-main/build/pixood --out "
+    "python3 benchmarks/scripts/thread_scaling.py --pixood new=build/pixood --pixood old=/tmp/pixood-main/build/pixood --out "
     "/tmp/threads-ab --rounds 2 --iters 6 --warmup 2":
         {"exclude": "needs a second, older build of pixood and times whole frames (minutes)"},
-    "python3 -m venv /tmp/peers && /tmp/peers/bin/pip install -r bench/peers/requirements-int8.txt":
+    "python3 -m venv /tmp/peers && /tmp/peers/bin/pip install -r benchmarks/scripts/peers/requirements-int8.txt":
         {"exclude": "installs the peers' PyPI packages (several GB with torch)"},
     "pixood bench --model demo-out/demo.pixood --iters 1 --warmup 0 --accuracy --dataset laf --root "
     "demo-out/world/anomalies --protocol road": {"run": {"set": {"--energy": "none", "--size": "112"}}},
@@ -224,7 +224,7 @@ COMMANDS = {
     # docs/contributing.md and docs/BENCHMARKS.md (issue 30)
     "./run mutants [--only ID,...] [--list FILE]": {"exclude": "the mutation check itself (about a quarter of an hour: a "
                                                               "rebuild and a test run per mutant)"},
-    "python3 bench/plan_cache_memory.py --pixood build/pixood": {"exclude": "the recorded measurement (80 frames "
+    "python3 benchmarks/scripts/plan_cache_memory.py --pixood build/pixood": {"exclude": "the recorded measurement (80 frames "
                                                                            "of a 12-block ViT-S/14, minutes)"},
     "pixood random-model --arch dinov2_vits14 --size 560": {"options": "random-model"},
     "pixood detect --threads 2": {"options": "detect"},
@@ -378,7 +378,8 @@ def extract(path):
 
 def starts_program(text):
     first = text.split()[0] if text.split() else ""
-    return first in ("pixood", "build/pixood", "./run", "python", "python3") or first.startswith(("bench/", "scripts/"))
+    return (first in ("pixood", "build/pixood", "./run", "python", "python3")
+            or first.startswith(("benchmarks/scripts/", "scripts/")))
 
 
 def bare_name_ok(cmd, subcommands, verbs):

@@ -1,7 +1,7 @@
-// run/folder_run: mirrored output trees, outputs never read as inputs, unsupported formats reported, keep-going,
+// detect/folder_run: mirrored output trees, outputs never read as inputs, unsupported formats reported, keep-going,
 // resuming only with the same settings, inputs and outputs and only whole journal lines; non-regular entries and
 // symlink loops listed, never a raw filesystem error.
-#include "run/folder_run.h"
+#include "detect/folder_run.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -16,7 +16,7 @@
 #include "io/atomic_file.h"
 #include "support/test_support.h"
 
-namespace pixood::run {
+namespace pixood::detect {
 namespace {
 
 namespace fs = std::filesystem;
@@ -308,4 +308,4 @@ TEST(FolderRun, AnOutputThatIsAnInputIsRefused) {
 }
 
 }  // namespace
-}  // namespace pixood::run
+}  // namespace pixood::detect

@@ -1,4 +1,4 @@
-// `pixood detect`: anomaly maps, overlays and class maps for one image or a folder tree (run/detect_folder.h), a
+// `pixood detect`: anomaly maps, overlays and class maps for one image or a folder tree (detect/detect_folder.h), a
 // video file, stream or camera (video/detect_video.h), or the image topics of a ROS 2 log (robotlog/detect_mcap.h).
 #include <fmt/format.h>
 
@@ -12,7 +12,7 @@
 #include "pixood/detector.h"
 #include "progress.h"
 #include "robotlog/detect_mcap.h"
-#include "run/detect_folder.h"
+#include "detect/detect_folder.h"
 #ifdef PIXOOD_HAVE_VIDEO
 #include "video/detect_video.h"
 #endif
@@ -104,7 +104,7 @@ void run_detect_mcap(const DetectArgs& a) {
   o.output = folder ? a.output : "";
   o.output_mcap = a.output_mcap;
   o.copy_topics = a.copy_topics;
-  o.caption = run::overlay_caption(det.info(), det.classes(), a.threshold);
+  o.caption = detect::overlay_caption(det.info(), det.classes(), a.threshold);
   o.num_classes = static_cast<int>(det.info().classes.size());
   std::unique_ptr<Progress> progress;
   int64_t shown = 0;
@@ -154,7 +154,7 @@ void run_detect_video(const DetectArgs& a) {
   o.every = a.every;
   o.live = a.live;
   o.save_maps = a.save_maps;
-  o.caption = run::overlay_caption(det.info(), det.classes(), a.threshold);
+  o.caption = detect::overlay_caption(det.info(), det.classes(), a.threshold);
   o.num_classes = static_cast<int>(det.info().classes.size());
   std::unique_ptr<Progress> progress;
   const auto start = std::chrono::steady_clock::now();
@@ -200,14 +200,14 @@ void run_detect(DetectArgs a) {
   if (kind == InputKind::Video) return run_detect_video(a);
   Detector det = open_with_class_maps(a);
   const DetectorOptions& opt = a.options;
-  run::DetectFolderOptions o;
+  detect::DetectFolderOptions o;
   o.input = a.input;
   o.output = a.output;
   o.threshold = a.threshold;
   o.save_heatmap = a.save_heatmap;
   o.save_classes = a.save_classes;
   o.keep_going = a.keep_going;
-  o.settings = {{"model", run::file_identity(a.model)}, {"scoring", name(opt.scoring)},
+  o.settings = {{"model", detect::file_identity(a.model)}, {"scoring", name(opt.scoring)},
                 {"classes", opt.classes.text()}, {"backend", name(opt.backend)},
                 {"precision", name(opt.precision)}, {"size", opt.label}};
   std::unique_ptr<Progress> progress;
@@ -215,7 +215,7 @@ void run_detect(DetectArgs a) {
     if (!progress) progress = std::make_unique<Progress>("detect", total);
     progress->tick(done, frame);
   };
-  const run::DetectFolderResult r = run::detect_folder(det, o);
+  const detect::DetectFolderResult r = detect::detect_folder(det, o);
   if (progress) progress->finish();
   StageSeries series;
   for (const StageTimes& t : r.times) series.add(t);
@@ -231,7 +231,7 @@ void run_detect(DetectArgs a) {
   if (!r.times.empty()) fmt::print("{}\n", series.summary());
   if (!r.run.failed.empty()) {
     fmt::print(stderr, "{} file(s) failed and were skipped (--keep-going):\n", r.run.failed.size());
-    for (const run::FailedFrame& f : r.run.failed) fmt::print(stderr, "  {}: {}\n", f.path, f.message);
+    for (const detect::FailedFrame& f : r.run.failed) fmt::print(stderr, "  {}: {}\n", f.path, f.message);
     fail("{} of {} file(s) failed; rerun after fixing them (finished frames are kept and skipped)",
          r.run.failed.size(), r.listing.items.size() + r.listing.unsupported.size() + r.listing.unreadable.size());
   }

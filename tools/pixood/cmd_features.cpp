@@ -4,7 +4,7 @@
 #include "cli_util.h"
 #include "commands.h"
 #include "pixood/backbone.h"
-#include "run/features.h"
+#include "inspect/features.h"
 
 namespace pixood::cli {
 
@@ -27,7 +27,7 @@ void run_features(const FeaturesArgs& a) {
   opt.precision = a.precision;
   opt.threads = a.threads;
   Backbone bb = Backbone::load(a.backbone, opt);
-  run::FeaturesRequest r;
+  inspect::FeaturesRequest r;
   r.image = a.image;
   r.out = a.out;
   r.dump_input = a.dump_input;
@@ -35,7 +35,7 @@ void run_features(const FeaturesArgs& a) {
   r.rounding = a.rounding;
   if (!a.taps.empty()) r.taps = parse_number_list<int>(a.taps, "--taps");
   r.repeat = a.repeat;
-  const run::FeaturesResult f = run::write_features(bb, r);
+  const inspect::FeaturesResult f = inspect::write_features(bb, r);
   fmt::print("grid: {} {}\n", f.grid_h, f.grid_w);
   if (a.repeat > 0) {
     fmt::print("backbone_ms: {:.3f}\n", f.backbone_ms);

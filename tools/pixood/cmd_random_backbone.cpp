@@ -4,14 +4,14 @@
 
 #include "cli_util.h"
 #include "commands.h"
-#include "run/random_files.h"
+#include "synth/random_files.h"
 
 namespace pixood::cli {
 
 namespace {
 
-void run_random_backbone(const run::RandomBackboneSpec& a, const std::string& out) {
-  const run::RandomBackboneInfo i = run::write_random_backbone(a, out);
+void run_random_backbone(const RandomBackboneSpec& a, const std::string& out) {
+  const RandomBackboneInfo i = write_random_backbone(a, out);
   fmt::print("wrote {} ({} layout: {}, D={}, depth {}, {} heads, patch {}; random weights)\n", out, a.layout, a.arch,
              i.embed_dim, i.depth, i.heads, i.patch);
 }
@@ -19,7 +19,7 @@ void run_random_backbone(const run::RandomBackboneSpec& a, const std::string& ou
 }  // namespace
 
 void add_random_backbone_command(CLI::App& app) {
-  auto a = std::make_shared<run::RandomBackboneSpec>();
+  auto a = std::make_shared<RandomBackboneSpec>();
   auto out = std::make_shared<std::string>();
   auto* cmd = app.add_subcommand("random-backbone",
                                  "Write a backbone checkpoint (safetensors) with deterministic random weights (the demo's backbone)");
@@ -37,7 +37,7 @@ void add_random_backbone_command(CLI::App& app) {
   cmd->add_option("-o,--out,--output", *out, "Output .safetensors")->required();
   cmd->callback([a, out] {
     check_output_file(*out, "--out");
-    run::check_random_backbone_spec(*a);
+    check_random_backbone_spec(*a);
     if (checks_only()) return;
     run_random_backbone(*a, *out);
   });

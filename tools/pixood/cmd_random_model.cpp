@@ -3,7 +3,7 @@
 
 #include "cli_util.h"
 #include "commands.h"
-#include "run/random_files.h"
+#include "synth/random_files.h"
 
 namespace pixood::cli {
 
@@ -31,7 +31,7 @@ void add_random_model_command(CLI::App& app) {
     if (!taps->empty()) spec->taps = parse_number_list<int>(*taps, "--taps");
     check_random_model_spec(*spec);
     if (checks_only()) return;
-    run::write_random_model(*spec, *out);
+    write_random_model(*spec, *out);
     fmt::print("wrote {} ({} with random weights, {} classes x {} prototypes)\n", *out, spec->arch, spec->classes,
                spec->prototypes_per_class);
   });

@@ -1,4 +1,4 @@
-// `pixood verify`: checks a .pixood file step by step and prints each check (run/verify_model.h does the work).
+// `pixood verify`: checks a .pixood file step by step and prints each check (inspect/verify_model.h does the work).
 #include <fmt/format.h>
 
 #include <cstdio>
@@ -6,14 +6,14 @@
 
 #include "cli_util.h"
 #include "commands.h"
-#include "run/verify_model.h"
+#include "inspect/verify_model.h"
 
 namespace pixood::cli {
 
 namespace {
 
-void run_verify(const run::VerifyOptions& a) {
-  const bool digests = run::verify_model(a, [](const run::VerifyStep& s) {
+void run_verify(const inspect::VerifyOptions& a) {
+  const bool digests = inspect::verify_model(a, [](const inspect::VerifyStep& s) {
     if (s.status.empty()) {
       fmt::print("{:<9} {}\n", s.name, s.detail);
     } else if (s.detail.empty()) {
@@ -29,7 +29,7 @@ void run_verify(const run::VerifyOptions& a) {
 }  // namespace
 
 void add_verify_command(CLI::App& app) {
-  auto a = std::make_shared<run::VerifyOptions>();
+  auto a = std::make_shared<inspect::VerifyOptions>();
   auto* cmd = app.add_subcommand("verify", "Check a .pixood model: its digests, every value, its backbone file's size and "
                                            "digest, and that it opens (prints each check)");
   auto* model = cmd->add_option("model", a->model, "Model file (.pixood)")->check(CLI::ExistingFile);

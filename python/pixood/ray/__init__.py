@@ -120,7 +120,7 @@ def run_detect(args, log=print):
     probe = tools.FrameWriter(m, m.session(class_map=True, **opts), args.threshold, args.save_heatmap,
                               args.save_classes)
     items = tools.list_inputs(args.input, args.output, probe.suffixes)
-    # The resume record pixood detect keeps (run/run_journal.h): a frame is done while the settings, its input
+    # The resume record pixood detect keeps (detect/run_journal.h): a frame is done while the settings, its input
     # file and its output files are as recorded; its input is stamped before the work starts.
     settings = {"model": _model_identity(args.model), "options": opts}
     journal = tools.RunJournal(args.output, json.dumps(settings, sort_keys=True))
