@@ -9,12 +9,6 @@
 
 namespace pixood {
 
-Rounding parse_rounding(std::string_view name) {
-  if (name == "paper") return Rounding::Paper;
-  if (name == "original") return Rounding::Original;
-  fail("rounding: '{}' is neither paper nor original", name);
-}
-
 InputSize target_size(int height, int width, int label, int patch, Rounding rounding) {
   PIXOOD_CHECK(height > 0 && width > 0, "input size: image is {}x{} (height x width)", height, width);
   PIXOOD_CHECK(patch > 0, "input size: patch size must be positive, got {}", patch);
@@ -32,7 +26,7 @@ InputSize target_size(int height, int width, int label, int patch, Rounding roun
   // Width x height, as image tools print sizes.
   PIXOOD_CHECK(short_out >= p && long_out >= p,
                "input size: a {}x{} (width x height) image at resolution label {} would be resized to {}x{}, smaller "
-               "than one {}-pixel patch (its sides are too unequal; crop it or use a larger --size)",
+               "than one {}-pixel patch (its sides are too unequal; crop it or use a larger option label)",
                width, height, label, tall ? short_out : long_out, tall ? long_out : short_out, patch);
   const int l = static_cast<int>(long_out), s = static_cast<int>(short_out);
   const uint64_t pixels = static_cast<uint64_t>(l) * static_cast<uint64_t>(s);

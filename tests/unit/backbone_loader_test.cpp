@@ -148,7 +148,7 @@ TEST(BackboneLoader, LargerVariantsAtReducedDepth) {
     EXPECT_THAT(lo.weights.arch.name, HasSubstr("custom"));
     BackboneOptions opt;
     opt.backend = BackendKind::Ref;
-    opt.pos_interp = "size";  // the layouts' default DINOv2 variants differ; compare like with like
+    opt.pos_interp = PosInterp::Size;  // the layouts' default DINOv2 variants differ; compare like with like
     const int p = a.patch;
     const auto fo = features_of(po, 2 * p, 3 * p, opt), fh = features_of(ph, 2 * p, 3 * p, opt);
     const test::Diff d = test::compare(fh, fo);
@@ -204,7 +204,7 @@ TEST(BackboneHeads, Dinov3PeriodsGiveTheHeadWidth) {
   BackboneLoadOptions o;
   o.heads = 4;
   test::expect_error([&] { load_backbone(path, o); },
-                     "4 heads (from --heads) give a head width of 24, but rope_embed.periods has 12 values, a head "
+                     "4 heads (from option heads) give a head width of 24, but rope_embed.periods has 12 values, a head "
                      "width of 48 (2 heads)");
 }
 
@@ -214,7 +214,7 @@ TEST(BackboneHeads, AnUnstatedHeadCountIsRefusedOrSaidAloud) {
   write_safetensors(path, make_random_checkpoint(custom("dinov2_vits14", 96, 2), CheckpointLayout::Original, 5));
   test::expect_error([&] { load_backbone(path); },
                      "cannot tell the attention heads of this width-96 dinov2 checkpoint (no named architecture has "
-                     "that width, and no config.json beside it or metadata in it says): pass --heads N");
+                     "that width, and no config.json beside it or metadata in it says): pass option heads N");
   BackboneLoadOptions o;
   o.heads = 2;
   EXPECT_EQ(load_backbone(path, o).weights.arch.heads, 2);
@@ -264,7 +264,7 @@ TEST(BackboneArch, ImpossibleShapesAreRefusedAtLoad) {
   BackboneLoadOptions three;
   three.heads = 3;
   test::expect_error([&] { load_backbone_tensors(good, "bb", "safetensors", three); },
-                     "bb: width 32 is not divisible into 3 heads (from --heads)");
+                     "bb: width 32 is not divisible into 3 heads (from option heads)");
 }
 
 TEST(BackboneArch, ValidateArchBoundsEverySize) {

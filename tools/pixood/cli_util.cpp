@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <map>
+#include <string_view>
 
 #include "pixood/runtime.h"
 
@@ -33,8 +34,37 @@ std::string join_ints(const std::vector<int>& values) {
 }
 
 
+std::string cli_words(std::string message) {
+  // The library's words for an option: "option NAME", NAME the options struct's field (--NAME, '_' → '-', unless
+  // renamed here), and SessionOptions' frame budget, which the CLI takes in MiB.
+  static const std::map<std::string, std::string, std::less<>> kRenamed = {{"label", "--size"}};
+  constexpr std::string_view kBudget = "SessionOptions::plans.max_frame_bytes", kOption = "option ";
+  for (size_t at = message.find(kBudget); at != std::string::npos; at = message.find(kBudget, at))
+    message.replace(at, kBudget.size(), "--max-frame-mib");
+  const auto name_char = [](char c) { return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_'; };
+  for (size_t at = message.find(kOption); at != std::string::npos; at = message.find(kOption, at)) {
+    const size_t begin = at + kOption.size();
+    size_t end = begin;
+    while (end < message.size() && name_char(message[end])) ++end;
+    if (end == begin || !(message[begin] >= 'a' && message[begin] <= 'z')) {
+      at = begin;
+      continue;
+    }
+    const std::string option = message.substr(begin, end - begin);
+    const auto renamed = kRenamed.find(option);
+    std::string flag = renamed != kRenamed.end() ? renamed->second : "--" + option;
+    if (renamed == kRenamed.end()) std::replace(flag.begin(), flag.end(), '_', '-');
+    message.replace(at, end - at, flag);
+    at += flag.size();
+  }
+  return message;
+}
+
 CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help) {
-  CLI::Option* o = add_enum_option(cmd, "--backend", target, available_backends(), help);
+  // Every usable registered backend by name: the shipped ones and plugins ($PIXOOD_BACKEND_PLUGINS) alike.
+  std::vector<BackendKind> usable;
+  for (const std::string& n : available_backend_names()) usable.push_back(BackendKind::named(n));
+  CLI::Option* o = add_enum_option(cmd, "--backend", target, usable, help);
   // A backend pixood knows but this build or machine lacks (cuda without a GPU) is an error in the work (exit 1) with
   // the library's reason, not a usage error.
   o->each([](const std::string& text) {

@@ -56,6 +56,19 @@ CLI::Option* add_enum_option(CLI::App* cmd, const std::string& flag, E& target, 
       ->option_text(bar);
 }
 
+// A library error's message in the CLI's words: the library names its options ("option mask_map", "option label",
+// "SessionOptions::plans.max_frame_bytes"), the CLI the flags that set them ("--mask-map", "--size",
+// "--max-frame-mib"). docs/errors.md's rows check the result.
+std::string cli_words(std::string message);
+
+// The names of an enum's values (name()), for CLI11's IsMember checks.
+template <class E>
+std::vector<std::string> names_of(const std::vector<E>& values) {
+  std::vector<std::string> out;
+  for (E v : values) out.emplace_back(name(v));
+  return out;
+}
+
 // The typed options as CLI flags: the valid names in the help (backends: those this build registered), the flag's
 // own wording in errors.
 CLI::Option* add_backend_option(CLI::App* cmd, BackendKind& target, const std::string& help = "Compute backend");
