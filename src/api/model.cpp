@@ -25,16 +25,17 @@ std::shared_ptr<const PreparedNetwork> Model::Impl::prepare(BackendKind backend,
   // An embedded backbone is read from the model file again (its tensors were not kept), and must be the one
   // opened: a file replaced in between would otherwise pair this head with another backbone. (A referenced one is
   // checked against the size and digest the model records.)
-  const bool embedded = head.backbone.path.empty();
-  PixoodFile again;
-  if (embedded) {
-    again = read_model(path);
+  // The file read again lives only while its backbone is loaded: its head (the prototypes' copy) must not be
+  // held while the weights are prepared (the peak memory).
+  const LoadedBackbone loaded = [&] {
+    if (!head.backbone.path.empty()) return load_model_backbone(path, head);
+    const PixoodFile again = read_model(path);
     PIXOOD_CHECK(tensors_fingerprint(again.backbone.embedded) == embedded_fingerprint,
                  "{}: the embedded backbone differs from the one Model::open read (the file was replaced or "
                  "rewritten since): open the model again",
                  path);
-  }
-  const LoadedBackbone loaded = load_model_backbone(path, embedded ? again : head);
+    return load_model_backbone(path, again);
+  }();
   std::shared_ptr<const PreparedNetwork> p = prepare_network(std::move(b), loaded.weights, head, precision, path);
   prepared.emplace(std::make_pair(backend, precision), p);
   return p;
