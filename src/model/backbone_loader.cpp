@@ -107,9 +107,9 @@ ArchConfig resolve_arch(const TensorMap& tensors, const std::string& path, const
   bool named = true, sizes_match = true;
   if (!options.arch.empty()) {
     a = find_arch(options.arch);
-    PIXOOD_CHECK(a.family == s.family, "--arch {} is a {} architecture but {} holds a {} backbone", options.arch,
+    PIXOOD_CHECK(a.family == s.family, "option arch {} is a {} architecture but {} holds a {} backbone", options.arch,
                  name(a.family), path, name(s.family));
-    PIXOOD_CHECK(a.embed_dim == s.embed_dim, "--arch {} has width {} but {} holds width {}", options.arch,
+    PIXOOD_CHECK(a.embed_dim == s.embed_dim, "option arch {} has width {} but {} holds width {}", options.arch,
                  a.embed_dim, path, s.embed_dim);
   } else {
     auto found = find_arch_by_shape(s.family, s.embed_dim, s.ffn);
