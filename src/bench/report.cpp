@@ -155,11 +155,11 @@ CpuPaths cpu_paths() {
 #endif
 }
 
-// Which bf16 the CPU backend runs here: native bf16 GEMMs, or fp32 kernels on rounded operands (about fp32 speed).
 bool cpu_int8(const BenchOptions& o) { return o.backend == BackendKind::Cpu && o.precision == Precision::INT8; }
 
-// Which int8 products run here (VNNI / AMX with 8-bit weights, or 16-bit pairs with 7-bit weights), and for int8
-// which bf16 its attention and prototypes use.
+// Which paths the CPU backend runs here: for bf16, native bf16 GEMMs or fp32 kernels on rounded operands (about
+// fp32 speed); for int8, its products (VNNI / AMX with 8-bit weights, or 16-bit pairs with 7-bit weights) and the
+// bf16 its attention and prototypes use.
 std::string bf16_path_note(const BenchOptions& o) {
   if (cpu_int8(o))
     return fmt::format(" ({}; attention and prototypes: {})", cpu_paths().int8, cpu_paths().bf16);
